@@ -1,0 +1,422 @@
+"""Immutable, validated problem data for EVRP-EPS (SPEC §1).
+
+Units everywhere: energy kWh, power kW, time h, distance km.
+
+Node indexing follows the paper: nodes ``0 .. n_bs-1`` are base stations (BS),
+nodes ``n_bs .. n_bs+n_cs-1`` are charge stations (CS). EV start positions are
+CS indices (``0 .. n_cs-1``), not node indices.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from evrp_eps.problem.distances import distance_matrix_km
+
+CoordinateKind = Literal["planar", "latlon", "matrix"]
+
+# Tolerance on energy comparisons, shared with the simulator (SPEC §3).
+TOL = 1e-9
+
+
+class InvalidInstanceError(ValueError):
+    """Raised when problem data break a rule of SPEC §1-§3.
+
+    The message names the entity, the field and the offending value, so that
+    it can be shown to a user as a single line.
+    """
+
+
+@dataclass(frozen=True)
+class Params:
+    """Global parameters of an instance (SPEC §1), with the paper's defaults."""
+
+    speed_kmh: float = 41.0
+    """EV driving speed V (km/h)."""
+    beta: float = 0.8
+    """EV charge ceiling, fraction of the EV capacity."""
+    gamma: float = 0.8
+    """BS fill ceiling, fraction of the BS capacity."""
+    mu: float = 0.1
+    """EV discharge floor, fraction of the EV capacity."""
+    t_pre_bs_h: float = 0.5
+    """Preparation time at a BS (h)."""
+    t_cln_bs_h: float = 0.5
+    """Clean-up time at a BS (h)."""
+    t_pre_cs_h: float = 1.0 / 6.0
+    """Preparation time at a CS (h)."""
+    t_cln_cs_h: float = 1.0 / 6.0
+    """Clean-up time at a CS (h)."""
+    t_wait_h: float = 0.5
+    """Length of a wait action (h)."""
+    min_fast_rate_kw: float = 10.0
+    """CSs charging slower than this (kW) are not destinations."""
+    horizon_h: float = 12.0
+    """Planning horizon T (h)."""
+    alpha: float = 100.0
+    """Weight of the downtime term in the objective."""
+    dist_scale_km: float = 100.0
+    """Distance scale L (km) that normalises distance in the objective."""
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise InvalidInstanceError(
+                    f"params: field '{f.name}' = {value!r} must be a number"
+                )
+            if not math.isfinite(value):
+                raise InvalidInstanceError(
+                    f"params: field '{f.name}' = {value!r} must be finite"
+                )
+            object.__setattr__(self, f.name, float(value))
+        positive = ("speed_kmh", "horizon_h", "dist_scale_km", "t_wait_h")
+        for name in positive:
+            if getattr(self, name) <= 0:
+                raise InvalidInstanceError(
+                    f"params: field '{name}' = {getattr(self, name)!r} must be > 0"
+                )
+        for name in ("beta", "gamma", "mu"):
+            value = getattr(self, name)
+            if not 0.0 <= value <= 1.0:
+                raise InvalidInstanceError(
+                    f"params: field '{name}' = {value!r} must lie in [0, 1]"
+                )
+        if self.mu >= self.beta:
+            raise InvalidInstanceError(
+                f"params: field 'mu' = {self.mu!r} must be below beta = {self.beta!r}"
+            )
+        for name in ("t_pre_bs_h", "t_cln_bs_h", "t_pre_cs_h", "t_cln_cs_h",
+                     "min_fast_rate_kw", "alpha"):
+            if getattr(self, name) < 0:
+                raise InvalidInstanceError(
+                    f"params: field '{name}' = {getattr(self, name)!r} must be >= 0"
+                )
+
+    def to_dict(self) -> dict[str, float]:
+        return dataclasses.asdict(self)
+
+
+def _readonly(array: np.ndarray) -> np.ndarray:
+    array = np.array(array, copy=True)
+    array.flags.writeable = False
+    return array
+
+
+@dataclass(frozen=True, eq=False)
+class ProblemData:
+    """One EVRP-EPS instance: base stations, charge stations, EVs, parameters.
+
+    All arrays are copied and made read-only on construction; the instance is
+    validated (see :meth:`validate`) so that a simulator never meets an
+    instance where an EV could get stranded.
+
+    Use :class:`evrp_eps.problem.builder.Builder` to build one by hand, the
+    generators in :mod:`evrp_eps.problem.generators` for synthetic ones and
+    :mod:`evrp_eps.problem.io` to read and write files.
+    """
+
+    bs_pos: np.ndarray
+    """(n_bs, 2) planar km (x, y) or degrees (lat, lon); all-NaN for 'matrix'."""
+    bs_capacity_kwh: np.ndarray
+    bs_consumption_kw: np.ndarray
+    bs_initial_kwh: np.ndarray
+    cs_pos: np.ndarray
+    """(n_cs, 2), as ``bs_pos``."""
+    cs_rate_kw: np.ndarray
+    cs_chargers: np.ndarray
+    """(n_cs,) number of EVs a CS charges at once (int >= 1)."""
+    ev_start_cs: np.ndarray
+    """(n_ev,) index of each EV's start CS (0-based CS index)."""
+    ev_capacity_kwh: np.ndarray
+    ev_consumption_kwh_per_km: np.ndarray
+    ev_discharge_kw: np.ndarray
+    ev_initial_kwh: np.ndarray
+    params: Params = field(default_factory=Params)
+    coordinates: CoordinateKind = "planar"
+    distance_km: np.ndarray | None = None
+    """(n_nodes, n_nodes) km; computed from positions unless given."""
+    bs_ids: tuple[str, ...] = ()
+    cs_ids: tuple[str, ...] = ()
+    ev_ids: tuple[str, ...] = ()
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
+        if self.coordinates not in ("planar", "latlon", "matrix"):
+            raise InvalidInstanceError(
+                f"instance: field 'coordinates' = {self.coordinates!r} must be "
+                "'planar', 'latlon' or 'matrix'"
+            )
+        if not isinstance(self.params, Params):
+            raise InvalidInstanceError(
+                f"instance: field 'params' = {self.params!r} must be a Params"
+            )
+        float_fields = (
+            "bs_capacity_kwh", "bs_consumption_kw", "bs_initial_kwh",
+            "cs_rate_kw", "ev_capacity_kwh", "ev_consumption_kwh_per_km",
+            "ev_discharge_kw", "ev_initial_kwh",
+        )
+        for name in float_fields:
+            try:
+                arr = np.asarray(getattr(self, name), dtype=np.float64).reshape(-1)
+            except (TypeError, ValueError) as exc:
+                raise InvalidInstanceError(
+                    f"instance: field '{name}' cannot be read as numbers ({exc})"
+                ) from None
+            set_(name, _readonly(arr))
+        for name in ("cs_chargers", "ev_start_cs"):
+            raw = np.asarray(getattr(self, name)).reshape(-1)
+            if raw.size and (raw.dtype.kind not in "iuf"
+                             or not np.all(np.isfinite(raw)) or np.any(raw != np.round(raw))):
+                raise InvalidInstanceError(
+                    f"instance: field '{name}' = {raw.tolist()!r} must hold integers"
+                )
+            set_(name, _readonly(raw.astype(np.int64)))
+        for name in ("bs_pos", "cs_pos"):
+            try:
+                arr = np.asarray(getattr(self, name), dtype=np.float64)
+            except (TypeError, ValueError) as exc:
+                raise InvalidInstanceError(
+                    f"instance: field '{name}' cannot be read as numbers ({exc})"
+                ) from None
+            if arr.size == 0:
+                arr = arr.reshape(0, 2)
+            if arr.ndim != 2 or arr.shape[1] != 2:
+                raise InvalidInstanceError(
+                    f"instance: field '{name}' has shape {arr.shape}, expected (n, 2)"
+                )
+            set_(name, _readonly(arr))
+        n_bs, n_cs, n_ev = len(self.bs_capacity_kwh), len(self.cs_rate_kw), len(self.ev_capacity_kwh)
+        set_("bs_ids", tuple(self.bs_ids) or tuple(f"bs{i}" for i in range(n_bs)))
+        set_("cs_ids", tuple(self.cs_ids) or tuple(f"cs{j}" for j in range(n_cs)))
+        set_("ev_ids", tuple(self.ev_ids) or tuple(f"ev{k}" for k in range(n_ev)))
+        self._check_shapes()
+        if self.distance_km is None:
+            if self.coordinates == "matrix":
+                raise InvalidInstanceError(
+                    "instance: field 'distance_km' is missing, required when "
+                    "coordinates = 'matrix'"
+                )
+            self._check_positions()
+            dist = distance_matrix_km(np.vstack([self.bs_pos, self.cs_pos]), self.coordinates)
+        else:
+            try:
+                dist = np.asarray(self.distance_km, dtype=np.float64)
+            except (TypeError, ValueError) as exc:
+                raise InvalidInstanceError(
+                    f"instance: field 'distance_km' cannot be read as a matrix of numbers ({exc})"
+                ) from None
+        set_("distance_km", _readonly(dist))
+        self.validate()
+
+    # ----------------------------------------------------------------- sizes
+    @property
+    def n_bs(self) -> int:
+        return len(self.bs_capacity_kwh)
+
+    @property
+    def n_cs(self) -> int:
+        return len(self.cs_rate_kw)
+
+    @property
+    def n_ev(self) -> int:
+        return len(self.ev_capacity_kwh)
+
+    @property
+    def n_nodes(self) -> int:
+        return self.n_bs + self.n_cs
+
+    @property
+    def horizon_h(self) -> float:
+        return self.params.horizon_h
+
+    @property
+    def cs_is_fast(self) -> np.ndarray:
+        """(n_cs,) bool: CS rate >= ``min_fast_rate_kw`` (SPEC §1)."""
+        return self.cs_rate_kw >= self.params.min_fast_rate_kw
+
+    @property
+    def dist_to_fast_cs_km(self) -> np.ndarray:
+        """(n_nodes,) r(n): distance from each node to its nearest fast CS (km)."""
+        fast_nodes = self.n_bs + np.flatnonzero(self.cs_is_fast)
+        if fast_nodes.size == 0:
+            return np.full(self.n_nodes, np.inf)
+        return self.distance_km[:, fast_nodes].min(axis=1)
+
+    def node_id(self, node: int) -> str:
+        """Readable id of a node index (BS ids first, then CS ids)."""
+        return self.bs_ids[node] if node < self.n_bs else self.cs_ids[node - self.n_bs]
+
+    # -------------------------------------------------------------- variants
+    def replace(self, **changes) -> "ProblemData":
+        """A validated copy with some fields replaced (the distances are kept
+        unless positions, coordinates or distances change)."""
+        current = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        moved = {"bs_pos", "cs_pos", "coordinates"} & changes.keys()
+        if moved and "distance_km" not in changes and current["coordinates"] != "matrix":
+            current["distance_km"] = None  # recomputed from the new positions
+        current.update(changes)
+        return ProblemData(**current)
+
+    def with_params(self, **changes) -> "ProblemData":
+        """A copy with some global parameters changed, e.g. ``horizon_h=24``."""
+        return self.replace(params=dataclasses.replace(self.params, **changes))
+
+    def with_horizon(self, horizon_h: float) -> "ProblemData":
+        return self.with_params(horizon_h=horizon_h)
+
+    def with_chargers(self, chargers: int | np.ndarray) -> "ProblemData":
+        """A copy where every CS (or each CS, given an array) has that many chargers."""
+        return self.replace(cs_chargers=np.broadcast_to(chargers, (self.n_cs,)).copy())
+
+    # ------------------------------------------------------------ validation
+    def _check_shapes(self) -> None:
+        n_bs, n_cs, n_ev = self.n_bs, self.n_cs, self.n_ev
+        expected = {
+            "bs_pos": (n_bs, 2), "bs_consumption_kw": (n_bs,), "bs_initial_kwh": (n_bs,),
+            "cs_pos": (n_cs, 2), "cs_chargers": (n_cs,),
+            "ev_start_cs": (n_ev,), "ev_consumption_kwh_per_km": (n_ev,),
+            "ev_discharge_kw": (n_ev,), "ev_initial_kwh": (n_ev,),
+        }
+        for name, shape in expected.items():
+            if getattr(self, name).shape != shape:
+                raise InvalidInstanceError(
+                    f"instance: field '{name}' has shape {getattr(self, name).shape}, "
+                    f"expected {shape}"
+                )
+        for name, ids, n in (("bs_ids", self.bs_ids, n_bs), ("cs_ids", self.cs_ids, n_cs),
+                             ("ev_ids", self.ev_ids, n_ev)):
+            if len(ids) != n:
+                raise InvalidInstanceError(
+                    f"instance: field '{name}' has {len(ids)} ids for {n} entities"
+                )
+            if len(set(ids)) != n:
+                dup = next(i for i in ids if ids.count(i) > 1)
+                raise InvalidInstanceError(f"instance: field '{name}' repeats id {dup!r}")
+        if n_cs == 0:
+            raise InvalidInstanceError("instance: no charge station (need at least one fast CS)")
+        if n_ev == 0:
+            raise InvalidInstanceError("instance: no EV")
+
+    def _check_positions(self) -> None:
+        for kind, ids, pos in (("base_stations", self.bs_ids, self.bs_pos),
+                               ("charge_stations", self.cs_ids, self.cs_pos)):
+            for i, (a, b) in enumerate(pos):
+                names = ("lat", "lon") if self.coordinates == "latlon" else ("x", "y")
+                for fname, v in zip(names, (a, b)):
+                    if not math.isfinite(v):
+                        raise InvalidInstanceError(
+                            f"{kind}[{i}] (id {ids[i]!r}): field '{fname}' = {float(v)!r} must be finite"
+                        )
+                if self.coordinates == "latlon" and not (-90 <= a <= 90 and -180 <= b <= 180):
+                    raise InvalidInstanceError(
+                        f"{kind}[{i}] (id {ids[i]!r}): lat/lon = ({a}, {b}) out of range"
+                    )
+
+    def validate(self) -> None:
+        """Check every rule that keeps the simulation well-defined.
+
+        Raises :class:`InvalidInstanceError` naming entity, field and value.
+        """
+        p = self.params
+
+        def check(kind, ids, arr, fname, ok, what):
+            bad = np.flatnonzero(~ok(arr))
+            if bad.size:
+                i = int(bad[0])
+                raise InvalidInstanceError(
+                    f"{kind}[{i}] (id {ids[i]!r}): field '{fname}' = {arr[i].item()!r} {what}"
+                )
+
+        pos = lambda a: np.isfinite(a) & (a > 0)  # noqa: E731
+        nonneg = lambda a: np.isfinite(a) & (a >= 0)  # noqa: E731
+        check("base_stations", self.bs_ids, self.bs_capacity_kwh, "capacity_kwh", pos, "must be > 0")
+        check("base_stations", self.bs_ids, self.bs_consumption_kw, "consumption_kw", pos, "must be > 0")
+        check("base_stations", self.bs_ids, self.bs_initial_kwh, "initial_kwh", nonneg, "must be >= 0")
+        ceiling = p.gamma * self.bs_capacity_kwh
+        check("base_stations", self.bs_ids, self.bs_initial_kwh, "initial_kwh",
+              lambda a: a <= ceiling + TOL,
+              f"exceeds the fill ceiling gamma*capacity_kwh (gamma = {p.gamma})")
+        check("charge_stations", self.cs_ids, self.cs_rate_kw, "rate_kw", pos, "must be > 0")
+        check("charge_stations", self.cs_ids, self.cs_chargers, "chargers", lambda a: a >= 1, "must be >= 1")
+        check("evs", self.ev_ids, self.ev_capacity_kwh, "capacity_kwh", pos, "must be > 0")
+        check("evs", self.ev_ids, self.ev_consumption_kwh_per_km, "consumption_kwh_per_km", nonneg, "must be >= 0")
+        check("evs", self.ev_ids, self.ev_discharge_kw, "discharge_kw", pos, "must be > 0")
+        check("evs", self.ev_ids, self.ev_initial_kwh, "initial_kwh", nonneg, "must be >= 0")
+        check("evs", self.ev_ids, self.ev_initial_kwh, "initial_kwh",
+              lambda a: a <= self.ev_capacity_kwh + TOL, "exceeds the EV's capacity_kwh")
+        check("evs", self.ev_ids, self.ev_start_cs, "start",
+              lambda a: (a >= 0) & (a < self.n_cs), f"is not a CS index in [0, {self.n_cs})")
+
+        # Discharging must always raise the BS battery: D_ev > C_bs (SPEC §2).
+        if self.n_bs:
+            k = int(np.argmin(self.ev_discharge_kw))
+            i = int(np.argmax(self.bs_consumption_kw))
+            if self.ev_discharge_kw[k] <= self.bs_consumption_kw[i]:
+                raise InvalidInstanceError(
+                    f"evs[{k}] (id {self.ev_ids[k]!r}): field 'discharge_kw' = "
+                    f"{float(self.ev_discharge_kw[k])!r} must exceed the consumption_kw "
+                    f"{float(self.bs_consumption_kw[i])!r} of base_stations[{i}] (id {self.bs_ids[i]!r})"
+                )
+
+        dist = self.distance_km
+        n = self.n_nodes
+        if dist.shape != (n, n):
+            raise InvalidInstanceError(
+                f"instance: field 'distance_km' has shape {dist.shape}, expected ({n}, {n}) "
+                f"for {self.n_bs} base stations + {self.n_cs} charge stations"
+            )
+        if not np.all(np.isfinite(dist)) or np.any(dist < 0):
+            a, b = np.argwhere(~(np.isfinite(dist) & (dist >= 0)))[0]
+            raise InvalidInstanceError(
+                f"instance: field 'distance_km' [{a}][{b}] = {float(dist[a, b])!r} "
+                "must be finite and >= 0"
+            )
+        if np.any(np.abs(np.diag(dist)) > TOL):
+            a = int(np.flatnonzero(np.abs(np.diag(dist)) > TOL)[0])
+            raise InvalidInstanceError(
+                f"instance: field 'distance_km' [{a}][{a}] = {float(dist[a, a])!r} must be 0"
+            )
+
+        fast = self.cs_is_fast
+        if not fast.any():
+            raise InvalidInstanceError(
+                f"instance: no fast charge station (every rate_kw < min_fast_rate_kw = "
+                f"{p.min_fast_rate_kw}); rates: {self.cs_rate_kw.tolist()}"
+            )
+        r = self.dist_to_fast_cs_km
+        # Every EV must reach a fast CS from where it starts (SPEC §3).
+        start_nodes = self.n_bs + self.ev_start_cs
+        need = self.ev_consumption_kwh_per_km * r[start_nodes]
+        bad = np.flatnonzero(need > self.ev_initial_kwh + TOL)
+        if bad.size:
+            k = int(bad[0])
+            raise InvalidInstanceError(
+                f"evs[{k}] (id {self.ev_ids[k]!r}): field 'initial_kwh' = "
+                f"{float(self.ev_initial_kwh[k])!r} cannot reach a fast CS from its start "
+                f"{self.cs_ids[self.ev_start_cs[k]]!r} ({r[start_nodes[k]]:.3f} km, "
+                f"needs {need[k]:.3f} kWh)"
+            )
+        # Every BS must be reachable from a fast CS by a fully charged EV that can
+        # then reach a fast CS again; otherwise it lies outside every EV's range.
+        if self.n_bs:
+            fast_nodes = self.n_bs + np.flatnonzero(fast)
+            round_trip = dist[fast_nodes][:, : self.n_bs].min(axis=0) + r[: self.n_bs]  # (n_bs,)
+            full = p.beta * self.ev_capacity_kwh
+            for k in range(self.n_ev):
+                need = self.ev_consumption_kwh_per_km[k] * round_trip
+                bad = np.flatnonzero(need > full[k] + TOL)
+                if bad.size:
+                    i = int(bad[0])
+                    raise InvalidInstanceError(
+                        f"base_stations[{i}] (id {self.bs_ids[i]!r}): out of reach of every "
+                        f"fast CS for evs[{k}] (id {self.ev_ids[k]!r}): a round trip from the "
+                        f"nearest fast CS is {round_trip[i]:.3f} km and needs {need[i]:.3f} kWh, "
+                        f"above beta*capacity_kwh = {full[k]:.3f} kWh"
+                    )

@@ -1,0 +1,108 @@
+"""Packing instances into the stacked arrays the compiled kernels read."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from evrp_eps.problem.data import ProblemData
+from evrp_eps.simulation import kernels as K
+
+
+def pack_instances(instances: Sequence[ProblemData]) -> K.Inst:
+    """Stack same-sized instances into :class:`kernels.Inst` arrays."""
+    if not instances:
+        raise ValueError("no instance to pack")
+    first = instances[0]
+    shape = (first.n_bs, first.n_cs, first.n_ev)
+    for idx, d in enumerate(instances):
+        if (d.n_bs, d.n_cs, d.n_ev) != shape:
+            raise ValueError(
+                f"instance {idx} ({d.name or 'unnamed'}) has (n_bs, n_cs, n_ev) = "
+                f"{(d.n_bs, d.n_cs, d.n_ev)}, batch has {shape}; batch same-sized instances"
+            )
+
+    def stack(fn, dtype=np.float64):
+        return np.ascontiguousarray(np.stack([fn(d) for d in instances]), dtype=dtype)
+
+    def prm(d: ProblemData) -> np.ndarray:
+        p = d.params
+        out = np.empty(K.N_PRM)
+        out[K.P_V] = p.speed_kmh
+        out[K.P_BETA] = p.beta
+        out[K.P_GAMMA] = p.gamma
+        out[K.P_MU] = p.mu
+        out[K.P_TPRE_BS] = p.t_pre_bs_h
+        out[K.P_TCLN_BS] = p.t_cln_bs_h
+        out[K.P_TPRE_CS] = p.t_pre_cs_h
+        out[K.P_TCLN_CS] = p.t_cln_cs_h
+        out[K.P_TWAIT] = p.t_wait_h
+        out[K.P_T] = p.horizon_h
+        out[K.P_ALPHA] = p.alpha
+        out[K.P_L] = p.dist_scale_km
+        return out
+
+    return K.Inst(
+        dist=stack(lambda d: d.distance_km),
+        r_fast=stack(lambda d: d.dist_to_fast_cs_km),
+        bs_cap=stack(lambda d: d.bs_capacity_kwh),
+        bs_cons=stack(lambda d: d.bs_consumption_kw),
+        bs_b0=stack(lambda d: d.bs_initial_kwh),
+        cs_rate=stack(lambda d: d.cs_rate_kw),
+        cs_fast=stack(lambda d: d.cs_is_fast, np.bool_),
+        cs_chargers=stack(lambda d: d.cs_chargers, np.int64),
+        ev_start=stack(lambda d: d.n_bs + d.ev_start_cs, np.int64),
+        ev_cap=stack(lambda d: d.ev_capacity_kwh),
+        ev_cons=stack(lambda d: d.ev_consumption_kwh_per_km),
+        ev_rate=stack(lambda d: d.ev_discharge_kw),
+        ev_b0=stack(lambda d: d.ev_initial_kwh),
+        prm=stack(prm),
+    )
+
+
+def new_state(inst: K.Inst, episode_instance: np.ndarray, record_rows: int = 0) -> K.State:
+    """Allocate the state of ``len(episode_instance)`` episodes.
+
+    ``episode_instance[e]`` is the instance (index into ``inst``) episode ``e``
+    plays; ``record_rows`` > 0 keeps that many visit records per episode.
+    """
+    ep_inst = np.ascontiguousarray(episode_instance, dtype=np.int64)
+    n_inst = inst.bs_cap.shape[0]
+    if ep_inst.ndim != 1 or ep_inst.size == 0:
+        raise ValueError("episode_instance must be a non-empty 1-d array")
+    if ep_inst.min() < 0 or ep_inst.max() >= n_inst:
+        raise ValueError(f"episode_instance holds indices outside [0, {n_inst})")
+    n_ep = ep_inst.size
+    n_bs, n_cs, n_ev = inst.bs_cap.shape[1], inst.cs_rate.shape[1], inst.ev_cap.shape[1]
+    # More chargers than EVs can never be used at once.
+    cmax = int(max(1, min(n_ev, inst.cs_chargers.max())))
+    f = lambda *s: np.zeros((n_ep, *s))  # noqa: E731
+    i = lambda *s: np.zeros((n_ep, *s), dtype=np.int64)  # noqa: E731
+    b = lambda *s: np.zeros((n_ep, *s), dtype=np.bool_)  # noqa: E731
+    return K.State(
+        inst=ep_inst, t_now=f(), sel=i(), done=b(), n_steps=i(), down_int=f(),
+        ev_node=i(n_ev), ev_from=i(n_ev), ev_kind=i(n_ev), ev_pending=b(n_ev),
+        ev_t_dep=f(n_ev), ev_t_arr=f(n_ev), ev_t_prep=f(n_ev), ev_t_ws=f(n_ev),
+        ev_t_we=f(n_ev), ev_t_ready=f(n_ev), ev_charge_h=f(n_ev), ev_e_dep=f(n_ev),
+        ev_e_arr=f(n_ev), ev_e_end=f(n_ev), ev_dist=f(n_ev), ev_rec=i(n_ev),
+        bs_holder=i(n_bs), bs_pre_t=f(n_bs), bs_pre_b=f(n_bs), bs_ws=f(n_bs),
+        bs_b_ws=f(n_bs), bs_we=f(n_bs), bs_b_we=f(n_bs), cs_free=f(n_cs, cmax),
+        rec=np.zeros((n_ep, record_rows, K.N_REC)), rec_n=i(),
+    )
+
+
+def step_cap(data: ProblemData) -> int:
+    """Upper bound on the decisions of one episode, used to guard rollout loops.
+
+    Every decision occupies its EV for at least the shortest of a wait, a BS
+    visit's prepare + clean-up and a CS visit's prepare + clean-up, so an EV
+    decides at most ``T / that + 1`` times before T. With zero-length cycles
+    allowed by the parameters there is no such bound and a fixed cap is used.
+    """
+    p = data.params
+    cycle = min(p.t_wait_h, p.t_pre_bs_h + p.t_cln_bs_h, p.t_pre_cs_h + p.t_cln_cs_h)
+    if cycle <= 0:
+        return 10_000 * data.n_ev
+    return data.n_ev * (math.floor(p.horizon_h / cycle) + 2)

@@ -1,0 +1,434 @@
+"""The rules of EVRP-EPS (SPEC §2-§4) as compiled per-episode primitives.
+
+This module is the single source of truth for the problem rules. Every
+solver, the batched :class:`~evrp_eps.simulation.simulator.BatchSimulator`
+and the plan replay call these functions; none re-implements them.
+
+Representation (why it is exact without time stepping)
+-------------------------------------------------------
+A BS is held by one EV from that EV's departure towards it until the EV
+leaves again, so when an EV departs to a BS its whole visit is determined at
+once: arrival, preparation, the discharge duration (from the BS battery at
+work start, which nobody else can change meanwhile) and the clean-up. Each
+BS therefore keeps one *window* ``[ws, we]`` (its latest discharge) with the
+battery at both ends; before ``ws`` it drains from its previous window's end,
+after ``we`` it drains from ``b_we``. Downtime is integrated exactly when a
+drain segment is closed (at the next departure towards the BS, or at T).
+
+A CS visit is not determined at departure, because an EV that decides later
+may arrive earlier and take the charger. CS arrivals stay *pending* and are
+served first come first served (ties by EV index) in arrival order, before
+any decision at or after their arrival time is taken. Chargers are modelled
+as the times at which each becomes free again.
+
+All state lives in arrays with a leading episode axis ``e`` (see
+:class:`State`); instance data have a leading instance axis, and
+``st.inst[e]`` maps an episode to its instance, so many replicas of one
+instance share its data.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+TOL = 1e-9  # tolerance on energy and time comparisons (SPEC §3)
+
+# Indices into Inst.prm (per-instance scalar parameters).
+P_V, P_BETA, P_GAMMA, P_MU = 0, 1, 2, 3
+P_TPRE_BS, P_TCLN_BS, P_TPRE_CS, P_TCLN_CS, P_TWAIT = 4, 5, 6, 7, 8
+P_T, P_ALPHA, P_L = 9, 10, 11
+N_PRM = 12
+
+# What an EV's current visit is.
+KIND_START, KIND_WAIT, KIND_BS, KIND_CS = 0, 1, 2, 3
+
+# Columns of a visit record (one row per decision).
+(R_EV, R_KIND, R_FROM, R_TO, R_TDEP, R_TARR, R_TPREP, R_TWS, R_TWE, R_TREADY,
+ R_EDEP, R_EARR, R_EEND, R_BWS, R_BWE, R_DIST) = range(16)
+N_REC = 16
+
+
+class Inst(NamedTuple):
+    """Instance data stacked over a leading instance axis (all sizes equal)."""
+
+    dist: np.ndarray  # (I, N, N) km
+    r_fast: np.ndarray  # (I, N) km to the nearest fast CS
+    bs_cap: np.ndarray  # (I, NB) kWh
+    bs_cons: np.ndarray  # (I, NB) kW
+    bs_b0: np.ndarray  # (I, NB) kWh
+    cs_rate: np.ndarray  # (I, NC) kW
+    cs_fast: np.ndarray  # (I, NC) bool
+    cs_chargers: np.ndarray  # (I, NC) int
+    ev_start: np.ndarray  # (I, K) start *node* index
+    ev_cap: np.ndarray  # (I, K) kWh
+    ev_cons: np.ndarray  # (I, K) kWh/km
+    ev_rate: np.ndarray  # (I, K) kW (discharge)
+    ev_b0: np.ndarray  # (I, K) kWh
+    prm: np.ndarray  # (I, N_PRM) see P_* indices
+
+
+class State(NamedTuple):
+    """Mutable state of E episodes (arrays only, so compiled code can edit it)."""
+
+    inst: np.ndarray  # (E,) instance index of each episode
+    t_now: np.ndarray  # (E,) h, time of the pending decision
+    sel: np.ndarray  # (E,) selected EV, -1 once done
+    done: np.ndarray  # (E,) bool
+    n_steps: np.ndarray  # (E,) decisions taken
+    down_int: np.ndarray  # (E,) BS-hours spent down, integrated so far
+    ev_node: np.ndarray  # (E, K) destination of the current visit (node index)
+    ev_from: np.ndarray  # (E, K) node the current visit departed from
+    ev_kind: np.ndarray  # (E, K) KIND_*
+    ev_pending: np.ndarray  # (E, K) bool: CS arrival not yet given a charger
+    ev_t_dep: np.ndarray  # (E, K) h
+    ev_t_arr: np.ndarray  # (E, K) h
+    ev_t_prep: np.ndarray  # (E, K) h, start of preparation (= end of queue)
+    ev_t_ws: np.ndarray  # (E, K) h, work start
+    ev_t_we: np.ndarray  # (E, K) h, work end
+    ev_t_ready: np.ndarray  # (E, K) h, end of clean-up / wait: next decision
+    ev_charge_h: np.ndarray  # (E, K) h, charge duration of a CS visit
+    ev_e_dep: np.ndarray  # (E, K) kWh at departure
+    ev_e_arr: np.ndarray  # (E, K) kWh at arrival
+    ev_e_end: np.ndarray  # (E, K) kWh after work (= at the next decision)
+    ev_dist: np.ndarray  # (E, K) km driven before T
+    ev_rec: np.ndarray  # (E, K) row of the current visit in rec, -1 if none
+    bs_holder: np.ndarray  # (E, NB) EV holding the BS, -1 if free
+    bs_pre_t: np.ndarray  # (E, NB) h, start of the drain before the window
+    bs_pre_b: np.ndarray  # (E, NB) kWh at bs_pre_t
+    bs_ws: np.ndarray  # (E, NB) h, window start (discharge start)
+    bs_b_ws: np.ndarray  # (E, NB) kWh at ws
+    bs_we: np.ndarray  # (E, NB) h, window end
+    bs_b_we: np.ndarray  # (E, NB) kWh at we
+    cs_free: np.ndarray  # (E, NC, CMAX) h at which each charger is free
+    rec: np.ndarray  # (E, R, N_REC) visit records; R = 0 disables recording
+    rec_n: np.ndarray  # (E,) rows used in rec
+
+
+# --------------------------------------------------------------- primitives
+@njit(cache=True, inline="always")
+def drain(b, cons_kw, dt_h):
+    """Battery after draining ``dt_h`` hours at ``cons_kw`` from ``b``, clipped at 0."""
+    v = b - cons_kw * dt_h
+    return v if v > 0.0 else 0.0
+
+
+@njit(cache=True, inline="always")
+def zero_time(b, cons_kw, dt_h):
+    """Hours spent at 0 kWh while draining from ``b`` for ``dt_h`` hours."""
+    if dt_h <= 0.0:
+        return 0.0
+    z = dt_h - b / cons_kw
+    return z if z > 0.0 else 0.0
+
+
+@njit(cache=True)
+def bs_battery_at(inst, st, e, i, t):
+    """Exact battery (kWh) of BS ``i`` of episode ``e`` at time ``t`` >= ``bs_pre_t``."""
+    c = inst.bs_cons[st.inst[e], i]
+    if t <= st.bs_ws[e, i]:
+        return drain(st.bs_pre_b[e, i], c, t - st.bs_pre_t[e, i])
+    if t <= st.bs_we[e, i]:
+        span = st.bs_we[e, i] - st.bs_ws[e, i]
+        if span <= 0.0:
+            return st.bs_b_we[e, i]
+        f = (t - st.bs_ws[e, i]) / span
+        return st.bs_b_ws[e, i] + f * (st.bs_b_we[e, i] - st.bs_b_ws[e, i])
+    return drain(st.bs_b_we[e, i], c, t - st.bs_we[e, i])
+
+
+@njit(cache=True)
+def ev_battery_at(st, e, k, t):
+    """Exact battery (kWh) of EV ``k`` at time ``t`` within its current visit."""
+    if t <= st.ev_t_dep[e, k]:
+        return st.ev_e_dep[e, k]
+    if t < st.ev_t_arr[e, k]:
+        f = (t - st.ev_t_dep[e, k]) / (st.ev_t_arr[e, k] - st.ev_t_dep[e, k])
+        return st.ev_e_dep[e, k] + f * (st.ev_e_arr[e, k] - st.ev_e_dep[e, k])
+    if st.ev_pending[e, k] or t <= st.ev_t_ws[e, k]:
+        return st.ev_e_arr[e, k]
+    if t < st.ev_t_we[e, k]:
+        f = (t - st.ev_t_ws[e, k]) / (st.ev_t_we[e, k] - st.ev_t_ws[e, k])
+        return st.ev_e_arr[e, k] + f * (st.ev_e_end[e, k] - st.ev_e_arr[e, k])
+    return st.ev_e_end[e, k]
+
+
+@njit(cache=True)
+def reset_episode(inst, st, e):
+    """Put episode ``e`` at t=0: every EV at its start CS, ready to decide."""
+    ii = st.inst[e]
+    st.t_now[e] = 0.0
+    st.sel[e] = -1
+    st.done[e] = False
+    st.n_steps[e] = 0
+    st.down_int[e] = 0.0
+    st.rec_n[e] = 0
+    for k in range(inst.ev_cap.shape[1]):
+        node = inst.ev_start[ii, k]
+        b0 = inst.ev_b0[ii, k]
+        st.ev_node[e, k] = node
+        st.ev_from[e, k] = node
+        st.ev_kind[e, k] = KIND_START
+        st.ev_pending[e, k] = False
+        st.ev_t_dep[e, k] = 0.0
+        st.ev_t_arr[e, k] = 0.0
+        st.ev_t_prep[e, k] = 0.0
+        st.ev_t_ws[e, k] = 0.0
+        st.ev_t_we[e, k] = 0.0
+        st.ev_t_ready[e, k] = 0.0
+        st.ev_charge_h[e, k] = 0.0
+        st.ev_e_dep[e, k] = b0
+        st.ev_e_arr[e, k] = b0
+        st.ev_e_end[e, k] = b0
+        st.ev_dist[e, k] = 0.0
+        st.ev_rec[e, k] = -1
+    for i in range(inst.bs_cap.shape[1]):
+        b0 = inst.bs_b0[ii, i]
+        st.bs_holder[e, i] = -1
+        st.bs_pre_t[e, i] = 0.0
+        st.bs_pre_b[e, i] = b0
+        st.bs_ws[e, i] = 0.0
+        st.bs_b_ws[e, i] = b0
+        st.bs_we[e, i] = 0.0
+        st.bs_b_we[e, i] = b0
+    for j in range(inst.cs_rate.shape[1]):
+        for s in range(st.cs_free.shape[2]):
+            st.cs_free[e, j, s] = 0.0 if s < inst.cs_chargers[ii, j] else np.inf
+
+
+@njit(cache=True)
+def _serve_arrival(inst, st, e, k):
+    """Give EV ``k``'s pending CS arrival the charger that frees first (FCFS)."""
+    ii = st.inst[e]
+    j = st.ev_node[e, k] - inst.bs_cap.shape[1]
+    slot = 0
+    for s in range(1, st.cs_free.shape[2]):
+        if st.cs_free[e, j, s] < st.cs_free[e, j, slot]:
+            slot = s
+    start = max(st.ev_t_arr[e, k], st.cs_free[e, j, slot])
+    ws = start + inst.prm[ii, P_TPRE_CS]
+    we = ws + st.ev_charge_h[e, k]
+    ready = we + inst.prm[ii, P_TCLN_CS]
+    st.ev_t_prep[e, k] = start
+    st.ev_t_ws[e, k] = ws
+    st.ev_t_we[e, k] = we
+    st.ev_t_ready[e, k] = ready
+    st.ev_pending[e, k] = False
+    st.cs_free[e, j, slot] = ready
+    r = st.ev_rec[e, k]
+    if r >= 0:
+        st.rec[e, r, R_TPREP] = start
+        st.rec[e, r, R_TWS] = ws
+        st.rec[e, r, R_TWE] = we
+        st.rec[e, r, R_TREADY] = ready
+
+
+@njit(cache=True)
+def finalize(inst, st, e):
+    """Close every BS's last drain segment at T (exact downtime integral)."""
+    ii = st.inst[e]
+    horizon = inst.prm[ii, P_T]
+    for i in range(inst.bs_cap.shape[1]):
+        we = st.bs_we[e, i]
+        if we < horizon:
+            st.down_int[e] += zero_time(st.bs_b_we[e, i], inst.bs_cons[ii, i], horizon - we)
+    st.done[e] = True
+    st.sel[e] = -1
+    st.t_now[e] = horizon
+
+
+@njit(cache=True)
+def advance(inst, st, e):
+    """Move episode ``e`` to its next decision (vehicle selector, SPEC §3).
+
+    Serves pending CS arrivals in arrival order while they come no later than
+    the earliest known ready time; then selects the EV that is ready first
+    (ties: lowest index). Ends the episode when that is at or after T.
+    """
+    horizon = inst.prm[st.inst[e], P_T]
+    n_ev = st.ev_node.shape[1]
+    while True:
+        ka = -1
+        ta = np.inf
+        kd = -1
+        td = np.inf
+        for k in range(n_ev):
+            if st.ev_pending[e, k]:
+                if st.ev_t_arr[e, k] < ta:
+                    ta = st.ev_t_arr[e, k]
+                    ka = k
+            elif st.ev_t_ready[e, k] < td:
+                td = st.ev_t_ready[e, k]
+                kd = k
+        if ka >= 0 and ta <= td and ta < horizon:
+            _serve_arrival(inst, st, e, ka)
+            continue
+        if kd < 0 or td >= horizon:
+            finalize(inst, st, e)
+            return
+        st.sel[e] = kd
+        st.t_now[e] = td
+        return
+
+
+@njit(cache=True)
+def is_visitable(inst, st, e, node):
+    """Visitable-node rule of SPEC §3 for the selected EV of episode ``e``."""
+    k = st.sel[e]
+    if k < 0:
+        return False
+    ii = st.inst[e]
+    n_bs = inst.bs_cap.shape[1]
+    here = st.ev_node[e, k]
+    energy = st.ev_e_end[e, k]
+    cons = inst.ev_cons[ii, k]
+    if node < 0 or node >= inst.dist.shape[1]:
+        return False
+    if node < n_bs:
+        if st.bs_holder[e, node] >= 0 or node == here:
+            return False
+        if energy <= inst.prm[ii, P_MU] * inst.ev_cap[ii, k] + TOL:
+            return False
+        return cons * (inst.dist[ii, here, node] + inst.r_fast[ii, node]) <= energy + TOL
+    if cons * inst.dist[ii, here, node] > energy + TOL:
+        return False
+    return inst.cs_fast[ii, node - n_bs] or node == here
+
+
+@njit(cache=True)
+def fill_mask(inst, st, e, out):
+    """Write the boolean visitable mask (True = allowed) of episode ``e`` into ``out``."""
+    for n in range(out.shape[0]):
+        out[n] = is_visitable(inst, st, e, n)
+
+
+@njit(cache=True)
+def apply_action(inst, st, e, node):
+    """The selected EV of episode ``e`` departs to ``node`` at ``t_now`` (SPEC §2).
+
+    The caller guarantees ``is_visitable(inst, st, e, node)``.
+    """
+    ii = st.inst[e]
+    k = st.sel[e]
+    t = st.t_now[e]
+    n_bs = inst.bs_cap.shape[1]
+    horizon = inst.prm[ii, P_T]
+    speed = inst.prm[ii, P_V]
+    here = st.ev_node[e, k]
+    energy = st.ev_e_end[e, k]
+    d = inst.dist[ii, here, node]
+    if here < n_bs:  # leaving a BS releases it
+        st.bs_holder[e, here] = -1
+
+    st.ev_from[e, k] = here
+    st.ev_node[e, k] = node
+    st.ev_t_dep[e, k] = t
+    st.ev_e_dep[e, k] = energy
+    st.ev_pending[e, k] = False
+    st.n_steps[e] += 1
+    b_ws = np.nan
+    b_we = np.nan
+
+    if node == here:  # wait at the CS where the EV stands
+        st.ev_kind[e, k] = KIND_WAIT
+        ready = t + inst.prm[ii, P_TWAIT]
+        st.ev_t_arr[e, k] = t
+        st.ev_t_prep[e, k] = t
+        st.ev_t_ws[e, k] = t
+        st.ev_t_we[e, k] = t
+        st.ev_t_ready[e, k] = ready
+        st.ev_e_arr[e, k] = energy
+        st.ev_e_end[e, k] = energy
+    else:
+        t_arr = t + d / speed
+        e_arr = energy - inst.ev_cons[ii, k] * d
+        st.ev_t_arr[e, k] = t_arr
+        st.ev_e_arr[e, k] = e_arr
+        driven = speed * (horizon - t)
+        st.ev_dist[e, k] += d if d < driven else driven
+        if node < n_bs:
+            st.ev_kind[e, k] = KIND_BS
+            cons_bs = inst.bs_cons[ii, node]
+            rate = inst.ev_rate[ii, k]
+            ws = t_arr + inst.prm[ii, P_TPRE_BS]
+            # close the drain segment since the previous window, cut at T
+            prev_t = st.bs_we[e, node]
+            prev_b = st.bs_b_we[e, node]
+            st.down_int[e] += zero_time(prev_b, cons_bs, min(ws, horizon) - prev_t)
+            b_ws = drain(prev_b, cons_bs, ws - prev_t)
+            limit = max(inst.prm[ii, P_MU] * inst.ev_cap[ii, k],
+                        inst.ev_cons[ii, k] * inst.r_fast[ii, node])
+            tau = min((inst.prm[ii, P_GAMMA] * inst.bs_cap[ii, node] - b_ws) / (rate - cons_bs),
+                      (e_arr - limit) / rate)
+            if tau < 0.0:
+                tau = 0.0
+            we = ws + tau
+            b_we = b_ws + (rate - cons_bs) * tau
+            st.bs_pre_t[e, node] = prev_t
+            st.bs_pre_b[e, node] = prev_b
+            st.bs_ws[e, node] = ws
+            st.bs_b_ws[e, node] = b_ws
+            st.bs_we[e, node] = we
+            st.bs_b_we[e, node] = b_we
+            st.bs_holder[e, node] = k
+            st.ev_t_prep[e, k] = t_arr
+            st.ev_t_ws[e, k] = ws
+            st.ev_t_we[e, k] = we
+            st.ev_t_ready[e, k] = we + inst.prm[ii, P_TCLN_BS]
+            st.ev_e_end[e, k] = e_arr - rate * tau
+        else:
+            st.ev_kind[e, k] = KIND_CS
+            full = inst.prm[ii, P_BETA] * inst.ev_cap[ii, k]
+            charge_h = (full - e_arr) / inst.cs_rate[ii, node - n_bs]
+            if charge_h < 0.0:
+                charge_h = 0.0
+            st.ev_charge_h[e, k] = charge_h
+            st.ev_e_end[e, k] = e_arr if e_arr > full else full
+            st.ev_pending[e, k] = True  # charger given at arrival, see advance()
+            st.ev_t_prep[e, k] = np.nan
+            st.ev_t_ws[e, k] = np.nan
+            st.ev_t_we[e, k] = np.nan
+            st.ev_t_ready[e, k] = np.inf
+
+    r = st.rec_n[e]
+    if r < st.rec.shape[1]:
+        row = st.rec[e, r]
+        row[R_EV] = k
+        row[R_KIND] = st.ev_kind[e, k]
+        row[R_FROM] = here
+        row[R_TO] = node
+        row[R_TDEP] = t
+        row[R_TARR] = st.ev_t_arr[e, k]
+        row[R_TPREP] = st.ev_t_prep[e, k]
+        row[R_TWS] = st.ev_t_ws[e, k]
+        row[R_TWE] = st.ev_t_we[e, k]
+        row[R_TREADY] = st.ev_t_ready[e, k]
+        row[R_EDEP] = energy
+        row[R_EARR] = st.ev_e_arr[e, k]
+        row[R_EEND] = st.ev_e_end[e, k]
+        row[R_BWS] = b_ws
+        row[R_BWE] = b_we
+        row[R_DIST] = d if d < speed * (horizon - t) else speed * (horizon - t)
+        st.ev_rec[e, k] = r
+        st.rec_n[e] = r + 1
+    else:
+        st.ev_rec[e, k] = -1
+
+
+@njit(cache=True)
+def episode_metrics(inst, st, e):
+    """(dist km/EV, down time-averaged count, obj) of a finished episode (SPEC §4)."""
+    ii = st.inst[e]
+    n_ev = st.ev_dist.shape[1]
+    n_bs = inst.bs_cap.shape[1]
+    dist = 0.0
+    for k in range(n_ev):
+        dist += st.ev_dist[e, k]
+    dist /= n_ev
+    down = st.down_int[e] / inst.prm[ii, P_T]
+    obj = dist / inst.prm[ii, P_L]
+    if n_bs > 0:
+        obj += inst.prm[ii, P_ALPHA] * down / n_bs
+    return dist, down, obj

@@ -1,0 +1,192 @@
+"""Recorded episodes: per-EV action logs, plans and exact battery trajectories.
+
+A record holds one row per decision, written by the simulator
+(:func:`kernels.apply_action`) with every time and energy of that visit. This
+module only presents those numbers: it splits visits into timed actions, cuts
+them at the horizon T and lists the breakpoints of the piecewise-linear
+battery curves. The only rule it applies is the BS drain between visits, via
+the simulator's own :func:`kernels.drain`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from evrp_eps.problem.data import ProblemData
+from evrp_eps.simulation import kernels as K
+
+ACTION_KINDS = ("move", "queue", "prepare", "discharge", "charge", "clean-up", "wait")
+
+
+@dataclass(frozen=True)
+class Action:
+    """One timed action of one EV, cut at the horizon."""
+
+    ev: int
+    kind: str
+    """One of ACTION_KINDS."""
+    node: int
+    """Node where it happens (the destination, for a move)."""
+    from_node: int
+    """Node the EV came from (equals ``node`` except for moves)."""
+    start_h: float
+    end_h: float
+    ev_kwh_start: float
+    ev_kwh_end: float
+    bs_kwh_start: float = float("nan")
+    """BS battery at the start of a discharge (NaN otherwise)."""
+    bs_kwh_end: float = float("nan")
+    distance_km: float = 0.0
+    """Km driven before T (moves only)."""
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _cut(t0, t1, v0, v1, horizon):
+    """Clip a linear piece (t0, v0)-(t1, v1) at ``horizon``; None if it starts at/after it."""
+    if t0 >= horizon:
+        return None
+    if t1 <= horizon:
+        return t0, t1, v0, v1
+    f = (horizon - t0) / (t1 - t0) if t1 > t0 else 0.0
+    return t0, horizon, v0, v0 + f * (v1 - v0)
+
+
+class EpisodeRecord:
+    """The visits of one finished episode of ``data``."""
+
+    def __init__(self, data: ProblemData, rows: np.ndarray):
+        self.data = data
+        self.rows = rows
+        self.horizon_h = data.params.horizon_h
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def plan(self) -> list[list[int]]:
+        """Per-EV node sequences, in decision order (replayable)."""
+        seq: list[list[int]] = [[] for _ in range(self.data.n_ev)]
+        for row in self.rows:
+            seq[int(row[K.R_EV])].append(int(row[K.R_TO]))
+        return seq
+
+    def actions(self, ev: int | None = None) -> list[Action]:
+        """Timed actions (all EVs, or one), sorted by EV then time, cut at T."""
+        horizon = self.horizon_h
+        out: list[Action] = []
+        for row in self.rows:
+            k = int(row[K.R_EV])
+            if ev is not None and k != ev:
+                continue
+            kind = int(row[K.R_KIND])
+            src, dst = int(row[K.R_FROM]), int(row[K.R_TO])
+            t_dep, t_arr, t_prep = row[K.R_TDEP], row[K.R_TARR], row[K.R_TPREP]
+            t_ws, t_we, t_ready = row[K.R_TWS], row[K.R_TWE], row[K.R_TREADY]
+            e_dep, e_arr, e_end = row[K.R_EDEP], row[K.R_EARR], row[K.R_EEND]
+            pieces = []
+            if kind == K.KIND_WAIT:
+                pieces.append(("wait", dst, src, t_dep, t_ready, e_dep, e_dep))
+            else:
+                pieces.append(("move", dst, src, t_dep, t_arr, e_dep, e_arr))
+                if np.isnan(t_prep):  # a CS arrival after T: still queueing at T
+                    t_prep = t_ws = t_we = t_ready = np.inf
+                if t_prep > t_arr:
+                    pieces.append(("queue", dst, dst, t_arr, t_prep, e_arr, e_arr))
+                pieces.append(("prepare", dst, dst, t_prep, t_ws, e_arr, e_arr))
+                work = "discharge" if kind == K.KIND_BS else "charge"
+                pieces.append((work, dst, dst, t_ws, t_we, e_arr, e_end))
+                pieces.append(("clean-up", dst, dst, t_we, t_ready, e_end, e_end))
+            for name, node, frm, t0, t1, v0, v1 in pieces:
+                cut = _cut(t0, t1, v0, v1, horizon)
+                if cut is None:
+                    continue
+                t0, t1, v0, v1 = cut
+                extra = {}
+                if name == "discharge":
+                    b0, b1 = row[K.R_BWS], row[K.R_BWE]
+                    span = row[K.R_TWE] - row[K.R_TWS]
+                    f = (t1 - t0) / span if span > 0 else 1.0
+                    extra = dict(bs_kwh_start=float(b0), bs_kwh_end=float(b0 + f * (b1 - b0)))
+                if name == "move":
+                    extra = dict(distance_km=float(row[K.R_DIST]))
+                out.append(Action(k, name, node, frm, float(t0), float(t1), float(v0),
+                                  float(v1), **extra))
+        out.sort(key=lambda a: (a.ev, a.start_h, ACTION_KINDS.index(a.kind)))
+        return out
+
+    def ev_trajectory(self, ev: int) -> tuple[np.ndarray, np.ndarray]:
+        """Breakpoints (t h, battery kWh) of EV ``ev``'s battery over [0, T]."""
+        ts = [0.0]
+        vs = [float(self.data.ev_initial_kwh[ev])]
+        for a in self.actions(ev):
+            if a.start_h > ts[-1]:  # idle gap (never happens: visits chain), kept flat
+                ts.append(a.start_h)
+                vs.append(vs[-1])
+            ts.append(a.end_h)
+            vs.append(a.ev_kwh_end)
+        if ts[-1] < self.horizon_h:
+            ts.append(self.horizon_h)
+            vs.append(vs[-1])
+        return np.asarray(ts), np.asarray(vs)
+
+    def bs_trajectory(self, bs: int) -> tuple[np.ndarray, np.ndarray]:
+        """Breakpoints (t h, battery kWh) of BS ``bs``'s battery over [0, T],
+        including the instants where it reaches 0 (goes down)."""
+        horizon = self.horizon_h
+        cons = float(self.data.bs_consumption_kw[bs])
+        windows = sorted(
+            (row[K.R_TWS], row[K.R_BWS], row[K.R_TWE], row[K.R_BWE])
+            for row in self.rows
+            if int(row[K.R_KIND]) == K.KIND_BS and int(row[K.R_TO]) == bs
+        )
+        ts = [0.0]
+        vs = [float(self.data.bs_initial_kwh[bs])]
+
+        def drain_to(t_end):
+            t0, b0 = ts[-1], vs[-1]
+            t_end = min(t_end, horizon)
+            if t_end <= t0:
+                return
+            t_zero = t0 + b0 / cons
+            if b0 > 0 and t_zero < t_end:
+                ts.append(t_zero)
+                vs.append(0.0)
+            ts.append(t_end)
+            vs.append(float(K.drain(b0, cons, t_end - t0)))
+
+        for ws, b_ws, we, b_we in windows:
+            drain_to(ws)
+            if ws >= horizon:
+                break
+            cut = _cut(ws, we, b_ws, b_we, horizon)
+            ts.append(cut[1])
+            vs.append(float(cut[3]))
+        drain_to(horizon)
+        return np.asarray(ts), np.asarray(vs)
+
+    def down_count(self) -> tuple[np.ndarray, np.ndarray]:
+        """Step function of the number of down BSs: (t breakpoints, count on [t_i, t_i+1))."""
+        events: list[tuple[float, int]] = []
+        for i in range(self.data.n_bs):
+            t, v = self.bs_trajectory(i)
+            down = False
+            for a in range(len(t) - 1):
+                is_down = v[a] <= 0.0 and v[a + 1] <= 0.0 and t[a + 1] > t[a]
+                if is_down != down:
+                    events.append((float(t[a]), 1 if is_down else -1))
+                    down = is_down
+            if down:
+                events.append((self.horizon_h, -1))
+        events.sort()
+        ts, counts, c = [0.0], [0], 0
+        for t, delta in events:
+            c += delta
+            if t == ts[-1]:
+                counts[-1] = c
+            else:
+                ts.append(t)
+                counts.append(c)
+        return np.asarray(ts), np.asarray(counts)
