@@ -124,7 +124,7 @@ def zero_time(b, cons_kw, dt_h):
     return z if z > 0.0 else 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def bs_battery_at(inst, st, e, i, t):
     """Exact battery (kWh) of BS ``i`` of episode ``e`` at time ``t`` >= ``bs_pre_t``."""
     c = inst.bs_cons[st.inst[e], i]
@@ -273,35 +273,61 @@ def advance(inst, st, e):
         return
 
 
+@njit(cache=True, inline="always")
+def _visitable(node, n_bs, here, energy, cons, floor_kwh, dist_row, r_fast, holder, cs_fast):
+    """Visitable-node rule of SPEC §3 for an EV at ``here`` holding ``energy`` kWh.
+
+    ``floor_kwh`` = mu * Q_ev; ``dist_row`` = distances from ``here``;
+    ``holder`` = BS holders; ``cs_fast`` = fast flags of the CSs.
+    """
+    if node < n_bs:
+        if holder[node] >= 0 or node == here:
+            return False
+        if energy <= floor_kwh + TOL:
+            return False
+        return cons * (dist_row[node] + r_fast[node]) <= energy + TOL
+    if cons * dist_row[node] > energy + TOL:
+        return False
+    return cs_fast[node - n_bs] or node == here
+
+
 @njit(cache=True)
 def is_visitable(inst, st, e, node):
-    """Visitable-node rule of SPEC §3 for the selected EV of episode ``e``."""
+    """Whether the selected EV of episode ``e`` may go to ``node`` (SPEC §3)."""
+    k = st.sel[e]
+    if k < 0 or node < 0 or node >= inst.dist.shape[1]:
+        return False
+    ii = st.inst[e]
+    here = st.ev_node[e, k]
+    return _visitable(node, inst.bs_cap.shape[1], here, st.ev_e_end[e, k], inst.ev_cons[ii, k],
+                      inst.prm[ii, P_MU] * inst.ev_cap[ii, k], inst.dist[ii, here],
+                      inst.r_fast[ii], st.bs_holder[e], inst.cs_fast[ii])
+
+
+@njit(cache=True)
+def fill_mask(inst, st, e, out):
+    """Write the visitable mask (True = allowed) of episode ``e`` into ``out``;
+    returns how many nodes are visitable."""
     k = st.sel[e]
     if k < 0:
-        return False
+        out[:] = False
+        return 0
     ii = st.inst[e]
     n_bs = inst.bs_cap.shape[1]
     here = st.ev_node[e, k]
     energy = st.ev_e_end[e, k]
     cons = inst.ev_cons[ii, k]
-    if node < 0 or node >= inst.dist.shape[1]:
-        return False
-    if node < n_bs:
-        if st.bs_holder[e, node] >= 0 or node == here:
-            return False
-        if energy <= inst.prm[ii, P_MU] * inst.ev_cap[ii, k] + TOL:
-            return False
-        return cons * (inst.dist[ii, here, node] + inst.r_fast[ii, node]) <= energy + TOL
-    if cons * inst.dist[ii, here, node] > energy + TOL:
-        return False
-    return inst.cs_fast[ii, node - n_bs] or node == here
-
-
-@njit(cache=True)
-def fill_mask(inst, st, e, out):
-    """Write the boolean visitable mask (True = allowed) of episode ``e`` into ``out``."""
+    floor_kwh = inst.prm[ii, P_MU] * inst.ev_cap[ii, k]
+    dist_row = inst.dist[ii, here]
+    r_fast = inst.r_fast[ii]
+    holder = st.bs_holder[e]
+    cs_fast = inst.cs_fast[ii]
+    count = 0
     for n in range(out.shape[0]):
-        out[n] = is_visitable(inst, st, e, n)
+        ok = _visitable(n, n_bs, here, energy, cons, floor_kwh, dist_row, r_fast, holder, cs_fast)
+        out[n] = ok
+        count += ok
+    return count
 
 
 @njit(cache=True)

@@ -20,31 +20,31 @@ STATUS_OK, STATUS_STEP_CAP, STATUS_BAD_PLAN = 0, 1, 2
 
 
 @njit(cache=True)
-def nearest_visitable_cs(inst, st, e):
+def nearest_visitable_cs(inst, st, e, mask):
     """Nearest visitable CS node of the selected EV (its own CS, a wait, if it
-    stands at one); ties by lowest index."""
+    stands at one); ties by lowest index. ``mask`` is the current mask."""
     ii = st.inst[e]
     here = st.ev_node[e, st.sel[e]]
     best = -1
     best_d = np.inf
     for n in range(inst.bs_cap.shape[1], inst.dist.shape[1]):
-        if K.is_visitable(inst, st, e, n) and inst.dist[ii, here, n] < best_d:
+        if mask[n] and inst.dist[ii, here, n] < best_d:
             best_d = inst.dist[ii, here, n]
             best = n
     return best
 
 
 @njit(cache=True)
-def choose_wait(inst, st, e):
+def choose_wait(inst, st, e, mask):
     """w/o EVs: stay where it is (the start CS) for ever."""
     here = st.ev_node[e, st.sel[e]]
-    if K.is_visitable(inst, st, e, here):
+    if mask[here]:
         return here
-    return nearest_visitable_cs(inst, st, e)
+    return nearest_visitable_cs(inst, st, e, mask)
 
 
 @njit(cache=True)
-def choose_greedy(inst, st, e):
+def choose_greedy(inst, st, e, mask):
     """Greed (SPEC §5): the visitable BS with the fewest hours of autonomy
     (battery / consumption) left, else the nearest visitable CS."""
     ii = st.inst[e]
@@ -52,29 +52,24 @@ def choose_greedy(inst, st, e):
     best = -1
     best_h = np.inf
     for i in range(inst.bs_cap.shape[1]):
-        if K.is_visitable(inst, st, e, i):
+        if mask[i]:
             hours = K.bs_battery_at(inst, st, e, i, t) / inst.bs_cons[ii, i]
             if hours < best_h:
                 best_h = hours
                 best = i
     if best >= 0:
         return best
-    return nearest_visitable_cs(inst, st, e)
+    return nearest_visitable_cs(inst, st, e, mask)
 
 
 @njit(cache=True)
-def choose_uniform(inst, st, e, u):
-    """A visitable node drawn uniformly, from one uniform number ``u`` in [0, 1)."""
-    n_nodes = inst.dist.shape[1]
-    count = 0
-    for n in range(n_nodes):
-        if K.is_visitable(inst, st, e, n):
-            count += 1
+def choose_uniform(mask, count, u):
+    """The visitable node of rank ``floor(u * count)``: uniform for u ~ U[0, 1)."""
     pick = int(u * count)
     if pick >= count:
         pick = count - 1
-    for n in range(n_nodes):
-        if K.is_visitable(inst, st, e, n):
+    for n in range(mask.shape[0]):
+        if mask[n]:
             if pick == 0:
                 return n
             pick -= 1
@@ -82,23 +77,24 @@ def choose_uniform(inst, st, e, u):
 
 
 @njit(cache=True)
-def _choose(inst, st, e, policy, uniforms, plan, plan_len, plan_pos):
+def _choose(inst, st, e, mask, policy, uniforms, plan, plan_len, plan_pos):
+    count = K.fill_mask(inst, st, e, mask)
     if policy == POLICY_GREEDY:
-        return choose_greedy(inst, st, e)
+        return choose_greedy(inst, st, e, mask)
     if policy == POLICY_RANDOM:
-        return choose_uniform(inst, st, e, uniforms[e, st.n_steps[e]])
+        return choose_uniform(mask, count, uniforms[e, st.n_steps[e]])
     if policy == POLICY_PLAN:
         k = st.sel[e]
         pos = plan_pos[e, k]
         if pos < plan_len[e, k]:
             plan_pos[e, k] = pos + 1
             node = plan[e, k, pos]
-            if K.is_visitable(inst, st, e, node):
+            if 0 <= node < mask.shape[0] and mask[node]:
                 return node
             return -1
-        # plan exhausted: a CS-standing EV waits, one at a BS heads to the nearest CS
-        return choose_wait(inst, st, e)
-    return choose_wait(inst, st, e)
+        # plan used up: a CS-standing EV waits, one at a BS heads to the nearest CS
+        return choose_wait(inst, st, e, mask)
+    return choose_wait(inst, st, e, mask)
 
 
 @njit(cache=True, parallel=True)
@@ -109,7 +105,9 @@ def run_rollouts(inst, st, policy, uniforms, plan, plan_len, plan_pos, step_cap,
     ``plan[e, k, :plan_len[e, k]]`` is EV k's node sequence for POLICY_PLAN.
     ``status[e]`` receives STATUS_*; a failed episode stops where it failed.
     """
+    n_nodes = inst.dist.shape[1]
     for e in prange(st.inst.shape[0]):
+        mask = np.empty(n_nodes, dtype=np.bool_)
         K.reset_episode(inst, st, e)
         K.advance(inst, st, e)
         status[e] = STATUS_OK
@@ -117,7 +115,7 @@ def run_rollouts(inst, st, policy, uniforms, plan, plan_len, plan_pos, step_cap,
             if st.n_steps[e] >= step_cap:
                 status[e] = STATUS_STEP_CAP
                 break
-            node = _choose(inst, st, e, policy, uniforms, plan, plan_len, plan_pos)
+            node = _choose(inst, st, e, mask, policy, uniforms, plan, plan_len, plan_pos)
             if node < 0:
                 status[e] = STATUS_BAD_PLAN
                 break

@@ -1,0 +1,219 @@
+"""ProblemData validation (SPEC §1-§3) and the Builder."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+
+import numpy as np
+import pytest
+
+from evrp_eps.problem import Builder, InvalidInstanceError, Params, ProblemData
+from evrp_eps.problem.io import from_dict, to_dict
+
+
+def rejects(fn, *fragments: str) -> str:
+    """Run fn, expect InvalidInstanceError, check a one-line message with all fragments."""
+    with pytest.raises(InvalidInstanceError) as info:
+        fn()
+    msg = str(info.value)
+    assert "\n" not in msg
+    for frag in fragments:
+        assert frag in msg, f"{frag!r} not in {msg!r}"
+    return msg
+
+
+# ------------------------------------------------------------- rejected cases
+def test_missing_field_via_json(tiny):
+    d = to_dict(tiny)
+    del d["base_stations"][1]["capacity_kwh"]
+    rejects(lambda: from_dict(d), "base_stations[1] (id 'bs1'): field 'capacity_kwh' is missing")
+
+
+def test_negative_bs_capacity(tiny):
+    rejects(lambda: tiny.replace(bs_capacity_kwh=[11.7, -1.0]),
+            "base_stations[1] (id 'bs1'): field 'capacity_kwh' = -1.0 must be > 0")
+
+
+def test_negative_bs_consumption(tiny):
+    rejects(lambda: tiny.replace(bs_consumption_kw=[-0.5, 3.0]),
+            "base_stations[0] (id 'bs0'): field 'consumption_kw' = -0.5 must be > 0")
+
+
+def test_negative_bs_initial_battery(tiny):
+    rejects(lambda: tiny.replace(bs_initial_kwh=[5.0, -2.0]),
+            "base_stations[1] (id 'bs1'): field 'initial_kwh' = -2.0 must be >= 0")
+
+
+def test_negative_ev_initial_battery(tiny):
+    rejects(lambda: tiny.replace(ev_initial_kwh=[48.0, -1.0]),
+            "evs[1] (id 'ev1'): field 'initial_kwh' = -1.0 must be >= 0")
+
+
+def test_negative_cs_rate(tiny):
+    rejects(lambda: tiny.replace(cs_rate_kw=[50.0, -3.0]),
+            "charge_stations[1] (id 'cs1'): field 'rate_kw' = -3.0 must be > 0")
+
+
+def test_bs_initial_above_fill_ceiling(tiny):
+    # gamma * 11.7 = 9.36 kWh
+    rejects(lambda: tiny.replace(bs_initial_kwh=[9.5, 20.0]),
+            "base_stations[0] (id 'bs0'): field 'initial_kwh' = 9.5", "gamma")
+
+
+def test_bs_initial_at_fill_ceiling_is_accepted(tiny):
+    tiny.replace(bs_initial_kwh=[0.8 * 11.7, 0.0])
+
+
+def test_ev_initial_above_capacity(tiny):
+    rejects(lambda: tiny.replace(ev_initial_kwh=[61.0, 30.0]),
+            "evs[0] (id 'ev0'): field 'initial_kwh' = 61.0", "capacity_kwh")
+
+
+def test_discharge_not_above_bs_consumption(tiny):
+    msg = rejects(lambda: tiny.replace(ev_discharge_kw=[10.0, 3.0]),
+                  "evs[1] (id 'ev1'): field 'discharge_kw' = 3.0", "base_stations[1] (id 'bs1')")
+    assert "3.0" in msg
+
+
+def test_bs_out_of_reach_of_every_fast_cs(tiny_builder):
+    tiny_builder.add_base_station(200, 0, capacity_kwh=11.7, consumption_kw=1.5, id="far")
+    rejects(tiny_builder.build, "base_stations[2] (id 'far'): out of reach of every fast CS",
+            "evs[0] (id 'ev0')")
+
+
+def test_ev_cannot_reach_a_fast_cs_from_its_start(tiny_builder):
+    tiny_builder.add_charge_station(500, 0, rate_kw=3, id="remote")
+    tiny_builder.add_ev(2, id="stuck")
+    rejects(tiny_builder.build, "evs[2] (id 'stuck'): field 'initial_kwh' = 48.0",
+            "'remote'")
+
+
+def test_no_fast_cs(tiny):
+    rejects(lambda: tiny.replace(cs_rate_kw=[3.0, 3.0]), "no fast charge station",
+            "min_fast_rate_kw")
+
+
+def test_bad_distance_matrix_shape(tiny):
+    rejects(lambda: tiny.replace(distance_km=np.zeros((3, 3))),
+            "field 'distance_km' has shape (3, 3), expected (4, 4)")
+
+
+def test_ragged_distance_matrix(tiny):
+    rejects(lambda: tiny.replace(distance_km=[[0, 1], [1]]), "field 'distance_km'")
+
+
+def test_negative_distance(tiny):
+    dist = tiny.distance_km.copy()
+    dist[1, 2] = -1.0
+    rejects(lambda: tiny.replace(distance_km=dist), "field 'distance_km' [1][2] = -1.0")
+
+
+def test_nonzero_diagonal(tiny):
+    dist = tiny.distance_km.copy()
+    dist[2, 2] = 1.0
+    rejects(lambda: tiny.replace(distance_km=dist), "field 'distance_km' [2][2] = 1.0 must be 0")
+
+
+def test_start_cs_index_out_of_range(tiny):
+    rejects(lambda: tiny.replace(ev_start_cs=[0, 2]),
+            "evs[1] (id 'ev1'): field 'start' = 2 is not a CS index in [0, 2)")
+    rejects(lambda: tiny.replace(ev_start_cs=[-1, 0]), "evs[0] (id 'ev0'): field 'start' = -1")
+
+
+def test_non_integer_start(tiny):
+    rejects(lambda: tiny.replace(ev_start_cs=[0.5, 0]), "field 'ev_start_cs'", "integers")
+    rejects(lambda: tiny.replace(ev_start_cs=[np.inf, 0]), "field 'ev_start_cs'", "integers")
+
+
+def test_zero_chargers(tiny):
+    rejects(lambda: tiny.replace(cs_chargers=[1, 0]),
+            "charge_stations[1] (id 'cs1'): field 'chargers' = 0 must be >= 1")
+
+
+def test_duplicate_ids(tiny):
+    rejects(lambda: tiny.replace(cs_ids=("a", "a")), "field 'cs_ids' repeats id 'a'")
+
+
+def test_bad_params():
+    rejects(lambda: Params(mu=0.9), "params: field 'mu' = 0.9")
+    rejects(lambda: Params(horizon_h=0), "params: field 'horizon_h' = 0.0 must be > 0")
+    rejects(lambda: Params(alpha=True), "params: field 'alpha' = True must be a number")
+
+
+def test_matrix_coordinates_need_distances(tiny):
+    rejects(lambda: tiny.replace(coordinates="matrix", distance_km=None),
+            "'distance_km' is missing")
+
+
+# ---------------------------------------------------------------- happy paths
+def test_builder_happy_path_exact_distances(tiny):
+    assert (tiny.n_bs, tiny.n_cs, tiny.n_ev, tiny.n_nodes) == (2, 2, 2, 4)
+    # nodes: bs0 (3,4), bs1 (0,10), cs0 (0,0), cs1 (10,0)
+    assert tiny.distance_km[0, 2] == 5.0
+    assert tiny.distance_km[1, 2] == 10.0
+    assert tiny.distance_km[2, 3] == 10.0
+    assert tiny.distance_km[0, 1] == np.sqrt(45.0)
+    assert np.array_equal(tiny.distance_km, tiny.distance_km.T)
+    assert np.all(np.diag(tiny.distance_km) == 0)
+    assert tiny.bs_ids == ("bs0", "bs1") and tiny.cs_ids == ("cs0", "cs1")
+    assert tiny.ev_ids == ("ev0", "ev1") and tiny.name == "tiny"
+    assert tiny.cs_is_fast.tolist() == [True, False]
+    assert tiny.dist_to_fast_cs_km.tolist() == [5.0, 10.0, 0.0, 10.0]
+    assert tiny.cs_chargers.tolist() == [1, 2] and tiny.cs_chargers.dtype == np.int64
+    assert tiny.ev_initial_kwh.tolist() == [48.0, 30.0]  # default beta * Q_ev
+    assert tiny.ev_start_cs.tolist() == [0, 1]
+    assert tiny.node_id(1) == "bs1" and tiny.node_id(3) == "cs1"
+
+
+def test_builder_defaults_and_road_distances():
+    b = Builder(params=Params(gamma=0.5))
+    cs = b.add_charge_station(0, 0, rate_kw=50)
+    b.add_base_station(1, 0, capacity_kwh=10, consumption_kw=1)
+    b.add_ev(cs)
+    b.set_distance_matrix([[0, 2.5], [2.5, 0]])
+    data = b.build()
+    assert data.bs_initial_kwh.tolist() == [5.0]  # gamma * capacity
+    assert data.distance_km.tolist() == [[0, 2.5], [2.5, 0]]
+
+
+def test_with_horizon_keeps_validation(tiny):
+    t24 = tiny.with_horizon(24)
+    assert t24.horizon_h == 24.0 and tiny.horizon_h == 12.0
+    assert np.array_equal(t24.distance_km, tiny.distance_km)
+    rejects(lambda: tiny.with_horizon(-1), "params: field 'horizon_h' = -1.0 must be > 0")
+
+
+def test_with_chargers_keeps_validation(tiny):
+    assert tiny.with_chargers(3).cs_chargers.tolist() == [3, 3]
+    assert tiny.with_chargers([2, 1]).cs_chargers.tolist() == [2, 1]
+    rejects(lambda: tiny.with_chargers(0), "field 'chargers' = 0 must be >= 1")
+
+
+def test_replace_keeps_validation_and_recomputes_distances(tiny):
+    moved = tiny.replace(bs_pos=[[6, 8], [0, 10]])
+    assert moved.distance_km[0, 2] == 10.0
+    rejects(lambda: tiny.replace(bs_capacity_kwh=[0.0, 46.8]), "field 'capacity_kwh' = 0.0")
+    assert tiny.with_params(alpha=5).params.alpha == 5.0
+
+
+def test_arrays_are_read_only(tiny):
+    for name in ("bs_pos", "bs_capacity_kwh", "cs_rate_kw", "cs_chargers", "ev_start_cs",
+                 "ev_initial_kwh", "distance_km"):
+        arr = getattr(tiny, name)
+        assert not arr.flags.writeable
+        with pytest.raises(ValueError):
+            arr[0] = 1
+
+
+def test_construction_copies_inputs(tiny):
+    caps = np.array([11.7, 46.8])
+    data = tiny.replace(bs_capacity_kwh=caps)
+    caps[0] = -1.0
+    assert data.bs_capacity_kwh[0] == 11.7
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        data.name = "other"  # type: ignore[misc]
+
+
+def test_tiny_is_deep_copyable(tiny):
+    assert copy.deepcopy(tiny).name == tiny.name
