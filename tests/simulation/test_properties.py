@@ -1,0 +1,128 @@
+"""Invariants of the simulator over random instances and random visitable actions."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from evrp_eps.problem import Builder, InvalidInstanceError, Params
+from evrp_eps.simulation import BatchSimulator
+from evrp_eps.simulation import kernels as K
+from evrp_eps.solvers import replay, solve
+
+TOL = 1e-7
+
+
+def random_instance(seed: int):
+    """A small random instance: 1-4 EVs, 1-8 BSs, 1-4 CSs (some slow, 1-2 chargers)."""
+    rng = np.random.default_rng(seed)
+    params = Params(horizon_h=float(rng.uniform(1, 24)))
+    b = Builder(params)
+    n_cs = int(rng.integers(1, 5))
+    for j in range(n_cs):
+        rate = 50.0 if j == 0 or rng.random() < 0.6 else 3.0
+        b.add_charge_station(*rng.uniform(0, 40, 2), rate_kw=rate, chargers=int(rng.integers(1, 3)))
+    for _ in range(int(rng.integers(1, 9))):
+        cap = float(rng.choice([2.34, 11.7, 35.1, 46.8]))
+        b.add_base_station(*rng.uniform(0, 40, 2), capacity_kwh=cap,
+                           consumption_kw=float(rng.uniform(0.5, 6)),
+                           initial_kwh=float(rng.uniform(0, 0.8 * cap)))
+    for _ in range(int(rng.integers(1, 5))):
+        b.add_ev(int(rng.integers(n_cs)), initial_kwh=float(rng.uniform(10, 48)))
+    return b.build()
+
+
+def random_play(data, seed: int, replicas: int = 3):
+    """Play ``replicas`` episodes choosing uniformly among visitable nodes."""
+    rng = np.random.default_rng(seed)
+    sim = BatchSimulator(data, np.zeros(replicas, dtype=np.int64), record=True)
+    while not sim.all_done:
+        mask = sim.action_mask()
+        actions = np.zeros(sim.n_episodes, dtype=np.int64)
+        for e in np.flatnonzero(~sim.done):
+            assert mask[e].any(), "some node must always be visitable"
+            actions[e] = rng.choice(np.flatnonzero(mask[e]))
+        sim.step(actions)
+    return sim
+
+
+seeds = st.integers(0, 2**31 - 1)
+
+
+def _valid(seed):
+    try:
+        return random_instance(seed)
+    except InvalidInstanceError:
+        return None
+
+
+@settings(max_examples=40, deadline=None)
+@given(seeds, seeds)
+def test_invariants_under_random_visitable_actions(inst_seed, play_seed):
+    data = _valid(inst_seed)
+    if data is None:
+        return
+    sim = random_play(data, play_seed)
+    horizon = data.params.horizon_h
+    r = data.dist_to_fast_cs_km
+    for e in range(sim.n_episodes):
+        rec = sim.record(e)
+        rows = rec.rows
+        # decisions are taken in time order and each EV's visits chain
+        assert np.all(np.diff(rows[:, 4]) >= -TOL)
+        for k in range(data.n_ev):
+            mine = rec.actions(k)
+            for a, b in zip(mine, mine[1:]):
+                assert b.start_h == a.end_h or abs(b.start_h - a.end_h) < TOL
+            for a in mine:
+                assert a.start_h <= a.end_h + TOL and a.end_h <= horizon + TOL
+                lo, hi = 0.0, max(data.ev_initial_kwh[k], 0.8 * data.ev_capacity_kwh[k])
+                assert lo - TOL <= a.ev_kwh_end <= hi + TOL
+                # never below the reserve to a fast CS when leaving a BS
+                if a.kind == "move" and a.from_node < data.n_bs:
+                    assert a.ev_kwh_start >= data.ev_consumption_kwh_per_km[k] * r[a.from_node] - TOL
+        # BS batteries within [0, gamma * Q]; the down-count curve integrates to down
+        for i in range(data.n_bs):
+            _, v = rec.bs_trajectory(i)
+            assert np.all(v >= -TOL) and np.all(v <= 0.8 * data.bs_capacity_kwh[i] + TOL)
+        t, count = rec.down_count()
+        area = np.sum(np.diff(np.append(t, horizon)) * count)
+        assert abs(area / horizon - sim.metrics()[e, 1]) < 1e-6
+        # energy balance: what EVs discharge is what BSs receive (rise + own use)
+        for a in rec.actions():
+            if a.kind == "discharge":
+                dt = a.end_h - a.start_h
+                delivered = a.ev_kwh_start - a.ev_kwh_end
+                received = (a.bs_kwh_end - a.bs_kwh_start) + data.bs_consumption_kw[a.node] * dt
+                assert abs(delivered - received) < 1e-6
+                assert abs(delivered - data.ev_discharge_kw[a.ev] * dt) < 1e-6
+        # a BS is held by one EV at a time (departure to clean-up end); a CS's
+        # chargers by at most `chargers` EVs (prepare start to clean-up end)
+        for node in range(data.n_nodes):
+            at = rows[(rows[:, K.R_TO] == node) & (rows[:, K.R_KIND] != K.KIND_WAIT)]
+            if node < data.n_bs:
+                spans, limit = at[:, [K.R_TDEP, K.R_TREADY]], 1
+            else:
+                spans = at[~np.isnan(at[:, K.R_TPREP])][:, [K.R_TPREP, K.R_TREADY]]
+                limit = int(data.cs_chargers[node - data.n_bs])
+            for t0, _ in spans:
+                holding = np.sum((spans[:, 0] <= t0 + TOL) & (spans[:, 1] > t0 + TOL))
+                assert holding <= limit
+        # replaying the recorded plan reproduces the metrics exactly
+        again = replay(data, rec.plan())
+        np.testing.assert_array_equal(
+            [again.metrics.dist_km, again.metrics.down, again.metrics.obj], sim.metrics()[e])
+
+
+@settings(max_examples=15, deadline=None)
+@given(seeds)
+def test_solvers_are_seeded_and_replayable(inst_seed):
+    data = _valid(inst_seed)
+    if data is None:
+        return
+    for name in ("noop", "greedy", "random:64"):
+        a = solve(data, name, seed=3)
+        b = solve(data, name, seed=3)
+        assert a.plan == b.plan and a.metrics == b.metrics
+        assert replay(data, a.plan).metrics == a.metrics
