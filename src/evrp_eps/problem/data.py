@@ -305,19 +305,20 @@ class ProblemData:
             raise InvalidInstanceError("instance: no EV")
 
     def _check_positions(self) -> None:
+        names = ("lat", "lon") if self.coordinates == "latlon" else ("x", "y")
         for kind, ids, pos in (("base_stations", self.bs_ids, self.bs_pos),
                                ("charge_stations", self.cs_ids, self.cs_pos)):
-            for i, (a, b) in enumerate(pos):
-                names = ("lat", "lon") if self.coordinates == "latlon" else ("x", "y")
-                for fname, v in zip(names, (a, b)):
-                    if not math.isfinite(v):
-                        raise InvalidInstanceError(
-                            f"{kind}[{i}] (id {ids[i]!r}): field '{fname}' = {float(v)!r} must be finite"
-                        )
-                if self.coordinates == "latlon" and not (-90 <= a <= 90 and -180 <= b <= 180):
-                    raise InvalidInstanceError(
-                        f"{kind}[{i}] (id {ids[i]!r}): lat/lon = ({a}, {b}) out of range"
-                    )
+            ok = np.isfinite(pos)
+            if self.coordinates == "latlon":
+                ok &= np.abs(pos) <= np.array([90.0, 180.0])
+            if ok.all():  # the common case, checked in one vectorised pass
+                continue
+            i, c = (int(x) for x in np.argwhere(~ok)[0])
+            v = float(pos[i, c])
+            what = "must be finite" if not math.isfinite(v) else "is out of range"
+            raise InvalidInstanceError(
+                f"{kind}[{i}] (id {ids[i]!r}): field '{names[c]}' = {v!r} {what}"
+            )
 
     def validate(self) -> None:
         """Check every rule that keeps the simulation well-defined.

@@ -1,0 +1,233 @@
+"""The ``evrp-eps`` command line: generate, solve, evaluate, solvers, presets.
+
+A thin layer over the library (:mod:`evrp_eps.evaluation`,
+:mod:`evrp_eps.problem`, :mod:`evrp_eps.solvers`): it parses options, calls
+one library function per step and prints. Problems a user can fix (a bad
+instance, option or file) end with one line ``evrp-eps: error: <message>`` on
+stderr and exit status 2; an interrupt exits with 130. See ``docs/cli.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from collections.abc import Sequence
+
+from evrp_eps import __version__
+
+PROG = "evrp-eps"
+EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
+EXIT_BROKEN_PIPE = 141
+
+
+class CliError(Exception):
+    """A usage problem, reported as one line and exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line instead of usage + message
+        raise CliError(f"{message} (see '{self.prog} --help')")
+
+
+def _solver_help() -> str:
+    from evrp_eps.solvers import SOLVERS
+    return ", ".join(f"{n}[:{s.option.upper()}]" if s.option else n for n, s in SOLVERS.items())
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid integer value: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} must be >= 1")
+    return value
+
+
+def _overrides(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--horizon", type=float, metavar="T", default=None,
+                   help="planning horizon T in hours (default: the instance's / preset's)")
+    p.add_argument("--chargers", type=int, metavar="C", default=None,
+                   help="give every charge station C chargers (default: the instance's)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog=PROG, description="EV routing for emergency power supply "
+                     "(Kikuta et al. 2024): generate instances, solve, evaluate.")
+    parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    g = sub.add_parser("generate", help="write synthetic instances of a preset",
+                       description="Write N instances of a generator preset (SPEC §6).")
+    g.add_argument("preset", metavar="PRESET", help="e.g. syn-ev6, syn-ev12, syn-th-24 "
+                   "(see 'evrp-eps presets')")
+    g.add_argument("-n", type=_positive_int, default=1, metavar="N",
+                   help="number of instances (default 1)")
+    g.add_argument("--seed", type=int, default=0, help="generation seed (default 0)")
+    _overrides(g)
+    g.add_argument("-o", "--output", required=True, metavar="OUT",
+                   help="a .json file (N = 1), a .npz batch, or a directory "
+                        "(written as PRESET-0000.json, ...)")
+    g.add_argument("--no-progress", action="store_true", help="no progress bar")
+    g.set_defaults(run=cmd_generate)
+
+    s = sub.add_parser("solve", help="solve one instance and print the plan",
+                       description="Solve one instance and print its metrics and routes.")
+    s.add_argument("instance", metavar="INSTANCE",
+                   help="an instance .json file, or 'example' (the bundled example)")
+    s.add_argument("--solver", default="greedy", help=f"one of {_solver_help()} (default greedy)")
+    s.add_argument("--seed", type=int, default=0, help="solver seed (default 0)")
+    _overrides(s)
+    s.add_argument("-o", "--output", metavar="SOLUTION.json", default=None,
+                   help="also write the solution (metrics, plan, timed actions) as JSON")
+    s.set_defaults(run=cmd_solve)
+
+    e = sub.add_parser("evaluate", help="run solvers over a dataset, print a table",
+                       description="Run solvers over a dataset and print mean dist, down, obj "
+                                   "and total time per solver (the paper's Table 3).")
+    e.add_argument("dataset", metavar="DATASET",
+                   help="a .npz batch, a directory of .json, a .json file, 'example', or "
+                        "PRESET:N[:SEED] generated on the fly (e.g. syn-ev12:100:0)")
+    e.add_argument("--solvers", nargs="+", default=["noop", "greedy"], metavar="SOLVER",
+                   help=f"solvers to run, in order; {_solver_help()} (default: noop greedy)")
+    e.add_argument("--seed", type=int, default=0, help="solver seed (default 0)")
+    _overrides(e)
+    e.add_argument("--markdown", metavar="OUT.md", help="also write the table as Markdown")
+    e.add_argument("--csv", metavar="OUT.csv", help="also write one row per solver as CSV")
+    e.add_argument("--per-instance", metavar="OUT.csv",
+                   help="also write one row per instance x solver as CSV")
+    e.add_argument("--no-progress", action="store_true", help="no progress bars")
+    e.set_defaults(run=cmd_evaluate)
+
+    sv = sub.add_parser("solvers", help="list the registered solvers")
+    sv.set_defaults(run=cmd_solvers)
+    pr = sub.add_parser("presets", help="list the instance generator presets")
+    pr.set_defaults(run=cmd_presets)
+    return parser
+
+
+# ---------------------------------------------------------------- subcommands
+def cmd_generate(args) -> int:
+    from evrp_eps.evaluation import generate_dataset, output_kind, write_dataset
+    from evrp_eps.problem.generators import parse_preset
+
+    name = parse_preset(args.preset).name
+    output_kind(args.output, args.n)  # fail before generating anything
+    instances = generate_dataset(name, args.n, args.seed, horizon_h=args.horizon,
+                                 chargers=args.chargers, progress=not args.no_progress)
+    paths = write_dataset(instances, args.output, name)
+    where = str(paths[0])
+    if len(paths) > 1:
+        where = f"{args.output} ({paths[0].name} .. {paths[-1].name})"
+    print(f"wrote {len(instances)} instance{'s' if len(instances) != 1 else ''} of {name} "
+          f"(seed {args.seed}, T = {instances[0].horizon_h:g} h) to {where}")
+    return 0
+
+
+def cmd_solve(args) -> int:
+    from evrp_eps.evaluation import (apply_overrides, format_solution, load_instance,
+                                     save_solution, warm_up)
+    from evrp_eps.solvers import parse_solver, solve
+
+    parse_solver(args.solver)  # fail before loading anything
+    data = apply_overrides([load_instance(args.instance)], args.horizon, args.chargers)[0]
+    warm_up(data)  # so that the time shown is the solver's, not the kernels' loading
+    solution = solve(data, args.solver, args.seed)
+    print(format_solution(solution))
+    if args.output:
+        print(f"wrote solution to {save_solution(solution, args.output)}")
+    return 0
+
+
+def cmd_evaluate(args) -> int:
+    from evrp_eps.evaluation import evaluate, load_dataset
+    from evrp_eps.solvers import parse_solver
+
+    for text in args.solvers:  # fail before loading or generating anything
+        parse_solver(text)
+    for out in (args.markdown, args.csv, args.per_instance):
+        if out and not os.path.isdir(os.path.dirname(os.path.abspath(out))):
+            raise FileNotFoundError(f"no such directory for output {out!r}")
+    progress = not args.no_progress
+    instances = load_dataset(args.dataset, progress=progress)
+    table = evaluate(instances, args.solvers, seed=args.seed, progress=progress,
+                     chargers=args.chargers, horizon_h=args.horizon, dataset=args.dataset)
+    text = f"{table.caption()}\n\n{table.to_markdown()}"
+    print(text, end="")
+    if args.markdown:
+        with open(args.markdown, "w", encoding="utf-8") as fh:
+            fh.write(text)
+    if args.csv:
+        table.to_csv(args.csv)
+    if args.per_instance:
+        table.per_instance_csv(args.per_instance)
+    return 0
+
+
+def cmd_solvers(args) -> int:
+    from evrp_eps.solvers import SOLVERS
+    from evrp_eps.solvers.base import ALIASES
+
+    names = {n: (f"{n}[:{s.option.upper()}]" if s.option else n) for n, s in SOLVERS.items()}
+    width = max(len(v) for v in names.values())
+    for n, spec in SOLVERS.items():
+        aliases = sorted(a for a, target in ALIASES.items() if target == n)
+        extra = f"  (aliases: {', '.join(aliases)})" if aliases else ""
+        print(f"{names[n]:<{width}}  {spec.description}{extra}")
+    return 0
+
+
+def cmd_presets(args) -> int:
+    from evrp_eps.problem.generators import PRESET_PATTERNS, PRESETS, parse_preset
+
+    print(f"{'preset':<16} {'layout':<10} {'n_ev':>4} {'n_bs':>4} {'n_cs':>4} {'T (h)':>5}")
+    for name in PRESETS:
+        p = parse_preset(name)
+        print(f"{p.name:<16} {p.layout:<10} {p.n_ev:>4} {p.n_bs:>4} {p.n_cs:>4} {p.horizon_h:>5g}")
+    print(f"patterns (any N, T >= 1): {', '.join(PRESET_PATTERNS)}")
+    return 0
+
+
+# ----------------------------------------------------------------------- main
+def _one_line(exc: BaseException) -> str:
+    if isinstance(exc, OSError) and exc.filename is not None and exc.strerror:
+        msg = f"{exc.strerror}: {exc.filename}"
+    else:
+        msg = str(exc) or type(exc).__name__
+    return " ".join(msg.split())
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so that Python's final flush does not fail again."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):  # no real file descriptor (tests)
+        pass
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line with ``argv`` (default ``sys.argv[1:]``); returns the exit status."""
+    from evrp_eps.problem.data import InvalidInstanceError
+    from evrp_eps.simulation import RolloutError
+
+    try:
+        args = build_parser().parse_args(argv)
+        return int(args.run(args) or 0)
+    except SystemExit as exc:  # --help, --version
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+    except BrokenPipeError:  # e.g. 'evrp-eps presets | head': stop quietly
+        _silence_stdout()
+        return EXIT_BROKEN_PIPE
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except (CliError, InvalidInstanceError, ValueError, OSError, RolloutError) as exc:
+        print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+if __name__ == "__main__":
+    sys.exit(main())

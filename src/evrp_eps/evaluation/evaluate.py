@@ -1,0 +1,208 @@
+"""Run solvers over a dataset and tabulate SPEC §4 metrics as in the paper's Table 3.
+
+>>> from evrp_eps.problem.generators import generate
+>>> table = evaluate(generate("syn-ev6", 3), ["noop", "greedy", "random:50"], progress=False)
+>>> print(table.to_markdown())                                      # doctest: +SKIP
+| solver | dist | down | obj | time |
+|:--|--:|--:|--:|--:|
+| w/o EVs | 0 | 20.6 | 41.2 | 0.3ms |
+...
+"""
+
+from __future__ import annotations
+
+import csv
+import inspect
+import os
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from evrp_eps.evaluation.datasets import apply_overrides
+from evrp_eps.evaluation.metrics import (InstanceMetrics, SolverSummary, format_duration,
+                                         format_km, format_sig, summarize)
+from evrp_eps.problem.data import ProblemData
+from evrp_eps.solvers import parse_solver, solve_many
+
+PathLike = str | os.PathLike
+
+SUMMARY_FIELDS = ("solver", "label", "instances", "dist_km", "down", "obj", "time_s")
+"""Columns of :meth:`EvaluationTable.to_csv`."""
+INSTANCE_FIELDS = ("solver", "index", "instance", "dist_km", "down", "obj", "time_s")
+"""Columns of :meth:`EvaluationTable.per_instance_csv`."""
+
+
+@dataclass
+class EvaluationTable:
+    """Per-solver means (one :class:`SolverSummary` per solver, in the order
+    asked for) and the per-instance metrics behind them."""
+
+    rows: list[SolverSummary]
+    per_instance: list[InstanceMetrics]
+    dataset: str = ""
+    n_instances: int = 0
+    seed: int = 0
+    horizon_h: float | None = None
+    """T (h) of the instances; None if they differ."""
+    chargers: int | None = None
+    """The charger override applied to every CS, if any."""
+    meta: dict = field(default_factory=dict)
+
+    # --------------------------------------------------------------- access
+    def row(self, solver: str) -> SolverSummary:
+        """The row of a solver by label (``'random:50'``, ``'noop'``, ``'w/o EVs'``)."""
+        for r in self.rows:
+            if solver in (r.solver, r.label):
+                return r
+        names = ", ".join(r.solver for r in self.rows)
+        raise KeyError(f"no row for solver {solver!r}; rows: {names}")
+
+    def instances_of(self, solver: str) -> list[InstanceMetrics]:
+        """Per-instance metrics of one solver, in dataset order."""
+        name = self.row(solver).solver
+        return [m for m in self.per_instance if m.solver == name]
+
+    # ------------------------------------------------------------ rendering
+    def caption(self) -> str:
+        """One line: dataset, instance count, T, chargers, seed."""
+        horizon = "T varies" if self.horizon_h is None else f"T = {self.horizon_h:g} h"
+        parts = [f"{self.n_instances} instance{'s' if self.n_instances != 1 else ''}", horizon]
+        if self.chargers is not None:
+            parts.append(f"{self.chargers} charger{'s' if self.chargers != 1 else ''} per CS")
+        parts.append(f"seed {self.seed}")
+        return f"{self.dataset or 'dataset'}: {', '.join(parts)}"
+
+    def to_markdown(self) -> str:
+        """The table as Markdown: solver | dist | down | obj | time (paper's formats:
+        dist whole km per EV, down and obj 3 significant digits, total time)."""
+        lines = ["| solver | dist | down | obj | time |", "|:--|--:|--:|--:|--:|"]
+        for r in self.rows:
+            lines.append(f"| {r.label} | {format_km(r.dist_km)} | {format_sig(r.down)} | "
+                         f"{format_sig(r.obj)} | {format_duration(r.time_s)} |")
+        return "\n".join(lines) + "\n"
+
+    def to_dict(self) -> dict:
+        """JSON-ready: settings, one dict per solver row and per instance x solver."""
+        return {
+            "dataset": self.dataset, "n_instances": self.n_instances, "seed": self.seed,
+            "horizon_h": self.horizon_h, "chargers": self.chargers, "meta": dict(self.meta),
+            "solvers": [r.to_dict() for r in self.rows],
+            "instances": [m.to_dict() for m in self.per_instance],
+        }
+
+    def to_csv(self, path: PathLike) -> Path:
+        """One row per solver (columns :data:`SUMMARY_FIELDS`, floats at full precision)."""
+        return _write_csv(path, SUMMARY_FIELDS, [r.to_dict() for r in self.rows])
+
+    def per_instance_csv(self, path: PathLike) -> Path:
+        """One row per instance x solver (columns :data:`INSTANCE_FIELDS`)."""
+        return _write_csv(path, INSTANCE_FIELDS, [m.to_dict() for m in self.per_instance])
+
+
+def _write_csv(path: PathLike, fields: Sequence[str], rows: list[dict]) -> Path:
+    path = Path(path)
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(fields), extrasaction="ignore")
+        writer.writeheader()
+        for row in rows:  # str(float) is repr: shortest text that reads back exactly
+            writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
+    return path
+
+
+def read_csv(path: PathLike) -> list[SolverSummary]:
+    """Rows written by :meth:`EvaluationTable.to_csv`."""
+    with open(path, newline="", encoding="utf-8") as fh:
+        return [SolverSummary(solver=r["solver"], instances=int(r["instances"]),
+                              dist_km=float(r["dist_km"]), down=float(r["down"]),
+                              obj=float(r["obj"]), time_s=float(r["time_s"]))
+                for r in csv.DictReader(fh)]
+
+
+def read_per_instance_csv(path: PathLike) -> list[InstanceMetrics]:
+    """Rows written by :meth:`EvaluationTable.per_instance_csv`."""
+    with open(path, newline="", encoding="utf-8") as fh:
+        return [InstanceMetrics(solver=r["solver"], index=int(r["index"]), instance=r["instance"],
+                                dist_km=float(r["dist_km"]), down=float(r["down"]),
+                                obj=float(r["obj"]), time_s=float(r["time_s"]))
+                for r in csv.DictReader(fh)]
+
+
+def _canonical(text: str) -> tuple[str, dict, str]:
+    spec, options = parse_solver(text)  # ValueError for unknown solvers / bad options
+    key = spec.name + "".join(f":{v}" for v in options.values())
+    return spec, options, key
+
+
+def warm_up(data: ProblemData) -> None:
+    """Load (or compile) the simulator kernels, so that the first solver timed
+    is not charged for it: runs noop, greedy and random:1 on one instance."""
+    for solver in ("noop", "greedy", "random:1"):
+        solve_many([data], solver)
+
+
+def evaluate(instances: Sequence[ProblemData], solvers: Sequence[str], seed: int = 0,
+             progress: bool = True, chargers: int | None = None,
+             horizon_h: float | None = None, dataset: str = "",
+             warmup: bool = True) -> EvaluationTable:
+    """Run every solver on every instance and tabulate the SPEC §4 metrics.
+
+    ``solvers`` are solver strings as :func:`evrp_eps.solvers.parse_solver`
+    reads them (``'greedy'``, ``'random:12800'``, ...); all are checked before
+    anything runs. ``seed`` goes to every solver. ``chargers`` gives every CS
+    that many chargers, ``horizon_h`` sets T (h), on copies of the instances.
+    ``progress`` is passed to solvers that take it (``random`` shows a bar).
+    Same-sized instances are solved as one batch (instances of other sizes in
+    further batches); a row's ``time_s`` is the total wall-clock time of its
+    solver over the dataset, after a :func:`warm_up` (unless ``warmup`` is false).
+    """
+    instances = list(instances)
+    if not instances:
+        raise ValueError("no instance to evaluate")
+    solvers = [str(s) for s in solvers]
+    if not solvers:
+        raise ValueError("no solver to evaluate")
+    parsed, seen = [], {}
+    for text in solvers:
+        spec, options, key = _canonical(text)
+        if key in seen:
+            raise ValueError(f"solver {text!r} is listed twice (also as {seen[key]!r})")
+        seen[key] = text
+        parsed.append((text, spec))
+    instances = apply_overrides(instances, horizon_h=horizon_h, chargers=chargers)
+
+    groups: dict[tuple[int, int, int], list[int]] = {}
+    for i, d in enumerate(instances):
+        groups.setdefault((d.n_bs, d.n_cs, d.n_ev), []).append(i)
+
+    if warmup:
+        warm_up(instances[0])
+    rows, per_instance = [], []
+    for text, spec in parsed:
+        extra = {"progress": progress} if "progress" in inspect.signature(
+            spec.solve_batch).parameters else {}
+        solutions = [None] * len(instances)
+        start = time.perf_counter()
+        for idx in groups.values():
+            for i, sol in zip(idx, solve_many([instances[i] for i in idx], text, seed, **extra)):
+                solutions[i] = sol
+        elapsed = time.perf_counter() - start
+        label = solutions[0].solver
+        mine = [InstanceMetrics(solver=label, index=i, instance=d.name,
+                                dist_km=s.metrics.dist_km, down=s.metrics.down,
+                                obj=s.metrics.obj, time_s=s.time_s)
+                for i, (d, s) in enumerate(zip(instances, solutions))]
+        per_instance += mine
+        rows.append(summarize(label, mine, elapsed))
+
+    horizons = {d.horizon_h for d in instances}
+    return EvaluationTable(rows=rows, per_instance=per_instance, dataset=dataset,
+                           n_instances=len(instances), seed=seed,
+                           horizon_h=horizons.pop() if len(horizons) == 1 else None,
+                           chargers=chargers)
+
+
+__all__ = [
+    "EvaluationTable", "INSTANCE_FIELDS", "SUMMARY_FIELDS", "evaluate", "read_csv",
+    "read_per_instance_csv", "warm_up",
+]

@@ -1,0 +1,199 @@
+"""The evrp-eps command line, run in-process through main(argv)."""
+
+from __future__ import annotations
+
+import json
+
+from evrp_eps import __version__
+import evrp_eps.cli.main as cli
+from evrp_eps.cli.main import main
+from evrp_eps.data import example_path
+from evrp_eps.problem.generators import generate
+from evrp_eps.problem.io import load_batch, load_json, save_json
+from evrp_eps.simulation import RolloutError
+from evrp_eps.solvers import solve
+
+
+def run(capsys, *argv: str) -> tuple[int, str, str]:
+    rc = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def fails(capsys, *argv: str, fragments=()) -> str:
+    """Assert the command exits 2 with exactly one line 'evrp-eps: error: ...'."""
+    rc, out, err = run(capsys, *argv)
+    assert rc == 2, (out, err)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("evrp-eps: error: ")
+    assert "Traceback" not in err
+    for frag in fragments:
+        assert frag in lines[0], (frag, lines[0])
+    return lines[0]
+
+
+# ------------------------------------------------------------------ generate
+def test_generate_json_round_trip(capsys, tmp_path, assert_same):
+    out = tmp_path / "one.json"
+    rc, text, _ = run(capsys, "generate", "syn-ev6", "--seed", "3", "-o", out)
+    assert rc == 0 and "wrote 1 instance of syn-ev6" in text
+    assert_same(load_json(out), generate("syn-ev6", 1, seed=3)[0])
+
+
+def test_generate_dir_round_trip(capsys, tmp_path, assert_same):
+    out = tmp_path / "insts"
+    rc, text, _ = run(capsys, "generate", "syn-ev6", "-n", "3", "--horizon", "24",
+                      "--chargers", "2", "-o", out)
+    assert rc == 0 and "wrote 3 instances" in text
+    files = sorted(p.name for p in out.iterdir())
+    assert files == ["syn-ev6-0000.json", "syn-ev6-0001.json", "syn-ev6-0002.json"]
+    expected = generate("syn-ev6", 3, seed=0, horizon_h=24, chargers=2)
+    for name, data in zip(files, expected):
+        assert_same(load_json(out / name), data)
+
+
+def test_generate_npz_round_trip(capsys, tmp_path, assert_same):
+    out = tmp_path / "b.npz"
+    rc, _, _ = run(capsys, "generate", "syn-ev12s", "-n", "4", "--seed", "9", "-o", out)
+    assert rc == 0
+    for a, b in zip(load_batch(out), generate("syn-ev12s", 4, seed=9), strict=True):
+        assert_same(a, b)
+
+
+def test_generate_errors(capsys, tmp_path):
+    fails(capsys, "generate", "syn-ev6", "-n", "3", "-o", tmp_path / "x.json",
+          fragments=["x.json", "3 instances"])
+    assert not (tmp_path / "x.json").exists()
+    fails(capsys, "generate", "nope", "-o", tmp_path / "x.json",
+          fragments=["unknown preset 'nope'"])
+    fails(capsys, "generate", "syn-ev6", "-n", "0", "-o", tmp_path / "d", fragments=["-n", "0"])
+    fails(capsys, "generate", "syn-ev6", "--chargers", "0", "-o", tmp_path / "d",
+          fragments=["'chargers' = 0"])
+
+
+# --------------------------------------------------------------------- solve
+def test_solve_example_prints_and_writes_json(capsys, tmp_path):
+    out = tmp_path / "sol.json"
+    rc, text, _ = run(capsys, "solve", "example", "--solver", "greedy", "-o", out)
+    assert rc == 0
+    expected = solve(load_json(example_path()), "greedy")
+    assert "syn-ev6/seed0/0" in text and "50 BS, 12 CS, 6 EV" in text
+    assert f"obj       {expected.metrics.obj:.4g}" in text
+    assert sum(line.startswith("  ev") for line in text.splitlines()) == 6
+    saved = json.loads(out.read_text())
+    assert saved["metrics"] == expected.metrics.to_dict()
+    assert saved["plan_nodes"] == expected.plan and saved["solver"] == "greedy"
+
+
+def test_solve_overrides_and_random(capsys, tmp_path):
+    data = generate("syn-ev6", 1, seed=2)[0]
+    path = tmp_path / "i.json"
+    save_json(data, path)
+    rc, text, _ = run(capsys, "solve", path, "--solver", "random:30", "--seed", "4",
+                      "--horizon", "24", "--chargers", "2")
+    assert rc == 0
+    expected = solve(data.with_horizon(24).with_chargers(2), "random:30", seed=4)
+    assert f"{expected.metrics.obj:.4g}" in text and "T = 24 h" in text and "random:30" in text
+
+
+def test_solve_errors(capsys, tmp_path):
+    d = json.loads(example_path().read_text())
+    d["base_stations"][2]["capacity_kwh"] = -3.0
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(d))
+    fails(capsys, "solve", bad,
+          fragments=["bad.json", "base_stations[2]", "'capacity_kwh'", "-3.0"])
+    fails(capsys, "solve", "example", "--solver", "nope", fragments=["unknown solver 'nope'"])
+    fails(capsys, "solve", "example", "--solver", "random:abc",
+          fragments=["'random:abc'", "samples"])
+    fails(capsys, "solve", tmp_path / "missing.json", fragments=["missing.json"])
+    fails(capsys, "solve", "example", "--horizon", "-1", fragments=["'horizon_h' = -1.0"])
+    fails(capsys, "solve", "example", "--chargers", "x", fragments=["--chargers", "'x'"])
+    fails(capsys, "solve", "example", "--solver", "random:0", fragments=["samples = 0"])
+    not_json = tmp_path / "t.json"
+    not_json.write_text("{")
+    fails(capsys, "solve", not_json, fragments=["t.json", "not valid JSON"])
+
+
+def test_rollout_error_is_one_line(capsys, monkeypatch):
+    def broken(*a, **k):
+        raise RolloutError("episode 0 reached the step cap of 10 decisions")
+
+    monkeypatch.setattr("evrp_eps.solvers.solve", broken)
+    fails(capsys, "solve", "example", fragments=["step cap"])
+
+
+def test_keyboard_interrupt_exits_130(capsys, monkeypatch):
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "cmd_solvers", interrupted)
+    rc, _, err = run(capsys, "solvers")
+    assert rc == 130 and err.strip() == "evrp-eps: interrupted"
+
+
+# ------------------------------------------------------------------ evaluate
+def test_evaluate_generated_prints_table(capsys, tmp_path):
+    md, summary, per = tmp_path / "t.md", tmp_path / "t.csv", tmp_path / "p.csv"
+    rc, text, _ = run(capsys, "evaluate", "syn-ev6:3", "--solvers", "noop", "greedy", "random:50",
+                      "--no-progress", "--markdown", md, "--csv", summary, "--per-instance", per)
+    assert rc == 0
+    lines = text.splitlines()
+    assert lines[0] == "syn-ev6:3: 3 instances, T = 12 h, seed 0"
+    assert "| solver | dist | down | obj | time |" in lines
+    rows = [line for line in lines if line.startswith("| ") and "solver" not in line]
+    assert [r.split("|")[1].strip() for r in rows] == ["w/o EVs", "greedy", "random:50"]
+    assert md.read_text() == text
+    assert len(summary.read_text().splitlines()) == 1 + 3
+    assert len(per.read_text().splitlines()) == 1 + 3 * 3
+
+
+def test_evaluate_files(capsys, tmp_path):
+    assert run(capsys, "generate", "syn-ev6", "-n", "2", "-o", tmp_path / "d")[0] == 0
+    assert run(capsys, "generate", "syn-ev6", "-n", "2", "-o", tmp_path / "b.npz")[0] == 0
+    outs = []
+    for spec in (tmp_path / "d", tmp_path / "b.npz"):
+        rc, text, _ = run(capsys, "evaluate", spec, "--solvers", "greedy", "--chargers", "2")
+        assert rc == 0 and "2 instances" in text and "2 chargers per CS" in text
+        outs.append([line for line in text.splitlines() if line.startswith("| greedy")][0])
+    assert outs[0].split("|")[2:4] == outs[1].split("|")[2:4]  # same data, same dist/down
+    rc, text, _ = run(capsys, "evaluate", "example", "--solvers", "greedy")
+    assert rc == 0 and "1 instance," in text
+
+
+def test_evaluate_errors(capsys, tmp_path):
+    fails(capsys, "evaluate", "syn-ev6:2", "--solvers", "greedy", "random:abc",
+          fragments=["'random:abc'"])
+    fails(capsys, "evaluate", "syn-ev6:2", "--solvers", "bogus", fragments=["'bogus'"])
+    fails(capsys, "evaluate", "syn-ev6:abc", fragments=["N = 'abc'"])
+    fails(capsys, "evaluate", "nope:3", fragments=["unknown preset 'nope'"])
+    fails(capsys, "evaluate", tmp_path / "missing.npz", fragments=["missing.npz"])
+    fails(capsys, "evaluate", "syn-ev6", fragments=["syn-ev6:N"])
+    fails(capsys, "evaluate", tmp_path, fragments=["no .json instance"])
+    fails(capsys, "evaluate", "syn-ev6:2", "--solvers", "greedy", "greed", fragments=["twice"])
+    fails(capsys, "evaluate", "syn-ev6:2", "--chargers", "0", fragments=["'chargers' = 0"])
+
+
+# --------------------------------------------------------------- listings etc.
+def test_solvers_presets_version(capsys):
+    rc, text, _ = run(capsys, "solvers")
+    assert rc == 0
+    assert [line.split()[0] for line in text.splitlines()] == ["noop", "greedy", "random[:SAMPLES]"]
+    rc, text, _ = run(capsys, "presets")
+    assert rc == 0 and "syn-ev12" in text and "real-like-ev6" in text and "syn-th-<T>" in text
+    rc, text, _ = run(capsys, "--version")
+    assert rc == 0 and text.strip() == f"evrp-eps {__version__}"
+    rc, text, _ = run(capsys, "--help")
+    assert rc == 0 and "evaluate" in text
+    fails(capsys, fragments=["COMMAND"])
+    fails(capsys, "frobnicate", fragments=["frobnicate"])
+
+
+def test_python_dash_m(tmp_path):
+    import subprocess
+    import sys
+
+    p = subprocess.run([sys.executable, "-m", "evrp_eps", "--version"], capture_output=True,
+                       text=True, check=False)
+    assert p.returncode == 0 and p.stdout.strip() == f"evrp-eps {__version__}"

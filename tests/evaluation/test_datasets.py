@@ -1,0 +1,104 @@
+"""Dataset specs, generated datasets, writing them, and solution reports."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from evrp_eps.data import example_path
+from evrp_eps.evaluation import (apply_overrides, format_solution, generate_dataset,
+                                 load_dataset, load_instance, output_kind, parse_generated,
+                                 solution_json, write_dataset)
+from evrp_eps.evaluation.report import ev_distances_km, route_tokens
+from evrp_eps.problem.generators import generate
+from evrp_eps.problem.io import load_json
+from evrp_eps.solvers import solve
+
+
+def test_parse_generated():
+    assert parse_generated("syn-ev12:100:7") == ("syn-ev12", 100, 7)
+    assert parse_generated("SYN-EV6:3") == ("syn-ev6", 3, 0)
+    assert parse_generated("data/x.json") is None
+    for bad, frag in [("syn-ev6:0", "N = '0'"), ("syn-ev6:x", "N = 'x'"),
+                      ("syn-ev6:3:-1", "SEED = '-1'"), ("nope:3", "unknown preset 'nope'"),
+                      ("syn-ev6:1:2:3", "PRESET:N[:SEED]")]:
+        with pytest.raises(ValueError, match=frag.replace("[", r"\[").replace("]", r"\]")):
+            parse_generated(bad)
+
+
+def test_generate_dataset_matches_generate():
+    a = generate_dataset("syn-ev6", 2, seed=5, horizon_h=24, chargers=2)
+    b = generate("syn-ev6", 2, seed=5, horizon_h=24, chargers=2)
+    assert [d.name for d in a] == [d.name for d in b]
+    assert all(d.horizon_h == 24 and d.cs_chargers.min() == 2 for d in a)
+    with pytest.raises(ValueError, match="n = 0"):
+        generate_dataset("syn-ev6", 0)
+
+
+@pytest.mark.parametrize("out, kind", [("a.json", "json"), ("a.npz", "npz"), ("d", "dir")])
+def test_write_and_load_round_trip(tmp_path, assert_same, out, kind):
+    n = 1 if kind == "json" else 3
+    data = generate("syn-ev6", n, seed=1)
+    assert output_kind(tmp_path / out, n) == kind
+    paths = write_dataset(data, tmp_path / out, "syn-ev6")
+    if kind == "dir":
+        assert [p.name for p in paths] == ["syn-ev6-0000.json", "syn-ev6-0001.json",
+                                           "syn-ev6-0002.json"]
+    back = load_dataset(tmp_path / out)
+    assert len(back) == n
+    for x, y in zip(data, back):
+        assert_same(x, y)
+
+
+def test_output_kind_rejects(tmp_path):
+    with pytest.raises(ValueError, match="one .json file but there are 2"):
+        output_kind(tmp_path / "a.json", 2)
+    (tmp_path / "f").write_text("x")
+    with pytest.raises(ValueError, match="is a file"):
+        output_kind(tmp_path / "f", 2)
+
+
+def test_load_dataset_specs(tmp_path, assert_same):
+    assert_same(load_dataset("example")[0], load_json(example_path()))
+    assert [d.name for d in load_dataset("syn-ev6:2:3")] == ["syn-ev6/seed3/0", "syn-ev6/seed3/1"]
+    with pytest.raises(FileNotFoundError, match="missing.npz"):
+        load_dataset(tmp_path / "missing.npz")
+    with pytest.raises(FileNotFoundError, match="syn-ev6:N"):
+        load_dataset("syn-ev6")
+    with pytest.raises(FileNotFoundError, match="no .json instance"):
+        load_dataset(tmp_path)
+    with pytest.raises(ValueError, match="not a batch"):
+        load_instance(tmp_path / "x.npz")
+    with pytest.raises(FileNotFoundError):
+        load_instance(tmp_path / "x.json")
+
+
+def test_apply_overrides():
+    d = generate("syn-ev6", 1)[0]
+    (e,) = apply_overrides([d], horizon_h=36, chargers=4)
+    assert e.horizon_h == 36 and e.cs_chargers.tolist() == [4] * d.n_cs
+    assert apply_overrides([d])[0] is d
+
+
+def test_report_and_solution_json():
+    data = load_json(example_path())
+    sol = solve(data, "greedy")
+    km = ev_distances_km(sol)
+    assert sum(km) / data.n_ev == pytest.approx(sol.metrics.dist_km, rel=1e-12)
+    tokens = route_tokens(sol, 0)
+    assert tokens[0] == data.cs_ids[data.ev_start_cs[0]]
+    text = format_solution(sol)
+    assert data.name in text and "greedy" in text and f"{sol.metrics.obj:.4g}" in text
+    assert len(text.splitlines()) == 7 + data.n_ev
+
+    def no_constants(name):
+        raise AssertionError(f"{name} in solution JSON")
+
+    d = json.loads(solution_json(sol), parse_constant=no_constants)
+    assert d["metrics"] == sol.metrics.to_dict()
+    assert d["plan_nodes"] == sol.plan
+
+    noop = solve(data, "noop")
+    start = data.cs_ids[data.ev_start_cs[0]]
+    assert route_tokens(noop, 0) == [f"{start} (x{len(noop.plan[0]) + 1})"]

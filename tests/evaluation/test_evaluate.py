@@ -1,0 +1,146 @@
+"""evaluate(): per-solver means, overrides, Markdown / CSV / dict output (SPEC §4, §7)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from evrp_eps.evaluation import (EvaluationTable, evaluate, format_duration, format_km,
+                                 format_sig, read_csv, read_per_instance_csv)
+from evrp_eps.evaluation.evaluate import INSTANCE_FIELDS, SUMMARY_FIELDS
+from evrp_eps.problem.generators import generate
+from evrp_eps.solvers import solve
+
+SOLVERS = ["noop", "greedy", "random:20"]
+
+
+@pytest.fixture(scope="module")
+def instances():
+    return generate("syn-ev6", 3, seed=4)
+
+
+@pytest.fixture(scope="module")
+def table(instances) -> EvaluationTable:
+    return evaluate(instances, SOLVERS, seed=1, progress=False, dataset="syn-ev6:3:4")
+
+
+def test_rows_in_order_with_sizes(table, instances):
+    assert [r.solver for r in table.rows] == ["noop", "greedy", "random:20"]
+    assert [r.label for r in table.rows] == ["w/o EVs", "greedy", "random:20"]
+    assert table.n_instances == 3 and table.seed == 1 and table.horizon_h == 12.0
+    assert all(r.instances == 3 for r in table.rows)
+    assert len(table.per_instance) == 3 * len(SOLVERS)
+    for r in table.rows:
+        rows = table.instances_of(r.solver)
+        assert [m.index for m in rows] == [0, 1, 2]
+        assert [m.instance for m in rows] == [d.name for d in instances]
+
+
+def test_means_equal_per_instance_means(table):
+    for r in table.rows:
+        rows = table.instances_of(r.solver)
+        for key in ("dist_km", "down", "obj"):
+            assert getattr(r, key) == pytest.approx(np.mean([getattr(m, key) for m in rows]),
+                                                    rel=1e-12, abs=1e-12)
+        assert r.time_s > 0
+    assert table.row("noop").dist_km == 0.0
+    assert table.row("w/o EVs") is table.row("noop")
+
+
+def test_per_instance_metrics_equal_solve(table, instances):
+    for solver in SOLVERS:
+        for m, data in zip(table.instances_of(solver), instances):
+            assert m.obj == solve(data, solver, seed=1).metrics.obj
+    # obj = dist / L + alpha * down / n_bs holds for the means too (it is linear)
+    for r in table.rows:
+        assert r.obj == pytest.approx(r.dist_km / 100 + 100 * r.down / 50, rel=1e-12)
+
+
+def test_chargers_override_applied(instances):
+    t = evaluate(instances, ["greedy"], progress=False, chargers=3, warmup=False)
+    assert t.chargers == 3
+    for m, data in zip(t.instances_of("greedy"), instances):
+        assert m.obj == solve(data.with_chargers(3), "greedy").metrics.obj
+    assert all(int(d.cs_chargers.max()) == 1 for d in instances)  # inputs left alone
+    assert "3 chargers per CS" in t.caption()
+
+
+def test_horizon_override_applied(instances):
+    t = evaluate(instances[:1], ["greedy"], progress=False, horizon_h=24, warmup=False)
+    assert t.horizon_h == 24
+    assert t.per_instance[0].obj == solve(instances[0].with_horizon(24), "greedy").metrics.obj
+
+
+def test_mixed_sizes_are_batched_per_size_in_order():
+    data = [*generate("syn-ev6", 1, seed=2), *generate("syn-ev12s", 1, seed=2),
+            *generate("syn-ev6", 1, seed=3)]
+    t = evaluate(data, ["greedy"], progress=False, warmup=False)
+    assert [m.instance for m in t.per_instance] == [d.name for d in data]
+    assert [m.obj for m in t.per_instance] == [solve(d, "greedy").metrics.obj for d in data]
+    assert t.horizon_h == 12.0
+
+
+def test_bad_solvers_fail_before_running(instances):
+    with pytest.raises(ValueError, match="unknown solver 'nope'"):
+        evaluate(instances, ["greedy", "nope"], progress=False)
+    with pytest.raises(ValueError, match="samples must be an integer"):
+        evaluate(instances, ["random:abc"], progress=False)
+    with pytest.raises(ValueError, match="listed twice"):
+        evaluate(instances, ["greedy", "greed"], progress=False)
+    with pytest.raises(ValueError, match="no instance"):
+        evaluate([], ["greedy"])
+    with pytest.raises(ValueError, match="no solver"):
+        evaluate(instances, [])
+
+
+def test_markdown(table):
+    lines = table.to_markdown().splitlines()
+    assert lines[0] == "| solver | dist | down | obj | time |"
+    assert lines[1].startswith("|:--|")
+    body = lines[2:]
+    assert len(body) == len(SOLVERS)
+    for line, r in zip(body, table.rows):
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        assert cells == [r.label, format_km(r.dist_km), format_sig(r.down), format_sig(r.obj),
+                         format_duration(r.time_s)]
+    assert body[0].startswith("| w/o EVs | 0 |")
+
+
+def test_csv_round_trip(table, tmp_path):
+    path = table.to_csv(tmp_path / "t.csv")
+    assert path.read_text().splitlines()[0] == ",".join(SUMMARY_FIELDS)
+    assert read_csv(path) == table.rows  # full precision
+    path = table.per_instance_csv(tmp_path / "p.csv")
+    assert path.read_text().splitlines()[0] == ",".join(INSTANCE_FIELDS)
+    assert read_per_instance_csv(path) == table.per_instance
+
+
+def test_to_dict_is_json(table):
+    d = json.loads(json.dumps(table.to_dict(), allow_nan=False))
+    assert d["dataset"] == "syn-ev6:3:4" and d["n_instances"] == 3
+    assert [s["label"] for s in d["solvers"]] == ["w/o EVs", "greedy", "random:20"]
+    assert d["solvers"][1]["obj"] == table.rows[1].obj
+    assert len(d["instances"]) == 9
+
+
+@pytest.mark.parametrize("seconds, text", [
+    (0.0004, "0.4ms"), (0.012, "12ms"), (0.83, "0.8s"), (9.96, "10s"), (51.2, "51s"),
+    (59.7, "1m 0s"), (72, "1m 12s"), (905, "15m 5s"), (3725, "1h 02m"),
+])
+def test_format_duration(seconds, text):
+    assert format_duration(seconds) == text
+
+
+@pytest.mark.parametrize("x, text", [
+    (6.6327, "6.63"), (20.0, "20.0"), (17.66, "17.7"), (9.996, "10.0"), (1234.5, "1234"),
+    (0.001234, "0.00123"), (0.0, "0"), (99.96, "100"), (math.inf, "inf"),
+])
+def test_format_sig(x, text):
+    assert format_sig(x) == text
+
+
+def test_format_km():
+    assert format_km(164.37) == "164" and format_km(0.0) == "0" and format_km(78.5001) == "79"
