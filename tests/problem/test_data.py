@@ -11,16 +11,7 @@ import pytest
 from evrp_eps.problem import Builder, InvalidInstanceError, Params, ProblemData
 from evrp_eps.problem.io import from_dict, to_dict
 
-
-def rejects(fn, *fragments: str) -> str:
-    """Run fn, expect InvalidInstanceError, check a one-line message with all fragments."""
-    with pytest.raises(InvalidInstanceError) as info:
-        fn()
-    msg = str(info.value)
-    assert "\n" not in msg
-    for frag in fragments:
-        assert frag in msg, f"{frag!r} not in {msg!r}"
-    return msg
+from helpers import rejects
 
 
 # ------------------------------------------------------------- rejected cases

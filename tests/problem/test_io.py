@@ -17,15 +17,7 @@ from evrp_eps.problem.io import (
     load_json, loads, save_batch, save_json, to_dict,
 )
 
-
-def rejects(fn, *fragments: str) -> str:
-    with pytest.raises(InvalidInstanceError) as info:
-        fn()
-    msg = str(info.value)
-    assert "\n" not in msg
-    for frag in fragments:
-        assert frag in msg, f"{frag!r} not in {msg!r}"
-    return msg
+from helpers import rejects
 
 
 def latlon_instance():
