@@ -136,7 +136,8 @@ def rollout(instances, policy: int, episode_instance=None, uniforms=None, plans=
     """
     from evrp_eps.simulation.simulator import BatchSimulator, metrics_all
 
-    sim = BatchSimulator(instances, episode_instance, record=record)
+    # run_rollouts resets every episode itself
+    sim = BatchSimulator(instances, episode_instance, record=record, reset=False)
     st, inst = sim.state, sim.inst
     n_ep, n_ev = sim.n_episodes, inst.ev_cap.shape[1]
     if uniforms is None:
@@ -144,7 +145,7 @@ def rollout(instances, policy: int, episode_instance=None, uniforms=None, plans=
     if policy == POLICY_RANDOM and uniforms.shape != (n_ep, sim.step_cap):
         raise ValueError(f"uniforms must have shape {(n_ep, sim.step_cap)}")
     longest = max((len(s) for p in plans for s in p), default=0) if plans else 0
-    plan = np.zeros((n_ep if plans else 0, n_ev, longest), dtype=np.int64)
+    plan = np.zeros((n_ep, n_ev, longest), dtype=np.int64)
     plan_len = np.zeros((n_ep, n_ev), dtype=np.int64)
     if plans:
         if len(plans) != n_ep:
@@ -155,8 +156,6 @@ def rollout(instances, policy: int, episode_instance=None, uniforms=None, plans=
             for k, seq in enumerate(p):
                 plan[e, k, : len(seq)] = seq
                 plan_len[e, k] = len(seq)
-    else:
-        plan = np.zeros((n_ep, n_ev, 0), dtype=np.int64)
     plan_pos = np.zeros((n_ep, n_ev), dtype=np.int64)
     status = np.zeros(n_ep, dtype=np.int64)
     run_rollouts(inst, st, policy, np.ascontiguousarray(uniforms, dtype=np.float64),

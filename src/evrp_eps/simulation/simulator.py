@@ -86,10 +86,14 @@ class BatchSimulator:
         ``np.repeat(np.arange(n), r)`` gives ``r`` replicas of each.
     record:
         Keep the visit records of every episode (for :meth:`record`).
+    reset:
+        Move every episode to its first decision now (callers that reset the
+        episodes themselves, like the compiled rollouts, pass False).
     """
 
     def __init__(self, instances: Sequence[ProblemData] | ProblemData,
-                 episode_instance: np.ndarray | None = None, record: bool = False):
+                 episode_instance: np.ndarray | None = None, record: bool = False,
+                 reset: bool = True):
         if isinstance(instances, ProblemData):
             instances = [instances]
         self.instances = list(instances)
@@ -99,7 +103,8 @@ class BatchSimulator:
         self.step_cap = max(step_cap(d) for d in self.instances)
         self.state = new_state(self.inst, episode_instance, self.step_cap if record else 0)
         self._mask = np.zeros((self.n_episodes, self.n_nodes), dtype=np.bool_)
-        self.reset()
+        if reset:
+            self.reset()
 
     # ------------------------------------------------------------- sizes
     @property
