@@ -1,4 +1,4 @@
-"""The ``evrp-eps`` command line: generate, solve, evaluate, solvers, presets.
+"""The ``evrp-eps`` command line: generate, solve, evaluate, train, solvers, presets.
 
 A thin layer over the library (:mod:`evrp_eps.evaluation`,
 :mod:`evrp_eps.problem`, :mod:`evrp_eps.solvers`): it parses options, calls
@@ -53,6 +53,66 @@ def _overrides(p: argparse.ArgumentParser) -> None:
                    help="give every charge station C chargers (default: the instance's)")
 
 
+def _policy_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--policy", metavar="CHECKPOINT.pt", default=None,
+                   help="policy checkpoint for the rl solver (default: the shipped policy)")
+    p.add_argument("--device", default="cpu", metavar="DEVICE",
+                   help="torch device for the rl solver: cpu, cuda or auto (default cpu)")
+
+
+def _float_list(text: str) -> tuple[float, ...]:
+    try:
+        return tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid list of numbers: {text!r}") from None
+
+
+def _train_parser(sub) -> None:
+    from evrp_eps.learning.train import TrainConfig
+
+    d = TrainConfig()
+    t = sub.add_parser(
+        "train", help="train the RL node selector (imitation warm start + REINFORCE)",
+        description="Train the node selector: imitation of the Saving rule, then REINFORCE "
+                    "with a baseline. Writes OUT/last.pt (resumable), OUT/best.pt (the policy "
+                    "of the best validation epoch) and OUT/log.csv after every epoch. Under "
+                    "torchrun it trains with DDP. See docs/rl.md.")
+    t.add_argument("-o", "--out", required=True, metavar="DIR", help="run directory")
+    t.add_argument("--resume", action="store_true",
+                   help="continue the run in DIR from its last.pt (same options; --epochs may grow)")
+    t.add_argument("--config", default=d.policy, choices=["fast", "paper"],
+                   help=f"policy configuration (default {d.policy})")
+    t.add_argument("--presets", default=",".join(d.presets), metavar="P1,P2",
+                   help=f"generator presets cycled over batches (default {','.join(d.presets)})")
+    t.add_argument("--horizons", type=_float_list, default=d.horizons_h, metavar="T1,T2",
+                   help="horizons in hours cycled over batches (default 12)")
+    t.add_argument("--dataset", default=None, metavar="DATASET",
+                   help="train on these instances instead of generating them")
+    t.add_argument("--epochs", type=_positive_int, default=d.epochs)
+    t.add_argument("--batches-per-epoch", type=_positive_int, default=d.batches_per_epoch)
+    t.add_argument("--batch-size", type=_positive_int, default=d.batch_size,
+                   help=f"instances per batch, all ranks together (default {d.batch_size})")
+    t.add_argument("--imitation-epochs", type=int, default=d.imitation_epochs,
+                   help=f"first epochs spent imitating the Saving rule (default {d.imitation_epochs})")
+    t.add_argument("--baseline", default=d.baseline, choices=["rollout", "shared"],
+                   help=f"REINFORCE baseline (default {d.baseline})")
+    t.add_argument("--samples-per-instance", type=_positive_int, default=d.samples_per_instance,
+                   help=f"sampled episodes per instance in REINFORCE (default {d.samples_per_instance})")
+    t.add_argument("--lr", type=float, default=d.lr, help=f"REINFORCE learning rate (default {d.lr})")
+    t.add_argument("--imitation-lr", type=float, default=d.imitation_lr,
+                   help=f"imitation learning rate (default {d.imitation_lr})")
+    t.add_argument("--grad-clip", type=float, default=d.grad_clip,
+                   help=f"gradient norm clip (default {d.grad_clip})")
+    t.add_argument("--seed", type=int, default=d.seed, help=f"training seed (default {d.seed})")
+    t.add_argument("--valid-size", type=_positive_int, default=d.valid_size,
+                   help=f"validation instances per preset (default {d.valid_size})")
+    t.add_argument("--device", default="auto", help="auto, cpu or cuda (default auto)")
+    t.add_argument("--threads", type=_positive_int, default=None,
+                   help="torch CPU threads (default: torch's choice)")
+    t.add_argument("--no-progress", action="store_true", help="no progress bars")
+    t.set_defaults(run=cmd_train)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog=PROG, description="EV routing for emergency power supply "
                      "(Kikuta et al. 2024): generate instances, solve, evaluate.")
@@ -80,6 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--solver", default="greedy", help=f"one of {_solver_help()} (default greedy)")
     s.add_argument("--seed", type=int, default=0, help="solver seed (default 0)")
     _overrides(s)
+    _policy_options(s)
     s.add_argument("-o", "--output", metavar="SOLUTION.json", default=None,
                    help="also write the solution (metrics, plan, timed actions) as JSON")
     s.set_defaults(run=cmd_solve)
@@ -94,6 +155,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"solvers to run, in order; {_solver_help()} (default: noop greedy)")
     e.add_argument("--seed", type=int, default=0, help="solver seed (default 0)")
     _overrides(e)
+    _policy_options(e)
     e.add_argument("--markdown", metavar="OUT.md", help="also write the table as Markdown")
     e.add_argument("--csv", metavar="OUT.csv", help="also write one row per solver as CSV")
     e.add_argument("--per-instance", metavar="OUT.csv",
@@ -101,6 +163,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--no-progress", action="store_true", help="no progress bars")
     e.set_defaults(run=cmd_evaluate)
 
+    _train_parser(sub)
     sv = sub.add_parser("solvers", help="list the registered solvers")
     sv.set_defaults(run=cmd_solvers)
     pr = sub.add_parser("presets", help="list the instance generator presets")
@@ -133,8 +196,9 @@ def cmd_solve(args) -> int:
 
     parse_solver(args.solver)  # fail before loading anything
     data = apply_overrides([load_instance(args.instance)], args.horizon, args.chargers)[0]
-    warm_up(data)  # so that the time shown is the solver's, not the kernels' loading
-    solution = solve(data, args.solver, args.seed)
+    options = _solver_options(args)
+    warm_up(data, [args.solver], options)  # time the solver, not the kernels' loading
+    solution = solve(data, args.solver, args.seed, **options)
     print(format_solution(solution))
     if args.output:
         print(f"wrote solution to {save_solution(solution, args.output)}")
@@ -153,7 +217,8 @@ def cmd_evaluate(args) -> int:
     progress = not args.no_progress
     instances = load_dataset(args.dataset, progress=progress)
     table = evaluate(instances, args.solvers, seed=args.seed, progress=progress,
-                     chargers=args.chargers, horizon_h=args.horizon, dataset=args.dataset)
+                     chargers=args.chargers, horizon_h=args.horizon, dataset=args.dataset,
+                     solver_options=_solver_options(args))
     text = f"{table.caption()}\n\n{table.to_markdown()}"
     print(text, end="")
     if args.markdown:
@@ -163,6 +228,41 @@ def cmd_evaluate(args) -> int:
         table.to_csv(args.csv)
     if args.per_instance:
         table.per_instance_csv(args.per_instance)
+    return 0
+
+
+def _solver_options(args) -> dict:
+    """Options for the rl solver; a bad --policy fails before anything runs."""
+    if args.policy is not None and not os.path.isfile(args.policy):
+        raise FileNotFoundError(f"no such policy checkpoint: {args.policy!r}")
+    return {"policy": args.policy, "device": args.device}
+
+
+def cmd_train(args) -> int:
+    from evrp_eps.learning.train import TrainConfig, train
+
+    if args.threads:
+        import torch
+        torch.set_num_threads(args.threads)
+    presets = tuple(p.strip() for p in args.presets.split(",") if p.strip())
+    from evrp_eps.problem.generators import parse_preset
+    for p in presets:
+        parse_preset(p)
+    config = TrainConfig(
+        presets=presets, horizons_h=args.horizons, dataset=args.dataset, epochs=args.epochs,
+        batches_per_epoch=args.batches_per_epoch, batch_size=args.batch_size,
+        imitation_epochs=args.imitation_epochs, baseline=args.baseline,
+        samples_per_instance=args.samples_per_instance, lr=args.lr,
+        imitation_lr=args.imitation_lr, grad_clip=args.grad_clip, seed=args.seed,
+        valid_size=args.valid_size, policy=args.config)
+    if not args.resume and os.path.exists(os.path.join(args.out, "last.pt")):
+        raise CliError(f"{args.out!r} already holds a run (last.pt); pass --resume to continue "
+                       "it or choose another --out")
+    result = train(config, args.out, device=args.device, resume=args.resume,
+                   progress=not args.no_progress, verbose=True)
+    if int(os.environ.get("RANK", "0")) == 0:
+        print(f"best epoch {result.best_epoch}: validation obj {result.best_valid_obj:.4f}; "
+              f"policy in {result.best_path}, log in {result.out_dir / 'log.csv'}")
     return 0
 
 

@@ -1,4 +1,4 @@
-"""Bundled example instances.
+"""Bundled example instances and the shipped RL policy.
 
 >>> from evrp_eps.data import example_path
 >>> from evrp_eps.problem.io import load_json
@@ -21,4 +21,17 @@ def example_path(name: str = "example-syn-ev6.json") -> pathlib.Path:
     return pathlib.Path(str(resources.files(__name__).joinpath(name)))
 
 
-__all__ = ["EXAMPLES", "example_path"]
+POLICY = "policy-fast.pt"
+"""File name of the shipped node-selector checkpoint (see docs/rl.md)."""
+
+
+def policy_path() -> pathlib.Path:
+    """Path of the shipped policy checkpoint that ``--solver rl`` loads by default."""
+    path = pathlib.Path(str(resources.files(__name__).joinpath(POLICY)))
+    if not path.is_file():
+        raise FileNotFoundError(f"the shipped policy {POLICY} is missing from {path.parent}; "
+                                "reinstall evrp-eps or pass a checkpoint with --policy")
+    return path
+
+
+__all__ = ["EXAMPLES", "POLICY", "example_path", "policy_path"]

@@ -134,17 +134,28 @@ def _canonical(text: str) -> tuple[str, dict, str]:
     return spec, options, key
 
 
-def warm_up(data: ProblemData) -> None:
+def warm_up(data: ProblemData, solvers: Sequence[str] = (), options: dict | None = None) -> None:
     """Load (or compile) the simulator kernels, so that the first solver timed
-    is not charged for it: runs noop, greedy and random:1 on one instance."""
+    is not charged for it: runs noop, greedy and random:1 on one instance,
+    plus the warm-up of any of ``solvers`` that defines one (rl loads its policy)."""
     for solver in ("noop", "greedy", "random:1"):
         solve_many([data], solver)
+    for text in solvers:
+        spec, _ = parse_solver(text)
+        if spec.warm_up is not None:
+            spec.warm_up(data, **_accepted(spec.warm_up, options or {}))
+
+
+def _accepted(fn, options: dict) -> dict:
+    """The entries of ``options`` that ``fn`` takes as keyword arguments."""
+    params = inspect.signature(fn).parameters
+    return {k: v for k, v in options.items() if k in params}
 
 
 def evaluate(instances: Sequence[ProblemData], solvers: Sequence[str], seed: int = 0,
              progress: bool = True, chargers: int | None = None,
              horizon_h: float | None = None, dataset: str = "",
-             warmup: bool = True) -> EvaluationTable:
+             warmup: bool = True, solver_options: dict | None = None) -> EvaluationTable:
     """Run every solver on every instance and tabulate the SPEC §4 metrics.
 
     ``solvers`` are solver strings as :func:`evrp_eps.solvers.parse_solver`
@@ -155,6 +166,7 @@ def evaluate(instances: Sequence[ProblemData], solvers: Sequence[str], seed: int
     Same-sized instances are solved as one batch (instances of other sizes in
     further batches); a row's ``time_s`` is the total wall-clock time of its
     solver over the dataset, after a :func:`warm_up` (unless ``warmup`` is false).
+    ``solver_options`` (e.g. ``{"policy": path}``) go to the solvers that take them.
     """
     instances = list(instances)
     if not instances:
@@ -176,11 +188,10 @@ def evaluate(instances: Sequence[ProblemData], solvers: Sequence[str], seed: int
         groups.setdefault((d.n_bs, d.n_cs, d.n_ev), []).append(i)
 
     if warmup:
-        warm_up(instances[0])
+        warm_up(instances[0], solvers, solver_options)
     rows, per_instance = [], []
     for text, spec in parsed:
-        extra = {"progress": progress} if "progress" in inspect.signature(
-            spec.solve_batch).parameters else {}
+        extra = _accepted(spec.solve_batch, {**(solver_options or {}), "progress": progress})
         solutions = [None] * len(instances)
         start = time.perf_counter()
         for idx in groups.values():

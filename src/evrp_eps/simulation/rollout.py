@@ -1,6 +1,6 @@
 """Compiled rollouts of rule-based node selectors over many episodes at once.
 
-The node-choice rules (wait, Greed, uniform random, a given plan) are small
+The node-choice rules (wait, Greed, Saving, uniform random, a given plan) are small
 compiled functions; the episode itself advances only through the simulator
 primitives of :mod:`evrp_eps.simulation.kernels`, so these rollouts obey
 exactly the same rules as the step-by-step :class:`BatchSimulator`.
@@ -13,7 +13,13 @@ from numba import njit, prange
 
 from evrp_eps.simulation import kernels as K
 
-POLICY_WAIT, POLICY_GREEDY, POLICY_RANDOM, POLICY_PLAN = 0, 1, 2, 3
+POLICY_WAIT, POLICY_GREEDY, POLICY_RANDOM, POLICY_PLAN, POLICY_SAVING = 0, 1, 2, 3, 4
+
+# Weights of the Saving rule (see choose_saving), tuned on 2 x 200 seed-7
+# Syn-ev6 / Syn-ev12 instances (not the seed-0 evaluation sets).
+SAVING_SLACK_H = 0.5
+SAVING_TRAVEL_PENALTY = 0.2
+SAVING_MIN_SCORE = 0.1
 
 # Rollout status per episode.
 STATUS_OK, STATUS_STEP_CAP, STATUS_BAD_PLAN = 0, 1, 2
@@ -63,6 +69,63 @@ def choose_greedy(inst, st, e, mask):
 
 
 @njit(cache=True)
+def estimate_bs_visit(inst, st, e, k, i):
+    """Downtime (BS-hours before T) that sending EV ``k`` to BS ``i`` now would
+    save, and the EV-hours the visit would take; a one-visit look-ahead.
+
+    It assumes nobody else visits ``i`` before T; the simulator, not this
+    estimate, decides what actually happens. Returns ``(saved_h, spent_h)``.
+    """
+    ii = st.inst[e]
+    t = st.t_now[e]
+    horizon = inst.prm[ii, K.P_T]
+    here = st.ev_node[e, k]
+    c = inst.bs_cons[ii, i]
+    b = K.bs_battery_at(inst, st, e, i, t)
+    d = inst.dist[ii, here, i]
+    t_arr = t + d / inst.prm[ii, K.P_V]
+    t_ws = t_arr + inst.prm[ii, K.P_TPRE_BS]
+    t_down = t + b / c  # when the BS goes down if nobody comes
+    down_without = max(0.0, horizon - t_down)
+    if t_ws >= horizon:
+        return 0.0, t_ws - t
+    b_ws = max(0.0, b - c * (t_ws - t))
+    e_arr = st.ev_e_end[e, k] - inst.ev_cons[ii, k] * d
+    limit = max(inst.prm[ii, K.P_MU] * inst.ev_cap[ii, k],
+                inst.ev_cons[ii, k] * inst.r_fast[ii, i])
+    rate = inst.ev_rate[ii, k]
+    tau = min((inst.prm[ii, K.P_GAMMA] * inst.bs_cap[ii, i] - b_ws) / (rate - c),
+              (e_arr - limit) / rate, horizon - t_ws)
+    tau = max(tau, 0.0)
+    t_up_until = t_ws + tau + (b_ws + (rate - c) * tau) / c
+    down_with = max(0.0, t_ws - t_down) + max(0.0, horizon - t_up_until)
+    return down_without - down_with, (t_ws - t) + tau + inst.prm[ii, K.P_TCLN_BS]
+
+
+@njit(cache=True)
+def choose_saving(inst, st, e, mask):
+    """Saving: the visitable BS with the best downtime saved per EV-hour
+    (``saved / (spent + slack) - penalty * travel hours``), if that is worth
+    more than ``SAVING_MIN_SCORE``; else the nearest visitable CS."""
+    ii = st.inst[e]
+    k = st.sel[e]
+    here = st.ev_node[e, k]
+    best = -1
+    best_s = -np.inf
+    for i in range(inst.bs_cap.shape[1]):
+        if mask[i]:
+            saved, spent = estimate_bs_visit(inst, st, e, k, i)
+            travel_h = inst.dist[ii, here, i] / inst.prm[ii, K.P_V]
+            s = saved / (spent + SAVING_SLACK_H) - SAVING_TRAVEL_PENALTY * travel_h
+            if s > best_s:
+                best_s = s
+                best = i
+    if best >= 0 and best_s > SAVING_MIN_SCORE:
+        return best
+    return nearest_visitable_cs(inst, st, e, mask)
+
+
+@njit(cache=True)
 def choose_uniform(mask, count, u):
     """The visitable node of rank ``floor(u * count)``: uniform for u ~ U[0, 1)."""
     pick = int(u * count)
@@ -81,6 +144,8 @@ def _choose(inst, st, e, mask, policy, uniforms, plan, plan_len, plan_pos):
     count = K.fill_mask(inst, st, e, mask)
     if policy == POLICY_GREEDY:
         return choose_greedy(inst, st, e, mask)
+    if policy == POLICY_SAVING:
+        return choose_saving(inst, st, e, mask)
     if policy == POLICY_RANDOM:
         return choose_uniform(mask, count, uniforms[e, st.n_steps[e]])
     if policy == POLICY_PLAN:
@@ -95,6 +160,18 @@ def _choose(inst, st, e, mask, policy, uniforms, plan, plan_len, plan_pos):
         # plan used up: a CS-standing EV waits, one at a BS heads to the nearest CS
         return choose_wait(inst, st, e, mask)
     return choose_wait(inst, st, e, mask)
+
+
+@njit(cache=True, parallel=True)
+def saving_actions(inst, st, mask, out):
+    """The Saving rule's node for every unfinished episode (``out[e]``, -1 if
+    done); ``mask`` (E, N) is scratch space. Used as an imitation teacher."""
+    for e in prange(st.inst.shape[0]):
+        if st.done[e]:
+            out[e] = -1
+        else:
+            K.fill_mask(inst, st, e, mask[e])
+            out[e] = choose_saving(inst, st, e, mask[e])
 
 
 @njit(cache=True, parallel=True)

@@ -1,6 +1,7 @@
 """Solvers behind one interface: ``solve(instance, solver, seed) -> Solution``."""
 
-from evrp_eps.solvers import naive  # noqa: F401  (registers noop, greedy, random)
+from evrp_eps.solvers import naive  # noqa: F401  (registers noop, greedy, saving, random)
+from evrp_eps.solvers import rl  # noqa: F401  (registers rl; torch is imported on first use)
 from evrp_eps.solvers.base import (SOLVERS, Metrics, Solution, parse_solver, replay, solve,
                                    solve_many)
 

@@ -79,6 +79,8 @@ class SolverSpec:
     description: str
     option: str | None = None
     """Name of the option set by ``name:VALUE`` (e.g. ``random:1280`` -> samples)."""
+    warm_up: Callable[..., None] | None = None
+    """``fn(instance, **options)`` run before timing (loading a model, compiling)."""
 
 
 SOLVERS: dict[str, SolverSpec] = {}

@@ -60,6 +60,9 @@ register(SolverSpec("noop", _rule(R.POLICY_WAIT, "noop"),
                     "w/o EVs: every EV stays at its start CS (baseline downtime)"))
 register(SolverSpec("greedy", _rule(R.POLICY_GREEDY, "greedy"),
                     "Greed: the visitable BS with the fewest hours left, else the nearest CS"))
+register(SolverSpec("saving", _rule(R.POLICY_SAVING, "saving"),
+                    "Saving: the BS whose visit saves the most downtime per EV-hour, else the "
+                    "nearest CS (not in the paper; the RL warm start imitates it)"))
 register(SolverSpec("random", solve_random,
                     "Rand: best of S uniformly random rollouts (random:S, default 12800)",
                     option="samples"))

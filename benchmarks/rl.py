@@ -1,0 +1,197 @@
+"""The RL solver against the paper (SPEC §7) and on the scalability sets.
+
+    python benchmarks/rl.py [--n 100] [--policy CHECKPOINT.pt] [--skip-random]
+
+Writes docs/rl-results.md (the tables quoted in docs/rl.md) and
+benchmarks/results/rl.{json,md}.
+
+Table 1: the four SPEC §7 cells (Syn-ev6 / Syn-ev12, T = 12 / 24 h, 100
+seed-0 instances each, one charger per CS) for w/o EVs, Greed, Rand
+S=12800, Saving, RL greedy and RL S=1280, next to the paper's figures.
+``--skip-random`` takes the Rand rows from benchmarks/results/fidelity.json
+(the same instances, solver and seed; deterministic) instead of rerunning
+them (about 9 min here).
+
+Table 2: generalisation of the shipped policy (trained on Syn-ev12 / Syn-ev6,
+T = 12 h) to Syn-Th-{12..48}, Syn-Bs-{25..100} and Syn-Ev-{6..24}: obj and
+computation time per instance of RL greedy, beside Greed and Saving.
+
+Bars (issue 3): on Syn-ev12 T=12 RL greedy obj below our Rand S=12800, target
+<= 16.0, RL S=1280 <= 15.0; on Syn-ev6 T=12 RL greedy <= 28. Speed: RL
+greedy over the 100 Syn-ev12 T=12 instances <= 10 s; RL S=1280 on one
+instance <= 30 s (median).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import RESULTS, hardware, write_results  # noqa: E402
+
+from evrp_eps.evaluation import evaluate  # noqa: E402
+from evrp_eps.problem.generators import generate  # noqa: E402
+
+DOCS = Path(__file__).resolve().parent.parent / "docs" / "rl-results.md"
+
+# SPEC §7: paper obj (dist, down) per solver and cell; w/o EVs: down only.
+PAPER = {
+    ("syn-ev6", 12): {"noop": (None, None, 20.1), "greedy": (37.2, 189, 17.7),
+                      "random:12800": (32.0, 142, 15.3), "rl": (25.9, 81, 12.5),
+                      "rl:1280": (25.5, 78, 12.4)},
+    ("syn-ev6", 24): {"noop": (None, None, 33.3), "greedy": (62.8, 312, 29.8),
+                      "random:12800": (55.5, 263, 26.5), "rl": (51.7, 125, 25.2),
+                      "rl:1280": (50.4, 125, 24.6)},
+    ("syn-ev12", 12): {"noop": (None, None, 20.1), "greedy": (32.9, 192, 15.5),
+                       "random:12800": (25.1, 157, 11.8), "rl": (14.0, 78, 6.63),
+                       "rl:1280": (13.6, 75, 6.41)},
+    ("syn-ev12", 24): {"noop": (None, None, 33.3), "greedy": (56.4, 317, 26.6),
+                       "random:12800": (45.1, 283, 21.1), "rl": (37.8, 131, 18.2),
+                       "rl:1280": (36.0, 129, 17.4)},
+}
+LABELS = {"noop": "w/o EVs", "greedy": "Greed", "random:12800": "Rand S=12800",
+          "saving": "Saving (ours)", "rl": "RL greedy", "rl:1280": "RL S=1280"}
+GENERALISATION = [f"syn-th-{t}" for t in (12, 24, 36, 48)] + \
+                 [f"syn-bs-{n}" for n in (25, 50, 75, 100)] + \
+                 [f"syn-ev-{n}" for n in (6, 12, 18, 24)]
+GEN_SOLVERS = ["greedy", "saving", "rl"]
+
+
+def row_dict(table, solver):
+    r = table.row(solver)
+    per = [m.time_s for m in table.instances_of(solver)]
+    return {"dist_km": r.dist_km, "down": r.down, "obj": r.obj, "time_s": r.time_s,
+            "median_instance_s": float(np.median(per))}
+
+
+def fidelity_random(preset, horizon):
+    path = RESULTS / "fidelity.json"
+    cell = json.loads(path.read_text())["results"][f"{preset} T={horizon}"]["random_1_charger"]
+    return {**cell, "median_instance_s": cell["time_s"] / 100, "source": "fidelity.json"}
+
+
+def fmt(v, digits=3):
+    if v is None:
+        return "-"
+    return f"{v:.{digits}g}" if abs(v) < 100 else f"{v:.0f}"
+
+
+def cell_text(ours, paper, noop=False):
+    if noop:
+        return f"down {ours['down']:.1f}", (f"down {paper[2]}" if paper else "-")
+    o = f"{ours['obj']:.1f} ({ours['dist_km']:.0f}, {ours['down']:.2f})"
+    p = f"{paper[0]} ({paper[1]}, {paper[2]})" if paper else "-"
+    return o, p
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=100)
+    ap.add_argument("--samples", type=int, default=1280)
+    ap.add_argument("--policy", default=None, help="checkpoint (default: the shipped policy)")
+    ap.add_argument("--skip-random", action="store_true",
+                    help="read Rand S=12800 from benchmarks/results/fidelity.json")
+    ap.add_argument("--skip-generalisation", action="store_true")
+    args = ap.parse_args(argv)
+    sampled = f"rl:{args.samples}"
+    options = {"policy": args.policy}
+    hw = hardware()
+    print(f"hardware: {hw}")
+
+    main_rows = {}
+    for (preset, horizon) in PAPER:
+        instances = generate(preset, args.n, seed=0, horizon_h=horizon)
+        solvers = ["noop", "greedy", "saving", "rl", sampled]
+        if not args.skip_random:
+            solvers.insert(2, "random:12800")
+        table = evaluate(instances, solvers, seed=0, dataset=f"{preset} T={horizon}",
+                         solver_options=options, progress=True)
+        cell = {s: row_dict(table, s) for s in solvers}
+        if args.skip_random:
+            cell["random:12800"] = fidelity_random(preset, horizon)
+        main_rows[f"{preset} T={horizon}"] = cell
+        print(f"\n{preset} T={horizon}\n{table.to_markdown()}", flush=True)
+
+    gen_rows = {}
+    if not args.skip_generalisation:
+        for preset in GENERALISATION:
+            instances = generate(preset, args.n, seed=0)
+            table = evaluate(instances, GEN_SOLVERS, seed=0, dataset=preset,
+                             solver_options=options, progress=False)
+            gen_rows[preset] = {s: row_dict(table, s) for s in GEN_SOLVERS}
+            r = gen_rows[preset]
+            print(f"{preset}: " + ", ".join(f"{s} {r[s]['obj']:.2f}" for s in GEN_SOLVERS)
+                  + f"; rl {1000 * r['rl']['median_instance_s']:.1f} ms/instance", flush=True)
+
+    ev12, ev6 = main_rows["syn-ev12 T=12"], main_rows["syn-ev6 T=12"]
+    bars = {
+        "ev12 T12 RL greedy < Rand S=12800": [ev12["rl"]["obj"], ev12["random:12800"]["obj"],
+                                              ev12["rl"]["obj"] < ev12["random:12800"]["obj"]],
+        "ev12 T12 RL greedy <= 16.0": [ev12["rl"]["obj"], 16.0, ev12["rl"]["obj"] <= 16.0],
+        f"ev12 T12 RL S={args.samples} <= 15.0": [ev12[sampled]["obj"], 15.0,
+                                                  ev12[sampled]["obj"] <= 15.0],
+        "ev6 T12 RL greedy <= 28": [ev6["rl"]["obj"], 28.0, ev6["rl"]["obj"] <= 28.0],
+        "ev12 T12 RL greedy total s <= 10": [ev12["rl"]["time_s"], 10.0,
+                                             ev12["rl"]["time_s"] <= 10.0],
+        f"RL S={args.samples} median s per instance <= 30": [
+            ev12[sampled]["median_instance_s"], 30.0, ev12[sampled]["median_instance_s"] <= 30.0],
+    }
+
+    md = [f"# RL solver results\n",
+          f"Made by `python benchmarks/rl.py{' --skip-random' if args.skip_random else ''}` on "
+          f"{hw}. {args.n} seed-0 instances per dataset, one charger per CS, solver seed 0; "
+          f"policy: {args.policy or 'the shipped evrp_eps/data/policy-fast.pt'}. "
+          "Cells: obj (dist km/EV, down); paper figures from SPEC §7 (Table 3, RTX A6000 "
+          "times). Times here are total wall-clock over the 100 instances on this CPU.\n"]
+    if args.skip_random:
+        md.append("Rand S=12800 rows are read from `benchmarks/results/fidelity.json` "
+                  "(same instances, solver and seed; deterministic).\n")
+    md.append("## Table 1: the paper's benchmark (SPEC §7)\n")
+    cells = list(main_rows)
+    md.append("| solver | " + " | ".join(f"{c} ours | paper" for c in cells) + " |")
+    md.append("|:--|" + "--:|--:|" * len(cells))
+    for s in ["noop", "greedy", "random:12800", "saving", "rl", sampled]:
+        parts = []
+        for c, key in zip(cells, PAPER):
+            o, p = cell_text(main_rows[c][s], PAPER[key].get(s), noop=(s == "noop"))
+            parts += [o, p]
+        md.append(f"| {LABELS.get(s, s)} | " + " | ".join(parts) + " |")
+    md.append("\nTotal time over 100 instances (ours, this CPU):\n")
+    md.append("| solver | " + " | ".join(cells) + " |")
+    md.append("|:--|" + "--:|" * len(cells))
+    for s in ["noop", "greedy", "random:12800", "saving", "rl", sampled]:
+        md.append(f"| {LABELS.get(s, s)} | " + " | ".join(
+            f"{main_rows[c][s]['time_s']:.2f} s" for c in cells) + " |")
+    if gen_rows:
+        md.append("\n## Table 2: generalisation of the shipped policy (100 seed-0 instances)\n")
+        md.append("| dataset | Greed obj | Saving obj | RL greedy obj | RL greedy (dist, down) "
+                  "| RL ms / instance |")
+        md.append("|:--|--:|--:|--:|--:|--:|")
+        for preset, r in gen_rows.items():
+            md.append(f"| {preset} | {r['greedy']['obj']:.2f} | {r['saving']['obj']:.2f} | "
+                      f"{r['rl']['obj']:.2f} | ({r['rl']['dist_km']:.0f}, {r['rl']['down']:.2f}) | "
+                      f"{1000 * r['rl']['time_s'] / args.n:.1f} |")
+    md.append("\n## Bars (issue 3)\n")
+    md.append("| bar | measured | limit | met |")
+    md.append("|:--|--:|--:|:--|")
+    for name, (v, lim, ok) in bars.items():
+        md.append(f"| {name} | {v:.3f} | {lim:.3f} | {'yes' if ok else 'NO'} |")
+    text = "\n".join(md) + "\n"
+    DOCS.write_text(text)
+    payload = {"hardware": hw, "n": args.n, "policy": args.policy, "main": main_rows,
+               "generalisation": gen_rows,
+               "bars": {k: [float(v[0]), float(v[1]), bool(v[2])] for k, v in bars.items()},
+               "all_bars_met": all(bool(v[2]) for v in bars.values())}
+    write_results("rl", payload, text)
+    print(f"wrote {DOCS}")
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

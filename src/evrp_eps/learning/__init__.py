@@ -1,0 +1,2 @@
+"""The learned node selector (SPEC §5): environment, features, policy,
+decoding, baselines and training, as separate swappable pieces."""

@@ -1,0 +1,96 @@
+"""Policy checkpoints: atomic writes, and loads that say what does not fit."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import torch
+
+from evrp_eps.learning.policy import NodeSelector, PolicyConfig
+
+FORMAT = "evrp-eps/policy"
+VERSION = 1
+
+
+class CheckpointError(ValueError):
+    """A checkpoint file is missing, not ours, or does not fit the model."""
+
+
+def atomic_save(obj, path: str | Path) -> None:
+    """``torch.save`` to a temporary file beside ``path``, then rename over it,
+    so an interruption never leaves a half-written checkpoint."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            torch.save(obj, f)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def policy_payload(policy: NodeSelector, **meta) -> dict:
+    """What a shipped policy file holds: its config, weights and metadata."""
+    state = {k: v.detach().cpu() for k, v in policy.state_dict().items()}
+    return {"format": FORMAT, "version": VERSION, "config": policy.config.to_dict(),
+            "state_dict": state, "meta": meta}
+
+
+def save_policy(policy: NodeSelector, path: str | Path, **meta) -> None:
+    atomic_save(policy_payload(policy, **meta), path)
+
+
+def read_checkpoint(path: str | Path) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"checkpoint {str(path)!r} does not exist")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises many kinds here
+        raise CheckpointError(f"checkpoint {str(path)!r} is not a readable torch file: {exc}") from None
+    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
+        raise CheckpointError(f"checkpoint {str(path)!r} is not an evrp-eps policy "
+                              f"(format {payload.get('format') if isinstance(payload, dict) else None!r})")
+    if payload.get("version") != VERSION:
+        raise CheckpointError(f"checkpoint {str(path)!r} has version {payload.get('version')!r}; "
+                              f"this evrp-eps reads version {VERSION}")
+    return payload
+
+
+def load_state_checked(policy: NodeSelector, state_dict: dict, source: str) -> None:
+    """Load weights, naming every missing, unexpected or wrongly shaped tensor."""
+    own = policy.state_dict()
+    problems = []
+    for name, tensor in state_dict.items():
+        if name not in own:
+            problems.append(f"unexpected tensor {name!r}")
+        elif tuple(own[name].shape) != tuple(tensor.shape):
+            problems.append(f"{name!r} has shape {tuple(tensor.shape)}, model expects "
+                            f"{tuple(own[name].shape)}")
+    problems += [f"missing tensor {name!r}" for name in own if name not in state_dict]
+    if problems:
+        shown = "; ".join(problems[:4]) + (f"; and {len(problems) - 4} more" if len(problems) > 4 else "")
+        raise CheckpointError(f"checkpoint {source!r} does not fit policy config "
+                              f"{policy.config}: {shown}")
+    policy.load_state_dict(state_dict)
+
+
+def load_policy(path: str | Path, device: str | torch.device = "cpu",
+                config: PolicyConfig | None = None) -> NodeSelector:
+    """The policy stored in ``path`` (a shipped policy or a training checkpoint).
+
+    ``config`` forces a model shape; a checkpoint that does not match it fails
+    with a :class:`CheckpointError` naming the tensors that differ.
+    """
+    payload = read_checkpoint(path)
+    try:
+        stored = PolicyConfig.from_dict(payload["config"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise CheckpointError(f"checkpoint {str(path)!r} has a bad policy config: {exc}") from None
+    policy = NodeSelector(config or stored)
+    load_state_checked(policy, payload["state_dict"], str(path))
+    return policy.to(device).eval()

@@ -1,0 +1,106 @@
+"""Playing episodes with a node selector: greedy, sampling, teacher forcing.
+
+:func:`play` is the one rollout loop used by decoding, training and
+validation. It is guarded by the simulator's step cap.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from evrp_eps.learning.env import EVRPEnv
+from evrp_eps.simulation.simulator import StepCapError
+
+DECODES = ("greedy", "sample", "teacher")
+
+
+@dataclass
+class Played:
+    """Outcome of :func:`play` for E episodes."""
+
+    metrics: np.ndarray
+    """(E, 3) [dist km/EV, down, obj]."""
+    log_prob: torch.Tensor
+    """(E,) sum over decisions of log p(chosen node); differentiable if grad was on."""
+    selected: np.ndarray
+    """(steps, E) EV that decided at each step (-1 once the episode was done)."""
+    actions: np.ndarray
+    """(steps, E) node chosen at each step (-1 once done)."""
+    agreement: float = float("nan")
+    """Teacher forcing only: share of decisions where the policy's argmax was the teacher's."""
+
+    @property
+    def obj(self) -> np.ndarray:
+        return self.metrics[:, 2]
+
+    def plan(self, e: int, n_ev: int) -> list[list[int]]:
+        """Per-EV node sequences of episode ``e`` (replayable with ``solvers.replay``)."""
+        out = [[] for _ in range(n_ev)]
+        for k, node in zip(self.selected[:, e], self.actions[:, e]):
+            if k >= 0:
+                out[int(k)].append(int(node))
+        return out
+
+
+def _tensor(a: np.ndarray, device) -> torch.Tensor:
+    return torch.from_numpy(a).to(device=device, dtype=torch.float32, non_blocking=True)
+
+
+def play(policy, env: EVRPEnv, decode: str = "greedy", generator: torch.Generator | None = None,
+         ) -> Played:
+    """Run every episode of ``env`` (from its reset state) to its horizon.
+
+    ``decode``: 'greedy' (argmax), 'sample' (from the softmax, drawing with
+    ``generator``), 'teacher' (follow the Saving rule, scoring its choices:
+    the imitation warm start). Gradients flow into ``log_prob`` when torch
+    grad mode is on.
+    """
+    if decode not in DECODES:
+        raise ValueError(f"decode = {decode!r} must be one of {DECODES}")
+    device = next(policy.parameters()).device
+    n_bs = env.n_bs
+    ep_inst = torch.from_numpy(env.episode_instance).to(device)
+    static = _tensor(env.static_node_features(), device)
+    cache = policy.encode(static, n_bs)
+    if cache is not None:
+        cache = cache.index_select(0, ep_inst)
+    log_prob = torch.zeros(env.n_episodes, device=device)
+    sels, acts = [], []
+    agree = total = 0
+    for _ in range(env.step_cap + 1):
+        if env.all_done:
+            break
+        obs = env.observe()
+        active = obs.active.copy()
+        mask = torch.from_numpy(obs.mask).to(device)
+        logits = policy.logits(cache, _tensor(obs.node, device), _tensor(obs.ev, device),
+                               torch.from_numpy(obs.selected).to(device), mask, n_bs)
+        logp = torch.log_softmax(logits, dim=-1)
+        if decode == "teacher":
+            action = torch.from_numpy(np.maximum(env.teacher_actions(), 0)).to(device)
+            agree += int((logits.argmax(-1) == action)[torch.from_numpy(active).to(device)].sum())
+            total += int(active.sum())
+        elif decode == "greedy":
+            action = logits.argmax(-1)
+        else:
+            action = torch.multinomial(logp.exp(), 1, generator=generator).squeeze(-1)
+        chosen = logp.gather(1, action[:, None]).squeeze(1)
+        log_prob = log_prob + torch.where(torch.from_numpy(active).to(device), chosen,
+                                          torch.zeros_like(chosen))
+        a = action.cpu().numpy()
+        sels.append(np.where(active, obs.selected, -1))
+        acts.append(np.where(active, a, -1))
+        env.step(a)
+    else:
+        raise StepCapError(f"policy rollout exceeded the step cap of {env.step_cap} decisions")
+    steps = len(acts)
+    shape = (steps, env.n_episodes)
+    return Played(
+        metrics=env.metrics(), log_prob=log_prob,
+        selected=np.array(sels, dtype=np.int64).reshape(shape),
+        actions=np.array(acts, dtype=np.int64).reshape(shape),
+        agreement=agree / total if total else float("nan"),
+    )

@@ -1,0 +1,180 @@
+"""The learned node selector p(node | state, selected EV) (SPEC §5).
+
+Two towers of Transformer encoder layers (no positional encoding): one over
+the nodes (BSs and CSs, each type with its own linear embedding) and one over
+the EVs. The selected EV's query meets every node's key:
+``u = clip * tanh(q . k / sqrt(H))``, non-visitable nodes get -inf, softmax.
+
+Two named configurations (:data:`CONFIGS`):
+
+``paper``
+    The paper's model: SPEC §5 inputs only, H = 128, 8 heads, L = 2 in both
+    towers, the node tower re-run on all features at every decision.
+``fast`` (default)
+    Same structure, made cheap enough to train on a CPU: the node tower runs
+    once per episode on the static node features; at each decision a small
+    MLP adds the dynamic features (including the selected EV's travel time
+    and one-visit look-ahead, see :mod:`evrp_eps.learning.features`) to those
+    embeddings. H = 64, 4 heads. See docs/rl.md for the measurements behind it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+
+import torch
+from torch import nn
+
+from evrp_eps.learning import features as F
+
+
+@dataclass(frozen=True)
+class PolicyConfig:
+    """Hyper-parameters of :class:`NodeSelector`."""
+
+    embed_dim: int = 64
+    n_heads: int = 4
+    node_layers: int = 2
+    ev_layers: int = 1
+    ff_dim: int = 128
+    tanh_clip: float = 10.0
+    inputs: str = "full"
+    """'paper' (SPEC §5 inputs) or 'full' (plus the selected EV's relative features)."""
+    static_encoder: bool = True
+    """Run the node tower once per episode on static features (else every decision)."""
+
+    def __post_init__(self):
+        for name in ("embed_dim", "n_heads", "ff_dim"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"policy config: field {name!r} = {getattr(self, name)} must be >= 1")
+        for name in ("node_layers", "ev_layers"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"policy config: field {name!r} = {getattr(self, name)} must be >= 0")
+        if self.embed_dim % self.n_heads:
+            raise ValueError(f"policy config: embed_dim = {self.embed_dim} is not a multiple of "
+                             f"n_heads = {self.n_heads}")
+        if self.inputs not in ("paper", "full"):
+            raise ValueError(f"policy config: field 'inputs' = {self.inputs!r} must be 'paper' or 'full'")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "PolicyConfig":
+        known = {f.name for f in fields(cls)}
+        unknown = set(d) - known
+        if unknown:
+            raise ValueError(f"policy config: unknown field(s) {sorted(unknown)}")
+        return cls(**d)
+
+
+CONFIGS = {
+    "paper": PolicyConfig(embed_dim=128, n_heads=8, node_layers=2, ev_layers=2, ff_dim=512,
+                          inputs="paper", static_encoder=False),
+    "fast": PolicyConfig(),
+}
+
+
+def _columns(cfg: PolicyConfig):
+    """(static, dynamic) column lists for BS rows, CS rows and EV columns."""
+    if cfg.inputs == "paper":
+        bs, cs, ev = F.BS_PAPER, F.CS_PAPER, F.EV_PAPER
+    else:
+        bs = cs = tuple(range(F.NODE_FEATURES))
+        ev = tuple(range(F.EV_FEATURES))
+    if cfg.static_encoder:
+        split = lambda cols: ([c for c in cols if c in F.NODE_STATIC],  # noqa: E731
+                              [c for c in cols if c not in F.NODE_STATIC])
+    else:
+        split = lambda cols: (list(cols), [])  # noqa: E731
+    return split(bs), split(cs), list(ev)
+
+
+def _tower(cfg: PolicyConfig, layers: int) -> nn.Module:
+    if layers == 0:
+        return nn.Identity()
+    layer = nn.TransformerEncoderLayer(cfg.embed_dim, cfg.n_heads, cfg.ff_dim, dropout=0.0,
+                                       batch_first=True)
+    return nn.TransformerEncoder(layer, layers, enable_nested_tensor=False)
+
+
+class NodeSelector(nn.Module):
+    """Scores every node for the selected EV; see the module docstring."""
+
+    def __init__(self, config: PolicyConfig | str = "fast"):
+        super().__init__()
+        if isinstance(config, str):
+            if config not in CONFIGS:
+                raise ValueError(f"unknown policy config {config!r}; known: {sorted(CONFIGS)}")
+            config = CONFIGS[config]
+        self.config = cfg = config
+        h = cfg.embed_dim
+        (bs_s, bs_d), (cs_s, cs_d), ev_cols = _columns(cfg)
+        for name, cols in (("bs_static", bs_s), ("bs_dynamic", bs_d), ("cs_static", cs_s),
+                           ("cs_dynamic", cs_d), ("ev_cols", ev_cols)):
+            self.register_buffer(name, torch.tensor(cols, dtype=torch.long), persistent=False)
+        self.embed_bs = nn.Linear(len(bs_s), h)
+        self.embed_cs = nn.Linear(len(cs_s), h)
+        self.node_tower = _tower(cfg, cfg.node_layers)
+        if cfg.static_encoder:
+            self.dyn_bs = nn.Sequential(nn.Linear(len(bs_d), h), nn.ReLU(), nn.Linear(h, h))
+            self.dyn_cs = nn.Sequential(nn.Linear(len(cs_d), h), nn.ReLU(), nn.Linear(h, h))
+        self.embed_ev = nn.Linear(len(ev_cols), h)
+        self.ev_tower = _tower(cfg, cfg.ev_layers)
+        self.query = nn.Linear(2 * h, h, bias=False)
+        self.key = nn.Linear(h, h, bias=False)
+        self.reset_parameters()
+
+    def reset_parameters(self) -> None:
+        """The paper's initialisation: every weight ~ U(-1/sqrt(d), 1/sqrt(d))
+        with d its input size (biases and norms: d = their size)."""
+        for p in self.parameters():
+            bound = 1.0 / math.sqrt(p.size(-1))
+            nn.init.uniform_(p, -bound, bound)
+
+    # ------------------------------------------------------------ encoding
+    def _embed_nodes(self, node: torch.Tensor, n_bs: int, bs_cols, cs_cols, bs_lin, cs_lin):
+        bs = bs_lin(node[:, :n_bs].index_select(-1, bs_cols))
+        cs = cs_lin(node[:, n_bs:].index_select(-1, cs_cols))
+        return torch.cat([bs, cs], dim=1)
+
+    def encode(self, static_node: torch.Tensor, n_bs: int) -> torch.Tensor | None:
+        """Per-episode node embeddings from the static features (B, N, F), or
+        None when the node tower runs at every decision (``static_encoder=False``)."""
+        if not self.config.static_encoder:
+            return None
+        x = self._embed_nodes(static_node, n_bs, self.bs_static, self.cs_static,
+                              self.embed_bs, self.embed_cs)
+        return self.node_tower(x)
+
+    def logits(self, cache: torch.Tensor | None, node: torch.Tensor, ev: torch.Tensor,
+               selected: torch.Tensor, mask: torch.Tensor, n_bs: int) -> torch.Tensor:
+        """(B, N) clipped compatibilities, -inf where ``mask`` is False.
+
+        ``cache``: :meth:`encode` output for these episodes; ``node`` (B, N, F)
+        and ``ev`` (B, K, F) features; ``selected`` (B,) EV index; ``mask`` (B, N)."""
+        if self.config.static_encoder:
+            h = cache + self._embed_nodes(node, n_bs, self.bs_dynamic, self.cs_dynamic,
+                                          self.dyn_bs, self.dyn_cs)
+        else:
+            x = self._embed_nodes(node, n_bs, self.bs_static, self.cs_static,
+                                  self.embed_bs, self.embed_cs)
+            h = self.node_tower(x)
+        g = self.ev_tower(self.embed_ev(ev.index_select(-1, self.ev_cols)))
+        rows = torch.arange(g.shape[0], device=g.device)
+        q = self.query(torch.cat([g[rows, selected], h.mean(dim=1)], dim=-1))
+        # q . key(h_n) = (q W_k) . h_n: one (B, H) product instead of keying all B x N nodes
+        u = torch.einsum("bh,bnh->bn", q @ self.key.weight, h) / math.sqrt(h.shape[-1])
+        u = self.config.tanh_clip * torch.tanh(u)
+        return u.masked_fill(~mask, float("-inf"))
+
+    def forward(self, env, decode: str = "greedy", generator: torch.Generator | None = None):
+        """Play every episode of ``env`` (see :func:`decoding.play`); a forward
+        over whole episodes, so that DDP sees one forward per backward."""
+        from evrp_eps.learning.decoding import play
+
+        return play(self, env, decode, generator)
+
+    def n_parameters(self) -> int:
+        return sum(p.numel() for p in self.parameters())

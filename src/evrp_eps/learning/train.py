@@ -1,0 +1,380 @@
+"""Training the node selector: imitation warm start, then REINFORCE.
+
+Each epoch is ``batches_per_epoch`` batches. The first ``imitation_epochs``
+epochs teach the policy the Saving rule's choices (teacher forcing,
+cross-entropy per decision), a cheap way to a good starting point; the
+remaining epochs run REINFORCE against a baseline (:mod:`baselines`). After
+every epoch the policy is decoded greedily on the validation instances; the
+best epoch is kept in ``best.pt``.
+
+Nothing is lost on interruption: after every epoch ``last.pt`` (model,
+optimiser, baseline, log) is written atomically, and ``--resume`` carries on
+from it. Every random draw of batch ``b`` of epoch ``t`` (instances, sampled
+actions) is seeded from ``(seed, t, b, rank)``, so a resumed run takes
+exactly the steps the uninterrupted run would have.
+
+Under ``torchrun`` (``WORLD_SIZE`` > 1) the model is wrapped in PyTorch DDP:
+each rank plays its own share of every batch and gradients are averaged.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.distributed as dist
+from tqdm.auto import tqdm
+
+from evrp_eps.learning.baselines import greedy_obj, make_baseline
+from evrp_eps.learning.checkpoint import (CheckpointError, atomic_save, load_state_checked,
+                                          policy_payload, read_checkpoint)
+from evrp_eps.learning.decoding import play
+from evrp_eps.learning.env import EVRPEnv
+from evrp_eps.learning.policy import CONFIGS, NodeSelector, PolicyConfig
+from evrp_eps.problem.data import ProblemData
+from evrp_eps.problem.generators import generate
+
+LOG_COLUMNS = ("epoch", "phase", "loss", "train_obj", "teacher_agreement", "valid_obj",
+               "best_valid_obj", "baseline_valid_obj", "p_value", "baseline_replaced",
+               "episodes", "seconds", "wall_s")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Everything that defines a training run (stored in its checkpoints)."""
+
+    presets: tuple[str, ...] = ("syn-ev12", "syn-ev6")
+    """Generators cycled over batches (ignored with ``dataset``)."""
+    horizons_h: tuple[float, ...] = (12.0,)
+    """Horizons cycled over batches (h)."""
+    dataset: str | None = None
+    """Training instances from a file (``evrp-eps generate`` output) instead."""
+    epochs: int = 24
+    batches_per_epoch: int = 50
+    batch_size: int = 64
+    """Instances per batch (all ranks together)."""
+    imitation_epochs: int = 8
+    baseline: str = "rollout"
+    """'rollout' (the paper's greedy-rollout baseline with the t-test) or 'shared'."""
+    samples_per_instance: int = 4
+    """Sampled episodes per instance in REINFORCE batches."""
+    lr: float = 1e-4
+    imitation_lr: float = 1e-3
+    grad_clip: float = 1.0
+    seed: int = 1
+    valid_size: int = 100
+    """Validation instances per preset (seed ``valid_seed``, T = first horizon)."""
+    valid_seed: int = 1_000_003
+    policy: str = "fast"
+    """Named policy config (see ``policy.CONFIGS``), or a JSON-like dict via ``policy_overrides``."""
+    policy_overrides: tuple[tuple[str, object], ...] = ()
+
+    def __post_init__(self):
+        positive = ("epochs", "batches_per_epoch", "batch_size", "samples_per_instance",
+                    "valid_size")
+        for name in positive:
+            if getattr(self, name) < 1:
+                raise ValueError(f"train config: field {name!r} = {getattr(self, name)} must be >= 1")
+        if not 0 <= self.imitation_epochs <= self.epochs:
+            raise ValueError(f"train config: imitation_epochs = {self.imitation_epochs} must be in "
+                             f"[0, epochs = {self.epochs}]")
+        if self.baseline not in ("rollout", "shared"):
+            raise ValueError(f"train config: baseline = {self.baseline!r} must be 'rollout' or 'shared'")
+        if self.baseline == "shared" and self.samples_per_instance < 2:
+            raise ValueError("train config: the shared baseline needs samples_per_instance >= 2")
+        if self.policy not in CONFIGS:
+            raise ValueError(f"train config: policy = {self.policy!r}; known: {sorted(CONFIGS)}")
+        if self.lr <= 0 or self.imitation_lr <= 0:
+            raise ValueError("train config: learning rates must be > 0")
+
+    def policy_config(self) -> PolicyConfig:
+        base = CONFIGS[self.policy].to_dict()
+        return PolicyConfig.from_dict({**base, **dict(self.policy_overrides)})
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["presets"] = list(self.presets)
+        d["horizons_h"] = list(self.horizons_h)
+        d["policy_overrides"] = [list(kv) for kv in self.policy_overrides]
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "TrainConfig":
+        known = {f.name for f in fields(cls)}
+        d = {k: v for k, v in d.items() if k in known}
+        d["presets"] = tuple(d.get("presets", cls.presets))
+        d["horizons_h"] = tuple(float(h) for h in d.get("horizons_h", cls.horizons_h))
+        d["policy_overrides"] = tuple(tuple(kv) for kv in d.get("policy_overrides", ()))
+        return cls(**d)
+
+
+@dataclass
+class TrainResult:
+    out_dir: Path
+    best_epoch: int
+    best_valid_obj: float
+    log: list[dict] = field(default_factory=list)
+
+    @property
+    def best_path(self) -> Path:
+        return self.out_dir / "best.pt"
+
+
+def resolve_device(device: str) -> torch.device:
+    """'auto' -> CUDA if available, else CPU; 'cuda' fails clearly without CUDA."""
+    if device == "auto":
+        device = "cuda" if torch.cuda.is_available() else "cpu"
+    if device.startswith("cuda") and not torch.cuda.is_available():
+        raise ValueError(f"device = {device!r}: no CUDA device is available here")
+    if device != "cpu" and not device.startswith("cuda"):
+        raise ValueError(f"device = {device!r} must be 'auto', 'cpu' or 'cuda[:N]'")
+    return torch.device(device)
+
+
+def _seed(*parts: int) -> int:
+    return int(np.random.SeedSequence([int(p) for p in parts]).generate_state(1)[0])
+
+
+class _Distributed:
+    """Rank bookkeeping; a single process is rank 0 of 1."""
+
+    def __init__(self, device: torch.device):
+        self.world = int(os.environ.get("WORLD_SIZE", "1"))
+        self.rank = int(os.environ.get("RANK", "0"))
+        self.enabled = self.world > 1
+        if self.enabled and not dist.is_initialized():
+            dist.init_process_group("nccl" if device.type == "cuda" else "gloo")
+
+    @property
+    def main(self) -> bool:
+        return self.rank == 0
+
+    def barrier(self) -> None:
+        if self.enabled:
+            dist.barrier()
+
+    def mean(self, value: float) -> float:
+        if not self.enabled:
+            return value
+        t = torch.tensor([value], dtype=torch.float64)
+        dist.all_reduce(t)
+        return float(t.item()) / self.world
+
+
+class Trainer:
+    """One training run in ``out_dir`` (see the module docstring)."""
+
+    def __init__(self, config: TrainConfig, out_dir: str | Path, device: str = "auto",
+                 progress: bool = True, train_instances: Sequence[ProblemData] | None = None,
+                 verbose: bool = False):
+        self.config = config
+        self.out_dir = Path(out_dir)
+        self.device = resolve_device(device)
+        self.dist = _Distributed(self.device)
+        if self.dist.enabled and self.device.type == "cuda":
+            self.device = torch.device("cuda", int(os.environ.get("LOCAL_RANK", "0")))
+            torch.cuda.set_device(self.device)
+        if config.batch_size % self.dist.world:
+            raise ValueError(f"batch_size = {config.batch_size} is not divisible by the "
+                             f"{self.dist.world} ranks")
+        self.progress = progress and self.dist.main
+        self.verbose = verbose
+        self.train_instances = list(train_instances) if train_instances is not None else None
+        if self.train_instances is None and config.dataset:
+            from evrp_eps.evaluation.datasets import load_dataset
+            self.train_instances = load_dataset(config.dataset)
+        torch.manual_seed(_seed(config.seed, 0xC0FFEE))
+        self.policy = NodeSelector(config.policy_config()).to(self.device)
+        self.model = self.policy
+        if self.dist.enabled:
+            from torch.nn.parallel import DistributedDataParallel
+            ids = [self.device.index] if self.device.type == "cuda" else None
+            self.model = DistributedDataParallel(self.policy, device_ids=ids)
+        self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=config.lr)
+        self.validation = [d for p in config.presets for d in
+                           generate(p, config.valid_size, config.valid_seed,
+                                    horizon_h=config.horizons_h[0])]
+        self.baseline = None
+        self.epoch = 0  # epochs completed
+        self.best_valid = float("inf")
+        self.best_epoch = 0
+        self.log: list[dict] = []
+
+    # ------------------------------------------------------------ data
+    def batch_instances(self, epoch: int, b: int) -> list[ProblemData]:
+        """This rank's instances of batch ``b`` of epoch ``epoch`` (1-based)."""
+        cfg = self.config
+        per_rank = cfg.batch_size // self.dist.world
+        if self.train_instances is not None:
+            rng = np.random.default_rng(_seed(cfg.seed, epoch, b))
+            pick = rng.choice(len(self.train_instances), cfg.batch_size,
+                              replace=len(self.train_instances) < cfg.batch_size)
+            mine = pick[self.dist.rank * per_rank:(self.dist.rank + 1) * per_rank]
+            return [self.train_instances[i] for i in mine]
+        preset = cfg.presets[b % len(cfg.presets)]
+        horizon = cfg.horizons_h[(b // len(cfg.presets)) % len(cfg.horizons_h)]
+        return generate(preset, per_rank, _seed(cfg.seed, epoch, b, self.dist.rank),
+                        horizon_h=horizon)
+
+    def _imitating(self, epoch: int) -> bool:
+        return epoch <= self.config.imitation_epochs
+
+    # ------------------------------------------------------------ steps
+    def _set_lr(self, epoch: int) -> None:
+        lr = self.config.imitation_lr if self._imitating(epoch) else self.config.lr
+        for g in self.optimizer.param_groups:
+            g["lr"] = lr
+
+    def train_batch(self, epoch: int, b: int) -> dict:
+        cfg = self.config
+        instances = self.batch_instances(epoch, b)
+        self.model.train()
+        self.optimizer.zero_grad(set_to_none=True)
+        if self._imitating(epoch):
+            env = EVRPEnv(instances)
+            played = self.model(env, "teacher")
+            decisions = max(int((played.actions >= 0).sum()), 1)
+            loss = -played.log_prob.sum() / decisions
+            stats = {"agreement": played.agreement}
+        else:
+            s = cfg.samples_per_instance
+            env = EVRPEnv(instances, np.repeat(np.arange(len(instances)), s))
+            gen = torch.Generator(device=self.device)
+            gen.manual_seed(_seed(cfg.seed, epoch, b, self.dist.rank, 7))
+            played = self.model(env, "sample", gen)
+            base = self.baseline.costs(instances, played.obj)
+            adv = torch.as_tensor(played.obj - base, dtype=torch.float32, device=self.device)
+            loss = (adv * played.log_prob).mean()
+            stats = {"agreement": float("nan")}
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(self.policy.parameters(), cfg.grad_clip)
+        self.optimizer.step()
+        return {"loss": float(loss.detach()), "obj": float(played.obj.mean()), **stats}
+
+    def validate(self) -> np.ndarray:
+        self.policy.eval()
+        return greedy_obj(self.policy, self.validation)
+
+    # ------------------------------------------------------------ checkpoints
+    def state(self) -> dict:
+        return {
+            **policy_payload(self.policy, trained_epochs=self.epoch),
+            "train_config": self.config.to_dict(),
+            "epoch": self.epoch,
+            "optimizer": self.optimizer.state_dict(),
+            "baseline": self.baseline.state_dict() if self.baseline is not None else None,
+            "best_valid_obj": self.best_valid,
+            "best_epoch": self.best_epoch,
+            "log": self.log,
+        }
+
+    def save(self) -> None:
+        if not self.dist.main:
+            return
+        atomic_save(self.state(), self.out_dir / "last.pt")
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, LOG_COLUMNS)
+        w.writeheader()
+        w.writerows(self.log)
+        tmp = self.out_dir / ".log.csv.tmp"
+        tmp.write_text(buf.getvalue())
+        os.replace(tmp, self.out_dir / "log.csv")
+
+    def resume(self) -> None:
+        """Continue from ``out_dir/last.pt`` (same config; ``epochs`` may grow)."""
+        path = self.out_dir / "last.pt"
+        state = read_checkpoint(path)
+        if "train_config" not in state:
+            raise CheckpointError(f"{str(path)!r} is a policy file, not a training checkpoint")
+        stored = TrainConfig.from_dict(state["train_config"])
+        mine = self.config.to_dict()
+        theirs = stored.to_dict()
+        differ = [k for k in mine if k != "epochs" and mine[k] != theirs.get(k)]
+        if differ:
+            raise CheckpointError(
+                f"cannot resume {str(path)!r}: its config differs in "
+                + ", ".join(f"{k} (stored {theirs.get(k)!r}, now {mine[k]!r})" for k in differ))
+        load_state_checked(self.policy, state["state_dict"], str(path))
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.epoch = int(state["epoch"])
+        self.best_valid = float(state["best_valid_obj"])
+        self.best_epoch = int(state["best_epoch"])
+        self.log = list(state["log"])
+        if state["baseline"] is not None:
+            self._ensure_baseline(fresh=False)
+            self.baseline.load_state_dict(state["baseline"])
+
+    def _ensure_baseline(self, fresh: bool = True) -> None:
+        if self.baseline is None:
+            cfg = self.config
+            self.baseline = make_baseline(cfg.baseline, self.policy,
+                                          self.validation if fresh else [],
+                                          cfg.samples_per_instance)
+
+    # ------------------------------------------------------------ loop
+    def fit(self) -> TrainResult:
+        cfg = self.config
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        for epoch in range(self.epoch + 1, cfg.epochs + 1):
+            imitating = self._imitating(epoch)
+            if not imitating:
+                self._ensure_baseline()
+            self._set_lr(epoch)
+            start = time.perf_counter()
+            rows = []
+            bar = tqdm(range(cfg.batches_per_epoch), disable=not self.progress, leave=False,
+                       desc=f"epoch {epoch}/{cfg.epochs} ({'imitation' if imitating else 'RL'})")
+            for b in bar:
+                rows.append(self.train_batch(epoch, b))
+                bar.set_postfix(loss=f"{rows[-1]['loss']:.4f}", obj=f"{rows[-1]['obj']:.2f}")
+            bar.close()
+            valid = self.validate()
+            info = ({"baseline_valid_obj": float("nan"), "p_value": float("nan"),
+                     "baseline_replaced": False} if imitating
+                    else self.baseline.epoch_end(self.policy, valid))
+            self.epoch = epoch
+            if valid.mean() < self.best_valid:
+                self.best_valid, self.best_epoch = float(valid.mean()), epoch
+                if self.dist.main:
+                    atomic_save(policy_payload(self.policy, trained_epochs=epoch,
+                                               valid_obj=self.best_valid,
+                                               train_config=cfg.to_dict()),
+                                self.out_dir / "best.pt")
+            seconds = time.perf_counter() - start
+            self.log.append({
+                "epoch": epoch, "phase": "imitation" if imitating else "rl",
+                "loss": self.dist.mean(float(np.mean([r["loss"] for r in rows]))),
+                "train_obj": self.dist.mean(float(np.mean([r["obj"] for r in rows]))),
+                "teacher_agreement": float(np.mean([r["agreement"] for r in rows])),
+                "valid_obj": float(valid.mean()), "best_valid_obj": self.best_valid,
+                **info,
+                "episodes": cfg.batches_per_epoch * cfg.batch_size
+                * (1 if imitating else cfg.samples_per_instance),
+                "seconds": seconds,
+                "wall_s": (self.log[-1]["wall_s"] if self.log else 0.0) + seconds,
+            })
+            self.save()
+            self.dist.barrier()
+            if self.dist.main and self.verbose:
+                last = self.log[-1]
+                tqdm.write(f"epoch {epoch}: valid obj {last['valid_obj']:.3f} "
+                           f"(best {self.best_valid:.3f} @ {self.best_epoch}), "
+                           f"train obj {last['train_obj']:.3f}, {seconds:.0f} s")
+        return TrainResult(self.out_dir, self.best_epoch, self.best_valid, self.log)
+
+
+def train(config: TrainConfig, out_dir: str | Path, device: str = "auto", resume: bool = False,
+          progress: bool = True, train_instances=None, verbose: bool = False) -> TrainResult:
+    """Train (or resume) a node selector; see :class:`Trainer`. ``progress``
+    shows a bar per epoch, ``verbose`` prints one line per epoch."""
+    trainer = Trainer(config, out_dir, device, progress, train_instances, verbose)
+    if resume:
+        trainer.resume()
+    return trainer.fit()

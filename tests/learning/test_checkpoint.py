@@ -1,0 +1,69 @@
+"""Policy checkpoints: round trip, and clear errors for files that do not fit."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from policy_helpers import SMALL
+
+from evrp_eps.learning.checkpoint import CheckpointError, load_policy, save_policy
+from evrp_eps.learning.policy import NodeSelector, PolicyConfig
+
+
+def test_round_trip_keeps_config_and_weights(tmp_path, policy):
+    path = tmp_path / "p.pt"
+    save_policy(policy, path, note="x")
+    loaded = load_policy(path)
+    assert loaded.config == policy.config
+    for (name, a), (_, b) in zip(policy.state_dict().items(), loaded.state_dict().items()):
+        assert torch.equal(a, b), name
+
+
+def test_wrong_shape_checkpoint_names_the_tensor_and_both_shapes(tmp_path, policy):
+    path = tmp_path / "p.pt"
+    save_policy(policy, path)
+    bigger = PolicyConfig(**{**SMALL.to_dict(), "embed_dim": 32})
+    with pytest.raises(CheckpointError) as err:
+        load_policy(path, config=bigger)
+    msg = str(err.value)
+    assert "embed_bs.weight" in msg and "(16, 4)" in msg and "(32, 4)" in msg
+    assert str(path) in msg
+
+
+def test_missing_and_unexpected_tensors_are_named(tmp_path, policy):
+    path = tmp_path / "p.pt"
+    save_policy(policy, path)
+    deeper = PolicyConfig(**{**SMALL.to_dict(), "node_layers": 2})
+    with pytest.raises(CheckpointError, match="missing tensor 'node_tower.layers.1"):
+        load_policy(path, config=deeper)
+    shallower = PolicyConfig(**{**SMALL.to_dict(), "ev_layers": 0})
+    with pytest.raises(CheckpointError, match="unexpected tensor 'ev_tower.layers.0"):
+        load_policy(path, config=shallower)
+
+
+def test_not_a_checkpoint(tmp_path):
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes(b"not torch")
+    with pytest.raises(CheckpointError, match="not a readable torch file"):
+        load_policy(junk)
+    other = tmp_path / "other.pt"
+    torch.save({"weights": 1}, other)
+    with pytest.raises(CheckpointError, match="not an evrp-eps policy"):
+        load_policy(other)
+    with pytest.raises(CheckpointError, match="does not exist"):
+        load_policy(tmp_path / "nope.pt")
+
+
+def test_save_is_atomic_on_failure(tmp_path, policy, monkeypatch):
+    path = tmp_path / "p.pt"
+    save_policy(policy, path)
+    before = path.read_bytes()
+
+    def boom(*a, **k):
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(torch, "save", boom)
+    with pytest.raises(RuntimeError):
+        save_policy(NodeSelector(SMALL), path)
+    assert path.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["p.pt"]  # no temporary left behind

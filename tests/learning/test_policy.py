@@ -1,0 +1,164 @@
+"""The node selector: masking, log-probabilities, configurations."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from policy_helpers import SMALL, small_instances
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from evrp_eps.learning.decoding import play
+from evrp_eps.learning.env import EVRPEnv
+from evrp_eps.learning.policy import CONFIGS, NodeSelector, PolicyConfig
+
+
+class RecordingEnv(EVRPEnv):
+    """Keeps a copy of every mask the policy saw and the nodes it then chose."""
+
+    def __init__(self, *a, **kw):
+        super().__init__(*a, **kw)
+        self.seen = []
+
+    def step(self, nodes):
+        obs_mask = self._mask.copy()
+        active = ~self.sim.state.done.copy()
+        self.seen.append((obs_mask, np.asarray(nodes).copy(), active))
+        super().step(nodes)
+
+
+@settings(max_examples=8, deadline=None)
+@given(seed=st.integers(0, 10_000), decode=st.sampled_from(["greedy", "sample"]),
+       horizon=st.sampled_from([3.0, 8.0]))
+def test_policy_never_selects_a_masked_node(seed, decode, horizon):
+    torch.manual_seed(seed)
+    policy = NodeSelector(SMALL)
+    env = RecordingEnv(small_instances(3, seed, horizon), np.array([0, 1, 2, 2]))
+    gen = torch.Generator().manual_seed(seed)
+    with torch.no_grad():
+        played = play(policy, env, decode, gen)
+    assert env.seen, "no decision was taken"
+    for mask, nodes, active in env.seen:
+        for e in np.flatnonzero(active):
+            assert mask[e, nodes[e]], (e, nodes[e])
+    assert np.isfinite(played.log_prob.numpy()).all()
+
+
+def test_masked_nodes_get_minus_infinity(policy, instances):
+    env = EVRPEnv(instances)
+    obs = env.observe()
+    static = torch.tensor(env.static_node_features(), dtype=torch.float32)
+    cache = policy.encode(static, env.n_bs)
+    logits = policy.logits(cache, torch.tensor(obs.node, dtype=torch.float32),
+                           torch.tensor(obs.ev, dtype=torch.float32),
+                           torch.from_numpy(obs.selected), torch.from_numpy(obs.mask), env.n_bs)
+    mask = torch.from_numpy(obs.mask)
+    assert torch.isneginf(logits[~mask]).all()
+    assert torch.isfinite(logits[mask]).all()
+    assert (logits[mask].abs() <= policy.config.tanh_clip).all()
+
+
+def test_log_probs_match_a_direct_recomputation(policy, instances):
+    env = EVRPEnv(instances, np.repeat(np.arange(len(instances)), 2))
+    with torch.no_grad():
+        played = play(policy, env, "sample", torch.Generator().manual_seed(3))
+    # Replay the chosen nodes decision by decision and sum log-softmax by hand.
+    env2 = EVRPEnv(instances, np.repeat(np.arange(len(instances)), 2))
+    static = torch.tensor(env2.static_node_features(), dtype=torch.float32)
+    cache = policy.encode(static, env2.n_bs)[torch.from_numpy(env2.episode_instance)]
+    total = np.zeros(env2.n_episodes)
+    with torch.no_grad():
+        for step in range(played.actions.shape[0]):
+            obs = env2.observe()
+            logits = policy.logits(cache, torch.tensor(obs.node, dtype=torch.float32),
+                                   torch.tensor(obs.ev, dtype=torch.float32),
+                                   torch.from_numpy(obs.selected), torch.from_numpy(obs.mask),
+                                   env2.n_bs)
+            probs = torch.softmax(logits.double(), -1).numpy()
+            for e in range(env2.n_episodes):
+                if played.actions[step, e] >= 0:
+                    assert played.selected[step, e] == obs.selected[e]
+                    total[e] += np.log(probs[e, played.actions[step, e]])
+            env2.step(np.maximum(played.actions[step], 0))
+    assert env2.all_done
+    np.testing.assert_allclose(played.log_prob.numpy(), total, rtol=1e-5, atol=1e-4)
+    np.testing.assert_allclose(env2.metrics(), played.metrics)
+
+
+def test_greedy_decoding_is_deterministic_and_takes_the_argmax(policy, instances):
+    with torch.no_grad():
+        a = play(policy, EVRPEnv(instances), "greedy")
+        b = play(policy, EVRPEnv(instances), "greedy")
+    np.testing.assert_array_equal(a.actions, b.actions)
+    # Greedy log-probs are each decision's largest, so they bound any sample's per-step.
+    assert (a.log_prob.numpy() <= 0).all()
+
+
+def test_sampling_with_the_same_seed_repeats(policy, instances):
+    with torch.no_grad():
+        runs = [play(policy, EVRPEnv(instances), "sample", torch.Generator().manual_seed(9))
+                for _ in range(2)]
+    np.testing.assert_array_equal(runs[0].actions, runs[1].actions)
+
+
+def test_teacher_forcing_follows_the_saving_rule(policy, instances):
+    from evrp_eps.solvers import solve_many
+
+    with torch.no_grad():
+        played = play(policy, EVRPEnv(instances), "teacher")
+    saving = [s.metrics.obj for s in solve_many(instances, "saving")]
+    np.testing.assert_allclose(played.obj, saving)
+    assert 0.0 <= played.agreement <= 1.0
+
+
+@pytest.mark.parametrize("name", sorted(CONFIGS))
+def test_named_configs_play_an_episode(name, instances):
+    torch.manual_seed(0)
+    policy = NodeSelector(name)
+    assert policy.config == CONFIGS[name]
+    with torch.no_grad():
+        played = play(policy, EVRPEnv(instances[:1]), "greedy")
+    assert np.isfinite(played.obj).all()
+
+
+def test_paper_config_has_the_papers_sizes():
+    c = CONFIGS["paper"]
+    assert (c.embed_dim, c.n_heads, c.node_layers, c.ev_layers) == (128, 8, 2, 2)
+    assert c.inputs == "paper" and not c.static_encoder and c.tanh_clip == 10.0
+
+
+def test_paper_inputs_ignore_the_relative_features(instances):
+    """The paper config reads only SPEC §5 columns: changing another column
+    (travel hours, look-ahead) must not change its logits."""
+    torch.manual_seed(0)
+    policy = NodeSelector(PolicyConfig(embed_dim=16, n_heads=2, ff_dim=32, inputs="paper",
+                                       static_encoder=False))
+    env = EVRPEnv(instances)
+    obs = env.observe()
+    args = lambda node, ev: (None, torch.tensor(node, dtype=torch.float32),  # noqa: E731
+                             torch.tensor(ev, dtype=torch.float32),
+                             torch.from_numpy(obs.selected), torch.from_numpy(obs.mask), env.n_bs)
+    base = policy.logits(*args(obs.node, obs.ev))
+    node, ev = obs.node.copy(), obs.ev.copy()
+    node[..., 6:] += 1.0
+    ev[..., 10:] += 1.0
+    torch.testing.assert_close(policy.logits(*args(node, ev)), base)
+    node[..., 4] += 1.0  # a SPEC §5 input does matter
+    assert not torch.allclose(policy.logits(*args(node, ev)), base)
+
+
+@pytest.mark.parametrize("bad, field", [
+    ({"embed_dim": 30, "n_heads": 4}, "embed_dim"),
+    ({"inputs": "all"}, "inputs"),
+    ({"node_layers": -1}, "node_layers"),
+    ({"embed_dim": 0}, "embed_dim"),
+])
+def test_bad_policy_config_names_the_field(bad, field):
+    with pytest.raises(ValueError, match=field):
+        PolicyConfig(**bad)
+
+
+def test_unknown_named_config_lists_the_known_ones():
+    with pytest.raises(ValueError, match="fast"):
+        NodeSelector("huge")
