@@ -147,7 +147,7 @@ def main(argv=None) -> int:
           f"{hw}. {args.n} seed-0 instances per dataset, one charger per CS, solver seed 0; "
           f"policy: {args.policy or 'the shipped evrp_eps/data/policy-fast.pt'}. "
           "Cells: obj (dist km/EV, down); paper figures from SPEC §7 (Table 3, RTX A6000 "
-          "times). Times here are total wall-clock over the 100 instances on this CPU.\n"]
+          "times, total over 100 instances).\n"]
     if args.skip_random:
         md.append("Rand S=12800 rows are read from `benchmarks/results/fidelity.json` "
                   "(same instances, solver and seed; deterministic).\n")
@@ -161,7 +161,7 @@ def main(argv=None) -> int:
             o, p = cell_text(main_rows[c][s], PAPER[key].get(s), noop=(s == "noop"))
             parts += [o, p]
         md.append(f"| {LABELS.get(s, s)} | " + " | ".join(parts) + " |")
-    md.append("\nTotal time over 100 instances (ours, this CPU):\n")
+    md.append(f"\nTotal time over the {args.n} instances (ours, this CPU):\n")
     md.append("| solver | " + " | ".join(cells) + " |")
     md.append("|:--|" + "--:|" * len(cells))
     for s in ["noop", "greedy", "random:12800", "saving", "rl", sampled]:

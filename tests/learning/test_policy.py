@@ -86,6 +86,35 @@ def test_log_probs_match_a_direct_recomputation(policy, instances):
     np.testing.assert_allclose(env2.metrics(), played.metrics)
 
 
+def test_log_prob_gradients_match_a_recomputation(policy, instances):
+    """play() reuses its observation buffers between decisions; the gradient
+    of its summed log-prob must equal that of a recomputation that gives every
+    decision fresh tensors."""
+    env = EVRPEnv(instances)
+    played = play(policy, env, "sample", torch.Generator().manual_seed(2))
+    played.log_prob.sum().backward()
+    grads = {n: p.grad.clone() for n, p in policy.named_parameters()}
+    policy.zero_grad()
+
+    env2 = EVRPEnv(instances)
+    static = torch.tensor(env2.static_node_features(), dtype=torch.float32)
+    cache = policy.encode(static, env2.n_bs)
+    total = torch.zeros(())
+    for step in range(played.actions.shape[0]):
+        obs = env2.observe()
+        logits = policy.logits(cache, torch.tensor(obs.node, dtype=torch.float32),
+                               torch.tensor(obs.ev, dtype=torch.float32),
+                               torch.from_numpy(obs.selected.copy()),
+                               torch.tensor(obs.mask), env2.n_bs)
+        logp = torch.log_softmax(logits, -1)
+        for e in np.flatnonzero(played.actions[step] >= 0):
+            total = total + logp[e, played.actions[step, e]]
+        env2.step(np.maximum(played.actions[step], 0))
+    total.backward()
+    for n, p in policy.named_parameters():
+        torch.testing.assert_close(grads[n], p.grad, rtol=1e-4, atol=1e-5, msg=n)
+
+
 def test_greedy_decoding_is_deterministic_and_takes_the_argmax(policy, instances):
     with torch.no_grad():
         a = play(policy, EVRPEnv(instances), "greedy")

@@ -46,7 +46,8 @@ class Played:
 
 
 def _tensor(a: np.ndarray, device) -> torch.Tensor:
-    return torch.from_numpy(a).to(device=device, dtype=torch.float32, non_blocking=True)
+    """A float32 *copy* (autograd may keep it; the buffers are reused)."""
+    return torch.tensor(a, dtype=torch.float32, device=device)
 
 
 def play(policy, env: EVRPEnv, decode: str = "greedy", generator: torch.Generator | None = None,
@@ -75,7 +76,8 @@ def play(policy, env: EVRPEnv, decode: str = "greedy", generator: torch.Generato
             break
         obs = env.observe()
         active = obs.active.copy()
-        mask = torch.from_numpy(obs.mask).to(device)
+        # a copy: the observation buffers are overwritten by the next decision
+        mask = torch.from_numpy(obs.mask.copy()).to(device)
         logits = policy.logits(cache, _tensor(obs.node, device), _tensor(obs.ev, device),
                                torch.from_numpy(obs.selected).to(device), mask, n_bs)
         logp = torch.log_softmax(logits, dim=-1)

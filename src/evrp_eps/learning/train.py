@@ -352,7 +352,7 @@ class Trainer:
                 "epoch": epoch, "phase": "imitation" if imitating else "rl",
                 "loss": self.dist.mean(float(np.mean([r["loss"] for r in rows]))),
                 "train_obj": self.dist.mean(float(np.mean([r["obj"] for r in rows]))),
-                "teacher_agreement": float(np.mean([r["agreement"] for r in rows])),
+                "teacher_agreement": self.dist.mean(float(np.mean([r["agreement"] for r in rows]))),
                 "valid_obj": float(valid.mean()), "best_valid_obj": self.best_valid,
                 **info,
                 "episodes": cfg.batches_per_epoch * cfg.batch_size

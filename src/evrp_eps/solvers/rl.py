@@ -24,18 +24,22 @@ SAMPLE_CHUNK = 1280
 
 
 @functools.lru_cache(maxsize=4)
-def _load(path: str, device: str):
+def _load(path: str, device: str, mtime_ns: int):
     from evrp_eps.learning.checkpoint import load_policy
 
     return load_policy(path, device)
 
 
 def load_solver_policy(policy: str | Path | None = None, device: str = "cpu"):
-    """The policy ``rl`` uses: ``policy`` (a checkpoint path) or the shipped one."""
+    """The policy ``rl`` uses: ``policy`` (a checkpoint path) or the shipped one,
+    on ``device`` ('cpu', 'cuda[:N]' or 'auto'); cached until the file changes."""
     from evrp_eps.data import policy_path
+    from evrp_eps.learning.train import resolve_device
 
-    path = Path(policy) if policy else policy_path()
-    return _load(str(path.resolve()), device)
+    path = (Path(policy) if policy else policy_path()).resolve()
+    if not path.is_file():
+        raise FileNotFoundError(f"no such policy checkpoint: {str(path)!r}")
+    return _load(str(path), str(resolve_device(device)), path.stat().st_mtime_ns)
 
 
 def _groups(instances):

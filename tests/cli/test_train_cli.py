@@ -1,0 +1,72 @@
+"""evrp-eps train, and the rl solver's options, through main(argv)."""
+
+from __future__ import annotations
+
+import json
+
+import torch
+from policy_helpers import SMALL, small_instances
+
+from evrp_eps.cli.main import main
+from evrp_eps.learning.checkpoint import save_policy
+from evrp_eps.learning.policy import NodeSelector
+from evrp_eps.problem.io import save_json
+
+def tiny(epochs: int = 2) -> list[str]:
+    return ["--presets", "syn-bs-8", "--horizons", "6", "--epochs", str(epochs),
+            "--imitation-epochs", "1", "--batches-per-epoch", "1", "--batch-size", "2",
+            "--samples-per-instance", "2", "--valid-size", "2", "--device", "cpu",
+            "--no-progress"]
+
+
+TINY = tiny()
+
+
+def run(capsys, *argv):
+    rc = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def test_train_writes_checkpoints_log_and_best_policy(capsys, tmp_path):
+    rc, out, err = run(capsys, "train", "-o", tmp_path / "run", *TINY)
+    assert rc == 0, err
+    assert "best epoch" in out and "epoch 2: valid obj" in out
+    for name in ("last.pt", "best.pt", "log.csv"):
+        assert (tmp_path / "run" / name).is_file(), name
+    assert len((tmp_path / "run" / "log.csv").read_text().splitlines()) == 3
+    # resume to one more epoch
+    rc, out, err = run(capsys, "train", "-o", tmp_path / "run", *tiny(epochs=3), "--resume")
+    assert rc == 0, err
+    assert len((tmp_path / "run" / "log.csv").read_text().splitlines()) == 4
+
+
+def test_train_refuses_to_overwrite_a_run(capsys, tmp_path):
+    assert run(capsys, "train", "-o", tmp_path, *TINY)[0] == 0
+    rc, _, err = run(capsys, "train", "-o", tmp_path, *TINY)
+    assert rc == 2 and "--resume" in err and len(err.strip().splitlines()) == 1
+
+
+def test_train_bad_option_names_it(capsys, tmp_path):
+    rc, _, err = run(capsys, "train", "-o", tmp_path, *TINY, "--presets", "syn-xx")
+    assert rc == 2 and "syn-xx" in err
+    rc, _, err = run(capsys, "train", "-o", tmp_path, *TINY, "--imitation-epochs", "5")
+    assert rc == 2 and "imitation_epochs" in err
+
+
+def test_solve_with_a_given_policy_and_sampling(capsys, tmp_path):
+    torch.manual_seed(0)
+    policy = tmp_path / "p.pt"
+    save_policy(NodeSelector(SMALL), policy)
+    inst = tmp_path / "i.json"
+    save_json(small_instances(1)[0], inst)
+    out = tmp_path / "sol.json"
+    rc, text, err = run(capsys, "solve", inst, "--solver", "rl:8", "--policy", policy, "-o", out)
+    assert rc == 0, err
+    sol = json.loads(out.read_text())
+    assert sol["solver"] == "rl:8" and sol["info"]["samples"] == 8
+
+
+def test_missing_policy_file_is_one_line(capsys, tmp_path):
+    rc, _, err = run(capsys, "solve", "example", "--solver", "rl", "--policy", tmp_path / "no.pt")
+    assert rc == 2 and "no.pt" in err and len(err.strip().splitlines()) == 1
