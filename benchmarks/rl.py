@@ -38,6 +38,8 @@ from evrp_eps.evaluation import evaluate  # noqa: E402
 from evrp_eps.problem.generators import generate  # noqa: E402
 
 DOCS = Path(__file__).resolve().parent.parent / "docs" / "rl-results.md"
+TRAINING_LOG = RESULTS / "policy-fast-training-log.csv"
+"""The shipped policy's training curve (a copy of its run's log.csv)."""
 
 # SPEC §7: paper obj (dist, down) per solver and cell; w/o EVs: down only.
 PAPER = {
@@ -142,7 +144,7 @@ def main(argv=None) -> int:
             ev12[sampled]["median_instance_s"], 30.0, ev12[sampled]["median_instance_s"] <= 30.0],
     }
 
-    md = [f"# RL solver results\n",
+    md = ["# RL solver results\n",
           f"Made by `python benchmarks/rl.py{' --skip-random' if args.skip_random else ''}` on "
           f"{hw}. {args.n} seed-0 instances per dataset, one charger per CS, solver seed 0; "
           f"policy: {args.policy or 'the shipped evrp_eps/data/policy-fast.pt'}. "
@@ -176,6 +178,25 @@ def main(argv=None) -> int:
             md.append(f"| {preset} | {r['greedy']['obj']:.2f} | {r['saving']['obj']:.2f} | "
                       f"{r['rl']['obj']:.2f} | ({r['rl']['dist_km']:.0f}, {r['rl']['down']:.2f}) | "
                       f"{1000 * r['rl']['time_s'] / args.n:.1f} |")
+    if TRAINING_LOG.is_file() and not args.policy:
+        import csv
+        rows = list(csv.DictReader(TRAINING_LOG.open()))
+        md.append("\n## Training curve of the shipped policy\n")
+        md.append("From `benchmarks/results/policy-fast-training-log.csv` (the run's log.csv). "
+                  "valid obj: greedy decoding on 100 Syn-ev12 + 100 Syn-ev6 validation "
+                  "instances (seed 1000003), mean of the two; the Saving rule scores 21.37 "
+                  "there.\n")
+        md.append("| epoch | phase | valid obj | teacher agreement | baseline p-value | "
+                  "baseline replaced | episodes | s |")
+        md.append("|--:|:--|--:|--:|--:|:--|--:|--:|")
+        for r in rows:
+            agree = "-" if r["teacher_agreement"] == "nan" else f"{float(r['teacher_agreement']):.3f}"
+            pv = "-" if r["p_value"] == "nan" else f"{float(r['p_value']):.2g}"
+            md.append(f"| {r['epoch']} | {r['phase']} | {float(r['valid_obj']):.3f} | {agree} | "
+                      f"{pv} | {r['baseline_replaced']} | {r['episodes']} | "
+                      f"{float(r['seconds']):.0f} |")
+        total = sum(float(r["seconds"]) for r in rows)
+        md.append(f"\nTotal training time: {total / 3600:.2f} h wall-clock on 2 cores.\n")
     md.append("\n## Bars (issue 3)\n")
     md.append("| bar | measured | limit | met |")
     md.append("|:--|--:|--:|:--|")

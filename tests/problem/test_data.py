@@ -8,7 +8,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from evrp_eps.problem import Builder, InvalidInstanceError, Params, ProblemData
+from evrp_eps.problem import Builder, Params
 from evrp_eps.problem.io import from_dict, to_dict
 
 from helpers import rejects

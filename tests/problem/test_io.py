@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from evrp_eps.data import example_path
-from evrp_eps.problem import Builder, InvalidInstanceError, Params
+from evrp_eps.problem import Builder, Params
 from evrp_eps.problem.generators import generate, generate_instance
 from evrp_eps.problem.io import (
     BATCH_FORMAT, SCHEMA, batch_distances_km, dumps, from_dict, load_batch, load_batch_arrays,

@@ -23,6 +23,7 @@ from evrp_eps.evaluation.datasets import apply_overrides
 from evrp_eps.evaluation.metrics import (InstanceMetrics, SolverSummary, format_duration,
                                          format_km, format_sig, summarize)
 from evrp_eps.problem.data import ProblemData
+from evrp_eps.simulation.batch import same_size_groups
 from evrp_eps.solvers import parse_solver, solve_many
 
 PathLike = str | os.PathLike
@@ -183,9 +184,7 @@ def evaluate(instances: Sequence[ProblemData], solvers: Sequence[str], seed: int
         parsed.append((text, spec))
     instances = apply_overrides(instances, horizon_h=horizon_h, chargers=chargers)
 
-    groups: dict[tuple[int, int, int], list[int]] = {}
-    for i, d in enumerate(instances):
-        groups.setdefault((d.n_bs, d.n_cs, d.n_ev), []).append(i)
+    groups = same_size_groups(instances)
 
     if warmup:
         warm_up(instances[0], solvers, solver_options)
@@ -194,7 +193,7 @@ def evaluate(instances: Sequence[ProblemData], solvers: Sequence[str], seed: int
         extra = _accepted(spec.solve_batch, {**(solver_options or {}), "progress": progress})
         solutions = [None] * len(instances)
         start = time.perf_counter()
-        for idx in groups.values():
+        for idx in groups:
             for i, sol in zip(idx, solve_many([instances[i] for i in idx], text, seed, **extra)):
                 solutions[i] = sol
         elapsed = time.perf_counter() - start

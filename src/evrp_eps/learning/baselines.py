@@ -20,16 +20,14 @@ from scipy import stats
 
 from evrp_eps.learning.decoding import play
 from evrp_eps.learning.env import EVRPEnv
+from evrp_eps.simulation.batch import same_size_groups
 
 
 def greedy_obj(policy, instances, batch_size: int = 256) -> np.ndarray:
     """Per-instance obj of greedy decoding (instances grouped by size)."""
     out = np.empty(len(instances))
-    groups: dict[tuple, list[int]] = {}
-    for i, d in enumerate(instances):
-        groups.setdefault((d.n_bs, d.n_cs, d.n_ev), []).append(i)
     with torch.no_grad():
-        for idx in groups.values():
+        for idx in same_size_groups(instances):
             for start in range(0, len(idx), batch_size):
                 chunk = idx[start:start + batch_size]
                 played = play(policy, EVRPEnv([instances[i] for i in chunk]), "greedy")

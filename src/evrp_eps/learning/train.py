@@ -35,7 +35,6 @@ from tqdm.auto import tqdm
 from evrp_eps.learning.baselines import greedy_obj, make_baseline
 from evrp_eps.learning.checkpoint import (CheckpointError, atomic_save, load_state_checked,
                                           policy_payload, read_checkpoint)
-from evrp_eps.learning.decoding import play
 from evrp_eps.learning.env import EVRPEnv
 from evrp_eps.learning.policy import CONFIGS, NodeSelector, PolicyConfig
 from evrp_eps.problem.data import ProblemData

@@ -11,6 +11,15 @@ from evrp_eps.problem.data import ProblemData
 from evrp_eps.simulation import kernels as K
 
 
+def same_size_groups(instances: Sequence[ProblemData]) -> list[list[int]]:
+    """Indices of ``instances`` grouped by (n_bs, n_cs, n_ev), in first-seen
+    order: each group can be packed into one batch."""
+    groups: dict[tuple[int, int, int], list[int]] = {}
+    for i, d in enumerate(instances):
+        groups.setdefault((d.n_bs, d.n_cs, d.n_ev), []).append(i)
+    return list(groups.values())
+
+
 def pack_instances(instances: Sequence[ProblemData]) -> K.Inst:
     """Stack same-sized instances into :class:`kernels.Inst` arrays."""
     if not instances:

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from evrp_eps.problem.data import ProblemData
+from evrp_eps.simulation.batch import same_size_groups
 from evrp_eps.solvers.base import (Solution, SolverSpec, register, replay, solutions_from_rollout,
                                    timed)
 
@@ -40,13 +41,6 @@ def load_solver_policy(policy: str | Path | None = None, device: str = "cpu"):
     if not path.is_file():
         raise FileNotFoundError(f"no such policy checkpoint: {str(path)!r}")
     return _load(str(path), str(resolve_device(device)), path.stat().st_mtime_ns)
-
-
-def _groups(instances):
-    groups: dict[tuple, list[int]] = {}
-    for i, d in enumerate(instances):
-        groups.setdefault((d.n_bs, d.n_cs, d.n_ev), []).append(i)
-    return groups.values()
 
 
 def sample_best(net, data: ProblemData, samples: int, seed: int = 0):
@@ -85,7 +79,7 @@ def solve_rl(instances: list[ProblemData], seed: int = 0, samples: int = 0,
     net = load_solver_policy(policy, device)
     out: list[Solution | None] = [None] * len(instances)
     if samples == 0:
-        for idx in _groups(instances):
+        for idx in same_size_groups(instances):
             group = [instances[i] for i in idx]
 
             def run(group=group):
