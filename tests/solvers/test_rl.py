@@ -40,9 +40,17 @@ def test_sampling_keeps_the_best_and_is_seeded(policy_file):
     b = solve(data, "rl:16", seed=3, policy=policy_file)
     assert a.plan == b.plan and a.metrics == b.metrics
     assert a.info == {"samples": 16, "best_sample": a.info["best_sample"]}
-    # more samples (the first 16 are the same draws) can only help
-    c = solve(data, "rl:32", seed=3, policy=policy_file)
-    assert c.metrics.obj <= a.metrics.obj + 1e-12
+    # it is the best of the 16 episodes its seeded generator draws
+    from evrp_eps.learning.decoding import play
+    from evrp_eps.learning.env import EVRPEnv
+    from evrp_eps.solvers.rl import load_solver_policy
+
+    gen = torch.Generator().manual_seed(int(np.random.SeedSequence([3, 0]).generate_state(1)[0]))
+    with torch.inference_mode():
+        played = play(load_solver_policy(policy_file), EVRPEnv(data, np.zeros(16, np.int64)),
+                      "sample", gen)
+    assert a.metrics.obj == pytest.approx(played.obj.min(), abs=1e-12)
+    assert a.info["best_sample"] == int(np.argmin(played.obj))
 
 
 def test_sampling_across_chunks(policy_file, monkeypatch):
