@@ -1,6 +1,7 @@
 """Compiled rollouts of rule-based node selectors over many episodes at once.
 
-The node-choice rules (wait, Greed, Saving, uniform random, a given plan) are small
+The node-choice rules (wait, Greed, Saving, uniform random, a given plan, a given
+plan that skips what has become forbidden) are small
 compiled functions; the episode itself advances only through the simulator
 primitives of :mod:`evrp_eps.simulation.kernels`, so these rollouts obey
 exactly the same rules as the step-by-step :class:`BatchSimulator`.
@@ -14,6 +15,10 @@ from numba import njit, prange
 from evrp_eps.simulation import kernels as K
 
 POLICY_WAIT, POLICY_GREEDY, POLICY_RANDOM, POLICY_PLAN, POLICY_SAVING = 0, 1, 2, 3, 4
+# A plan made outside the simulator (CP-TSN's grid) may meet a node that is not
+# visitable when its turn comes (the exact timeline runs ahead of the grid's): this
+# policy skips such nodes, counting them, instead of failing.
+POLICY_PLAN_SKIP = 5
 
 # Weights of the Saving rule (see choose_saving), tuned on 2 x 200 seed-7
 # Syn-ev6 / Syn-ev12 instances (not the seed-0 evaluation sets).
@@ -140,7 +145,7 @@ def choose_uniform(mask, count, u):
 
 
 @njit(cache=True)
-def _choose(inst, st, e, mask, policy, uniforms, plan, plan_len, plan_pos):
+def _choose(inst, st, e, mask, policy, uniforms, plan, plan_len, plan_pos, skipped):
     count = K.fill_mask(inst, st, e, mask)
     if policy == POLICY_GREEDY:
         return choose_greedy(inst, st, e, mask)
@@ -159,6 +164,15 @@ def _choose(inst, st, e, mask, policy, uniforms, plan, plan_len, plan_pos):
             return -1
         # plan used up: a CS-standing EV waits, one at a BS heads to the nearest CS
         return choose_wait(inst, st, e, mask)
+    if policy == POLICY_PLAN_SKIP:
+        k = st.sel[e]
+        while plan_pos[e, k] < plan_len[e, k]:
+            node = plan[e, k, plan_pos[e, k]]
+            plan_pos[e, k] += 1
+            if 0 <= node < mask.shape[0] and mask[node]:
+                return node
+            skipped[e] += 1
+        return choose_wait(inst, st, e, mask)
     return choose_wait(inst, st, e, mask)
 
 
@@ -175,12 +189,14 @@ def saving_actions(inst, st, mask, out):
 
 
 @njit(cache=True, parallel=True)
-def run_rollouts(inst, st, policy, uniforms, plan, plan_len, plan_pos, step_cap, status):
+def run_rollouts(inst, st, policy, uniforms, plan, plan_len, plan_pos, step_cap, status,
+                 skipped):
     """Play every episode of ``st`` to the end with one rule-based policy.
 
     ``uniforms[e, s]`` feeds the random policy's s-th decision of episode e;
     ``plan[e, k, :plan_len[e, k]]`` is EV k's node sequence for POLICY_PLAN.
     ``status[e]`` receives STATUS_*; a failed episode stops where it failed.
+    ``skipped[e]`` counts the plan nodes POLICY_PLAN_SKIP passed over.
     """
     n_nodes = inst.dist.shape[1]
     for e in prange(st.inst.shape[0]):
@@ -188,11 +204,13 @@ def run_rollouts(inst, st, policy, uniforms, plan, plan_len, plan_pos, step_cap,
         K.reset_episode(inst, st, e)
         K.advance(inst, st, e)
         status[e] = STATUS_OK
+        skipped[e] = 0
         while not st.done[e]:
             if st.n_steps[e] >= step_cap:
                 status[e] = STATUS_STEP_CAP
                 break
-            node = _choose(inst, st, e, mask, policy, uniforms, plan, plan_len, plan_pos)
+            node = _choose(inst, st, e, mask, policy, uniforms, plan, plan_len, plan_pos,
+                           skipped)
             if node < 0:
                 status[e] = STATUS_BAD_PLAN
                 break
@@ -208,8 +226,9 @@ def rollout(instances, policy: int, episode_instance=None, uniforms=None, plans=
             record: bool = False):
     """Play episodes with a built-in rule policy; returns ``(simulator, metrics)``.
 
-    ``metrics`` is (E, 3) [dist km/EV, down, obj]. ``plans[e]`` (POLICY_PLAN)
-    is a list of per-EV node sequences for episode ``e``.
+    ``metrics`` is (E, 3) [dist km/EV, down, obj]. ``plans[e]`` (POLICY_PLAN,
+    POLICY_PLAN_SKIP) is a list of per-EV node sequences for episode ``e``; the
+    counts of skipped plan nodes are in ``sim.plan_skipped`` (E,).
     """
     from evrp_eps.simulation.simulator import BatchSimulator, metrics_all
 
@@ -235,8 +254,10 @@ def rollout(instances, policy: int, episode_instance=None, uniforms=None, plans=
                 plan_len[e, k] = len(seq)
     plan_pos = np.zeros((n_ep, n_ev), dtype=np.int64)
     status = np.zeros(n_ep, dtype=np.int64)
+    skipped = np.zeros(n_ep, dtype=np.int64)
     run_rollouts(inst, st, policy, np.ascontiguousarray(uniforms, dtype=np.float64),
-                 plan, plan_len, plan_pos, sim.step_cap, status)
+                 plan, plan_len, plan_pos, sim.step_cap, status, skipped)
+    sim.plan_skipped = skipped
     if (status == STATUS_STEP_CAP).any():
         e = int(np.flatnonzero(status == STATUS_STEP_CAP)[0])
         raise RolloutError(f"episode {e} reached the step cap of {sim.step_cap} decisions")

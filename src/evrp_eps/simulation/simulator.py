@@ -103,6 +103,8 @@ class BatchSimulator:
         self.step_cap = max(step_cap(d) for d in self.instances)
         self.state = new_state(self.inst, episode_instance, self.step_cap if record else 0)
         self._mask = np.zeros((self.n_episodes, self.n_nodes), dtype=np.bool_)
+        self.plan_skipped = np.zeros(self.n_episodes, dtype=np.int64)
+        """(E,) plan nodes a skipping plan replay passed over (see rollout.POLICY_PLAN_SKIP)."""
         if reset:
             self.reset()
 

@@ -79,12 +79,14 @@ class SolverSpec:
     description: str
     option: str | None = None
     """Name of the option set by ``name:VALUE`` (e.g. ``random:1280`` -> samples)."""
+    option_type: type = int
+    """Type of that VALUE (``cp-tsn:0.5`` is a float)."""
     warm_up: Callable[..., None] | None = None
     """``fn(instance, **options)`` run before timing (loading a model, compiling)."""
 
 
 SOLVERS: dict[str, SolverSpec] = {}
-ALIASES = {"rand": "random", "greed": "greedy", "w/o": "noop", "none": "noop"}
+ALIASES = {"rand": "random", "greed": "greedy", "w/o": "noop", "none": "noop", "cp": "cp-tsn"}
 
 
 def register(spec: SolverSpec) -> SolverSpec:
@@ -103,10 +105,12 @@ def parse_solver(text: str) -> tuple[SolverSpec, dict]:
     if value:
         if spec.option is None:
             raise ValueError(f"solver {name!r} takes no ':VALUE' option (got {text!r})")
+        kind = spec.option_type
         try:
-            options[spec.option] = int(value)
+            options[spec.option] = kind(value)
         except ValueError:
-            raise ValueError(f"solver {text!r}: {spec.option} must be an integer") from None
+            what = "an integer" if kind is int else "a number"
+            raise ValueError(f"solver {text!r}: {spec.option} must be {what}") from None
     return spec, options
 
 
@@ -144,17 +148,21 @@ def solutions_from_rollout(sim, metrics: np.ndarray, solver: str, seed: int,
 
 
 def replay(data: ProblemData, plan: Sequence[Sequence[int]], solver: str = "replay",
-           seed: int = 0) -> Solution:
+           seed: int = 0, skip_forbidden: bool = False) -> Solution:
     """Replay per-EV node sequences in the simulator and score them.
 
     Each EV takes the next node of its sequence whenever the vehicle selector
     picks it; once its sequence is used up it waits at a CS (or heads for the
     nearest visitable CS from a BS). A node that is not visitable when its turn
-    comes raises :class:`evrp_eps.simulation.RolloutError` naming EV, step and node.
+    comes raises :class:`evrp_eps.simulation.RolloutError` naming EV, step and
+    node, unless ``skip_forbidden``: then it is passed over (the EV takes the
+    next node of its sequence) and counted in ``info['replay_skipped']``.
     """
     from evrp_eps.simulation import rollout as R
 
     plan = [list(map(int, seq)) for seq in plan]
+    policy = R.POLICY_PLAN_SKIP if skip_forbidden else R.POLICY_PLAN
     (sim, metrics), seconds = timed(
-        lambda: R.rollout([data], R.POLICY_PLAN, plans=[plan], record=True))
-    return solutions_from_rollout(sim, metrics, solver, seed, seconds)[0]
+        lambda: R.rollout([data], policy, plans=[plan], record=True))
+    info = {"replay_skipped": int(sim.plan_skipped[0])} if skip_forbidden else None
+    return solutions_from_rollout(sim, metrics, solver, seed, seconds, info)[0]

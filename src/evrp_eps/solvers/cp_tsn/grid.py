@@ -1,0 +1,98 @@
+"""The time grid and the integer scaling of the CP-TSN model, in one place.
+
+CP-SAT works on integers, so every quantity of the model is an integer count of
+a fixed unit:
+
+* energy (EV and BS batteries, discharge, charge, travel energy) in units of
+  :attr:`Scaling.energy_kwh` (default 0.01 kWh);
+* power in the ratio ``D_ev / (D_ev - C_bs)`` (how much an EV gives while a BS
+  fills up) in units of :attr:`Scaling.power_kw` (default 0.01 kW);
+* the objective in units of :attr:`Scaling.objective` (default 1e-7 of SPEC §4's
+  obj), so that the smallest term, one energy unit of BS deficit on a large
+  instance, still has a coefficient in the hundreds.
+
+Constants are rounded so that the model errs on the safe side: energy an EV
+needs (travel, reserve, discharge floor) is rounded up, energy it receives or
+may give is rounded down. The rounding error is then at most one energy unit
+per term, far below the grid's own error (see ``docs/cp-tsn.md``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Scaling:
+    """Units of the integers in the CP model."""
+
+    energy_kwh: float = 0.01
+    power_kw: float = 0.01
+    objective: float = 1e-7
+
+    def __post_init__(self) -> None:
+        for name in ("energy_kwh", "power_kw", "objective"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"Scaling: field '{name}' = {value!r} must be a number > 0")
+
+    def energy_up(self, kwh: float) -> int:
+        """kWh -> energy units, rounded up (a need)."""
+        return int(math.ceil(kwh / self.energy_kwh - 1e-9))
+
+    def energy_down(self, kwh: float) -> int:
+        """kWh -> energy units, rounded down (a supply)."""
+        return int(math.floor(kwh / self.energy_kwh + 1e-9))
+
+    def energy_near(self, kwh: float) -> int:
+        """kWh -> energy units, rounded to nearest (a state such as an initial battery)."""
+        return int(round(kwh / self.energy_kwh))
+
+    def power(self, kw: float) -> int:
+        return max(1, int(round(kw / self.power_kw)))
+
+    def objective_coef(self, value: float) -> int:
+        """An objective coefficient (in obj units) -> integer."""
+        return int(round(value / self.objective))
+
+
+@dataclass(frozen=True)
+class TimeGrid:
+    """Time steps of length ``resolution_h`` covering [0, T].
+
+    Step ``s`` spans ``[s * resolution_h, min((s+1) * resolution_h, T)]``;
+    boundary ``s`` is its start. The last step is shorter when T is not a
+    multiple of the resolution.
+    """
+
+    resolution_h: float
+    horizon_h: float
+
+    def __post_init__(self) -> None:
+        r = self.resolution_h
+        if isinstance(r, bool) or not isinstance(r, (int, float)) or not math.isfinite(r) or r <= 0:
+            raise ValueError(f"cp-tsn: resolution_h = {r!r} must be a number > 0 (h)")
+        if self.n_steps > 100_000:
+            raise ValueError(f"cp-tsn: resolution_h = {r!r} gives {self.n_steps} steps over "
+                             f"T = {self.horizon_h:g} h; choose a coarser resolution")
+
+    @property
+    def n_steps(self) -> int:
+        return max(1, int(math.ceil(self.horizon_h / self.resolution_h - 1e-9)))
+
+    @property
+    def step_h(self) -> np.ndarray:
+        """(n_steps,) length of each step (h)."""
+        starts = self.resolution_h * np.arange(self.n_steps)
+        return np.minimum(self.resolution_h, self.horizon_h - starts)
+
+    def time_h(self, boundary: int) -> float:
+        """Time (h) of a step boundary."""
+        return min(boundary * self.resolution_h, self.horizon_h)
+
+    def steps_for(self, hours: float) -> int:
+        """Whole steps needed to fit ``hours`` (rounded up, at least 1)."""
+        return max(1, int(math.ceil(hours / self.resolution_h - 1e-9)))

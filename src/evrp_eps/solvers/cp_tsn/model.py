@@ -1,0 +1,380 @@
+"""The time-space network (TSN) of one CP-TSN sub-problem, as a CP-SAT model.
+
+Every *place* an EV may be at (its start CS, which it has not left yet; each
+BS of the sub-problem; each fast CS it may use) is copied at every step of a
+:class:`~evrp_eps.solvers.cp_tsn.grid.TimeGrid`. An EV's route is a chain of
+arcs through these copies:
+
+* **stay** ``at[k, p, s]``: EV k is at place p during step s, discharging at a
+  BS, charging at a CS, or idle (waiting at a CS, or at its start);
+* **move** ``mv[k, a, b, s]``: EV k leaves place a at boundary s and is ready
+  to work at b ``tau(a, b) = ceil((clean-up at a + d(a, b)/V + prepare at b) / dt)``
+  steps later. A move that would end at or after T is a *terminal* move: the EV
+  is on its way when the horizon cuts the episode, and only the km driven before
+  T count (as in the simulator).
+
+The rules of SPEC §2-§3, written on the grid:
+
+* batteries: the EV's battery falls by ``C_ev * d`` when it leaves, rises by the
+  charge and falls by the discharge of the steps it spends at a CS or BS; a BS's
+  battery falls by ``C_bs * dt`` every step, rises by what an EV discharges into
+  it, and is clipped at 0 (the clipped energy is the downtime, exactly: a BS short
+  of ``x`` kWh in a step was down ``x / C_bs`` hours of it);
+* the discharge in a step is what the simulator's rule gives: the least of a full
+  step at ``D_ev``, what the EV has above its floor ``Lim = max(mu*Q_ev, C_ev*r(i))``
+  and what fills the BS to ``gamma*Q_bs`` (``(gamma*Q_bs - b) * D_ev / (D_ev - C_bs)``);
+  an EV stays while it discharges whole steps and leaves at the first boundary
+  after its discharge ends, as the simulator's EV leaves when the work is done;
+* charging likewise: the least of a full step at ``D_cs`` and the room to
+  ``beta*Q_ev``; an EV stays while it charges whole steps;
+* visitability at each departure: ``e > mu*Q_ev`` and ``e >= C_ev*(d + r(b))``
+  for a BS, ``e >= C_ev*d`` for a fast CS;
+* with several EVs in one model: at most one EV holds a BS (from its departure
+  towards it to the end of its clean-up there), and at most ``chargers`` EVs
+  charge at a CS in a step.
+
+The objective is SPEC §4's obj on the grid: km of every move over
+``n_ev * L`` plus ``alpha / (n_bs * T)`` times the BS-hours down. The grid makes
+every visit start at a boundary, so the model is pessimistic about time: the
+simulator, replaying the same node sequences, runs each phase as soon as the
+previous one ends.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+from ortools.sat.python import cp_model
+
+from evrp_eps.problem.data import ProblemData
+from evrp_eps.solvers.cp_tsn.grid import Scaling, TimeGrid
+
+ORIGIN, BS, CS = "origin", "bs", "cs"
+
+
+@dataclass(frozen=True)
+class SubProblem:
+    """The EVs, BSs and CSs of one independent CP-TSN model (node indices)."""
+
+    evs: tuple[int, ...]
+    bs_nodes: tuple[int, ...]
+    cs_nodes: tuple[int, ...]
+    """Fast CS nodes the EVs may charge at (their start CS is always a place)."""
+
+
+@dataclass
+class SubResult:
+    """What solving one sub-problem gave."""
+
+    sub: SubProblem
+    status: str
+    """'optimal', 'feasible' (a limit stopped the search), 'infeasible' or 'unknown'
+    (no solution found in time)."""
+    objective: float | None
+    """The model's objective (its share of obj, on the grid), None without a solution."""
+    bound: float | None
+    """CP-SAT's lower bound on that objective."""
+    plans: dict[int, list[int]] = field(default_factory=dict)
+    """EV -> node sequence for the simulator (waits as repeats of the CS it stands at)."""
+    wall_s: float = 0.0
+    n_variables: int = 0
+
+    @property
+    def has_solution(self) -> bool:
+        return self.status in ("optimal", "feasible")
+
+
+@dataclass(frozen=True)
+class _Place:
+    kind: str
+    node: int
+
+
+class TSNModel:
+    """The CP-SAT model of one sub-problem; :meth:`solve` returns a :class:`SubResult`."""
+
+    def __init__(self, data: ProblemData, sub: SubProblem, grid: TimeGrid,
+                 scaling: Scaling = Scaling()):
+        self.data, self.sub, self.grid, self.sc = data, sub, grid, scaling
+        self.m = cp_model.CpModel()
+        self._bsb: dict[int, list] = {}
+        self._bsr: dict[int, list] = {}
+        self._build()
+
+    # ------------------------------------------------------------ building
+    def _build(self) -> None:
+        d, sub, g, sc, m = self.data, self.sub, self.grid, self.sc, self.m
+        p = d.params
+        S = g.n_steps
+        step_h = g.step_h
+        dist = d.distance_km
+        r_fast = d.dist_to_fast_cs_km
+        n_bs = d.n_bs
+        obj_terms: list = []
+        dist_coef = 1.0 / (d.n_ev * p.dist_scale_km)
+
+        self.places: dict[int, list[_Place]] = {}
+        self.at: dict[tuple[int, _Place], list] = {}
+        self.moves: dict[int, list[tuple]] = {}  # k -> [(var, a, b, s, arrival, terminal)]
+        self.energy: dict[int, list] = {}
+        self.charge: dict[tuple[int, int], list] = {}
+        dis_at_bs: dict[int, list[list]] = {i: [[] for _ in range(S)] for i in sub.bs_nodes}
+        hold: dict[int, list[list]] = {i: [[] for _ in range(S)] for i in sub.bs_nodes}
+        charging: dict[int, list[list]] = {j: [[] for _ in range(S)] for j in sub.cs_nodes}
+
+        def floor_of(k: int, i: int) -> int:
+            """Lim of SPEC §2 for EV k at BS i, in energy units (rounded up)."""
+            return sc.energy_up(max(p.mu * d.ev_capacity_kwh[k],
+                                    float(d.ev_consumption_kwh_per_km[k]) * r_fast[i]))
+
+        def cln(pl: _Place) -> float:
+            return 0.0 if pl.kind == ORIGIN else (p.t_cln_bs_h if pl.kind == BS else p.t_cln_cs_h)
+
+        def pre(pl: _Place) -> float:
+            return p.t_pre_bs_h if pl.kind == BS else p.t_pre_cs_h
+
+        for k in sub.evs:
+            start = n_bs + int(d.ev_start_cs[k])
+            cap = max(sc.energy_near(d.ev_initial_kwh[k]), sc.energy_down(p.beta * d.ev_capacity_kwh[k]))
+            places = ([_Place(ORIGIN, start)] + [_Place(BS, i) for i in sub.bs_nodes]
+                      + [_Place(CS, j) for j in sub.cs_nodes])
+            self.places[k] = places
+            for pl in places:
+                self.at[k, pl] = [m.new_bool_var(f"at_{k}_{pl.kind}{pl.node}_{s}") for s in range(S)]
+            e = [m.new_int_var(0, cap, f"e_{k}_{s}") for s in range(S + 1)]
+            self.energy[k] = e
+            m.add(e[0] == sc.energy_near(d.ev_initial_kwh[k]))
+            cons = float(d.ev_consumption_kwh_per_km[k])
+            mu_units = sc.energy_up(p.mu * d.ev_capacity_kwh[k])
+
+            # moves, indexed by departure and arrival boundary
+            dep = {(pl, s): [] for pl in places for s in range(S)}
+            arr = {(pl, s): [] for pl in places for s in range(S)}
+            leave_cost = [[] for _ in range(S)]   # (units, var): energy spent leaving at s
+            leave_need = [[] for _ in range(S)]   # (units, var): energy needed to leave at s
+            to_bs = [[] for _ in range(S)]
+            moves = []
+            for a in places:
+                for b in places:
+                    if b.kind == ORIGIN or b == a or (a.kind == ORIGIN and b.node == a.node):
+                        continue  # choosing the CS it stands at is a wait, not a charge
+                    km = float(dist[a.node, b.node])
+                    cost = sc.energy_up(cons * km)
+                    need = cost
+                    if b.kind == BS:
+                        # SPEC §3, and (stricter, harmless) arrive at or above the discharge
+                        # floor: an EV arriving below it could not give anything
+                        need = max(sc.energy_up(cons * (km + r_fast[b.node])),
+                                   cost + floor_of(k, b.node))
+                    if need > cap:
+                        continue
+                    tau = g.steps_for(cln(a) + km / p.speed_kmh + pre(b))
+                    for s in range(S):
+                        if s == 0 and a.kind != ORIGIN:
+                            continue
+                        arrival = s + tau
+                        terminal = arrival > S - 1
+                        driven = km
+                        if terminal:
+                            driven = min(km, max(0.0, p.speed_kmh * (p.horizon_h - g.time_h(s) - cln(a))))
+                        v = m.new_bool_var(f"mv_{k}_{a.node}_{b.node}_{s}")
+                        moves.append((v, a, b, s, arrival, terminal))
+                        dep[a, s].append(v)
+                        if not terminal:
+                            arr[b, arrival].append(v)
+                        leave_cost[s].append((cost, v))
+                        leave_need[s].append((need, v))
+                        if b.kind == BS:
+                            to_bs[s].append(v)
+                            for t in range(s, min(arrival, S)):
+                                hold[b.node][t].append(v)
+                        if a.kind == BS:
+                            for t in range(s, min(s + g.steps_for(p.t_cln_bs_h), S)):
+                                hold[a.node][t].append(v)
+                        if driven > 0:
+                            obj_terms.append((sc.objective_coef(driven * dist_coef), v))
+            self.moves[k] = moves
+
+            # flow: what arrives at (place, boundary) stays there or leaves at once;
+            # a place is left only after at least one step there (no pass-through)
+            for pl in places:
+                at = self.at[k, pl]
+                for s in range(S):
+                    inflow = sum(arr[pl, s])
+                    if s == 0:
+                        inflow = 1 if pl.kind == ORIGIN else 0
+                    else:
+                        inflow = inflow + at[s - 1]
+                    m.add(at[s] + sum(dep[pl, s]) == inflow)
+                    if s >= 1 and dep[pl, s]:
+                        m.add(sum(dep[pl, s]) <= at[s - 1])
+            # visitability at departure (SPEC §3)
+            for s in range(S):
+                if leave_need[s]:
+                    m.add(e[s] >= sum(u * v for u, v in leave_need[s]))
+                if to_bs[s]:
+                    m.add(e[s] >= (mu_units + 1) * sum(to_bs[s]))
+
+            gains, losses = [[] for _ in range(S)], [[] for _ in range(S)]
+            # charging at a fast CS: the least of a full step and the room to beta*Q
+            full = sc.energy_down(p.beta * d.ev_capacity_kwh[k])
+            for j in sub.cs_nodes:
+                at = self.at[k, _Place(CS, j)]
+                rate = float(d.cs_rate_kw[j - n_bs])
+                chs = []
+                for s in range(S):
+                    step_units = sc.energy_down(rate * step_h[s])
+                    room = full - e[s]
+                    cm = m.new_int_var(-cap, step_units, f"cm_{k}_{j}_{s}")
+                    m.add_min_equality(cm, [step_units, room])
+                    cpos = m.new_int_var(0, step_units, f"cp_{k}_{j}_{s}")
+                    m.add_max_equality(cpos, [cm, 0])  # an EV above beta*Q charges nothing
+                    ch = m.new_int_var(0, step_units, f"ch_{k}_{j}_{s}")
+                    m.add(ch == cpos).only_enforce_if(at[s])
+                    m.add(ch == 0).only_enforce_if(~at[s])
+                    chs.append(ch)
+                    gains[s].append(ch)
+                    whole = m.new_bool_var(f"chw_{k}_{j}_{s}")  # still charging at the step's end
+                    m.add(room >= step_units + 1).only_enforce_if(whole)
+                    m.add(room <= step_units).only_enforce_if(~whole)
+                    if s + 1 < S:
+                        m.add_bool_or([~at[s], ~whole, at[s + 1]])
+                    busy = m.new_bool_var(f"chb_{k}_{j}_{s}")  # charging at all in this step
+                    m.add(room >= 1).only_enforce_if(busy)
+                    m.add(room <= 0).only_enforce_if(~busy)
+                    both = m.new_bool_var(f"chg_{k}_{j}_{s}")
+                    m.add_bool_or([~at[s], ~busy, both])
+                    charging[j][s].append(both)
+                self.charge[k, j] = chs
+
+            # discharging at a BS: the simulator's rule, one step at a time
+            rate_ev = float(d.ev_discharge_kw[k])
+            for i in sub.bs_nodes:
+                at = self.at[k, _Place(BS, i)]
+                floor_units = floor_of(k, i)
+                num_coef = sc.power(rate_ev)
+                den = sc.power(rate_ev - float(d.bs_consumption_kw[i]))
+                for s in range(S):
+                    step_units = sc.energy_down(rate_ev * step_h[s])
+                    room_bs = self._bs_room(i)[s]
+                    # dis = min(full step, e - Lim, energy that fills the BS), clamped at 0;
+                    # written as linear bounds plus which one binds, for a useful LP relaxation
+                    dis = m.new_int_var(0, step_units, f"dis_{k}_{i}_{s}")
+                    m.add(dis == 0).only_enforce_if(~at[s])
+                    m.add(dis <= e[s] - floor_units).only_enforce_if(at[s])
+                    m.add(dis * den <= room_bs * num_coef).only_enforce_if(at[s])
+                    whole = m.new_bool_var(f"dw_{k}_{i}_{s}")  # discharging the whole step
+                    by_ev = m.new_bool_var(f"de_{k}_{i}_{s}")  # stopped by the EV's floor
+                    by_bs = m.new_bool_var(f"db_{k}_{i}_{s}")  # stopped by the BS's ceiling
+                    m.add_exactly_one([whole, by_ev, by_bs, ~at[s]])
+                    m.add(dis == step_units).only_enforce_if(whole)
+                    m.add(dis <= step_units - 1).only_enforce_if(~whole)
+                    m.add(dis >= e[s] - floor_units).only_enforce_if(by_ev)
+                    m.add(dis * den >= room_bs * num_coef - den + 1).only_enforce_if(by_bs)
+                    losses[s].append(dis)
+                    dis_at_bs[i][s].append(dis)
+                    hold[i][s].append(at[s])
+                    if s + 1 < S:
+                        m.add_bool_or([~at[s], ~whole, at[s + 1]])  # not done: stays
+                        m.add_bool_or([~at[s], whole, ~at[s + 1]])  # done: leaves
+            for s in range(S):
+                m.add(e[s + 1] == e[s] - sum(u * v for u, v in leave_cost[s])
+                      + sum(gains[s]) - sum(losses[s]))
+
+        # base station batteries and downtime
+        alpha_per_bs_h = p.alpha / (n_bs * p.horizon_h) if n_bs else 0.0
+        for i in sub.bs_nodes:
+            b = self._bs_battery(i)
+            m.add(b[0] == min(sc.energy_near(d.bs_initial_kwh[i]), self._bs_ceiling(i)))
+            c = float(d.bs_consumption_kw[i])
+            coef = sc.objective_coef(alpha_per_bs_h * sc.energy_kwh / c)
+            for s in range(S):
+                raw = b[s] + sum(dis_at_bs[i][s]) - sc.energy_near(c * step_h[s])
+                m.add_max_equality(b[s + 1], [raw, 0])
+                # b[s+1] - raw is the energy the BS lacked in step s: that / C_bs hours down
+                obj_terms.append((coef, b[s + 1] - raw))
+                if len(sub.evs) > 1:
+                    m.add(sum(hold[i][s]) <= 1)
+        if len(sub.evs) > 1:
+            for j in sub.cs_nodes:
+                for s in range(S):
+                    m.add(sum(charging[j][s]) <= int(d.cs_chargers[j - n_bs]))
+        m.minimize(sum(c * x for c, x in obj_terms))
+
+    def _bs_ceiling(self, i: int) -> int:
+        return self.sc.energy_near(self.data.params.gamma * self.data.bs_capacity_kwh[i])
+
+    def _bs_battery(self, i: int) -> list:
+        """BS i's battery at each boundary (energy units)."""
+        if i not in self._bsb:
+            # rounding can overshoot the ceiling by a few units; the domain allows it
+            top = self._bs_ceiling(i) + 100
+            self._bsb[i] = [self.m.new_int_var(0, top, f"b_{i}_{s}")
+                            for s in range(self.grid.n_steps + 1)]
+        return self._bsb[i]
+
+    def _bs_room(self, i: int) -> list:
+        """Room below BS i's ceiling at each boundary, max(0, gamma*Q - b)."""
+        if i not in self._bsr:
+            ceiling = self._bs_ceiling(i)
+            rooms = []
+            for s, b in enumerate(self._bs_battery(i)[:-1]):
+                room = self.m.new_int_var(0, ceiling, f"room_{i}_{s}")
+                self.m.add_max_equality(room, [ceiling - b, 0])
+                rooms.append(room)
+            self._bsr[i] = rooms
+        return self._bsr[i]
+
+    # ------------------------------------------------------------ solving
+    def solve(self, time_limit_s: float, workers: int = 1, seed: int = 0) -> SubResult:
+        solver = cp_model.CpSolver()
+        solver.parameters.max_time_in_seconds = max(0.0, float(time_limit_s))
+        solver.parameters.num_workers = max(1, int(workers))
+        solver.parameters.random_seed = int(seed)
+        start = time.perf_counter()
+        code = solver.solve(self.m)
+        wall = time.perf_counter() - start
+        status = {cp_model.OPTIMAL: "optimal", cp_model.FEASIBLE: "feasible",
+                  cp_model.INFEASIBLE: "infeasible"}.get(code, "unknown")
+        n_vars = len(self.m.proto.variables)
+        if status not in ("optimal", "feasible"):
+            return SubResult(self.sub, status, None, None, {}, wall, n_vars)
+        scale = self.sc.objective
+        return SubResult(self.sub, status, solver.objective_value * scale,
+                         solver.best_objective_bound * scale,
+                         {k: self._plan(solver, k) for k in self.sub.evs}, wall, n_vars)
+
+    def _plan(self, solver: cp_model.CpSolver, k: int) -> list[int]:
+        """EV k's node sequence: each move's destination, with the steps it idled
+        at a CS (or its start) before leaving turned into waits of ``t_wait``."""
+        g, p = self.grid, self.data.params
+        departures = sorted((s, a, b, arrival) for v, a, b, s, arrival, _ in self.moves[k]
+                            if solver.value(v))
+        plan: list[int] = []
+        stay_start = 0  # boundary at which the EV reached the place it leaves next
+        for s, a, b, arrival in departures:
+            if a.kind != BS:
+                at = self.at[k, a]
+                idle_h = sum(float(g.step_h[t]) for t in range(stay_start, s)
+                             if solver.value(at[t]) and (
+                                 a.kind == ORIGIN or solver.value(self.charge[k, a.node][t]) == 0))
+                plan += [a.node] * int(math.floor(idle_h / p.t_wait_h + 1e-9))
+            plan.append(b.node)
+            stay_start = arrival
+        return plan
+
+
+def idle_plan(sub: SubProblem) -> dict[int, list[int]]:
+    """Every EV of a sub-problem stays at its start (the plan when there is nothing to do)."""
+    return {k: [] for k in sub.evs}
+
+
+def as_array(plans: dict[int, list[int]], n_ev: int) -> list[list[int]]:
+    out: list[list[int]] = [[] for _ in range(n_ev)]
+    for k, seq in plans.items():
+        out[k] = list(seq)
+    return out
+
+
