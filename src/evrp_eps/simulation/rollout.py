@@ -19,6 +19,8 @@ POLICY_WAIT, POLICY_GREEDY, POLICY_RANDOM, POLICY_PLAN, POLICY_SAVING = 0, 1, 2,
 # visitable when its turn comes (the exact timeline runs ahead of the grid's): this
 # policy skips such nodes, counting them, instead of failing.
 POLICY_PLAN_SKIP = 5
+# The same, and Greed once the plan is used up (instead of waiting).
+POLICY_PLAN_SKIP_GREEDY = 6
 
 # Weights of the Saving rule (see choose_saving), tuned on 2 x 200 seed-7
 # Syn-ev6 / Syn-ev12 instances (not the seed-0 evaluation sets).
@@ -164,7 +166,7 @@ def _choose(inst, st, e, mask, policy, uniforms, plan, plan_len, plan_pos, skipp
             return -1
         # plan used up: a CS-standing EV waits, one at a BS heads to the nearest CS
         return choose_wait(inst, st, e, mask)
-    if policy == POLICY_PLAN_SKIP:
+    if policy == POLICY_PLAN_SKIP or policy == POLICY_PLAN_SKIP_GREEDY:
         k = st.sel[e]
         while plan_pos[e, k] < plan_len[e, k]:
             node = plan[e, k, plan_pos[e, k]]
@@ -172,6 +174,8 @@ def _choose(inst, st, e, mask, policy, uniforms, plan, plan_len, plan_pos, skipp
             if 0 <= node < mask.shape[0] and mask[node]:
                 return node
             skipped[e] += 1
+        if policy == POLICY_PLAN_SKIP_GREEDY:
+            return choose_greedy(inst, st, e, mask)
         return choose_wait(inst, st, e, mask)
     return choose_wait(inst, st, e, mask)
 

@@ -178,6 +178,17 @@ class BatchSimulator:
                 f"{self.step_cap} decisions before its horizon"
             )
 
+    def fork(self, parents: np.ndarray) -> "BatchSimulator":
+        """A simulator whose episode ``j`` is a copy of this one's episode
+        ``parents[j]``, at the same decision (for tree searches)."""
+        parents = np.ascontiguousarray(parents, dtype=np.int64)
+        child = object.__new__(BatchSimulator)
+        child.instances, child.inst, child.step_cap = self.instances, self.inst, self.step_cap
+        child.state = K.State(*(np.ascontiguousarray(a[parents]) for a in self.state))
+        child._mask = np.zeros((parents.size, self.n_nodes), dtype=np.bool_)
+        child.plan_skipped = self.plan_skipped[parents].copy()
+        return child
+
     # ------------------------------------------------------------- state
     def batteries(self) -> tuple[np.ndarray, np.ndarray]:
         """Exact ((E, n_bs) BS, (E, n_ev) EV) batteries in kWh at each episode's current time."""

@@ -148,7 +148,7 @@ def solutions_from_rollout(sim, metrics: np.ndarray, solver: str, seed: int,
 
 
 def replay(data: ProblemData, plan: Sequence[Sequence[int]], solver: str = "replay",
-           seed: int = 0, skip_forbidden: bool = False) -> Solution:
+           seed: int = 0, skip_forbidden: bool = False, then: str = "wait") -> Solution:
     """Replay per-EV node sequences in the simulator and score them.
 
     Each EV takes the next node of its sequence whenever the vehicle selector
@@ -157,11 +157,17 @@ def replay(data: ProblemData, plan: Sequence[Sequence[int]], solver: str = "repl
     comes raises :class:`evrp_eps.simulation.RolloutError` naming EV, step and
     node, unless ``skip_forbidden``: then it is passed over (the EV takes the
     next node of its sequence) and counted in ``info['replay_skipped']``.
+    ``then='greedy'`` (with ``skip_forbidden``) lets an EV whose sequence is used
+    up follow Greed instead of waiting.
     """
     from evrp_eps.simulation import rollout as R
 
     plan = [list(map(int, seq)) for seq in plan]
-    policy = R.POLICY_PLAN_SKIP if skip_forbidden else R.POLICY_PLAN
+    if then not in ("wait", "greedy") or (then == "greedy" and not skip_forbidden):
+        raise ValueError(f"replay: then = {then!r} must be 'wait', or 'greedy' with skip_forbidden")
+    policy = R.POLICY_PLAN
+    if skip_forbidden:
+        policy = R.POLICY_PLAN_SKIP_GREEDY if then == "greedy" else R.POLICY_PLAN_SKIP
     (sim, metrics), seconds = timed(
         lambda: R.rollout([data], policy, plans=[plan], record=True))
     info = {"replay_skipped": int(sim.plan_skipped[0])} if skip_forbidden else None

@@ -70,11 +70,17 @@ class TimeGrid:
 
     resolution_h: float
     horizon_h: float
+    rounding: str = "nearest"
+    """How move durations (clean-up + drive + prepare) snap to the grid: 'up'
+    (never shorter than in the simulator) or 'nearest' (as long on average,
+    which offsets the time lost waiting for the boundary after each work)."""
 
     def __post_init__(self) -> None:
         r = self.resolution_h
         if isinstance(r, bool) or not isinstance(r, (int, float)) or not math.isfinite(r) or r <= 0:
             raise ValueError(f"cp-tsn: resolution_h = {r!r} must be a number > 0 (h)")
+        if self.rounding not in ("up", "nearest"):
+            raise ValueError(f"cp-tsn: rounding = {self.rounding!r} must be 'up' or 'nearest'")
         if self.n_steps > 100_000:
             raise ValueError(f"cp-tsn: resolution_h = {r!r} gives {self.n_steps} steps over "
                              f"T = {self.horizon_h:g} h; choose a coarser resolution")
@@ -96,3 +102,16 @@ class TimeGrid:
     def steps_for(self, hours: float) -> int:
         """Whole steps needed to fit ``hours`` (rounded up, at least 1)."""
         return max(1, int(math.ceil(hours / self.resolution_h - 1e-9)))
+
+    def stay_threshold(self, step_units: int) -> int:
+        """Work (energy units) still to do at a step's start for which the EV also
+        stays the next step: more than the step holds, so that it leaves at the
+        first boundary after its work ends (as the simulator's EV, which cannot
+        leave before)."""
+        return step_units + 1
+
+    def move_steps(self, hours: float) -> int:
+        """Steps a move of ``hours`` takes on the grid (see :attr:`rounding`), at least 1."""
+        if self.rounding == "up":
+            return self.steps_for(hours)
+        return max(1, int(math.floor(hours / self.resolution_h + 0.5)))

@@ -170,7 +170,7 @@ class TSNModel:
                                    cost + floor_of(k, b.node))
                     if need > cap:
                         continue
-                    tau = g.steps_for(cln(a) + km / p.speed_kmh + pre(b))
+                    tau = g.move_steps(cln(a) + km / p.speed_kmh + pre(b))
                     for s in range(S):
                         if s == 0 and a.kind != ORIGIN:
                             continue
@@ -236,9 +236,9 @@ class TSNModel:
                     m.add(ch == 0).only_enforce_if(~at[s])
                     chs.append(ch)
                     gains[s].append(ch)
-                    whole = m.new_bool_var(f"chw_{k}_{j}_{s}")  # still charging at the step's end
-                    m.add(room >= step_units + 1).only_enforce_if(whole)
-                    m.add(room <= step_units).only_enforce_if(~whole)
+                    whole = m.new_bool_var(f"chw_{k}_{j}_{s}")  # still charging after the step
+                    m.add(room >= g.stay_threshold(step_units)).only_enforce_if(whole)
+                    m.add(room <= g.stay_threshold(step_units) - 1).only_enforce_if(~whole)
                     if s + 1 < S:
                         m.add_bool_or([~at[s], ~whole, at[s + 1]])
                     busy = m.new_bool_var(f"chb_{k}_{j}_{s}")  # charging at all in this step
@@ -277,8 +277,18 @@ class TSNModel:
                     dis_at_bs[i][s].append(dis)
                     hold[i][s].append(at[s])
                     if s + 1 < S:
-                        m.add_bool_or([~at[s], ~whole, at[s + 1]])  # not done: stays
-                        m.add_bool_or([~at[s], whole, ~at[s + 1]])  # done: leaves
+                        # work left after this step (see TimeGrid.stay_threshold): stays;
+                        # else leaves. Work left = min(e - Lim, what fills the BS).
+                        x = g.stay_threshold(step_units)
+                        ev_left = m.new_bool_var(f"dse_{k}_{i}_{s}")
+                        m.add(e[s] - floor_units >= x).only_enforce_if(ev_left)
+                        m.add(e[s] - floor_units <= x - 1).only_enforce_if(~ev_left)
+                        bs_left = m.new_bool_var(f"dsb_{k}_{i}_{s}")
+                        m.add(room_bs * num_coef >= x * den).only_enforce_if(bs_left)
+                        m.add(room_bs * num_coef <= x * den - 1).only_enforce_if(~bs_left)
+                        m.add_bool_or([~at[s], ~ev_left, ~bs_left, at[s + 1]])  # stays
+                        m.add_bool_or([~at[s], ev_left, ~at[s + 1]])  # done: leaves
+                        m.add_bool_or([~at[s], bs_left, ~at[s + 1]])
             for s in range(S):
                 m.add(e[s + 1] == e[s] - sum(u * v for u, v in leave_cost[s])
                       + sum(gains[s]) - sum(losses[s]))
@@ -302,6 +312,14 @@ class TSNModel:
                 for s in range(S):
                     m.add(sum(charging[j][s]) <= int(d.cs_chargers[j - n_bs]))
         m.minimize(sum(c * x for c, x in obj_terms))
+        # Hint the plan where every EV stays at its start: always feasible, so a
+        # short time limit still ends with a solution.
+        for k in sub.evs:
+            for pl in self.places[k]:
+                for v in self.at[k, pl]:
+                    m.add_hint(v, pl.kind == ORIGIN)
+            for v, *_ in self.moves[k]:
+                m.add_hint(v, False)
 
     def _bs_ceiling(self, i: int) -> int:
         return self.sc.energy_near(self.data.params.gamma * self.data.bs_capacity_kwh[i])

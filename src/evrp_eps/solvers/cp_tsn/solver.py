@@ -86,6 +86,7 @@ def solve_cp_tsn(instances: list[ProblemData], seed: int = 0,
                  resolution: float = DEFAULT_RESOLUTION_H,
                  time_limit: float | None = DEFAULT_TIME_LIMIT_S, decompose: bool = True,
                  jobs: int | None = None, workers: int | None = None, extra_cs: int = 1,
+                 rounding: str = "nearest", then: str = "wait",
                  progress: bool = False, scaling: Scaling = Scaling(), **_) -> list[Solution]:
     """CP-TSN at ``resolution`` hours; ``time_limit`` seconds per instance (all
     sub-problems together). ``jobs`` sub-problems run at once (default: one per
@@ -100,7 +101,7 @@ def solve_cp_tsn(instances: list[ProblemData], seed: int = 0,
     out = []
     for data in instances:
         start = time.perf_counter()
-        grid = TimeGrid(resolution, data.horizon_h)
+        grid = TimeGrid(resolution, data.horizon_h, rounding)
         subs = split(data, seed, extra_cs) if decompose else whole_problem(data)
         n_jobs = max(1, min(jobs or cpus, len(subs) or 1))
         n_workers = max(1, workers or cpus // n_jobs)
@@ -121,7 +122,7 @@ def solve_cp_tsn(instances: list[ProblemData], seed: int = 0,
             for k, seq in r.plans.items():
                 plan[k] = seq
         limit_hit = any(r.status == "feasible" for r in results)
-        sol = replay(data, plan, solver=name, seed=seed, skip_forbidden=True)
+        sol = replay(data, plan, solver=name, seed=seed, skip_forbidden=True, then=then)
         sol.time_s = time.perf_counter() - start
         sol.info.update({
             "resolution_h": resolution, "time_limit_s": time_limit, "decomposed": decompose,

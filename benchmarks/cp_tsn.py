@@ -1,0 +1,105 @@
+"""CP-TSN against Greed (issue 4), scored by the simulator.
+
+    python benchmarks/cp_tsn.py [--n 10] [--syn-limit 60] [--real-limit 120]
+
+Table 1: one real-like instance sized like Real-ev12 (12 EVs, 46 BSs, 117 CSs,
+T = 12 h, seed 0): Greed, CP-TSN at 0.5 h and 1.0 h, and CP-TSN 0.5 h whose EVs
+follow Greed once their plan is used up. Table 2: the first N Syn-ev12 T = 12
+seed-0 instances, CP-TSN 0.5 h with ``--syn-limit`` seconds each. Bar: CP-TSN
+0.5 h beats Greed on obj on the real-like instance. Writes
+benchmarks/results/cp-tsn.{json,md}.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import hardware, write_results  # noqa: E402
+
+from evrp_eps.problem.generators import generate  # noqa: E402
+from evrp_eps.solvers import solve  # noqa: E402
+from evrp_eps.solvers.cp_tsn import TimeLimitWarning  # noqa: E402
+
+
+def run(instances, solver, label, **options):
+    rows = []
+    for d in instances:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", TimeLimitWarning)
+            s = solve(d, solver, seed=0, **options)
+        rows.append({"instance": d.name, "dist_km": s.metrics.dist_km, "down": s.metrics.down,
+                     "obj": s.metrics.obj, "time_s": s.time_s,
+                     "cp_objective": s.info.get("cp_objective"),
+                     "cp_bound": s.info.get("cp_bound"), "status": s.info.get("status", ""),
+                     "replay_skipped": s.info.get("replay_skipped", 0)})
+        print(f"  {label:<28} {d.name:<28} obj {s.metrics.obj:8.3f}  {s.time_s:7.1f} s "
+              f"{s.info.get('status', '')}", flush=True)
+    return {"label": label, "rows": rows}
+
+
+def table(results, n):
+    lines = ["| solver | dist | down | obj | CP objective | CP bound | optimal | time |",
+             "|:--|--:|--:|--:|--:|--:|--:|--:|"]
+    for r in results:
+        rows = r["rows"]
+        mean = lambda key: float(np.mean([x[key] for x in rows]))  # noqa: E731
+        cp = [x for x in rows if x["cp_objective"] is not None]
+        cp_obj = f"{np.mean([x['cp_objective'] for x in cp]):.3g}" if cp else "-"
+        cp_bnd = f"{np.mean([x['cp_bound'] for x in cp]):.3g}" if cp else "-"
+        opt = f"{sum(x['status'] == 'optimal' for x in cp)}/{len(cp)}" if cp else "-"
+        lines.append(f"| {r['label']} | {mean('dist_km'):.0f} | {mean('down'):.3g} | "
+                     f"{mean('obj'):.3g} | {cp_obj} | {cp_bnd} | {opt} | "
+                     f"{sum(x['time_s'] for x in rows):.0f}s |")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=10, help="Syn-ev12 instances (default 10)")
+    ap.add_argument("--syn-limit", type=float, default=60.0, help="s per Syn-ev12 instance")
+    ap.add_argument("--real-limit", type=float, default=120.0, help="s for the real-like one")
+    args = ap.parse_args()
+    hw = hardware()
+    print(hw)
+
+    real = generate("real-like-ev12", 1, seed=0)
+    print("real-like-ev12, T = 12 h, seed 0:")
+    real_rows = [
+        run(real, "greedy", "Greed"),
+        run(real, "cp-tsn:0.5", "CP-TSN 0.5 h", time_limit=args.real_limit),
+        run(real, "cp-tsn:1.0", "CP-TSN 1.0 h", time_limit=args.real_limit),
+        run(real, "cp-tsn:0.5", "CP-TSN 0.5 h, then Greed", time_limit=args.real_limit,
+            then="greedy"),
+    ]
+    syn = generate("syn-ev12", args.n, seed=0)
+    print(f"syn-ev12, T = 12 h, first {args.n} seed-0 instances:")
+    syn_rows = [
+        run(syn, "greedy", "Greed"),
+        run(syn, "saving", "Saving"),
+        run(syn, "cp-tsn:0.5", "CP-TSN 0.5 h", time_limit=args.syn_limit),
+    ]
+    greedy_obj = real_rows[0]["rows"][0]["obj"]
+    cp_obj = real_rows[1]["rows"][0]["obj"]
+    verdict = "met" if cp_obj < greedy_obj else "NOT met"
+    md = (f"# CP-TSN vs Greed\n\n{hw}; `python benchmarks/cp_tsn.py --n {args.n} "
+          f"--syn-limit {args.syn_limit:g} --real-limit {args.real_limit:g}`.\n"
+          "dist km/EV, down (time-averaged BSs down), obj: the simulator's; CP objective and "
+          "bound: the models' own (sum over the sub-problems, on the grid); time: total.\n\n"
+          f"## Real-like ev12 (12 EVs, 46 BSs, 117 CSs, T = 12 h, seed 0), "
+          f"{args.real_limit:g} s limit\n\n{table(real_rows, 1)}\n"
+          f"Bar (CP-TSN 0.5 h obj < Greed obj): {verdict} ({cp_obj:.3f} vs {greedy_obj:.3f}).\n\n"
+          f"## Syn-ev12, T = 12 h, {args.n} seed-0 instances, {args.syn_limit:g} s limit each\n\n"
+          f"{table(syn_rows, args.n)}")
+    print("\n" + md)
+    write_results("cp-tsn", {"hardware": hw, "args": vars(args), "real_like": real_rows,
+                             "syn_ev12": syn_rows, "bar_met": cp_obj < greedy_obj}, md)
+
+
+if __name__ == "__main__":
+    main()
