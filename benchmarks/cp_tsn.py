@@ -1,10 +1,12 @@
 """CP-TSN against Greed (issue 4), scored by the simulator.
 
-    python benchmarks/cp_tsn.py [--n 10] [--syn-limit 60] [--real-limit 120]
+    python benchmarks/cp_tsn.py [--n 10] [--syn-limit 60] [--real-limit 300]
 
 Table 1: one real-like instance sized like Real-ev12 (12 EVs, 46 BSs, 117 CSs,
-T = 12 h, seed 0): Greed, CP-TSN at 0.5 h and 1.0 h, and CP-TSN 0.5 h whose EVs
-follow Greed once their plan is used up. Table 2: the first N Syn-ev12 T = 12
+T = 12 h, seed 0): Greed, CP-TSN at 0.5 h and 1.0 h (the paper's method: one
+cluster per EV), CP-TSN 0.5 h with one merge round (pairs of neighbouring
+clusters re-solved together, warm-started), and that again with EVs that follow
+Greed once their plan is used up. Table 2: the first N Syn-ev12 T = 12
 seed-0 instances, CP-TSN 0.5 h with ``--syn-limit`` seconds each. Bar: CP-TSN
 0.5 h beats Greed on obj on the real-like instance. Writes
 benchmarks/results/cp-tsn.{json,md}.
@@ -63,7 +65,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=10, help="Syn-ev12 instances (default 10)")
     ap.add_argument("--syn-limit", type=float, default=60.0, help="s per Syn-ev12 instance")
-    ap.add_argument("--real-limit", type=float, default=120.0, help="s for the real-like one")
+    ap.add_argument("--real-limit", type=float, default=300.0, help="s for the real-like one")
     args = ap.parse_args()
     hw = hardware()
     print(hw)
@@ -74,8 +76,9 @@ def main() -> None:
         run(real, "greedy", "Greed"),
         run(real, "cp-tsn:0.5", "CP-TSN 0.5 h", time_limit=args.real_limit),
         run(real, "cp-tsn:1.0", "CP-TSN 1.0 h", time_limit=args.real_limit),
-        run(real, "cp-tsn:0.5", "CP-TSN 0.5 h, then Greed", time_limit=args.real_limit,
-            then="greedy"),
+        run(real, "cp-tsn:0.5", "CP-TSN 0.5 h, merge 1", time_limit=args.real_limit, merge=1),
+        run(real, "cp-tsn:0.5", "CP-TSN 0.5 h, merge 1, then Greed", time_limit=args.real_limit,
+            merge=1, then="greedy"),
     ]
     syn = generate("syn-ev12", args.n, seed=0)
     print(f"syn-ev12, T = 12 h, first {args.n} seed-0 instances:")

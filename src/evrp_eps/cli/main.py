@@ -18,6 +18,7 @@ from evrp_eps import __version__
 
 PROG = "evrp-eps"
 EXIT_USAGE = 2
+EXIT_NO_SOLUTION = 3
 EXIT_INTERRUPTED = 130
 EXIT_BROKEN_PIPE = 141
 
@@ -58,6 +59,24 @@ def _policy_options(p: argparse.ArgumentParser) -> None:
                    help="policy checkpoint for the rl solver (default: the shipped policy)")
     p.add_argument("--device", default="cpu", metavar="DEVICE",
                    help="torch device for the rl solver: cpu, cuda or auto (default cpu)")
+
+
+def _cp_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--time-limit", type=_positive_float, metavar="SECONDS", default=None,
+                   help="cp-tsn: wall-clock limit per instance, all sub-problems together "
+                        "(default 1800 = 30 min)")
+    p.add_argument("--no-decompose", action="store_true",
+                   help="cp-tsn: one model for the whole instance (small instances only)")
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid number: {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"{value} must be > 0")
+    return value
 
 
 def _float_list(text: str) -> tuple[float, ...]:
@@ -141,6 +160,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, default=0, help="solver seed (default 0)")
     _overrides(s)
     _policy_options(s)
+    _cp_options(s)
     s.add_argument("-o", "--output", metavar="SOLUTION.json", default=None,
                    help="also write the solution (metrics, plan, timed actions) as JSON")
     s.set_defaults(run=cmd_solve)
@@ -156,6 +176,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--seed", type=int, default=0, help="solver seed (default 0)")
     _overrides(e)
     _policy_options(e)
+    _cp_options(e)
     e.add_argument("--markdown", metavar="OUT.md", help="also write the table as Markdown")
     e.add_argument("--csv", metavar="OUT.csv", help="also write one row per solver as CSV")
     e.add_argument("--per-instance", metavar="OUT.csv",
@@ -232,10 +253,11 @@ def cmd_evaluate(args) -> int:
 
 
 def _solver_options(args) -> dict:
-    """Options for the rl solver; a bad --policy fails before anything runs."""
+    """Options for the rl and cp-tsn solvers; a bad --policy fails before anything runs."""
     if args.policy is not None and not os.path.isfile(args.policy):
         raise FileNotFoundError(f"no such policy checkpoint: {args.policy!r}")
-    return {"policy": args.policy, "device": args.device}
+    return {"policy": args.policy, "device": args.device, "time_limit": args.time_limit,
+            "decompose": not args.no_decompose}
 
 
 def cmd_train(args) -> int:
@@ -310,12 +332,24 @@ def _silence_stdout() -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line with ``argv`` (default ``sys.argv[1:]``); returns the exit status."""
+    import warnings
+
     from evrp_eps.problem.data import InvalidInstanceError
     from evrp_eps.simulation import RolloutError
+    from evrp_eps.solvers.cp_tsn import NoSolutionError, TimeLimitWarning
+
+    def show_warning(message, category, *_args, **_kwargs):
+        print(f"{PROG}: warning: {message}", file=sys.stderr)
 
     try:
         args = build_parser().parse_args(argv)
-        return int(args.run(args) or 0)
+        with warnings.catch_warnings():
+            warnings.simplefilter("always", TimeLimitWarning)
+            warnings.showwarning = show_warning
+            return int(args.run(args) or 0)
+    except NoSolutionError as exc:
+        print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_NO_SOLUTION
     except SystemExit as exc:  # --help, --version
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
     except BrokenPipeError:  # e.g. 'evrp-eps presets | head': stop quietly

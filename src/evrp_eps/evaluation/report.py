@@ -54,12 +54,23 @@ def format_solution(solution: Solution) -> str:
         f"obj       {m.obj:.4g}  (dist/L + alpha*down/n_bs = "
         f"{m.dist_km / d.params.dist_scale_km:.4g} + {d.params.alpha * m.down / d.n_bs:.4g})",
         f"time      {format_duration(solution.time_s)}",
+        *_cp_lines(solution.info),
         "routes (node ids, from the start CS; (xN) = N times in a row, i.e. waits):",
     ]
     for k, ev_id in enumerate(d.ev_ids):
         route = " > ".join(route_tokens(solution, k))
         lines.append(f"  {ev_id:<{width}}  {km[k]:6.1f} km  {route}")
     return "\n".join(lines)
+
+
+def _cp_lines(info: dict) -> list[str]:
+    """CP-TSN's own view: status, the models' objective and bound, replay repairs."""
+    if "cp_objective" not in info:
+        return []
+    return [f"cp model  {info['status']}: objective {info['cp_objective']:.4g}, bound "
+            f"{info['cp_bound']:.4g} (on the {info['resolution_h']:g} h grid, "
+            f"{len(info['subproblems'])} sub-problem{'s' if len(info['subproblems']) != 1 else ''}); "
+            f"{info.get('replay_skipped', 0)} plan node(s) skipped in the replay"]
 
 
 def _finite_or_none(obj):

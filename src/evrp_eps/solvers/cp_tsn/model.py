@@ -78,6 +78,9 @@ class SubResult:
     """CP-SAT's lower bound on that objective."""
     plans: dict[int, list[int]] = field(default_factory=dict)
     """EV -> node sequence for the simulator (waits as repeats of the CS it stands at)."""
+    routes: frozenset = frozenset()
+    """Keys of the stays and moves taken (see :meth:`TSNModel.hint`), to warm-start a
+    larger model that contains this one."""
     wall_s: float = 0.0
     n_variables: int = 0
 
@@ -314,12 +317,8 @@ class TSNModel:
         m.minimize(sum(c * x for c, x in obj_terms))
         # Hint the plan where every EV stays at its start: always feasible, so a
         # short time limit still ends with a solution.
-        for k in sub.evs:
-            for pl in self.places[k]:
-                for v in self.at[k, pl]:
-                    m.add_hint(v, pl.kind == ORIGIN)
-            for v, *_ in self.moves[k]:
-                m.add_hint(v, False)
+        self.hint(("at", k, ORIGIN, self.places[k][0].node, s)
+                  for k in sub.evs for s in range(S))
 
     def _bs_ceiling(self, i: int) -> int:
         return self.sc.energy_near(self.data.params.gamma * self.data.bs_capacity_kwh[i])
@@ -347,22 +346,61 @@ class TSNModel:
 
     # ------------------------------------------------------------ solving
     def solve(self, time_limit_s: float, workers: int = 1, seed: int = 0) -> SubResult:
+        """Solve within ``time_limit_s`` seconds.
+
+        The hinted plan is completed first on its own (CP-SAT with the hinted
+        variables fixed, a few milliseconds): the search may not get back to it
+        quickly, and with it a short time limit still ends with a plan. The search
+        then runs for the time left, and its plan is used if it is no worse.
+        """
+        start = time.perf_counter()
+        hinted = self._run(time_limit_s, 1, seed, fix_hint=True)
+        left = max(0.0, time_limit_s - (time.perf_counter() - start))
+        searched = self._run(left, workers, seed, fix_hint=False)
+        wall = time.perf_counter() - start
+        n_vars = len(self.m.proto.variables)
+        best, status = None, "unknown"
+        if searched[1] in ("optimal", "feasible"):
+            best, status = searched
+        if hinted[1] in ("optimal", "feasible") and (
+                best is None or hinted[0].objective_value < best.objective_value - 1e-9):
+            best, status = hinted[0], "feasible"  # the hint, not proven optimal
+        if best is None:
+            status = "infeasible" if searched[1] == "infeasible" else "unknown"
+            return SubResult(self.sub, status, None, None, {}, frozenset(), wall, n_vars)
+        scale = self.sc.objective
+        bound = searched[0].best_objective_bound if searched[1] != "unknown" else -math.inf
+        routes = frozenset(key for key, v in self._route_vars() if best.value(v))
+        return SubResult(self.sub, status, best.objective_value * scale, bound * scale,
+                         {k: self._plan(best, k) for k in self.sub.evs}, routes, wall, n_vars)
+
+    def _run(self, time_limit_s: float, workers: int, seed: int, fix_hint: bool):
         solver = cp_model.CpSolver()
         solver.parameters.max_time_in_seconds = max(0.0, float(time_limit_s))
         solver.parameters.num_workers = max(1, int(workers))
         solver.parameters.random_seed = int(seed)
-        start = time.perf_counter()
+        solver.parameters.fix_variables_to_their_hinted_value = fix_hint
         code = solver.solve(self.m)
-        wall = time.perf_counter() - start
-        status = {cp_model.OPTIMAL: "optimal", cp_model.FEASIBLE: "feasible",
-                  cp_model.INFEASIBLE: "infeasible"}.get(code, "unknown")
-        n_vars = len(self.m.proto.variables)
-        if status not in ("optimal", "feasible"):
-            return SubResult(self.sub, status, None, None, {}, wall, n_vars)
-        scale = self.sc.objective
-        return SubResult(self.sub, status, solver.objective_value * scale,
-                         solver.best_objective_bound * scale,
-                         {k: self._plan(solver, k) for k in self.sub.evs}, wall, n_vars)
+        return solver, {cp_model.OPTIMAL: "optimal", cp_model.FEASIBLE: "feasible",
+                        cp_model.INFEASIBLE: "infeasible"}.get(code, "unknown")
+
+    def _route_vars(self):
+        """(key, variable) of every stay and move; keys name EV, places and step."""
+        for (k, pl), at in self.at.items():
+            for s, v in enumerate(at):
+                yield ("at", k, pl.kind, pl.node, s), v
+        for k, moves in self.moves.items():
+            for v, a, b, s, _, _ in moves:
+                yield ("mv", k, a.kind, a.node, b.kind, b.node, s), v
+
+    def hint(self, routes) -> None:
+        """Hint the stays and moves in ``routes`` (keys from :attr:`SubResult.routes`,
+        e.g. of smaller models whose EVs and places this one contains) as taken,
+        every other one as not."""
+        routes = set(routes)
+        self.m.clear_hints()
+        for key, v in self._route_vars():
+            self.m.add_hint(v, key in routes)
 
     def _plan(self, solver: cp_model.CpSolver, k: int) -> list[int]:
         """EV k's node sequence: each move's destination, with the steps it idled

@@ -22,7 +22,8 @@ from tqdm.auto import tqdm
 from evrp_eps.problem.data import ProblemData
 from evrp_eps.solvers.base import Solution, SolverSpec, register, replay
 from evrp_eps.solvers.cp_tsn.decompose import decompose as split
-from evrp_eps.solvers.cp_tsn.decompose import whole_problem
+from evrp_eps.solvers.cp_tsn.decompose import merge as merge_subs
+from evrp_eps.solvers.cp_tsn.decompose import pair_up, whole_problem
 from evrp_eps.solvers.cp_tsn.grid import Scaling, TimeGrid
 from evrp_eps.solvers.cp_tsn.model import SubProblem, SubResult, TSNModel
 
@@ -46,22 +47,26 @@ def _describe(data: ProblemData, sub: SubProblem) -> str:
 
 def solve_subproblems(data: ProblemData, subs: list[SubProblem], grid: TimeGrid,
                       time_limit_s: float, jobs: int, workers: int, seed: int,
-                      scaling: Scaling = Scaling(), progress: bool = False) -> list[SubResult]:
+                      scaling: Scaling = Scaling(), progress: bool = False,
+                      hints: list | None = None, desc: str = "cp-tsn") -> list[SubResult]:
     """Build and solve every sub-problem, ``jobs`` at a time, all within ``time_limit_s``.
 
     A sub-problem gets, when it starts, an equal share of the time left among
     those not yet started (times the jobs running at once), so time that early
-    ones do not need goes to later ones.
+    ones do not need goes to later ones. ``hints[n]`` (route keys, see
+    :meth:`TSNModel.hint`) warm-starts sub-problem ``n``.
     """
     deadline = time.perf_counter() + time_limit_s
     order = sorted(range(len(subs)), key=lambda n: -len(subs[n].bs_nodes) * len(subs[n].evs))
     started = [0]
     results: list[SubResult | None] = [None] * len(subs)
-    bar = tqdm(total=len(subs), desc="cp-tsn", unit="sub-problem",
+    bar = tqdm(total=len(subs), desc=desc, unit="sub-problem",
                disable=not progress or len(subs) < 2)
 
     def run(n: int) -> None:
         model = TSNModel(data, subs[n], grid, scaling)
+        if hints is not None and hints[n]:
+            model.hint(hints[n])
         waiting = len(subs) - started[0]
         started[0] += 1
         left = max(0.0, deadline - time.perf_counter())
@@ -82,11 +87,49 @@ def solve_subproblems(data: ProblemData, subs: list[SubProblem], grid: TimeGrid,
     return results  # type: ignore[return-value]
 
 
+def _combined(sub: SubProblem, parts: list[SubResult]) -> SubResult:
+    """Several solved sub-problems seen as one (their plans side by side)."""
+    status = "optimal" if all(r.status == "optimal" for r in parts) else "feasible"
+    plans = {k: seq for r in parts for k, seq in r.plans.items()}
+    return SubResult(sub, status, sum(r.objective for r in parts), sum(r.bound for r in parts),
+                     plans, frozenset().union(*(r.routes for r in parts)),
+                     sum(r.wall_s for r in parts), sum(r.n_variables for r in parts))
+
+
+def merge_rounds(data: ProblemData, results: list[SubResult], grid: TimeGrid, rounds: int,
+                 deadline: float, jobs: int, workers: int, seed: int, scaling: Scaling,
+                 progress: bool) -> list[SubResult]:
+    """Pair up neighbouring solved sub-problems and solve each pair as one model,
+    warm-started with the pair's plans, ``rounds`` times (or until one is left).
+
+    One EV per cluster cannot share work: a cluster with more load than one EV
+    can serve stays short while its neighbour's EV idles. A merged model lets
+    them share; it starts from the plans it replaces, and is kept only if its
+    objective is no worse.
+    """
+    for r in range(rounds):
+        if len(results) < 2 or any(not x.has_solution for x in results):
+            break
+        groups = pair_up(data, [x.sub for x in results], seed)
+        subs = [merge_subs([results[n].sub for n in g]) for g in groups]
+        hints = [frozenset().union(*(results[n].routes for n in g)) for g in groups]
+        left = max(0.0, deadline - time.perf_counter()) / (rounds - r)
+        merged = solve_subproblems(data, subs, grid, left, jobs, workers, seed, scaling,
+                                   progress, hints, desc=f"cp-tsn merge {r + 1}")
+        out = []
+        for g, sub, m in zip(groups, subs, merged):
+            parts = _combined(sub, [results[n] for n in g])
+            out.append(m if m.has_solution and m.objective <= parts.objective + 1e-12 else parts)
+        results = out
+    return results
+
+
 def solve_cp_tsn(instances: list[ProblemData], seed: int = 0,
                  resolution: float = DEFAULT_RESOLUTION_H,
                  time_limit: float | None = DEFAULT_TIME_LIMIT_S, decompose: bool = True,
                  jobs: int | None = None, workers: int | None = None, extra_cs: int = 1,
-                 rounding: str = "nearest", then: str = "wait",
+                 rounding: str = "nearest", then: str = "wait", evs_per_cluster: int = 1,
+                 merge: int = 0, merge_share: float = 0.5,
                  progress: bool = False, scaling: Scaling = Scaling(), **_) -> list[Solution]:
     """CP-TSN at ``resolution`` hours; ``time_limit`` seconds per instance (all
     sub-problems together). ``jobs`` sub-problems run at once (default: one per
@@ -94,6 +137,10 @@ def solve_cp_tsn(instances: list[ProblemData], seed: int = 0,
     time_limit = DEFAULT_TIME_LIMIT_S if time_limit is None else float(time_limit)
     if not time_limit > 0:
         raise ValueError(f"cp-tsn: time_limit = {time_limit!r} must be > 0 (s)")
+    if isinstance(merge, bool) or not isinstance(merge, int) or merge < 0:
+        raise ValueError(f"cp-tsn: merge = {merge!r} must be an integer >= 0 (rounds)")
+    if not 0 < merge_share < 1:
+        raise ValueError(f"cp-tsn: merge_share = {merge_share!r} must lie in (0, 1)")
     if extra_cs < 0:
         raise ValueError(f"cp-tsn: extra_cs = {extra_cs!r} must be >= 0")
     cpus = os.cpu_count() or 1
@@ -102,11 +149,16 @@ def solve_cp_tsn(instances: list[ProblemData], seed: int = 0,
     for data in instances:
         start = time.perf_counter()
         grid = TimeGrid(resolution, data.horizon_h, rounding)
-        subs = split(data, seed, extra_cs) if decompose else whole_problem(data)
+        subs = split(data, seed, extra_cs, evs_per_cluster) if decompose else whole_problem(data)
         n_jobs = max(1, min(jobs or cpus, len(subs) or 1))
         n_workers = max(1, workers or cpus // n_jobs)
-        results = solve_subproblems(data, subs, grid, time_limit, n_jobs, n_workers, seed,
+        rounds = merge if decompose and len(subs) > 1 else 0
+        first = time_limit * (1 - merge_share) if rounds else time_limit
+        results = solve_subproblems(data, subs, grid, first, n_jobs, n_workers, seed,
                                     scaling, progress)
+        if rounds:
+            results = merge_rounds(data, results, grid, rounds, start + time_limit, n_jobs,
+                                   n_workers, seed, scaling, progress)
         failed = [r for r in results if not r.has_solution]
         if failed:
             r = failed[0]

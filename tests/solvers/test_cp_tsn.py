@@ -1,0 +1,259 @@
+"""CP-TSN: grid, scaling, decomposition, the model against exhaustive search, edge cases."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from evrp_eps.cli.main import EXIT_NO_SOLUTION, main
+from evrp_eps.problem import Builder, Params
+from evrp_eps.problem.generators import generate
+from evrp_eps.problem.io import save_json
+from evrp_eps.solvers import solve
+from evrp_eps.solvers.cp_tsn import NoSolutionError, TimeLimitWarning
+from evrp_eps.solvers.cp_tsn.decompose import decompose, merge, pair_up, whole_problem
+from evrp_eps.solvers.cp_tsn.grid import Scaling, TimeGrid
+from evrp_eps.solvers.cp_tsn.model import SubProblem, TSNModel
+
+
+def tiny(horizon_h: float, n_ev: int):
+    """Two fast CSs 20 km apart, three BSs between and beyond them, EVs at 20 kWh."""
+    b = Builder(Params(horizon_h=horizon_h))
+    c0 = b.add_charge_station(0, 0, rate_kw=50)
+    c1 = b.add_charge_station(20, 0, rate_kw=50)
+    b.add_base_station(10, 5, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=2.0)
+    b.add_base_station(15, -5, capacity_kwh=2.34, consumption_kw=0.7, initial_kwh=0.5)
+    b.add_base_station(30, 8, capacity_kwh=35.1, consumption_kw=3.1, initial_kwh=6.0)
+    for k in range(n_ev):
+        b.add_ev(c0 if k == 0 else c1, initial_kwh=20.0)
+    return b.build()
+
+
+# ------------------------------------------------------------------ grid and scaling
+def test_grid_steps_and_a_short_last_step():
+    g = TimeGrid(0.5, 12.0)
+    assert g.n_steps == 24 and np.all(g.step_h == 0.5)
+    g = TimeGrid(0.5, 1.2)
+    assert g.n_steps == 3
+    np.testing.assert_allclose(g.step_h, [0.5, 0.5, 0.2])
+
+
+def test_grid_move_rounding():
+    up, near = TimeGrid(0.5, 12, "up"), TimeGrid(0.5, 12, "nearest")
+    assert up.move_steps(1.1) == 3 and near.move_steps(1.1) == 2
+    assert up.move_steps(1.0) == 2 and near.move_steps(1.0) == 2
+    assert up.move_steps(0.01) == 1 and near.move_steps(0.01) == 1  # never 0 steps
+
+
+@pytest.mark.parametrize("kwargs, field", [({"resolution_h": 0.0}, "resolution_h"),
+                                           ({"resolution_h": -1}, "resolution_h"),
+                                           ({"rounding": "down"}, "rounding")])
+def test_grid_rejects_bad_values(kwargs, field):
+    args = {"resolution_h": 0.5, "horizon_h": 12.0, **kwargs}
+    with pytest.raises(ValueError, match=field):
+        TimeGrid(**args)
+
+
+def test_scaling_rounds_needs_up_and_supplies_down():
+    sc = Scaling()
+    assert sc.energy_up(1.001) == 101 and sc.energy_down(1.009) == 100
+    assert sc.energy_up(1.0) == 100 and sc.energy_down(1.0) == 100
+    with pytest.raises(ValueError, match="energy_kwh"):
+        Scaling(energy_kwh=0)
+
+
+# ---------------------------------------------------------------------- decomposition
+def test_decompose_balanced_clusters_cover_every_bs_once():
+    data = generate("syn-ev12", 1, seed=3)[0]
+    subs = decompose(data)
+    assert len(subs) == 12
+    sizes = sorted(len(s.bs_nodes) for s in subs)
+    assert sizes[0] >= 50 // 12 and sizes[-1] <= -(-50 // 12)
+    assert sorted(i for s in subs for i in s.bs_nodes) == list(range(50))
+    assert sorted(k for s in subs for k in s.evs) == list(range(12))
+    fast = data.n_bs + np.flatnonzero(data.cs_is_fast)
+    for s in subs:  # each BS's nearest fast CS is among its EV's CSs, all of them fast
+        assert set(s.cs_nodes) <= set(fast.tolist())
+        for i in s.bs_nodes:
+            assert int(fast[np.argmin(data.distance_km[i, fast])]) in s.cs_nodes
+
+
+def test_decompose_same_start_cs_gets_different_clusters():
+    data = generate("syn-ev6", 1, seed=1)[0]
+    data = data.replace(ev_start_cs=np.zeros(data.n_ev, dtype=np.int64))
+    subs = decompose(data)
+    assert len({s.bs_nodes for s in subs}) == data.n_ev
+    assert sorted(s.evs[0] for s in subs) == list(range(data.n_ev))
+
+
+def test_decompose_two_evs_per_cluster():
+    data = generate("syn-ev12", 1, seed=3)[0]
+    subs = decompose(data, evs_per_cluster=2)
+    assert [len(s.evs) for s in subs] == [2] * 6
+    assert sorted(len(s.bs_nodes) for s in subs) == [8, 8, 8, 8, 9, 9]
+    assert sorted(k for s in subs for k in s.evs) == list(range(12))
+    with pytest.raises(ValueError, match="evs_per_cluster = 0"):
+        decompose(data, evs_per_cluster=0)
+
+
+def test_pair_up_groups_neighbours_in_twos_and_threes():
+    data = generate("syn-ev12", 1, seed=3)[0]
+    subs = decompose(data)
+    groups = pair_up(data, subs[:11])
+    assert sorted(n for g in groups for n in g) == list(range(11))
+    assert sorted(len(g) for g in groups) == [2, 2, 2, 2, 3]
+    one = merge([subs[n] for n in groups[0]])
+    assert set(one.bs_nodes) == {i for n in groups[0] for i in subs[n].bs_nodes}
+    assert len(one.evs) == len(groups[0])
+
+
+def test_decompose_is_seeded():
+    data = generate("syn-ev6", 1, seed=2)[0]
+    assert decompose(data, seed=5) == decompose(data, seed=5)
+
+
+# ------------------------------------------------------ the model against brute force
+def test_one_ev_fine_grid_matches_exhaustive_search():
+    data = tiny(4.0, 1)
+    best = solve(data, "exhaustive")
+    cp = solve(data, "cp-tsn:0.1", decompose=False, time_limit=60)
+    assert cp.info["status"] == "optimal"
+    assert cp.metrics.obj == pytest.approx(best.metrics.obj, abs=1e-9)
+    # the model's own objective errs on the pessimistic side, less on a finer grid
+    coarse = solve(data, "cp-tsn:0.5", decompose=False, time_limit=60)
+    assert best.metrics.obj <= cp.info["cp_objective"] < coarse.info["cp_objective"]
+
+
+def test_two_evs_whole_problem_matches_exhaustive_search():
+    data = tiny(3.0, 2)
+    best = solve(data, "exhaustive")
+    assert best.info["sequences"] > 1000  # a real search, not a forced plan
+    cp = solve(data, "cp-tsn:0.25", decompose=False, time_limit=60)
+    assert cp.info["status"] == "optimal"
+    assert cp.metrics.obj == pytest.approx(best.metrics.obj, abs=1e-9)
+    # 0.5 h: within the documented 1 % of the optimum on this instance
+    coarse = solve(data, "cp-tsn:0.5", decompose=False, time_limit=60)
+    assert best.metrics.obj - 1e-9 <= coarse.metrics.obj <= 1.01 * best.metrics.obj
+
+
+def test_one_ev_one_bs_model_keeps_the_bs_up():
+    """CS at the origin, BS 41 km away (5 kWh, 1.5 kW): two visits keep it up all 12 h."""
+    b = Builder(Params(horizon_h=12.0))
+    cs = b.add_charge_station(0, 0, rate_kw=50)
+    b.add_base_station(41, 0, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=5.0)
+    b.add_ev(cs)
+    data = b.build()
+    res = TSNModel(data, SubProblem((0,), (0,), (1,)), TimeGrid(1.0, 12.0)).solve(10)
+    assert res.status == "optimal"
+    assert res.plans[0].count(0) == 2  # two visits to the BS
+    sol = solve(data, "cp-tsn:1.0", time_limit=10)
+    assert sol.metrics.down == 0.0 and sol.metrics.dist_km == pytest.approx(164.0)
+
+
+# --------------------------------------------------------------------------- edge cases
+def test_syn_instance_beats_greedy_and_replays_cleanly():
+    data = generate("syn-ev6", 1, seed=0)[0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TimeLimitWarning)
+        cp = solve(data, "cp-tsn:1.0", time_limit=20)
+    assert cp.metrics.obj < solve(data, "greedy").metrics.obj
+    assert cp.info["replay_skipped"] == 0
+    assert len(cp.info["subproblems"]) == data.n_ev
+    assert cp.info["cp_bound"] <= cp.info["cp_objective"] + 1e-9
+
+
+def test_merge_round_solves_pairs_warm_started():
+    data = generate("syn-ev6", 1, seed=0)[0].with_horizon(4.0)
+    single = solve(data, "cp-tsn:1.0", time_limit=60)
+    merged = solve(data, "cp-tsn:1.0", time_limit=60, merge=1)
+    assert [len(s["evs"]) for s in single.info["subproblems"]] == [1] * 6
+    assert [len(s["evs"]) for s in merged.info["subproblems"]] == [2, 2, 2]
+    assert single.info["status"] == merged.info["status"] == "optimal"
+    # a pair's model contains both of its EVs' plans: its optimum is no worse
+    assert merged.info["cp_objective"] <= single.info["cp_objective"] + 1e-9
+    with pytest.raises(ValueError, match="merge = -1"):
+        solve(data, "cp-tsn:1.0", merge=-1)
+
+
+def test_several_evs_at_one_cs():
+    data = tiny(4.0, 3).replace(ev_start_cs=np.zeros(3, dtype=np.int64))
+    cp = solve(data, "cp-tsn:0.5", time_limit=20)
+    assert cp.metrics.obj < solve(data, "noop").metrics.obj
+    assert len(cp.info["subproblems"]) == 3  # 3 BSs, 3 EVs: one each
+
+
+def test_fewer_bs_than_evs_leaves_the_rest_waiting():
+    b = Builder(Params(horizon_h=4.0))
+    c0 = b.add_charge_station(0, 0, rate_kw=50)
+    b.add_base_station(10, 0, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=1.0)
+    for _ in range(3):
+        b.add_ev(c0)
+    data = b.build()
+    cp = solve(data, "cp-tsn:0.5", time_limit=20)
+    assert len(cp.info["subproblems"]) == 1
+    served = [k for k in range(3) if 0 in cp.plan[k]]
+    assert len(served) == 1
+    assert cp.metrics.down < solve(data, "noop").metrics.down
+
+
+def test_slow_cs_is_never_a_destination():
+    b = Builder(Params(horizon_h=6.0))
+    slow = b.add_charge_station(0, 0, rate_kw=3)
+    b.add_charge_station(30, 0, rate_kw=50)
+    b.add_base_station(12, 4, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=1.0)
+    b.add_base_station(20, -4, capacity_kwh=11.7, consumption_kw=1.7, initial_kwh=2.0)
+    b.add_ev(slow, initial_kwh=15.0)
+    data = b.build()
+    cp = solve(data, "cp-tsn:0.5", decompose=False, time_limit=20)
+    slow_node = data.n_bs + slow
+    charges = [a for a in cp.record.actions(0) if a.kind == "charge"]
+    assert all(a.node != slow_node for a in charges)
+    assert cp.metrics.obj < solve(data, "noop").metrics.obj
+    sub = whole_problem(data)[0]
+    assert slow_node not in sub.cs_nodes
+
+
+def test_empty_instance_without_base_stations():
+    b = Builder(Params(horizon_h=4.0))
+    b.add_ev(b.add_charge_station(0, 0, rate_kw=50))
+    cp = solve(b.build(), "cp-tsn:0.5", time_limit=5)
+    assert set(cp.plan[0]) == {0}  # waits at its start CS (node 0: there is no BS)
+    assert cp.metrics.obj == 0.0 and cp.info["subproblems"] == []
+
+
+def test_time_limit_hit_keeps_the_best_plan_and_says_so():
+    data = generate("syn-ev12", 1, seed=0)[0]
+    with pytest.warns(TimeLimitWarning, match="before optimality"):
+        cp = solve(data, "cp-tsn:0.5", time_limit=6)
+    assert cp.info["time_limit_hit"] and cp.info["status"] == "feasible (time limit)"
+    assert cp.metrics.obj <= solve(data, "noop").metrics.obj + 1e-9
+
+
+def test_no_solution_is_an_error_and_a_cli_exit_status(tmp_path, capsys):
+    data = generate("syn-ev12", 1, seed=0)[0]
+    with pytest.raises(NoSolutionError, match="no solution .* Raise the time limit"):
+        solve(data, "cp-tsn:0.5", time_limit=1e-6)
+    path = tmp_path / "one.json"
+    save_json(data, path)
+    code = main(["solve", str(path), "--solver", "cp-tsn:0.5", "--time-limit", "0.000001"])
+    assert code == EXIT_NO_SOLUTION
+    assert "no solution" in capsys.readouterr().err
+
+
+def test_cli_solve_prints_the_model_line(capsys):
+    assert main(["solve", "example", "--solver", "cp-tsn:1.0", "--time-limit", "5"]) == 0
+    out = capsys.readouterr().out
+    assert "solver    cp-tsn:1 (seed 0)" in out and "cp model  " in out
+
+
+@pytest.mark.parametrize("solver, options, match", [
+    ("cp-tsn:0", {}, "resolution_h = 0"),
+    ("cp-tsn:0.5", {"time_limit": 0}, "time_limit = 0"),
+    ("cp-tsn:0.5", {"extra_cs": -1}, "extra_cs = -1"),
+    ("cp-tsn:half", {}, "resolution must be a number"),
+])
+def test_bad_options_name_the_field(solver, options, match):
+    with pytest.raises(ValueError, match=match):
+        solve(tiny(4.0, 1), solver, **options)
