@@ -244,12 +244,13 @@ class TSNModel:
                     m.add(room <= g.stay_threshold(step_units) - 1).only_enforce_if(~whole)
                     if s + 1 < S:
                         m.add_bool_or([~at[s], ~whole, at[s + 1]])
-                    busy = m.new_bool_var(f"chb_{k}_{j}_{s}")  # charging at all in this step
-                    m.add(room >= 1).only_enforce_if(busy)
-                    m.add(room <= 0).only_enforce_if(~busy)
-                    both = m.new_bool_var(f"chg_{k}_{j}_{s}")
-                    m.add_bool_or([~at[s], ~busy, both])
-                    charging[j][s].append(both)
+                    if len(sub.evs) > 1:  # for the charger limit
+                        busy = m.new_bool_var(f"chb_{k}_{j}_{s}")  # charging in this step
+                        m.add(room >= 1).only_enforce_if(busy)
+                        m.add(room <= 0).only_enforce_if(~busy)
+                        both = m.new_bool_var(f"chg_{k}_{j}_{s}")
+                        m.add_bool_or([~at[s], ~busy, both])
+                        charging[j][s].append(both)
                 self.charge[k, j] = chs
 
             # discharging at a BS: the simulator's rule, one step at a time

@@ -20,24 +20,17 @@ from concurrent.futures import ThreadPoolExecutor
 from tqdm.auto import tqdm
 
 from evrp_eps.problem.data import ProblemData
-from evrp_eps.solvers.base import Solution, SolverSpec, register, replay
+from evrp_eps.solvers.base import Solution, replay
 from evrp_eps.solvers.cp_tsn.decompose import decompose as split
 from evrp_eps.solvers.cp_tsn.decompose import merge as merge_subs
 from evrp_eps.solvers.cp_tsn.decompose import pair_up, whole_problem
+from evrp_eps.solvers.cp_tsn.errors import NoSolutionError, TimeLimitWarning
 from evrp_eps.solvers.cp_tsn.grid import Scaling, TimeGrid
 from evrp_eps.solvers.cp_tsn.model import SubProblem, SubResult, TSNModel
 
 DEFAULT_RESOLUTION_H = 0.5
 DEFAULT_TIME_LIMIT_S = 1800.0
 """SPEC §5: 30 minutes per instance."""
-
-
-class NoSolutionError(RuntimeError):
-    """CP-SAT found no plan for a sub-problem within the time limit."""
-
-
-class TimeLimitWarning(UserWarning):
-    """CP-SAT stopped at the time limit before proving its plan optimal."""
 
 
 def _describe(data: ProblemData, sub: SubProblem) -> str:
@@ -197,9 +190,3 @@ def solve_cp_tsn(instances: list[ProblemData], seed: int = 0,
         out.append(sol)
     return out
 
-
-register(SolverSpec(
-    "cp-tsn", solve_cp_tsn,
-    "CP-TSN: time-space network on a grid of H hours (cp-tsn:H, default 0.5) solved by "
-    "OR-Tools CP-SAT per EV cluster, replayed in the simulator (--time-limit, --no-decompose)",
-    option="resolution", option_type=float))
