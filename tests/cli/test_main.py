@@ -179,8 +179,9 @@ def test_evaluate_errors(capsys, tmp_path):
 def test_solvers_presets_version(capsys):
     rc, text, _ = run(capsys, "solvers")
     assert rc == 0
-    assert [line.split()[0] for line in text.splitlines()] == ["noop", "greedy", "saving",
-                                                          "random[:SAMPLES]", "rl[:SAMPLES]"]
+    assert [line.split()[0] for line in text.splitlines()] == [
+        "noop", "greedy", "saving", "random[:SAMPLES]", "rl[:SAMPLES]", "cp-tsn[:RESOLUTION]",
+        "exhaustive"]
     rc, text, _ = run(capsys, "presets")
     assert rc == 0 and "syn-ev12" in text and "real-like-ev6" in text and "syn-th-<T>" in text
     rc, text, _ = run(capsys, "--version")
