@@ -163,6 +163,8 @@ def build_parser() -> argparse.ArgumentParser:
     _cp_options(s)
     s.add_argument("-o", "--output", metavar="SOLUTION.json", default=None,
                    help="also write the solution (metrics, plan, timed actions) as JSON")
+    s.add_argument("--plot", metavar="DIR", default=None,
+                   help="also draw the plan (down count, batteries, routes) into DIR/summary.png")
     s.set_defaults(run=cmd_solve)
 
     e = sub.add_parser("evaluate", help="run solvers over a dataset, print a table",
@@ -223,7 +225,25 @@ def cmd_solve(args) -> int:
     print(format_solution(solution))
     if args.output:
         print(f"wrote solution to {save_solution(solution, args.output)}")
+    if args.plot:
+        print(f"wrote plots to {_save_summary_plot(solution, args.plot)}")
     return 0
+
+
+def _save_summary_plot(solution, out_dir: str) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")  # files only: no display needed
+    import matplotlib.pyplot as plt
+
+    from evrp_eps.plotting import plot_summary
+
+    os.makedirs(out_dir, exist_ok=True)
+    path = os.path.join(out_dir, "summary.png")
+    fig = plot_summary(solution)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def cmd_evaluate(args) -> int:

@@ -1,0 +1,163 @@
+"""The paper's Figure 5 views of a plan, drawn from the simulator's records.
+
+Every function takes ``ax=None`` (a new figure is made when it is None),
+returns the axes it drew on and never calls ``show()``. Nothing here applies a
+rule of the problem: the curves are the exact breakpoints that
+:class:`~evrp_eps.simulation.record.EpisodeRecord` lists.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from evrp_eps.solvers.base import Solution
+
+
+def _axes(ax):
+    if ax is None:
+        import matplotlib.pyplot as plt
+
+        _, ax = plt.subplots()
+    return ax
+
+
+def capacity_classes(capacities_kwh: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(distinct capacities sorted, class index of each BS)."""
+    classes, index = np.unique(np.round(np.asarray(capacities_kwh, dtype=float), 6),
+                               return_inverse=True)
+    return classes, index
+
+
+def plot_down_count(solutions: Sequence[Solution] | Solution, ax=None, labels=None):
+    """Number of down BSs over [0, T] (a step curve per solution, overlaid)."""
+    ax = _axes(ax)
+    if isinstance(solutions, Solution):
+        solutions = [solutions]
+    labels = labels or [s.solver for s in solutions]
+    for sol, label in zip(solutions, labels):
+        t, count = sol.record.down_count()
+        if t[-1] >= sol.data.horizon_h:  # the count "after" T is not part of [0, T]
+            t, count = t[:-1], count[:-1]
+        t = np.append(t, sol.data.horizon_h)
+        count = np.append(count, count[-1])
+        ax.step(t, count, where="post", label=f"{label} (down {sol.metrics.down:.3g})")
+    ax.set_xlabel("time (h)")
+    ax.set_ylabel("BSs down")
+    ax.set_xlim(0, max(s.data.horizon_h for s in solutions))
+    ax.set_ylim(bottom=0)
+    ax.legend(fontsize="small")
+    return ax
+
+
+def plot_bs_batteries(solution: Solution, ax=None, cmap: str = "viridis"):
+    """Every BS's battery (kWh) over time, one line per BS, coloured by capacity class."""
+    import matplotlib.pyplot as plt
+
+    ax = _axes(ax)
+    d = solution.data
+    classes, index = capacity_classes(d.bs_capacity_kwh)
+    colours = plt.get_cmap(cmap)(np.linspace(0.1, 0.9, max(len(classes), 1)))
+    labelled = set()
+    for i in range(d.n_bs):
+        t, v = solution.record.bs_trajectory(i)
+        c = int(index[i])
+        label = f"{classes[c]:g} kWh" if c not in labelled else None
+        labelled.add(c)
+        ax.plot(t, v, color=colours[c], lw=0.8, label=label)
+    ax.set_xlabel("time (h)")
+    ax.set_ylabel("BS battery (kWh)")
+    ax.set_xlim(0, d.horizon_h)
+    if d.n_bs:
+        handles, names = ax.get_legend_handles_labels()
+        order = np.argsort([float(n.split()[0]) for n in names])[::-1]
+        ax.legend([handles[i] for i in order], [names[i] for i in order], title="capacity",
+                  fontsize="small")
+    return ax
+
+
+def plot_ev_batteries(solution: Solution, ax=None):
+    """Every EV's battery (kWh) over time, one line per EV."""
+    ax = _axes(ax)
+    d = solution.data
+    for k in range(d.n_ev):
+        t, v = solution.record.ev_trajectory(k)
+        ax.plot(t, v, lw=1.0, label=d.ev_ids[k], color=ev_colour(k))
+    ax.set_xlabel("time (h)")
+    ax.set_ylabel("EV battery (kWh)")
+    ax.set_xlim(0, d.horizon_h)
+    if d.n_ev <= 12:
+        ax.legend(fontsize="x-small", ncol=2)
+    return ax
+
+
+def ev_colour(k: int):
+    import matplotlib.pyplot as plt
+
+    return plt.get_cmap("tab20" if k >= 10 else "tab10")(k % 20 if k >= 10 else k)
+
+
+def node_xy(data) -> tuple[np.ndarray, str, str]:
+    """(n_nodes, 2) map positions and axis labels: planar km, lon/lat degrees, or
+    (for a bare distance matrix) a planar layout from the distances."""
+    if data.coordinates == "planar":
+        return np.vstack([data.bs_pos, data.cs_pos]), "x (km)", "y (km)"
+    if data.coordinates == "latlon":
+        latlon = np.vstack([data.bs_pos, data.cs_pos])
+        return latlon[:, ::-1], "longitude", "latitude"
+    from evrp_eps.learning.features import node_positions
+
+    return node_positions(data), "layout x", "layout y"
+
+
+def plot_routes(solution: Solution, ax=None):
+    """The route network: BSs sized by capacity, CSs marked fast or slow, one colour
+    per EV with arrows in travel order (waits, which stay put, draw nothing)."""
+    ax = _axes(ax)
+    d = solution.data
+    xy, xlabel, ylabel = node_xy(d)
+    bs, cs = xy[: d.n_bs], xy[d.n_bs:]
+    if d.n_bs:
+        size = 15 + 60 * d.bs_capacity_kwh / d.bs_capacity_kwh.max()
+        ax.scatter(bs[:, 0], bs[:, 1], s=size, c="0.55", marker="o", label="BS", zorder=2)
+    fast = d.cs_is_fast
+    ax.scatter(cs[fast, 0], cs[fast, 1], s=45, c="k", marker="^", label="fast CS", zorder=2)
+    if (~fast).any():
+        ax.scatter(cs[~fast, 0], cs[~fast, 1], s=45, facecolors="none", edgecolors="k",
+                   marker="v", label="slow CS", zorder=2)
+    for k in range(d.n_ev):
+        for a in solution.record.actions(k):
+            if a.kind != "move" or a.node == a.from_node:
+                continue
+            (x0, y0), (x1, y1) = xy[a.from_node], xy[a.node]
+            ax.annotate("", xy=(x1, y1), xytext=(x0, y0), zorder=3,
+                        arrowprops=dict(arrowstyle="->", color=ev_colour(k), lw=1.0))
+        ax.plot([], [], color=ev_colour(k), label=d.ev_ids[k])  # legend entry
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_aspect("equal", adjustable="datalim")
+    if d.n_ev <= 12:
+        ax.legend(fontsize="x-small", ncol=2, loc="best")
+    return ax
+
+
+def plot_summary(solutions: Sequence[Solution] | Solution, fig=None):
+    """The paper's Figure 5 for one or more solutions of the same instance: down
+    count over time (all solutions overlaid, top row), then per solution (one
+    column each) BS batteries, EV batteries and the route network. Returns the figure."""
+    import matplotlib.pyplot as plt
+
+    if isinstance(solutions, Solution):
+        solutions = [solutions]
+    n = len(solutions)
+    if fig is None:
+        fig = plt.figure(figsize=(5 * n, 15), layout="constrained")
+    grid = fig.add_gridspec(4, n)
+    plot_down_count(solutions, ax=fig.add_subplot(grid[0, :]))
+    for c, sol in enumerate(solutions):
+        plot_bs_batteries(sol, ax=fig.add_subplot(grid[1, c])).set_title(sol.solver)
+        plot_ev_batteries(sol, ax=fig.add_subplot(grid[2, c]))
+        plot_routes(sol, ax=fig.add_subplot(grid[3, c]))
+    fig.suptitle(f"{solutions[0].data.name or 'instance'}: T = {solutions[0].data.horizon_h:g} h")
+    return fig

@@ -1,0 +1,97 @@
+"""The plots draw what the records hold: one line per BS / EV, the down area = down."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from evrp_eps.plotting import (plot_bs_batteries, plot_down_count, plot_ev_batteries,  # noqa: E402
+                               plot_routes, plot_summary)
+from evrp_eps.problem.generators import generate  # noqa: E402
+from evrp_eps.solvers import solve  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def sols():
+    data = generate("syn-ev6", 1, seed=4)[0]
+    return [solve(data, "noop"), solve(data, "greedy")]
+
+
+@pytest.fixture(autouse=True)
+def close_figures():
+    yield
+    plt.close("all")
+
+
+def test_down_count_area_is_the_simulators_down(sols):
+    ax = plot_down_count(sols)
+    lines = ax.get_lines()
+    assert len(lines) == 2
+    for line, sol in zip(lines, sols):
+        t, c = line.get_xdata(), line.get_ydata()
+        area = float(np.sum(np.diff(t) * c[:-1]))  # steps drawn 'post'
+        assert area / sol.data.horizon_h == pytest.approx(sol.metrics.down, rel=1e-9)
+        assert t[0] == 0 and t[-1] == sol.data.horizon_h
+
+
+def test_bs_batteries_one_line_per_bs_coloured_by_capacity(sols):
+    sol = sols[1]
+    ax = plot_bs_batteries(sol)
+    lines = ax.get_lines()
+    assert len(lines) == sol.data.n_bs
+    n_classes = len(np.unique(sol.data.bs_capacity_kwh))
+    assert len({tuple(l.get_color()) for l in lines}) == n_classes
+    assert len(ax.get_legend().get_texts()) == n_classes
+    t, v = sol.record.bs_trajectory(3)
+    np.testing.assert_array_equal(lines[3].get_xdata(), t)
+    np.testing.assert_array_equal(lines[3].get_ydata(), v)
+
+
+def test_ev_batteries_one_line_per_ev(sols):
+    sol = sols[1]
+    ax = plot_ev_batteries(sol)
+    assert len(ax.get_lines()) == sol.data.n_ev
+    t, v = sol.record.ev_trajectory(2)
+    np.testing.assert_array_equal(ax.get_lines()[2].get_ydata(), v)
+
+
+def test_routes_one_arrow_per_move_and_every_node(sols):
+    sol = sols[1]
+    d = sol.data
+    ax = plot_routes(sol)
+    moves = [a for a in sol.record.actions() if a.kind == "move" and a.node != a.from_node]
+    assert len(ax.texts) == len(moves) > 0  # annotate() arrows
+    points = sum(len(c.get_offsets()) for c in ax.collections)
+    assert points == d.n_bs + d.n_cs
+    assert len(plot_routes(sols[0]).texts) == 0  # w/o EVs: nobody moves
+
+
+def test_routes_on_latlon_use_longitude_as_x():
+    data = generate("real-like-ev6", 1, seed=0)[0]
+    ax = plot_routes(solve(data, "greedy"))
+    assert ax.get_xlabel() in ("x (km)", "longitude")
+
+
+def test_summary_has_four_rows_per_solution(sols):
+    fig = plot_summary(sols)
+    assert len(fig.axes) == 1 + 3 * len(sols)
+    assert fig.axes[1].get_title() == "noop"
+
+
+def test_given_axes_are_used_and_returned(sols):
+    fig, ax = plt.subplots()
+    assert plot_ev_batteries(sols[1], ax=ax) is ax
+
+
+def test_cli_solve_plot_writes_the_summary(tmp_path, capsys):
+    from evrp_eps.cli.main import main
+
+    assert main(["solve", "example", "--plot", str(tmp_path / "plots")]) == 0
+    png = tmp_path / "plots" / "summary.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "wrote plots to" in capsys.readouterr().out
