@@ -163,6 +163,8 @@ def build_parser() -> argparse.ArgumentParser:
     _cp_options(s)
     s.add_argument("-o", "--output", metavar="SOLUTION.json", default=None,
                    help="also write the solution (metrics, plan, timed actions) as JSON")
+    s.add_argument("--schedule", metavar="DIR", default=None,
+                   help="also write driver schedules: DIR/schedule.csv, schedule.json, ev-ID.txt")
     s.add_argument("--plot", metavar="DIR", default=None,
                    help="also draw the plan (down count, batteries, routes) into DIR/summary.png")
     s.set_defaults(run=cmd_solve)
@@ -225,6 +227,10 @@ def cmd_solve(args) -> int:
     print(format_solution(solution))
     if args.output:
         print(f"wrote solution to {save_solution(solution, args.output)}")
+    if args.schedule:
+        from evrp_eps.evaluation.schedule import write_schedules
+        paths = write_schedules(solution, args.schedule)
+        print(f"wrote {len(paths)} schedule files to {args.schedule}")
     if args.plot:
         print(f"wrote plots to {_save_summary_plot(solution, args.plot)}")
     return 0

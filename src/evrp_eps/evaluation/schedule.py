@@ -1,0 +1,90 @@
+"""Driver schedules: each EV's actions as rows a dispatcher can hand out.
+
+Rows come from the simulator's record (:meth:`EpisodeRecord.actions`): node,
+action, start and end (h from the start of the plan), battery before and after,
+and the energy delivered to a BS or charged at a CS (kWh). Written as one CSV
+and one JSON for all EVs, and one plain-text sheet per EV, narrow enough for a
+phone.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from pathlib import Path
+
+from evrp_eps.solvers.base import Solution
+
+SCHEDULE_FIELDS = ("ev", "step", "action", "node", "node_kind", "from_node", "start_h", "end_h",
+                   "battery_start_kwh", "battery_end_kwh", "delivered_kwh", "charged_kwh",
+                   "distance_km")
+
+
+def _kind(data, node: int) -> str:
+    if node < data.n_bs:
+        return "BS"
+    return "CS (fast)" if data.cs_is_fast[node - data.n_bs] else "CS (slow)"
+
+
+def schedule_rows(solution: Solution) -> list[dict]:
+    """One dict per action of every EV, in EV then time order (fields: SCHEDULE_FIELDS)."""
+    d = solution.data
+    rows = []
+    step = {}
+    for a in solution.record.actions():
+        step[a.ev] = step.get(a.ev, 0) + 1
+        used = a.ev_kwh_start - a.ev_kwh_end
+        rows.append({
+            "ev": d.ev_ids[a.ev], "step": step[a.ev], "action": a.kind,
+            "node": d.node_id(a.node), "node_kind": _kind(d, a.node),
+            "from_node": d.node_id(a.from_node), "start_h": a.start_h, "end_h": a.end_h,
+            "battery_start_kwh": a.ev_kwh_start, "battery_end_kwh": a.ev_kwh_end,
+            "delivered_kwh": used if a.kind == "discharge" else 0.0,
+            "charged_kwh": -used if a.kind == "charge" else 0.0,
+            "distance_km": a.distance_km,
+        })
+    return rows
+
+
+def _clock(hours: float) -> str:
+    minutes = int(round(hours * 60))
+    return f"{minutes // 60:d}:{minutes % 60:02d}"
+
+
+def ev_sheet(solution: Solution, ev: int) -> str:
+    """A plain-text sheet for one EV's driver (40 columns)."""
+    d = solution.data
+    lines = [f"EV {d.ev_ids[ev]}  ({d.name or 'plan'}, {solution.solver})",
+             f"start at {d.cs_ids[d.ev_start_cs[ev]]}, {d.ev_initial_kwh[ev]:.1f} kWh", ""]
+    for r in schedule_rows(solution):
+        if r["ev"] != d.ev_ids[ev]:
+            continue
+        what = {"move": f"drive to {r['node']} ({r['distance_km']:.1f} km)",
+                "discharge": f"give {r['delivered_kwh']:.1f} kWh to {r['node']}",
+                "charge": f"charge {r['charged_kwh']:.1f} kWh at {r['node']}",
+                "queue": f"queue at {r['node']}", "wait": f"wait at {r['node']}",
+                "prepare": f"prepare at {r['node']}",
+                "clean-up": f"clean up at {r['node']}"}[r["action"]]
+        lines.append(f"{_clock(r['start_h'])}-{_clock(r['end_h'])}  {what}")
+        lines.append(f"      battery {r['battery_start_kwh']:.1f} -> {r['battery_end_kwh']:.1f} kWh")
+    return "\n".join(lines) + "\n"
+
+
+def write_schedules(solution: Solution, out_dir: str | os.PathLike) -> list[Path]:
+    """Write schedule.csv, schedule.json and ev-<id>.txt per EV into ``out_dir``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = schedule_rows(solution)
+    paths = [out / "schedule.csv", out / "schedule.json"]
+    with open(paths[0], "w", newline="", encoding="utf-8") as fh:
+        w = csv.DictWriter(fh, fieldnames=SCHEDULE_FIELDS)
+        w.writeheader()
+        w.writerows(rows)
+    paths[1].write_text(json.dumps({"instance": solution.data.name, "solver": solution.solver,
+                                    "rows": rows}, indent=1) + "\n", encoding="utf-8")
+    for k, ev_id in enumerate(solution.data.ev_ids):
+        p = out / f"ev-{ev_id}.txt"
+        p.write_text(ev_sheet(solution, k), encoding="utf-8")
+        paths.append(p)
+    return paths

@@ -1,0 +1,55 @@
+"""Driver schedules: every action, energies that add up, files a driver can read."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+
+from evrp_eps.evaluation.schedule import ev_sheet, schedule_rows, write_schedules
+from evrp_eps.problem import Builder, Params
+from evrp_eps.solvers import replay
+
+
+def one_ev_one_bs():
+    b = Builder(Params(horizon_h=12.0))
+    cs = b.add_charge_station(0, 0, rate_kw=50)
+    b.add_base_station(41, 0, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=5.0)
+    b.add_ev(cs)
+    return b.build()
+
+
+def test_rows_follow_the_record_and_energies_add_up():
+    sol = replay(one_ev_one_bs(), [[0, 1]])
+    rows = schedule_rows(sol)
+    assert len(rows) == len(sol.record.actions())
+    assert [r["action"] for r in rows[:8]] == ["move", "prepare", "discharge", "clean-up",
+                                               "move", "prepare", "charge", "clean-up"]
+    tau = (0.8 * 11.7 - 2.75) / (10 - 1.5)
+    assert rows[2]["delivered_kwh"] == pytest.approx(10 * tau)
+    assert rows[2]["node"] == "bs0" and rows[2]["node_kind"] == "BS"
+    assert rows[6]["charged_kwh"] == pytest.approx(48 - rows[6]["battery_start_kwh"])
+    assert sum(r["distance_km"] for r in rows) == pytest.approx(sol.metrics.dist_km)
+    assert all(r["ev"] == "ev0" for r in rows) and [r["step"] for r in rows][:3] == [1, 2, 3]
+
+
+def test_files_and_the_phone_sheet(tmp_path):
+    sol = replay(one_ev_one_bs(), [[0, 1]])
+    paths = write_schedules(sol, tmp_path / "s")
+    assert [p.name for p in paths] == ["schedule.csv", "schedule.json", "ev-ev0.txt"]
+    with open(paths[0], newline="") as fh:
+        assert len(list(csv.DictReader(fh))) == len(schedule_rows(sol))
+    assert len(json.loads(paths[1].read_text())["rows"]) == len(schedule_rows(sol))
+    sheet = ev_sheet(sol, 0)
+    assert "0:00-1:00  drive to bs0 (41.0 km)" in sheet
+    assert "give 6.6 kWh to bs0" in sheet or "give 7.8 kWh to bs0" in sheet
+    assert max(len(line) for line in sheet.splitlines()) <= 48
+
+
+def test_cli_solve_schedule(tmp_path, capsys):
+    from evrp_eps.cli.main import main
+
+    assert main(["solve", "example", "--schedule", str(tmp_path / "s")]) == 0
+    assert "wrote 8 schedule files" in capsys.readouterr().out  # csv, json, 6 EV sheets
+    assert (tmp_path / "s" / "ev-ev5.txt").read_text().startswith("EV ev5")
