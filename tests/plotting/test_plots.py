@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -95,3 +97,19 @@ def test_cli_solve_plot_writes_the_summary(tmp_path, capsys):
     png = tmp_path / "plots" / "summary.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "wrote plots to" in capsys.readouterr().out
+
+
+def test_cli_plot_replays_a_saved_solution(tmp_path, capsys):
+    from evrp_eps.cli.main import main
+    from evrp_eps.evaluation.report import load_solution
+
+    path = tmp_path / "sol.json"
+    assert main(["solve", "example", "--solver", "saving", "-o", str(path)]) == 0
+    again = load_solution(path)
+    saved = json.loads(path.read_text())
+    assert again.metrics.obj == pytest.approx(saved["metrics"]["obj"], abs=1e-12)
+    assert main(["plot", str(path), "-o", str(tmp_path / "p")]) == 0
+    assert (tmp_path / "p" / "summary.png").stat().st_size > 10_000
+    (tmp_path / "bad.json").write_text("{}")
+    assert main(["plot", str(tmp_path / "bad.json")]) == 2
+    assert "not an evrp-eps solution file" in capsys.readouterr().err

@@ -188,6 +188,14 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--no-progress", action="store_true", help="no progress bars")
     e.set_defaults(run=cmd_evaluate)
 
+    pl = sub.add_parser("plot", help="draw a saved solution (down count, batteries, routes)",
+                        description="Replay a solution file written by 'solve -o' and draw it: "
+                                    "DIR/summary.png (the paper's Figure 5 layout).")
+    pl.add_argument("solution", metavar="SOLUTION.json")
+    pl.add_argument("-o", "--output", metavar="DIR", default="plots",
+                    help="directory for the figures (default ./plots)")
+    pl.set_defaults(run=cmd_plot)
+
     _train_parser(sub)
     sv = sub.add_parser("solvers", help="list the registered solvers")
     sv.set_defaults(run=cmd_solvers)
@@ -233,6 +241,14 @@ def cmd_solve(args) -> int:
         print(f"wrote {len(paths)} schedule files to {args.schedule}")
     if args.plot:
         print(f"wrote plots to {_save_summary_plot(solution, args.plot)}")
+    return 0
+
+
+def cmd_plot(args) -> int:
+    from evrp_eps.evaluation.report import load_solution
+
+    solution = load_solution(args.solution)
+    print(f"wrote plots to {_save_summary_plot(solution, args.output)}")
     return 0
 
 

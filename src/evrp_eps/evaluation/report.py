@@ -96,4 +96,30 @@ def save_solution(solution: Solution, path: PathLike) -> Path:
     return path
 
 
-__all__ = ["ev_distances_km", "format_solution", "route_tokens", "save_solution", "solution_json"]
+def load_solution(path: PathLike) -> Solution:
+    """Read a file written by :func:`save_solution` and replay its plan in the
+    simulator (the file carries its instance), so that the record, plots and
+    schedules are rebuilt by the rules, not read back."""
+    from evrp_eps.problem.io import from_dict
+    from evrp_eps.solvers.base import replay
+
+    path = Path(path)
+    try:
+        raw = json.loads(path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path}: not a JSON file ({exc})") from None
+    if not isinstance(raw, dict) or raw.get("schema") != "evrp-eps/solution":
+        raise ValueError(f"{path}: not an evrp-eps solution file (no schema 'evrp-eps/solution')")
+    if "instance_data" not in raw:
+        raise ValueError(f"{path}: the solution file has no 'instance_data' (written by an "
+                         "older evrp-eps); solve the instance again with -o")
+    data = from_dict(raw["instance_data"])
+    sol = replay(data, raw["plan_nodes"], solver=raw.get("solver", "replay"),
+                 seed=int(raw.get("seed", 0)))
+    sol.time_s = float(raw.get("time_s", 0.0))
+    sol.info = dict(raw.get("info") or {})
+    return sol
+
+
+__all__ = ["ev_distances_km", "format_solution", "load_solution", "route_tokens",
+           "save_solution", "solution_json"]

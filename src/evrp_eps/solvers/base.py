@@ -60,12 +60,19 @@ class Solution:
             "info": self.info,
             "plan": {d.ev_ids[k]: [d.node_id(n) for n in seq] for k, seq in enumerate(self.plan)},
             "plan_nodes": self.plan,
+            "instance_data": _instance_dict(d),
             "actions": [
                 {**a.to_dict(), "ev": d.ev_ids[a.ev], "node": d.node_id(a.node),
                  "from_node": d.node_id(a.from_node)}
                 for a in self.record.actions()
             ],
         }
+
+
+def _instance_dict(data: ProblemData) -> dict:
+    from evrp_eps.problem.io import to_dict
+
+    return to_dict(data)
 
 
 BatchSolveFn = Callable[..., list[Solution]]
