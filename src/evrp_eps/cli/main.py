@@ -165,6 +165,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also write the solution (metrics, plan, timed actions) as JSON")
     s.add_argument("--schedule", metavar="DIR", default=None,
                    help="also write driver schedules: DIR/schedule.csv, schedule.json, ev-ID.txt")
+    s.add_argument("--animate", metavar="FILE.gif", default=None,
+                   help="also write an animation of the EVs over the map (.gif, or .mp4 with ffmpeg)")
     s.add_argument("--plot", metavar="DIR", default=None,
                    help="also draw the plan (down count, batteries, routes) into DIR/summary.png")
     s.set_defaults(run=cmd_solve)
@@ -241,6 +243,9 @@ def cmd_solve(args) -> int:
         print(f"wrote {len(paths)} schedule files to {args.schedule}")
     if args.plot:
         print(f"wrote plots to {_save_summary_plot(solution, args.plot)}")
+    if args.animate:
+        from evrp_eps.plotting.animation import animate
+        print(f"wrote animation to {animate(solution, args.animate)}")
     return 0
 
 

@@ -3,5 +3,7 @@
 from evrp_eps.plotting.plots import (plot_bs_batteries, plot_down_count, plot_ev_batteries,
                                      plot_routes, plot_summary)
 
-__all__ = ["plot_bs_batteries", "plot_down_count", "plot_ev_batteries", "plot_routes",
+from evrp_eps.plotting.animation import animate  # noqa: E402
+
+__all__ = ["animate", "plot_bs_batteries", "plot_down_count", "plot_ev_batteries", "plot_routes",
            "plot_summary"]

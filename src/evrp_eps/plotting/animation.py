@@ -1,0 +1,100 @@
+"""An animation of a plan: EVs moving over the map with battery gauges and the clock.
+
+Positions and batteries come from the recorded actions: an EV on a move is
+interpolated linearly between its two nodes over the move's exact start and
+end, and stands at its node otherwise; its battery is the record's
+piecewise-linear trajectory. GIF via Pillow (always there with matplotlib); MP4
+when an ffmpeg writer is available.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from evrp_eps.plotting.plots import ev_colour, plot_routes
+from evrp_eps.solvers.base import Solution
+
+
+def ev_positions(solution: Solution, t_h: float) -> np.ndarray:
+    """(n_ev, 2) map positions of every EV at time ``t_h`` (see :func:`node_xy`)."""
+    from evrp_eps.plotting.plots import node_xy
+
+    d = solution.data
+    xy, _, _ = node_xy(d)
+    out = xy[d.n_bs + d.ev_start_cs].astype(float).copy()
+    for k in range(d.n_ev):
+        for a in solution.record.actions(k):
+            if a.start_h > t_h:
+                break
+            if a.kind == "move" and a.end_h > a.start_h and t_h < a.end_h:
+                f = (t_h - a.start_h) / (a.end_h - a.start_h)
+                out[k] = xy[a.from_node] + f * (xy[a.node] - xy[a.from_node])
+            else:
+                out[k] = xy[a.node]
+    return out
+
+
+def ev_batteries(solution: Solution, t_h: float) -> np.ndarray:
+    """(n_ev,) battery (kWh) of every EV at ``t_h``, from the exact trajectories."""
+    d = solution.data
+    return np.array([np.interp(t_h, *solution.record.ev_trajectory(k)) for k in range(d.n_ev)])
+
+
+def frame_times(solution: Solution, frames: int) -> np.ndarray:
+    return np.linspace(0.0, solution.data.horizon_h, frames)
+
+
+def animate(solution: Solution, path: str | os.PathLike, frames: int = 120, fps: int = 12,
+            dpi: int = 80) -> Path:
+    """Write the animation to ``path`` (``.gif``, or ``.mp4`` with ffmpeg); returns it."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib import animation
+
+    path = Path(path)
+    if frames < 2:
+        raise ValueError(f"animate: frames = {frames} must be >= 2")
+    if path.suffix.lower() == ".gif":
+        writer = animation.PillowWriter(fps=fps)
+    elif path.suffix.lower() == ".mp4":
+        if not animation.writers.is_available("ffmpeg"):
+            raise ValueError("animate: no ffmpeg on this machine for an .mp4; write a .gif")
+        writer = animation.FFMpegWriter(fps=fps)
+    else:
+        raise ValueError(f"animate: {path.name!r} must end in .gif or .mp4")
+    d = solution.data
+    fig, (ax_map, ax_bat) = plt.subplots(1, 2, figsize=(10, 5),
+                                         gridspec_kw={"width_ratios": [3, 1]})
+    plot_routes(solution, ax=ax_map)
+    for child in list(ax_map.texts):  # keep the map, drop the arrows: EVs move instead
+        child.set_alpha(0.25)
+    times = frame_times(solution, frames)
+    dots = ax_map.scatter(*ev_positions(solution, 0.0).T, s=70, zorder=5,
+                          c=[ev_colour(k) for k in range(d.n_ev)], edgecolors="k")
+    cap = float(d.ev_capacity_kwh.max())
+    bars = ax_bat.barh(range(d.n_ev), ev_batteries(solution, 0.0),
+                       color=[ev_colour(k) for k in range(d.n_ev)])
+    ax_bat.set_xlim(0, cap)
+    ax_bat.set_yticks(range(d.n_ev), d.ev_ids)
+    ax_bat.invert_yaxis()
+    ax_bat.set_xlabel("battery (kWh)")
+    clock = fig.suptitle("")
+
+    def draw(i):
+        t = times[i]
+        dots.set_offsets(ev_positions(solution, t))
+        for bar, e in zip(bars, ev_batteries(solution, t)):
+            bar.set_width(e)
+        h, m = divmod(int(round(t * 60)), 60)
+        clock.set_text(f"{d.name or 'plan'} ({solution.solver})   t = {h:d}:{m:02d}")
+        return [dots, clock, *bars]
+
+    anim = animation.FuncAnimation(fig, draw, frames=frames, blit=False)
+    anim.save(path, writer=writer, dpi=dpi)
+    plt.close(fig)
+    return path

@@ -1,0 +1,47 @@
+"""The animation puts EVs where the record says, and writes every frame."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from PIL import Image  # noqa: E402
+
+from evrp_eps.plotting.animation import animate, ev_batteries, ev_positions  # noqa: E402
+from evrp_eps.problem import Builder, Params  # noqa: E402
+from evrp_eps.solvers import replay  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def sol():
+    b = Builder(Params(horizon_h=12.0))
+    cs = b.add_charge_station(0, 0, rate_kw=50)
+    b.add_base_station(41, 0, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=5.0)
+    b.add_ev(cs)
+    return replay(b.build(), [[0, 1]])
+
+
+def test_positions_follow_the_moves(sol):
+    # the move to the BS, 41 km away, lasts exactly 1 h from t = 0
+    np.testing.assert_allclose(ev_positions(sol, 0.0), [[0, 0]])
+    np.testing.assert_allclose(ev_positions(sol, 0.25), [[41 * 0.25, 0]])
+    np.testing.assert_allclose(ev_positions(sol, 1.2), [[41, 0]])  # preparing at the BS
+
+
+def test_batteries_follow_the_trajectory(sol):
+    assert ev_batteries(sol, 0.0)[0] == pytest.approx(48.0)
+    assert ev_batteries(sol, 0.5)[0] == pytest.approx(48.0 - 0.161 * 41 / 2)
+
+
+def test_gif_has_every_frame(sol, tmp_path):
+    path = animate(sol, tmp_path / "plan.gif", frames=6, fps=4, dpi=40)
+    with Image.open(path) as im:
+        assert im.n_frames == 6
+
+
+def test_bad_output_name(sol, tmp_path):
+    with pytest.raises(ValueError, match="must end in .gif or .mp4"):
+        animate(sol, tmp_path / "plan.avi")
