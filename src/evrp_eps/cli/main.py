@@ -198,6 +198,14 @@ def build_parser() -> argparse.ArgumentParser:
                     help="directory for the figures (default ./plots)")
     pl.set_defaults(run=cmd_plot)
 
+    rp = sub.add_parser("report", help="one self-contained HTML report of a saved solution",
+                        description="Replay a solution file written by 'solve -o' and write one "
+                                    "HTML file with its metrics, figures, map and driver "
+                                    "schedules; it opens offline in any browser.")
+    rp.add_argument("solution", metavar="SOLUTION.json")
+    rp.add_argument("-o", "--output", metavar="REPORT.html", default="report.html")
+    rp.set_defaults(run=cmd_report)
+
     _train_parser(sub)
     sv = sub.add_parser("solvers", help="list the registered solvers")
     sv.set_defaults(run=cmd_solvers)
@@ -254,6 +262,14 @@ def cmd_plot(args) -> int:
 
     solution = load_solution(args.solution)
     print(f"wrote plots to {_save_summary_plot(solution, args.output)}")
+    return 0
+
+
+def cmd_report(args) -> int:
+    from evrp_eps.evaluation.html_report import write_report
+    from evrp_eps.evaluation.report import load_solution
+
+    print(f"wrote report to {write_report(load_solution(args.solution), args.output)}")
     return 0
 
 

@@ -1,0 +1,98 @@
+"""One self-contained HTML report of a plan: metrics, figures, map and schedules.
+
+Everything is inside the file (figures as base64 PNG, styles inline, no script,
+no external link), so it opens offline in any browser.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import os
+from pathlib import Path
+
+from evrp_eps.evaluation.schedule import schedule_rows
+from evrp_eps.solvers.base import Solution
+
+_STYLE = """
+body { font-family: sans-serif; margin: 1.5em; color: #222; }
+table { border-collapse: collapse; margin: 0.5em 0 1.5em; font-size: 0.9em; }
+th, td { border: 1px solid #bbb; padding: 0.2em 0.5em; text-align: right; }
+th { background: #eee; } td.l, th.l { text-align: left; }
+img { max-width: 100%; }
+"""
+
+
+def _png(fig) -> str:
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90)
+    plt.close(fig)
+    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def _figures(solution: Solution) -> dict[str, str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from evrp_eps.plotting import (plot_bs_batteries, plot_down_count, plot_ev_batteries,
+                                   plot_routes)
+
+    out = {}
+    for name, fn, size in (("map", plot_routes, (7, 6)), ("down", plot_down_count, (7, 3)),
+                           ("bs", plot_bs_batteries, (7, 3.5)),
+                           ("ev", plot_ev_batteries, (7, 3.5))):
+        fig, ax = plt.subplots(figsize=size, layout="constrained")
+        fn(solution, ax=ax)
+        out[name] = _png(fig)
+    return out
+
+
+def report_html(solution: Solution) -> str:
+    """The report as one HTML string."""
+    d, m = solution.data, solution.metrics
+    e = html.escape
+    figs = _figures(solution)
+    rows = schedule_rows(solution)
+    metrics = (f"<table><tr><th class=l>instance</th><td class=l>{e(d.name or '(unnamed)')}</td></tr>"
+               f"<tr><th class=l>solver</th><td class=l>{e(solution.solver)} (seed {solution.seed})</td></tr>"
+               f"<tr><th class=l>size</th><td class=l>{d.n_bs} BS, {d.n_cs} CS, {d.n_ev} EV, "
+               f"T = {d.horizon_h:g} h</td></tr>"
+               f"<tr><th class=l>dist</th><td id=dist>{m.dist_km:.4g} km per EV</td></tr>"
+               f"<tr><th class=l>down</th><td id=down>{m.down:.4g} BS down on average</td></tr>"
+               f"<tr><th class=l>obj</th><td id=obj>{m.obj:.4g}</td></tr>"
+               f"<tr><th class=l>time</th><td>{solution.time_s:.3g} s</td></tr></table>")
+    head = ("<tr><th class=l>EV</th><th>step</th><th class=l>action</th><th class=l>node</th>"
+            "<th>start (h)</th><th>end (h)</th><th>battery (kWh)</th><th>delivered</th>"
+            "<th>charged</th><th>km</th></tr>")
+    sched = []
+    for ev_id in d.ev_ids:
+        body = "".join(
+            f"<tr class=action><td class=l>{e(r['ev'])}</td><td>{r['step']}</td>"
+            f"<td class=l>{e(r['action'])}</td><td class=l>{e(r['node'])} ({e(r['node_kind'])})</td>"
+            f"<td>{r['start_h']:.2f}</td><td>{r['end_h']:.2f}</td>"
+            f"<td>{r['battery_start_kwh']:.1f} &rarr; {r['battery_end_kwh']:.1f}</td>"
+            f"<td>{r['delivered_kwh']:.1f}</td><td>{r['charged_kwh']:.1f}</td>"
+            f"<td>{r['distance_km']:.1f}</td></tr>"
+            for r in rows if r["ev"] == ev_id)
+        sched.append(f"<h3>EV {e(ev_id)}</h3><table>{head}{body}</table>")
+    return ("<!DOCTYPE html><html lang=en><head><meta charset=utf-8>"
+            f"<title>evrp-eps: {e(d.name or 'plan')} ({e(solution.solver)})</title>"
+            f"<style>{_STYLE}</style></head><body>"
+            f"<h1>{e(d.name or 'plan')}: {e(solution.solver)}</h1>"
+            f"<h2>Summary</h2>{metrics}"
+            f"<h2>Map</h2><img alt='route network' src='{figs['map']}'>"
+            f"<h2>Base stations down</h2><img alt='down count' src='{figs['down']}'>"
+            f"<h2>Batteries</h2><img alt='BS batteries' src='{figs['bs']}'>"
+            f"<img alt='EV batteries' src='{figs['ev']}'>"
+            f"<h2>Driver schedules</h2>{''.join(sched)}</body></html>\n")
+
+
+def write_report(solution: Solution, path: str | os.PathLike) -> Path:
+    path = Path(path)
+    path.write_text(report_html(solution), encoding="utf-8")
+    return path
