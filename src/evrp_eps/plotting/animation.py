@@ -71,8 +71,8 @@ def animate(solution: Solution, path: str | os.PathLike, frames: int = 120, fps:
     fig, (ax_map, ax_bat) = plt.subplots(1, 2, figsize=(10, 5),
                                          gridspec_kw={"width_ratios": [3, 1]})
     plot_routes(solution, ax=ax_map)
-    for child in list(ax_map.texts):  # keep the map, drop the arrows: EVs move instead
-        child.set_alpha(0.25)
+    for arrow in ax_map.texts:  # keep the routes faint: the EVs move over them
+        arrow.set_alpha(0.25)
     times = frame_times(solution, frames)
     dots = ax_map.scatter(*ev_positions(solution, 0.0).T, s=70, zorder=5,
                           c=[ev_colour(k) for k in range(d.n_ev)], edgecolors="k")

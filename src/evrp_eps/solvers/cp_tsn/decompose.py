@@ -22,23 +22,28 @@ from evrp_eps.problem.data import ProblemData
 from evrp_eps.solvers.cp_tsn.model import SubProblem
 
 
-def cluster_base_stations(data: ProblemData, n_clusters: int, seed: int = 0) -> np.ndarray:
-    """(n_bs,) cluster label of each BS; clusters of sizes floor/ceil(n_bs / n_clusters)."""
+def balanced_labels(points: np.ndarray, n_clusters: int, seed: int = 0) -> np.ndarray:
+    """(n,) balanced k-means labels of ``points``: cluster sizes floor/ceil(n / n_clusters)."""
     from k_means_constrained import KMeansConstrained
 
+    n = len(points)
+    if n_clusters == 1:
+        return np.zeros(n, dtype=np.int64)
+    if n_clusters == n:
+        return np.arange(n, dtype=np.int64)
+    km = KMeansConstrained(n_clusters=n_clusters, size_min=n // n_clusters,
+                           size_max=-(-n // n_clusters), random_state=seed, n_init=10)
+    return np.asarray(km.fit_predict(points), dtype=np.int64)
+
+
+def cluster_base_stations(data: ProblemData, n_clusters: int, seed: int = 0) -> np.ndarray:
+    """(n_bs,) cluster label of each BS; clusters of sizes floor/ceil(n_bs / n_clusters)."""
     from evrp_eps.learning.features import node_positions
 
-    n_bs = data.n_bs
-    if not 1 <= n_clusters <= n_bs:
-        raise ValueError(f"cp-tsn: cannot split {n_bs} base stations into {n_clusters} clusters")
-    if n_clusters == 1:
-        return np.zeros(n_bs, dtype=np.int64)
-    if n_clusters == n_bs:
-        return np.arange(n_bs, dtype=np.int64)
-    xy = node_positions(data)[:n_bs]
-    km = KMeansConstrained(n_clusters=n_clusters, size_min=n_bs // n_clusters,
-                           size_max=-(-n_bs // n_clusters), random_state=seed, n_init=10)
-    return np.asarray(km.fit_predict(xy), dtype=np.int64)
+    if not 1 <= n_clusters <= data.n_bs:
+        raise ValueError(f"cp-tsn: cannot split {data.n_bs} base stations into {n_clusters} "
+                         "clusters")
+    return balanced_labels(node_positions(data)[: data.n_bs], n_clusters, seed)
 
 
 def decompose(data: ProblemData, seed: int = 0, extra_cs: int = 1,
@@ -79,8 +84,6 @@ def decompose(data: ProblemData, seed: int = 0, extra_cs: int = 1,
 def pair_up(data: ProblemData, subs: list[SubProblem], seed: int = 0) -> list[list[int]]:
     """Groups of 2 (or 3, with an odd count) neighbouring sub-problems, by balanced
     k-means on the centroids of their BSs; indices into ``subs``."""
-    from k_means_constrained import KMeansConstrained
-
     from evrp_eps.learning.features import node_positions
 
     if len(subs) < 2:
@@ -90,9 +93,7 @@ def pair_up(data: ProblemData, subs: list[SubProblem], seed: int = 0) -> list[li
     xy = node_positions(data)
     centroids = np.array([xy[list(sp.bs_nodes)].mean(axis=0) for sp in subs])
     n_groups = len(subs) // 2
-    km = KMeansConstrained(n_clusters=n_groups, size_min=2, size_max=3, random_state=seed,
-                           n_init=10)
-    labels = km.fit_predict(centroids)
+    labels = balanced_labels(centroids, n_groups, seed)
     return [sorted(int(n) for n in np.flatnonzero(labels == g)) for g in range(n_groups)]
 
 

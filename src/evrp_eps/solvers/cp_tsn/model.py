@@ -8,8 +8,9 @@ arcs through these copies:
 * **stay** ``at[k, p, s]``: EV k is at place p during step s, discharging at a
   BS, charging at a CS, or idle (waiting at a CS, or at its start);
 * **move** ``mv[k, a, b, s]``: EV k leaves place a at boundary s and is ready
-  to work at b ``tau(a, b) = ceil((clean-up at a + d(a, b)/V + prepare at b) / dt)``
-  steps later. A move that would end at or after T is a *terminal* move: the EV
+  to work at b ``tau(a, b)`` steps later: (clean-up at a + d(a, b)/V + prepare
+  at b) / dt, rounded to the nearest step or up (:attr:`TimeGrid.rounding`), at
+  least 1. A move that would end at or after T is a *terminal* move: the EV
   is on its way when the horizon cuts the episode, and only the km driven before
   T count (as in the simulator).
 
@@ -121,7 +122,6 @@ class TSNModel:
         self.places: dict[int, list[_Place]] = {}
         self.at: dict[tuple[int, _Place], list] = {}
         self.moves: dict[int, list[tuple]] = {}  # k -> [(var, a, b, s, arrival, terminal)]
-        self.energy: dict[int, list] = {}
         self.charge: dict[tuple[int, int], list] = {}
         dis_at_bs: dict[int, list[list]] = {i: [[] for _ in range(S)] for i in sub.bs_nodes}
         hold: dict[int, list[list]] = {i: [[] for _ in range(S)] for i in sub.bs_nodes}
@@ -147,7 +147,6 @@ class TSNModel:
             for pl in places:
                 self.at[k, pl] = [m.new_bool_var(f"at_{k}_{pl.kind}{pl.node}_{s}") for s in range(S)]
             e = [m.new_int_var(0, cap, f"e_{k}_{s}") for s in range(S + 1)]
-            self.energy[k] = e
             m.add(e[0] == sc.energy_near(d.ev_initial_kwh[k]))
             cons = float(d.ev_consumption_kwh_per_km[k])
             mu_units = sc.energy_up(p.mu * d.ev_capacity_kwh[k])

@@ -13,6 +13,7 @@ objective and bound are in ``solution.info``.
 from __future__ import annotations
 
 import os
+import threading
 import time
 import warnings
 from concurrent.futures import ThreadPoolExecutor
@@ -52,6 +53,7 @@ def solve_subproblems(data: ProblemData, subs: list[SubProblem], grid: TimeGrid,
     deadline = time.perf_counter() + time_limit_s
     order = sorted(range(len(subs)), key=lambda n: -len(subs[n].bs_nodes) * len(subs[n].evs))
     started = [0]
+    lock = threading.Lock()
     results: list[SubResult | None] = [None] * len(subs)
     bar = tqdm(total=len(subs), desc=desc, unit="sub-problem",
                disable=not progress or len(subs) < 2)
@@ -60,8 +62,9 @@ def solve_subproblems(data: ProblemData, subs: list[SubProblem], grid: TimeGrid,
         model = TSNModel(data, subs[n], grid, scaling)
         if hints is not None and hints[n]:
             model.hint(hints[n])
-        waiting = len(subs) - started[0]
-        started[0] += 1
+        with lock:  # jobs start in threads
+            waiting = len(subs) - started[0]
+            started[0] += 1
         left = max(0.0, deadline - time.perf_counter())
         share = left if waiting <= jobs else left * jobs / waiting
         results[n] = model.solve(share, workers=workers, seed=seed)
