@@ -1,16 +1,18 @@
 """CP-TSN against Greed (issue 4), scored by the simulator.
 
     python benchmarks/cp_tsn.py [--n 10] [--syn-limit 60] [--real-limit 300]
-                                [--real-rows cp0.5,cp1.0,cp0.5-greedy,merge,merge-greedy] [--out cp-tsn]
+                                [--real-rows cp0.5,cp1.0,...] [--out cp-tsn]
 
 Table 1: one real-like instance sized like Real-ev12 (12 EVs, 46 BSs, 117 CSs,
 T = 12 h, seed 0): Greed, CP-TSN at 0.5 h and 1.0 h (the paper's method: one
 cluster per EV), CP-TSN 0.5 h whose EVs follow Greed once their plan is used up,
 CP-TSN 0.5 h with one merge round (pairs of neighbouring
-clusters re-solved together, warm-started), and that again with EVs that follow
-Greed once their plan is used up. Table 2: the first N Syn-ev12 T = 12
-seed-0 instances, CP-TSN 0.5 h with ``--syn-limit`` seconds each. Bar: CP-TSN
-0.5 h beats Greed on obj on the real-like instance. Writes
+clusters re-solved together, warm-started), that again with EVs that follow
+Greed once their plan is used up, and CP-TSN 0.5 h on clusters of equal
+workload instead of equal BS counts (``balance="load"``), alone and then Greed.
+Table 2: the first N Syn-ev12 T = 12 seed-0 instances, CP-TSN 0.5 h (equal
+counts and equal loads) with ``--syn-limit`` seconds each. Bar: CP-TSN 0.5 h
+beats Greed on obj on the real-like instance. Writes
 benchmarks/results/cp-tsn.{json,md}.
 """
 
@@ -38,6 +40,9 @@ REAL_ROWS = {
     "merge": ("cp-tsn:0.5", "CP-TSN 0.5 h, merge 1", {"merge": 1}),
     "merge-greedy": ("cp-tsn:0.5", "CP-TSN 0.5 h, merge 1, then Greed",
                      {"merge": 1, "then": "greedy"}),
+    "load": ("cp-tsn:0.5", "CP-TSN 0.5 h, load-balanced", {"balance": "load"}),
+    "load-greedy": ("cp-tsn:0.5", "CP-TSN 0.5 h, load-balanced, then Greed",
+                    {"balance": "load", "then": "greedy"}),
 }
 
 
@@ -101,19 +106,29 @@ def main() -> None:
         run(syn, "greedy", "Greed"),
         run(syn, "saving", "Saving"),
         run(syn, "cp-tsn:0.5", "CP-TSN 0.5 h", time_limit=args.syn_limit),
+        run(syn, "cp-tsn:0.5", "CP-TSN 0.5 h, load-balanced", time_limit=args.syn_limit,
+            balance="load"),
     ] if args.n > 0 else []
     greedy_obj = real_rows[0]["rows"][0]["obj"]
     best = min(real_rows[1:], key=lambda r: r["rows"][0]["obj"]) if rows else real_rows[0]
     cp_obj = best["rows"][0]["obj"]
     verdict = "met" if cp_obj < greedy_obj else "NOT met"
+    paper = next((r for r in real_rows if r["label"] == "CP-TSN 0.5 h"), None)
+    paper_line = ""
+    if paper is not None:
+        paper_obj = paper["rows"][0]["obj"]
+        paper_line = (f" The paper's method alone (CP-TSN 0.5 h, equal-count clusters, "
+                      f"{paper_obj:.3f}) {'beats' if paper_obj < greedy_obj else 'does not beat'}"
+                      " Greed.")
     md = (f"# CP-TSN vs Greed\n\n{hw}; `python benchmarks/cp_tsn.py --n {args.n} "
-          f"--syn-limit {args.syn_limit:g} --real-limit {args.real_limit:g}`.\n"
+          f"--syn-limit {args.syn_limit:g} --real-limit {args.real_limit:g} "
+          f"--real-rows {','.join(rows)}`.\n"
           "dist km/EV, down (time-averaged BSs down), obj: the simulator's; CP objective and "
           "bound: the models' own (sum over the sub-problems, on the grid); time: total.\n\n"
           f"## Real-like ev12 (12 EVs, 46 BSs, 117 CSs, T = 12 h, seed 0), "
           f"{args.real_limit:g} s limit\n\n{table(real_rows, 1)}\n"
           f"Bar (CP-TSN obj < Greed obj): {verdict} by the best row, {best['label']} "
-          f"({cp_obj:.3f} vs {greedy_obj:.3f}).\n")
+          f"({cp_obj:.3f} vs {greedy_obj:.3f}).{paper_line}\n")
     if syn_rows:
         md += (f"\n## Syn-ev12, T = 12 h, {args.n} seed-0 instances, {args.syn_limit:g} s limit "
                f"each\n\n{table(syn_rows, args.n)}")

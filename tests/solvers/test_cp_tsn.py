@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import json
 import warnings
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from evrp_eps.cli.main import EXIT_NO_SOLUTION, main
 from evrp_eps.problem import Builder, Params
@@ -13,7 +16,9 @@ from evrp_eps.problem.generators import generate
 from evrp_eps.problem.io import save_json
 from evrp_eps.solvers import solve
 from evrp_eps.solvers.cp_tsn import NoSolutionError, TimeLimitWarning
-from evrp_eps.solvers.cp_tsn.decompose import decompose, merge, pair_up, whole_problem
+from evrp_eps.solvers.cp_tsn.decompose import (LOAD_TOLERANCE, bs_workload_h, decompose,
+                                                load_balanced_labels, merge, pair_up,
+                                                whole_problem)
 from evrp_eps.solvers.cp_tsn.grid import Scaling, TimeGrid
 from evrp_eps.solvers.cp_tsn.model import SubProblem, TSNModel
 
@@ -112,6 +117,57 @@ def test_pair_up_groups_neighbours_in_twos_and_threes():
 def test_decompose_is_seeded():
     data = generate("syn-ev6", 1, seed=2)[0]
     assert decompose(data, seed=5) == decompose(data, seed=5)
+    assert decompose(data, seed=5, balance="load") == decompose(data, seed=5, balance="load")
+
+
+def test_bs_workload_by_hand():
+    b = Builder(Params(horizon_h=12.0, speed_kmh=41.0))
+    b.add_charge_station(0, 0, rate_kw=50)
+    b.add_charge_station(0, 1, rate_kw=3)  # slow: not in the mean fast rate
+    # need 1 kW * 12 h - 4 kWh = 8 kWh: 8/10 h discharging + 8/50 h charging; ceiling
+    # 0.8 * 10 = 8 kWh, so one visit: 0.5 h + 0.5 h + 4.1 km / 41 km/h from the fast CS
+    b.add_base_station(4.1, 0, capacity_kwh=10.0, consumption_kw=1.0, initial_kwh=4.0)
+    # need 0.7 * 12 - 1 = 7.4 kWh, ceiling 1.872 kWh: 4 visits of 0.5 + 0.5 + 0.1 h
+    b.add_base_station(-4.1, 0, capacity_kwh=2.34, consumption_kw=0.7, initial_kwh=1.0)
+    b.add_base_station(0, -4.1, capacity_kwh=46.8, consumption_kw=1.0, initial_kwh=30.0)
+    b.add_ev(0, discharge_kw=10.0)
+    np.testing.assert_allclose(bs_workload_h(b.build()),
+                               [8 * (0.1 + 0.02) + 1.1, 7.4 * 0.12 + 4 * 1.1, 0.0])
+
+
+def test_load_balanced_labels_split_by_load_not_count():
+    # a heavy point at 0 and three light ones at 1, 2, 3: equal counts would give
+    # loads 4 and 2; equal loads put the heavy one alone
+    points = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [3.0, 0.0]])
+    labels = load_balanced_labels(points, np.array([3.0, 1.0, 1.0, 1.0]), 2)
+    assert labels[0] != labels[1] and len(set(labels[1:])) == 1
+
+
+@settings(max_examples=15, deadline=None)
+@given(n=st.integers(2, 30), k=st.integers(1, 8), seed=st.integers(0, 2**16))
+def test_load_balanced_labels_make_k_nonempty_clusters_reproducibly(n, k, seed):
+    k = min(k, n)
+    rng = np.random.default_rng(seed)
+    points, loads = rng.random((n, 2)), rng.exponential(1.0, n) * (rng.random(n) < 0.8)
+    labels = load_balanced_labels(points, loads, k, seed=seed)
+    assert labels.shape == (n,) and sorted(set(labels.tolist())) == list(range(k))
+    np.testing.assert_array_equal(labels, load_balanced_labels(points, loads, k, seed=seed))
+
+
+def test_load_balance_evens_out_what_count_balance_left_to_one_ev():
+    # regression: on real-like-ev12 seed 0, equal-count clusters gave one EV four BSs
+    # draining 18 kW together and others a fraction of that; CP-TSN could not recover
+    data = generate("real-like-ev12", 1, seed=0)[0]
+    work = bs_workload_h(data)
+    loads = {balance: sorted(work[list(s.bs_nodes)].sum() for s in decompose(data, balance=balance))
+             for balance in ("count", "load")}
+    mean = work.sum() / data.n_ev
+    assert loads["count"][-1] > 1.5 * mean
+    assert mean * (1 - LOAD_TOLERANCE) - 1e-3 <= loads["load"][0]
+    assert loads["load"][-1] <= mean * (1 + LOAD_TOLERANCE) + 1e-3
+    subs = decompose(data, balance="load")
+    assert sorted(i for s in subs for i in s.bs_nodes) == list(range(data.n_bs))
+    assert sorted(k for s in subs for k in s.evs) == list(range(data.n_ev))
 
 
 # ------------------------------------------------------ the model against brute force
@@ -248,10 +304,18 @@ def test_cli_solve_prints_the_model_line(capsys):
     assert "solver    cp-tsn:1 (seed 0)" in out and "cp model  " in out
 
 
+def test_cli_balance_reaches_the_solver(tmp_path):
+    out = tmp_path / "sol.json"
+    assert main(["solve", "example", "--solver", "cp-tsn:1.0", "--time-limit", "5",
+                 "--balance", "load", "-o", str(out)]) == 0
+    assert json.loads(out.read_text())["info"]["balance"] == "load"
+
+
 @pytest.mark.parametrize("solver, options, match", [
     ("cp-tsn:0", {}, "resolution_h = 0"),
     ("cp-tsn:0.5", {"time_limit": 0}, "time_limit = 0"),
     ("cp-tsn:0.5", {"extra_cs": -1}, "extra_cs = -1"),
+    ("cp-tsn:0.5", {"balance": "area"}, "balance = 'area'"),
     ("cp-tsn:half", {}, "resolution must be a number"),
 ])
 def test_bad_options_name_the_field(solver, options, match):

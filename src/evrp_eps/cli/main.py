@@ -67,6 +67,10 @@ def _cp_options(p: argparse.ArgumentParser) -> None:
                         "(default 1800 = 30 min)")
     p.add_argument("--no-decompose", action="store_true",
                    help="cp-tsn: one model for the whole instance (small instances only)")
+    # the choices are cp_tsn.decompose.BALANCES, not imported so that --help stays fast
+    p.add_argument("--balance", choices=("count", "load"), default="count",
+                   help="cp-tsn: clusters of equal BS counts (the paper, default) or of equal "
+                        "estimated workload (EV-hours; better where BSs differ in drain)")
 
 
 def _positive_float(text: str) -> float:
@@ -320,7 +324,7 @@ def _solver_options(args) -> dict:
     if args.policy is not None and not os.path.isfile(args.policy):
         raise FileNotFoundError(f"no such policy checkpoint: {args.policy!r}")
     return {"policy": args.policy, "device": args.device, "time_limit": args.time_limit,
-            "decompose": not args.no_decompose}
+            "decompose": not args.no_decompose, "balance": args.balance}
 
 
 def cmd_train(args) -> int:

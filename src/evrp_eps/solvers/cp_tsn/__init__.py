@@ -20,7 +20,8 @@ def solve_cp_tsn(instances, seed=0, **options):
 register(SolverSpec(
     "cp-tsn", solve_cp_tsn,
     "CP-TSN: time-space network on a grid of H hours (cp-tsn:H, default 0.5) solved by "
-    "OR-Tools CP-SAT per EV cluster, replayed in the simulator (--time-limit, --no-decompose)",
+    "OR-Tools CP-SAT per EV cluster, replayed in the simulator (--time-limit, --no-decompose, "
+    "--balance)",
     option="resolution", option_type=float))
 
 __all__ = ["NoSolutionError", "TimeLimitWarning", "solve_cp_tsn"]

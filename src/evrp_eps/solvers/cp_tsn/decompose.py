@@ -1,11 +1,16 @@
 """Split an instance into one CP-TSN sub-problem per EV (the paper's decomposition).
 
-The base stations are clustered by balanced k-means (cluster sizes differ by at
-most one, ``k-means-constrained``), one cluster per EV (or per ``evs_per_cluster``
-EVs), or one per BS when there are fewer BSs than that (the EVs left over stay
-at their start). Clusters go to EVs by a minimum-cost assignment on the mean distance (km) from an EV's start to
-the cluster's BSs, so several EVs starting at the same CS get different,
-nearby clusters. Each EV may charge at the nearest fast CS of each of its BSs
+The base stations are clustered by balanced k-means, one cluster per EV (or per
+``evs_per_cluster`` EVs), or one per BS when there are fewer BSs than that (the
+EVs left over stay at their start). ``balance="count"`` (the paper) makes the
+cluster sizes differ by at most one BS (``k-means-constrained``);
+``balance="load"`` balances the work instead (:func:`bs_workload_h`, EV-hours):
+equal counts can give one EV a cluster of BSs that drain faster than it can
+discharge while its neighbour idles, and no model of that cluster can recover.
+
+Clusters go to EVs by a minimum-cost assignment on the mean distance (km) from
+an EV's start to the cluster's BSs, so several EVs starting at the same CS get
+different, nearby clusters. Each EV may charge at the nearest fast CS of each of its BSs
 (where its discharge floor lets it reach) and at the ``extra_cs`` fast CSs
 nearest to its cluster.
 
@@ -16,6 +21,7 @@ plans together, resolves what they would share in reality (a charger queue).
 from __future__ import annotations
 
 import numpy as np
+from ortools.sat.python import cp_model
 from scipy.optimize import linear_sum_assignment
 
 from evrp_eps.problem.data import ProblemData
@@ -36,18 +42,128 @@ def balanced_labels(points: np.ndarray, n_clusters: int, seed: int = 0) -> np.nd
     return np.asarray(km.fit_predict(points), dtype=np.int64)
 
 
-def cluster_base_stations(data: ProblemData, n_clusters: int, seed: int = 0) -> np.ndarray:
-    """(n_bs,) cluster label of each BS; clusters of sizes floor/ceil(n_bs / n_clusters)."""
+BALANCES = ("count", "load")
+LOAD_TOLERANCE = 0.1
+"""Cluster workloads may differ from their mean by this fraction (``balance="load"``)."""
+ASSIGNMENT_LIMIT = 1.0
+"""CP-SAT deterministic time (about seconds) per capacitated assignment: tight
+balance with few BSs per cluster is a bin-packing that can take minutes to settle;
+a limit makes each Lloyd step a short, reproducible search."""
+
+
+def bs_workload_h(data: ProblemData) -> np.ndarray:
+    """(n_bs,) EV-hours BS i asks of the fleet over the horizon, an estimate.
+
+    Its energy need ``max(0, C_bs*T - b0)`` kWh is discharged at the fleet's mean
+    ``D_ev`` and charged back at the mean fast-CS rate; each visit (at least
+    ``need / (gamma*Q_bs)`` of them: a BS holds no more than its ceiling) adds the
+    preparation and clean-up at the BS and a drive from its nearest fast CS. A
+    small BS that drains in a few hours thus weighs more than its kWh say.
+    """
+    p = data.params
+    need_kwh = np.maximum(0.0, data.bs_consumption_kw * data.horizon_h - data.bs_initial_kwh)
+    fast_rate_kw = float(np.mean(data.cs_rate_kw[data.cs_is_fast]))
+    energy_h = need_kwh * (1.0 / float(np.mean(data.ev_discharge_kw)) + 1.0 / fast_rate_kw)
+    visits = np.ceil(need_kwh / (p.gamma * data.bs_capacity_kwh) - 1e-9)
+    visit_h = p.t_pre_bs_h + p.t_cln_bs_h + data.dist_to_fast_cs_km[: data.n_bs] / p.speed_kmh
+    return energy_h + visits * visit_h
+
+
+def load_balanced_labels(points: np.ndarray, loads: np.ndarray, n_clusters: int,
+                         seed: int = 0, tolerance: float = LOAD_TOLERANCE,
+                         iterations: int = 10) -> np.ndarray:
+    """(n,) k-means labels whose clusters carry equal ``loads`` (within ``tolerance``).
+
+    Lloyd's iterations from the count-balanced labels: each assignment step is a
+    capacitated assignment solved by CP-SAT (least squared distance to the
+    centroids, every cluster's load within ``(1 +- tolerance) * mean``, at least one
+    point each; warm-started with the current labels), then the centroids move,
+    until the clusters stop getting tighter. A tolerance for which no assignment is
+    found (one point heavier than the cap, or none within
+    :data:`ASSIGNMENT_LIMIT`) is doubled until one is.
+    """
+    labels = balanced_labels(points, n_clusters, seed)
+    n = len(points)
+    if n_clusters in (1, n) or not loads.sum() > 0:
+        return labels
+    load_units = np.round(loads / loads.sum() * 100_000).astype(np.int64)  # 1e-5 of the total
+    mean = load_units.sum() / n_clusters
+    scale = float(np.ptp(points, axis=0).max()) or 1.0
+    unit = points / scale
+    tol = tolerance
+
+    def spread(lab: np.ndarray) -> float:  # within-cluster sum of squares
+        return sum(float(((unit[lab == c] - unit[lab == c].mean(axis=0)) ** 2).sum())
+                   for c in range(n_clusters))
+
+    best, best_spread = None, np.inf
+    for _ in range(iterations):
+        centres = np.array([unit[labels == c].mean(axis=0) for c in range(n_clusters)])
+        cost = np.round(((unit[:, None, :] - centres[None]) ** 2).sum(axis=2) * 1e6)
+        new = None
+        while new is None:
+            new = _capacitated_assignment(cost.astype(np.int64), load_units,
+                                          int(np.floor(mean * (1 - tol))),
+                                          int(np.ceil(mean * (1 + tol))),
+                                          hint=labels if best is not None else None)
+            if new is None:
+                tol *= 2
+        s = spread(new)
+        if s >= best_spread * (1 - 1e-3):
+            break  # no tighter: converged (or cycling)
+        best, best_spread, labels = new, s, new
+    return best
+
+
+def _capacitated_assignment(cost: np.ndarray, load: np.ndarray, low: int, high: int,
+                            hint: np.ndarray | None = None) -> np.ndarray | None:
+    """Labels minimising ``sum cost[i, label_i]`` with every cluster's load in
+    [low, high] and one point at least (the best found within a short limit,
+    starting from ``hint``), or None if none exists or none was found."""
+    n, k = cost.shape
+    m = cp_model.CpModel()
+    x = [[m.new_bool_var(f"x_{i}_{c}") for c in range(k)] for i in range(n)]
+    for i in range(n):
+        m.add_exactly_one(x[i])
+    for c in range(k):
+        col = [x[i][c] for i in range(n)]
+        m.add(sum(int(load[i]) * col[i] for i in range(n)) <= high)
+        m.add(sum(int(load[i]) * col[i] for i in range(n)) >= max(0, low))
+        m.add_at_least_one(col)
+    m.minimize(sum(int(cost[i, c]) * x[i][c] for i in range(n) for c in range(k)))
+    if hint is not None:
+        for i in range(n):
+            for c in range(k):
+                m.add_hint(x[i][c], int(hint[i]) == c)
+    solver = cp_model.CpSolver()
+    # one worker and a deterministic limit: the same labels on every machine
+    solver.parameters.num_workers = 1
+    solver.parameters.max_deterministic_time = ASSIGNMENT_LIMIT
+    if solver.solve(m) not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
+        return None
+    return np.array([next(c for c in range(k) if solver.value(x[i][c])) for i in range(n)],
+                    dtype=np.int64)
+
+
+def cluster_base_stations(data: ProblemData, n_clusters: int, seed: int = 0,
+                          balance: str = "count") -> np.ndarray:
+    """(n_bs,) cluster label of each BS: clusters of sizes floor/ceil(n_bs / n_clusters)
+    (``balance="count"``) or of equal workload (``"load"``, :func:`bs_workload_h`)."""
     from evrp_eps.learning.features import node_positions
 
+    if balance not in BALANCES:
+        raise ValueError(f"cp-tsn: balance = {balance!r} must be one of {', '.join(BALANCES)}")
     if not 1 <= n_clusters <= data.n_bs:
         raise ValueError(f"cp-tsn: cannot split {data.n_bs} base stations into {n_clusters} "
                          "clusters")
-    return balanced_labels(node_positions(data)[: data.n_bs], n_clusters, seed)
+    points = node_positions(data)[: data.n_bs]
+    if balance == "load":
+        return load_balanced_labels(points, bs_workload_h(data), n_clusters, seed)
+    return balanced_labels(points, n_clusters, seed)
 
 
 def decompose(data: ProblemData, seed: int = 0, extra_cs: int = 1,
-              evs_per_cluster: int = 1) -> list[SubProblem]:
+              evs_per_cluster: int = 1, balance: str = "count") -> list[SubProblem]:
     """One sub-problem per cluster of BSs (see the module docstring).
 
     ``evs_per_cluster`` EVs share each cluster (the paper: 1), so that
@@ -61,7 +177,7 @@ def decompose(data: ProblemData, seed: int = 0, extra_cs: int = 1,
     if n_bs == 0:
         return []
     n_clusters = min(-(-data.n_ev // evs_per_cluster), n_bs)
-    labels = cluster_base_stations(data, n_clusters, seed)
+    labels = cluster_base_stations(data, n_clusters, seed, balance)
     clusters = [np.flatnonzero(labels == c) for c in range(n_clusters)]
     dist = data.distance_km
     starts = n_bs + data.ev_start_cs

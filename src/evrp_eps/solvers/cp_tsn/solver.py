@@ -22,9 +22,9 @@ from tqdm.auto import tqdm
 
 from evrp_eps.problem.data import ProblemData
 from evrp_eps.solvers.base import Solution, replay
+from evrp_eps.solvers.cp_tsn.decompose import BALANCES, pair_up, whole_problem
 from evrp_eps.solvers.cp_tsn.decompose import decompose as split
 from evrp_eps.solvers.cp_tsn.decompose import merge as merge_subs
-from evrp_eps.solvers.cp_tsn.decompose import pair_up, whole_problem
 from evrp_eps.solvers.cp_tsn.errors import NoSolutionError, TimeLimitWarning
 from evrp_eps.solvers.cp_tsn.grid import Scaling, TimeGrid
 from evrp_eps.solvers.cp_tsn.model import SubProblem, SubResult, TSNModel
@@ -125,7 +125,7 @@ def solve_cp_tsn(instances: list[ProblemData], seed: int = 0,
                  time_limit: float | None = DEFAULT_TIME_LIMIT_S, decompose: bool = True,
                  jobs: int | None = None, workers: int | None = None, extra_cs: int = 1,
                  rounding: str = "nearest", then: str = "wait", evs_per_cluster: int = 1,
-                 merge: int = 0, merge_share: float = 0.5,
+                 merge: int = 0, merge_share: float = 0.5, balance: str = "count",
                  progress: bool = False, scaling: Scaling = Scaling(), **_) -> list[Solution]:
     """CP-TSN at ``resolution`` hours; ``time_limit`` seconds per instance (all
     sub-problems together). ``jobs`` sub-problems run at once (default: one per
@@ -137,6 +137,8 @@ def solve_cp_tsn(instances: list[ProblemData], seed: int = 0,
         raise ValueError(f"cp-tsn: merge = {merge!r} must be an integer >= 0 (rounds)")
     if not 0 < merge_share < 1:
         raise ValueError(f"cp-tsn: merge_share = {merge_share!r} must lie in (0, 1)")
+    if balance not in BALANCES:
+        raise ValueError(f"cp-tsn: balance = {balance!r} must be one of {', '.join(BALANCES)}")
     if extra_cs < 0:
         raise ValueError(f"cp-tsn: extra_cs = {extra_cs!r} must be >= 0")
     cpus = os.cpu_count() or 1
@@ -145,7 +147,8 @@ def solve_cp_tsn(instances: list[ProblemData], seed: int = 0,
     for data in instances:
         start = time.perf_counter()
         grid = TimeGrid(resolution, data.horizon_h, rounding)
-        subs = split(data, seed, extra_cs, evs_per_cluster) if decompose else whole_problem(data)
+        subs = (split(data, seed, extra_cs, evs_per_cluster, balance) if decompose
+                else whole_problem(data))
         n_jobs = max(1, min(jobs or cpus, len(subs) or 1))
         n_workers = max(1, workers or cpus // n_jobs)
         rounds = merge if decompose and len(subs) > 1 else 0
@@ -174,6 +177,7 @@ def solve_cp_tsn(instances: list[ProblemData], seed: int = 0,
         sol.time_s = time.perf_counter() - start
         sol.info.update({
             "resolution_h": resolution, "time_limit_s": time_limit, "decomposed": decompose,
+            "balance": balance if decompose else None,
             "status": "feasible (time limit)" if limit_hit else "optimal",
             "time_limit_hit": limit_hit,
             "cp_objective": sum(r.objective for r in results),
