@@ -1,10 +1,10 @@
 """CP-TSN against Greed (issue 4), scored by the simulator.
 
-    python benchmarks/cp_tsn.py [--n 10] [--syn-limit 60] [--real-limit 300]
+    python benchmarks/cp_tsn.py [--n 10] [--syn-limit 60] [--real-limit 300] [--real-n 1]
                                 [--real-rows cp0.5,cp1.0,...] [--out cp-tsn]
 
-Table 1: one real-like instance sized like Real-ev12 (12 EVs, 46 BSs, 117 CSs,
-T = 12 h, seed 0): Greed, CP-TSN at 0.5 h and 1.0 h (the paper's method: one
+Table 1: real-like instances sized like Real-ev12 (12 EVs, 46 BSs, 117 CSs,
+T = 12 h, the first ``--real-n`` of seed 0; default the first only): Greed, CP-TSN at 0.5 h and 1.0 h (the paper's method: one
 cluster per EV), CP-TSN 0.5 h whose EVs follow Greed once their plan is used up,
 CP-TSN 0.5 h with one merge round (pairs of neighbouring
 clusters re-solved together, warm-started), that again with EVs that follow
@@ -12,7 +12,7 @@ Greed once their plan is used up, and CP-TSN 0.5 h on clusters of equal
 workload instead of equal BS counts (``balance="load"``), alone and then Greed.
 Table 2: the first N Syn-ev12 T = 12 seed-0 instances, CP-TSN 0.5 h (equal
 counts and equal loads) with ``--syn-limit`` seconds each. Bar: CP-TSN 0.5 h
-beats Greed on obj on the real-like instance. Writes
+beats Greed on obj on the real-like instance (mean obj over them). Writes
 benchmarks/results/cp-tsn.{json,md}.
 """
 
@@ -82,7 +82,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=10, help="Syn-ev12 instances (default 10)")
     ap.add_argument("--syn-limit", type=float, default=60.0, help="s per Syn-ev12 instance")
-    ap.add_argument("--real-limit", type=float, default=300.0, help="s for the real-like one")
+    ap.add_argument("--real-limit", type=float, default=300.0,
+                    help="s per real-like instance")
+    ap.add_argument("--real-n", type=int, default=1, help="real-like instances (default 1)")
     ap.add_argument("--real-rows", default=",".join(REAL_ROWS),
                     help=f"CP-TSN rows on the real-like instance, of {','.join(REAL_ROWS)}")
     ap.add_argument("--out", default="cp-tsn", help="result file name in benchmarks/results")
@@ -94,8 +96,10 @@ def main() -> None:
     hw = hardware()
     print(hw)
 
-    real = generate("real-like-ev12", 1, seed=0)
-    print("real-like-ev12, T = 12 h, seed 0:")
+    if args.real_n < 1:
+        ap.error(f"--real-n: {args.real_n} must be >= 1")
+    real = generate("real-like-ev12", args.real_n, seed=0)
+    print(f"real-like-ev12, T = 12 h, first {args.real_n} seed-0 instances:")
     real_rows = [run(real, "greedy", "Greed")]
     for r in rows:
         solver, label, options = REAL_ROWS[r]
@@ -109,24 +113,27 @@ def main() -> None:
         run(syn, "cp-tsn:0.5", "CP-TSN 0.5 h, load-balanced", time_limit=args.syn_limit,
             balance="load"),
     ] if args.n > 0 else []
-    greedy_obj = real_rows[0]["rows"][0]["obj"]
-    best = min(real_rows[1:], key=lambda r: r["rows"][0]["obj"]) if rows else real_rows[0]
-    cp_obj = best["rows"][0]["obj"]
+    mean_obj = lambda r: float(np.mean([x["obj"] for x in r["rows"]]))  # noqa: E731
+    greedy_obj = mean_obj(real_rows[0])
+    best = min(real_rows[1:], key=mean_obj) if rows else real_rows[0]
+    cp_obj = mean_obj(best)
     verdict = "met" if cp_obj < greedy_obj else "NOT met"
     paper = next((r for r in real_rows if r["label"] == "CP-TSN 0.5 h"), None)
     paper_line = ""
     if paper is not None:
-        paper_obj = paper["rows"][0]["obj"]
+        paper_obj = mean_obj(paper)
         paper_line = (f" The paper's method alone (CP-TSN 0.5 h, equal-count clusters, "
                       f"{paper_obj:.3f}) {'beats' if paper_obj < greedy_obj else 'does not beat'}"
                       " Greed.")
+    real_set = "seed 0" if args.real_n == 1 else f"first {args.real_n} seed-0 instances"
     md = (f"# CP-TSN vs Greed\n\n{hw}; `python benchmarks/cp_tsn.py --n {args.n} "
           f"--syn-limit {args.syn_limit:g} --real-limit {args.real_limit:g} "
+          f"--real-n {args.real_n} "
           f"--real-rows {','.join(rows)}`.\n"
           "dist km/EV, down (time-averaged BSs down), obj: the simulator's; CP objective and "
           "bound: the models' own (sum over the sub-problems, on the grid); time: total.\n\n"
-          f"## Real-like ev12 (12 EVs, 46 BSs, 117 CSs, T = 12 h, seed 0), "
-          f"{args.real_limit:g} s limit\n\n{table(real_rows, 1)}\n"
+          f"## Real-like ev12 (12 EVs, 46 BSs, 117 CSs, T = 12 h, {real_set}), "
+          f"{args.real_limit:g} s limit each\n\n{table(real_rows, args.real_n)}\n"
           f"Bar (CP-TSN obj < Greed obj): {verdict} by the best row, {best['label']} "
           f"({cp_obj:.3f} vs {greedy_obj:.3f}).{paper_line}\n")
     if syn_rows:
