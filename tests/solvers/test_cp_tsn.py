@@ -159,7 +159,8 @@ def test_load_balance_evens_out_what_count_balance_left_to_one_ev():
     # draining 18 kW together and others a fraction of that; CP-TSN could not recover
     data = generate("real-like-ev12", 1, seed=0)[0]
     work = bs_workload_h(data)
-    loads = {balance: sorted(work[list(s.bs_nodes)].sum() for s in decompose(data, balance=balance))
+    loads = {balance: sorted(work[list(s.bs_nodes)].sum()
+                             for s in decompose(data, balance=balance))
              for balance in ("count", "load")}
     mean = work.sum() / data.n_ev
     assert loads["count"][-1] > 1.5 * mean

@@ -10,9 +10,9 @@ discharge while its neighbour idles, and no model of that cluster can recover.
 
 Clusters go to EVs by a minimum-cost assignment on the mean distance (km) from
 an EV's start to the cluster's BSs, so several EVs starting at the same CS get
-different, nearby clusters. Each EV may charge at the nearest fast CS of each of its BSs
-(where its discharge floor lets it reach) and at the ``extra_cs`` fast CSs
-nearest to its cluster.
+different, nearby clusters. Each EV may charge at the nearest fast CS of each of
+its BSs (where its discharge floor lets it reach) and at the ``extra_cs`` fast
+CSs nearest to its cluster.
 
 The sub-problems share nothing in the model; the simulator, replaying all the
 plans together, resolves what they would share in reality (a charger queue).
