@@ -51,6 +51,12 @@ balance with few BSs per cluster is a bin-packing that can take minutes to settl
 a limit makes each Lloyd step a short, reproducible search."""
 
 
+def check_balance(balance: str) -> None:
+    """ValueError naming ``balance`` unless it is one of :data:`BALANCES`."""
+    if balance not in BALANCES:
+        raise ValueError(f"cp-tsn: balance = {balance!r} must be one of {', '.join(BALANCES)}")
+
+
 def bs_workload_h(data: ProblemData) -> np.ndarray:
     """(n_bs,) EV-hours BS i asks of the fleet over the horizon, an estimate.
 
@@ -151,8 +157,7 @@ def cluster_base_stations(data: ProblemData, n_clusters: int, seed: int = 0,
     (``balance="count"``) or of equal workload (``"load"``, :func:`bs_workload_h`)."""
     from evrp_eps.learning.features import node_positions
 
-    if balance not in BALANCES:
-        raise ValueError(f"cp-tsn: balance = {balance!r} must be one of {', '.join(BALANCES)}")
+    check_balance(balance)
     if not 1 <= n_clusters <= data.n_bs:
         raise ValueError(f"cp-tsn: cannot split {data.n_bs} base stations into {n_clusters} "
                          "clusters")

@@ -22,7 +22,7 @@ from tqdm.auto import tqdm
 
 from evrp_eps.problem.data import ProblemData
 from evrp_eps.solvers.base import Solution, replay
-from evrp_eps.solvers.cp_tsn.decompose import BALANCES, pair_up, whole_problem
+from evrp_eps.solvers.cp_tsn.decompose import check_balance, pair_up, whole_problem
 from evrp_eps.solvers.cp_tsn.decompose import decompose as split
 from evrp_eps.solvers.cp_tsn.decompose import merge as merge_subs
 from evrp_eps.solvers.cp_tsn.errors import NoSolutionError, TimeLimitWarning
@@ -137,8 +137,7 @@ def solve_cp_tsn(instances: list[ProblemData], seed: int = 0,
         raise ValueError(f"cp-tsn: merge = {merge!r} must be an integer >= 0 (rounds)")
     if not 0 < merge_share < 1:
         raise ValueError(f"cp-tsn: merge_share = {merge_share!r} must lie in (0, 1)")
-    if balance not in BALANCES:
-        raise ValueError(f"cp-tsn: balance = {balance!r} must be one of {', '.join(BALANCES)}")
+    check_balance(balance)  # before any work, also when not decomposing
     if extra_cs < 0:
         raise ValueError(f"cp-tsn: extra_cs = {extra_cs!r} must be >= 0")
     cpus = os.cpu_count() or 1
