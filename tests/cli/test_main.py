@@ -10,8 +10,8 @@ from evrp_eps.cli.main import main
 from evrp_eps.data import example_path
 from evrp_eps.problem.generators import generate
 from evrp_eps.problem.io import load_batch, load_json, save_json
-from evrp_eps.simulation import RolloutError
-from evrp_eps.solvers import solve
+from evrp_eps.simulation import StepCapError
+from evrp_eps.solvers import CPTSN, Greedy, MaxRuntime, Random, solve
 
 
 def run(capsys, *argv: str) -> tuple[int, str, str]:
@@ -83,7 +83,8 @@ def test_solve_example_prints_and_writes_json(capsys, tmp_path):
     assert sum(line.startswith("  ev") for line in text.splitlines()) == 6
     saved = json.loads(out.read_text())
     assert saved["metrics"] == expected.metrics.to_dict()
-    assert saved["plan_nodes"] == expected.plan and saved["solver"] == "greedy"
+    assert saved["plan_nodes"] == [list(s) for s in expected.plan]
+    assert saved["solver"] == "greedy"
 
 
 def test_solve_overrides_and_random(capsys, tmp_path):
@@ -116,11 +117,11 @@ def test_solve_errors(capsys, tmp_path):
     fails(capsys, "solve", not_json, fragments=["t.json", "not valid JSON"])
 
 
-def test_rollout_error_is_one_line(capsys, monkeypatch):
+def test_step_cap_error_is_one_line(capsys, monkeypatch):
     def broken(*a, **k):
-        raise RolloutError("episode 0 reached the step cap of 10 decisions")
+        raise StepCapError("episode 0 reached the step cap of 10 decisions")
 
-    monkeypatch.setattr("evrp_eps.solvers.solve", broken)
+    monkeypatch.setattr(cli, "solve", broken)
     fails(capsys, "solve", "example", fragments=["step cap"])
 
 
@@ -175,13 +176,47 @@ def test_evaluate_errors(capsys, tmp_path):
     fails(capsys, "evaluate", "syn-ev6:2", "--chargers", "0", fragments=["'chargers' = 0"])
 
 
+def test_every_option_reaches_its_solver(capsys, monkeypatch):
+    seen = {}
+
+    def spy(self, group, stop, seed, progress):
+        seen[self.name] = (self, stop)
+        return Greedy().solve_batch(group, stop, seed, progress)  # record only
+
+    monkeypatch.setattr(CPTSN, "solve_batch", spy)
+    monkeypatch.setattr(Random, "solve_batch", spy)
+    rc, text, _ = run(capsys, "evaluate", "syn-ev6:2:0", "--solvers", "cp-tsn", "random:9",
+                      "--time-limit", "5", "--balance", "load", "--no-decompose",
+                      "-O", "merge=2", "-O", "samples=4", "--no-progress")
+    assert rc == 0
+    assert seen["cp-tsn"] == (CPTSN(balance="load", decompose=False, merge=2), MaxRuntime(5))
+    assert seen["random"] == (Random(samples=4), MaxRuntime(5))
+    run(capsys, "solve", "example", "--solver", "cp-tsn:1", "--balance", "load",
+        "--time-limit", "3")
+    assert seen["cp-tsn"] == (CPTSN(resolution_h=1.0, balance="load"), MaxRuntime(3))
+
+
+def test_options_are_never_dropped(capsys):
+    fails(capsys, "evaluate", "syn-ev6:2", "--solvers", "greedy", "--balance", "load",
+          fragments=["--balance does not apply to greedy", "option of cp-tsn"])
+    fails(capsys, "solve", "example", "--solver", "random", "-O", "sampels=3",
+          fragments=["-O sampels", "did you mean 'samples'"])
+    fails(capsys, "solve", "example", "--solver", "random", "-O", "samples",
+          fragments=["KEY=VALUE"])
+    fails(capsys, "solve", "example", "--solver", "random", "-O", "samples=many",
+          fragments=["samples = 'many' must be an integer"])
+    fails(capsys, "solve", "example", "--sampels", "3", fragments=["--sampels"])
+    fails(capsys, "evaluate", "syn-ev6:2", "--time-limt", "3", fragments=["--time-limt"])
+
+
 # --------------------------------------------------------------- listings etc.
 def test_solvers_presets_version(capsys):
     rc, text, _ = run(capsys, "solvers")
     assert rc == 0
-    assert [line.split()[0] for line in text.splitlines()] == [
-        "noop", "greedy", "saving", "random[:SAMPLES]", "rl[:SAMPLES]", "cp-tsn[:RESOLUTION]",
-        "exhaustive"]
+    assert [line.split()[0] for line in text.splitlines() if not line.startswith(" ")] == [
+        "noop", "greedy", "saving", "random[:SAMPLES]", "cp-tsn[:RESOLUTION_H]", "exhaustive",
+        "rl[:SAMPLES]"]
+    assert "options: samples=12800" in text and "balance='count'" in text
     rc, text, _ = run(capsys, "presets")
     assert rc == 0 and "syn-ev12" in text and "real-like-ev6" in text and "syn-th-<T>" in text
     rc, text, _ = run(capsys, "--version")

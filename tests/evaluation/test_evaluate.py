@@ -1,4 +1,4 @@
-"""evaluate(): per-solver means, overrides, Markdown / CSV / dict output (SPEC §4, §7)."""
+"""evaluate(): per-solver means, overrides, Markdown / CSV / dict output."""
 
 from __future__ import annotations
 
@@ -12,7 +12,8 @@ from evrp_eps.evaluation import (EvaluationTable, evaluate, format_duration, for
                                  format_sig, read_csv, read_per_instance_csv)
 from evrp_eps.evaluation.evaluate import INSTANCE_FIELDS, SUMMARY_FIELDS
 from evrp_eps.problem.generators import generate
-from evrp_eps.solvers import solve
+from evrp_eps.solvers import (CPTSN, Greedy, MaxIterations, MaxRuntime, Random, parse_solver,
+                              solve)
 
 SOLVERS = ["noop", "greedy", "random:20"]
 
@@ -53,7 +54,7 @@ def test_means_equal_per_instance_means(table):
 def test_per_instance_metrics_equal_solve(table, instances):
     for solver in SOLVERS:
         for m, data in zip(table.instances_of(solver), instances):
-            assert m.obj == solve(data, solver, seed=1).metrics.obj
+            assert m.obj == solve(data, parse_solver(solver), seed=1).metrics.obj
     # obj = dist / L + alpha * down / n_bs holds for the means too (it is linear)
     for r in table.rows:
         assert r.obj == pytest.approx(r.dist_km / 100 + 100 * r.down / 50, rel=1e-12)
@@ -86,7 +87,7 @@ def test_mixed_sizes_are_batched_per_size_in_order():
 def test_bad_solvers_fail_before_running(instances):
     with pytest.raises(ValueError, match="unknown solver 'nope'"):
         evaluate(instances, ["greedy", "nope"], progress=False)
-    with pytest.raises(ValueError, match="samples must be an integer"):
+    with pytest.raises(ValueError, match="samples = 'abc' must be an integer"):
         evaluate(instances, ["random:abc"], progress=False)
     with pytest.raises(ValueError, match="listed twice"):
         evaluate(instances, ["greedy", "greed"], progress=False)
@@ -94,6 +95,32 @@ def test_bad_solvers_fail_before_running(instances):
         evaluate([], ["greedy"])
     with pytest.raises(ValueError, match="no solver"):
         evaluate(instances, [])
+
+
+def test_the_criterion_and_each_solvers_options_reach_it(instances, monkeypatch):
+    seen = {}
+    real = Random.solve_batch
+
+    def spy(self, group, stop, seed, progress):
+        seen[self.name] = (self, stop, seed)
+        if isinstance(self, CPTSN):  # record only: the criterion is what is checked
+            return Greedy().solve_batch(group, stop, seed, progress)
+        return real(self, group, stop, seed, progress)
+
+    monkeypatch.setattr(Random, "solve_batch", spy)
+    monkeypatch.setattr(CPTSN, "solve_batch", spy)
+    stop = MaxIterations(7) | MaxRuntime(60)
+    t = evaluate(instances[:2], [Random(samples=50), CPTSN(balance="load", decompose=False)],
+                 stop=stop, seed=5, progress=False, warmup=False)
+    assert seen["random"] == (Random(samples=50), stop, 5)
+    assert seen["cp-tsn"] == (CPTSN(balance="load", decompose=False), stop, 5)
+    assert [r.solver for r in t.rows] == ["random:50", "cp-tsn:0.5"]
+
+
+def test_an_iteration_limit_is_reproducible_and_counted(instances):
+    t = evaluate(instances[:1], ["random:500"], stop=MaxIterations(30), progress=False,
+                 warmup=False)
+    assert t.per_instance[0].obj == solve(instances[0], Random(samples=30)).metrics.obj
 
 
 def test_markdown(table):

@@ -7,17 +7,18 @@ import pytest
 
 from evrp_eps.learning import features as F
 from evrp_eps.learning.env import EVRPEnv
+from evrp_eps.problem.layout import node_positions
 
 
 def test_planar_positions_fill_the_unit_square(tiny):
-    xy = F.node_positions(tiny)
+    xy = node_positions(tiny)
     assert xy.shape == (tiny.n_nodes, 2)
     assert xy.min() == 0.0 and xy.max() == 1.0
 
 
 def test_matrix_instances_get_positions_that_keep_the_distances(tiny):
     matrix = tiny.replace(coordinates="matrix", distance_km=tiny.distance_km)
-    xy = F.node_positions(matrix)
+    xy = node_positions(matrix)
     d = np.linalg.norm(xy[:, None] - xy[None], axis=-1)
     off = ~np.eye(tiny.n_nodes, dtype=bool)
     ratio = d[off] / tiny.distance_km[off]

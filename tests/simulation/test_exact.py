@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from evrp_eps.problem import Builder, Params
-from evrp_eps.simulation import BatchSimulator, InvalidActionError, RolloutError
-from evrp_eps.solvers import replay, solve
+from evrp_eps.simulation import BatchSimulator, InvalidActionError
+from evrp_eps.solvers import PlanError, replay, solve
 
 C_EV = 0.161  # kWh/km
 PRE_CS = CLN_CS = 1 / 6  # h
@@ -122,6 +122,44 @@ def test_queue_is_first_come_by_arrival_not_by_decision():
     assert (queue.start_h, queue.end_h) == pytest.approx((1.2, ev1_free))
 
 
+def test_simultaneous_arrival_at_cs_is_served_by_ev_index():
+    """SPEC §2-§3: EV 0 decides at t = 1 and moves 0 km (its CS and the target CS x
+    share one place); EV 1, 41 km away, left at t = 0 and also reaches x at t = 1.
+    The EV deciding at t decides first, then the arrivals at t are served by EV
+    index: EV 0 takes the charger, EV 1 queues EV 0's session. (It used to be
+    the other way round: a pending arrival at t was served before the decision
+    at t.)"""
+    b = Builder()
+    x = b.add_charge_station(0, 0, rate_kw=50)
+    y = b.add_charge_station(0, 0, rate_kw=50)  # the same place as x
+    z = b.add_charge_station(41, 0, rate_kw=50)
+    b.add_base_station(20, 30, capacity_kwh=46.8, consumption_kw=1.1, initial_kwh=37.44)
+    b.add_ev(y)
+    b.add_ev(z)
+    data = b.build()
+    node_x, node_y = data.n_bs + x, data.n_bs + y
+    assert data.distance_km[node_y, node_x] == 0.0
+    sim = BatchSimulator(data)
+    for t, ev, node in [(0.0, 0, node_y), (0.0, 1, node_x), (0.5, 0, node_y), (1.0, 0, node_x)]:
+        assert (sim.time_h[0], sim.selected_ev[0]) == (t, ev)
+        sim.step([node])
+    st = sim.state
+    # EV 0 arrives full (48 kWh): prepare 1/6 h, no charge, clean-up 1/6 h
+    assert (st.ev_t_arr[0, 0], st.ev_t_prep[0, 0]) == (1.0, 1.0)
+    assert st.ev_t_ws[0, 0] == pytest.approx(1 + PRE_CS, abs=1e-12)
+    assert st.ev_t_we[0, 0] == pytest.approx(1 + PRE_CS, abs=1e-12)
+    assert st.ev_t_ready[0, 0] == pytest.approx(1 + PRE_CS + CLN_CS, abs=1e-12)
+    # EV 1 arrives at t = 1 with 48 - 6.601 kWh, queues until 4/3 h, charges 0.13202 h
+    charge_h = C_EV * 41 / 50
+    assert st.ev_t_arr[0, 1] == 1.0
+    assert st.ev_t_prep[0, 1] == pytest.approx(4 / 3, abs=1e-12)
+    assert st.ev_t_ws[0, 1] == pytest.approx(4 / 3 + PRE_CS, abs=1e-12)
+    assert st.ev_t_we[0, 1] == pytest.approx(1.5 + charge_h, abs=1e-12)
+    assert st.ev_t_ready[0, 1] == pytest.approx(1.5 + charge_h + CLN_CS, abs=1e-12)
+    assert charge_h == pytest.approx(0.13202, abs=1e-12)
+    assert sim.selected_ev[0] == 0 and sim.time_h[0] == pytest.approx(4 / 3, abs=1e-12)
+
+
 def test_discharge_cut_by_the_ev_floor():
     b = Builder()
     cs = b.add_charge_station(0, 0, rate_kw=50)
@@ -210,5 +248,5 @@ def test_mask_mu_floor_after_discharge_to_the_limit():
 
 def test_replay_rejects_a_forbidden_node_naming_it():
     data = mask_instance()
-    with pytest.raises(RolloutError, match=r"plan step 0 of EV 0 \('ev0'\): node 4 \(cs1\)"):
+    with pytest.raises(PlanError, match=r"plan step 0 of EV 0 \('ev0'\): node 4 \(cs1\)"):
         replay(data, [[4], []])

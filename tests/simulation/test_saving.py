@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from evrp_eps.simulation import rollout as R
+from evrp_eps.solvers import rules as R
+from evrp_eps.simulation.lookahead import estimate_bs_visit
 from evrp_eps.simulation.simulator import BatchSimulator
 from evrp_eps.solvers import solve
 
@@ -14,7 +15,7 @@ def test_estimate_of_a_first_visit_by_hand(tiny):
     # Q = 11.7 kWh, C = 1.5 kW, 5 kWh now, nearest fast CS 5 km (limit = mu*Q_ev = 6 kWh).
     sim = BatchSimulator(tiny)
     assert sim.selected_ev[0] == 0
-    saved, spent = R.estimate_bs_visit(sim.inst, sim.state, 0, 0, 0)
+    saved, spent = estimate_bs_visit(sim.inst, sim.state, 0, 0, 0)
     t_ws = 5 / 41 + 0.5                          # drive, then prepare
     b_ws = 5 - 1.5 * t_ws
     tau = (0.8 * 11.7 - b_ws) / (10 - 1.5)       # fills to gamma*Q (EV has plenty)
@@ -28,7 +29,7 @@ def test_estimate_of_a_first_visit_by_hand(tiny):
 def test_a_visit_after_the_horizon_saves_nothing(tiny):
     short = tiny.with_horizon(0.5)  # cannot even finish preparing before T
     sim = BatchSimulator(short)
-    saved, spent = R.estimate_bs_visit(sim.inst, sim.state, 0, 0, 0)
+    saved, spent = estimate_bs_visit(sim.inst, sim.state, 0, 0, 0)
     assert saved == 0.0 and spent == pytest.approx(5 / 41 + 0.5)
 
 
@@ -36,7 +37,7 @@ def test_saving_goes_where_most_is_saved_per_hour(tiny):
     sim = BatchSimulator(tiny)
     scores = []
     for i in range(tiny.n_bs):
-        saved, spent = R.estimate_bs_visit(sim.inst, sim.state, 0, 0, i)
+        saved, spent = estimate_bs_visit(sim.inst, sim.state, 0, 0, i)
         travel = tiny.distance_km[tiny.n_bs + 0, i] / 41
         scores.append(saved / (spent + R.SAVING_SLACK_H) - R.SAVING_TRAVEL_PENALTY * travel)
     best = max(range(tiny.n_bs), key=scores.__getitem__)

@@ -14,13 +14,19 @@ from evrp_eps.cli.main import EXIT_NO_SOLUTION, main
 from evrp_eps.problem import Builder, Params
 from evrp_eps.problem.generators import generate
 from evrp_eps.problem.io import save_json
-from evrp_eps.solvers import solve
-from evrp_eps.solvers.cp_tsn import NoSolutionError, TimeLimitWarning
+from evrp_eps.solvers import (CPTSN, Exhaustive, Greedy, MaxIterations, MaxRuntime, Noop,
+                              parse_solver, solve)
+from evrp_eps.solvers.cp_tsn import CPStats, NoSolutionError, TimeLimitWarning
 from evrp_eps.solvers.cp_tsn.decompose import (LOAD_TOLERANCE, bs_workload_h, decompose,
                                                 load_balanced_labels, merge, pair_up,
                                                 whole_problem)
 from evrp_eps.solvers.cp_tsn.grid import Scaling, TimeGrid
 from evrp_eps.solvers.cp_tsn.model import SubProblem, TSNModel
+
+
+def solve_cp(data, resolution_h: float, time_limit: float, **params):
+    """CP-TSN at ``resolution_h`` within ``time_limit`` seconds."""
+    return solve(data, CPTSN(resolution_h=resolution_h, **params), stop=MaxRuntime(time_limit))
 
 
 def tiny(horizon_h: float, n_ev: int):
@@ -174,24 +180,24 @@ def test_load_balance_evens_out_what_count_balance_left_to_one_ev():
 # ------------------------------------------------------ the model against brute force
 def test_one_ev_fine_grid_matches_exhaustive_search():
     data = tiny(4.0, 1)
-    best = solve(data, "exhaustive")
-    cp = solve(data, "cp-tsn:0.1", decompose=False, time_limit=60)
-    assert cp.info["status"] == "optimal"
+    best = solve(data, Exhaustive())
+    cp = solve_cp(data, 0.1, 60, decompose=False)
+    assert cp.stats.status == "optimal"
     assert cp.metrics.obj == pytest.approx(best.metrics.obj, abs=1e-9)
     # the model's own objective errs on the pessimistic side, less on a finer grid
-    coarse = solve(data, "cp-tsn:0.5", decompose=False, time_limit=60)
-    assert best.metrics.obj <= cp.info["cp_objective"] < coarse.info["cp_objective"]
+    coarse = solve_cp(data, 0.5, 60, decompose=False)
+    assert best.metrics.obj <= cp.stats.cp_objective < coarse.stats.cp_objective
 
 
 def test_two_evs_whole_problem_matches_exhaustive_search():
     data = tiny(3.0, 2)
-    best = solve(data, "exhaustive")
-    assert best.info["sequences"] > 1000  # a real search, not a forced plan
-    cp = solve(data, "cp-tsn:0.25", decompose=False, time_limit=60)
-    assert cp.info["status"] == "optimal"
+    best = solve(data, Exhaustive())
+    assert best.stats.sequences > 1000  # a real search, not a forced plan
+    cp = solve_cp(data, 0.25, 60, decompose=False)
+    assert cp.stats.status == "optimal"
     assert cp.metrics.obj == pytest.approx(best.metrics.obj, abs=1e-9)
     # 0.5 h: within the documented 1 % of the optimum on this instance
-    coarse = solve(data, "cp-tsn:0.5", decompose=False, time_limit=60)
+    coarse = solve_cp(data, 0.5, 60, decompose=False)
     assert best.metrics.obj - 1e-9 <= coarse.metrics.obj <= 1.01 * best.metrics.obj
 
 
@@ -205,7 +211,7 @@ def test_one_ev_one_bs_model_keeps_the_bs_up():
     res = TSNModel(data, SubProblem((0,), (0,), (1,)), TimeGrid(1.0, 12.0)).solve(10)
     assert res.status == "optimal"
     assert res.plans[0].count(0) == 2  # two visits to the BS
-    sol = solve(data, "cp-tsn:1.0", time_limit=10)
+    sol = solve_cp(data, 1.0, 10)
     assert sol.metrics.down == 0.0 and sol.metrics.dist_km == pytest.approx(164.0)
 
 
@@ -214,31 +220,31 @@ def test_syn_instance_beats_greedy_and_replays_cleanly():
     data = generate("syn-ev6", 1, seed=0)[0]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TimeLimitWarning)
-        cp = solve(data, "cp-tsn:1.0", time_limit=20)
-    assert cp.metrics.obj < solve(data, "greedy").metrics.obj
-    assert cp.info["replay_skipped"] == 0
-    assert len(cp.info["subproblems"]) == data.n_ev
-    assert cp.info["cp_bound"] <= cp.info["cp_objective"] + 1e-9
+        cp = solve_cp(data, 1.0, 20)
+    assert cp.metrics.obj < solve(data, Greedy()).metrics.obj
+    assert cp.stats.replay_skipped == 0
+    assert len(cp.stats.subproblems) == data.n_ev
+    assert cp.stats.cp_bound <= cp.stats.cp_objective + 1e-9
 
 
 def test_merge_round_solves_pairs_warm_started():
     data = generate("syn-ev6", 1, seed=0)[0].with_horizon(4.0)
-    single = solve(data, "cp-tsn:1.0", time_limit=60)
-    merged = solve(data, "cp-tsn:1.0", time_limit=60, merge=1)
-    assert [len(s["evs"]) for s in single.info["subproblems"]] == [1] * 6
-    assert [len(s["evs"]) for s in merged.info["subproblems"]] == [2, 2, 2]
-    assert single.info["status"] == merged.info["status"] == "optimal"
+    single = solve_cp(data, 1.0, 60)
+    merged = solve_cp(data, 1.0, 60, merge=1)
+    assert [len(s.evs) for s in single.stats.subproblems] == [1] * 6
+    assert [len(s.evs) for s in merged.stats.subproblems] == [2, 2, 2]
+    assert single.stats.status == merged.stats.status == "optimal"
     # a pair's model contains both of its EVs' plans: its optimum is no worse
-    assert merged.info["cp_objective"] <= single.info["cp_objective"] + 1e-9
+    assert merged.stats.cp_objective <= single.stats.cp_objective + 1e-9
     with pytest.raises(ValueError, match="merge = -1"):
-        solve(data, "cp-tsn:1.0", merge=-1)
+        CPTSN(resolution_h=1.0, merge=-1)
 
 
 def test_several_evs_at_one_cs():
     data = tiny(4.0, 3).replace(ev_start_cs=np.zeros(3, dtype=np.int64))
-    cp = solve(data, "cp-tsn:0.5", time_limit=20)
-    assert cp.metrics.obj < solve(data, "noop").metrics.obj
-    assert len(cp.info["subproblems"]) == 3  # 3 BSs, 3 EVs: one each
+    cp = solve_cp(data, 0.5, 20)
+    assert cp.metrics.obj < solve(data, Noop()).metrics.obj
+    assert len(cp.stats.subproblems) == 3  # 3 BSs, 3 EVs: one each
 
 
 def test_fewer_bs_than_evs_leaves_the_rest_waiting():
@@ -248,11 +254,11 @@ def test_fewer_bs_than_evs_leaves_the_rest_waiting():
     for _ in range(3):
         b.add_ev(c0)
     data = b.build()
-    cp = solve(data, "cp-tsn:0.5", time_limit=20)
-    assert len(cp.info["subproblems"]) == 1
+    cp = solve_cp(data, 0.5, 20)
+    assert len(cp.stats.subproblems) == 1
     served = [k for k in range(3) if 0 in cp.plan[k]]
     assert len(served) == 1
-    assert cp.metrics.down < solve(data, "noop").metrics.down
+    assert cp.metrics.down < solve(data, Noop()).metrics.down
 
 
 def test_slow_cs_is_never_a_destination():
@@ -263,11 +269,11 @@ def test_slow_cs_is_never_a_destination():
     b.add_base_station(20, -4, capacity_kwh=11.7, consumption_kw=1.7, initial_kwh=2.0)
     b.add_ev(slow, initial_kwh=15.0)
     data = b.build()
-    cp = solve(data, "cp-tsn:0.5", decompose=False, time_limit=20)
+    cp = solve_cp(data, 0.5, 20, decompose=False)
     slow_node = data.n_bs + slow
     charges = [a for a in cp.record.actions(0) if a.kind == "charge"]
     assert all(a.node != slow_node for a in charges)
-    assert cp.metrics.obj < solve(data, "noop").metrics.obj
+    assert cp.metrics.obj < solve(data, Noop()).metrics.obj
     sub = whole_problem(data)[0]
     assert slow_node not in sub.cs_nodes
 
@@ -275,23 +281,23 @@ def test_slow_cs_is_never_a_destination():
 def test_empty_instance_without_base_stations():
     b = Builder(Params(horizon_h=4.0))
     b.add_ev(b.add_charge_station(0, 0, rate_kw=50))
-    cp = solve(b.build(), "cp-tsn:0.5", time_limit=5)
+    cp = solve_cp(b.build(), 0.5, 5)
     assert set(cp.plan[0]) == {0}  # waits at its start CS (node 0: there is no BS)
-    assert cp.metrics.obj == 0.0 and cp.info["subproblems"] == []
+    assert cp.metrics.obj == 0.0 and cp.stats.subproblems == ()
 
 
 def test_time_limit_hit_keeps_the_best_plan_and_says_so():
     data = generate("syn-ev12", 1, seed=0)[0]
     with pytest.warns(TimeLimitWarning, match="before optimality"):
-        cp = solve(data, "cp-tsn:0.5", time_limit=6)
-    assert cp.info["time_limit_hit"] and cp.info["status"] == "feasible (time limit)"
-    assert cp.metrics.obj <= solve(data, "noop").metrics.obj + 1e-9
+        cp = solve_cp(data, 0.5, 6)
+    assert cp.stats.time_limit_hit and cp.stats.status == "feasible (time limit)"
+    assert cp.metrics.obj <= solve(data, Noop()).metrics.obj + 1e-9
 
 
 def test_no_solution_is_an_error_and_a_cli_exit_status(tmp_path, capsys):
     data = generate("syn-ev12", 1, seed=0)[0]
     with pytest.raises(NoSolutionError, match="no solution .* Raise the time limit"):
-        solve(data, "cp-tsn:0.5", time_limit=1e-6)
+        solve_cp(data, 0.5, 1e-6)
     path = tmp_path / "one.json"
     save_json(data, path)
     code = main(["solve", str(path), "--solver", "cp-tsn:0.5", "--time-limit", "0.000001"])
@@ -309,16 +315,37 @@ def test_cli_balance_reaches_the_solver(tmp_path):
     out = tmp_path / "sol.json"
     assert main(["solve", "example", "--solver", "cp-tsn:1.0", "--time-limit", "5",
                  "--balance", "load", "-o", str(out)]) == 0
-    assert json.loads(out.read_text())["info"]["balance"] == "load"
+    assert json.loads(out.read_text())["stats"]["balance"] == "load"
 
 
-@pytest.mark.parametrize("solver, options, match", [
-    ("cp-tsn:0", {}, "resolution_h = 0"),
-    ("cp-tsn:0.5", {"time_limit": 0}, "time_limit = 0"),
-    ("cp-tsn:0.5", {"extra_cs": -1}, "extra_cs = -1"),
-    ("cp-tsn:0.5", {"balance": "area"}, "balance = 'area'"),
-    ("cp-tsn:half", {}, "resolution must be a number"),
+@pytest.mark.parametrize("options, match", [
+    ({"resolution_h": 0}, "resolution_h = 0"),
+    ({"extra_cs": -1}, "extra_cs = -1"),
+    ({"balance": "area"}, "balance = 'area'"),
+    ({"merge_share": 1}, "merge_share = 1"),
 ])
-def test_bad_options_name_the_field(solver, options, match):
+def test_bad_options_name_the_field(options, match):
     with pytest.raises(ValueError, match=match):
-        solve(tiny(4.0, 1), solver, **options)
+        CPTSN(**options)
+
+
+def test_bad_shorthand_and_limits_name_the_field():
+    with pytest.raises(ValueError, match="resolution_h = 'half' must be a number"):
+        parse_solver("cp-tsn:half")
+    with pytest.raises(ValueError, match="seconds = 0"):
+        MaxRuntime(0)
+    with pytest.raises(TypeError, match="'balance'"):
+        CPTSN(balanse="load")
+
+
+def test_the_time_limit_is_the_time_part_of_the_criterion():
+    assert CPTSN().time_limit_s(None) == 1800
+    assert CPTSN().time_limit_s(MaxRuntime(5)) == pytest.approx(5, abs=0.01)
+    assert CPTSN().time_limit_s(MaxIterations(3)) == 1800
+    assert CPTSN().time_limit_s(MaxIterations(3) | MaxRuntime(7)) == pytest.approx(7, abs=0.01)
+
+
+def test_stats_round_trip_through_their_dict():
+    data = tiny(4.0, 2)
+    stats = solve_cp(data, 1.0, 20).stats
+    assert isinstance(stats, CPStats) and CPStats.from_dict(stats.to_dict()) == stats

@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 
 from evrp_eps.problem import Builder, Params
-from evrp_eps.simulation import RolloutError
-from evrp_eps.solvers import replay, solve
+from evrp_eps.solvers import Exhaustive, PlanError, ReplayStats, replay, solve
 from evrp_eps.solvers.exhaustive import SearchTooLargeError, best_decisions
 
 
@@ -37,17 +36,17 @@ def test_exhaustive_counts_every_sequence_of_a_forced_instance():
 
 def test_exhaustive_stops_when_the_tree_grows_too_large():
     with pytest.raises(SearchTooLargeError, match="max_leaves = 5"):
-        solve(two_bs(6.0), "exhaustive", max_leaves=5)
+        solve(two_bs(6.0), Exhaustive(max_leaves=5))
 
 
 def test_skipping_replay_passes_over_forbidden_nodes():
     data = two_bs()
     # BS 0 twice in a row: the second is where the EV stands, so it is not visitable
-    with pytest.raises(RolloutError, match="not visitable"):
+    with pytest.raises(PlanError, match="not visitable"):
         replay(data, [[0, 0, 1]])
     sol = replay(data, [[0, 0, 1]], skip_forbidden=True)
-    assert sol.info["replay_skipped"] == 1
-    assert sol.plan[0][:2] == [0, 1]
+    assert sol.stats == ReplayStats(skipped=1)
+    assert sol.plan[0][:2] == (0, 1)
     assert sol.metrics.obj == pytest.approx(replay(data, [[0, 1]]).metrics.obj)
 
 

@@ -10,11 +10,27 @@ stderr and exit status 2; an interrupt exits with 130. See ``docs/cli.md``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import difflib
 import os
 import sys
+import warnings
 from collections.abc import Sequence
 
 from evrp_eps import __version__
+from evrp_eps.evaluation import evaluate, format_solution, warm_up
+from evrp_eps.evaluation.html_report import write_report
+from evrp_eps.evaluation.schedule import write_schedules
+from evrp_eps.plotting import animate, plot_summary
+from evrp_eps.problem.data import InvalidInstanceError
+from evrp_eps.problem.datasets import (apply_overrides, generate_dataset, load_dataset,
+                                       load_instance, output_kind, write_dataset)
+from evrp_eps.problem.generators import PRESET_PATTERNS, PRESETS, parse_preset
+from evrp_eps.simulation import StepCapError
+from evrp_eps.solvers import (ALIASES, MaxRuntime, Solver, load_result, parse_solver,
+                              parse_value, save_result, solve, solver_class, solver_names)
+from evrp_eps.solvers.base import option_names
+from evrp_eps.solvers.cp_tsn import NoSolutionError, TimeLimitWarning
 
 PROG = "evrp-eps"
 EXIT_USAGE = 2
@@ -33,8 +49,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _solver_help() -> str:
-    from evrp_eps.solvers import SOLVERS
-    return ", ".join(f"{n}[:{s.option.upper()}]" if s.option else n for n, s in SOLVERS.items())
+    return ", ".join(solver_names()) + " (NAME:VALUE sets the main option, see 'evrp-eps solvers')"
 
 
 def _positive_int(text: str) -> int:
@@ -54,23 +69,70 @@ def _overrides(p: argparse.ArgumentParser) -> None:
                    help="give every charge station C chargers (default: the instance's)")
 
 
-def _policy_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--policy", metavar="CHECKPOINT.pt", default=None,
-                   help="policy checkpoint for the rl solver (default: the shipped policy)")
-    p.add_argument("--device", default="cpu", metavar="DEVICE",
-                   help="torch device for the rl solver: cpu, cuda or auto (default cpu)")
-
-
-def _cp_options(p: argparse.ArgumentParser) -> None:
+def _solver_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--time-limit", type=_positive_float, metavar="SECONDS", default=None,
-                   help="cp-tsn: wall-clock limit per instance, all sub-problems together "
-                        "(default 1800 = 30 min)")
-    p.add_argument("--no-decompose", action="store_true",
+                   help="stop each solver that can go on (random, rl:S, cp-tsn) after SECONDS "
+                        "per instance (default: random and rl:S draw all their samples, "
+                        "cp-tsn stops at 1800 s)")
+    p.add_argument("-O", "--option", action="append", default=[], metavar="KEY=VALUE",
+                   help="set a solver option by name (repeatable), e.g. -O samples=500, "
+                        "-O merge=1; 'evrp-eps solvers' lists each solver's options")
+    p.add_argument("--policy", metavar="CHECKPOINT.pt", default=None,
+                   help="rl: policy checkpoint (default: the shipped policy)")
+    p.add_argument("--device", default=None, metavar="DEVICE",
+                   help="rl: torch device, cpu, cuda or auto (default cpu)")
+    p.add_argument("--no-decompose", dest="decompose", action="store_false", default=None,
                    help="cp-tsn: one model for the whole instance (small instances only)")
-    # the choices are cp_tsn.decompose.BALANCES, not imported so that --help stays fast
-    p.add_argument("--balance", choices=("count", "load"), default="count",
+    p.add_argument("--balance", choices=("count", "load"), default=None,
                    help="cp-tsn: clusters of equal BS counts (the paper, default) or of equal "
                         "estimated workload (EV-hours; better where BSs differ in drain)")
+
+
+# The dedicated flags and the solver option each one sets.
+_FLAG_OPTIONS = {"policy": "--policy", "device": "--device", "decompose": "--no-decompose",
+                 "balance": "--balance"}
+
+
+def configure_solvers(texts: Sequence[str], args) -> list[Solver]:
+    """The solvers named on the command line with the options given as flags.
+
+    Each option goes to every listed solver that has it; an option that none of
+    them has is an error (never silently dropped)."""
+    solvers = [parse_solver(t) for t in texts]
+    given: list[tuple[str, str, object]] = []  # (option, flag, value or text)
+    for opt, flag in _FLAG_OPTIONS.items():
+        value = getattr(args, opt)
+        if value is not None:
+            given.append((opt, flag, value))
+    for item in args.option:
+        key, eq, text = item.partition("=")
+        if not eq or not key.strip():
+            raise CliError(f"-O {item!r}: expected KEY=VALUE")
+        given.append((key.strip(), f"-O {key.strip()}", text.strip()))
+    if args.policy is not None and not os.path.isfile(args.policy):
+        raise FileNotFoundError(f"no such policy checkpoint: {args.policy!r}")
+    for opt, flag, value in given:
+        takers = [i for i, s in enumerate(solvers) if opt in option_names(type(s))]
+        if not takers:
+            names = ", ".join(s.name for s in solvers)
+            owners = [n for n in solver_names() if opt in option_names(solver_class(n))]
+            if owners:
+                raise CliError(f"{flag} does not apply to {names}; it is an option of "
+                               f"{', '.join(owners)}")
+            known = sorted({o for n in solver_names() for o in option_names(solver_class(n))})
+            close = difflib.get_close_matches(opt, known, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise CliError(f"{flag}: no solver has an option {opt!r}{hint}")
+        for i in takers:
+            cls = type(solvers[i])
+            typed = parse_value(cls, opt, value) if isinstance(value, str) and \
+                flag.startswith("-O") else value
+            solvers[i] = dataclasses.replace(solvers[i], **{opt: typed})
+    return solvers
+
+
+def _stop(args):
+    return None if args.time_limit is None else MaxRuntime(args.time_limit)
 
 
 def _positive_float(text: str) -> float:
@@ -163,8 +225,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--solver", default="greedy", help=f"one of {_solver_help()} (default greedy)")
     s.add_argument("--seed", type=int, default=0, help="solver seed (default 0)")
     _overrides(s)
-    _policy_options(s)
-    _cp_options(s)
+    _solver_options(s)
     s.add_argument("-o", "--output", metavar="SOLUTION.json", default=None,
                    help="also write the solution (metrics, plan, timed actions) as JSON")
     s.add_argument("--schedule", metavar="DIR", default=None,
@@ -185,8 +246,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"solvers to run, in order; {_solver_help()} (default: noop greedy)")
     e.add_argument("--seed", type=int, default=0, help="solver seed (default 0)")
     _overrides(e)
-    _policy_options(e)
-    _cp_options(e)
+    _solver_options(e)
     e.add_argument("--markdown", metavar="OUT.md", help="also write the table as Markdown")
     e.add_argument("--csv", metavar="OUT.csv", help="also write one row per solver as CSV")
     e.add_argument("--per-instance", metavar="OUT.csv",
@@ -220,9 +280,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 # ---------------------------------------------------------------- subcommands
 def cmd_generate(args) -> int:
-    from evrp_eps.evaluation import generate_dataset, output_kind, write_dataset
-    from evrp_eps.problem.generators import parse_preset
-
     name = parse_preset(args.preset).name
     output_kind(args.output, args.n)  # fail before generating anything
     instances = generate_dataset(name, args.n, args.seed, horizon_h=args.horizon,
@@ -237,43 +294,30 @@ def cmd_generate(args) -> int:
 
 
 def cmd_solve(args) -> int:
-    from evrp_eps.evaluation import (apply_overrides, format_solution, load_instance,
-                                     save_solution, warm_up)
-    from evrp_eps.solvers import parse_solver, solve
-
-    parse_solver(args.solver)  # fail before loading anything
+    solver = configure_solvers([args.solver], args)[0]  # fail before loading anything
     data = apply_overrides([load_instance(args.instance)], args.horizon, args.chargers)[0]
-    options = _solver_options(args)
-    warm_up(data, [args.solver], options)  # time the solver, not the kernels' loading
-    solution = solve(data, args.solver, args.seed, **options)
-    print(format_solution(solution))
+    warm_up(data, [solver])  # time the solver, not the kernels' loading
+    result = solve(data, solver, _stop(args), args.seed)
+    print(format_solution(result))
     if args.output:
-        print(f"wrote solution to {save_solution(solution, args.output)}")
+        print(f"wrote solution to {save_result(result, args.output)}")
     if args.schedule:
-        from evrp_eps.evaluation.schedule import write_schedules
-        paths = write_schedules(solution, args.schedule)
+        paths = write_schedules(result, args.schedule)
         print(f"wrote {len(paths)} schedule files to {args.schedule}")
     if args.plot:
-        print(f"wrote plots to {_save_summary_plot(solution, args.plot)}")
+        print(f"wrote plots to {_save_summary_plot(result, args.plot)}")
     if args.animate:
-        from evrp_eps.plotting.animation import animate
-        print(f"wrote animation to {animate(solution, args.animate)}")
+        print(f"wrote animation to {animate(result, args.animate)}")
     return 0
 
 
 def cmd_plot(args) -> int:
-    from evrp_eps.evaluation.report import load_solution
-
-    solution = load_solution(args.solution)
-    print(f"wrote plots to {_save_summary_plot(solution, args.output)}")
+    print(f"wrote plots to {_save_summary_plot(load_result(args.solution), args.output)}")
     return 0
 
 
 def cmd_report(args) -> int:
-    from evrp_eps.evaluation.html_report import write_report
-    from evrp_eps.evaluation.report import load_solution
-
-    print(f"wrote report to {write_report(load_solution(args.solution), args.output)}")
+    print(f"wrote report to {write_report(load_result(args.solution), args.output)}")
     return 0
 
 
@@ -282,8 +326,6 @@ def _save_summary_plot(solution, out_dir: str) -> str:
 
     matplotlib.use("Agg")  # files only: no display needed
     import matplotlib.pyplot as plt
-
-    from evrp_eps.plotting import plot_summary
 
     os.makedirs(out_dir, exist_ok=True)
     path = os.path.join(out_dir, "summary.png")
@@ -294,19 +336,14 @@ def _save_summary_plot(solution, out_dir: str) -> str:
 
 
 def cmd_evaluate(args) -> int:
-    from evrp_eps.evaluation import evaluate, load_dataset
-    from evrp_eps.solvers import parse_solver
-
-    for text in args.solvers:  # fail before loading or generating anything
-        parse_solver(text)
+    solvers = configure_solvers(args.solvers, args)  # fail before loading or generating
     for out in (args.markdown, args.csv, args.per_instance):
         if out and not os.path.isdir(os.path.dirname(os.path.abspath(out))):
             raise FileNotFoundError(f"no such directory for output {out!r}")
     progress = not args.no_progress
     instances = load_dataset(args.dataset, progress=progress)
-    table = evaluate(instances, args.solvers, seed=args.seed, progress=progress,
-                     chargers=args.chargers, horizon_h=args.horizon, dataset=args.dataset,
-                     solver_options=_solver_options(args))
+    table = evaluate(instances, solvers, stop=_stop(args), seed=args.seed, progress=progress,
+                     chargers=args.chargers, horizon_h=args.horizon, dataset=args.dataset)
     text = f"{table.caption()}\n\n{table.to_markdown()}"
     print(text, end="")
     if args.markdown:
@@ -319,14 +356,6 @@ def cmd_evaluate(args) -> int:
     return 0
 
 
-def _solver_options(args) -> dict:
-    """Options for the rl and cp-tsn solvers; a bad --policy fails before anything runs."""
-    if args.policy is not None and not os.path.isfile(args.policy):
-        raise FileNotFoundError(f"no such policy checkpoint: {args.policy!r}")
-    return {"policy": args.policy, "device": args.device, "time_limit": args.time_limit,
-            "decompose": not args.no_decompose, "balance": args.balance}
-
-
 def cmd_train(args) -> int:
     from evrp_eps.learning.train import TrainConfig, train
 
@@ -334,7 +363,6 @@ def cmd_train(args) -> int:
         import torch
         torch.set_num_threads(args.threads)
     presets = tuple(p.strip() for p in args.presets.split(",") if p.strip())
-    from evrp_eps.problem.generators import parse_preset
     for p in presets:
         parse_preset(p)
     config = TrainConfig(
@@ -356,21 +384,20 @@ def cmd_train(args) -> int:
 
 
 def cmd_solvers(args) -> int:
-    from evrp_eps.solvers import SOLVERS
-    from evrp_eps.solvers.base import ALIASES
-
-    names = {n: (f"{n}[:{s.option.upper()}]" if s.option else n) for n, s in SOLVERS.items()}
-    width = max(len(v) for v in names.values())
-    for n, spec in SOLVERS.items():
-        aliases = sorted(a for a, target in ALIASES.items() if target == n)
+    classes = [solver_class(n) for n in solver_names()]
+    heads = [f"{c.name}[:{c.shorthand.upper()}]" if c.shorthand else c.name for c in classes]
+    width = max(len(h) for h in heads)
+    for head, cls in zip(heads, classes):
+        aliases = sorted(a for a, target in ALIASES.items() if target == cls.name)
         extra = f"  (aliases: {', '.join(aliases)})" if aliases else ""
-        print(f"{names[n]:<{width}}  {spec.description}{extra}")
+        print(f"{head:<{width}}  {cls.description}{extra}")
+        options = [f"{f.name}={f.default!r}" for f in dataclasses.fields(cls)]
+        if options:
+            print(f"{'':<{width}}    options: {', '.join(options)}")
     return 0
 
 
 def cmd_presets(args) -> int:
-    from evrp_eps.problem.generators import PRESET_PATTERNS, PRESETS, parse_preset
-
     print(f"{'preset':<16} {'layout':<10} {'n_ev':>4} {'n_bs':>4} {'n_cs':>4} {'T (h)':>5}")
     for name in PRESETS:
         p = parse_preset(name)
@@ -399,12 +426,6 @@ def _silence_stdout() -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line with ``argv`` (default ``sys.argv[1:]``); returns the exit status."""
-    import warnings
-
-    from evrp_eps.problem.data import InvalidInstanceError
-    from evrp_eps.simulation import RolloutError
-    from evrp_eps.solvers.cp_tsn import NoSolutionError, TimeLimitWarning
-
     def show_warning(message, category, *_args, **_kwargs):
         print(f"{PROG}: warning: {message}", file=sys.stderr)
 
@@ -425,7 +446,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
-    except (CliError, InvalidInstanceError, ValueError, OSError, RolloutError) as exc:
+    except (CliError, InvalidInstanceError, ValueError, OSError, StepCapError) as exc:
         print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
 

@@ -1,4 +1,4 @@
-"""Run solvers over a dataset and tabulate SPEC §4 metrics as in the paper's Table 3.
+"""Run solvers over a dataset and tabulate the metrics as in the paper's Table 3.
 
 >>> from evrp_eps.problem.generators import generate
 >>> table = evaluate(generate("syn-ev6", 3), ["noop", "greedy", "random:50"], progress=False)
@@ -12,19 +12,18 @@
 from __future__ import annotations
 
 import csv
-import inspect
 import os
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from evrp_eps.evaluation.datasets import apply_overrides
 from evrp_eps.evaluation.metrics import (InstanceMetrics, SolverSummary, format_duration,
                                          format_km, format_sig, summarize)
 from evrp_eps.problem.data import ProblemData
-from evrp_eps.simulation.batch import same_size_groups
-from evrp_eps.solvers import parse_solver, solve_many
+from evrp_eps.problem.datasets import apply_overrides
+from evrp_eps.solvers import (Greedy, Noop, Random, Solver, StoppingCriterion, parse_solver,
+                              solve, solve_batch)
 
 PathLike = str | os.PathLike
 
@@ -129,79 +128,60 @@ def read_per_instance_csv(path: PathLike) -> list[InstanceMetrics]:
                 for r in csv.DictReader(fh)]
 
 
-def _canonical(text: str) -> tuple[str, dict, str]:
-    spec, options = parse_solver(text)  # ValueError for unknown solvers / bad options
-    key = spec.name + "".join(f":{v}" for v in options.values())
-    return spec, options, key
-
-
-def warm_up(data: ProblemData, solvers: Sequence[str] = (), options: dict | None = None) -> None:
+def warm_up(data: ProblemData, solvers: Sequence[Solver] = ()) -> None:
     """Load (or compile) the simulator kernels, so that the first solver timed
-    is not charged for it: runs noop, greedy and random:1 on one instance,
-    plus the warm-up of any of ``solvers`` that defines one (rl loads its policy)."""
-    for solver in ("noop", "greedy", "random:1"):
-        solve_many([data], solver)
-    for text in solvers:
-        spec, _ = parse_solver(text)
-        if spec.warm_up is not None:
-            spec.warm_up(data, **_accepted(spec.warm_up, options or {}))
+    is not charged for it: runs noop, greedy and one random rollout on one
+    instance, plus the warm-up of each of ``solvers`` (rl loads its policy)."""
+    for solver in (Noop(), Greedy(), Random(samples=1)):
+        solve(data, solver)
+    for solver in solvers:
+        solver.warm_up(data)
 
 
-def _accepted(fn, options: dict) -> dict:
-    """The entries of ``options`` that ``fn`` takes as keyword arguments."""
-    params = inspect.signature(fn).parameters
-    return {k: v for k, v in options.items() if k in params}
+def evaluate(instances: Sequence[ProblemData], solvers: Sequence[Solver | str],
+             stop: StoppingCriterion | None = None, seed: int = 0, progress: bool = True,
+             chargers: int | None = None, horizon_h: float | None = None, dataset: str = "",
+             warmup: bool = True) -> EvaluationTable:
+    """Run every solver on every instance and tabulate the metrics.
 
-
-def evaluate(instances: Sequence[ProblemData], solvers: Sequence[str], seed: int = 0,
-             progress: bool = True, chargers: int | None = None,
-             horizon_h: float | None = None, dataset: str = "",
-             warmup: bool = True, solver_options: dict | None = None) -> EvaluationTable:
-    """Run every solver on every instance and tabulate the SPEC §4 metrics.
-
-    ``solvers`` are solver strings as :func:`evrp_eps.solvers.parse_solver`
-    reads them (``'greedy'``, ``'random:12800'``, ...); all are checked before
-    anything runs. ``seed`` goes to every solver. ``chargers`` gives every CS
-    that many chargers, ``horizon_h`` sets T (h), on copies of the instances.
-    ``progress`` is passed to solvers that take it (``random`` shows a bar).
-    Same-sized instances are solved as one batch (instances of other sizes in
-    further batches); a row's ``time_s`` is the total wall-clock time of its
-    solver over the dataset, after a :func:`warm_up` (unless ``warmup`` is false).
-    ``solver_options`` (e.g. ``{"policy": path}``) go to the solvers that take them.
+    ``solvers`` are :class:`~evrp_eps.solvers.Solver` objects or solver strings
+    (``'greedy'``, ``'random:12800'``, read by :func:`~evrp_eps.solvers.parse_solver`);
+    all are checked before anything runs. ``stop`` and ``seed`` go to every
+    solver (the criterion applies to each instance on its own). ``chargers``
+    gives every CS that many chargers, ``horizon_h`` sets T (h), on copies of
+    the instances. Same-sized instances are solved as one batch; a row's
+    ``time_s`` is the total wall-clock time of its solver over the dataset,
+    after a :func:`warm_up` (unless ``warmup`` is false).
     """
     instances = list(instances)
     if not instances:
         raise ValueError("no instance to evaluate")
-    solvers = [str(s) for s in solvers]
     if not solvers:
         raise ValueError("no solver to evaluate")
-    parsed, seen = [], {}
-    for text in solvers:
-        spec, options, key = _canonical(text)
-        if key in seen:
-            raise ValueError(f"solver {text!r} is listed twice (also as {seen[key]!r})")
-        seen[key] = text
-        parsed.append((text, spec))
+    parsed: list[Solver] = []
+    for given in solvers:
+        solver = parse_solver(given)  # ValueError for unknown solvers / bad options
+        for other in parsed:
+            if other == solver:
+                raise ValueError(f"solver {solver.label!r} is listed twice")
+            if other.label == solver.label:
+                raise ValueError(f"two solvers are labelled {solver.label!r} ({other!r} and "
+                                 f"{solver!r}); a table needs one label per row")
+        parsed.append(solver)
     instances = apply_overrides(instances, horizon_h=horizon_h, chargers=chargers)
 
-    groups = same_size_groups(instances)
-
     if warmup:
-        warm_up(instances[0], solvers, solver_options)
+        warm_up(instances[0], parsed)
     rows, per_instance = [], []
-    for text, spec in parsed:
-        extra = _accepted(spec.solve_batch, {**(solver_options or {}), "progress": progress})
-        solutions = [None] * len(instances)
+    for solver in parsed:
         start = time.perf_counter()
-        for idx in groups:
-            for i, sol in zip(idx, solve_many([instances[i] for i in idx], text, seed, **extra)):
-                solutions[i] = sol
+        results = solve_batch(instances, solver, stop, seed, progress)
         elapsed = time.perf_counter() - start
-        label = solutions[0].solver
+        label = solver.label
         mine = [InstanceMetrics(solver=label, index=i, instance=d.name,
-                                dist_km=s.metrics.dist_km, down=s.metrics.down,
-                                obj=s.metrics.obj, time_s=s.time_s)
-                for i, (d, s) in enumerate(zip(instances, solutions))]
+                                dist_km=r.metrics.dist_km, down=r.metrics.down,
+                                obj=r.metrics.obj, time_s=r.runtime_s)
+                for i, (d, r) in enumerate(zip(instances, results))]
         per_instance += mine
         rows.append(summarize(label, mine, elapsed))
 

@@ -13,7 +13,8 @@ import os
 from pathlib import Path
 
 from evrp_eps.evaluation.schedule import schedule_rows
-from evrp_eps.solvers.base import Solution
+from evrp_eps.plotting import plot_bs_batteries, plot_down_count, plot_ev_batteries, plot_routes
+from evrp_eps.solvers.base import Result
 
 _STYLE = """
 body { font-family: sans-serif; margin: 1.5em; color: #222; }
@@ -33,14 +34,11 @@ def _png(fig) -> str:
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
 
 
-def _figures(solution: Solution) -> dict[str, str]:
+def _figures(solution: Result) -> dict[str, str]:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from evrp_eps.plotting import (plot_bs_batteries, plot_down_count, plot_ev_batteries,
-                                   plot_routes)
 
     out = {}
     for name, fn, size in (("map", plot_routes, (7, 6)), ("down", plot_down_count, (7, 3)),
@@ -52,7 +50,7 @@ def _figures(solution: Solution) -> dict[str, str]:
     return out
 
 
-def report_html(solution: Solution) -> str:
+def report_html(solution: Result) -> str:
     """The report as one HTML string."""
     d, m = solution.data, solution.metrics
     e = html.escape
@@ -65,7 +63,11 @@ def report_html(solution: Solution) -> str:
                f"<tr><th class=l>dist</th><td id=dist>{m.dist_km:.4g} km per EV</td></tr>"
                f"<tr><th class=l>down</th><td id=down>{m.down:.4g} BS down on average</td></tr>"
                f"<tr><th class=l>obj</th><td id=obj>{m.obj:.4g}</td></tr>"
-               f"<tr><th class=l>time</th><td>{solution.time_s:.3g} s</td></tr></table>")
+               f"<tr><th class=l>time</th><td>{solution.runtime_s:.3g} s</td></tr>"
+               + (f"<tr><th class=l>solver says</th><td class=l id=stats>"
+                  f"{e(' '.join(solution.stats.summary().split()))}</td></tr>"
+                  if solution.stats.summary() else "")
+               + "</table>")
     head = ("<tr><th class=l>EV</th><th>step</th><th class=l>action</th><th class=l>node</th>"
             "<th>start (h)</th><th>end (h)</th><th>battery (kWh)</th><th>delivered</th>"
             "<th>charged</th><th>km</th></tr>")
@@ -92,7 +94,7 @@ def report_html(solution: Solution) -> str:
             f"<h2>Driver schedules</h2>{''.join(sched)}</body></html>\n")
 
 
-def write_report(solution: Solution, path: str | os.PathLike) -> Path:
+def write_report(solution: Result, path: str | os.PathLike) -> Path:
     path = Path(path)
     path.write_text(report_html(solution), encoding="utf-8")
     return path

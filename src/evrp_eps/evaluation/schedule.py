@@ -14,7 +14,7 @@ import json
 import os
 from pathlib import Path
 
-from evrp_eps.solvers.base import Solution
+from evrp_eps.solvers.base import Result
 
 SCHEDULE_FIELDS = ("ev", "step", "action", "node", "node_kind", "from_node", "start_h", "end_h",
                    "battery_start_kwh", "battery_end_kwh", "delivered_kwh", "charged_kwh",
@@ -27,7 +27,7 @@ def _kind(data, node: int) -> str:
     return "CS (fast)" if data.cs_is_fast[node - data.n_bs] else "CS (slow)"
 
 
-def schedule_rows(solution: Solution) -> list[dict]:
+def schedule_rows(solution: Result) -> list[dict]:
     """One dict per action of every EV, in EV then time order (fields: SCHEDULE_FIELDS)."""
     d = solution.data
     rows = []
@@ -52,7 +52,7 @@ def _clock(hours: float) -> str:
     return f"{minutes // 60:d}:{minutes % 60:02d}"
 
 
-def ev_sheet(solution: Solution, ev: int) -> str:
+def ev_sheet(solution: Result, ev: int) -> str:
     """A plain-text sheet for one EV's driver (40 columns)."""
     d = solution.data
     lines = [f"EV {d.ev_ids[ev]}  ({d.name or 'plan'}, {solution.solver})",
@@ -71,7 +71,7 @@ def ev_sheet(solution: Solution, ev: int) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_schedules(solution: Solution, out_dir: str | os.PathLike) -> list[Path]:
+def write_schedules(solution: Result, out_dir: str | os.PathLike) -> list[Path]:
     """Write schedule.csv, schedule.json and ev-<id>.txt per EV into ``out_dir``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -13,7 +13,8 @@ import numpy as np
 
 from evrp_eps.learning import features as F
 from evrp_eps.problem.data import ProblemData
-from evrp_eps.simulation.rollout import saving_actions
+from evrp_eps.problem.layout import pack_positions
+from evrp_eps.solvers.rules import saving_actions
 from evrp_eps.simulation.simulator import BatchSimulator
 
 
@@ -39,7 +40,7 @@ class EVRPEnv:
                  episode_instance: np.ndarray | None = None, record: bool = False):
         self.sim = BatchSimulator(instances, episode_instance, record=record)
         self.instances = self.sim.instances
-        self.xy = F.pack_positions(self.instances)
+        self.xy = pack_positions(self.instances)
         e, n, k = self.sim.n_episodes, self.sim.n_nodes, self.n_ev
         self._node = np.zeros((e, n, F.NODE_FEATURES))
         self._ev = np.zeros((e, k, F.EV_FEATURES))

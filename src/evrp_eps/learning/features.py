@@ -4,7 +4,7 @@ The features are read from the simulator state (never recomputed by other
 rules), in one compiled call per decision for all episodes. Each row holds
 the SPEC §5 inputs first, then a few *relative* features of the selected EV
 (travel hours to the node, the one-visit look-ahead of
-:func:`~evrp_eps.simulation.rollout.estimate_bs_visit`), which let a small
+:func:`~evrp_eps.simulation.lookahead.estimate_bs_visit`), which let a small
 model learn from few episodes; the ``paper`` policy configuration reads only
 the SPEC §5 columns.
 
@@ -32,9 +32,15 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from evrp_eps.problem.data import ProblemData
+from evrp_eps.problem.layout import node_positions, pack_positions
+from evrp_eps.problem.tolerance import TOL
 from evrp_eps.simulation import kernels as K
-from evrp_eps.simulation.rollout import estimate_bs_visit
+from evrp_eps.simulation.lookahead import estimate_bs_visit
+from evrp_eps.simulation.rules import (charge_hours, ev_full_kwh, session_times, travel_hours,
+                                       travel_kwh)
+
+__all__ = ["BS_PAPER", "CS_PAPER", "EV_FEATURES", "EV_PAPER", "NODE_DYNAMIC", "NODE_FEATURES",
+           "NODE_STATIC", "node_positions", "observe_all", "pack_positions"]
 
 NODE_FEATURES = 10
 EV_FEATURES = 12
@@ -54,33 +60,6 @@ RATE_SCALE_KW = 50.0
 EV_CAP_SCALE_KWH = 60.0
 
 
-def node_positions(data: ProblemData) -> np.ndarray:
-    """(n_nodes, 2) node positions scaled into the unit square.
-
-    Planar coordinates are used as they are; for lat/lon or a bare distance
-    matrix a classical multidimensional scaling of the distance matrix gives a
-    planar layout, so every instance kind has positions.
-    """
-    if data.coordinates == "planar":
-        xy = np.vstack([data.bs_pos, data.cs_pos]).astype(np.float64)
-    else:
-        d2 = np.asarray(data.distance_km, dtype=np.float64) ** 2
-        d2 = 0.5 * (d2 + d2.T)
-        n = d2.shape[0]
-        j = np.eye(n) - 1.0 / n
-        w, v = np.linalg.eigh(-0.5 * j @ d2 @ j)
-        top = np.argsort(w)[::-1][:2]
-        xy = v[:, top] * np.sqrt(np.clip(w[top], 0.0, None))
-    lo = xy.min(axis=0)
-    span = float((xy.max(axis=0) - lo).max())
-    return (xy - lo) / (span if span > 0 else 1.0)
-
-
-def pack_positions(instances) -> np.ndarray:
-    """(I, n_nodes, 2) unit positions of same-sized instances."""
-    return np.ascontiguousarray(np.stack([node_positions(d) for d in instances]))
-
-
 @njit(cache=True, inline="always")
 def _clip01(x):
     return 0.0 if x < 0.0 else (1.0 if x > 1.0 else x)
@@ -98,12 +77,12 @@ def _observe_episode(inst, st, e, xy, node_out, ev_out, mask_out):
     speed = inst.prm[ii, K.P_V]
     gamma = inst.prm[ii, K.P_GAMMA]
     here = st.ev_node[e, k_sel]
-    left = max(horizon - t, 1e-9)
+    left = max(horizon - t, TOL)  # h, keeps hours-to-down / left finite at T
     for n in range(n_nodes):
         row = node_out[e, n]
         row[0] = xy[ii, n, 0]
         row[1] = xy[ii, n, 1]
-        row[6] = inst.dist[ii, here, n] / speed / horizon
+        row[6] = travel_hours(inst.dist[ii, here, n], speed) / horizon
         if n < n_bs:
             c = inst.bs_cons[ii, n]
             b = K.bs_battery_at(inst, st, e, n, t)
@@ -131,11 +110,12 @@ def _observe_episode(inst, st, e, xy, node_out, ev_out, mask_out):
             for s in range(inst.cs_chargers[ii, j]):
                 if s < st.cs_free.shape[2] and st.cs_free[e, j, s] < free:
                     free = st.cs_free[e, j, s]
-            arrive = t + inst.dist[ii, here, n] / speed
+            arrive = t + travel_hours(inst.dist[ii, here, n], speed)
             row[8] = _clip01((free - arrive) / horizon)
-            e_arr = st.ev_e_end[e, k_sel] - inst.ev_cons[ii, k_sel] * inst.dist[ii, here, n]
-            full = inst.prm[ii, K.P_BETA] * inst.ev_cap[ii, k_sel]
-            row[9] = max(0.0, full - e_arr) / inst.cs_rate[ii, j] / horizon
+            e_arr = st.ev_e_end[e, k_sel] - travel_kwh(inst.dist[ii, here, n],
+                                                       inst.ev_cons[ii, k_sel])
+            full = ev_full_kwh(inst.prm[ii, K.P_BETA], inst.ev_cap[ii, k_sel])
+            row[9] = charge_hours(full, e_arr, inst.cs_rate[ii, j]) / horizon
     for k in range(n_ev):
         row = ev_out[e, k]
         node = st.ev_node[e, k]
@@ -144,9 +124,8 @@ def _observe_episode(inst, st, e, xy, node_out, ev_out, mask_out):
         row[2] = 1.0 if node >= n_bs else 0.0
         t_arr = st.ev_t_arr[e, k]
         if st.ev_pending[e, k]:  # CS visit still waiting for its arrival
-            t_ws = t_arr + inst.prm[ii, K.P_TPRE_CS]
-            t_we = t_ws + st.ev_charge_h[e, k]
-            t_ready = t_we + inst.prm[ii, K.P_TCLN_CS]
+            t_ws, t_we, t_ready = session_times(t_arr, inst.prm[ii, K.P_TPRE_CS],
+                                                st.ev_charge_h[e, k], inst.prm[ii, K.P_TCLN_CS])
         else:
             t_ws = st.ev_t_ws[e, k]
             t_we = st.ev_t_we[e, k]
@@ -159,7 +138,7 @@ def _observe_episode(inst, st, e, xy, node_out, ev_out, mask_out):
         row[8] = inst.ev_cap[ii, k] / EV_CAP_SCALE_KWH
         row[9] = K.ev_battery_at(st, e, k, t) / inst.ev_cap[ii, k]
         row[10] = 1.0 if k == k_sel else 0.0
-        row[11] = inst.dist[ii, here, node] / speed / horizon
+        row[11] = travel_hours(inst.dist[ii, here, node], speed) / horizon
     K.fill_mask(inst, st, e, mask_out[e])
 
 

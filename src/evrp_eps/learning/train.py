@@ -33,11 +33,13 @@ import torch.distributed as dist
 from tqdm.auto import tqdm
 
 from evrp_eps.learning.baselines import greedy_obj, make_baseline
+from evrp_eps.learning.device import resolve_device
 from evrp_eps.learning.checkpoint import (CheckpointError, atomic_save, load_state_checked,
                                           policy_payload, read_checkpoint)
 from evrp_eps.learning.env import EVRPEnv
 from evrp_eps.learning.policy import CONFIGS, NodeSelector, PolicyConfig
 from evrp_eps.problem.data import ProblemData
+from evrp_eps.problem.datasets import load_dataset
 from evrp_eps.problem.generators import generate
 
 LOG_COLUMNS = ("epoch", "phase", "loss", "train_obj", "teacher_agreement", "valid_obj",
@@ -126,17 +128,6 @@ class TrainResult:
         return self.out_dir / "best.pt"
 
 
-def resolve_device(device: str) -> torch.device:
-    """'auto' -> CUDA if available, else CPU; 'cuda' fails clearly without CUDA."""
-    if device == "auto":
-        device = "cuda" if torch.cuda.is_available() else "cpu"
-    if device.startswith("cuda") and not torch.cuda.is_available():
-        raise ValueError(f"device = {device!r}: no CUDA device is available here")
-    if device != "cpu" and not device.startswith("cuda"):
-        raise ValueError(f"device = {device!r} must be 'auto', 'cpu' or 'cuda[:N]'")
-    return torch.device(device)
-
-
 def _seed(*parts: int) -> int:
     return int(np.random.SeedSequence([int(p) for p in parts]).generate_state(1)[0])
 
@@ -187,7 +178,6 @@ class Trainer:
         self.verbose = verbose
         self.train_instances = list(train_instances) if train_instances is not None else None
         if self.train_instances is None and config.dataset:
-            from evrp_eps.evaluation.datasets import load_dataset
             self.train_instances = load_dataset(config.dataset)
         torch.manual_seed(_seed(config.seed, 0xC0FFEE))
         self.policy = NodeSelector(config.policy_config()).to(self.device)

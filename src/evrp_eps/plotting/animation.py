@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 
 from evrp_eps.plotting.plots import ev_colour, plot_routes
-from evrp_eps.solvers.base import Solution
+from evrp_eps.solvers.base import Result
 
 
-def ev_positions(solution: Solution, t_h: float) -> np.ndarray:
+def ev_positions(solution: Result, t_h: float) -> np.ndarray:
     """(n_ev, 2) map positions of every EV at time ``t_h`` (see :func:`node_xy`)."""
     from evrp_eps.plotting.plots import node_xy
 
@@ -37,17 +37,17 @@ def ev_positions(solution: Solution, t_h: float) -> np.ndarray:
     return out
 
 
-def ev_batteries(solution: Solution, t_h: float) -> np.ndarray:
+def ev_batteries(solution: Result, t_h: float) -> np.ndarray:
     """(n_ev,) battery (kWh) of every EV at ``t_h``, from the exact trajectories."""
     d = solution.data
     return np.array([np.interp(t_h, *solution.record.ev_trajectory(k)) for k in range(d.n_ev)])
 
 
-def frame_times(solution: Solution, frames: int) -> np.ndarray:
+def frame_times(solution: Result, frames: int) -> np.ndarray:
     return np.linspace(0.0, solution.data.horizon_h, frames)
 
 
-def animate(solution: Solution, path: str | os.PathLike, frames: int = 120, fps: int = 12,
+def animate(solution: Result, path: str | os.PathLike, frames: int = 120, fps: int = 12,
             dpi: int = 80) -> Path:
     """Write the animation to ``path`` (``.gif``, or ``.mp4`` with ffmpeg); returns it."""
     import matplotlib

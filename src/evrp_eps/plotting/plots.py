@@ -12,7 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from evrp_eps.solvers.base import Solution
+from evrp_eps.solvers.base import Result
 
 
 def _axes(ax):
@@ -30,10 +30,10 @@ def capacity_classes(capacities_kwh: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return classes, index
 
 
-def plot_down_count(solutions: Sequence[Solution] | Solution, ax=None, labels=None):
+def plot_down_count(solutions: Sequence[Result] | Result, ax=None, labels=None):
     """Number of down BSs over [0, T] (a step curve per solution, overlaid)."""
     ax = _axes(ax)
-    if isinstance(solutions, Solution):
+    if isinstance(solutions, Result):
         solutions = [solutions]
     labels = labels or [s.solver for s in solutions]
     for sol, label in zip(solutions, labels):
@@ -51,7 +51,7 @@ def plot_down_count(solutions: Sequence[Solution] | Solution, ax=None, labels=No
     return ax
 
 
-def plot_bs_batteries(solution: Solution, ax=None, cmap: str = "viridis"):
+def plot_bs_batteries(solution: Result, ax=None, cmap: str = "viridis"):
     """Every BS's battery (kWh) over time, one line per BS, coloured by capacity class."""
     import matplotlib.pyplot as plt
 
@@ -77,7 +77,7 @@ def plot_bs_batteries(solution: Solution, ax=None, cmap: str = "viridis"):
     return ax
 
 
-def plot_ev_batteries(solution: Solution, ax=None):
+def plot_ev_batteries(solution: Result, ax=None):
     """Every EV's battery (kWh) over time, one line per EV."""
     ax = _axes(ax)
     d = solution.data
@@ -106,12 +106,12 @@ def node_xy(data) -> tuple[np.ndarray, str, str]:
     if data.coordinates == "latlon":
         latlon = np.vstack([data.bs_pos, data.cs_pos])
         return latlon[:, ::-1], "longitude", "latitude"
-    from evrp_eps.learning.features import node_positions
+    from evrp_eps.problem.layout import node_positions
 
     return node_positions(data), "layout x", "layout y"
 
 
-def plot_routes(solution: Solution, ax=None):
+def plot_routes(solution: Result, ax=None):
     """The route network: BSs sized by capacity, CSs marked fast or slow, one colour
     per EV with arrows in travel order (waits, which stay put, draw nothing)."""
     ax = _axes(ax)
@@ -142,13 +142,13 @@ def plot_routes(solution: Solution, ax=None):
     return ax
 
 
-def plot_summary(solutions: Sequence[Solution] | Solution, fig=None):
+def plot_summary(solutions: Sequence[Result] | Result, fig=None):
     """The paper's Figure 5 for one or more solutions of the same instance: down
     count over time (all solutions overlaid, top row), then per solution (one
     column each) BS batteries, EV batteries and the route network. Returns the figure."""
     import matplotlib.pyplot as plt
 
-    if isinstance(solutions, Solution):
+    if isinstance(solutions, Result):
         solutions = [solutions]
     n = len(solutions)
     if fig is None:

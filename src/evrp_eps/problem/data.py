@@ -17,11 +17,9 @@ from typing import Literal
 import numpy as np
 
 from evrp_eps.problem.distances import distance_matrix_km
+from evrp_eps.problem.tolerance import TOL  # noqa: F401  (shared with the simulator, SPEC §3)
 
 CoordinateKind = Literal["planar", "latlon", "matrix"]
-
-# Tolerance on energy comparisons, shared with the simulator (SPEC §3).
-TOL = 1e-9
 
 
 class InvalidInstanceError(ValueError):

@@ -1,7 +1,8 @@
 """The rules of EVRP-EPS (SPEC §2-§4) as compiled per-episode primitives.
 
-This module is the single source of truth for the problem rules. Every
-solver, the batched :class:`~evrp_eps.simulation.simulator.BatchSimulator`
+This module, with the scalar formulas of :mod:`evrp_eps.simulation.rules`
+that it is built on, is the single source of truth for the problem rules.
+Every solver, the batched :class:`~evrp_eps.simulation.simulator.BatchSimulator`
 and the plan replay call these functions; none re-implements them.
 
 Representation (why it is exact without time stepping)
@@ -18,7 +19,8 @@ drain segment is closed (at the next departure towards the BS, or at T).
 A CS visit is not determined at departure, because an EV that decides later
 may arrive earlier and take the charger. CS arrivals stay *pending* and are
 served first come first served (ties by EV index) in arrival order, before
-any decision at or after their arrival time is taken. Chargers are modelled
+any decision after their arrival time is taken; decisions at the very time of
+an arrival come first (the deciding EV may arrive at once, by a 0 km move). Chargers are modelled
 as the times at which each becomes free again.
 
 All state lives in arrays with a leading episode axis ``e`` (see
@@ -34,7 +36,13 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-TOL = 1e-9  # tolerance on energy and time comparisons (SPEC §3)
+from evrp_eps.problem.tolerance import TOL  # noqa: F401  (re-exported; SPEC §3)
+from evrp_eps.simulation.rules import (bs_ceiling_kwh, bs_kwh_after_discharge, charge_hours,
+                                       charged_kwh, discharge_hours, discharge_limit_kwh,
+                                       drain, ev_floor_kwh, ev_full_kwh,
+                                       ev_kwh_after_discharge, km_before_horizon,
+                                       session_times, travel_hours, travel_kwh, visitable,
+                                       zero_time)
 
 # Indices into Inst.prm (per-instance scalar parameters).
 P_V, P_BETA, P_GAMMA, P_MU = 0, 1, 2, 3
@@ -108,22 +116,7 @@ class State(NamedTuple):
 
 
 # --------------------------------------------------------------- primitives
-@njit(cache=True, inline="always")
-def drain(b, cons_kw, dt_h):
-    """Battery after draining ``dt_h`` hours at ``cons_kw`` from ``b``, clipped at 0."""
-    v = b - cons_kw * dt_h
-    return v if v > 0.0 else 0.0
-
-
-@njit(cache=True, inline="always")
-def zero_time(b, cons_kw, dt_h):
-    """Hours spent at 0 kWh while draining from ``b`` for ``dt_h`` hours."""
-    if dt_h <= 0.0:
-        return 0.0
-    z = dt_h - b / cons_kw
-    return z if z > 0.0 else 0.0
-
-
+# (drain and zero_time, the BS battery rules, live in evrp_eps.simulation.rules)
 @njit(cache=True, inline="always")
 def bs_battery_at(inst, st, e, i, t):
     """Exact battery (kWh) of BS ``i`` of episode ``e`` at time ``t`` >= ``bs_pre_t``."""
@@ -208,9 +201,8 @@ def _serve_arrival(inst, st, e, k):
         if st.cs_free[e, j, s] < st.cs_free[e, j, slot]:
             slot = s
     start = max(st.ev_t_arr[e, k], st.cs_free[e, j, slot])
-    ws = start + inst.prm[ii, P_TPRE_CS]
-    we = ws + st.ev_charge_h[e, k]
-    ready = we + inst.prm[ii, P_TCLN_CS]
+    ws, we, ready = session_times(start, inst.prm[ii, P_TPRE_CS], st.ev_charge_h[e, k],
+                                  inst.prm[ii, P_TCLN_CS])
     st.ev_t_prep[e, k] = start
     st.ev_t_ws[e, k] = ws
     st.ev_t_we[e, k] = we
@@ -243,9 +235,14 @@ def finalize(inst, st, e):
 def advance(inst, st, e):
     """Move episode ``e`` to its next decision (vehicle selector, SPEC §3).
 
-    Serves pending CS arrivals in arrival order while they come no later than
-    the earliest known ready time; then selects the EV that is ready first
-    (ties: lowest index). Ends the episode when that is at or after T.
+    Serves pending CS arrivals in arrival order (ties: lowest EV index) while
+    they come strictly before the earliest known ready time; then selects the
+    EV that is ready first (ties: lowest index). Ends the episode when that is
+    at or after T.
+
+    An arrival at the very time ``t`` of a decision waits for it: the EV
+    deciding at ``t`` may itself arrive at ``t`` (a 0 km move), and all the
+    arrivals at ``t`` must then be served together, by EV index (SPEC §2).
     """
     horizon = inst.prm[st.inst[e], P_T]
     n_ev = st.ev_node.shape[1]
@@ -262,7 +259,7 @@ def advance(inst, st, e):
             elif st.ev_t_ready[e, k] < td:
                 td = st.ev_t_ready[e, k]
                 kd = k
-        if ka >= 0 and ta <= td and ta < horizon:
+        if ka >= 0 and ta < td and ta < horizon:
             _serve_arrival(inst, st, e, ka)
             continue
         if kd < 0 or td >= horizon:
@@ -273,24 +270,6 @@ def advance(inst, st, e):
         return
 
 
-@njit(cache=True, inline="always")
-def _visitable(node, n_bs, here, energy, cons, floor_kwh, dist_row, r_fast, holder, cs_fast):
-    """Visitable-node rule of SPEC §3 for an EV at ``here`` holding ``energy`` kWh.
-
-    ``floor_kwh`` = mu * Q_ev; ``dist_row`` = distances from ``here``;
-    ``holder`` = BS holders; ``cs_fast`` = fast flags of the CSs.
-    """
-    if node < n_bs:
-        if holder[node] >= 0 or node == here:
-            return False
-        if energy <= floor_kwh + TOL:
-            return False
-        return cons * (dist_row[node] + r_fast[node]) <= energy + TOL
-    if cons * dist_row[node] > energy + TOL:
-        return False
-    return cs_fast[node - n_bs] or node == here
-
-
 @njit(cache=True)
 def is_visitable(inst, st, e, node):
     """Whether the selected EV of episode ``e`` may go to ``node`` (SPEC §3)."""
@@ -299,9 +278,9 @@ def is_visitable(inst, st, e, node):
         return False
     ii = st.inst[e]
     here = st.ev_node[e, k]
-    return _visitable(node, inst.bs_cap.shape[1], here, st.ev_e_end[e, k], inst.ev_cons[ii, k],
-                      inst.prm[ii, P_MU] * inst.ev_cap[ii, k], inst.dist[ii, here],
-                      inst.r_fast[ii], st.bs_holder[e], inst.cs_fast[ii])
+    return visitable(node, inst.bs_cap.shape[1], here, st.ev_e_end[e, k], inst.ev_cons[ii, k],
+                     ev_floor_kwh(inst.prm[ii, P_MU], inst.ev_cap[ii, k]), inst.dist[ii, here],
+                     inst.r_fast[ii], st.bs_holder[e], inst.cs_fast[ii])
 
 
 @njit(cache=True)
@@ -317,14 +296,14 @@ def fill_mask(inst, st, e, out):
     here = st.ev_node[e, k]
     energy = st.ev_e_end[e, k]
     cons = inst.ev_cons[ii, k]
-    floor_kwh = inst.prm[ii, P_MU] * inst.ev_cap[ii, k]
+    floor_kwh = ev_floor_kwh(inst.prm[ii, P_MU], inst.ev_cap[ii, k])
     dist_row = inst.dist[ii, here]
     r_fast = inst.r_fast[ii]
     holder = st.bs_holder[e]
     cs_fast = inst.cs_fast[ii]
     count = 0
     for n in range(out.shape[0]):
-        ok = _visitable(n, n_bs, here, energy, cons, floor_kwh, dist_row, r_fast, holder, cs_fast)
+        ok = visitable(n, n_bs, here, energy, cons, floor_kwh, dist_row, r_fast, holder, cs_fast)
         out[n] = ok
         count += ok
     return count
@@ -368,30 +347,29 @@ def apply_action(inst, st, e, node):
         st.ev_e_arr[e, k] = energy
         st.ev_e_end[e, k] = energy
     else:
-        t_arr = t + d / speed
-        e_arr = energy - inst.ev_cons[ii, k] * d
+        t_arr = t + travel_hours(d, speed)
+        e_arr = energy - travel_kwh(d, inst.ev_cons[ii, k])
         st.ev_t_arr[e, k] = t_arr
         st.ev_e_arr[e, k] = e_arr
-        driven = speed * (horizon - t)
-        st.ev_dist[e, k] += d if d < driven else driven
+        st.ev_dist[e, k] += km_before_horizon(d, speed, horizon - t)
         if node < n_bs:
             st.ev_kind[e, k] = KIND_BS
             cons_bs = inst.bs_cons[ii, node]
             rate = inst.ev_rate[ii, k]
-            ws = t_arr + inst.prm[ii, P_TPRE_BS]
+            t_pre = inst.prm[ii, P_TPRE_BS]
+            ws = t_arr + t_pre
             # close the drain segment since the previous window, cut at T
             prev_t = st.bs_we[e, node]
             prev_b = st.bs_b_we[e, node]
             st.down_int[e] += zero_time(prev_b, cons_bs, min(ws, horizon) - prev_t)
             b_ws = drain(prev_b, cons_bs, ws - prev_t)
-            limit = max(inst.prm[ii, P_MU] * inst.ev_cap[ii, k],
-                        inst.ev_cons[ii, k] * inst.r_fast[ii, node])
-            tau = min((inst.prm[ii, P_GAMMA] * inst.bs_cap[ii, node] - b_ws) / (rate - cons_bs),
-                      (e_arr - limit) / rate)
-            if tau < 0.0:
-                tau = 0.0
-            we = ws + tau
-            b_we = b_ws + (rate - cons_bs) * tau
+            limit = discharge_limit_kwh(inst.prm[ii, P_MU], inst.ev_cap[ii, k],
+                                        inst.ev_cons[ii, k], inst.r_fast[ii, node])
+            tau = discharge_hours(b_ws, bs_ceiling_kwh(inst.prm[ii, P_GAMMA],
+                                                       inst.bs_cap[ii, node]),
+                                  cons_bs, e_arr, limit, rate)
+            ws, we, ready = session_times(t_arr, t_pre, tau, inst.prm[ii, P_TCLN_BS])
+            b_we = bs_kwh_after_discharge(b_ws, rate, cons_bs, tau)
             st.bs_pre_t[e, node] = prev_t
             st.bs_pre_b[e, node] = prev_b
             st.bs_ws[e, node] = ws
@@ -402,16 +380,13 @@ def apply_action(inst, st, e, node):
             st.ev_t_prep[e, k] = t_arr
             st.ev_t_ws[e, k] = ws
             st.ev_t_we[e, k] = we
-            st.ev_t_ready[e, k] = we + inst.prm[ii, P_TCLN_BS]
-            st.ev_e_end[e, k] = e_arr - rate * tau
+            st.ev_t_ready[e, k] = ready
+            st.ev_e_end[e, k] = ev_kwh_after_discharge(e_arr, rate, tau)
         else:
             st.ev_kind[e, k] = KIND_CS
-            full = inst.prm[ii, P_BETA] * inst.ev_cap[ii, k]
-            charge_h = (full - e_arr) / inst.cs_rate[ii, node - n_bs]
-            if charge_h < 0.0:
-                charge_h = 0.0
-            st.ev_charge_h[e, k] = charge_h
-            st.ev_e_end[e, k] = e_arr if e_arr > full else full
+            full = ev_full_kwh(inst.prm[ii, P_BETA], inst.ev_cap[ii, k])
+            st.ev_charge_h[e, k] = charge_hours(full, e_arr, inst.cs_rate[ii, node - n_bs])
+            st.ev_e_end[e, k] = charged_kwh(full, e_arr)
             st.ev_pending[e, k] = True  # charger given at arrival, see advance()
             st.ev_t_prep[e, k] = np.nan
             st.ev_t_ws[e, k] = np.nan
@@ -436,7 +411,7 @@ def apply_action(inst, st, e, node):
         row[R_EEND] = st.ev_e_end[e, k]
         row[R_BWS] = b_ws
         row[R_BWE] = b_we
-        row[R_DIST] = d if d < speed * (horizon - t) else speed * (horizon - t)
+        row[R_DIST] = km_before_horizon(d, speed, horizon - t)
         st.ev_rec[e, k] = r
         st.rec_n[e] = r + 1
     else:

@@ -13,6 +13,7 @@ import numpy as np
 from numba import njit, prange
 
 from evrp_eps.simulation import kernels as K
+from evrp_eps.simulation.lookahead import estimate_bs_visit
 
 POLICY_WAIT, POLICY_GREEDY, POLICY_RANDOM, POLICY_PLAN, POLICY_SAVING = 0, 1, 2, 3, 4
 # A plan made outside the simulator (CP-TSN's grid) may meet a node that is not
@@ -73,40 +74,6 @@ def choose_greedy(inst, st, e, mask):
     if best >= 0:
         return best
     return nearest_visitable_cs(inst, st, e, mask)
-
-
-@njit(cache=True)
-def estimate_bs_visit(inst, st, e, k, i):
-    """Downtime (BS-hours before T) that sending EV ``k`` to BS ``i`` now would
-    save, and the EV-hours the visit would take; a one-visit look-ahead.
-
-    It assumes nobody else visits ``i`` before T; the simulator, not this
-    estimate, decides what actually happens. Returns ``(saved_h, spent_h)``.
-    """
-    ii = st.inst[e]
-    t = st.t_now[e]
-    horizon = inst.prm[ii, K.P_T]
-    here = st.ev_node[e, k]
-    c = inst.bs_cons[ii, i]
-    b = K.bs_battery_at(inst, st, e, i, t)
-    d = inst.dist[ii, here, i]
-    t_arr = t + d / inst.prm[ii, K.P_V]
-    t_ws = t_arr + inst.prm[ii, K.P_TPRE_BS]
-    t_down = t + b / c  # when the BS goes down if nobody comes
-    down_without = max(0.0, horizon - t_down)
-    if t_ws >= horizon:
-        return 0.0, t_ws - t
-    b_ws = max(0.0, b - c * (t_ws - t))
-    e_arr = st.ev_e_end[e, k] - inst.ev_cons[ii, k] * d
-    limit = max(inst.prm[ii, K.P_MU] * inst.ev_cap[ii, k],
-                inst.ev_cons[ii, k] * inst.r_fast[ii, i])
-    rate = inst.ev_rate[ii, k]
-    tau = min((inst.prm[ii, K.P_GAMMA] * inst.bs_cap[ii, i] - b_ws) / (rate - c),
-              (e_arr - limit) / rate, horizon - t_ws)
-    tau = max(tau, 0.0)
-    t_up_until = t_ws + tau + (b_ws + (rate - c) * tau) / c
-    down_with = max(0.0, t_ws - t_down) + max(0.0, horizon - t_up_until)
-    return down_without - down_with, (t_ws - t) + tau + inst.prm[ii, K.P_TCLN_BS]
 
 
 @njit(cache=True)

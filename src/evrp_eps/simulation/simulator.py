@@ -88,7 +88,7 @@ class BatchSimulator:
         Keep the visit records of every episode (for :meth:`record`).
     reset:
         Move every episode to its first decision now (callers that reset the
-        episodes themselves, like the compiled rollouts, pass False).
+        episodes themselves, like :func:`~evrp_eps.simulation.driver.simulate`, pass False).
     """
 
     def __init__(self, instances: Sequence[ProblemData] | ProblemData,
@@ -103,8 +103,6 @@ class BatchSimulator:
         self.step_cap = max(step_cap(d) for d in self.instances)
         self.state = new_state(self.inst, episode_instance, self.step_cap if record else 0)
         self._mask = np.zeros((self.n_episodes, self.n_nodes), dtype=np.bool_)
-        self.plan_skipped = np.zeros(self.n_episodes, dtype=np.int64)
-        """(E,) plan nodes a skipping plan replay passed over (see rollout.POLICY_PLAN_SKIP)."""
         if reset:
             self.reset()
 
@@ -186,7 +184,6 @@ class BatchSimulator:
         child.instances, child.inst, child.step_cap = self.instances, self.inst, self.step_cap
         child.state = K.State(*(np.ascontiguousarray(a[parents]) for a in self.state))
         child._mask = np.zeros((parents.size, self.n_nodes), dtype=np.bool_)
-        child.plan_skipped = self.plan_skipped[parents].copy()
         return child
 
     # ------------------------------------------------------------- state

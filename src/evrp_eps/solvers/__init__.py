@@ -1,10 +1,28 @@
-"""Solvers behind one interface: ``solve(instance, solver, seed) -> Solution``."""
+"""Solvers behind one interface: ``solve(data, solver, stop=None, seed=0) -> Result``.
 
-from evrp_eps.solvers import naive  # noqa: F401  (registers noop, greedy, saving, random)
-from evrp_eps.solvers import rl  # noqa: F401  (registers rl; torch is imported on first use)
-from evrp_eps.solvers import cp_tsn  # noqa: F401  (registers cp-tsn)
-from evrp_eps.solvers import exhaustive  # noqa: F401  (registers exhaustive)
-from evrp_eps.solvers.base import (SOLVERS, Metrics, Solution, parse_solver, replay, solve,
-                                   solve_many)
+Every solver is a typed, frozen parameter class (:class:`Greedy`, :class:`Random`,
+:class:`CPTSN`, ...); ``RL`` is a plug-in of the learning package, loaded on
+first use (``solver_class('rl')`` or ``import evrp_eps.learning.solver``).
+"""
 
-__all__ = ["SOLVERS", "Metrics", "Solution", "parse_solver", "replay", "solve", "solve_many"]
+from evrp_eps.solvers.base import (ALIASES, PLUGINS, SOLVERS, Metrics, ReplayStats, Result,
+                                   SamplingStats, Solver, Stats, UnknownOptionError,
+                                   parse_solver, parse_value, register, solve, solve_batch,
+                                   solver_class, solver_names)
+# registration order is the order 'evrp-eps solvers' lists them in
+from evrp_eps.solvers.rules import Greedy, Noop, RuleSolver, Saving  # isort: skip
+from evrp_eps.solvers.random import Random  # isort: skip
+from evrp_eps.solvers.cp_tsn import CPTSN, CPStats  # isort: skip
+from evrp_eps.solvers.exhaustive import Exhaustive  # isort: skip
+from evrp_eps.solvers.replay import PlanError, replay
+from evrp_eps.solvers.result_io import load_result, result_json, save_result
+from evrp_eps.solvers.stop import (AnyOf, MaxIterations, MaxRuntime, NoImprovement, Progress,
+                                   StoppingCriterion)
+
+__all__ = [
+    "ALIASES", "AnyOf", "CPStats", "CPTSN", "Exhaustive", "Greedy", "MaxIterations",
+    "MaxRuntime", "Metrics", "NoImprovement", "Noop", "PLUGINS", "PlanError", "Progress",
+    "Random", "ReplayStats", "Result", "RuleSolver", "SOLVERS", "SamplingStats", "Saving",
+    "Solver", "Stats", "StoppingCriterion", "UnknownOptionError", "parse_solver", "parse_value",
+    "load_result", "register", "replay", "result_json", "save_result", "solve", "solve_batch", "solver_class", "solver_names",
+]

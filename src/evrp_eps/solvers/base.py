@@ -1,20 +1,45 @@
-"""The solver interface: ``solve(instance, solver, seed) -> Solution``."""
+"""The solver interface: typed solvers, one ``solve`` entry point, a frozen ``Result``.
+
+A solver is a frozen dataclass of its typed parameters, registered under a name::
+
+    >>> import evrp_eps as ee
+    >>> result = ee.solve(data, ee.Random(samples=1280), stop=ee.MaxRuntime(5), seed=0)
+    >>> result.metrics.obj, result.stats.samples                    # doctest: +SKIP
+
+Unknown or misspelled parameters raise :class:`UnknownOptionError` naming them
+and listing the valid ones. Solver *strings* (``"random:12800"``, as the command
+line takes them) are read by :func:`parse_solver` and nowhere else.
+"""
 
 from __future__ import annotations
 
+import dataclasses
+import difflib
+import functools
+import importlib
 import time
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+import types
+import typing
+from collections.abc import Sequence
+from dataclasses import dataclass, field, fields
+from typing import ClassVar
 
 import numpy as np
 
 from evrp_eps.problem.data import ProblemData
+from evrp_eps.simulation.batch import same_size_groups
 from evrp_eps.simulation.record import EpisodeRecord
+from evrp_eps.solvers.stop import StoppingCriterion
 
 
+class UnknownOptionError(TypeError, ValueError):
+    """A solver was given a parameter it does not have."""
+
+
+# ------------------------------------------------------------------- results
 @dataclass(frozen=True)
 class Metrics:
-    """SPEC §4 metrics of one plan."""
+    """The metrics of one plan, as the simulator computes them."""
 
     dist_km: float
     """Mean km driven per EV within [0, T]."""
@@ -31,107 +56,101 @@ class Metrics:
         return {"dist_km": self.dist_km, "down": self.down, "obj": self.obj}
 
 
-@dataclass
-class Solution:
-    """A plan for every EV, its simulated record and its metrics."""
-
-    data: ProblemData
-    solver: str
-    seed: int
-    plan: list[list[int]]
-    """Per-EV node sequences (node indices: BSs first, then CSs)."""
-    metrics: Metrics
-    record: EpisodeRecord
-    time_s: float
-    """Wall-clock seconds the solver took for this instance."""
-    info: dict = field(default_factory=dict)
-
-    def to_dict(self) -> dict:
-        """JSON-ready summary: metrics, plan (node ids) and the timed action log."""
-        d = self.data
-        return {
-            "schema": "evrp-eps/solution",
-            "version": 1,
-            "instance": d.name,
-            "solver": self.solver,
-            "seed": self.seed,
-            "time_s": self.time_s,
-            "metrics": self.metrics.to_dict(),
-            "info": self.info,
-            "plan": {d.ev_ids[k]: [d.node_id(n) for n in seq] for k, seq in enumerate(self.plan)},
-            "plan_nodes": self.plan,
-            "instance_data": _instance_dict(d),
-            "actions": [
-                {**a.to_dict(), "ev": d.ev_ids[a.ev], "node": d.node_id(a.node),
-                 "from_node": d.node_id(a.from_node)}
-                for a in self.record.actions()
-            ],
-        }
-
-
-def _instance_dict(data: ProblemData) -> dict:
-    from evrp_eps.problem.io import to_dict
-
-    return to_dict(data)
-
-
-BatchSolveFn = Callable[..., list[Solution]]
-"""``fn(instances, seed, **options) -> solutions``, one per instance."""
+STATS_KINDS: dict[str, type["Stats"]] = {}
 
 
 @dataclass(frozen=True)
-class SolverSpec:
-    name: str
-    solve_batch: BatchSolveFn
-    description: str
-    option: str | None = None
-    """Name of the option set by ``name:VALUE`` (e.g. ``random:1280`` -> samples)."""
-    option_type: type = int
-    """Type of that VALUE (``cp-tsn:0.5`` is a float)."""
-    warm_up: Callable[..., None] | None = None
-    """``fn(instance, **options)`` run before timing (loading a model, compiling)."""
+class Stats:
+    """What a solver reports besides its plan; subclasses add typed fields.
+
+    Each subclass names its ``kind`` (the key in solution files)."""
+
+    kind: ClassVar[str] = "none"
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        STATS_KINDS[cls.kind] = cls
+
+    def to_dict(self) -> dict:
+        return {"kind": self.kind, **dataclasses.asdict(self)}
+
+    @classmethod
+    def from_dict(cls, raw: dict) -> "Stats":
+        """The inverse of :meth:`to_dict` (fields of the subclass only)."""
+        names = {f.name for f in fields(cls)}
+        return cls(**{k: v for k, v in raw.items() if k in names})
+
+    def summary(self) -> str:
+        """One line for the solve summary; empty if there is nothing to say."""
+        return ""
 
 
-SOLVERS: dict[str, SolverSpec] = {}
-ALIASES = {"rand": "random", "greed": "greedy", "w/o": "noop", "none": "noop", "cp": "cp-tsn"}
+STATS_KINDS[Stats.kind] = Stats
 
 
-def register(spec: SolverSpec) -> SolverSpec:
-    SOLVERS[spec.name] = spec
-    return spec
+@dataclass(frozen=True)
+class SamplingStats(Stats):
+    """Solvers that keep the best of many sampled episodes (Random, RL sampling)."""
+
+    kind: ClassVar[str] = "sampling"
+    samples: int
+    """Episodes sampled."""
+    best_sample: int
+    """0-based index of the sample kept (the first of equal obj)."""
+    best_found_s: float
+    """Seconds into the solve at which the kept sample was found."""
+    stopped_by: str
+    """What ended the sampling: 'samples' (the solver's own count) or 'stop' (the criterion)."""
+
+    def summary(self) -> str:
+        return (f"sampled   {self.samples} episodes (stopped by {self.stopped_by}); best is "
+                f"#{self.best_sample}, found after {self.best_found_s:.3g} s")
 
 
-def parse_solver(text: str) -> tuple[SolverSpec, dict]:
-    """``'random:1280'`` -> (random spec, {'samples': 1280})."""
-    name, _, value = text.strip().partition(":")
-    name = ALIASES.get(name.lower(), name.lower())
-    if name not in SOLVERS:
-        raise ValueError(f"unknown solver {text!r}; choose from {', '.join(sorted(SOLVERS))}")
-    spec = SOLVERS[name]
-    options = {}
-    if value:
-        if spec.option is None:
-            raise ValueError(f"solver {name!r} takes no ':VALUE' option (got {text!r})")
-        kind = spec.option_type
-        try:
-            options[spec.option] = kind(value)
-        except ValueError:
-            what = "an integer" if kind is int else "a number"
-            raise ValueError(f"solver {text!r}: {spec.option} must be {what}") from None
-    return spec, options
+@dataclass(frozen=True)
+class ReplayStats(Stats):
+    """A plan replayed in the simulator."""
+
+    kind: ClassVar[str] = "replay"
+    skipped: int = 0
+    """Plan nodes passed over because they were not visitable when their turn came."""
+
+    def summary(self) -> str:
+        return f"replay    {self.skipped} plan node(s) skipped" if self.skipped else ""
 
 
-def solve_many(instances: Sequence[ProblemData], solver: str = "greedy", seed: int = 0,
-               **options) -> list[Solution]:
-    """Solve several instances with one solver (batched where the solver can)."""
-    spec, parsed = parse_solver(solver)
-    return spec.solve_batch(list(instances), seed=seed, **{**parsed, **options})
+@dataclass(frozen=True)
+class Result:
+    """A plan for every EV, its simulated record and metrics, and what the solver says."""
+
+    data: ProblemData
+    solver: str
+    """Label of the solver and its main parameter, e.g. ``'random:12800'``."""
+    seed: int
+    plan: tuple[tuple[int, ...], ...]
+    """Per-EV node sequences (node indices: BSs first, then CSs)."""
+    metrics: Metrics
+    record: EpisodeRecord
+    runtime_s: float
+    """Wall-clock seconds the solver took for this instance."""
+    stats: Stats = field(default_factory=Stats)
 
 
-def solve(data: ProblemData, solver: str = "greedy", seed: int = 0, **options) -> Solution:
-    """Solve one instance. ``solver`` is a registered name, optionally with its
-    main option after a colon (``'random:12800'``)."""
-    return solve_many([data], solver, seed, **options)[0]
+def results_from_simulator(sim, metrics: np.ndarray, solver: str, seed: int, seconds: float,
+                           stats: Stats | Sequence[Stats] | None = None) -> list[Result]:
+    """One Result per episode of a recorded simulator (one episode per instance);
+    ``seconds`` is split evenly among them."""
+    n = sim.n_episodes
+    if stats is None or isinstance(stats, Stats):
+        stats = [stats or Stats()] * n
+    out = []
+    for e in range(n):
+        rec = sim.record(e)
+        out.append(Result(data=rec.data, solver=solver, seed=seed,
+                          plan=tuple(tuple(s) for s in rec.plan()),
+                          metrics=Metrics.from_row(metrics[e]), record=rec,
+                          runtime_s=seconds / n, stats=stats[e]))
+    return out
 
 
 def timed(fn):
@@ -141,41 +160,245 @@ def timed(fn):
     return out, time.perf_counter() - start
 
 
-def solutions_from_rollout(sim, metrics: np.ndarray, solver: str, seed: int,
-                           seconds: float, info=None) -> list[Solution]:
-    """One Solution per episode of a recorded simulator (one episode per instance)."""
-    out = []
-    n = sim.n_episodes
-    for e in range(n):
-        rec = sim.record(e)
-        out.append(Solution(data=rec.data, solver=solver, seed=seed, plan=rec.plan(),
-                            metrics=Metrics.from_row(metrics[e]), record=rec,
-                            time_s=seconds / n, info=dict(info or {})))
-    return out
+# ------------------------------------------------------------------- solvers
+class Solver:
+    """Base of every solver. Subclasses are frozen dataclasses of typed parameters
+    (register them with :func:`register`) and implement :meth:`solve_batch`."""
+
+    name: ClassVar[str] = ""
+    """Registry name (``'random'``)."""
+    description: ClassVar[str] = ""
+    shorthand: ClassVar[str | None] = None
+    """Parameter set by ``NAME:VALUE`` in solver strings (``random:1280`` -> samples)."""
+    aliases: ClassVar[tuple[str, ...]] = ()
+    uses_stop: ClassVar[bool] = False
+    """Whether the solver honours a stopping criterion (sampling, search, CP)."""
+
+    def __post_init__(self) -> None:
+        check_types(self)
+        self.validate()
+
+    def validate(self) -> None:
+        """Check parameter values (ranges); raise ValueError naming the field."""
+
+    shorthand_default_hidden: ClassVar[bool] = False
+    """Label ``rl`` rather than ``rl:0`` when the shorthand parameter has its default."""
+
+    @property
+    def label(self) -> str:
+        """How results and tables name this solver: ``name[:shorthand value]``."""
+        if self.shorthand is None:
+            return self.name
+        value = getattr(self, self.shorthand)
+        if self.shorthand_default_hidden and value == type(self).__dataclass_fields__[
+                self.shorthand].default:
+            return self.name
+        return f"{self.name}:{value:g}" if isinstance(value, float) else f"{self.name}:{value}"
+
+    def solve_batch(self, instances: Sequence[ProblemData], stop: StoppingCriterion | None,
+                    seed: int, progress: bool) -> list[Result]:
+        """Solve same-sized instances (the criterion applies to each instance on its own)."""
+        raise NotImplementedError
+
+    def warm_up(self, data: ProblemData) -> None:
+        """Load or compile what the solver needs, so that timing measures solving only."""
 
 
-def replay(data: ProblemData, plan: Sequence[Sequence[int]], solver: str = "replay",
-           seed: int = 0, skip_forbidden: bool = False, then: str = "wait") -> Solution:
-    """Replay per-EV node sequences in the simulator and score them.
+SOLVERS: dict[str, type[Solver]] = {}
+"""Registered solver classes by name."""
+PLUGINS: dict[str, str] = {"rl": "evrp_eps.learning.solver"}
+"""Solvers registered by a module imported on first use (torch is heavy)."""
+ALIASES: dict[str, str] = {}
+"""Other names of registered solvers."""
 
-    Each EV takes the next node of its sequence whenever the vehicle selector
-    picks it; once its sequence is used up it waits at a CS (or heads for the
-    nearest visitable CS from a BS). A node that is not visitable when its turn
-    comes raises :class:`evrp_eps.simulation.RolloutError` naming EV, step and
-    node, unless ``skip_forbidden``: then it is passed over (the EV takes the
-    next node of its sequence) and counted in ``info['replay_skipped']``.
-    ``then='greedy'`` (with ``skip_forbidden``) lets an EV whose sequence is used
-    up follow Greed instead of waiting.
-    """
-    from evrp_eps.simulation import rollout as R
 
-    plan = [list(map(int, seq)) for seq in plan]
-    if then not in ("wait", "greedy") or (then == "greedy" and not skip_forbidden):
-        raise ValueError(f"replay: then = {then!r} must be 'wait', or 'greedy' with skip_forbidden")
-    policy = R.POLICY_PLAN
-    if skip_forbidden:
-        policy = R.POLICY_PLAN_SKIP_GREEDY if then == "greedy" else R.POLICY_PLAN_SKIP
-    (sim, metrics), seconds = timed(
-        lambda: R.rollout([data], policy, plans=[plan], record=True))
-    info = {"replay_skipped": int(sim.plan_skipped[0])} if skip_forbidden else None
-    return solutions_from_rollout(sim, metrics, solver, seed, seconds, info)[0]
+def _type_name(tp) -> str:
+    return getattr(tp, "__name__", str(tp))
+
+
+def _check_value(owner: str, name: str, tp, value):
+    """``value`` checked against the annotation ``tp``; ints are accepted as floats."""
+    origin = typing.get_origin(tp)
+    if origin is typing.Literal:
+        if value not in typing.get_args(tp):
+            raise ValueError(f"{owner}: {name} = {value!r} must be one of "
+                             + ", ".join(repr(a) for a in typing.get_args(tp)))
+        return value
+    if origin in (typing.Union, types.UnionType):
+        args = typing.get_args(tp)
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for a in args:
+            if a is type(None):
+                continue
+            try:
+                return _check_value(owner, name, a, value)
+            except (TypeError, ValueError) as exc:
+                errors.append(exc)
+        raise errors[0] if len(errors) == 1 else TypeError(
+            f"{owner}: {name} = {value!r} must be "
+            + " or ".join(_type_name(a) for a in args))
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise TypeError(f"{owner}: {name} = {value!r} must be a number")
+        return float(value)
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+            raise TypeError(f"{owner}: {name} = {value!r} must be an integer")
+        return int(value)
+    if tp is bool:
+        if not isinstance(value, (bool, np.bool_)):
+            raise TypeError(f"{owner}: {name} = {value!r} must be true or false")
+        return bool(value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise TypeError(f"{owner}: {name} = {value!r} must be a string")
+        return value
+    return value
+
+
+def check_types(solver: Solver) -> None:
+    """Check (and normalise: int -> float) every parameter against its annotation."""
+    hints = typing.get_type_hints(type(solver))
+    for f in fields(solver):
+        value = _check_value(solver.name or type(solver).__name__, f.name, hints[f.name],
+                             getattr(solver, f.name))
+        object.__setattr__(solver, f.name, value)
+
+
+def option_names(cls: type[Solver]) -> list[str]:
+    return [f.name for f in fields(cls)]
+
+
+def unknown_option(cls: type[Solver], name: str) -> UnknownOptionError:
+    valid = option_names(cls)
+    close = difflib.get_close_matches(name, valid, n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    listing = ", ".join(valid) if valid else "none"
+    return UnknownOptionError(f"solver {cls.name!r} has no option {name!r}{hint}; "
+                              f"its options: {listing}")
+
+
+def register(cls: type[Solver]) -> type[Solver]:
+    """Class decorator: make ``cls`` a frozen keyword-only dataclass (unless it
+    already is one), reject unknown parameters by name, and register it."""
+    if not (isinstance(cls, type) and issubclass(cls, Solver)):
+        raise TypeError(f"register: {cls!r} is not a Solver subclass")
+    if not cls.name:
+        raise ValueError(f"register: {cls.__name__} has no name")
+    if "__dataclass_fields__" not in cls.__dict__:
+        cls = dataclass(frozen=True, kw_only=True)(cls)
+    init = cls.__init__
+    valid = set(option_names(cls))
+
+    @functools.wraps(init)
+    def __init__(self, *args, **kwargs):
+        for key in kwargs:
+            if key not in valid:
+                raise unknown_option(type(self), key)
+        init(self, *args, **kwargs)
+
+    cls.__init__ = __init__
+    SOLVERS[cls.name] = cls
+    for alias in cls.aliases:
+        ALIASES[alias] = cls.name
+    return cls
+
+
+def solver_class(name: str) -> type[Solver]:
+    """The registered class of a solver name or alias (plug-ins are imported here)."""
+    key = ALIASES.get(name.strip().lower(), name.strip().lower())
+    if key not in SOLVERS and key in PLUGINS:
+        importlib.import_module(PLUGINS[key])
+    if key not in SOLVERS:
+        names = sorted(set(SOLVERS) | set(PLUGINS))
+        raise ValueError(f"unknown solver {name!r}; choose from {', '.join(names)}")
+    return SOLVERS[key]
+
+
+def solver_names() -> list[str]:
+    """Every solver name, plug-ins included, in registration order."""
+    return list(SOLVERS) + [n for n in PLUGINS if n not in SOLVERS]
+
+
+def parse_value(cls: type[Solver], name: str, text: str, where: str | None = None):
+    """A parameter value given as text (command line): typed by the field's annotation.
+    ``where`` names the text in errors (default: the solver's name)."""
+    if name not in option_names(cls):
+        raise unknown_option(cls, name)
+    tp = typing.get_type_hints(cls)[name]
+    args = [a for a in typing.get_args(tp) if a is not type(None)] or [tp]
+    if typing.get_origin(tp) is typing.Literal:
+        return text
+    if type(None) in typing.get_args(tp) and text.lower() in ("none", "null"):
+        return None
+    for a in args:
+        if a is bool:
+            if text.lower() in ("true", "yes", "1", "on"):
+                return True
+            if text.lower() in ("false", "no", "0", "off"):
+                return False
+        elif a is int:
+            try:
+                return int(text)
+            except ValueError:
+                pass
+        elif a is float:
+            try:
+                return float(text)
+            except ValueError:
+                pass
+        elif a is str or typing.get_origin(a) is typing.Literal:
+            return text
+    what = " or ".join({bool: "true/false", int: "an integer", float: "a number"}.get(a, _type_name(a))
+                       for a in args)
+    raise ValueError(f"solver {where or repr(cls.name)}: {name} = {text!r} must be {what}")
+
+
+def parse_solver(text: str | Solver, **options) -> Solver:
+    """``'random:1280'`` -> ``Random(samples=1280)``; ``options`` set further parameters.
+
+    The one place where solver strings are read (the CLI and ``evaluate`` use it).
+    A :class:`Solver` passes through (with ``options`` applied)."""
+    if isinstance(text, Solver):
+        return dataclasses.replace(text, **options) if options else text
+    name, colon, value = str(text).strip().partition(":")
+    cls = solver_class(name)
+    if colon:
+        if cls.shorthand is None:
+            raise ValueError(f"solver {cls.name!r} takes no ':VALUE' (got {text!r})")
+        if cls.shorthand in options:
+            raise ValueError(f"solver {text!r}: {cls.shorthand} is given twice")
+        options = {cls.shorthand: parse_value(cls, cls.shorthand, value, repr(str(text))),
+                   **options}
+    return cls(**options)
+
+
+# ---------------------------------------------------------------- entry points
+def solve_batch(instances: Sequence[ProblemData], solver: Solver | str,
+                stop: StoppingCriterion | None = None, seed: int = 0,
+                progress: bool = False) -> list[Result]:
+    """Solve several instances with one solver: same-sized ones batched where the
+    solver can; ``stop`` applies to each instance on its own."""
+    solver = parse_solver(solver)
+    if stop is not None and not isinstance(stop, StoppingCriterion):
+        raise TypeError(f"stop = {stop!r} is not a stopping criterion")
+    instances = list(instances)
+    out: list[Result | None] = [None] * len(instances)
+    for idx in same_size_groups(instances):
+        group = solver.solve_batch([instances[i] for i in idx], stop, int(seed), progress)
+        for i, r in zip(idx, group):
+            out[i] = r
+    return out  # type: ignore[return-value]
+
+
+def solve(data: ProblemData, solver: Solver | str, stop: StoppingCriterion | None = None,
+          seed: int = 0, progress: bool = False) -> Result:
+    """Solve one instance; ``solver`` is a :class:`Solver` (or a solver string)."""
+    return solve_batch([data], solver, stop, seed, progress)[0]
+
+
+__all__ = ["ALIASES", "Metrics", "PLUGINS", "ReplayStats", "Result", "SOLVERS", "SamplingStats",
+           "Solver", "Stats", "UnknownOptionError", "parse_solver", "parse_value", "register",
+           "solve", "solve_batch", "solver_class", "solver_names"]

@@ -12,9 +12,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import ClassVar
+
 from evrp_eps.problem.data import ProblemData
 from evrp_eps.simulation.simulator import BatchSimulator
-from evrp_eps.solvers.base import Solution, SolverSpec, register, solutions_from_rollout, timed
+from evrp_eps.solvers.base import Result, Solver, Stats, register, results_from_simulator, timed
+from evrp_eps.solvers.stop import StoppingCriterion
 
 DEFAULT_MAX_LEAVES = 1_000_000
 
@@ -54,22 +59,43 @@ def best_decisions(data: ProblemData, max_leaves: int = DEFAULT_MAX_LEAVES
     return best, best_obj, explored
 
 
-def solve_exhaustive(instances: list[ProblemData], seed: int = 0,
-                     max_leaves: int = DEFAULT_MAX_LEAVES, **_) -> list[Solution]:
-    out = []
-    for data in instances:
-        def run(data=data):
-            decisions, _, explored = best_decisions(data, max_leaves)
-            sim = BatchSimulator([data], record=True)
-            for node in decisions:
-                sim.step(np.array([node]))
-            return sim, explored
+@dataclass(frozen=True)
+class ExhaustiveStats(Stats):
+    kind: ClassVar[str] = "exhaustive"
+    sequences: int
+    """Complete decision sequences compared."""
 
-        (sim, explored), seconds = timed(run)
-        out += solutions_from_rollout(sim, sim.metrics(), "exhaustive", seed, seconds,
-                                      {"sequences": explored})
-    return out
+    def summary(self) -> str:
+        return f"searched  {self.sequences} decision sequences"
 
 
-register(SolverSpec("exhaustive", solve_exhaustive,
-                    "the best of every decision sequence (tiny instances only: exponential)"))
+@register
+class Exhaustive(Solver):
+    """The best of every decision sequence (ground truth for tiny instances)."""
+
+    name: ClassVar[str] = "exhaustive"
+    description: ClassVar[str] = ("the best of every decision sequence (tiny instances only: "
+                                  "exponential)")
+
+    max_leaves: int = DEFAULT_MAX_LEAVES
+    """Most open sequences held at once before giving up with SearchTooLargeError."""
+
+    def validate(self) -> None:
+        if self.max_leaves < 1:
+            raise ValueError(f"exhaustive: max_leaves = {self.max_leaves} must be >= 1")
+
+    def solve_batch(self, instances: Sequence[ProblemData], stop: StoppingCriterion | None,
+                    seed: int, progress: bool) -> list[Result]:
+        out = []
+        for data in instances:
+            def run(data=data):
+                decisions, _, explored = best_decisions(data, self.max_leaves)
+                sim = BatchSimulator([data], record=True)
+                for node in decisions:
+                    sim.step(np.array([node]))
+                return sim, explored
+
+            (sim, explored), seconds = timed(run)
+            out += results_from_simulator(sim, sim.metrics(), self.label, seed, seconds,
+                                          ExhaustiveStats(sequences=explored))
+        return out

@@ -25,6 +25,7 @@ from ortools.sat.python import cp_model
 from scipy.optimize import linear_sum_assignment
 
 from evrp_eps.problem.data import ProblemData
+from evrp_eps.problem.layout import node_positions
 from evrp_eps.solvers.cp_tsn.model import SubProblem
 
 
@@ -155,8 +156,6 @@ def cluster_base_stations(data: ProblemData, n_clusters: int, seed: int = 0,
                           balance: str = "count") -> np.ndarray:
     """(n_bs,) cluster label of each BS: clusters of sizes floor/ceil(n_bs / n_clusters)
     (``balance="count"``) or of equal workload (``"load"``, :func:`bs_workload_h`)."""
-    from evrp_eps.learning.features import node_positions
-
     check_balance(balance)
     if not 1 <= n_clusters <= data.n_bs:
         raise ValueError(f"cp-tsn: cannot split {data.n_bs} base stations into {n_clusters} "
@@ -205,8 +204,6 @@ def decompose(data: ProblemData, seed: int = 0, extra_cs: int = 1,
 def pair_up(data: ProblemData, subs: list[SubProblem], seed: int = 0) -> list[list[int]]:
     """Groups of 2 (or 3, with an odd count) neighbouring sub-problems, by balanced
     k-means on the centroids of their BSs; indices into ``subs``."""
-    from evrp_eps.learning.features import node_positions
-
     if len(subs) < 2:
         return [[n] for n in range(len(subs))]
     if len(subs) < 4:

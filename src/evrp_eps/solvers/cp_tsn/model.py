@@ -50,7 +50,20 @@ from dataclasses import dataclass, field
 from ortools.sat.python import cp_model
 
 from evrp_eps.problem.data import ProblemData
+from evrp_eps.simulation import rules
 from evrp_eps.solvers.cp_tsn.grid import Scaling, TimeGrid
+
+# The rules of SPEC §2-§3 in kWh / h, from the simulator's own formulas (their
+# pure-Python mirrors); the model scales what they give to integers.
+discharge_limit_kwh = rules.discharge_limit_kwh.py_func
+ev_floor_kwh = rules.ev_floor_kwh.py_func
+ev_full_kwh = rules.ev_full_kwh.py_func
+bs_ceiling_kwh = rules.bs_ceiling_kwh.py_func
+bs_net_charge_kw = rules.bs_net_charge_kw.py_func
+travel_hours = rules.travel_hours.py_func
+travel_kwh = rules.travel_kwh.py_func
+reach_bs_kwh = rules.reach_bs_kwh.py_func
+km_before_horizon = rules.km_before_horizon.py_func
 
 ORIGIN, BS, CS = "origin", "bs", "cs"
 
@@ -129,8 +142,9 @@ class TSNModel:
 
         def floor_of(k: int, i: int) -> int:
             """Lim of SPEC §2 for EV k at BS i, in energy units (rounded up)."""
-            return sc.energy_up(max(p.mu * d.ev_capacity_kwh[k],
-                                    float(d.ev_consumption_kwh_per_km[k]) * r_fast[i]))
+            return sc.energy_up(discharge_limit_kwh(p.mu, d.ev_capacity_kwh[k],
+                                                    float(d.ev_consumption_kwh_per_km[k]),
+                                                    r_fast[i]))
 
         def cln(pl: _Place) -> float:
             return 0.0 if pl.kind == ORIGIN else (p.t_cln_bs_h if pl.kind == BS else p.t_cln_cs_h)
@@ -140,7 +154,8 @@ class TSNModel:
 
         for k in sub.evs:
             start = n_bs + int(d.ev_start_cs[k])
-            cap = max(sc.energy_near(d.ev_initial_kwh[k]), sc.energy_down(p.beta * d.ev_capacity_kwh[k]))
+            cap = max(sc.energy_near(d.ev_initial_kwh[k]),
+                      sc.energy_down(ev_full_kwh(p.beta, d.ev_capacity_kwh[k])))
             places = ([_Place(ORIGIN, start)] + [_Place(BS, i) for i in sub.bs_nodes]
                       + [_Place(CS, j) for j in sub.cs_nodes])
             self.places[k] = places
@@ -149,7 +164,7 @@ class TSNModel:
             e = [m.new_int_var(0, cap, f"e_{k}_{s}") for s in range(S + 1)]
             m.add(e[0] == sc.energy_near(d.ev_initial_kwh[k]))
             cons = float(d.ev_consumption_kwh_per_km[k])
-            mu_units = sc.energy_up(p.mu * d.ev_capacity_kwh[k])
+            mu_units = sc.energy_up(ev_floor_kwh(p.mu, d.ev_capacity_kwh[k]))
 
             # moves, indexed by departure and arrival boundary
             dep = {(pl, s): [] for pl in places for s in range(S)}
@@ -163,16 +178,16 @@ class TSNModel:
                     if b.kind == ORIGIN or b == a or (a.kind == ORIGIN and b.node == a.node):
                         continue  # choosing the CS it stands at is a wait, not a charge
                     km = float(dist[a.node, b.node])
-                    cost = sc.energy_up(cons * km)
+                    cost = sc.energy_up(travel_kwh(km, cons))
                     need = cost
                     if b.kind == BS:
                         # SPEC §3, and (stricter, harmless) arrive at or above the discharge
                         # floor: an EV arriving below it could not give anything
-                        need = max(sc.energy_up(cons * (km + r_fast[b.node])),
+                        need = max(sc.energy_up(reach_bs_kwh(km, r_fast[b.node], cons)),
                                    cost + floor_of(k, b.node))
                     if need > cap:
                         continue
-                    tau = g.move_steps(cln(a) + km / p.speed_kmh + pre(b))
+                    tau = g.move_steps(cln(a) + travel_hours(km, p.speed_kmh) + pre(b))
                     for s in range(S):
                         if s == 0 and a.kind != ORIGIN:
                             continue
@@ -180,7 +195,8 @@ class TSNModel:
                         terminal = arrival > S - 1
                         driven = km
                         if terminal:
-                            driven = min(km, max(0.0, p.speed_kmh * (p.horizon_h - g.time_h(s) - cln(a))))
+                            driven = km_before_horizon(
+                                km, p.speed_kmh, max(0.0, p.horizon_h - g.time_h(s) - cln(a)))
                         v = m.new_bool_var(f"mv_{k}_{a.node}_{b.node}_{s}")
                         moves.append((v, a, b, s, arrival, terminal))
                         dep[a, s].append(v)
@@ -221,7 +237,7 @@ class TSNModel:
 
             gains, losses = [[] for _ in range(S)], [[] for _ in range(S)]
             # charging at a fast CS: the least of a full step and the room to beta*Q
-            full = sc.energy_down(p.beta * d.ev_capacity_kwh[k])
+            full = sc.energy_down(ev_full_kwh(p.beta, d.ev_capacity_kwh[k]))
             for j in sub.cs_nodes:
                 at = self.at[k, _Place(CS, j)]
                 rate = float(d.cs_rate_kw[j - n_bs])
@@ -258,7 +274,7 @@ class TSNModel:
                 at = self.at[k, _Place(BS, i)]
                 floor_units = floor_of(k, i)
                 num_coef = sc.power(rate_ev)
-                den = sc.power(rate_ev - float(d.bs_consumption_kw[i]))
+                den = sc.power(bs_net_charge_kw(rate_ev, float(d.bs_consumption_kw[i])))
                 for s in range(S):
                     step_units = sc.energy_down(rate_ev * step_h[s])
                     room_bs = self._bs_room(i)[s]
@@ -321,7 +337,8 @@ class TSNModel:
                   for k in sub.evs for s in range(S))
 
     def _bs_ceiling(self, i: int) -> int:
-        return self.sc.energy_near(self.data.params.gamma * self.data.bs_capacity_kwh[i])
+        return self.sc.energy_near(bs_ceiling_kwh(self.data.params.gamma,
+                                                  self.data.bs_capacity_kwh[i]))
 
     def _bs_battery(self, i: int) -> list:
         """BS i's battery at each boundary (energy units)."""

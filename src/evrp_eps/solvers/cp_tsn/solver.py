@@ -1,198 +1,148 @@
-"""CP-TSN (SPEC §5): time-space network models solved by OR-Tools CP-SAT, scored
-by the simulator.
+"""CP-TSN, the paper's constraint-programming baseline, as a typed solver.
 
-``solve(data, "cp-tsn:0.5", time_limit=60)`` splits the instance into one
-sub-problem per EV (:mod:`~evrp_eps.solvers.cp_tsn.decompose`), or keeps it
-whole with ``decompose=False``, builds the TSN model of each
-(:mod:`~evrp_eps.solvers.cp_tsn.model`) and solves them in parallel within one
-overall time limit. The per-EV node sequences are then replayed in the
-simulator, which alone gives the reported dist/down/obj; the models' own
-objective and bound are in ``solution.info``.
+Its parameters and statistics live here and import nothing heavy; OR-Tools is
+loaded by :mod:`~evrp_eps.solvers.cp_tsn.run` when a solve starts.
 """
 
 from __future__ import annotations
 
-import os
-import threading
-import time
-import warnings
-from concurrent.futures import ThreadPoolExecutor
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, fields
+from typing import ClassVar, Literal
 
 from tqdm.auto import tqdm
 
 from evrp_eps.problem.data import ProblemData
-from evrp_eps.solvers.base import Solution, replay
-from evrp_eps.solvers.cp_tsn.decompose import check_balance, pair_up, whole_problem
-from evrp_eps.solvers.cp_tsn.decompose import decompose as split
-from evrp_eps.solvers.cp_tsn.decompose import merge as merge_subs
-from evrp_eps.solvers.cp_tsn.errors import NoSolutionError, TimeLimitWarning
-from evrp_eps.solvers.cp_tsn.grid import Scaling, TimeGrid
-from evrp_eps.solvers.cp_tsn.model import SubProblem, SubResult, TSNModel
+from evrp_eps.solvers.base import Result, Solver, Stats, register
+from evrp_eps.solvers.stop import Progress, StoppingCriterion
 
 DEFAULT_RESOLUTION_H = 0.5
 DEFAULT_TIME_LIMIT_S = 1800.0
-"""SPEC §5: 30 minutes per instance."""
+"""30 minutes per instance, the site workers' requirement; used when no
+stopping criterion with a time limit is given."""
 
 
-def _describe(data: ProblemData, sub: SubProblem) -> str:
-    evs = ", ".join(data.ev_ids[k] for k in sub.evs)
-    return f"EV {evs} with {len(sub.bs_nodes)} BS and {len(sub.cs_nodes)} fast CS"
+@dataclass(frozen=True)
+class SubproblemStats:
+    """One solved sub-problem (EVs and nodes by id)."""
+
+    evs: tuple[str, ...]
+    bs: tuple[str, ...]
+    cs: tuple[str, ...]
+    status: str
+    objective: float | None
+    bound: float | None
+    wall_s: float
+    variables: int
 
 
-def solve_subproblems(data: ProblemData, subs: list[SubProblem], grid: TimeGrid,
-                      time_limit_s: float, jobs: int, workers: int, seed: int,
-                      scaling: Scaling = Scaling(), progress: bool = False,
-                      hints: list | None = None, desc: str = "cp-tsn") -> list[SubResult]:
-    """Build and solve every sub-problem, ``jobs`` at a time, all within ``time_limit_s``.
+@dataclass(frozen=True)
+class CPStats(Stats):
+    """What CP-SAT said about the grid models behind a CP-TSN plan."""
 
-    A sub-problem gets, when it starts, an equal share of the time left among
-    those not yet started (times the jobs running at once), so time that early
-    ones do not need goes to later ones. ``hints[n]`` (route keys, see
-    :meth:`TSNModel.hint`) warm-starts sub-problem ``n``.
+    kind: ClassVar[str] = "cp-tsn"
+    resolution_h: float
+    time_limit_s: float
+    decomposed: bool
+    balance: str | None
+    """Cluster balance ('count' or 'load'); None without decomposition."""
+    status: str
+    """'optimal' (every sub-problem proven optimal) or 'feasible (time limit)'."""
+    time_limit_hit: bool
+    cp_objective: float
+    """Sum of the models' objectives (obj on the grid)."""
+    cp_bound: float
+    """Sum of CP-SAT's bounds on them (bounds the grid models, not the instance)."""
+    replay_skipped: int
+    """Plan nodes the replay passed over (not visitable on the exact timeline)."""
+    subproblems: tuple[SubproblemStats, ...] = ()
+
+    @classmethod
+    def from_dict(cls, raw: dict) -> "CPStats":
+        names = {f.name for f in fields(cls)}
+        values = {k: v for k, v in raw.items() if k in names}
+        values["subproblems"] = tuple(
+            SubproblemStats(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in s.items()})
+            for s in raw.get("subproblems", ()))
+        return cls(**values)
+
+    def summary(self) -> str:
+        n = len(self.subproblems)
+        return (f"cp model  {self.status}: objective {self.cp_objective:.4g}, bound "
+                f"{self.cp_bound:.4g} (on the {self.resolution_h:g} h grid, {n} "
+                f"sub-problem{'s' if n != 1 else ''}); {self.replay_skipped} plan node(s) "
+                "skipped in the replay")
+
+
+@register
+class CPTSN(Solver):
+    """CP-TSN: a time-space network on a grid of ``resolution_h`` hours, solved by
+    OR-Tools CP-SAT per EV cluster and replayed in the simulator.
+
+    The time limit per instance (all sub-problems together) is the time part of
+    the stopping criterion (``MaxRuntime``); without one, 1800 s.
     """
-    deadline = time.perf_counter() + time_limit_s
-    order = sorted(range(len(subs)), key=lambda n: -len(subs[n].bs_nodes) * len(subs[n].evs))
-    started = [0]
-    lock = threading.Lock()
-    results: list[SubResult | None] = [None] * len(subs)
-    bar = tqdm(total=len(subs), desc=desc, unit="sub-problem",
-               disable=not progress or len(subs) < 2)
 
-    def run(n: int) -> None:
-        model = TSNModel(data, subs[n], grid, scaling)
-        if hints is not None and hints[n]:
-            model.hint(hints[n])
-        with lock:  # jobs start in threads
-            waiting = len(subs) - started[0]
-            started[0] += 1
-        left = max(0.0, deadline - time.perf_counter())
-        share = left if waiting <= jobs else left * jobs / waiting
-        results[n] = model.solve(share, workers=workers, seed=seed)
-        bar.update()
+    name: ClassVar[str] = "cp-tsn"
+    aliases: ClassVar[tuple[str, ...]] = ("cp",)
+    description: ClassVar[str] = (
+        "CP-TSN: time-space network on a grid of H hours (cp-tsn:H, default 0.5) solved by "
+        "OR-Tools CP-SAT per EV cluster, replayed in the simulator")
+    shorthand: ClassVar[str] = "resolution_h"
+    uses_stop: ClassVar[bool] = True
 
-    try:
-        if jobs <= 1 or len(subs) == 1:
-            for n in order:
-                run(n)
-        else:
-            with ThreadPoolExecutor(max_workers=jobs) as pool:  # CP-SAT releases the GIL
-                for f in [pool.submit(run, n) for n in order]:
-                    f.result()
-    finally:
-        bar.close()
-    return results  # type: ignore[return-value]
+    resolution_h: float = DEFAULT_RESOLUTION_H
+    """Grid step in hours (the paper: 1.0 or 0.5)."""
+    decompose: bool = True
+    """One sub-problem per EV cluster (the paper); False: one model for the whole instance."""
+    balance: Literal["count", "load"] = "count"
+    """Clusters of equal BS counts (the paper) or of equal estimated workload (EV-hours)."""
+    jobs: int | None = None
+    """Sub-problems solved at once (default: one per CPU)."""
+    workers: int | None = None
+    """CP-SAT threads per sub-problem (default: CPUs / jobs)."""
+    extra_cs: int = 1
+    """Fast CSs given to each sub-problem beyond the nearest of each of its BSs."""
+    rounding: Literal["nearest", "up"] = "nearest"
+    """How move durations snap to the grid ('up' never shortens a move)."""
+    then: Literal["wait", "greedy"] = "wait"
+    """What an EV does in the replay once its plan is used up."""
+    evs_per_cluster: int = 1
+    merge: int = 0
+    """Rounds that pair neighbouring clusters and re-solve each pair as one model."""
+    merge_share: float = 0.5
+    """Share of the time limit kept for the merge rounds."""
 
+    def validate(self) -> None:
+        if not (self.resolution_h > 0 and math.isfinite(self.resolution_h)):
+            raise ValueError(f"cp-tsn: resolution_h = {self.resolution_h!r} must be > 0 (h)")
+        if self.merge < 0:
+            raise ValueError(f"cp-tsn: merge = {self.merge!r} must be an integer >= 0 (rounds)")
+        if not 0 < self.merge_share < 1:
+            raise ValueError(f"cp-tsn: merge_share = {self.merge_share!r} must lie in (0, 1)")
+        if self.extra_cs < 0:
+            raise ValueError(f"cp-tsn: extra_cs = {self.extra_cs!r} must be >= 0")
+        if self.evs_per_cluster < 1:
+            raise ValueError(f"cp-tsn: evs_per_cluster = {self.evs_per_cluster!r} must be >= 1")
+        for name in ("jobs", "workers"):
+            value = getattr(self, name)
+            if value is not None and value < 1:
+                raise ValueError(f"cp-tsn: {name} = {value!r} must be >= 1")
 
-def _combined(sub: SubProblem, parts: list[SubResult]) -> SubResult:
-    """Several solved sub-problems seen as one (their plans side by side)."""
-    status = "optimal" if all(r.status == "optimal" for r in parts) else "feasible"
-    plans = {k: seq for r in parts for k, seq in r.plans.items()}
-    return SubResult(sub, status, sum(r.objective for r in parts), sum(r.bound for r in parts),
-                     plans, frozenset().union(*(r.routes for r in parts)),
-                     sum(r.wall_s for r in parts), sum(r.n_variables for r in parts))
+    def time_limit_s(self, stop: StoppingCriterion | None) -> float:
+        """Seconds per instance that ``stop`` allows (its time part), else the default."""
+        left = Progress(stop).time_left_s()
+        return DEFAULT_TIME_LIMIT_S if math.isinf(left) else left
 
+    def solve_batch(self, instances: Sequence[ProblemData], stop: StoppingCriterion | None,
+                    seed: int, progress: bool) -> list[Result]:
+        from evrp_eps.solvers.cp_tsn import run  # OR-Tools: loaded only to solve
 
-def merge_rounds(data: ProblemData, results: list[SubResult], grid: TimeGrid, rounds: int,
-                 deadline: float, jobs: int, workers: int, seed: int, scaling: Scaling,
-                 progress: bool) -> list[SubResult]:
-    """Pair up neighbouring solved sub-problems and solve each pair as one model,
-    warm-started with the pair's plans, ``rounds`` times (or until one is left).
-
-    One EV per cluster cannot share work: a cluster with more load than one EV
-    can serve stays short while its neighbour's EV idles. A merged model lets
-    them share; it starts from the plans it replaces, and is kept only if its
-    objective is no worse.
-    """
-    for r in range(rounds):
-        if len(results) < 2 or any(not x.has_solution for x in results):
-            break
-        groups = pair_up(data, [x.sub for x in results], seed)
-        subs = [merge_subs([results[n].sub for n in g]) for g in groups]
-        hints = [frozenset().union(*(results[n].routes for n in g)) for g in groups]
-        left = max(0.0, deadline - time.perf_counter()) / (rounds - r)
-        merged = solve_subproblems(data, subs, grid, left, jobs, workers, seed, scaling,
-                                   progress, hints, desc=f"cp-tsn merge {r + 1}")
-        out = []
-        for g, sub, m in zip(groups, subs, merged):
-            parts = _combined(sub, [results[n] for n in g])
-            out.append(m if m.has_solution and m.objective <= parts.objective + 1e-12 else parts)
-        results = out
-    return results
+        limit = self.time_limit_s(stop)
+        return [run.solve_instance(data, self, limit, seed, progress)
+                for data in tqdm(instances, desc=self.label,
+                                 disable=not progress or len(instances) < 2)]
 
 
-def solve_cp_tsn(instances: list[ProblemData], seed: int = 0,
-                 resolution: float = DEFAULT_RESOLUTION_H,
-                 time_limit: float | None = DEFAULT_TIME_LIMIT_S, decompose: bool = True,
-                 jobs: int | None = None, workers: int | None = None, extra_cs: int = 1,
-                 rounding: str = "nearest", then: str = "wait", evs_per_cluster: int = 1,
-                 merge: int = 0, merge_share: float = 0.5, balance: str = "count",
-                 progress: bool = False, scaling: Scaling = Scaling(), **_) -> list[Solution]:
-    """CP-TSN at ``resolution`` hours; ``time_limit`` seconds per instance (all
-    sub-problems together). ``jobs`` sub-problems run at once (default: one per
-    CPU), each with ``workers`` CP-SAT threads (default: CPUs / jobs)."""
-    time_limit = DEFAULT_TIME_LIMIT_S if time_limit is None else float(time_limit)
-    if not time_limit > 0:
-        raise ValueError(f"cp-tsn: time_limit = {time_limit!r} must be > 0 (s)")
-    if isinstance(merge, bool) or not isinstance(merge, int) or merge < 0:
-        raise ValueError(f"cp-tsn: merge = {merge!r} must be an integer >= 0 (rounds)")
-    if not 0 < merge_share < 1:
-        raise ValueError(f"cp-tsn: merge_share = {merge_share!r} must lie in (0, 1)")
-    check_balance(balance)  # before any work, also when not decomposing
-    if extra_cs < 0:
-        raise ValueError(f"cp-tsn: extra_cs = {extra_cs!r} must be >= 0")
-    cpus = os.cpu_count() or 1
-    name = f"cp-tsn:{resolution:g}"
-    out = []
-    for data in instances:
-        start = time.perf_counter()
-        grid = TimeGrid(resolution, data.horizon_h, rounding)
-        subs = (split(data, seed, extra_cs, evs_per_cluster, balance) if decompose
-                else whole_problem(data))
-        n_jobs = max(1, min(jobs or cpus, len(subs) or 1))
-        n_workers = max(1, workers or cpus // n_jobs)
-        rounds = merge if decompose and len(subs) > 1 else 0
-        first = time_limit * (1 - merge_share) if rounds else time_limit
-        results = solve_subproblems(data, subs, grid, first, n_jobs, n_workers, seed,
-                                    scaling, progress)
-        if rounds:
-            results = merge_rounds(data, results, grid, rounds, start + time_limit, n_jobs,
-                                   n_workers, seed, scaling, progress)
-        failed = [r for r in results if not r.has_solution]
-        if failed:
-            r = failed[0]
-            why = ("the model is infeasible" if r.status == "infeasible"
-                   else f"none was found in {r.wall_s:.1f} s")
-            raise NoSolutionError(
-                f"cp-tsn: no solution for instance {data.name or '(unnamed)'}: the sub-problem "
-                f"of {_describe(data, r.sub)} at {resolution:g} h resolution has no plan "
-                f"({why}; time limit {time_limit:g} s for the whole instance). Raise the time "
-                "limit, use a coarser resolution or keep the decomposition.")
-        plan: list[list[int]] = [[] for _ in range(data.n_ev)]
-        for r in results:
-            for k, seq in r.plans.items():
-                plan[k] = seq
-        limit_hit = any(r.status == "feasible" for r in results)
-        sol = replay(data, plan, solver=name, seed=seed, skip_forbidden=True, then=then)
-        sol.time_s = time.perf_counter() - start
-        sol.info.update({
-            "resolution_h": resolution, "time_limit_s": time_limit, "decomposed": decompose,
-            "balance": balance if decompose else None,
-            "status": "feasible (time limit)" if limit_hit else "optimal",
-            "time_limit_hit": limit_hit,
-            "cp_objective": sum(r.objective for r in results),
-            "cp_bound": sum(r.bound for r in results),
-            "subproblems": [{
-                "evs": [data.ev_ids[k] for k in r.sub.evs],
-                "bs": [data.node_id(i) for i in r.sub.bs_nodes],
-                "cs": [data.node_id(j) for j in r.sub.cs_nodes],
-                "status": r.status, "objective": r.objective, "bound": r.bound,
-                "wall_s": r.wall_s, "variables": r.n_variables} for r in results],
-        })
-        if limit_hit:
-            n = sum(r.status == "feasible" for r in results)
-            warnings.warn(f"cp-tsn: the time limit ({time_limit:g} s) stopped {n} of "
-                          f"{len(results)} sub-problems before optimality; using the best "
-                          "plans found", TimeLimitWarning, stacklevel=2)
-        out.append(sol)
-    return out
-
+__all__ = ["CPStats", "CPTSN", "DEFAULT_RESOLUTION_H", "DEFAULT_TIME_LIMIT_S", "SubproblemStats"]

@@ -1,4 +1,4 @@
-"""Dataset specs, generated datasets, writing them, and solution reports."""
+"""Dataset specs, generated datasets and writing them."""
 
 from __future__ import annotations
 
@@ -7,13 +7,11 @@ import json
 import pytest
 
 from evrp_eps.data import example_path
-from evrp_eps.evaluation import (apply_overrides, format_solution, generate_dataset,
-                                 load_dataset, load_instance, output_kind, parse_generated,
-                                 solution_json, write_dataset)
-from evrp_eps.evaluation.report import ev_distances_km, route_tokens
+from evrp_eps.problem.datasets import (apply_overrides, generate_dataset, load_dataset,
+                                       load_instance, output_kind, parse_generated,
+                                       write_dataset)
 from evrp_eps.problem.generators import generate
 from evrp_eps.problem.io import load_json
-from evrp_eps.solvers import solve
 
 
 def test_parse_generated():
@@ -81,24 +79,3 @@ def test_apply_overrides():
     assert apply_overrides([d])[0] is d
 
 
-def test_report_and_solution_json():
-    data = load_json(example_path())
-    sol = solve(data, "greedy")
-    km = ev_distances_km(sol)
-    assert sum(km) / data.n_ev == pytest.approx(sol.metrics.dist_km, rel=1e-12)
-    tokens = route_tokens(sol, 0)
-    assert tokens[0] == data.cs_ids[data.ev_start_cs[0]]
-    text = format_solution(sol)
-    assert data.name in text and "greedy" in text and f"{sol.metrics.obj:.4g}" in text
-    assert len(text.splitlines()) == 7 + data.n_ev
-
-    def no_constants(name):
-        raise AssertionError(f"{name} in solution JSON")
-
-    d = json.loads(solution_json(sol), parse_constant=no_constants)
-    assert d["metrics"] == sol.metrics.to_dict()
-    assert d["plan_nodes"] == sol.plan
-
-    noop = solve(data, "noop")
-    start = data.cs_ids[data.ev_start_cs[0]]
-    assert route_tokens(noop, 0) == [f"{start} (x{len(noop.plan[0]) + 1})"]

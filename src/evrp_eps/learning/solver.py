@@ -1,0 +1,135 @@
+"""RL: the learned node selector as a solver, decoded greedily or by sampling.
+
+``RL()`` decodes greedily, all same-sized instances in one batch;
+``RL(samples=S)`` samples S episodes per instance (in chunks of
+:data:`SAMPLE_CHUNK`, each drawn from its own seeded generator) and keeps the
+lowest obj, ties going to the first; a stopping criterion may end it sooner.
+The policy is the shipped one (:func:`evrp_eps.data.policy_path`) unless
+``policy`` names another checkpoint. This module plugs the learning package
+into the solver registry under the name ``rl``; importing it imports torch.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from collections.abc import Sequence
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from evrp_eps.data import policy_path
+from evrp_eps.learning.checkpoint import load_policy
+from evrp_eps.learning.decoding import play
+from evrp_eps.learning.device import resolve_device
+from evrp_eps.learning.env import EVRPEnv
+from evrp_eps.problem.data import ProblemData
+from evrp_eps.solvers.base import (Result, SamplingStats, Solver, register,
+                                   results_from_simulator, timed)
+from evrp_eps.solvers.replay import replay
+from evrp_eps.solvers.stop import Progress, StoppingCriterion
+
+SAMPLE_CHUNK = 1280
+"""Sampled episodes simulated together; fixed, so results do not depend on memory."""
+
+
+@functools.lru_cache(maxsize=4)
+def _load(path: str, device: str, mtime_ns: int):
+    return load_policy(path, device)
+
+
+def load_solver_policy(policy: str | Path | None = None, device: str = "cpu"):
+    """The policy ``rl`` uses: ``policy`` (a checkpoint path) or the shipped one,
+    on ``device`` ('cpu', 'cuda[:N]' or 'auto'); cached until the file changes."""
+    path = (Path(policy) if policy else policy_path()).resolve()
+    if not path.is_file():
+        raise FileNotFoundError(f"no such policy checkpoint: {str(path)!r}")
+    return _load(str(path), str(resolve_device(device)), path.stat().st_mtime_ns)
+
+
+def sample_chunk(net, data: ProblemData, n: int, seed: int, chunk: int):
+    """(obj (n,), played) of ``n`` episodes sampled with the chunk's seeded generator."""
+    device = next(net.parameters()).device
+    gen = torch.Generator(device=device)
+    gen.manual_seed(int(np.random.SeedSequence([seed, chunk]).generate_state(1)[0]))
+    with torch.inference_mode():
+        played = play(net, EVRPEnv(data, np.zeros(n, np.int64)), "sample", gen)
+    return played.obj, played
+
+
+@register
+class RL(Solver):
+    """The learned node selector: greedy decoding (``samples=0``) or the best of
+    ``samples`` sampled episodes."""
+
+    name: ClassVar[str] = "rl"
+    description: ClassVar[str] = ("RL: the learned node selector, greedy (rl) or best of S "
+                                  "samples (rl:S)")
+    shorthand: ClassVar[str] = "samples"
+    shorthand_default_hidden: ClassVar[bool] = True
+    uses_stop: ClassVar[bool] = True
+
+    samples: int = 0
+    """Sampled episodes per instance; 0 decodes greedily."""
+    policy: str | None = None
+    """Policy checkpoint (.pt); None: the shipped policy."""
+    device: str = "cpu"
+    """Torch device: 'cpu', 'cuda[:N]' or 'auto'."""
+
+    def validate(self) -> None:
+        if self.samples < 0:
+            raise ValueError(f"rl: samples = {self.samples} must be >= 0 (0 = greedy)")
+        if self.policy is not None and not Path(self.policy).is_file():
+            raise FileNotFoundError(f"no such policy checkpoint: {self.policy!r}")
+
+    def solve_batch(self, instances: Sequence[ProblemData], stop: StoppingCriterion | None,
+                    seed: int, progress: bool) -> list[Result]:
+        net = load_solver_policy(self.policy, self.device)
+        if self.samples == 0:
+            def run():
+                env = EVRPEnv(list(instances), record=True)
+                with torch.inference_mode():
+                    return env, play(net, env, "greedy")
+
+            (env, played), seconds = timed(run)
+            return results_from_simulator(env.sim, played.metrics, self.label, seed, seconds)
+        return [self._sample_one(net, data, stop, seed)
+                for data in tqdm(instances, desc=self.label,
+                                 disable=not progress or len(instances) < 2)]
+
+    def _sample_one(self, net, data: ProblemData, stop, seed: int) -> Result:
+        progress = Progress(stop)
+        best_plan, stopped_by, chunk = None, "samples", 0
+        while progress.iterations < self.samples:
+            n = int(min(SAMPLE_CHUNK, self.samples - progress.iterations,
+                        progress.iterations_left()))
+            if n <= 0:
+                stopped_by = "stop"
+                break
+            obj, played = sample_chunk(net, data, n, seed, chunk)
+            i = int(np.argmin(obj))
+            if progress.improve(obj[i], progress.iterations + i):
+                best_plan = played.plan(i, data.n_ev)
+            progress.advance(n)
+            chunk += 1
+            if progress.should_stop() and progress.iterations < self.samples:
+                stopped_by = "stop"
+                break
+        result = replay(data, best_plan, self.label, seed)
+        # the replay re-simulates the chosen episode: same rules, same numbers
+        assert abs(result.metrics.obj - progress.best_obj) < 1e-9, (result.metrics.obj,
+                                                                    progress.best_obj)
+        stats = SamplingStats(samples=progress.iterations, best_sample=progress.best_iteration - 1,
+                              best_found_s=progress.best_found_s, stopped_by=stopped_by)
+        return dataclasses.replace(result, runtime_s=progress.elapsed_s, stats=stats)
+
+    def warm_up(self, data: ProblemData) -> None:
+        """Load the policy and compile the feature kernels before anything is timed."""
+        dataclasses.replace(self, samples=0).solve_batch([data], None, 0, False)
+        dataclasses.replace(self, samples=2).solve_batch([data], None, 0, False)
+
+
+__all__ = ["RL", "SAMPLE_CHUNK", "load_solver_policy", "sample_chunk"]

@@ -1,0 +1,87 @@
+"""One generic compiled rollout loop, driven by any compiled node chooser.
+
+A *chooser* is a jitted function ``choose(inst, st, e, mask, count, ctx) -> node``:
+it sees the exact state of episode ``e``, the visitable mask (True = allowed) and
+how many nodes are visitable, and returns a node, or -1 to abort the episode
+(e.g. a plan that asks for a forbidden node). ``ctx`` is whatever arrays the
+chooser needs (random numbers, a plan and its read positions...). The loop
+itself only calls the simulator primitives of :mod:`~evrp_eps.simulation.kernels`,
+so every rule-based solver obeys exactly the rules of the step-by-step
+:class:`~evrp_eps.simulation.simulator.BatchSimulator`.
+
+Numba cannot cache a compiled function whose *argument* is another compiled
+function; :func:`play_episode` is therefore inlined into an entry point that
+names its chooser as a global, which numba caches. So each solver module adds
+one small parallel entry point::
+
+    @njit(cache=True, parallel=True)
+    def greedy_rollouts(inst, st, ctx, step_cap, status, masks):
+        for e in prange(st.inst.shape[0]):
+            status[e] = play_episode(inst, st, e, choose_greedy, ctx, step_cap, masks[e])
+
+and runs it with :func:`simulate`, which allocates the scratch ``masks`` (E, n_nodes).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+from numba import njit
+
+from evrp_eps.problem.data import ProblemData
+from evrp_eps.simulation import kernels as K
+from evrp_eps.simulation.simulator import BatchSimulator, StepCapError, metrics_all
+
+# Rollout status per episode.
+STATUS_OK, STATUS_STEP_CAP, STATUS_ABORTED = 0, 1, 2
+NO_CONTEXT = (np.zeros(0),)
+"""The context of choosers that need none."""
+
+
+@njit(cache=True, inline="always")
+def play_episode(inst, st, e, choose, ctx, step_cap, mask):
+    """Reset episode ``e`` and play it to its horizon with ``choose``; returns STATUS_*.
+
+    ``mask`` (n_nodes,) bool is scratch space. A failed episode (step cap
+    reached, or the chooser returned -1) stops where it failed.
+    """
+    K.reset_episode(inst, st, e)
+    K.advance(inst, st, e)
+    while not st.done[e]:
+        if st.n_steps[e] >= step_cap:
+            return STATUS_STEP_CAP
+        count = K.fill_mask(inst, st, e, mask)
+        node = choose(inst, st, e, mask, count, ctx)
+        if node < 0:
+            return STATUS_ABORTED
+        K.apply_action(inst, st, e, node)
+        K.advance(inst, st, e)
+    return STATUS_OK
+
+
+def simulate(instances: Sequence[ProblemData] | ProblemData, rollouts: Callable, ctx=NO_CONTEXT,
+             episode_instance: np.ndarray | None = None, record: bool = False
+             ) -> tuple[BatchSimulator, np.ndarray, np.ndarray]:
+    """Play every episode with a compiled entry point
+    ``rollouts(inst, st, ctx, step_cap, status, masks)``.
+
+    Returns ``(simulator, metrics, status)``: ``metrics`` is (E, 3) [dist km/EV,
+    down, obj], ``status`` (E,) STATUS_* (aborted episodes are the caller's to
+    explain). Raises :class:`StepCapError` if an episode reached the step cap.
+    """
+    # the entry point resets every episode itself
+    sim = BatchSimulator(instances, episode_instance, record=record, reset=False)
+    status = np.zeros(sim.n_episodes, dtype=np.int64)
+    masks = np.empty((sim.n_episodes, sim.n_nodes), dtype=np.bool_)
+    rollouts(sim.inst, sim.state, ctx, sim.step_cap, status, masks)
+    if (status == STATUS_STEP_CAP).any():
+        e = int(np.flatnonzero(status == STATUS_STEP_CAP)[0])
+        raise StepCapError(f"episode {e} reached the step cap of {sim.step_cap} decisions")
+    metrics = np.empty((sim.n_episodes, 3))
+    metrics_all(sim.inst, sim.state, metrics)
+    return sim, metrics, status
+
+
+__all__ = ["NO_CONTEXT", "STATUS_ABORTED", "STATUS_OK", "STATUS_STEP_CAP", "play_episode",
+           "simulate"]

@@ -1,0 +1,173 @@
+"""How CP-TSN solves one instance (imports OR-Tools; :class:`CPTSN` is the solver).
+
+The instance is split into one sub-problem per EV
+(:mod:`~evrp_eps.solvers.cp_tsn.decompose`), or kept whole with
+``decompose=False``; the TSN model of each (:mod:`~evrp_eps.solvers.cp_tsn.model`)
+is solved in parallel within one overall time limit. The per-EV node sequences
+are then replayed in the simulator, which alone gives the reported
+dist/down/obj; the models' own objective and bound are in the result's
+:class:`CPStats`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import threading
+import time
+import warnings
+from concurrent.futures import ThreadPoolExecutor
+
+from tqdm.auto import tqdm
+
+from evrp_eps.problem.data import ProblemData
+from evrp_eps.solvers.base import Result
+from evrp_eps.solvers.cp_tsn.decompose import pair_up, whole_problem
+from evrp_eps.solvers.cp_tsn.decompose import decompose as split
+from evrp_eps.solvers.cp_tsn.decompose import merge as merge_subs
+from evrp_eps.solvers.cp_tsn.errors import NoSolutionError, TimeLimitWarning
+from evrp_eps.solvers.cp_tsn.grid import Scaling, TimeGrid
+from evrp_eps.solvers.cp_tsn.model import SubProblem, SubResult, TSNModel
+from evrp_eps.solvers.cp_tsn.solver import CPStats, CPTSN, SubproblemStats
+from evrp_eps.solvers.replay import replay
+
+def _describe(data: ProblemData, sub: SubProblem) -> str:
+    evs = ", ".join(data.ev_ids[k] for k in sub.evs)
+    return f"EV {evs} with {len(sub.bs_nodes)} BS and {len(sub.cs_nodes)} fast CS"
+
+
+def solve_subproblems(data: ProblemData, subs: list[SubProblem], grid: TimeGrid,
+                      time_limit_s: float, jobs: int, workers: int, seed: int,
+                      scaling: Scaling = Scaling(), progress: bool = False,
+                      hints: list | None = None, desc: str = "cp-tsn") -> list[SubResult]:
+    """Build and solve every sub-problem, ``jobs`` at a time, all within ``time_limit_s``.
+
+    A sub-problem gets, when it starts, an equal share of the time left among
+    those not yet started (times the jobs running at once), so time that early
+    ones do not need goes to later ones. ``hints[n]`` (route keys, see
+    :meth:`TSNModel.hint`) warm-starts sub-problem ``n``.
+    """
+    deadline = time.perf_counter() + time_limit_s
+    order = sorted(range(len(subs)), key=lambda n: -len(subs[n].bs_nodes) * len(subs[n].evs))
+    started = [0]
+    lock = threading.Lock()
+    results: list[SubResult | None] = [None] * len(subs)
+    bar = tqdm(total=len(subs), desc=desc, unit="sub-problem",
+               disable=not progress or len(subs) < 2)
+
+    def run(n: int) -> None:
+        model = TSNModel(data, subs[n], grid, scaling)
+        if hints is not None and hints[n]:
+            model.hint(hints[n])
+        with lock:  # jobs start in threads
+            waiting = len(subs) - started[0]
+            started[0] += 1
+        left = max(0.0, deadline - time.perf_counter())
+        share = left if waiting <= jobs else left * jobs / waiting
+        results[n] = model.solve(share, workers=workers, seed=seed)
+        bar.update()
+
+    try:
+        if jobs <= 1 or len(subs) == 1:
+            for n in order:
+                run(n)
+        else:
+            with ThreadPoolExecutor(max_workers=jobs) as pool:  # CP-SAT releases the GIL
+                for f in [pool.submit(run, n) for n in order]:
+                    f.result()
+    finally:
+        bar.close()
+    return results  # type: ignore[return-value]
+
+
+def _combined(sub: SubProblem, parts: list[SubResult]) -> SubResult:
+    """Several solved sub-problems seen as one (their plans side by side)."""
+    status = "optimal" if all(r.status == "optimal" for r in parts) else "feasible"
+    plans = {k: seq for r in parts for k, seq in r.plans.items()}
+    return SubResult(sub, status, sum(r.objective for r in parts), sum(r.bound for r in parts),
+                     plans, frozenset().union(*(r.routes for r in parts)),
+                     sum(r.wall_s for r in parts), sum(r.n_variables for r in parts))
+
+
+def merge_rounds(data: ProblemData, results: list[SubResult], grid: TimeGrid, rounds: int,
+                 deadline: float, jobs: int, workers: int, seed: int, scaling: Scaling,
+                 progress: bool) -> list[SubResult]:
+    """Pair up neighbouring solved sub-problems and solve each pair as one model,
+    warm-started with the pair's plans, ``rounds`` times (or until one is left).
+
+    One EV per cluster cannot share work: a cluster with more load than one EV
+    can serve stays short while its neighbour's EV idles. A merged model lets
+    them share; it starts from the plans it replaces, and is kept only if its
+    objective is no worse.
+    """
+    for r in range(rounds):
+        if len(results) < 2 or any(not x.has_solution for x in results):
+            break
+        groups = pair_up(data, [x.sub for x in results], seed)
+        subs = [merge_subs([results[n].sub for n in g]) for g in groups]
+        hints = [frozenset().union(*(results[n].routes for n in g)) for g in groups]
+        left = max(0.0, deadline - time.perf_counter()) / (rounds - r)
+        merged = solve_subproblems(data, subs, grid, left, jobs, workers, seed, scaling,
+                                   progress, hints, desc=f"cp-tsn merge {r + 1}")
+        out = []
+        for g, sub, m in zip(groups, subs, merged):
+            parts = _combined(sub, [results[n] for n in g])
+            out.append(m if m.has_solution and m.objective <= parts.objective + 1e-12 else parts)
+        results = out
+    return results
+
+
+def solve_instance(data: ProblemData, params: CPTSN, time_limit: float, seed: int,
+                   progress: bool) -> Result:
+    """CP-TSN on one instance with the parameters ``params``, within ``time_limit`` s."""
+    p = params
+    start = time.perf_counter()
+    cpus = os.cpu_count() or 1
+    grid = TimeGrid(p.resolution_h, data.horizon_h, p.rounding)
+    subs = (split(data, seed, p.extra_cs, p.evs_per_cluster, p.balance) if p.decompose
+            else whole_problem(data))
+    n_jobs = max(1, min(p.jobs or cpus, len(subs) or 1))
+    n_workers = max(1, p.workers or cpus // n_jobs)
+    rounds = p.merge if p.decompose and len(subs) > 1 else 0
+    first = time_limit * (1 - p.merge_share) if rounds else time_limit
+    scaling = Scaling()
+    results = solve_subproblems(data, subs, grid, first, n_jobs, n_workers, seed, scaling,
+                                progress)
+    if rounds:
+        results = merge_rounds(data, results, grid, rounds, start + time_limit, n_jobs,
+                               n_workers, seed, scaling, progress)
+    failed = [r for r in results if not r.has_solution]
+    if failed:
+        r = failed[0]
+        why = ("the model is infeasible" if r.status == "infeasible"
+               else f"none was found in {r.wall_s:.1f} s")
+        raise NoSolutionError(
+            f"cp-tsn: no solution for instance {data.name or '(unnamed)'}: the sub-problem "
+            f"of {_describe(data, r.sub)} at {p.resolution_h:g} h resolution has no plan "
+            f"({why}; time limit {time_limit:g} s for the whole instance). Raise the time "
+            "limit, use a coarser resolution or keep the decomposition.")
+    plan: list[list[int]] = [[] for _ in range(data.n_ev)]
+    for r in results:
+        for k, seq in r.plans.items():
+            plan[k] = seq
+    limit_hit = any(r.status == "feasible" for r in results)
+    replayed = replay(data, plan, solver=p.label, seed=seed, skip_forbidden=True, then=p.then)
+    stats = CPStats(
+        resolution_h=p.resolution_h, time_limit_s=time_limit, decomposed=p.decompose,
+        balance=p.balance if p.decompose else None,
+        status="feasible (time limit)" if limit_hit else "optimal", time_limit_hit=limit_hit,
+        cp_objective=sum(r.objective for r in results),
+        cp_bound=sum(r.bound for r in results),
+        replay_skipped=replayed.stats.skipped,
+        subproblems=tuple(SubproblemStats(
+            evs=tuple(data.ev_ids[k] for k in r.sub.evs),
+            bs=tuple(data.node_id(i) for i in r.sub.bs_nodes),
+            cs=tuple(data.node_id(j) for j in r.sub.cs_nodes),
+            status=r.status, objective=r.objective, bound=r.bound, wall_s=r.wall_s,
+            variables=r.n_variables) for r in results))
+    if limit_hit:
+        n = sum(r.status == "feasible" for r in results)
+        warnings.warn(f"cp-tsn: the time limit ({time_limit:g} s) stopped {n} of "
+                      f"{len(results)} sub-problems before optimality; using the best "
+                      "plans found", TimeLimitWarning, stacklevel=3)
+    return dataclasses.replace(replayed, runtime_s=time.perf_counter() - start, stats=stats)

@@ -1,0 +1,151 @@
+"""The solution file: one JSON document per :class:`~evrp_eps.solvers.base.Result`.
+
+This module alone writes and reads it. Format ``evrp-eps/solution``, version 2::
+
+    {"schema": "evrp-eps/solution", "version": 2,
+     "instance": name, "solver": label, "seed": int, "runtime_s": float,
+     "metrics": {"dist_km", "down", "obj"},
+     "stats": {"kind": "none" | "sampling" | "replay" | "cp-tsn" | ..., ...typed fields},
+     "plan": {ev id: [node ids]}, "plan_nodes": [[node indices] per EV],
+     "instance_data": the instance (as an instance file holds it),
+     "actions": the timed action log (for reading; never read back)}
+
+Reading replays ``plan_nodes`` on ``instance_data`` in the simulator, so the
+record and metrics are rebuilt by the rules, not trusted from the file.
+Version 1 files (``time_s`` and an untyped ``info``) are read too; their solver
+statistics are not kept.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+from pathlib import Path
+
+from evrp_eps.problem.io import from_dict, to_dict
+from evrp_eps.solvers.base import STATS_KINDS, Result, Stats
+from evrp_eps.solvers.replay import replay
+
+SCHEMA = "evrp-eps/solution"
+VERSION = 2
+PathLike = str | os.PathLike
+
+
+def result_to_dict(result: Result) -> dict:
+    """The solution file's content (floats may be NaN / inf; see :func:`result_json`)."""
+    d = result.data
+    return {
+        "schema": SCHEMA,
+        "version": VERSION,
+        "instance": d.name,
+        "solver": result.solver,
+        "seed": result.seed,
+        "runtime_s": result.runtime_s,
+        "metrics": result.metrics.to_dict(),
+        "stats": result.stats.to_dict(),
+        "plan": {d.ev_ids[k]: [d.node_id(n) for n in seq] for k, seq in enumerate(result.plan)},
+        "plan_nodes": [list(seq) for seq in result.plan],
+        "instance_data": to_dict(d),
+        "actions": [
+            {**a.to_dict(), "ev": d.ev_ids[a.ev], "node": d.node_id(a.node),
+             "from_node": d.node_id(a.from_node)}
+            for a in result.record.actions()
+        ],
+    }
+
+
+def _finite_or_none(obj):
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite_or_none(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite_or_none(v) for v in obj]
+    return obj
+
+
+def result_json(result: Result) -> str:
+    """:func:`result_to_dict` as strict JSON text (NaN / infinity, e.g. the BS
+    battery of a non-discharge action, written as ``null``)."""
+    return json.dumps(_finite_or_none(result_to_dict(result)), indent=1, allow_nan=False) + "\n"
+
+
+def save_result(result: Result, path: PathLike) -> Path:
+    """Write :func:`result_json` to ``path``; returns the path."""
+    path = Path(path)
+    path.write_text(result_json(result), encoding="utf-8")
+    return path
+
+
+def _field(raw: dict, where: str, key: str, kind, default):
+    if raw.get(key) is None:
+        return default
+    value = raw[key]
+    ok = isinstance(value, kind) and not (kind in (int, (int, float)) and isinstance(value, bool))
+    if not ok:
+        names = {str: "a string", int: "an integer", (int, float): "a number"}
+        raise ValueError(f"{where}: {key} = {value!r} must be {names[kind]}")
+    return value
+
+
+def _plan_nodes(raw, where: str) -> list[list[int]]:
+    if not isinstance(raw, list) or not all(isinstance(s, list) for s in raw):
+        raise ValueError(f"{where}: plan_nodes must be a list of node-index lists, one per EV")
+    for k, seq in enumerate(raw):
+        for pos, n in enumerate(seq):
+            if isinstance(n, bool) or not isinstance(n, int):
+                raise ValueError(f"{where}: plan_nodes[{k}][{pos}] = {n!r} must be an integer "
+                                 "node index")
+    return raw
+
+
+def _stats(raw, where: str) -> Stats:
+    if not isinstance(raw, dict):
+        raise ValueError(f"{where}: stats must be an object with a 'kind'")
+    cls = STATS_KINDS.get(raw.get("kind", "none"))
+    if cls is None:
+        return Stats()  # a solver this installation does not know: keep the plan
+    try:
+        return cls.from_dict(raw)
+    except TypeError as exc:
+        raise ValueError(f"{where}: stats of kind {raw.get('kind')!r} do not fit ({exc})") from None
+
+
+def result_from_dict(raw: dict, where: str = "solution") -> Result:
+    """Rebuild a Result from :func:`result_to_dict`'s content by replaying its plan."""
+    if not isinstance(raw, dict) or raw.get("schema") != SCHEMA:
+        raise ValueError(f"{where}: not an evrp-eps solution file (no schema {SCHEMA!r})")
+    version = raw.get("version", 1)
+    if version not in (1, VERSION):
+        raise ValueError(f"{where}: solution file version {version!r} is not supported "
+                         f"(this evrp-eps reads 1 and {VERSION})")
+    if "instance_data" not in raw:
+        raise ValueError(f"{where}: the solution file has no 'instance_data' (written by an "
+                         "older evrp-eps); solve the instance again with -o")
+    data = from_dict(raw["instance_data"])
+    if raw.get("plan_nodes") is None:
+        raise ValueError(f"{where}: the solution file has no 'plan_nodes'")
+    plan = _plan_nodes(raw["plan_nodes"], where)
+    solver = _field(raw, where, "solver", str, "replay")
+    seed = _field(raw, where, "seed", int, 0)
+    time_key = "runtime_s" if version == VERSION else "time_s"
+    runtime = float(_field(raw, where, time_key, (int, float), 0.0))
+    stats = _stats(raw.get("stats", {"kind": "none"}), where) if version == VERSION else Stats()
+    replayed = replay(data, plan, solver=solver, seed=seed)
+    return dataclasses.replace(replayed, runtime_s=runtime, stats=stats)
+
+
+def load_result(path: PathLike) -> Result:
+    """Read a file written by :func:`save_result` (see :func:`result_from_dict`)."""
+    path = Path(path)
+    try:
+        raw = json.loads(path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path}: not a JSON file ({exc})") from None
+    return result_from_dict(raw, str(path))
+
+
+__all__ = ["SCHEMA", "VERSION", "load_result", "result_from_dict", "result_json",
+           "result_to_dict", "save_result"]

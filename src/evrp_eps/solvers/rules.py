@@ -1,0 +1,178 @@
+"""Rule-based node choosers and the solvers built on them: w/o EVs, Greed, Saving.
+
+Each rule is a compiled chooser ``choose(inst, st, e, mask, count, ctx) -> node``
+(see :mod:`evrp_eps.simulation.driver`) plus a parallel entry point that plays
+every episode with it; :class:`RuleSolver` turns such an entry point into a
+solver. Adding a rule means adding a chooser, its entry point and a class here
+(or in your own module); the simulator does not change.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import ClassVar
+
+import numpy as np
+from numba import njit, prange
+
+from evrp_eps.problem.data import ProblemData
+from evrp_eps.simulation import kernels as K
+from evrp_eps.simulation.driver import NO_CONTEXT, play_episode, simulate
+from evrp_eps.simulation.lookahead import estimate_bs_visit
+from evrp_eps.solvers.base import Result, Solver, register, results_from_simulator, timed
+from evrp_eps.solvers.stop import StoppingCriterion
+
+# Weights of the Saving rule (see choose_saving), tuned on 2 x 200 seed-7
+# Syn-ev6 / Syn-ev12 instances (not the seed-0 evaluation sets).
+SAVING_SLACK_H = 0.5
+SAVING_TRAVEL_PENALTY = 0.2
+SAVING_MIN_SCORE = 0.1
+
+
+# ------------------------------------------------------------------ choosers
+@njit(cache=True)
+def nearest_visitable_cs(inst, st, e, mask):
+    """Nearest visitable CS node of the selected EV (its own CS, a wait, if it
+    stands at one); ties by lowest index."""
+    ii = st.inst[e]
+    here = st.ev_node[e, st.sel[e]]
+    best = -1
+    best_d = np.inf
+    for n in range(inst.bs_cap.shape[1], inst.dist.shape[1]):
+        if mask[n] and inst.dist[ii, here, n] < best_d:
+            best_d = inst.dist[ii, here, n]
+            best = n
+    return best
+
+
+@njit(cache=True)
+def choose_wait(inst, st, e, mask, count, ctx):
+    """w/o EVs: stay where it is (the start CS) for ever."""
+    here = st.ev_node[e, st.sel[e]]
+    if mask[here]:
+        return here
+    return nearest_visitable_cs(inst, st, e, mask)
+
+
+@njit(cache=True)
+def choose_greedy(inst, st, e, mask, count, ctx):
+    """Greed: the visitable BS with the fewest hours of autonomy (battery /
+    consumption) left, else the nearest visitable CS."""
+    ii = st.inst[e]
+    t = st.t_now[e]
+    best = -1
+    best_h = np.inf
+    for i in range(inst.bs_cap.shape[1]):
+        if mask[i]:
+            hours = K.bs_battery_at(inst, st, e, i, t) / inst.bs_cons[ii, i]
+            if hours < best_h:
+                best_h = hours
+                best = i
+    if best >= 0:
+        return best
+    return nearest_visitable_cs(inst, st, e, mask)
+
+
+@njit(cache=True)
+def choose_saving(inst, st, e, mask, count, ctx):
+    """Saving: the visitable BS with the best downtime saved per EV-hour
+    (``saved / (spent + slack) - penalty * travel hours``), if that is worth
+    more than ``SAVING_MIN_SCORE``; else the nearest visitable CS."""
+    ii = st.inst[e]
+    k = st.sel[e]
+    here = st.ev_node[e, k]
+    best = -1
+    best_s = -np.inf
+    for i in range(inst.bs_cap.shape[1]):
+        if mask[i]:
+            saved, spent = estimate_bs_visit(inst, st, e, k, i)
+            travel_h = inst.dist[ii, here, i] / inst.prm[ii, K.P_V]
+            s = saved / (spent + SAVING_SLACK_H) - SAVING_TRAVEL_PENALTY * travel_h
+            if s > best_s:
+                best_s = s
+                best = i
+    if best >= 0 and best_s > SAVING_MIN_SCORE:
+        return best
+    return nearest_visitable_cs(inst, st, e, mask)
+
+
+# -------------------------------------------------------------- entry points
+@njit(cache=True, parallel=True)
+def wait_rollouts(inst, st, ctx, step_cap, status, masks):
+    for e in prange(st.inst.shape[0]):
+        status[e] = play_episode(inst, st, e, choose_wait, ctx, step_cap, masks[e])
+
+
+@njit(cache=True, parallel=True)
+def greedy_rollouts(inst, st, ctx, step_cap, status, masks):
+    for e in prange(st.inst.shape[0]):
+        status[e] = play_episode(inst, st, e, choose_greedy, ctx, step_cap, masks[e])
+
+
+@njit(cache=True, parallel=True)
+def saving_rollouts(inst, st, ctx, step_cap, status, masks):
+    for e in prange(st.inst.shape[0]):
+        status[e] = play_episode(inst, st, e, choose_saving, ctx, step_cap, masks[e])
+
+
+@njit(cache=True, parallel=True)
+def saving_actions(inst, st, mask, out):
+    """The Saving rule's node for every unfinished episode (``out[e]``, -1 if
+    done); ``mask`` (E, N) is scratch space. The RL warm start imitates it."""
+    for e in prange(st.inst.shape[0]):
+        if st.done[e]:
+            out[e] = -1
+        else:
+            count = K.fill_mask(inst, st, e, mask[e])
+            out[e] = choose_saving(inst, st, e, mask[e], count, NO_CONTEXT)
+
+
+# ------------------------------------------------------------------- solvers
+class RuleSolver(Solver):
+    """A solver that plays one compiled rule on every instance of a batch at once.
+
+    Subclasses set ``rollouts`` to their compiled entry point (a staticmethod)."""
+
+    rollouts: ClassVar[Callable]
+
+    def solve_batch(self, instances: Sequence[ProblemData], stop: StoppingCriterion | None,
+                    seed: int, progress: bool) -> list[Result]:
+        (sim, metrics, _), seconds = timed(
+            lambda: simulate(instances, type(self).rollouts, record=True))
+        return results_from_simulator(sim, metrics, self.label, seed, seconds)
+
+
+@register
+class Noop(RuleSolver):
+    """w/o EVs: every EV stays at its start CS (the downtime with no help)."""
+
+    name: ClassVar[str] = "noop"
+    aliases: ClassVar[tuple[str, ...]] = ("w/o", "none")
+    description: ClassVar[str] = "w/o EVs: every EV stays at its start CS (baseline downtime)"
+    rollouts = staticmethod(wait_rollouts)
+
+
+@register
+class Greedy(RuleSolver):
+    """Greed: the visitable BS that goes down soonest, else the nearest visitable CS."""
+
+    name: ClassVar[str] = "greedy"
+    aliases: ClassVar[tuple[str, ...]] = ("greed",)
+    description: ClassVar[str] = ("Greed: the visitable BS with the fewest hours left, else "
+                                  "the nearest CS")
+    rollouts = staticmethod(greedy_rollouts)
+
+
+@register
+class Saving(RuleSolver):
+    """Saving: the BS whose visit saves the most downtime per EV-hour (a one-visit look-ahead)."""
+
+    name: ClassVar[str] = "saving"
+    description: ClassVar[str] = ("Saving: the BS whose visit saves the most downtime per "
+                                  "EV-hour, else the nearest CS (not in the paper; the RL warm "
+                                  "start imitates it)")
+    rollouts = staticmethod(saving_rollouts)
+
+
+__all__ = ["Greedy", "Noop", "RuleSolver", "Saving", "choose_greedy", "choose_saving",
+           "choose_wait", "nearest_visitable_cs", "saving_actions"]

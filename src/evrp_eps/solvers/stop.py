@@ -1,0 +1,178 @@
+"""Stopping criteria: when a solver that can go on (sampling, search) should stop.
+
+A criterion is a small frozen value, so one can be handed to many solvers and
+instances: every solve starts its own :class:`Progress`, which holds the clock
+and the counts. Criteria combine with ``|`` (stop at whichever comes first)::
+
+    stop = MaxRuntime(30) | NoImprovement(5000)
+
+What one *iteration* is depends on the solver: for ``Random`` and RL sampling it
+is one sampled episode. Solvers that construct one plan and are done (Greed,
+Saving, RL greedy) take no criterion; CP-TSN reads only the time part.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+
+class StoppingCriterion(ABC):
+    """Base of the criteria; ``a | b`` stops at whichever of them comes first."""
+
+    @abstractmethod
+    def reached(self, progress: "Progress") -> bool:
+        """Whether to stop now."""
+
+    def time_left_s(self, elapsed_s: float) -> float:
+        """Seconds left before the criterion stops the solve (inf: no time limit)."""
+        return math.inf
+
+    def iterations_left(self, progress: "Progress") -> float:
+        """Iterations left before the criterion stops the solve (inf: no such limit)."""
+        return math.inf
+
+    def __or__(self, other: "StoppingCriterion") -> "AnyOf":
+        if not isinstance(other, StoppingCriterion):
+            return NotImplemented
+        return AnyOf(self, other)
+
+
+def _check_count(owner: str, value) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ValueError(f"{owner}: {value!r} must be an integer >= 1")
+
+
+@dataclass(frozen=True)
+class MaxRuntime(StoppingCriterion):
+    """Stop once ``seconds`` of wall-clock time have passed since the solve began.
+
+    Wall-clock limits make results depend on the machine: use
+    :class:`MaxIterations` where a result must be reproducible."""
+
+    seconds: float
+
+    def __post_init__(self):
+        if isinstance(self.seconds, bool) or not isinstance(self.seconds, (int, float)) \
+                or not self.seconds > 0 or not math.isfinite(self.seconds):
+            raise ValueError(f"MaxRuntime: seconds = {self.seconds!r} must be a number > 0")
+
+    def reached(self, progress: "Progress") -> bool:
+        return progress.elapsed_s >= self.seconds
+
+    def time_left_s(self, elapsed_s: float) -> float:
+        return max(0.0, self.seconds - elapsed_s)
+
+
+@dataclass(frozen=True)
+class MaxIterations(StoppingCriterion):
+    """Stop after ``iterations`` iterations (for sampling solvers: sampled episodes).
+
+    Reproducible: the same seed and limit give the same plan on any machine."""
+
+    iterations: int
+
+    def __post_init__(self):
+        _check_count("MaxIterations: iterations", self.iterations)
+
+    def reached(self, progress: "Progress") -> bool:
+        return progress.iterations >= self.iterations
+
+    def iterations_left(self, progress: "Progress") -> float:
+        return max(0, self.iterations - progress.iterations)
+
+
+@dataclass(frozen=True)
+class NoImprovement(StoppingCriterion):
+    """Stop once ``iterations`` iterations in a row have not improved the best obj.
+
+    Solvers check it between their chunks of work, so a solve may run up to
+    one chunk past it."""
+
+    iterations: int
+
+    def __post_init__(self):
+        _check_count("NoImprovement: iterations", self.iterations)
+
+    def reached(self, progress: "Progress") -> bool:
+        return progress.iterations - progress.best_iteration >= self.iterations
+
+
+@dataclass(frozen=True, init=False)
+class AnyOf(StoppingCriterion):
+    """Stop as soon as any of ``criteria`` says so (what ``a | b`` builds)."""
+
+    criteria: tuple[StoppingCriterion, ...]
+
+    def __init__(self, *criteria: StoppingCriterion):
+        flat: list[StoppingCriterion] = []
+        for c in criteria:
+            if not isinstance(c, StoppingCriterion):
+                raise TypeError(f"AnyOf: {c!r} is not a stopping criterion")
+            flat.extend(c.criteria if isinstance(c, AnyOf) else (c,))
+        if not flat:
+            raise ValueError("AnyOf: give at least one criterion")
+        object.__setattr__(self, "criteria", tuple(flat))
+
+    def reached(self, progress: "Progress") -> bool:
+        return any(c.reached(progress) for c in self.criteria)
+
+    def time_left_s(self, elapsed_s: float) -> float:
+        return min(c.time_left_s(elapsed_s) for c in self.criteria)
+
+    def iterations_left(self, progress: "Progress") -> float:
+        return min(c.iterations_left(progress) for c in self.criteria)
+
+
+class Progress:
+    """The running state of one solve against its criterion: clock, iterations, best.
+
+    Solvers create one when they start on an instance, report work with
+    :meth:`advance` and new bests with :meth:`improve`, and ask
+    :meth:`should_stop` between chunks of work.
+    """
+
+    def __init__(self, stop: StoppingCriterion | None = None):
+        if stop is not None and not isinstance(stop, StoppingCriterion):
+            raise TypeError(f"stop = {stop!r} is not a stopping criterion "
+                            "(MaxRuntime, MaxIterations, NoImprovement or a | of them)")
+        self.stop = stop
+        self._start = time.perf_counter()
+        self.iterations = 0
+        """Iterations done so far."""
+        self.best_obj = math.inf
+        self.best_iteration = 0
+        """Iterations done when the best so far was found (its index + 1)."""
+        self.best_found_s = 0.0
+        """Seconds into the solve at which the best so far was found."""
+
+    @property
+    def elapsed_s(self) -> float:
+        return time.perf_counter() - self._start
+
+    def advance(self, iterations: int) -> None:
+        self.iterations += int(iterations)
+
+    def improve(self, obj: float, iteration: int) -> bool:
+        """Record ``obj`` found at 0-based ``iteration``; True if it is a new best."""
+        if obj < self.best_obj:
+            self.best_obj = float(obj)
+            self.best_iteration = int(iteration) + 1
+            self.best_found_s = self.elapsed_s
+            return True
+        return False
+
+    def should_stop(self) -> bool:
+        return self.stop is not None and self.stop.reached(self)
+
+    def time_left_s(self) -> float:
+        return math.inf if self.stop is None else self.stop.time_left_s(self.elapsed_s)
+
+    def iterations_left(self) -> float:
+        return math.inf if self.stop is None else self.stop.iterations_left(self)
+
+
+__all__ = ["AnyOf", "MaxIterations", "MaxRuntime", "NoImprovement", "Progress",
+           "StoppingCriterion"]

@@ -1,0 +1,99 @@
+"""The RL solver plug-in: greedy and sampled decoding through the solver interface."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from policy_helpers import SMALL, small_instances
+
+import evrp_eps.learning.solver as rl
+from evrp_eps.data import example_path, policy_path
+from evrp_eps.learning.checkpoint import save_policy
+from evrp_eps.learning.decoding import play
+from evrp_eps.learning.env import EVRPEnv
+from evrp_eps.learning.policy import NodeSelector
+from evrp_eps.learning.solver import RL, load_solver_policy
+from evrp_eps.problem.generators import generate
+from evrp_eps.problem.io import load_json
+from evrp_eps.solvers import (Greedy, MaxIterations, SamplingStats, parse_solver, replay, solve,
+                              solve_batch)
+
+
+@pytest.fixture
+def policy_file(tmp_path):
+    torch.manual_seed(1)
+    path = tmp_path / "p.pt"
+    save_policy(NodeSelector(SMALL), path)
+    return str(path)
+
+
+def test_rl_shorthand_is_the_sample_count():
+    assert parse_solver("rl:1280") == RL(samples=1280)
+    assert parse_solver("rl") == RL() and RL().label == "rl" and RL(samples=5).label == "rl:5"
+
+
+def test_greedy_solutions_replay_to_the_same_metrics(policy_file):
+    instances = small_instances(3)
+    sols = solve_batch(instances, RL(policy=policy_file))
+    for data, sol in zip(instances, sols):
+        again = replay(data, sol.plan)
+        assert again.metrics == sol.metrics
+        assert sol.solver == "rl"
+
+
+def test_sampling_keeps_the_best_and_is_seeded(policy_file):
+    data = small_instances(1, seed=4)[0]
+    a = solve(data, RL(samples=16, policy=policy_file), seed=3)
+    b = solve(data, RL(samples=16, policy=policy_file), seed=3)
+    assert a.plan == b.plan and a.metrics == b.metrics
+    assert isinstance(a.stats, SamplingStats)
+    assert a.stats.samples == 16 and a.stats.stopped_by == "samples"
+    # it is the best of the 16 episodes its seeded generator draws
+    gen = torch.Generator().manual_seed(int(np.random.SeedSequence([3, 0]).generate_state(1)[0]))
+    with torch.inference_mode():
+        played = play(load_solver_policy(policy_file), EVRPEnv(data, np.zeros(16, np.int64)),
+                      "sample", gen)
+    assert a.metrics.obj == pytest.approx(played.obj.min(), abs=1e-12)
+    assert a.stats.best_sample == int(np.argmin(played.obj))
+
+
+def test_sampling_across_chunks(policy_file, monkeypatch):
+    monkeypatch.setattr(rl, "SAMPLE_CHUNK", 4)
+    data = small_instances(1, seed=5)[0]
+    sol = solve(data, RL(samples=10, policy=policy_file))
+    assert 0 <= sol.stats.best_sample < 10 and sol.stats.samples == 10
+    assert replay(data, sol.plan).metrics == sol.metrics
+
+
+def test_an_iteration_limit_stops_sampling_like_fewer_samples(policy_file, monkeypatch):
+    monkeypatch.setattr(rl, "SAMPLE_CHUNK", 4)
+    data = small_instances(1, seed=5)[0]
+    cut = solve(data, RL(samples=10, policy=policy_file), stop=MaxIterations(6))
+    fewer = solve(data, RL(samples=6, policy=policy_file))
+    assert cut.stats.samples == 6 and cut.stats.stopped_by == "stop"
+    assert cut.plan == fewer.plan and cut.metrics == fewer.metrics
+
+
+def test_instances_of_different_sizes_are_batched_apart(policy_file):
+    mixed = [small_instances(1)[0], generate("syn-bs-5", 1, 0, horizon_h=6.0)[0]]
+    sols = solve_batch(mixed, RL(policy=policy_file))
+    assert [s.data.n_bs for s in sols] == [8, 5]
+
+
+def test_bad_options_are_named(policy_file):
+    with pytest.raises(ValueError, match="samples"):
+        RL(samples=-1, policy=policy_file)
+    with pytest.raises(TypeError, match="'policy'"):
+        RL(polcy=policy_file)
+    with pytest.raises(FileNotFoundError, match="no-such.pt"):
+        RL(policy="no-such.pt")
+
+
+def test_the_shipped_policy_solves_the_example():
+    assert policy_path().stat().st_size <= 20 * 2**20
+    data = load_json(example_path())
+    sol = solve(data, RL())
+    greedy = solve(data, Greedy())
+    assert np.isfinite(sol.metrics.obj)
+    assert sol.metrics.obj < greedy.metrics.obj  # trained: better than Greed here

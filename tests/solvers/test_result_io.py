@@ -1,0 +1,71 @@
+"""The solution file: written and read by one module, versioned, replayed on reading."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from evrp_eps.data import example_path
+from evrp_eps.problem.io import load_json
+from evrp_eps.solvers import (CPTSN, MaxRuntime, Random, SamplingStats, Stats, load_result,
+                              result_json, save_result, solve)
+from evrp_eps.solvers.result_io import VERSION, result_from_dict, result_to_dict
+
+
+@pytest.fixture(scope="module")
+def sampled():
+    return solve(load_json(example_path()), Random(samples=40), seed=2)
+
+
+def test_json_is_strict_and_carries_the_plan(sampled):
+    def no_constants(name):
+        raise AssertionError(f"{name} in solution JSON")
+
+    d = json.loads(result_json(sampled), parse_constant=no_constants)
+    assert d["version"] == VERSION and d["solver"] == "random:40" and d["seed"] == 2
+    assert d["metrics"] == sampled.metrics.to_dict()
+    assert d["plan_nodes"] == [list(s) for s in sampled.plan]
+    assert d["stats"] == {"kind": "sampling", **{k: getattr(sampled.stats, k) for k in
+                                                 ("samples", "best_sample", "best_found_s",
+                                                  "stopped_by")}}
+
+
+def test_round_trip_replays_to_the_same_result(sampled, tmp_path):
+    again = load_result(save_result(sampled, tmp_path / "s.json"))
+    assert again.plan == sampled.plan and again.metrics == sampled.metrics
+    assert again.stats == sampled.stats and isinstance(again.stats, SamplingStats)
+    assert again.solver == sampled.solver and again.runtime_s == sampled.runtime_s
+
+
+def test_cp_statistics_round_trip(tmp_path):
+    data = load_json(example_path()).with_horizon(2.0)
+    cp = solve(data, CPTSN(resolution_h=1.0), stop=MaxRuntime(20))
+    again = load_result(save_result(cp, tmp_path / "cp.json"))
+    assert again.stats == cp.stats
+
+
+def test_version_1_files_are_read_without_their_statistics(sampled):
+    raw = result_to_dict(sampled)
+    raw["version"] = 1
+    raw["time_s"] = raw.pop("runtime_s")
+    raw["info"] = {"samples": 40}
+    del raw["stats"]
+    old = result_from_dict(raw)
+    assert old.metrics == sampled.metrics and old.stats == Stats()
+    assert old.runtime_s == sampled.runtime_s
+
+
+@pytest.mark.parametrize("change, match", [
+    ({"schema": "other"}, "not an evrp-eps solution file"),
+    ({"version": 7}, "version 7 is not supported"),
+    ({"plan_nodes": [[1.5]]}, r"plan_nodes\[0\]\[0\] = 1.5 must be an integer"),
+    ({"plan_nodes": 3}, "plan_nodes must be a list"),
+    ({"seed": "x"}, "seed = 'x' must be an integer"),
+    ({"solver": 5}, "solver = 5 must be a string"),
+    ({"stats": 5}, "stats must be an object"),
+])
+def test_bad_files_name_the_field(sampled, change, match):
+    raw = {**result_to_dict(sampled), **change}
+    with pytest.raises(ValueError, match=match):
+        result_from_dict(raw)
