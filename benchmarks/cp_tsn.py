@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import hardware, write_results  # noqa: E402
 
 from evrp_eps.problem.generators import generate  # noqa: E402
-from evrp_eps.solvers import solve  # noqa: E402
+from evrp_eps.solvers import CPStats, MaxRuntime, parse_solver, solve  # noqa: E402
 from evrp_eps.solvers.cp_tsn import TimeLimitWarning  # noqa: E402
 
 
@@ -46,19 +46,22 @@ REAL_ROWS = {
 }
 
 
-def run(instances, solver, label, **options):
+def run(instances, solver, label, time_limit=None, **options):
     rows = []
+    solver = parse_solver(solver, **options)
+    stop = MaxRuntime(time_limit) if time_limit else None
     for d in instances:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", TimeLimitWarning)
-            s = solve(d, solver, seed=0, **options)
+            s = solve(d, solver, stop=stop, seed=0)
+        cp = s.stats if isinstance(s.stats, CPStats) else None
         rows.append({"instance": d.name, "dist_km": s.metrics.dist_km, "down": s.metrics.down,
-                     "obj": s.metrics.obj, "time_s": s.time_s,
-                     "cp_objective": s.info.get("cp_objective"),
-                     "cp_bound": s.info.get("cp_bound"), "status": s.info.get("status", ""),
-                     "replay_skipped": s.info.get("replay_skipped", 0)})
-        print(f"  {label:<28} {d.name:<28} obj {s.metrics.obj:8.3f}  {s.time_s:7.1f} s "
-              f"{s.info.get('status', '')}", flush=True)
+                     "obj": s.metrics.obj, "time_s": s.runtime_s,
+                     "cp_objective": cp.cp_objective if cp else None,
+                     "cp_bound": cp.cp_bound if cp else None, "status": cp.status if cp else "",
+                     "replay_skipped": cp.replay_skipped if cp else 0})
+        print(f"  {label:<28} {d.name:<28} obj {s.metrics.obj:8.3f}  {s.runtime_s:7.1f} s "
+              f"{cp.status if cp else ''}", flush=True)
     return {"label": label, "rows": rows}
 
 

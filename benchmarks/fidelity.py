@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import hardware, write_results  # noqa: E402
 
 from evrp_eps.problem.generators import generate  # noqa: E402
-from evrp_eps.solvers import solve_many  # noqa: E402
+from evrp_eps.solvers import parse_solver, solve_batch  # noqa: E402
 
 # SPEC §7: (preset, T) -> paper w/o EVs down, paper Rand S=12800 obj, independent Greed obj
 REFERENCE = {
@@ -36,7 +36,7 @@ BARS = {"noop": 0.05, "random": 0.08, "greedy": 0.08}
 
 def mean_metrics(instances, solver, samples=None):
     t = time.perf_counter()
-    sols = solve_many(instances, solver, seed=0, progress=True)
+    sols = solve_batch(instances, parse_solver(solver), seed=0, progress=True)
     m = np.array([[s.metrics.dist_km, s.metrics.down, s.metrics.obj] for s in sols]).mean(axis=0)
     return {"dist_km": m[0], "down": m[1], "obj": m[2], "time_s": time.perf_counter() - t}
 

@@ -26,7 +26,7 @@ from _common import RESULTS  # noqa: E402
 from evrp_eps.data import example_path  # noqa: E402
 from evrp_eps.evaluation.html_report import write_report  # noqa: E402
 from evrp_eps.problem.io import load_json  # noqa: E402
-from evrp_eps.solvers import solve  # noqa: E402
+from evrp_eps.solvers import parse_solver, solve  # noqa: E402
 
 
 def chromium() -> str:
@@ -48,7 +48,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--solver", default="saving")
     args = ap.parse_args()
-    sol = solve(load_json(example_path()), args.solver)
+    sol = solve(load_json(example_path()), parse_solver(args.solver))
     RESULTS.mkdir(exist_ok=True)
     html = write_report(sol, RESULTS / "report-example.html")
     url = html.resolve().as_uri()

@@ -36,6 +36,7 @@ from _common import RESULTS, hardware, write_results  # noqa: E402
 
 from evrp_eps.evaluation import evaluate  # noqa: E402
 from evrp_eps.problem.generators import generate  # noqa: E402
+from evrp_eps.solvers import parse_solver  # noqa: E402
 
 DOCS = Path(__file__).resolve().parent.parent / "docs" / "rl-results.md"
 TRAINING_LOG = RESULTS / "policy-fast-training-log.csv"
@@ -101,7 +102,11 @@ def main(argv=None) -> int:
     ap.add_argument("--skip-generalisation", action="store_true")
     args = ap.parse_args(argv)
     sampled = f"rl:{args.samples}"
-    options = {"policy": args.policy}
+
+    def configured(names):
+        """The solvers by name, the rl ones with --policy."""
+        return [parse_solver(n, policy=args.policy) if n.startswith("rl") else parse_solver(n)
+                for n in names]
     hw = hardware()
     print(f"hardware: {hw}")
 
@@ -111,8 +116,8 @@ def main(argv=None) -> int:
         solvers = ["noop", "greedy", "saving", "rl", sampled]
         if not args.skip_random:
             solvers.insert(2, "random:12800")
-        table = evaluate(instances, solvers, seed=0, dataset=f"{preset} T={horizon}",
-                         solver_options=options, progress=True)
+        table = evaluate(instances, configured(solvers), seed=0,
+                         dataset=f"{preset} T={horizon}", progress=True)
         cell = {s: row_dict(table, s) for s in solvers}
         if args.skip_random:
             cell["random:12800"] = fidelity_random(preset, horizon)
@@ -123,8 +128,8 @@ def main(argv=None) -> int:
     if not args.skip_generalisation:
         for preset in GENERALISATION:
             instances = generate(preset, args.n, seed=0)
-            table = evaluate(instances, GEN_SOLVERS, seed=0, dataset=preset,
-                             solver_options=options, progress=False)
+            table = evaluate(instances, configured(GEN_SOLVERS), seed=0, dataset=preset,
+                             progress=False)
             gen_rows[preset] = {s: row_dict(table, s) for s in GEN_SOLVERS}
             r = gen_rows[preset]
             print(f"{preset}: " + ", ".join(f"{s} {r[s]['obj']:.2f}" for s in GEN_SOLVERS)

@@ -19,7 +19,7 @@ sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parent))
 from _common import hardware, write_results  # noqa: E402
 
 from evrp_eps.problem.generators import generate  # noqa: E402
-from evrp_eps.solvers import solve, solve_many  # noqa: E402
+from evrp_eps.solvers import Greedy, Random, solve, solve_batch  # noqa: E402
 
 
 def timed(fn, repeats):
@@ -39,12 +39,12 @@ def main(argv=None) -> int:
     one = generate("syn-ev12", 1, seed=0)[0]
     hundred = generate("syn-ev12", 100, seed=0)
     t = time.perf_counter()
-    solve(one, "random:64")
-    solve_many(hundred[:2], "greedy")
+    solve(one, Random(samples=64))
+    solve_batch(hundred[:2], Greedy())
     warm = time.perf_counter() - t
 
-    rand_med, rand_all, sol = timed(lambda: solve(one, "random:12800", seed=0), args.repeats)
-    greed_med, greed_all, _ = timed(lambda: solve_many(hundred, "greedy"), args.repeats)
+    rand_med, rand_all, sol = timed(lambda: solve(one, Random(samples=12800), seed=0), args.repeats)
+    greed_med, greed_all, _ = timed(lambda: solve_batch(hundred, Greedy()), args.repeats)
     rows = [
         ("Rand S=12800, 1 Syn-ev12 T=12 instance", rand_med, 2.0, f"{12800 / rand_med:,.0f} rollouts/s"),
         ("Greed, 100 Syn-ev12 T=12 instances", greed_med, 1.0, f"{100 / greed_med:,.0f} instances/s"),

@@ -43,7 +43,8 @@ def test_files_and_the_phone_sheet(tmp_path):
     assert len(json.loads(paths[1].read_text())["rows"]) == len(schedule_rows(sol))
     sheet = ev_sheet(sol, 0)
     assert "0:00-1:00  drive to bs0 (41.0 km)" in sheet
-    assert "give 6.6 kWh to bs0" in sheet or "give 7.8 kWh to bs0" in sheet
+    # the EV gives D_ev * tau = 10 * 6.61 / 8.5 = 7.78 kWh (the BS keeps 6.61 of it)
+    assert "1:30-2:17  give 7.8 kWh to bs0" in sheet
     assert max(len(line) for line in sheet.splitlines()) <= 48
 
 

@@ -120,8 +120,31 @@ def test_greedy_decoding_is_deterministic_and_takes_the_argmax(policy, instances
         a = play(policy, EVRPEnv(instances), "greedy")
         b = play(policy, EVRPEnv(instances), "greedy")
     np.testing.assert_array_equal(a.actions, b.actions)
-    # Greedy log-probs are each decision's largest, so they bound any sample's per-step.
-    assert (a.log_prob.numpy() <= 0).all()
+    # Replay the decisions, recomputing the masked logits of each: the chosen node is
+    # their argmax, and the log-prob is the sum of the largest log-softmax terms.
+    env = EVRPEnv(instances)
+    static = torch.tensor(env.static_node_features(), dtype=torch.float32)
+    total = np.zeros(env.n_episodes)
+    decisions = 0
+    with torch.no_grad():
+        cache = policy.encode(static, env.n_bs)
+        for step in range(a.actions.shape[0]):
+            obs = env.observe()
+            logits = policy.logits(cache, torch.tensor(obs.node, dtype=torch.float32),
+                                   torch.tensor(obs.ev, dtype=torch.float32),
+                                   torch.from_numpy(obs.selected.copy()),
+                                   torch.from_numpy(obs.mask.copy()), env.n_bs)
+            assert torch.isneginf(logits[~torch.from_numpy(obs.mask)]).all()
+            best = logits.argmax(-1).numpy()
+            logp = torch.log_softmax(logits.double(), -1).numpy()
+            for e in np.flatnonzero(a.actions[step] >= 0):
+                assert a.actions[step, e] == best[e], (step, e)
+                assert obs.mask[e, best[e]]
+                total[e] += logp[e, best[e]]
+                decisions += 1
+            env.step(np.maximum(a.actions[step], 0))
+    assert env.all_done and decisions > len(instances)
+    np.testing.assert_allclose(a.log_prob.numpy(), total, rtol=1e-5, atol=1e-4)
 
 
 def test_sampling_with_the_same_seed_repeats(policy, instances):
@@ -132,11 +155,11 @@ def test_sampling_with_the_same_seed_repeats(policy, instances):
 
 
 def test_teacher_forcing_follows_the_saving_rule(policy, instances):
-    from evrp_eps.solvers import solve_many
+    from evrp_eps.solvers import solve_batch
 
     with torch.no_grad():
         played = play(policy, EVRPEnv(instances), "teacher")
-    saving = [s.metrics.obj for s in solve_many(instances, "saving")]
+    saving = [s.metrics.obj for s in solve_batch(instances, "saving")]
     np.testing.assert_allclose(played.obj, saving)
     assert 0.0 <= played.agreement <= 1.0
 

@@ -14,6 +14,7 @@ import pytest  # noqa: E402
 
 from evrp_eps.plotting import (plot_bs_batteries, plot_down_count, plot_ev_batteries,  # noqa: E402
                                plot_routes, plot_summary)
+from evrp_eps.problem import Builder  # noqa: E402
 from evrp_eps.problem.generators import generate  # noqa: E402
 from evrp_eps.solvers import solve  # noqa: E402
 
@@ -74,9 +75,19 @@ def test_routes_one_arrow_per_move_and_every_node(sols):
 
 
 def test_routes_on_latlon_use_longitude_as_x():
-    data = generate("real-like-ev6", 1, seed=0)[0]
+    b = Builder(coordinates="latlon", name="tokyo")
+    b.add_charge_station(35.68, 139.76, rate_kw=50)  # (lat, lon) degrees
+    b.add_charge_station(35.70, 139.70, rate_kw=3)
+    b.add_base_station(35.69, 139.75, capacity_kwh=11.7, consumption_kw=1.1, initial_kwh=4.0)
+    b.add_base_station(35.66, 139.73, capacity_kwh=46.8, consumption_kw=2.0, initial_kwh=20.0)
+    b.add_ev(0)
+    data = b.build()
+    assert data.coordinates == "latlon"
     ax = plot_routes(solve(data, "greedy"))
-    assert ax.get_xlabel() in ("x (km)", "longitude")
+    assert (ax.get_xlabel(), ax.get_ylabel()) == ("longitude", "latitude")
+    drawn = np.vstack([c.get_offsets() for c in ax.collections if len(c.get_offsets())])
+    lon_lat = np.vstack([data.bs_pos, data.cs_pos])[:, ::-1]
+    assert sorted(map(tuple, drawn.tolist())) == sorted(map(tuple, lon_lat.tolist()))
 
 
 def test_summary_has_four_rows_per_solution(sols):
@@ -101,11 +112,11 @@ def test_cli_solve_plot_writes_the_summary(tmp_path, capsys):
 
 def test_cli_plot_replays_a_saved_solution(tmp_path, capsys):
     from evrp_eps.cli.main import main
-    from evrp_eps.evaluation.report import load_solution
+    from evrp_eps.solvers import load_result
 
     path = tmp_path / "sol.json"
     assert main(["solve", "example", "--solver", "saving", "-o", str(path)]) == 0
-    again = load_solution(path)
+    again = load_result(path)
     saved = json.loads(path.read_text())
     assert again.metrics.obj == pytest.approx(saved["metrics"]["obj"], abs=1e-12)
     assert main(["plot", str(path), "-o", str(tmp_path / "p")]) == 0

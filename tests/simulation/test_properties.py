@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from evrp_eps.problem import Builder, InvalidInstanceError, Params
@@ -61,8 +61,7 @@ def _valid(seed):
 @given(seeds, seeds)
 def test_invariants_under_random_visitable_actions(inst_seed, play_seed):
     data = _valid(inst_seed)
-    if data is None:
-        return
+    assume(data is not None)
     sim = random_play(data, play_seed)
     horizon = data.params.horizon_h
     r = data.dist_to_fast_cs_km
@@ -119,8 +118,7 @@ def test_invariants_under_random_visitable_actions(inst_seed, play_seed):
 @given(seeds)
 def test_solvers_are_seeded_and_replayable(inst_seed):
     data = _valid(inst_seed)
-    if data is None:
-        return
+    assume(data is not None)
     for name in ("noop", "greedy", "random:64"):
         a = solve(data, name, seed=3)
         b = solve(data, name, seed=3)

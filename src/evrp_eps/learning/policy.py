@@ -27,6 +27,7 @@ import torch
 from torch import nn
 
 from evrp_eps.learning import features as F
+from evrp_eps.learning.decoding import play
 
 
 @dataclass(frozen=True)
@@ -172,8 +173,6 @@ class NodeSelector(nn.Module):
     def forward(self, env, decode: str = "greedy", generator: torch.Generator | None = None):
         """Play every episode of ``env`` (see :func:`decoding.play`); a forward
         over whole episodes, so that DDP sees one forward per backward."""
-        from evrp_eps.learning.decoding import play
-
         return play(self, env, decode, generator)
 
     def n_parameters(self) -> int:

@@ -102,12 +102,10 @@ class RL(Solver):
 
     def _sample_one(self, net, data: ProblemData, stop, seed: int) -> Result:
         progress = Progress(stop)
-        best_plan, stopped_by, chunk = None, "samples", 0
+        best_plan, chunk = None, 0
         while progress.iterations < self.samples:
-            n = int(min(SAMPLE_CHUNK, self.samples - progress.iterations,
-                        progress.iterations_left()))
-            if n <= 0:
-                stopped_by = "stop"
+            n = progress.next_chunk(min(SAMPLE_CHUNK, self.samples - progress.iterations))
+            if n == 0:
                 break
             obj, played = sample_chunk(net, data, n, seed, chunk)
             i = int(np.argmin(obj))
@@ -115,9 +113,7 @@ class RL(Solver):
                 best_plan = played.plan(i, data.n_ev)
             progress.advance(n)
             chunk += 1
-            if progress.should_stop() and progress.iterations < self.samples:
-                stopped_by = "stop"
-                break
+        stopped_by = "samples" if progress.iterations >= self.samples else "stop"
         result = replay(data, best_plan, self.label, seed)
         # the replay re-simulates the chosen episode: same rules, same numbers
         assert abs(result.metrics.obj - progress.best_obj) < 1e-9, (result.metrics.obj,

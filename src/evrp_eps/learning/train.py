@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 import torch
 import torch.distributed as dist
+from torch.nn.parallel import DistributedDataParallel
 from tqdm.auto import tqdm
 
 from evrp_eps.learning.baselines import greedy_obj, make_baseline
@@ -183,7 +184,6 @@ class Trainer:
         self.policy = NodeSelector(config.policy_config()).to(self.device)
         self.model = self.policy
         if self.dist.enabled:
-            from torch.nn.parallel import DistributedDataParallel
             ids = [self.device.index] if self.device.type == "cuda" else None
             self.model = DistributedDataParallel(self.policy, device_ids=ids)
         self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=config.lr)

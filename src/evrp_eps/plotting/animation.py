@@ -14,14 +14,12 @@ from pathlib import Path
 
 import numpy as np
 
-from evrp_eps.plotting.plots import ev_colour, plot_routes
+from evrp_eps.plotting.plots import ev_colour, node_xy, plot_routes
 from evrp_eps.solvers.base import Result
 
 
 def ev_positions(solution: Result, t_h: float) -> np.ndarray:
     """(n_ev, 2) map positions of every EV at time ``t_h`` (see :func:`node_xy`)."""
-    from evrp_eps.plotting.plots import node_xy
-
     d = solution.data
     xy, _, _ = node_xy(d)
     out = xy[d.n_bs + d.ev_start_cs].astype(float).copy()

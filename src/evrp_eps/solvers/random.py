@@ -76,12 +76,10 @@ class Random(Solver):
     def _solve_one(self, data: ProblemData, stop, seed: int) -> list[Result]:
         progress = Progress(stop)
         cap = step_cap(data)
-        best_u, stopped_by, chunk = None, "samples", 0
+        best_u, chunk = None, 0
         while progress.iterations < self.samples:
-            n = int(min(RANDOM_CHUNK, self.samples - progress.iterations,
-                        progress.iterations_left()))
-            if n <= 0:
-                stopped_by = "stop"
+            n = progress.next_chunk(min(RANDOM_CHUNK, self.samples - progress.iterations))
+            if n == 0:
                 break
             u = random_uniforms(seed, chunk, n, cap)
             _, metrics, _ = simulate(data, uniform_rollouts, (u,), np.zeros(n, np.int64))
@@ -90,9 +88,7 @@ class Random(Solver):
                 best_u = u[i: i + 1]
             progress.advance(n)
             chunk += 1
-            if progress.should_stop() and progress.iterations < self.samples:
-                stopped_by = "stop"
-                break
+        stopped_by = "samples" if progress.iterations >= self.samples else "stop"
         # Re-run the best rollout with recording: same numbers, same plan.
         sim, metrics, _ = simulate(data, uniform_rollouts, (best_u,), record=True)
         stats = SamplingStats(samples=progress.iterations, best_sample=progress.best_iteration - 1,

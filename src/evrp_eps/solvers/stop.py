@@ -170,6 +170,20 @@ class Progress:
     def time_left_s(self) -> float:
         return math.inf if self.stop is None else self.stop.time_left_s(self.elapsed_s)
 
+    def next_chunk(self, size: int) -> int:
+        """Iterations to do next, at most ``size``: 0 once the criterion is met;
+        no more than its iteration limit leaves; and, under a time limit, no more
+        than fit in the time left at the pace so far (at least 1), so that a
+        solve ends close to its limit instead of up to a whole chunk past it."""
+        if self.should_stop():
+            return 0
+        n = min(size, self.iterations_left())
+        left = self.time_left_s()
+        if math.isfinite(left) and self.iterations > 0:
+            pace_s = self.elapsed_s / self.iterations
+            n = min(n, max(1, int(left / pace_s)))
+        return int(max(n, 0))
+
     def iterations_left(self) -> float:
         return math.inf if self.stop is None else self.stop.iterations_left(self)
 
