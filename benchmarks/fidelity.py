@@ -73,7 +73,7 @@ def main(argv=None) -> int:
     lines = [
         f"Hardware: {hw}. {args.n} seed-0 instances per cell; Rand S={args.samples}.",
         "obj (dist km/EV, down); 'no queue' = chargers per CS = number of EVs.", "",
-        "| cell | w/o EVs down (paper) | Greed no queue (SPEC ref) | Greed 1 charger "
+        "| cell | w/o EVs down (paper) | Greed no queue (independent ref) | Greed 1 charger "
         "| Rand no queue (paper) | Rand 1 charger |",
         "|---|---|---|---|---|---|",
     ]

@@ -68,7 +68,7 @@ GEN_SOLVERS = ["greedy", "saving", "rl"]
 def row_dict(table, solver):
     r = table.row(solver)
     per = [m.time_s for m in table.instances_of(solver)]
-    return {"dist_km": r.dist_km, "down": r.down, "obj": r.obj, "time_s": r.time_s,
+    return {**r.metrics.to_dict(), "time_s": r.time_s,
             "median_instance_s": float(np.median(per))}
 
 
@@ -153,12 +153,12 @@ def main(argv=None) -> int:
           f"Made by `python benchmarks/rl.py{' --skip-random' if args.skip_random else ''}` on "
           f"{hw}. {args.n} seed-0 instances per dataset, one charger per CS, solver seed 0; "
           f"policy: {args.policy or 'the shipped evrp_eps/data/policy-fast.pt'}. "
-          "Cells: obj (dist km/EV, down); paper figures from SPEC §7 (Table 3, RTX A6000 "
+          "Cells: obj (dist km/EV, down); paper figures from its Table 3 (RTX A6000 "
           "times, total over 100 instances).\n"]
     if args.skip_random:
         md.append("Rand S=12800 rows are read from `benchmarks/results/fidelity.json` "
                   "(same instances, solver and seed; deterministic).\n")
-    md.append("## Table 1: the paper's benchmark (SPEC §7)\n")
+    md.append("## Table 1: the paper's benchmark\n")
     cells = list(main_rows)
     md.append("| solver | " + " | ".join(f"{c} ours | paper" for c in cells) + " |")
     md.append("|:--|" + "--:|--:|" * len(cells))

@@ -44,27 +44,28 @@ def test_means_equal_per_instance_means(table):
     for r in table.rows:
         rows = table.instances_of(r.solver)
         for key in ("dist_km", "down", "obj"):
-            assert getattr(r, key) == pytest.approx(np.mean([getattr(m, key) for m in rows]),
-                                                    rel=1e-12, abs=1e-12)
+            mean = np.mean([getattr(m.metrics, key) for m in rows])
+            assert getattr(r.metrics, key) == pytest.approx(mean, rel=1e-12, abs=1e-12)
         assert r.time_s > 0
-    assert table.row("noop").dist_km == 0.0
+    assert table.row("noop").metrics.dist_km == 0.0
     assert table.row("w/o EVs") is table.row("noop")
 
 
 def test_per_instance_metrics_equal_solve(table, instances):
     for solver in SOLVERS:
         for m, data in zip(table.instances_of(solver), instances):
-            assert m.obj == solve(data, parse_solver(solver), seed=1).metrics.obj
+            assert m.metrics == solve(data, parse_solver(solver), seed=1).metrics
     # obj = dist / L + alpha * down / n_bs holds for the means too (it is linear)
     for r in table.rows:
-        assert r.obj == pytest.approx(r.dist_km / 100 + 100 * r.down / 50, rel=1e-12)
+        m = r.metrics
+        assert m.obj == pytest.approx(m.dist_km / 100 + 100 * m.down / 50, rel=1e-12)
 
 
 def test_chargers_override_applied(instances):
     t = evaluate(instances, ["greedy"], progress=False, chargers=3, warmup=False)
     assert t.chargers == 3
     for m, data in zip(t.instances_of("greedy"), instances):
-        assert m.obj == solve(data.with_chargers(3), "greedy").metrics.obj
+        assert m.metrics == solve(data.with_chargers(3), "greedy").metrics
     assert all(int(d.cs_chargers.max()) == 1 for d in instances)  # inputs left alone
     assert "3 chargers per CS" in t.caption()
 
@@ -72,7 +73,7 @@ def test_chargers_override_applied(instances):
 def test_horizon_override_applied(instances):
     t = evaluate(instances[:1], ["greedy"], progress=False, horizon_h=24, warmup=False)
     assert t.horizon_h == 24
-    assert t.per_instance[0].obj == solve(instances[0].with_horizon(24), "greedy").metrics.obj
+    assert t.per_instance[0].metrics.obj == solve(instances[0].with_horizon(24), "greedy").metrics.obj
 
 
 def test_mixed_sizes_are_batched_per_size_in_order():
@@ -80,7 +81,7 @@ def test_mixed_sizes_are_batched_per_size_in_order():
             *generate("syn-ev6", 1, seed=3)]
     t = evaluate(data, ["greedy"], progress=False, warmup=False)
     assert [m.instance for m in t.per_instance] == [d.name for d in data]
-    assert [m.obj for m in t.per_instance] == [solve(d, "greedy").metrics.obj for d in data]
+    assert [m.metrics.obj for m in t.per_instance] == [solve(d, "greedy").metrics.obj for d in data]
     assert t.horizon_h == 12.0
 
 
@@ -120,7 +121,7 @@ def test_the_criterion_and_each_solvers_options_reach_it(instances, monkeypatch)
 def test_an_iteration_limit_is_reproducible_and_counted(instances):
     t = evaluate(instances[:1], ["random:500"], stop=MaxIterations(30), progress=False,
                  warmup=False)
-    assert t.per_instance[0].obj == solve(instances[0], Random(samples=30)).metrics.obj
+    assert t.per_instance[0].metrics.obj == solve(instances[0], Random(samples=30)).metrics.obj
 
 
 def test_markdown(table):
@@ -131,8 +132,8 @@ def test_markdown(table):
     assert len(body) == len(SOLVERS)
     for line, r in zip(body, table.rows):
         cells = [c.strip() for c in line.strip("|").split("|")]
-        assert cells == [r.label, format_km(r.dist_km), format_sig(r.down), format_sig(r.obj),
-                         format_duration(r.time_s)]
+        assert cells == [r.label, format_km(r.metrics.dist_km), format_sig(r.metrics.down),
+                         format_sig(r.metrics.obj), format_duration(r.time_s)]
     assert body[0].startswith("| w/o EVs | 0 |")
 
 
@@ -149,7 +150,7 @@ def test_to_dict_is_json(table):
     d = json.loads(json.dumps(table.to_dict(), allow_nan=False))
     assert d["dataset"] == "syn-ev6:3:4" and d["n_instances"] == 3
     assert [s["label"] for s in d["solvers"]] == ["w/o EVs", "greedy", "random:20"]
-    assert d["solvers"][1]["obj"] == table.rows[1].obj
+    assert d["solvers"][1]["obj"] == table.rows[1].metrics.obj
     assert len(d["instances"]) == 9
 
 

@@ -205,7 +205,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
     g = sub.add_parser("generate", help="write synthetic instances of a preset",
-                       description="Write N instances of a generator preset (SPEC §6).")
+                       description="Write N instances of a generator preset.")
     g.add_argument("preset", metavar="PRESET", help="e.g. syn-ev6, syn-ev12, syn-th-24 "
                    "(see 'evrp-eps presets')")
     g.add_argument("-n", type=_positive_int, default=1, metavar="N",
@@ -394,6 +394,8 @@ def cmd_solvers(args) -> int:
         options = [f"{f.name}={f.default!r}" for f in dataclasses.fields(cls)]
         if options:
             print(f"{'':<{width}}    options: {', '.join(options)}")
+        if cls.uses_stop:
+            print(f"{'':<{width}}    stops at --time-limit")
     return 0
 
 

@@ -22,8 +22,8 @@ from evrp_eps.evaluation.metrics import (InstanceMetrics, SolverSummary, format_
                                          format_km, format_sig, summarize)
 from evrp_eps.problem.data import ProblemData
 from evrp_eps.problem.datasets import apply_overrides
-from evrp_eps.solvers import (Greedy, Noop, Random, Solver, StoppingCriterion, parse_solver,
-                              solve, solve_batch)
+from evrp_eps.solvers import (Greedy, Metrics, Noop, Random, Solver, StoppingCriterion,
+                              parse_solver, solve, solve_batch)
 
 PathLike = str | os.PathLike
 
@@ -78,8 +78,9 @@ class EvaluationTable:
         dist whole km per EV, down and obj 3 significant digits, total time)."""
         lines = ["| solver | dist | down | obj | time |", "|:--|--:|--:|--:|--:|"]
         for r in self.rows:
-            lines.append(f"| {r.label} | {format_km(r.dist_km)} | {format_sig(r.down)} | "
-                         f"{format_sig(r.obj)} | {format_duration(r.time_s)} |")
+            m = r.metrics
+            lines.append(f"| {r.label} | {format_km(m.dist_km)} | {format_sig(m.down)} | "
+                         f"{format_sig(m.obj)} | {format_duration(r.time_s)} |")
         return "\n".join(lines) + "\n"
 
     def to_dict(self) -> dict:
@@ -114,17 +115,19 @@ def read_csv(path: PathLike) -> list[SolverSummary]:
     """Rows written by :meth:`EvaluationTable.to_csv`."""
     with open(path, newline="", encoding="utf-8") as fh:
         return [SolverSummary(solver=r["solver"], instances=int(r["instances"]),
-                              dist_km=float(r["dist_km"]), down=float(r["down"]),
-                              obj=float(r["obj"]), time_s=float(r["time_s"]))
+                              metrics=_metrics(r), time_s=float(r["time_s"]))
                 for r in csv.DictReader(fh)]
+
+
+def _metrics(row: dict) -> Metrics:
+    return Metrics(float(row["dist_km"]), float(row["down"]), float(row["obj"]))
 
 
 def read_per_instance_csv(path: PathLike) -> list[InstanceMetrics]:
     """Rows written by :meth:`EvaluationTable.per_instance_csv`."""
     with open(path, newline="", encoding="utf-8") as fh:
         return [InstanceMetrics(solver=r["solver"], index=int(r["index"]), instance=r["instance"],
-                                dist_km=float(r["dist_km"]), down=float(r["down"]),
-                                obj=float(r["obj"]), time_s=float(r["time_s"]))
+                                metrics=_metrics(r), time_s=float(r["time_s"]))
                 for r in csv.DictReader(fh)]
 
 
@@ -178,9 +181,8 @@ def evaluate(instances: Sequence[ProblemData], solvers: Sequence[Solver | str],
         results = solve_batch(instances, solver, stop, seed, progress)
         elapsed = time.perf_counter() - start
         label = solver.label
-        mine = [InstanceMetrics(solver=label, index=i, instance=d.name,
-                                dist_km=r.metrics.dist_km, down=r.metrics.down,
-                                obj=r.metrics.obj, time_s=r.runtime_s)
+        mine = [InstanceMetrics(solver=label, index=i, instance=d.name, metrics=r.metrics,
+                                time_s=r.runtime_s)
                 for i, (d, r) in enumerate(zip(instances, results))]
         per_instance += mine
         rows.append(summarize(label, mine, elapsed))

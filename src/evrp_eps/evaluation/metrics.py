@@ -1,8 +1,8 @@
 """Per-instance and per-solver metrics of an evaluation, and how to print them.
 
-The numbers are those of SPEC §4 (``dist`` km per EV, time-averaged ``down``,
-``obj``); a solver's row holds their means over the instances and the total
-wall-clock time, as in the paper's Table 3 (SPEC §7). The formatting helpers
+The numbers are the simulator's :class:`~evrp_eps.solvers.Metrics` (``dist`` km
+per EV, time-averaged ``down``, ``obj``); a solver's row holds their means over
+the instances and the total wall-clock time, as in the paper's Table 3. The formatting helpers
 write them the way the paper does: ``dist`` as whole km, ``down`` and ``obj``
 with three significant digits, times as ``0.8s`` / ``51s`` / ``1m 12s``.
 """
@@ -11,10 +11,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
+
+from evrp_eps.solvers.base import Metrics
 
 NOOP_LABEL = "w/o EVs"
-"""How the ``noop`` solver (EVs never leave) is labelled in tables (SPEC §4)."""
+"""How the ``noop`` solver (EVs never leave) is labelled in tables."""
 
 
 # ------------------------------------------------------------------ formatting
@@ -65,7 +67,8 @@ def format_km(x: float) -> str:
 # --------------------------------------------------------------------- records
 @dataclass(frozen=True)
 class InstanceMetrics:
-    """The SPEC §4 metrics one solver reached on one instance."""
+    """What one solver reached on one instance: the simulator's :class:`Metrics`
+    and the solver's time."""
 
     solver: str
     """Solver label, as the solver reports it (e.g. ``'random:12800'``)."""
@@ -73,28 +76,24 @@ class InstanceMetrics:
     """Position of the instance in the dataset."""
     instance: str
     """Instance name."""
-    dist_km: float
-    down: float
-    obj: float
+    metrics: Metrics
     time_s: float
     """The solver's seconds for this instance (a batched solver's time is split evenly)."""
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        """Flat: solver, index, instance, dist_km, down, obj, time_s."""
+        return {"solver": self.solver, "index": self.index, "instance": self.instance,
+                **self.metrics.to_dict(), "time_s": self.time_s}
 
 
 @dataclass(frozen=True)
 class SolverSummary:
-    """One row of the table: means over the instances and the total time."""
+    """One row of the table: the mean metrics over the instances and the total time."""
 
     solver: str
     instances: int
-    dist_km: float
-    """Mean km per EV."""
-    down: float
-    """Mean time-averaged number of down BSs."""
-    obj: float
-    """Mean objective."""
+    metrics: Metrics
+    """Means over the instances (obj is linear, so the mean obj is the obj of the means)."""
     time_s: float
     """Total wall-clock seconds for all instances."""
 
@@ -104,7 +103,9 @@ class SolverSummary:
         return NOOP_LABEL if self.solver == "noop" else self.solver
 
     def to_dict(self) -> dict:
-        return {**asdict(self), "label": self.label}
+        """Flat: solver, instances, dist_km, down, obj, time_s, label."""
+        return {"solver": self.solver, "instances": self.instances, **self.metrics.to_dict(),
+                "time_s": self.time_s, "label": self.label}
 
 
 def summarize(solver: str, rows: Sequence[InstanceMetrics], time_s: float) -> SolverSummary:
@@ -114,9 +115,9 @@ def summarize(solver: str, rows: Sequence[InstanceMetrics], time_s: float) -> So
     n = len(rows)
     return SolverSummary(
         solver=solver, instances=n,
-        dist_km=math.fsum(r.dist_km for r in rows) / n,
-        down=math.fsum(r.down for r in rows) / n,
-        obj=math.fsum(r.obj for r in rows) / n,
+        metrics=Metrics(dist_km=math.fsum(r.metrics.dist_km for r in rows) / n,
+                        down=math.fsum(r.metrics.down for r in rows) / n,
+                        obj=math.fsum(r.metrics.obj for r in rows) / n),
         time_s=float(time_s),
     )
 

@@ -1,2 +1,2 @@
-"""The learned node selector (SPEC §5): environment, features, policy,
+"""The learned node selector: environment, features, policy,
 decoding, baselines and training, as separate swappable pieces."""

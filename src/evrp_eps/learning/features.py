@@ -2,28 +2,28 @@
 
 The features are read from the simulator state (never recomputed by other
 rules), in one compiled call per decision for all episodes. Each row holds
-the SPEC §5 inputs first, then a few *relative* features of the selected EV
+the paper's inputs first, then a few *relative* features of the selected EV
 (travel hours to the node, the one-visit look-ahead of
 :func:`~evrp_eps.simulation.lookahead.estimate_bs_visit`), which let a small
 model learn from few episodes; the ``paper`` policy configuration reads only
-the SPEC §5 columns.
+the paper's columns.
 
 Column layout (times in units of the horizon T, so features are scale-free):
 
 BS rows (node < n_bs)
     0-1 position (unit square), 2 capacity / 50 kWh, 3 consumption / 5 kW   (static)
-    4 battery / (gamma Q), 5 hours to down / T                              (SPEC §5)
+    4 battery / (gamma Q), 5 hours to down / T                              (paper)
     6 travel hours from the selected EV / T, 7 held by another EV,
     8 downtime the visit would save / T, 9 EV-hours the visit takes / T     (relative)
 CS rows
     0-1 position, 2 rate / 50 kW, 3 fast                                    (static)
-    4 EVs there or heading there / n_ev                                     (SPEC §5)
+    4 EVs there or heading there / n_ev                                     (paper)
     6 travel hours / T, 7 the selected EV stands here (a wait),
     8 hours until a charger is free / T, 9 charge hours on arrival / T      (relative)
 EV rows
     0-1 position of its current node, 2 at a CS, 3-6 remaining move, queue +
     prepare, work and clean-up hours / T, 7 hours until it decides / T,
-    8 capacity / 60 kWh, 9 battery / Q                                       (SPEC §5)
+    8 capacity / 60 kWh, 9 battery / Q                                       (paper)
     10 is the selected EV, 11 travel hours from the selected EV / T          (relative)
 """
 
@@ -48,11 +48,11 @@ NODE_STATIC = (0, 1, 2, 3)
 """Node columns that never change during an episode."""
 NODE_DYNAMIC = (4, 5, 6, 7, 8, 9)
 BS_PAPER = (0, 1, 2, 3, 4, 5)
-"""SPEC §5's BS inputs (d = 6)."""
+"""The paper's BS inputs (d = 6)."""
 CS_PAPER = (0, 1, 2, 4)
-"""SPEC §5's CS inputs: position, rate, EVs there."""
+"""The paper's CS inputs: position, rate, EVs there."""
 EV_PAPER = tuple(range(10))
-"""SPEC §5's EV inputs."""
+"""The paper's EV inputs."""
 
 CAP_SCALE_KWH = 50.0
 CONS_SCALE_KW = 5.0

@@ -1,4 +1,4 @@
-"""The learned node selector p(node | state, selected EV) (SPEC §5).
+"""The learned node selector p(node | state, selected EV).
 
 Two towers of Transformer encoder layers (no positional encoding): one over
 the nodes (BSs and CSs, each type with its own linear embedding) and one over
@@ -8,7 +8,7 @@ the EVs. The selected EV's query meets every node's key:
 Two named configurations (:data:`CONFIGS`):
 
 ``paper``
-    The paper's model: SPEC §5 inputs only, H = 128, 8 heads, L = 2 in both
+    The paper's model: the paper's inputs only, H = 128, 8 heads, L = 2 in both
     towers, the node tower re-run on all features at every decision.
 ``fast`` (default)
     Same structure, made cheap enough to train on a CPU: the node tower runs
@@ -41,7 +41,7 @@ class PolicyConfig:
     ff_dim: int = 128
     tanh_clip: float = 10.0
     inputs: str = "full"
-    """'paper' (SPEC §5 inputs) or 'full' (plus the selected EV's relative features)."""
+    """'paper' (the paper's inputs) or 'full' (plus the selected EV's relative features)."""
     static_encoder: bool = True
     """Run the node tower once per episode on static features (else every decision)."""
 

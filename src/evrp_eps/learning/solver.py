@@ -27,10 +27,10 @@ from evrp_eps.learning.decoding import play
 from evrp_eps.learning.device import resolve_device
 from evrp_eps.learning.env import EVRPEnv
 from evrp_eps.problem.data import ProblemData
-from evrp_eps.solvers.base import (Result, SamplingStats, Solver, register,
+from evrp_eps.solvers.base import (Result, Solver, best_of_samples, register,
                                    results_from_simulator, timed)
 from evrp_eps.solvers.replay import replay
-from evrp_eps.solvers.stop import Progress, StoppingCriterion
+from evrp_eps.solvers.stop import StoppingCriterion
 
 SAMPLE_CHUNK = 1280
 """Sampled episodes simulated together; fixed, so results do not depend on memory."""
@@ -101,25 +101,15 @@ class RL(Solver):
                                  disable=not progress or len(instances) < 2)]
 
     def _sample_one(self, net, data: ProblemData, stop, seed: int) -> Result:
-        progress = Progress(stop)
-        best_plan, chunk = None, 0
-        while progress.iterations < self.samples:
-            n = progress.next_chunk(min(SAMPLE_CHUNK, self.samples - progress.iterations))
-            if n == 0:
-                break
+        def draw(chunk: int, n: int):
             obj, played = sample_chunk(net, data, n, seed, chunk)
-            i = int(np.argmin(obj))
-            if progress.improve(obj[i], progress.iterations + i):
-                best_plan = played.plan(i, data.n_ev)
-            progress.advance(n)
-            chunk += 1
-        stopped_by = "samples" if progress.iterations >= self.samples else "stop"
+            return obj, lambda i: played.plan(i, data.n_ev)
+
+        best_plan, stats, progress = best_of_samples(self.samples, SAMPLE_CHUNK, stop, draw)
         result = replay(data, best_plan, self.label, seed)
         # the replay re-simulates the chosen episode: same rules, same numbers
         assert abs(result.metrics.obj - progress.best_obj) < 1e-9, (result.metrics.obj,
                                                                     progress.best_obj)
-        stats = SamplingStats(samples=progress.iterations, best_sample=progress.best_iteration - 1,
-                              best_found_s=progress.best_found_s, stopped_by=stopped_by)
         return dataclasses.replace(result, runtime_s=progress.elapsed_s, stats=stats)
 
     def warm_up(self, data: ProblemData) -> None:

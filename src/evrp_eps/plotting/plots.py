@@ -12,6 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from evrp_eps.problem.layout import node_positions
 from evrp_eps.solvers.base import Result
 
 
@@ -106,8 +107,6 @@ def node_xy(data) -> tuple[np.ndarray, str, str]:
     if data.coordinates == "latlon":
         latlon = np.vstack([data.bs_pos, data.cs_pos])
         return latlon[:, ::-1], "longitude", "latitude"
-    from evrp_eps.problem.layout import node_positions
-
     return node_positions(data), "layout x", "layout y"
 
 

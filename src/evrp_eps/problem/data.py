@@ -1,4 +1,4 @@
-"""Immutable, validated problem data for EVRP-EPS (SPEC §1).
+"""Immutable, validated problem data for EVRP-EPS.
 
 Units everywhere: energy kWh, power kW, time h, distance km.
 
@@ -23,7 +23,7 @@ CoordinateKind = Literal["planar", "latlon", "matrix"]
 
 
 class InvalidInstanceError(ValueError):
-    """Raised when problem data break a rule of SPEC §1-§3.
+    """Raised when problem data break a rule of the model (docs/simulator.md).
 
     The message names the entity, the field and the offending value, so that
     it can be shown to a user as a single line.
@@ -32,7 +32,7 @@ class InvalidInstanceError(ValueError):
 
 @dataclass(frozen=True)
 class Params:
-    """Global parameters of an instance (SPEC §1), with the paper's defaults."""
+    """Global parameters of an instance, with the paper's defaults."""
 
     speed_kmh: float = 41.0
     """EV driving speed V (km/h)."""
@@ -236,7 +236,7 @@ class ProblemData:
 
     @property
     def cs_is_fast(self) -> np.ndarray:
-        """(n_cs,) bool: CS rate >= ``min_fast_rate_kw`` (SPEC §1)."""
+        """(n_cs,) bool: CS rate >= ``min_fast_rate_kw``."""
         return self.cs_rate_kw >= self.params.min_fast_rate_kw
 
     @property

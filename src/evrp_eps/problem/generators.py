@@ -1,5 +1,5 @@
 """Seeded instance generators: the paper's synthetic datasets and a
-"real-like" layout (SPEC §6).
+"real-like" layout.
 
 Units everywhere: energy kWh, power kW, time h, distance km.
 
@@ -79,7 +79,7 @@ PRESETS: tuple[str, ...] = (
     "syn-ev-6", "syn-ev-12", "syn-ev-18", "syn-ev-24",
     "real-like-ev6", "real-like-ev12",
 )
-"""The paper's datasets (SPEC §6). ``syn-bs-N`` and ``syn-ev-N`` accept any N >= 1,
+"""The paper's datasets. ``syn-bs-N`` and ``syn-ev-N`` accept any N >= 1,
 ``syn-th-T`` any T >= 1 (hours)."""
 PRESET_PATTERNS: tuple[str, ...] = ("syn-bs-<N>", "syn-ev-<N>", "syn-th-<T>")
 
@@ -191,7 +191,7 @@ def generate_instance(preset: str, seed: int = 0, index: int = 0,
 
 def generate(preset: str, n: int, seed: int = 0, horizon_h: float | None = None,
              first: int = 0, **overrides) -> list[ProblemData]:
-    """``n`` validated instances of ``preset`` (SPEC §6), indices ``first ..
+    """``n`` validated instances of ``preset``, indices ``first ..
     first+n-1``.
 
     ``horizon_h`` (h) defaults to 12, or to T for ``syn-th-T``. ``overrides``:

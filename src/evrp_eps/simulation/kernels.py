@@ -1,4 +1,4 @@
-"""The rules of EVRP-EPS (SPEC §2-§4) as compiled per-episode primitives.
+"""The rules of EVRP-EPS as compiled per-episode primitives.
 
 This module, with the scalar formulas of :mod:`evrp_eps.simulation.rules`
 that it is built on, is the single source of truth for the problem rules.
@@ -233,7 +233,7 @@ def finalize(inst, st, e):
 
 @njit(cache=True)
 def advance(inst, st, e):
-    """Move episode ``e`` to its next decision (vehicle selector, SPEC §3).
+    """Move episode ``e`` to its next decision (vehicle selector).
 
     Serves pending CS arrivals in arrival order (ties: lowest EV index) while
     they come strictly before the earliest known ready time; then selects the
@@ -242,7 +242,7 @@ def advance(inst, st, e):
 
     An arrival at the very time ``t`` of a decision waits for it: the EV
     deciding at ``t`` may itself arrive at ``t`` (a 0 km move), and all the
-    arrivals at ``t`` must then be served together, by EV index (SPEC §2).
+    arrivals at ``t`` must then be served together, by EV index.
     """
     horizon = inst.prm[st.inst[e], P_T]
     n_ev = st.ev_node.shape[1]
@@ -272,7 +272,7 @@ def advance(inst, st, e):
 
 @njit(cache=True)
 def is_visitable(inst, st, e, node):
-    """Whether the selected EV of episode ``e`` may go to ``node`` (SPEC §3)."""
+    """Whether the selected EV of episode ``e`` may go to ``node``."""
     k = st.sel[e]
     if k < 0 or node < 0 or node >= inst.dist.shape[1]:
         return False
@@ -311,7 +311,7 @@ def fill_mask(inst, st, e, out):
 
 @njit(cache=True)
 def apply_action(inst, st, e, node):
-    """The selected EV of episode ``e`` departs to ``node`` at ``t_now`` (SPEC §2).
+    """The selected EV of episode ``e`` departs to ``node`` at ``t_now``.
 
     The caller guarantees ``is_visitable(inst, st, e, node)``.
     """
@@ -420,7 +420,7 @@ def apply_action(inst, st, e, node):
 
 @njit(cache=True)
 def episode_metrics(inst, st, e):
-    """(dist km/EV, down time-averaged count, obj) of a finished episode (SPEC §4)."""
+    """(dist km/EV, down time-averaged count, obj) of a finished episode."""
     ii = st.inst[e]
     n_ev = st.ev_dist.shape[1]
     n_bs = inst.bs_cap.shape[1]

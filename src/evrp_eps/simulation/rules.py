@@ -1,4 +1,4 @@
-"""Every formula of the problem rules (SPEC §2-§3), once.
+"""Every formula of the problem rules, once.
 
 Each rule is a small scalar function compiled with numba and inlined into the
 kernels (:mod:`~evrp_eps.simulation.kernels`), the look-ahead
@@ -11,7 +11,7 @@ compiled and the pure-Python forms agree).
 
 Units are in the argument names: ``_kwh`` energy, ``_kw`` power, ``_h`` time
 (hours), ``_km`` distance, ``_kmh`` speed, ``_kwh_per_km`` driving consumption;
-``mu``, ``beta``, ``gamma`` are the fractions of SPEC §1.
+``mu``, ``beta``, ``gamma`` are the fractions of the instance parameters.
 
 The callers keep the float operations of the formulas here in the same order,
 so moving a rule here changes no result. Note that numba's on-disk cache of a
@@ -48,8 +48,8 @@ def travel_kwh(km, ev_kwh_per_km):
 
 @njit(cache=True, inline="always")
 def km_before_horizon(km, speed_kmh, hours_left_h):
-    """km of a move of ``km`` driven in the ``hours_left_h`` hours before T (SPEC §3:
-    a move in progress at T is cut there)."""
+    """km of a move of ``km`` driven in the ``hours_left_h`` hours before T (a move
+    in progress at T is cut there)."""
     driven = speed_kmh * hours_left_h
     return km if km < driven else driven
 
@@ -106,7 +106,7 @@ def bs_net_charge_kw(ev_rate_kw, bs_cons_kw):
 
 @njit(cache=True, inline="always")
 def discharge_hours(bs_kwh, bs_ceiling, bs_cons_kw, ev_kwh, ev_limit_kwh, ev_rate_kw):
-    """Discharge duration tau (h) of SPEC §2, clipped at 0:
+    """Discharge duration tau (h), clipped at 0:
     ``max(0, min((gamma*Q_bs - b) / (D_ev - C_bs), (e - Lim) / D_ev))``.
 
     ``bs_kwh`` is the BS battery and ``ev_kwh`` the EV battery at work start;
@@ -171,7 +171,7 @@ def reach_bs_kwh(km_to_bs, km_bs_to_fast_cs, ev_kwh_per_km):
 @njit(cache=True, inline="always")
 def visitable(node, n_bs, here, ev_kwh, ev_kwh_per_km, floor_kwh, km_row, km_to_fast_cs,
               bs_holder, cs_fast):
-    """Visitable-node rule of SPEC §3 for an EV at node ``here`` holding ``ev_kwh``.
+    """The visitable-node rule for an EV at node ``here`` holding ``ev_kwh``.
 
     ``floor_kwh`` is :func:`ev_floor_kwh`; ``km_row`` the distances (km) from
     ``here`` to every node; ``km_to_fast_cs`` r(n) of every node; ``bs_holder`` the

@@ -69,7 +69,7 @@ def _batteries_now(inst, st, bs_out, ev_out):
 
 @njit(cache=True, parallel=True)
 def metrics_all(inst, st, out):
-    """``out[e] = (dist km/EV, down, obj)`` for every episode (SPEC §4)."""
+    """``out[e] = (dist km/EV, down, obj)`` for every episode."""
     for e in prange(st.inst.shape[0]):
         out[e, 0], out[e, 1], out[e, 2] = K.episode_metrics(inst, st, e)
 
@@ -144,7 +144,7 @@ class BatchSimulator:
         return self.state.t_now
 
     def action_mask(self) -> np.ndarray:
-        """(E, N) bool, True where the selected EV may go (SPEC §3).
+        """(E, N) bool, True where the selected EV may go.
 
         The returned array is reused by the next call; copy it to keep it."""
         _mask_all(self.inst, self.state, self._mask)

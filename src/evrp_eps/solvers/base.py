@@ -29,7 +29,7 @@ import numpy as np
 from evrp_eps.problem.data import ProblemData
 from evrp_eps.simulation.batch import same_size_groups
 from evrp_eps.simulation.record import EpisodeRecord
-from evrp_eps.solvers.stop import StoppingCriterion
+from evrp_eps.solvers.stop import Progress, StoppingCriterion
 
 
 class UnknownOptionError(TypeError, ValueError):
@@ -151,6 +151,35 @@ def results_from_simulator(sim, metrics: np.ndarray, solver: str, seed: int, sec
                           metrics=Metrics.from_row(metrics[e]), record=rec,
                           runtime_s=seconds / n, stats=stats[e]))
     return out
+
+
+def best_of_samples(samples: int, chunk_size: int, stop: StoppingCriterion | None, draw
+                    ) -> tuple[object, SamplingStats, Progress]:
+    """Draw up to ``samples`` episodes in chunks and keep the lowest obj (ties: the first).
+
+    ``draw(chunk, n)`` samples the ``n`` episodes of chunk number ``chunk`` from
+    that chunk's own seeded stream, a shorter chunk drawing the first episodes of
+    the full one (so an iteration limit gives what fewer samples give), and
+    returns ``(obj (n,), pick)``, where ``pick(i)`` is what to keep of episode
+    ``i``. The criterion is checked between chunks (see :meth:`Progress.next_chunk`).
+    Returns ``(pick of the best, statistics, progress)``.
+    """
+    progress = Progress(stop)
+    best, chunk = None, 0
+    while progress.iterations < samples:
+        n = progress.next_chunk(min(chunk_size, samples - progress.iterations))
+        if n == 0:
+            break
+        obj, pick = draw(chunk, n)
+        i = int(np.argmin(obj))
+        if progress.improve(obj[i], progress.iterations + i):
+            best = pick(i)
+        progress.advance(n)
+        chunk += 1
+    stats = SamplingStats(samples=progress.iterations, best_sample=progress.best_iteration - 1,
+                          best_found_s=progress.best_found_s,
+                          stopped_by="samples" if progress.iterations >= samples else "stop")
+    return best, stats, progress
 
 
 def timed(fn):

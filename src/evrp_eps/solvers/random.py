@@ -12,9 +12,9 @@ from tqdm.auto import tqdm
 from evrp_eps.problem.data import ProblemData
 from evrp_eps.simulation.batch import step_cap
 from evrp_eps.simulation.driver import play_episode, simulate
-from evrp_eps.solvers.base import (Result, SamplingStats, Solver, register,
+from evrp_eps.solvers.base import (Result, Solver, best_of_samples, register,
                                    results_from_simulator)
-from evrp_eps.solvers.stop import Progress, StoppingCriterion
+from evrp_eps.solvers.stop import StoppingCriterion
 
 RANDOM_CHUNK = 2048
 """Rollouts simulated together; fixed, so results do not depend on it."""
@@ -74,25 +74,16 @@ class Random(Solver):
         return out
 
     def _solve_one(self, data: ProblemData, stop, seed: int) -> list[Result]:
-        progress = Progress(stop)
         cap = step_cap(data)
-        best_u, chunk = None, 0
-        while progress.iterations < self.samples:
-            n = progress.next_chunk(min(RANDOM_CHUNK, self.samples - progress.iterations))
-            if n == 0:
-                break
+
+        def draw(chunk: int, n: int):
             u = random_uniforms(seed, chunk, n, cap)
             _, metrics, _ = simulate(data, uniform_rollouts, (u,), np.zeros(n, np.int64))
-            i = int(np.argmin(metrics[:, 2]))
-            if progress.improve(metrics[i, 2], progress.iterations + i):
-                best_u = u[i: i + 1]
-            progress.advance(n)
-            chunk += 1
-        stopped_by = "samples" if progress.iterations >= self.samples else "stop"
+            return metrics[:, 2], lambda i: u[i: i + 1]
+
+        best_u, stats, progress = best_of_samples(self.samples, RANDOM_CHUNK, stop, draw)
         # Re-run the best rollout with recording: same numbers, same plan.
         sim, metrics, _ = simulate(data, uniform_rollouts, (best_u,), record=True)
-        stats = SamplingStats(samples=progress.iterations, best_sample=progress.best_iteration - 1,
-                              best_found_s=progress.best_found_s, stopped_by=stopped_by)
         return results_from_simulator(sim, metrics, self.label, seed, progress.elapsed_s, stats)
 
     def warm_up(self, data: ProblemData) -> None:

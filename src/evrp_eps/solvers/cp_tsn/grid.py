@@ -7,7 +7,7 @@ a fixed unit:
   :attr:`Scaling.energy_kwh` (default 0.01 kWh);
 * power in the ratio ``D_ev / (D_ev - C_bs)`` (how much an EV gives while a BS
   fills up) in units of :attr:`Scaling.power_kw` (default 0.01 kW);
-* the objective in units of :attr:`Scaling.objective` (default 1e-7 of SPEC §4's
+* the objective in units of :attr:`Scaling.objective` (default 1e-7 of the simulator's
   obj), so that the smallest term, one energy unit of BS deficit on a large
   instance, still has a coefficient in the hundreds.
 

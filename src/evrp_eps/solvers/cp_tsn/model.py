@@ -14,7 +14,7 @@ arcs through these copies:
   is on its way when the horizon cuts the episode, and only the km driven before
   T count (as in the simulator).
 
-The rules of SPEC §2-§3, written on the grid:
+The rules of the model (docs/simulator.md), written on the grid:
 
 * batteries: the EV's battery falls by ``C_ev * d`` when it leaves, rises by the
   charge and falls by the discharge of the steps it spends at a CS or BS; a BS's
@@ -34,7 +34,7 @@ The rules of SPEC §2-§3, written on the grid:
   towards it to the end of its clean-up there), and at most ``chargers`` EVs
   charge at a CS in a step.
 
-The objective is SPEC §4's obj on the grid: km of every move over
+The objective is the simulator's obj on the grid: km of every move over
 ``n_ev * L`` plus ``alpha / (n_bs * T)`` times the BS-hours down. The grid makes
 every visit start at a boundary, so the model is pessimistic about time: the
 simulator, replaying the same node sequences, runs each phase as soon as the
@@ -141,7 +141,7 @@ class TSNModel:
         charging: dict[int, list[list]] = {j: [[] for _ in range(S)] for j in sub.cs_nodes}
 
         def floor_of(k: int, i: int) -> int:
-            """Lim of SPEC §2 for EV k at BS i, in energy units (rounded up)."""
+            """The discharge limit Lim for EV k at BS i, in energy units (rounded up)."""
             return sc.energy_up(discharge_limit_kwh(p.mu, d.ev_capacity_kwh[k],
                                                     float(d.ev_consumption_kwh_per_km[k]),
                                                     r_fast[i]))

@@ -1,0 +1,92 @@
+"""The solver interface: typed parameters, names, solver strings, solve()."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from evrp_eps.problem.generators import generate
+from evrp_eps.solvers import (CPTSN, Exhaustive, Greedy, MaxIterations, Noop, Random, Result,
+                              Saving, UnknownOptionError, parse_solver, solve, solve_batch,
+                              solver_class, solver_names)
+
+
+@pytest.fixture(scope="module")
+def data():
+    return generate("syn-ev6", 1, seed=0)[0]
+
+
+def test_unknown_options_are_named_with_the_valid_ones():
+    with pytest.raises(UnknownOptionError, match=r"'sampels' \(did you mean 'samples'\?\); "
+                                                 r"its options: samples"):
+        Random(sampels=5)
+    with pytest.raises(UnknownOptionError, match="its options: none"):
+        Greedy(samples=5)
+    with pytest.raises(TypeError, match="sampels"):
+        solve(generate("syn-ev6", 1)[0], "random:10", sampels=99999)
+
+
+@pytest.mark.parametrize("make, error, match", [
+    (lambda: Random(samples=0), ValueError, "samples = 0 must be >= 1"),
+    (lambda: Random(samples=1.5), TypeError, "samples = 1.5 must be an integer"),
+    (lambda: Random(samples=True), TypeError, "samples = True must be an integer"),
+    (lambda: CPTSN(decompose="no"), TypeError, "decompose = 'no' must be true or false"),
+    (lambda: CPTSN(balance="area"), ValueError, "balance = 'area' must be one of"),
+    (lambda: CPTSN(jobs=0), ValueError, "jobs = 0 must be >= 1"),
+    (lambda: Exhaustive(max_leaves=0), ValueError, "max_leaves = 0"),
+])
+def test_bad_values_are_named(make, error, match):
+    with pytest.raises(error, match=match):
+        make()
+
+
+def test_solvers_are_frozen_values():
+    r = Random(samples=10)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        r.samples = 20
+    assert r == Random(samples=10) and hash(r) == hash(Random(samples=10))
+    assert CPTSN(resolution_h=1).resolution_h == 1.0  # ints are accepted as floats
+
+
+def test_solver_strings_are_read_in_one_place():
+    assert parse_solver("random:1280") == Random(samples=1280)
+    assert parse_solver("Rand") == Random()
+    assert parse_solver("cp-tsn:1.0", balance="load") == CPTSN(resolution_h=1.0, balance="load")
+    assert parse_solver("w/o") == Noop() and parse_solver("greed") == Greedy()
+    assert parse_solver(Saving()) == Saving()
+    with pytest.raises(ValueError, match="takes no ':VALUE'"):
+        parse_solver("greedy:3")
+    with pytest.raises(ValueError, match="solver 'random:x': samples = 'x' must be an integer"):
+        parse_solver("random:x")
+    with pytest.raises(ValueError, match="unknown solver 'nope'; choose from"):
+        parse_solver("nope")
+    with pytest.raises(ValueError, match="samples is given twice"):
+        parse_solver("random:5", samples=6)
+
+
+def test_labels():
+    assert Random().label == "random:12800" and CPTSN().label == "cp-tsn:0.5"
+    assert CPTSN(resolution_h=1.0).label == "cp-tsn:1" and Greedy().label == "greedy"
+
+
+def test_every_name_resolves_and_rl_is_a_plug_in():
+    names = solver_names()
+    assert names[:4] == ["noop", "greedy", "saving", "random"] and "rl" in names
+    assert all(solver_class(n).name == n for n in names)
+
+
+def test_results_are_frozen_and_batches_keep_order(data):
+    other = generate("syn-ev12s", 1, seed=1)[0]
+    results = solve_batch([data, other, data], Greedy())
+    assert [r.data for r in results] == [data, other, data]
+    assert results[0].metrics == results[2].metrics
+    assert isinstance(results[0], Result) and isinstance(results[0].plan, tuple)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        results[0].runtime_s = 0.0
+
+
+def test_a_stop_must_be_a_criterion(data):
+    with pytest.raises(TypeError, match="not a stopping criterion"):
+        solve(data, Random(samples=5), stop=5)
+    assert solve(data, Greedy(), stop=MaxIterations(1)).metrics == solve(data, Greedy()).metrics

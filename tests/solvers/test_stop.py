@@ -1,0 +1,100 @@
+"""Stopping criteria: what each one stops at, combinations, and how chunks are cut."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from evrp_eps.solvers import AnyOf, MaxIterations, MaxRuntime, NoImprovement, Progress
+
+
+class Clock:
+    """A fake perf_counter: tests never depend on the machine's speed."""
+
+    def __init__(self):
+        self.now = 100.0
+
+    def __call__(self):
+        return self.now
+
+
+@pytest.fixture
+def clock(monkeypatch):
+    c = Clock()
+    monkeypatch.setattr("evrp_eps.solvers.stop.time.perf_counter", c)
+    return c
+
+
+def test_max_runtime_counts_from_the_start_of_each_solve(clock):
+    stop = MaxRuntime(2)
+    p = Progress(stop)
+    clock.now += 1.5
+    assert not p.should_stop() and p.time_left_s() == pytest.approx(0.5)
+    clock.now += 0.5
+    assert p.should_stop()
+    assert not Progress(stop).should_stop()  # a new solve, a new clock
+
+
+def test_max_iterations_and_no_improvement(clock):
+    p = Progress(MaxIterations(10) | NoImprovement(4))
+    p.improve(5.0, 0)
+    p.advance(3)
+    assert not p.should_stop() and p.iterations_left() == 7
+    p.improve(6.0, 3)  # worse: no new best
+    p.advance(2)  # 4 iterations since the best (found at iteration 0)
+    assert p.should_stop()
+    q = Progress(MaxIterations(10) | NoImprovement(4))
+    q.improve(5.0, 0)
+    q.advance(5)
+    q.improve(4.0, 4)  # found at index 4: 1 iteration since
+    assert not q.should_stop() and q.best_iteration == 5
+    q.advance(5)
+    assert q.should_stop()  # 10 iterations: both say so
+
+
+def test_any_of_flattens_and_takes_the_tightest(clock):
+    c = MaxRuntime(5) | (MaxIterations(3) | MaxRuntime(2))
+    assert isinstance(c, AnyOf) and len(c.criteria) == 3
+    assert c.time_left_s(1.0) == pytest.approx(1.0)
+    assert Progress(c).iterations_left() == 3
+    assert Progress(None).time_left_s() == math.inf and not Progress(None).should_stop()
+
+
+def test_next_chunk_respects_counts_and_time(clock):
+    p = Progress(MaxIterations(5000))
+    assert p.next_chunk(2048) == 2048
+    p.advance(4500)
+    assert p.next_chunk(2048) == 500
+    p.advance(500)
+    assert p.next_chunk(2048) == 0
+    t = Progress(MaxRuntime(10))
+    assert t.next_chunk(2048) == 2048  # no pace known yet
+    t.advance(1000)
+    clock.now += 8.0  # 8 ms per iteration, 2 s left: 250 fit
+    assert t.next_chunk(2048) == 250
+    clock.now += 1.999
+    assert t.next_chunk(2048) == 1  # always at least one before the limit
+    clock.now += 0.001
+    assert t.next_chunk(2048) == 0
+
+
+@pytest.mark.parametrize("make, match", [
+    (lambda: MaxRuntime(0), "seconds = 0"),
+    (lambda: MaxRuntime(math.inf), "seconds = inf"),
+    (lambda: MaxRuntime("5"), "seconds = '5'"),
+    (lambda: MaxIterations(0), "iterations: 0"),
+    (lambda: MaxIterations(2.5), "iterations: 2.5"),
+    (lambda: NoImprovement(True), "iterations: True"),
+    (lambda: AnyOf(), "at least one"),
+])
+def test_bad_criteria_are_named(make, match):
+    with pytest.raises(ValueError, match=match):
+        make()
+
+
+def test_a_criterion_must_be_a_criterion():
+    with pytest.raises(TypeError, match="not a stopping criterion"):
+        Progress(30)
+    with pytest.raises(TypeError, match="not a stopping criterion"):
+        AnyOf(MaxRuntime(1), 3)
