@@ -340,9 +340,9 @@ def test_bad_shorthand_and_limits_name_the_field():
 
 def test_the_time_limit_is_the_time_part_of_the_criterion():
     assert CPTSN().time_limit_s(None) == 1800
-    assert CPTSN().time_limit_s(MaxRuntime(5)) == pytest.approx(5, abs=0.01)
+    assert CPTSN().time_limit_s(MaxRuntime(5)) == 5
     assert CPTSN().time_limit_s(MaxIterations(3)) == 1800
-    assert CPTSN().time_limit_s(MaxIterations(3) | MaxRuntime(7)) == pytest.approx(7, abs=0.01)
+    assert CPTSN().time_limit_s(MaxIterations(3) | MaxRuntime(7)) == 7
 
 
 def test_stats_round_trip_through_their_dict():

@@ -20,8 +20,8 @@ A CS visit is not determined at departure, because an EV that decides later
 may arrive earlier and take the charger. CS arrivals stay *pending* and are
 served first come first served (ties by EV index) in arrival order, before
 any decision after their arrival time is taken; decisions at the very time of
-an arrival come first (the deciding EV may arrive at once, by a 0 km move). Chargers are modelled
-as the times at which each becomes free again.
+an arrival come first (the deciding EV may arrive at once, by a 0 km move).
+Chargers are modelled as the times at which each becomes free again.
 
 All state lives in arrays with a leading episode axis ``e`` (see
 :class:`State`); instance data have a leading instance axis, and
@@ -36,7 +36,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from evrp_eps.problem.tolerance import TOL  # noqa: F401  (re-exported; SPEC §3)
+from evrp_eps.problem.tolerance import TOL  # noqa: F401  (re-exported)
 from evrp_eps.simulation.rules import (bs_ceiling_kwh, bs_kwh_after_discharge, charge_hours,
                                        charged_kwh, discharge_hours, discharge_limit_kwh,
                                        drain, ev_floor_kwh, ev_full_kwh,

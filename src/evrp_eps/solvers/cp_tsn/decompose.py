@@ -26,6 +26,7 @@ from scipy.optimize import linear_sum_assignment
 
 from evrp_eps.problem.data import ProblemData
 from evrp_eps.problem.layout import node_positions
+from evrp_eps.problem.tolerance import TOL
 from evrp_eps.solvers.cp_tsn.model import SubProblem
 
 
@@ -71,7 +72,7 @@ def bs_workload_h(data: ProblemData) -> np.ndarray:
     need_kwh = np.maximum(0.0, data.bs_consumption_kw * data.horizon_h - data.bs_initial_kwh)
     fast_rate_kw = float(np.mean(data.cs_rate_kw[data.cs_is_fast]))
     energy_h = need_kwh * (1.0 / float(np.mean(data.ev_discharge_kw)) + 1.0 / fast_rate_kw)
-    visits = np.ceil(need_kwh / (p.gamma * data.bs_capacity_kwh) - 1e-9)
+    visits = np.ceil(need_kwh / (p.gamma * data.bs_capacity_kwh) - TOL)
     visit_h = p.t_pre_bs_h + p.t_cln_bs_h + data.dist_to_fast_cs_km[: data.n_bs] / p.speed_kmh
     return energy_h + visits * visit_h
 

@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from evrp_eps.problem.tolerance import TOL
+
 
 @dataclass(frozen=True)
 class Scaling:
@@ -41,11 +43,11 @@ class Scaling:
 
     def energy_up(self, kwh: float) -> int:
         """kWh -> energy units, rounded up (a need)."""
-        return int(math.ceil(kwh / self.energy_kwh - 1e-9))
+        return int(math.ceil(kwh / self.energy_kwh - TOL))
 
     def energy_down(self, kwh: float) -> int:
         """kWh -> energy units, rounded down (a supply)."""
-        return int(math.floor(kwh / self.energy_kwh + 1e-9))
+        return int(math.floor(kwh / self.energy_kwh + TOL))
 
     def energy_near(self, kwh: float) -> int:
         """kWh -> energy units, rounded to nearest (a state such as an initial battery)."""
@@ -87,7 +89,7 @@ class TimeGrid:
 
     @property
     def n_steps(self) -> int:
-        return max(1, int(math.ceil(self.horizon_h / self.resolution_h - 1e-9)))
+        return max(1, int(math.ceil(self.horizon_h / self.resolution_h - TOL)))
 
     @property
     def step_h(self) -> np.ndarray:
@@ -101,7 +103,7 @@ class TimeGrid:
 
     def steps_for(self, hours: float) -> int:
         """Whole steps needed to fit ``hours`` (rounded up, at least 1)."""
-        return max(1, int(math.ceil(hours / self.resolution_h - 1e-9)))
+        return max(1, int(math.ceil(hours / self.resolution_h - TOL)))
 
     def stay_threshold(self, step_units: int) -> int:
         """Work (energy units) still to do at a step's start for which the EV also

@@ -50,6 +50,7 @@ from dataclasses import dataclass, field
 from ortools.sat.python import cp_model
 
 from evrp_eps.problem.data import ProblemData
+from evrp_eps.problem.tolerance import TOL
 from evrp_eps.simulation import rules
 from evrp_eps.solvers.cp_tsn.grid import Scaling, TimeGrid
 
@@ -380,7 +381,7 @@ class TSNModel:
         if searched[1] in ("optimal", "feasible"):
             best, status = searched
         if hinted[1] in ("optimal", "feasible") and (
-                best is None or hinted[0].objective_value < best.objective_value - 1e-9):
+                best is None or hinted[0].objective_value < best.objective_value - TOL):
             best, status = hinted[0], "feasible"  # the hint, not proven optimal
         if best is None:
             status = "infeasible" if searched[1] == "infeasible" else "unknown"
@@ -433,7 +434,7 @@ class TSNModel:
                 idle_h = sum(float(g.step_h[t]) for t in range(stay_start, s)
                              if solver.value(at[t]) and (
                                  a.kind == ORIGIN or solver.value(self.charge[k, a.node][t]) == 0))
-                plan += [a.node] * int(math.floor(idle_h / p.t_wait_h + 1e-9))
+                plan += [a.node] * int(math.floor(idle_h / p.t_wait_h + TOL))
             plan.append(b.node)
             stay_start = arrival
         return plan

@@ -15,7 +15,7 @@ from tqdm.auto import tqdm
 
 from evrp_eps.problem.data import ProblemData
 from evrp_eps.solvers.base import Result, Solver, Stats, register
-from evrp_eps.solvers.stop import Progress, StoppingCriterion
+from evrp_eps.solvers.stop import StoppingCriterion
 
 DEFAULT_RESOLUTION_H = 0.5
 DEFAULT_TIME_LIMIT_S = 1800.0
@@ -132,7 +132,7 @@ class CPTSN(Solver):
 
     def time_limit_s(self, stop: StoppingCriterion | None) -> float:
         """Seconds per instance that ``stop`` allows (its time part), else the default."""
-        left = Progress(stop).time_left_s()
+        left = math.inf if stop is None else stop.time_left_s(0.0)
         return DEFAULT_TIME_LIMIT_S if math.isinf(left) else left
 
     def solve_batch(self, instances: Sequence[ProblemData], stop: StoppingCriterion | None,
