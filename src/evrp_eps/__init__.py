@@ -19,7 +19,7 @@ from evrp_eps.problem.io import load_json as read
 from evrp_eps.problem.io import save_json as write
 from evrp_eps.simulation import BatchSimulator, EpisodeRecord
 from evrp_eps.solvers import (CPTSN, AnyOf, Exhaustive, Greedy, MaxIterations, MaxRuntime,
-                              Metrics, NoImprovement, Noop, Random, Result, Saving, Solver,
+                              Metrics, NoImprovement, Noop, Random, Result, Saving, Search, Solver,
                               StoppingCriterion, UnknownOptionError, load_result, parse_solver,
                               register, replay, save_result, solve, solve_batch)
 
@@ -37,7 +37,7 @@ def __getattr__(name: str):
 __all__ = [
     "AnyOf", "BatchSimulator", "Builder", "CPTSN", "EpisodeRecord", "Exhaustive", "Greedy",
     "InvalidInstanceError", "MaxIterations", "MaxRuntime", "Metrics", "NoImprovement", "Noop",
-    "Params", "ProblemData", "RL", "Random", "Result", "Saving", "Solver", "StoppingCriterion",
+    "Params", "ProblemData", "RL", "Random", "Result", "Saving", "Search", "Solver", "StoppingCriterion",
     "UnknownOptionError", "__version__", "generate", "load_batch", "load_result",
     "parse_solver", "read", "register", "replay", "save_batch", "save_result", "solve",
     "solve_batch", "write",

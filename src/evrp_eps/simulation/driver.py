@@ -48,6 +48,13 @@ def play_episode(inst, st, e, choose, ctx, step_cap, mask):
     """
     K.reset_episode(inst, st, e)
     K.advance(inst, st, e)
+    return continue_episode(inst, st, e, choose, ctx, step_cap, mask)
+
+
+@njit(cache=True, inline="always")
+def continue_episode(inst, st, e, choose, ctx, step_cap, mask):
+    """Play episode ``e`` on from its current decision to its horizon with
+    ``choose`` (for searches that fork episodes mid-way); returns STATUS_*."""
     while not st.done[e]:
         if st.n_steps[e] >= step_cap:
             return STATUS_STEP_CAP
@@ -75,13 +82,18 @@ def simulate(instances: Sequence[ProblemData] | ProblemData, rollouts: Callable,
     status = np.zeros(sim.n_episodes, dtype=np.int64)
     masks = np.empty((sim.n_episodes, sim.n_nodes), dtype=np.bool_)
     rollouts(sim.inst, sim.state, ctx, sim.step_cap, status, masks)
-    if (status == STATUS_STEP_CAP).any():
-        e = int(np.flatnonzero(status == STATUS_STEP_CAP)[0])
-        raise StepCapError(f"episode {e} reached the step cap of {sim.step_cap} decisions")
+    check_status(status, sim.step_cap)
     metrics = np.empty((sim.n_episodes, 3))
     metrics_all(sim.inst, sim.state, metrics)
     return sim, metrics, status
 
 
-__all__ = ["NO_CONTEXT", "STATUS_ABORTED", "STATUS_OK", "STATUS_STEP_CAP", "play_episode",
-           "simulate"]
+def check_status(status: np.ndarray, step_cap: int) -> None:
+    """Raise :class:`StepCapError` if an episode reached the step cap."""
+    if (status == STATUS_STEP_CAP).any():
+        e = int(np.flatnonzero(status == STATUS_STEP_CAP)[0])
+        raise StepCapError(f"episode {e} reached the step cap of {step_cap} decisions")
+
+
+__all__ = ["NO_CONTEXT", "STATUS_ABORTED", "STATUS_OK", "STATUS_STEP_CAP", "check_status",
+           "continue_episode", "play_episode", "simulate"]

@@ -73,21 +73,26 @@ def choose_greedy(inst, st, e, mask, count, ctx):
     return nearest_visitable_cs(inst, st, e, mask)
 
 
-@njit(cache=True)
-def choose_saving(inst, st, e, mask, count, ctx):
-    """Saving: the visitable BS with the best downtime saved per EV-hour
-    (``saved / (spent + slack) - penalty * travel hours``), if that is worth
-    more than ``SAVING_MIN_SCORE``; else the nearest visitable CS."""
+@njit(cache=True, inline="always")
+def saving_score(inst, st, e, i):
+    """The Saving rule's score of sending the selected EV of episode ``e`` to BS ``i``:
+    downtime saved per EV-hour of the visit, less a penalty per hour of travel."""
     ii = st.inst[e]
     k = st.sel[e]
-    here = st.ev_node[e, k]
+    saved, spent = estimate_bs_visit(inst, st, e, k, i)
+    travel_h = inst.dist[ii, st.ev_node[e, k], i] / inst.prm[ii, K.P_V]
+    return saved / (spent + SAVING_SLACK_H) - SAVING_TRAVEL_PENALTY * travel_h
+
+
+@njit(cache=True)
+def choose_saving(inst, st, e, mask, count, ctx):
+    """Saving: the visitable BS with the best :func:`saving_score`, if that is
+    worth more than ``SAVING_MIN_SCORE``; else the nearest visitable CS."""
     best = -1
     best_s = -np.inf
     for i in range(inst.bs_cap.shape[1]):
         if mask[i]:
-            saved, spent = estimate_bs_visit(inst, st, e, k, i)
-            travel_h = inst.dist[ii, here, i] / inst.prm[ii, K.P_V]
-            s = saved / (spent + SAVING_SLACK_H) - SAVING_TRAVEL_PENALTY * travel_h
+            s = saving_score(inst, st, e, i)
             if s > best_s:
                 best_s = s
                 best = i
@@ -175,4 +180,4 @@ class Saving(RuleSolver):
 
 
 __all__ = ["Greedy", "Noop", "RuleSolver", "Saving", "choose_greedy", "choose_saving",
-           "choose_wait", "nearest_visitable_cs", "saving_actions"]
+           "choose_wait", "nearest_visitable_cs", "saving_actions", "saving_score"]
