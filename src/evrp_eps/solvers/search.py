@@ -1,22 +1,25 @@
-"""Anytime search over the exact simulator: pilot construction, then large-neighbourhood search.
+"""Anytime search over the exact simulator: pilot passes, then large-neighbourhood search.
 
 A plan is held as its *decision sequence*: the node chosen at each decision, in
 the order the vehicle selector asks for them. Replaying that sequence in the
 simulator reproduces the plan exactly, and every candidate is scored by a real
 simulated episode, so the search obeys the same rules as everything else.
 
-1. **Pilot construction.** At each decision, every visitable node is tried: the
-   episode is forked once per node, each fork takes its node and is completed
-   by the Saving rule (one batched compiled rollout over all forks), and the
+1. **Pilot passes.** At each decision, every visitable node is tried: the
+   episode is forked once per node (twice: one fork completed by the Saving
+   rule, one by following the best plan known so far, each EV its own
+   sequence), all forks are completed in one batched compiled rollout, and the
    node whose completion scores best is taken. The best completion met on the
-   way is kept, so the pilot is never worse than Saving.
+   way becomes the plan followed from then on, so a pass is never worse than
+   the plan it starts from (the first starts from Saving's).
 2. **Large-neighbourhood search.** The states of the incumbent at each of its
-   decisions are kept. A neighbour restarts from the state at a random
-   decision, takes a random visitable node there (or the incumbent's), and is
-   completed by the Saving rule with its scores perturbed by seeded noise: it
-   re-decides everything after that point. A batch of neighbours is simulated
-   together; the best of the batch replaces the incumbent if it is no worse
-   (late acceptance over a short history lets the search cross small ridges).
+   decisions are kept. A neighbour changes the incumbent's per-EV sequences
+   (replace or insert a random visitable node at a decision, drop a node, move
+   a BS visit to another EV, or re-decide everything after a decision), restarts
+   from the state before the first change and follows the changed sequences,
+   passing over nodes that are not visitable and falling back on Saving with
+   seeded noise. A batch of neighbours is simulated together; the best of the
+   batch replaces the incumbent under threshold acceptance.
 
 Seeded: the same seed and the same iteration limit give the same plan.
 """
@@ -79,6 +82,31 @@ def choose_noisy_saving(inst, st, e, mask, count, ctx):
     return nearest_visitable_cs(inst, st, e, mask)
 
 
+@njit(cache=True)
+def choose_plan_then_noisy_saving(inst, st, e, mask, count, ctx):
+    """The selected EV's next visitable node of its planned sequence (passing over
+    those that are not visitable now); once the sequence is used up, noisy Saving.
+
+    ``ctx = (seeds (E,), amp (E,), plan (E, K, L), plan_len (E, K), plan_pos (E, K))``."""
+    plan, plan_len, plan_pos = ctx[2], ctx[3], ctx[4]
+    k = st.sel[e]
+    while plan_pos[e, k] < plan_len[e, k]:
+        node = plan[e, k, plan_pos[e, k]]
+        plan_pos[e, k] += 1
+        if mask[node]:
+            return node
+    return choose_noisy_saving(inst, st, e, mask, count, ctx)
+
+
+@njit(cache=True, parallel=True)
+def plan_then_saving_continue(inst, st, ctx, step_cap, status, masks):
+    """Play every unfinished episode on from its current decision with
+    :func:`choose_plan_then_noisy_saving`."""
+    for e in prange(st.inst.shape[0]):
+        status[e] = continue_episode(inst, st, e, choose_plan_then_noisy_saving, ctx, step_cap,
+                                     masks[e])
+
+
 @njit(cache=True, parallel=True)
 def noisy_saving_continue(inst, st, ctx, step_cap, status, masks):
     """Play every unfinished episode on from its current decision with
@@ -87,12 +115,18 @@ def noisy_saving_continue(inst, st, ctx, step_cap, status, masks):
         status[e] = continue_episode(inst, st, e, choose_noisy_saving, ctx, step_cap, masks[e])
 
 
-def complete(sim: BatchSimulator, seeds: np.ndarray, amp: np.ndarray) -> np.ndarray:
-    """Play every episode of ``sim`` to its horizon by (noisy) Saving; returns obj (E,)."""
+def complete(sim: BatchSimulator, seeds: np.ndarray, amp: np.ndarray, plans=None) -> np.ndarray:
+    """Play every episode of ``sim`` to its horizon by (noisy) Saving, or, with
+    ``plans = (plan (E, K, L), plan_len (E, K), plan_pos (E, K))``, by each EV's
+    planned sequence first; returns obj (E,)."""
     status = np.zeros(sim.n_episodes, dtype=np.int64)
     masks = np.empty((sim.n_episodes, sim.n_nodes), dtype=np.bool_)
     ctx = (np.ascontiguousarray(seeds, dtype=np.int64), np.ascontiguousarray(amp, np.float64))
-    noisy_saving_continue(sim.inst, sim.state, ctx, sim.step_cap, status, masks)
+    if plans is None:
+        noisy_saving_continue(sim.inst, sim.state, ctx, sim.step_cap, status, masks)
+    else:
+        ctx = ctx + tuple(np.ascontiguousarray(a, dtype=np.int64) for a in plans)
+        plan_then_saving_continue(sim.inst, sim.state, ctx, sim.step_cap, status, masks)
     check_status(status, sim.step_cap)
     return sim.metrics()[:, 2]
 
@@ -113,6 +147,56 @@ def states_along(data: ProblemData, decisions: np.ndarray) -> BatchSimulator:
             target[j] = source[0]
         sim.step(np.array([node]))
     return snaps
+
+
+class Incumbent:
+    """A plan as the search holds it: its decisions, which EV took each, each
+    EV's node sequence, and the simulator state at every decision."""
+
+    def __init__(self, data: ProblemData, sim: BatchSimulator, e: int, obj: float):
+        st = sim.state
+        rows = st.rec[e, : st.rec_n[e]]
+        self.obj = float(obj)
+        self.decisions = rows[:, K.R_TO].astype(np.int64)
+        self.evs = rows[:, K.R_EV].astype(np.int64)
+        n_ev = data.n_ev
+        self.index = [np.flatnonzero(self.evs == k) for k in range(n_ev)]
+        """index[k][q]: the decision at which EV k takes the q-th node of its sequence."""
+        self.seqs = [self.decisions[ix] for ix in self.index]
+        onehot = np.zeros((len(self.evs) + 1, n_ev), dtype=np.int64)
+        onehot[np.arange(1, len(self.evs) + 1), self.evs] = 1
+        self.before = np.cumsum(onehot, axis=0)
+        """before[j, k]: nodes of EV k decided before decision j."""
+        self.snaps = states_along(data, self.decisions)
+
+    def __len__(self) -> int:
+        return len(self.decisions)
+
+    def restart_of(self, k: int, q: int) -> int:
+        """A decision from which EV k's sequence position ``q`` is still to come."""
+        ix = self.index[k]
+        j = ix[q] if q < len(ix) else (ix[-1] + 1 if len(ix) else 0)
+        return int(min(j, len(self) - 1))
+
+
+def _sequences(data: ProblemData, decisions: np.ndarray) -> list[np.ndarray]:
+    """Each EV's node sequence in a decision sequence (replayed to know who decided)."""
+    sim = replay_decisions(data, decisions)
+    evs = sim.state.rec[0, : sim.state.rec_n[0], K.R_EV].astype(np.int64)
+    return [decisions[evs == k] for k in range(data.n_ev)]
+
+
+def _plan_arrays(plans: list[list[np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    """(plan (E, K, L), plan_len (E, K)) of per-episode, per-EV node sequences."""
+    n_ev = len(plans[0])
+    longest = max(1, max(len(x) for mine in plans for x in mine))
+    plan = np.zeros((len(plans), n_ev, longest), dtype=np.int64)
+    plan_len = np.zeros((len(plans), n_ev), dtype=np.int64)
+    for e, mine in enumerate(plans):
+        for k, x in enumerate(mine):
+            plan[e, k, : len(x)] = x
+            plan_len[e, k] = len(x)
+    return plan, plan_len
 
 
 def replay_decisions(data: ProblemData, decisions: np.ndarray) -> BatchSimulator:
@@ -143,6 +227,8 @@ class SearchStats(Stats):
     """obj after the pilot construction (NaN if it was off or cut short)."""
     accepted: int
     """Neighbours that became the incumbent."""
+    improvements: dict
+    """New bests found by each neighbourhood move."""
     stopped_by: str
     """'iterations' (the solver's own count) or 'stop' (the criterion)."""
 
@@ -154,12 +240,12 @@ class SearchStats(Stats):
 
 @register
 class Search(Solver):
-    """Anytime search: pilot construction over Saving rollouts, then a
+    """Anytime search: pilot passes over simulated rollouts, then a
     large-neighbourhood search, every candidate scored by the simulator."""
 
     name: ClassVar[str] = "search"
-    description: ClassVar[str] = ("anytime search: pilot construction over Saving rollouts, "
-                                  "then large-neighbourhood search (search:ITERATIONS)")
+    description: ClassVar[str] = ("anytime search: pilot passes over simulated rollouts, then "
+                                  "large-neighbourhood search (search:ITERATIONS)")
     shorthand: ClassVar[str] = "iterations"
     uses_stop: ClassVar[bool] = True
 
@@ -167,27 +253,28 @@ class Search(Solver):
     """Neighbourhood batches at most (a stopping criterion may end the search sooner)."""
     batch: int = 64
     """Neighbours simulated together in one iteration."""
-    pilot: bool = True
-    """Build the first plan by the pilot method (else start from Saving's plan)."""
+    pilot_passes: int = 3
+    """Pilot passes at most before the neighbourhood search, each starting from
+    the best plan so far (the first from Saving's); 0: start from Saving's plan.
+    Passes stop early once one finds nothing better."""
     noise: float = 0.3
     """Largest perturbation of the Saving scores in a neighbour's completion."""
-    keep_share: float = 0.3
-    """Share of neighbours that keep the incumbent's node at their restart decision."""
-    history: int = 8
-    """Late acceptance: a neighbour is accepted if no worse than the incumbent of
-    ``history`` accepted moves ago (1: plain descent)."""
+    threshold: float = 0.02
+    """Threshold acceptance: a neighbour replaces the incumbent if its obj is at
+    most ``1 + threshold * (1 - progress)`` times the incumbent's, ``progress``
+    going from 0 to 1 over the iteration or time budget (0: plain descent)."""
 
     def validate(self) -> None:
+        if self.pilot_passes < 0:
+            raise ValueError(f"search: pilot_passes = {self.pilot_passes} must be >= 0")
         if self.iterations < 0:
             raise ValueError(f"search: iterations = {self.iterations} must be >= 0")
         if self.batch < 1:
             raise ValueError(f"search: batch = {self.batch} must be >= 1")
         if not 0 <= self.noise:
             raise ValueError(f"search: noise = {self.noise} must be >= 0")
-        if not 0 <= self.keep_share <= 1:
-            raise ValueError(f"search: keep_share = {self.keep_share} must lie in [0, 1]")
-        if self.history < 1:
-            raise ValueError(f"search: history = {self.history} must be >= 1")
+        if not 0 <= self.threshold:
+            raise ValueError(f"search: threshold = {self.threshold} must be >= 0")
 
     def solve_batch(self, instances: Sequence[ProblemData], stop: StoppingCriterion | None,
                     seed: int, progress: bool) -> list[Result]:
@@ -203,31 +290,32 @@ class Search(Solver):
         progress.improve(saving_obj, 0)
         evaluations = 1
         pilot_obj = float("nan")
-        if self.pilot:
-            found, evals = self._pilot(data, progress)
+        for _ in range(self.pilot_passes):
+            found, evals = self._pilot(data, progress, best)
             evaluations += evals
-            if found is not None:
-                pilot_obj = progress.best_obj
-                best = found
-        incumbent, inc_obj = best, progress.best_obj
-        recent = [inc_obj] * self.history
+            if found is None:
+                break  # no better plan in a whole pass (or stopped)
+            pilot_obj = progress.best_obj
+            best = found
+        inc = Incumbent(data, replay_decisions(data, best), 0, progress.best_obj)
         accepted = 0
+        gains = np.zeros(len(MOVES), dtype=np.int64)
         bar = tqdm(total=self.iterations, desc=f"search {data.name or ''}".strip(),
                    disable=not show, leave=False)
-        snaps = states_along(data, incumbent) if len(incumbent) else None
         it = 0
-        while it < self.iterations and snaps is not None and progress.next_chunk(1):
-            child, objs = self._neighbours(snaps, incumbent, rng)
+        while it < self.iterations and len(inc) and progress.next_chunk(1):
+            child, objs, kinds = self._neighbours(data, inc, rng)
             evaluations += len(objs)
             j = int(np.argmin(objs))
             obj = float(objs[j])
             if progress.improve(obj, it):
                 best = decisions_of(child, j)
-            if obj <= max(inc_obj, recent[it % self.history]) + 1e-12:
-                incumbent, inc_obj = decisions_of(child, j), obj
-                snaps = states_along(data, incumbent)
-                accepted += 1
-            recent[it % self.history] = inc_obj
+                gains[kinds[j]] += 1
+            if obj <= inc.obj * (1 + self.threshold * (1 - self._spent(progress, it))) + 1e-12:
+                moved = decisions_of(child, j)
+                if not np.array_equal(moved, inc.decisions):  # a tie that is the same plan
+                    inc = Incumbent(data, child, j, obj)
+                    accepted += 1
             it += 1
             progress.advance(1)
             bar.update()
@@ -238,47 +326,116 @@ class Search(Solver):
         stats = SearchStats(iterations=it, evaluations=evaluations,
                             best_found_s=progress.best_found_s, saving_obj=saving_obj,
                             pilot_obj=pilot_obj, accepted=accepted,
+                            improvements=dict(zip(MOVES, gains.tolist())),
                             stopped_by="iterations" if it >= self.iterations else "stop")
         return results_from_simulator(sim, metrics, self.label, seed, progress.elapsed_s,
                                       stats)[0]
 
-    def _pilot(self, data: ProblemData, progress: Progress):
-        """The pilot construction; returns (best decision sequence found or None, evaluations).
+    def _spent(self, progress: Progress, it: int) -> float:
+        """Share of the budget used: iterations or time, whichever is further on."""
+        share = it / self.iterations if self.iterations else 1.0
+        left = progress.time_left_s()
+        if np.isfinite(left):
+            share = max(share, progress.elapsed_s / (progress.elapsed_s + left))
+        return min(1.0, share)
 
-        Stops early (returning what it found) when the criterion says so."""
+    def _pilot(self, data: ProblemData, progress: Progress, best: np.ndarray):
+        """One pilot pass; returns (best decision sequence found, or None, evaluations).
+
+        At every decision each visitable node is tried, and each try is
+        completed by following the best plan known so far (each EV its own
+        sequence, passing over nodes that are not visitable, then Saving): so
+        the node the best plan takes reproduces it, and a pass is never worse
+        than the plan it starts from. Stops early when the criterion says so."""
+        ref = _sequences(data, best)
         sim = BatchSimulator(data, record=True)
+        counts = np.zeros(data.n_ev, dtype=np.int64)
         found, evaluations = None, 0
         while not sim.done[0]:
             if progress.should_stop():
                 break
+            k = int(sim.selected_ev[0])
             nodes = np.flatnonzero(sim.action_mask()[0])
-            forks = sim.fork(np.zeros(len(nodes), dtype=np.int64))
-            forks.step(nodes)
-            objs = complete(forks, np.zeros(len(nodes), np.int64), np.zeros(len(nodes)))
-            evaluations += len(nodes)
-            j = int(np.argmin(objs))  # ties: the lowest node index
-            if progress.improve(objs[j], 0):
-                found = decisions_of(forks, j)
+            m = len(nodes)
+            # each node twice: completed by Saving, and by following the best plan
+            forks = sim.fork(np.zeros(2 * m, dtype=np.int64))
+            forks.step(np.concatenate([nodes, nodes]))
+            pos = np.repeat(counts[None], 2 * m, axis=0)
+            pos[:, k] += 1  # each try replaces the best plan's next node of EV k
+            plan, plan_len = _plan_arrays([ref] * (2 * m))
+            plan_len[:m] = 0
+            objs = complete(forks, np.zeros(2 * m, np.int64), np.zeros(2 * m),
+                            (plan, plan_len, pos))
+            evaluations += 2 * m
+            best_try = int(np.argmin(objs))  # ties: Saving's, then the lowest node index
+            j = best_try % m
+            if progress.improve(objs[best_try], 0):
+                found = decisions_of(forks, best_try)
+                ref = _sequences(data, found)
             sim.step(nodes[j: j + 1])
+            counts[k] += 1
         return found, evaluations
 
-    def _neighbours(self, snaps: BatchSimulator, incumbent: np.ndarray, rng):
-        """One batch of neighbours of the incumbent, completed; returns (simulator, obj)."""
-        n = len(incumbent)
+    def _neighbours(self, data: ProblemData, inc: Incumbent, rng):
+        """One batch of neighbours of the incumbent, completed; returns
+        (simulator, obj (B,), move kind (B,))."""
+        n_ev, n = data.n_ev, len(inc)
+        kinds = rng.choice(len(MOVES), size=self.batch, p=MOVE_SHARES)
         restart = rng.integers(0, n, self.batch)
-        child = snaps.fork(restart)
-        masks = child.action_mask()
-        counts = masks.sum(axis=1)
-        # a random visitable node (rank ~ U{0..count-1}), or the incumbent's one
-        rank = (rng.random(self.batch) * counts).astype(np.int64)
-        nodes = np.array([np.flatnonzero(masks[b])[rank[b]] for b in range(self.batch)])
-        keep = rng.random(self.batch) < self.keep_share
-        nodes[keep] = incumbent[restart[keep]]
-        child.step(nodes)
+        seqs: list[list[np.ndarray]] = []
+        pos = np.zeros((self.batch, n_ev), dtype=np.int64)
+        pending: list[tuple[int, int, int]] = []  # (b, ev, position) of a node still to pick
+        for b, kind in enumerate(kinds):
+            mine = list(inc.seqs)
+            move = MOVES[kind]
+            if move in ("replace", "insert"):
+                p = int(restart[b])
+                k = int(inc.evs[p])
+                q = int(inc.before[p, k])
+                tail = mine[k][q + 1:] if move == "replace" else mine[k][q:]
+                mine[k] = np.concatenate([mine[k][:q], [-1], tail]).astype(np.int64)
+                pending.append((b, k, q))
+            elif move == "drop":
+                k = int(rng.integers(n_ev))
+                if len(mine[k]):
+                    q = int(rng.integers(len(mine[k])))
+                    mine[k] = np.delete(mine[k], q)
+                    restart[b] = inc.restart_of(k, q)
+            elif move == "relocate":
+                k1, k2 = (int(x) for x in rng.choice(n_ev, 2, replace=n_ev < 2))
+                bs = np.flatnonzero(mine[k1] < data.n_bs)
+                if len(bs) and k1 != k2:
+                    q1 = int(rng.choice(bs))
+                    q2 = int(rng.integers(len(mine[k2]) + 1))
+                    node = mine[k1][q1]
+                    mine[k1] = np.delete(mine[k1], q1)
+                    mine[k2] = np.insert(mine[k2], q2, node)
+                    restart[b] = min(inc.restart_of(k1, q1), inc.restart_of(k2, q2))
+            else:  # "tail": everyone re-decides from the restart by noisy Saving
+                mine = [seq[: inc.before[restart[b], k]] for k, seq in enumerate(mine)]
+            seqs.append(mine)
+            pos[b] = inc.before[restart[b]]
+        child = inc.snaps.fork(restart)
+        if pending:  # the new node of replace / insert: a random visitable one there
+            masks = child.action_mask()
+            for b, k, q in pending:
+                options = np.flatnonzero(masks[b])
+                old = inc.seqs[k][q] if q < len(inc.seqs[k]) else -1
+                if len(options) > 1:
+                    options = options[options != old]
+                seqs[b][k][q] = options[rng.integers(len(options))]
+        plan, plan_len = _plan_arrays(seqs)
         amp = self.noise * rng.random(self.batch)
         seeds = rng.integers(0, 2**62, self.batch)
-        objs = complete(child, seeds, amp)
-        return child, objs
+        objs = complete(child, seeds, amp, (plan, plan_len, pos))
+        return child, objs, kinds
+
+
+MOVES = ("replace", "insert", "drop", "relocate", "tail")
+"""Neighbourhood moves: replace or insert a random visitable node at a decision,
+drop a node from an EV's sequence, move a BS visit to another EV, or re-decide
+everything after a decision by noisy Saving."""
+MOVE_SHARES = (0.3, 0.15, 0.15, 0.25, 0.15)
 
 
 __all__ = ["Search", "SearchStats", "choose_noisy_saving", "complete", "decisions_of",

@@ -1,0 +1,131 @@
+"""The anytime search against the paper's best figures and against RL sampling.
+
+    python benchmarks/search.py [--n 20] [--limits 1,5,15,60] [--cells ...] [--rl]
+
+For each of the paper's four cells (first N seed-0 instances, one charger per
+CS) and each time limit L (seconds per instance), solves every instance with
+``Search()`` under ``MaxRuntime(L)``, and (with ``--rl``) with RL sampling given
+the same wall time (``RL(samples=10**9)`` under the same criterion); Saving is
+listed for reference. Prints the mean obj per cell and limit beside the bar
+(0.85 x the paper's best figure), writes results/search.json and .md and a
+figure of obj against seconds (results/search-anytime.png).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import RESULTS, hardware, write_results  # noqa: E402
+
+from evrp_eps.problem.generators import generate  # noqa: E402
+from evrp_eps.solvers import MaxRuntime, Saving, Search, solve, solver_class  # noqa: E402
+
+# cell -> the paper's best obj (Table 3) and the bar, 0.85 x that
+PAPER_BEST = {("syn-ev6", 12): 25.5, ("syn-ev6", 24): 50.2, ("syn-ev12", 12): 13.5,
+              ("syn-ev12", 24): 35.7}
+BARS = {("syn-ev6", 12): 21.7, ("syn-ev6", 24): 42.7, ("syn-ev12", 12): 11.5,
+        ("syn-ev12", 24): 30.3}
+
+
+def run(instances, solver, stop) -> dict:
+    objs, times = [], []
+    for d in instances:
+        t = time.perf_counter()
+        objs.append(solve(d, solver, stop=stop, seed=0).metrics.obj)
+        times.append(time.perf_counter() - t)
+    return {"obj": float(np.mean(objs)), "per_instance": objs,
+            "median_s": float(np.median(times))}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=20, help="instances per cell (default 20)")
+    ap.add_argument("--limits", default="1,5,15,60", help="seconds per instance (default 1,5,15,60)")
+    ap.add_argument("--cells", default="syn-ev6:12,syn-ev6:24,syn-ev12:12,syn-ev12:24")
+    ap.add_argument("--rl", action="store_true", help="also RL sampling with the same wall time")
+    ap.add_argument("--out", default="search")
+    args = ap.parse_args(argv)
+    limits = [float(x) for x in args.limits.split(",")]
+    cells = [(c.split(":")[0], float(c.split(":")[1])) for c in args.cells.split(",")]
+    hw = hardware()
+    print(hw)
+    rl = solver_class("rl")(samples=10**9) if args.rl else None
+    results: dict = {}
+    for preset, horizon in cells:
+        key = f"{preset} T={horizon:g}"
+        instances = generate(preset, args.n, seed=0, horizon_h=horizon)
+        solve(instances[0], Search(iterations=1), seed=0)  # compile before timing
+        cell = {"saving": run(instances, Saving(), None)["obj"], "search": {}, "rl": {}}
+        for limit in limits:
+            cell["search"][limit] = run(instances, Search(iterations=10**9), MaxRuntime(limit))
+            line = f"{key} {limit:g}s: search {cell['search'][limit]['obj']:.3f}"
+            if rl is not None:
+                cell["rl"][limit] = run(instances, rl, MaxRuntime(limit))
+                line += f", rl sampling {cell['rl'][limit]['obj']:.3f}"
+            print(line, flush=True)
+        results[key] = cell
+
+    lines = [f"Hardware: {hw}. First {args.n} seed-0 instances per cell, one charger per CS; "
+             "mean obj; search = Search() under MaxRuntime(L) per instance.", "",
+             "| cell | paper best | bar (0.85x) | Saving | " +
+             " | ".join(f"search {x:g}s" for x in limits) +
+             ("".join(f" | RL sampling {x:g}s" for x in limits) if rl is not None else "") + " |",
+             "|:--|--:|--:|--:|" + "--:|" * (len(limits) * (2 if rl is not None else 1))]
+    for (preset, horizon) in cells:
+        key = f"{preset} T={horizon:g}"
+        cell = results[key]
+        ph = (preset, int(horizon))
+        row = [key, f"{PAPER_BEST.get(ph, float('nan')):g}", f"{BARS.get(ph, float('nan')):g}",
+               f"{cell['saving']:.2f}"]
+        for x in limits:
+            obj = cell["search"][x]["obj"]
+            met = obj <= BARS.get(ph, -np.inf)
+            row.append(f"{obj:.2f}{' (met)' if met else ''}")
+        if rl is not None:
+            row += [f"{cell['rl'][x]['obj']:.2f}" for x in limits]
+        lines.append("| " + " | ".join(row) + " |")
+    md = "\n".join(lines) + "\n"
+    print(md)
+    write_results(args.out, {"hardware": hw, "n": args.n, "limits": limits,
+                             "results": {k: {**v, "search": {str(a): b for a, b in
+                                                             v["search"].items()},
+                                             "rl": {str(a): b for a, b in v["rl"].items()}}
+                                         for k, v in results.items()}}, md)
+    if len(limits) > 1:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, axes = plt.subplots(1, len(cells), figsize=(4 * len(cells), 3.4),
+                                 layout="constrained", squeeze=False)
+        for ax, (preset, horizon) in zip(axes[0], cells):
+            key = f"{preset} T={horizon:g}"
+            cell = results[key]
+            ax.plot(limits, [cell["search"][x]["obj"] for x in limits], "o-", label="search")
+            if rl is not None:
+                ax.plot(limits, [cell["rl"][x]["obj"] for x in limits], "s-",
+                        label="RL sampling")
+            ax.axhline(cell["saving"], color="grey", ls=":", label="Saving")
+            ph = (preset, int(horizon))
+            if ph in BARS:
+                ax.axhline(PAPER_BEST[ph], color="k", ls="--", lw=0.8, label="paper best")
+                ax.axhline(BARS[ph], color="r", ls="--", lw=0.8, label="bar")
+            ax.set_xscale("log")
+            ax.set_xlabel("seconds per instance")
+            ax.set_ylabel("mean obj")
+            ax.set_title(key)
+        axes[0][0].legend(fontsize=7)
+        fig.savefig(RESULTS / f"{args.out}-anytime.png", dpi=110)
+        plt.close(fig)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

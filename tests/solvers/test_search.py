@@ -1,0 +1,84 @@
+"""The anytime search: exact on tiny instances, seeded, replayable, stopped by its criterion."""
+
+from __future__ import annotations
+
+import itertools
+
+import pytest
+
+from evrp_eps.problem import Builder, Params
+from evrp_eps.problem.generators import generate
+from evrp_eps.solvers import (Exhaustive, MaxIterations, MaxRuntime, Saving, Search, SearchStats,
+                              replay, solve)
+
+
+def two_bs(horizon_h=3.0):
+    b = Builder(Params(horizon_h=horizon_h))
+    c0 = b.add_charge_station(0, 0, rate_kw=50)
+    b.add_base_station(10, 0, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=1.0)
+    b.add_base_station(0, 10, capacity_kwh=2.34, consumption_kw=0.7, initial_kwh=0.3)
+    b.add_ev(c0)
+    return b.build()
+
+
+def three_bs_two_evs(horizon_h=3.0):
+    b = Builder(Params(horizon_h=horizon_h))
+    c0 = b.add_charge_station(0, 0, rate_kw=50)
+    c1 = b.add_charge_station(20, 0, rate_kw=50)
+    b.add_base_station(10, 5, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=2.0)
+    b.add_base_station(15, -5, capacity_kwh=2.34, consumption_kw=0.7, initial_kwh=0.5)
+    b.add_base_station(30, 8, capacity_kwh=35.1, consumption_kw=3.1, initial_kwh=6.0)
+    b.add_ev(c0, initial_kwh=20.0)
+    b.add_ev(c1, initial_kwh=20.0)
+    return b.build()
+
+
+@pytest.mark.parametrize("data", [two_bs(), two_bs(6.0), three_bs_two_evs()])
+def test_finds_the_optimum_that_exhaustive_search_proves(data):
+    best = solve(data, Exhaustive())
+    found = solve(data, Search(iterations=30, batch=16), seed=0)
+    assert found.metrics.obj == pytest.approx(best.metrics.obj, abs=1e-12)
+
+
+@pytest.fixture(scope="module")
+def syn():
+    return generate("syn-ev6", 1, seed=5)[0]
+
+
+def test_same_seed_and_iterations_give_the_same_plan(syn):
+    a = solve(syn, Search(iterations=8, batch=8), seed=3)
+    b = solve(syn, Search(iterations=8, batch=8), seed=3)
+    assert a.plan == b.plan and a.metrics == b.metrics
+    assert a.stats.iterations == b.stats.iterations == 8
+    # a criterion's iteration limit acts as the solver's own
+    c = solve(syn, Search(iterations=100, batch=8), stop=MaxIterations(8), seed=3)
+    assert c.plan == a.plan and c.stats.stopped_by == "stop"
+
+
+def test_the_plan_replays_to_what_it_reports_and_beats_saving(syn):
+    r = solve(syn, Search(iterations=5, batch=8), seed=1)
+    assert replay(syn, r.plan).metrics == r.metrics
+    s = r.stats
+    assert isinstance(s, SearchStats)
+    assert s.saving_obj == pytest.approx(solve(syn, Saving()).metrics.obj, abs=1e-12)
+    assert r.metrics.obj <= s.pilot_obj <= s.saving_obj
+    assert s.evaluations > 5 * 8 and 0 <= s.best_found_s <= r.runtime_s
+
+
+def test_it_honours_its_time_limit(syn, monkeypatch):
+    # a fake clock that moves 0.05 s at every reading: the limit is reached after a
+    # fixed number of readings, whatever the machine's speed
+    ticks = itertools.count()
+    monkeypatch.setattr("evrp_eps.solvers.stop.time.perf_counter", lambda: 0.05 * next(ticks))
+    r = solve(syn, Search(iterations=10**6, batch=4), stop=MaxRuntime(3.0), seed=0)
+    assert r.stats.stopped_by == "stop" and r.stats.iterations < 100
+    assert replay(syn, r.plan).metrics == r.metrics
+
+
+@pytest.mark.parametrize("options, match", [
+    ({"batch": 0}, "batch = 0"), ({"iterations": -1}, "iterations = -1"),
+    ({"threshold": -1}, "threshold = -1"), ({"pilot_passes": -1}, "pilot_passes = -1"),
+])
+def test_bad_options_are_named(options, match):
+    with pytest.raises(ValueError, match=match):
+        Search(**options)
