@@ -1,10 +1,12 @@
-"""Assertion helpers shared by the test modules (``pythonpath = tests`` in pyproject)."""
+"""Helpers shared by the test modules (``pythonpath = tests`` in pyproject): assertions
+and small random instances."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
-from evrp_eps.problem import InvalidInstanceError
+from evrp_eps.problem import Builder, InvalidInstanceError, Params
 
 
 def rejects(fn, *fragments: str) -> str:
@@ -16,3 +18,30 @@ def rejects(fn, *fragments: str) -> str:
     for frag in fragments:
         assert frag in msg, f"{frag!r} not in {msg!r}"
     return msg
+
+
+def random_instance(seed: int):
+    """A small random instance: 1-4 EVs, 1-8 BSs, 1-4 CSs (some slow, 1-2 chargers)."""
+    rng = np.random.default_rng(seed)
+    params = Params(horizon_h=float(rng.uniform(1, 24)))
+    b = Builder(params)
+    n_cs = int(rng.integers(1, 5))
+    for j in range(n_cs):
+        rate = 50.0 if j == 0 or rng.random() < 0.6 else 3.0
+        b.add_charge_station(*rng.uniform(0, 40, 2), rate_kw=rate, chargers=int(rng.integers(1, 3)))
+    for _ in range(int(rng.integers(1, 9))):
+        cap = float(rng.choice([2.34, 11.7, 35.1, 46.8]))
+        b.add_base_station(*rng.uniform(0, 40, 2), capacity_kwh=cap,
+                           consumption_kw=float(rng.uniform(0.5, 6)),
+                           initial_kwh=float(rng.uniform(0, 0.8 * cap)))
+    for _ in range(int(rng.integers(1, 5))):
+        b.add_ev(int(rng.integers(n_cs)), initial_kwh=float(rng.uniform(10, 48)))
+    return b.build()
+
+
+def valid_random_instance(seed: int):
+    """:func:`random_instance`, or None where the draw is not a valid instance."""
+    try:
+        return random_instance(seed)
+    except InvalidInstanceError:
+        return None

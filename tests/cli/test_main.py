@@ -215,7 +215,7 @@ def test_solvers_presets_version(capsys):
     assert rc == 0
     assert [line.split()[0] for line in text.splitlines() if not line.startswith(" ")] == [
         "noop", "greedy", "saving", "random[:SAMPLES]", "cp-tsn[:RESOLUTION_H]", "exhaustive",
-        "rl[:SAMPLES]"]
+        "search[:ITERATIONS]", "rl[:SAMPLES]"]
     assert "options: samples=12800" in text and "balance='count'" in text
     rc, text, _ = run(capsys, "presets")
     assert rc == 0 and "syn-ev12" in text and "real-like-ev6" in text and "syn-th-<T>" in text

@@ -6,31 +6,12 @@ import numpy as np
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from evrp_eps.problem import Builder, InvalidInstanceError, Params
 from evrp_eps.simulation import BatchSimulator
 from evrp_eps.simulation import kernels as K
 from evrp_eps.solvers import replay, solve
+from helpers import valid_random_instance
 
 TOL = 1e-7
-
-
-def random_instance(seed: int):
-    """A small random instance: 1-4 EVs, 1-8 BSs, 1-4 CSs (some slow, 1-2 chargers)."""
-    rng = np.random.default_rng(seed)
-    params = Params(horizon_h=float(rng.uniform(1, 24)))
-    b = Builder(params)
-    n_cs = int(rng.integers(1, 5))
-    for j in range(n_cs):
-        rate = 50.0 if j == 0 or rng.random() < 0.6 else 3.0
-        b.add_charge_station(*rng.uniform(0, 40, 2), rate_kw=rate, chargers=int(rng.integers(1, 3)))
-    for _ in range(int(rng.integers(1, 9))):
-        cap = float(rng.choice([2.34, 11.7, 35.1, 46.8]))
-        b.add_base_station(*rng.uniform(0, 40, 2), capacity_kwh=cap,
-                           consumption_kw=float(rng.uniform(0.5, 6)),
-                           initial_kwh=float(rng.uniform(0, 0.8 * cap)))
-    for _ in range(int(rng.integers(1, 5))):
-        b.add_ev(int(rng.integers(n_cs)), initial_kwh=float(rng.uniform(10, 48)))
-    return b.build()
 
 
 def random_play(data, seed: int, replicas: int = 3):
@@ -50,17 +31,10 @@ def random_play(data, seed: int, replicas: int = 3):
 seeds = st.integers(0, 2**31 - 1)
 
 
-def _valid(seed):
-    try:
-        return random_instance(seed)
-    except InvalidInstanceError:
-        return None
-
-
 @settings(max_examples=40, deadline=None)
 @given(seeds, seeds)
 def test_invariants_under_random_visitable_actions(inst_seed, play_seed):
-    data = _valid(inst_seed)
+    data = valid_random_instance(inst_seed)
     assume(data is not None)
     sim = random_play(data, play_seed)
     horizon = data.params.horizon_h
@@ -117,7 +91,7 @@ def test_invariants_under_random_visitable_actions(inst_seed, play_seed):
 @settings(max_examples=15, deadline=None)
 @given(seeds)
 def test_solvers_are_seeded_and_replayable(inst_seed):
-    data = _valid(inst_seed)
+    data = valid_random_instance(inst_seed)
     assume(data is not None)
     for name in ("noop", "greedy", "random:64"):
         a = solve(data, name, seed=3)

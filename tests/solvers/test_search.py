@@ -5,6 +5,9 @@ from __future__ import annotations
 import itertools
 
 import pytest
+from helpers import valid_random_instance
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 from evrp_eps.problem import Builder, Params
 from evrp_eps.problem.generators import generate
@@ -73,6 +76,17 @@ def test_it_honours_its_time_limit(syn, monkeypatch):
     r = solve(syn, Search(iterations=10**6, batch=4), stop=MaxRuntime(3.0), seed=0)
     assert r.stats.stopped_by == "stop" and r.stats.iterations < 100
     assert replay(syn, r.plan).metrics == r.metrics
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.integers(0, 2**31 - 1))
+def test_random_instances_replay_and_never_lose_to_saving(seed):
+    # heterogeneous EVs, slow and fast CSs, 1-2 chargers per CS, horizons of 1-24 h
+    data = valid_random_instance(seed)
+    assume(data is not None)
+    r = solve(data, Search(iterations=3, batch=4), seed=0)
+    assert replay(data, r.plan).metrics == r.metrics
+    assert r.metrics.obj <= solve(data, Saving()).metrics.obj + 1e-12
 
 
 @pytest.mark.parametrize("options, match", [

@@ -35,6 +35,7 @@ from numba import njit, prange
 from tqdm.auto import tqdm
 
 from evrp_eps.problem.data import ProblemData
+from evrp_eps.problem.tolerance import TOL
 from evrp_eps.simulation import kernels as K
 from evrp_eps.simulation.driver import check_status, continue_episode
 from evrp_eps.simulation.simulator import BatchSimulator
@@ -224,7 +225,7 @@ class SearchStats(Stats):
     saving_obj: float
     """obj of the Saving rule's plan (where the search starts)."""
     pilot_obj: float
-    """obj after the pilot construction (NaN if it was off or cut short)."""
+    """obj after the pilot passes (NaN with ``pilot_passes = 0``)."""
     accepted: int
     """Neighbours that became the incumbent."""
     improvements: dict
@@ -249,10 +250,11 @@ class Search(Solver):
     shorthand: ClassVar[str] = "iterations"
     uses_stop: ClassVar[bool] = True
 
-    iterations: int = 300
+    iterations: int = 1000
     """Neighbourhood batches at most (a stopping criterion may end the search sooner)."""
-    batch: int = 64
-    """Neighbours simulated together in one iteration."""
+    batch: int = 16
+    """Neighbours simulated together in one iteration (16 beat 8, 32, 64 and 128 on
+    three Syn-ev12 instances at 20 s: more, smaller steps)."""
     pilot_passes: int = 3
     """Pilot passes at most before the neighbourhood search, each starting from
     the best plan so far (the first from Saving's); 0: start from Saving's plan.
@@ -289,14 +291,13 @@ class Search(Solver):
         best = decisions_of(base, 0)
         progress.improve(saving_obj, 0)
         evaluations = 1
-        pilot_obj = float("nan")
         for _ in range(self.pilot_passes):
             found, evals = self._pilot(data, progress, best)
             evaluations += evals
             if found is None:
                 break  # no better plan in a whole pass (or stopped)
-            pilot_obj = progress.best_obj
             best = found
+        pilot_obj = progress.best_obj if self.pilot_passes else float("nan")
         inc = Incumbent(data, replay_decisions(data, best), 0, progress.best_obj)
         accepted = 0
         gains = np.zeros(len(MOVES), dtype=np.int64)
@@ -311,7 +312,7 @@ class Search(Solver):
             if progress.improve(obj, it):
                 best = decisions_of(child, j)
                 gains[kinds[j]] += 1
-            if obj <= inc.obj * (1 + self.threshold * (1 - self._spent(progress, it))) + 1e-12:
+            if obj <= inc.obj * (1 + self.threshold * (1 - self._spent(progress, it))) + TOL:
                 moved = decisions_of(child, j)
                 if not np.array_equal(moved, inc.decisions):  # a tie that is the same plan
                     inc = Incumbent(data, child, j, obj)
@@ -339,14 +340,17 @@ class Search(Solver):
             share = max(share, progress.elapsed_s / (progress.elapsed_s + left))
         return min(1.0, share)
 
-    def _pilot(self, data: ProblemData, progress: Progress, best: np.ndarray):
+    def _pilot(self, data: ProblemData, progress: Progress, best: np.ndarray,
+               amp: float = 0.0, seed: int = 0):
         """One pilot pass; returns (best decision sequence found, or None, evaluations).
 
         At every decision each visitable node is tried, and each try is
         completed by following the best plan known so far (each EV its own
         sequence, passing over nodes that are not visitable, then Saving): so
         the node the best plan takes reproduces it, and a pass is never worse
-        than the plan it starts from. Stops early when the criterion says so."""
+        than the plan it starts from. With ``amp`` > 0 the Saving completions are
+        noisy (seeded by ``seed``), which makes repeated passes differ. Stops
+        early when the criterion says so."""
         ref = _sequences(data, best)
         sim = BatchSimulator(data, record=True)
         counts = np.zeros(data.n_ev, dtype=np.int64)
@@ -364,14 +368,17 @@ class Search(Solver):
             pos[:, k] += 1  # each try replaces the best plan's next node of EV k
             plan, plan_len = _plan_arrays([ref] * (2 * m))
             plan_len[:m] = 0
-            objs = complete(forks, np.zeros(2 * m, np.int64), np.zeros(2 * m),
+            seeds = seed + np.arange(2 * m, dtype=np.int64) + 7919 * int(sim.state.n_steps[0])
+            objs = complete(forks, seeds, np.where(plan_len.sum(axis=1) == 0, amp, 0.0),
                             (plan, plan_len, pos))
             evaluations += 2 * m
             best_try = int(np.argmin(objs))  # ties: Saving's, then the lowest node index
             j = best_try % m
-            if progress.improve(objs[best_try], 0):
-                found = decisions_of(forks, best_try)
-                ref = _sequences(data, found)
+            if objs[best_try] <= progress.best_obj + TOL:  # follow it from here on
+                chosen = decisions_of(forks, best_try)
+                ref = _sequences(data, chosen)
+                if progress.improve(objs[best_try], 0):
+                    found = chosen
             sim.step(nodes[j: j + 1])
             counts[k] += 1
         return found, evaluations
