@@ -45,3 +45,27 @@ def valid_random_instance(seed: int):
         return random_instance(seed)
     except InvalidInstanceError:
         return None
+
+
+def two_bs(horizon_h: float = 3.0):
+    """One EV at a fast CS, a half-empty 11.7 kWh BS 10 km east and a nearly empty
+    2.34 kWh BS 10 km north."""
+    b = Builder(Params(horizon_h=horizon_h))
+    c0 = b.add_charge_station(0, 0, rate_kw=50)
+    b.add_base_station(10, 0, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=1.0)
+    b.add_base_station(0, 10, capacity_kwh=2.34, consumption_kw=0.7, initial_kwh=0.3)
+    b.add_ev(c0)
+    return b.build()
+
+
+def three_bs(horizon_h: float, n_ev: int):
+    """Two fast CSs 20 km apart, three BSs between and beyond them, EVs at 20 kWh."""
+    b = Builder(Params(horizon_h=horizon_h))
+    c0 = b.add_charge_station(0, 0, rate_kw=50)
+    c1 = b.add_charge_station(20, 0, rate_kw=50)
+    b.add_base_station(10, 5, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=2.0)
+    b.add_base_station(15, -5, capacity_kwh=2.34, consumption_kw=0.7, initial_kwh=0.5)
+    b.add_base_station(30, 8, capacity_kwh=35.1, consumption_kw=3.1, initial_kwh=6.0)
+    for k in range(n_ev):
+        b.add_ev(c0 if k == 0 else c1, initial_kwh=20.0)
+    return b.build()

@@ -7,6 +7,7 @@ import warnings
 
 import numpy as np
 import pytest
+from helpers import three_bs
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -27,19 +28,6 @@ from evrp_eps.solvers.cp_tsn.model import SubProblem, TSNModel
 def solve_cp(data, resolution_h: float, time_limit: float, **params):
     """CP-TSN at ``resolution_h`` within ``time_limit`` seconds."""
     return solve(data, CPTSN(resolution_h=resolution_h, **params), stop=MaxRuntime(time_limit))
-
-
-def tiny(horizon_h: float, n_ev: int):
-    """Two fast CSs 20 km apart, three BSs between and beyond them, EVs at 20 kWh."""
-    b = Builder(Params(horizon_h=horizon_h))
-    c0 = b.add_charge_station(0, 0, rate_kw=50)
-    c1 = b.add_charge_station(20, 0, rate_kw=50)
-    b.add_base_station(10, 5, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=2.0)
-    b.add_base_station(15, -5, capacity_kwh=2.34, consumption_kw=0.7, initial_kwh=0.5)
-    b.add_base_station(30, 8, capacity_kwh=35.1, consumption_kw=3.1, initial_kwh=6.0)
-    for k in range(n_ev):
-        b.add_ev(c0 if k == 0 else c1, initial_kwh=20.0)
-    return b.build()
 
 
 # ------------------------------------------------------------------ grid and scaling
@@ -179,7 +167,7 @@ def test_load_balance_evens_out_what_count_balance_left_to_one_ev():
 
 # ------------------------------------------------------ the model against brute force
 def test_one_ev_fine_grid_matches_exhaustive_search():
-    data = tiny(4.0, 1)
+    data = three_bs(4.0, 1)
     best = solve(data, Exhaustive())
     cp = solve_cp(data, 0.1, 60, decompose=False)
     assert cp.stats.status == "optimal"
@@ -190,7 +178,7 @@ def test_one_ev_fine_grid_matches_exhaustive_search():
 
 
 def test_two_evs_whole_problem_matches_exhaustive_search():
-    data = tiny(3.0, 2)
+    data = three_bs(3.0, 2)
     best = solve(data, Exhaustive())
     assert best.stats.sequences > 1000  # a real search, not a forced plan
     cp = solve_cp(data, 0.25, 60, decompose=False)
@@ -241,7 +229,7 @@ def test_merge_round_solves_pairs_warm_started():
 
 
 def test_several_evs_at_one_cs():
-    data = tiny(4.0, 3).replace(ev_start_cs=np.zeros(3, dtype=np.int64))
+    data = three_bs(4.0, 3).replace(ev_start_cs=np.zeros(3, dtype=np.int64))
     cp = solve_cp(data, 0.5, 20)
     assert cp.metrics.obj < solve(data, Noop()).metrics.obj
     assert len(cp.stats.subproblems) == 3  # 3 BSs, 3 EVs: one each
@@ -346,6 +334,6 @@ def test_the_time_limit_is_the_time_part_of_the_criterion():
 
 
 def test_stats_round_trip_through_their_dict():
-    data = tiny(4.0, 2)
+    data = three_bs(4.0, 2)
     stats = solve_cp(data, 1.0, 20).stats
     assert isinstance(stats, CPStats) and CPStats.from_dict(stats.to_dict()) == stats

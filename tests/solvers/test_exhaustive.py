@@ -4,19 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import two_bs
 
-from evrp_eps.problem import Builder, Params
 from evrp_eps.solvers import Exhaustive, PlanError, ReplayStats, replay, solve
 from evrp_eps.solvers.exhaustive import SearchTooLargeError, best_decisions
-
-
-def two_bs(horizon_h=3.0):
-    b = Builder(Params(horizon_h=horizon_h))
-    c0 = b.add_charge_station(0, 0, rate_kw=50)
-    b.add_base_station(10, 0, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=1.0)
-    b.add_base_station(0, 10, capacity_kwh=2.34, consumption_kw=0.7, initial_kwh=0.3)
-    b.add_ev(c0)
-    return b.build()
 
 
 def test_exhaustive_is_no_worse_than_any_rule_and_is_a_real_plan():

@@ -5,38 +5,16 @@ from __future__ import annotations
 import itertools
 
 import pytest
-from helpers import valid_random_instance
+from helpers import three_bs, two_bs, valid_random_instance
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from evrp_eps.problem import Builder, Params
 from evrp_eps.problem.generators import generate
 from evrp_eps.solvers import (Exhaustive, MaxIterations, MaxRuntime, Saving, Search, SearchStats,
                               replay, solve)
 
 
-def two_bs(horizon_h=3.0):
-    b = Builder(Params(horizon_h=horizon_h))
-    c0 = b.add_charge_station(0, 0, rate_kw=50)
-    b.add_base_station(10, 0, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=1.0)
-    b.add_base_station(0, 10, capacity_kwh=2.34, consumption_kw=0.7, initial_kwh=0.3)
-    b.add_ev(c0)
-    return b.build()
-
-
-def three_bs_two_evs(horizon_h=3.0):
-    b = Builder(Params(horizon_h=horizon_h))
-    c0 = b.add_charge_station(0, 0, rate_kw=50)
-    c1 = b.add_charge_station(20, 0, rate_kw=50)
-    b.add_base_station(10, 5, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=2.0)
-    b.add_base_station(15, -5, capacity_kwh=2.34, consumption_kw=0.7, initial_kwh=0.5)
-    b.add_base_station(30, 8, capacity_kwh=35.1, consumption_kw=3.1, initial_kwh=6.0)
-    b.add_ev(c0, initial_kwh=20.0)
-    b.add_ev(c1, initial_kwh=20.0)
-    return b.build()
-
-
-@pytest.mark.parametrize("data", [two_bs(), two_bs(6.0), three_bs_two_evs()])
+@pytest.mark.parametrize("data", [two_bs(), two_bs(6.0), three_bs(3.0, 2)])
 def test_finds_the_optimum_that_exhaustive_search_proves(data):
     best = solve(data, Exhaustive())
     found = solve(data, Search(iterations=30, batch=16), seed=0)

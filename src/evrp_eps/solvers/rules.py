@@ -84,21 +84,47 @@ def saving_score(inst, st, e, i):
     return saved / (spent + SAVING_SLACK_H) - SAVING_TRAVEL_PENALTY * travel_h
 
 
-@njit(cache=True)
-def choose_saving(inst, st, e, mask, count, ctx):
-    """Saving: the visitable BS with the best :func:`saving_score`, if that is
-    worth more than ``SAVING_MIN_SCORE``; else the nearest visitable CS."""
+@njit(cache=True, inline="always")
+def hashed_unit(seed, step, node):
+    """A uniform number in [0, 1) from (seed, step, node): a counter-based hash
+    (splitmix64), so seeded noise needs no stored random numbers."""
+    x = (np.uint64(seed) ^ (np.uint64(step) * np.uint64(0x9E3779B97F4A7C15))
+         ^ (np.uint64(node) * np.uint64(0xC2B2AE3D27D4EB4F)))
+    x ^= x >> np.uint64(30)
+    x *= np.uint64(0xBF58476D1CE4E5B9)
+    x ^= x >> np.uint64(27)
+    x *= np.uint64(0x94D049BB133111EB)
+    x ^= x >> np.uint64(31)
+    return float(x >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@njit(cache=True, inline="always")
+def saving_choice(inst, st, e, mask, seed, amp):
+    """The visitable BS with the best :func:`saving_score`, each score shifted by
+    ``amp * (u - 0.5)`` with ``u = hashed_unit(seed, decision, node)`` (no noise
+    for ``amp = 0``), if that is worth more than ``SAVING_MIN_SCORE``; else the
+    nearest visitable CS."""
+    step = st.n_steps[e]
     best = -1
     best_s = -np.inf
     for i in range(inst.bs_cap.shape[1]):
         if mask[i]:
             s = saving_score(inst, st, e, i)
+            if amp != 0.0:
+                s += amp * (hashed_unit(seed, step, i) - 0.5)
             if s > best_s:
                 best_s = s
                 best = i
     if best >= 0 and best_s > SAVING_MIN_SCORE:
         return best
     return nearest_visitable_cs(inst, st, e, mask)
+
+
+@njit(cache=True)
+def choose_saving(inst, st, e, mask, count, ctx):
+    """Saving: the visitable BS with the best :func:`saving_score`, if that is
+    worth more than ``SAVING_MIN_SCORE``; else the nearest visitable CS."""
+    return saving_choice(inst, st, e, mask, 0, 0.0)
 
 
 # -------------------------------------------------------------- entry points
@@ -180,4 +206,5 @@ class Saving(RuleSolver):
 
 
 __all__ = ["Greedy", "Noop", "RuleSolver", "Saving", "choose_greedy", "choose_saving",
-           "choose_wait", "nearest_visitable_cs", "saving_actions", "saving_score"]
+           "choose_wait", "hashed_unit", "nearest_visitable_cs", "saving_actions", "saving_choice",
+           "saving_score"]

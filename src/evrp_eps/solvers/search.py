@@ -40,47 +40,18 @@ from evrp_eps.simulation import kernels as K
 from evrp_eps.simulation.driver import check_status, continue_episode
 from evrp_eps.simulation.simulator import BatchSimulator
 from evrp_eps.solvers.base import (Result, Solver, Stats, register, results_from_simulator)
-from evrp_eps.solvers.rules import SAVING_MIN_SCORE, nearest_visitable_cs, saving_score
+from evrp_eps.solvers.rules import saving_choice
 from evrp_eps.solvers.stop import Progress, StoppingCriterion
 
 
 # ------------------------------------------------------------ compiled parts
-@njit(cache=True, inline="always")
-def _unit(seed, step, node):
-    """A uniform number in [0, 1) from (seed, step, node): a counter-based hash
-    (splitmix64), so noise needs no stored random numbers and is reproducible."""
-    x = (np.uint64(seed) ^ (np.uint64(step) * np.uint64(0x9E3779B97F4A7C15))
-         ^ (np.uint64(node) * np.uint64(0xC2B2AE3D27D4EB4F)))
-    x ^= x >> np.uint64(30)
-    x *= np.uint64(0xBF58476D1CE4E5B9)
-    x ^= x >> np.uint64(27)
-    x *= np.uint64(0x94D049BB133111EB)
-    x ^= x >> np.uint64(31)
-    return float(x >> np.uint64(11)) * (1.0 / 9007199254740992.0)
-
-
 @njit(cache=True)
 def choose_noisy_saving(inst, st, e, mask, count, ctx):
     """The Saving rule with each BS score shifted by ``amp * (u - 0.5)``, ``u`` a
     seeded uniform per (episode seed, decision, node); ``amp = 0`` is Saving.
 
-    ``ctx = (seeds (E,) int64, amp (E,) float64)``."""
-    amp = ctx[1][e]
-    seed = ctx[0][e]
-    step = st.n_steps[e]
-    best = -1
-    best_s = -np.inf
-    for i in range(inst.bs_cap.shape[1]):
-        if mask[i]:
-            s = saving_score(inst, st, e, i)
-            if amp != 0.0:
-                s += amp * (_unit(seed, step, i) - 0.5)
-            if s > best_s:
-                best_s = s
-                best = i
-    if best >= 0 and best_s > SAVING_MIN_SCORE:
-        return best
-    return nearest_visitable_cs(inst, st, e, mask)
+    ``ctx = (seeds (E,) int64, amp (E,) float64, ...)``."""
+    return saving_choice(inst, st, e, mask, ctx[0][e], ctx[1][e])
 
 
 @njit(cache=True)
