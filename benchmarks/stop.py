@@ -47,7 +47,7 @@ def main(argv=None) -> int:
     wall = statistics.median(x["wall_s"] for x in runs if x["samples_asked"] == 10**7)
     ok = all(x["wall_s"] <= args.limit + chunk_s for x in runs)
     lines = [f"Hardware: {hardware()}. syn-bs-100 instance 0 (100 BS, 12 EV, T = 12 h); "
-             f"Random() with MaxRuntime({args.limit:g}); one chunk of {RANDOM_CHUNK} rollouts "
+             f"Random(samples=S) with MaxRuntime({args.limit:g}); one chunk of {RANDOM_CHUNK} rollouts "
              f"takes {chunk_s:.2f} s.", "",
              "| S asked | wall s | samples drawn | stopped by | obj |", "|--:|--:|--:|:--|--:|"]
     lines += [f"| {x['samples_asked']} | {x['wall_s']:.2f} | {x['samples']} | {x['stopped_by']} "
