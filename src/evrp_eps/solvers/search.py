@@ -151,11 +151,12 @@ class Incumbent:
         return int(min(j, len(self) - 1))
 
 
-def _sequences(data: ProblemData, decisions: np.ndarray) -> list[np.ndarray]:
-    """Each EV's node sequence in a decision sequence (replayed to know who decided)."""
-    sim = replay_decisions(data, decisions)
-    evs = sim.state.rec[0, : sim.state.rec_n[0], K.R_EV].astype(np.int64)
-    return [decisions[evs == k] for k in range(data.n_ev)]
+def _sequences(sim: BatchSimulator, e: int) -> list[np.ndarray]:
+    """Each EV's node sequence in finished, recorded episode ``e`` (from its record)."""
+    rows = sim.state.rec[e, : sim.state.rec_n[e]]
+    evs = rows[:, K.R_EV].astype(np.int64)
+    nodes = rows[:, K.R_TO].astype(np.int64)
+    return [nodes[evs == k] for k in range(sim.inst.ev_cap.shape[1])]
 
 
 def _plan_arrays(plans: list[list[np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
@@ -322,7 +323,7 @@ class Search(Solver):
         than the plan it starts from. With ``amp`` > 0 the Saving completions are
         noisy (seeded by ``seed``), which makes repeated passes differ. Stops
         early when the criterion says so."""
-        ref = _sequences(data, best)
+        ref_plan = _plan_arrays([_sequences(replay_decisions(data, best), 0)])
         sim = BatchSimulator(data, record=True)
         counts = np.zeros(data.n_ev, dtype=np.int64)
         found, evaluations = None, 0
@@ -337,7 +338,8 @@ class Search(Solver):
             forks.step(np.concatenate([nodes, nodes]))
             pos = np.repeat(counts[None], 2 * m, axis=0)
             pos[:, k] += 1  # each try replaces the best plan's next node of EV k
-            plan, plan_len = _plan_arrays([ref] * (2 * m))
+            plan = np.repeat(ref_plan[0], 2 * m, axis=0)
+            plan_len = np.repeat(ref_plan[1], 2 * m, axis=0)
             plan_len[:m] = 0
             seeds = seed + np.arange(2 * m, dtype=np.int64) + 7919 * int(sim.state.n_steps[0])
             objs = complete(forks, seeds, np.where(plan_len.sum(axis=1) == 0, amp, 0.0),
@@ -347,7 +349,7 @@ class Search(Solver):
             j = best_try % m
             if objs[best_try] <= progress.best_obj + TOL:  # follow it from here on
                 chosen = decisions_of(forks, best_try)
-                ref = _sequences(data, chosen)
+                ref_plan = _plan_arrays([_sequences(forks, best_try)])
                 if progress.improve(objs[best_try], 0):
                     found = chosen
             sim.step(nodes[j: j + 1])
