@@ -90,6 +90,25 @@ def main(argv=None) -> int:
         if rl is not None:
             row += [f"{cell['rl'][x]['obj']:.2f}" for x in limits]
         lines.append("| " + " | ".join(row) + " |")
+    committed = RESULTS / "rl.json"
+    if args.n == 100 and committed.exists():  # the same 100 instances as benchmarks/rl.py
+        import json
+
+        main_rows = json.loads(committed.read_text())["main"]
+        lines += ["", "The same 100 instances in the committed `results/rl.json` "
+                  "(`benchmarks/rl.py`):", "",
+                  "| cell | Saving | RL greedy | RL S=1280 | search " +
+                  " | search ".join(f"{x:g}s" for x in limits) + " |",
+                  "|:--|--:|--:|--:|" + "--:|" * len(limits)]
+        for (preset, horizon) in cells:
+            key = f"{preset} T={horizon:g}"
+            if key not in main_rows:
+                continue
+            r = main_rows[key]
+            lines.append(f"| {key} | {r['saving']['obj']:.2f} | {r['rl']['obj']:.2f} | "
+                         f"{r['rl:1280']['obj']:.2f} | " +
+                         " | ".join(f"{results[key]['search'][x]['obj']:.2f}" for x in limits)
+                         + " |")
     md = "\n".join(lines) + "\n"
     print(md)
     write_results(args.out, {"hardware": hw, "n": args.n, "limits": limits,

@@ -263,12 +263,14 @@ class Search(Solver):
         best = decisions_of(base, 0)
         progress.improve(saving_obj, 0)
         evaluations = 1
+        best_obj = saving_obj
         for _ in range(self.pilot_passes):
-            found, evals = self._pilot(data, progress, best)
+            found, obj, evals = self._pilot(data, progress, best, best_obj)
             evaluations += evals
-            if found is None:
+            improved = obj < best_obj - TOL
+            best, best_obj = found, obj
+            if not improved:
                 break  # no better plan in a whole pass (or stopped)
-            best = found
         pilot_obj = progress.best_obj if self.pilot_passes else float("nan")
         inc = Incumbent(data, replay_decisions(data, best), 0, progress.best_obj)
         accepted = 0
@@ -313,20 +315,20 @@ class Search(Solver):
         return min(1.0, share)
 
     def _pilot(self, data: ProblemData, progress: Progress, best: np.ndarray,
-               amp: float = 0.0, seed: int = 0):
-        """One pilot pass; returns (best decision sequence found, or None, evaluations).
+               best_obj: float):
+        """One pilot pass from plan ``best`` (obj ``best_obj``); returns (the best
+        decision sequence met, its obj, evaluations).
 
         At every decision each visitable node is tried, and each try is
-        completed by following the best plan known so far (each EV its own
-        sequence, passing over nodes that are not visitable, then Saving): so
-        the node the best plan takes reproduces it, and a pass is never worse
-        than the plan it starts from. With ``amp`` > 0 the Saving completions are
-        noisy (seeded by ``seed``), which makes repeated passes differ. Stops
-        early when the criterion says so."""
+        completed twice: by Saving, and by following the best plan met so far
+        (each EV its own sequence, passing over nodes that are not visitable,
+        then Saving). So the node the best plan takes reproduces it, and a pass
+        is never worse than the plan it starts from. Stops early when the
+        criterion says so."""
         ref_plan = _plan_arrays([_sequences(replay_decisions(data, best), 0)])
         sim = BatchSimulator(data, record=True)
         counts = np.zeros(data.n_ev, dtype=np.int64)
-        found, evaluations = None, 0
+        evaluations = 0
         while not sim.done[0]:
             if progress.should_stop():
                 break
@@ -341,20 +343,18 @@ class Search(Solver):
             plan = np.repeat(ref_plan[0], 2 * m, axis=0)
             plan_len = np.repeat(ref_plan[1], 2 * m, axis=0)
             plan_len[:m] = 0
-            seeds = seed + np.arange(2 * m, dtype=np.int64) + 7919 * int(sim.state.n_steps[0])
-            objs = complete(forks, seeds, np.where(plan_len.sum(axis=1) == 0, amp, 0.0),
-                            (plan, plan_len, pos))
+            objs = complete(forks, np.zeros(2 * m, np.int64), np.zeros(2 * m), (plan, plan_len, pos))
             evaluations += 2 * m
+            progress.improve(float(objs.min()), 0)
             best_try = int(np.argmin(objs))  # ties: Saving's, then the lowest node index
             j = best_try % m
-            if objs[best_try] <= progress.best_obj + TOL:  # follow it from here on
-                chosen = decisions_of(forks, best_try)
+            if objs[best_try] <= best_obj + TOL:  # follow it from here on
+                best_obj = float(objs[best_try])
+                best = decisions_of(forks, best_try)
                 ref_plan = _plan_arrays([_sequences(forks, best_try)])
-                if progress.improve(objs[best_try], 0):
-                    found = chosen
             sim.step(nodes[j: j + 1])
             counts[k] += 1
-        return found, evaluations
+        return best, best_obj, evaluations
 
     def _neighbours(self, data: ProblemData, inc: Incumbent, rng):
         """One batch of neighbours of the incumbent, completed; returns
