@@ -20,7 +20,11 @@ def hardware() -> str:
                 break
     except OSError:
         pass
-    return f"{model}, {os.cpu_count()} cores, Python {platform.python_version()}"
+    line = f"{model}, {os.cpu_count()} cores, Python {platform.python_version()}"
+    threads = os.environ.get("NUMBA_NUM_THREADS")
+    if threads:  # e.g. two single-threaded benchmark runs at once, one core each
+        line += f", {threads} numba thread(s) per run"
+    return line
 
 
 def write_results(name: str, payload: dict, markdown: str) -> None:

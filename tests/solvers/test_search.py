@@ -4,12 +4,17 @@ from __future__ import annotations
 
 import itertools
 
+import numpy as np
+
 import pytest
 from helpers import three_bs, two_bs, valid_random_instance
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from evrp_eps.problem.generators import generate
+from evrp_eps.simulation import BatchSimulator
+from evrp_eps.solvers.rules import nearest_visitable_cs
+from evrp_eps.solvers.search import pilot_candidates
 from evrp_eps.solvers import (Exhaustive, MaxIterations, MaxRuntime, Saving, Search, SearchStats,
                               replay, solve)
 
@@ -70,7 +75,34 @@ def test_random_instances_replay_and_never_lose_to_saving(seed):
 @pytest.mark.parametrize("options, match", [
     ({"batch": 0}, "batch = 0"), ({"iterations": -1}, "iterations = -1"),
     ({"threshold": -1}, "threshold = -1"), ({"pilot_passes": -1}, "pilot_passes = -1"),
+    ({"candidates": 1}, "candidates = 1"), ({"candidates": -2}, "candidates = -2"),
 ])
 def test_bad_options_are_named(options, match):
     with pytest.raises(ValueError, match=match):
         Search(**options)
+
+
+def test_a_pilot_capped_to_few_candidates_still_never_loses_to_its_start(syn):
+    # 3 tries per decision instead of ~50: the best plan's own next node is
+    # always among them, so each pass is at least as good as the plan it starts from
+    r = solve(syn, Search(iterations=0, pilot_passes=2, candidates=3), seed=0)
+    assert replay(syn, r.plan).metrics == r.metrics
+    assert r.metrics.obj <= r.stats.saving_obj
+    full = solve(syn, Search(iterations=0, pilot_passes=2), seed=0)
+    assert r.stats.evaluations < full.stats.evaluations / 5
+
+
+def test_pilot_candidates_keep_the_planned_node_the_nearest_cs_and_the_best_scores(syn):
+    sim = BatchSimulator(syn)
+    mask = sim.action_mask()[0].copy()
+    visitable = np.flatnonzero(mask)
+    scores = np.empty(sim.n_nodes)
+    planned = int(visitable[visitable < syn.n_bs][-1])
+    nodes = pilot_candidates(sim.inst, sim.state, mask, planned, 5, scores)
+    assert len(nodes) == 5 and np.all(np.diff(nodes) > 0) and mask[nodes].all()
+    assert planned in nodes
+    assert nearest_visitable_cs(sim.inst, sim.state, 0, mask) in nodes
+    bs_scores = scores[: syn.n_bs][mask[: syn.n_bs]]
+    chosen = scores[nodes[(nodes < syn.n_bs) & (nodes != planned)]]
+    # the BSs it adds are among the best-scored ones
+    assert chosen.min() >= np.sort(bs_scores)[-5]

@@ -176,13 +176,29 @@ class BatchSimulator:
                 f"{self.step_cap} decisions before its horizon"
             )
 
-    def fork(self, parents: np.ndarray) -> "BatchSimulator":
+    def fork(self, parents: np.ndarray, record: bool | None = None) -> "BatchSimulator":
         """A simulator whose episode ``j`` is a copy of this one's episode
-        ``parents[j]``, at the same decision (for tree searches)."""
+        ``parents[j]``, at the same decision (for tree searches).
+
+        ``record``: None keeps this simulator's visit records (copied); False
+        drops them, so forks are cheaper to make and play; True starts empty
+        records that log only the visits decided from now on."""
         parents = np.ascontiguousarray(parents, dtype=np.int64)
         child = object.__new__(BatchSimulator)
         child.instances, child.inst, child.step_cap = self.instances, self.inst, self.step_cap
-        child.state = K.State(*(np.ascontiguousarray(a[parents]) for a in self.state))
+        if record is None:
+            child.state = K.State(*(np.ascontiguousarray(a[parents]) for a in self.state))
+        else:
+            skip = ("rec", "rec_n", "ev_rec")
+            fields = {name: np.ascontiguousarray(getattr(self.state, name)[parents])
+                      for name in K.State._fields if name not in skip}
+            rows = self.step_cap if record else 0
+            fields["rec"] = np.zeros((parents.size, rows, self.state.rec.shape[2]))
+            fields["rec_n"] = np.zeros(parents.size, dtype=self.state.rec_n.dtype)
+            # no visit of the new record is open yet (a pending charger time has no row)
+            fields["ev_rec"] = np.full(self.state.ev_rec[parents].shape, -1,
+                                       dtype=self.state.ev_rec.dtype)
+            child.state = K.State(**fields)
         child._mask = np.zeros((parents.size, self.n_nodes), dtype=np.bool_)
         return child
 

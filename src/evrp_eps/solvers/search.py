@@ -26,6 +26,7 @@ Seeded: the same seed and the same iteration limit give the same plan.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import ClassVar
@@ -40,7 +41,7 @@ from evrp_eps.simulation import kernels as K
 from evrp_eps.simulation.driver import check_status, continue_episode
 from evrp_eps.simulation.simulator import BatchSimulator
 from evrp_eps.solvers.base import (Result, Solver, Stats, register, results_from_simulator)
-from evrp_eps.solvers.rules import saving_choice
+from evrp_eps.solvers.rules import nearest_visitable_cs, saving_choice, saving_score
 from evrp_eps.solvers.stop import Progress, StoppingCriterion
 
 
@@ -103,6 +104,38 @@ def complete(sim: BatchSimulator, seeds: np.ndarray, amp: np.ndarray, plans=None
     return sim.metrics()[:, 2]
 
 
+PILOT_CHUNK = 512
+"""Pilot tries completed per batch at most; the stopping criterion is checked
+between batches."""
+
+
+@njit(cache=True)
+def pilot_candidates(inst, st, mask, planned, n, scores):
+    """The nodes a pilot decision of episode 0 tries when more than ``n`` are
+    visitable: ``planned`` (the best plan's next node, if visitable), the
+    nearest visitable CS, and the BSs with the best Saving scores, ``n`` in all,
+    in increasing node order. ``scores`` (N,) is scratch space."""
+    e = 0
+    n_bs = inst.bs_cap.shape[1]
+    keep = np.zeros(mask.shape[0], dtype=np.bool_)
+    cs = nearest_visitable_cs(inst, st, e, mask)
+    if cs >= 0:
+        keep[cs] = True
+    if planned >= 0 and mask[planned]:
+        keep[planned] = True
+    for i in range(mask.shape[0]):
+        scores[i] = saving_score(inst, st, e, i) if i < n_bs and mask[i] else -np.inf
+    order = np.argsort(-scores, kind="mergesort")  # best first; ties by node index
+    taken = keep.sum()
+    for i in order:
+        if taken >= n or scores[i] == -np.inf:
+            break
+        if not keep[i]:
+            keep[i] = True
+            taken += 1
+    return np.flatnonzero(keep)
+
+
 # ------------------------------------------------------------------ plans
 def decisions_of(sim: BatchSimulator, e: int) -> np.ndarray:
     """The decision sequence of finished, recorded episode ``e``."""
@@ -110,9 +143,10 @@ def decisions_of(sim: BatchSimulator, e: int) -> np.ndarray:
     return st.rec[e, : st.rec_n[e], K.R_TO].astype(np.int64)
 
 
-def states_along(data: ProblemData, decisions: np.ndarray) -> BatchSimulator:
-    """A recorded simulator whose episode ``j`` stands at decision ``j`` of ``decisions``."""
-    sim = BatchSimulator(data, record=True)
+def states_along(start: BatchSimulator, decisions: np.ndarray) -> BatchSimulator:
+    """An unrecorded simulator whose episode ``j`` stands where ``start``'s one
+    episode stands after taking ``decisions[:j]``."""
+    sim = start.fork(np.zeros(1, dtype=np.int64), record=False)
     snaps = sim.fork(np.zeros(len(decisions), dtype=np.int64))
     for j, node in enumerate(decisions):
         for target, source in zip(snaps.state, sim.state):
@@ -121,16 +155,22 @@ def states_along(data: ProblemData, decisions: np.ndarray) -> BatchSimulator:
     return snaps
 
 
+def _joined(head: BatchSimulator, tail: BatchSimulator) -> BatchSimulator:
+    """The episodes of ``head`` followed by those of ``tail`` (same instances)."""
+    out = head.fork(np.zeros(0, dtype=np.int64))
+    out.state = K.State(*(np.concatenate([a, b]) for a, b in zip(head.state, tail.state)))
+    return out
+
+
 class Incumbent:
     """A plan as the search holds it: its decisions, which EV took each, each
-    EV's node sequence, and the simulator state at every decision."""
+    EV's node sequence, and the (unrecorded) simulator state at every decision."""
 
-    def __init__(self, data: ProblemData, sim: BatchSimulator, e: int, obj: float):
-        st = sim.state
-        rows = st.rec[e, : st.rec_n[e]]
+    def __init__(self, data: ProblemData, decisions: np.ndarray, evs: np.ndarray, obj: float,
+                 snaps: BatchSimulator):
         self.obj = float(obj)
-        self.decisions = rows[:, K.R_TO].astype(np.int64)
-        self.evs = rows[:, K.R_EV].astype(np.int64)
+        self.decisions = np.asarray(decisions, dtype=np.int64)
+        self.evs = np.asarray(evs, dtype=np.int64)
         n_ev = data.n_ev
         self.index = [np.flatnonzero(self.evs == k) for k in range(n_ev)]
         """index[k][q]: the decision at which EV k takes the q-th node of its sequence."""
@@ -139,7 +179,28 @@ class Incumbent:
         onehot[np.arange(1, len(self.evs) + 1), self.evs] = 1
         self.before = np.cumsum(onehot, axis=0)
         """before[j, k]: nodes of EV k decided before decision j."""
-        self.snaps = states_along(data, self.decisions)
+        self.snaps = snaps
+
+    @classmethod
+    def from_episode(cls, data: ProblemData, sim: BatchSimulator, obj: float) -> "Incumbent":
+        """The plan of finished, recorded one-episode simulator ``sim``."""
+        rows = sim.state.rec[0, : sim.state.rec_n[0]]
+        decisions = rows[:, K.R_TO].astype(np.int64)
+        start = BatchSimulator(data)
+        return cls(data, decisions, rows[:, K.R_EV], obj, states_along(start, decisions))
+
+    def changed(self, data: ProblemData, restart: int, tail: BatchSimulator,
+                obj: float) -> "Incumbent":
+        """The plan that takes this one's decisions before ``restart``, then the
+        visits recorded in one-episode ``tail`` (played on from snapshot
+        ``restart``): only the states from ``restart`` on are replayed."""
+        rows = tail.state.rec[0, : tail.state.rec_n[0]]
+        decisions = np.concatenate([self.decisions[:restart], rows[:, K.R_TO].astype(np.int64)])
+        evs = np.concatenate([self.evs[:restart], rows[:, K.R_EV].astype(np.int64)])
+        head = self.snaps.fork(np.arange(restart, dtype=np.int64))
+        start = self.snaps.fork(np.array([restart], dtype=np.int64))
+        snaps = _joined(head, states_along(start, decisions[restart:]))
+        return Incumbent(data, decisions, evs, obj, snaps)
 
     def __len__(self) -> int:
         return len(self.decisions)
@@ -191,7 +252,8 @@ class SearchStats(Stats):
     iterations: int
     """Neighbourhood batches simulated."""
     evaluations: int
-    """Episodes completed and scored (pilot and neighbourhood together)."""
+    """Episodes completed and scored (pilot and neighbourhood together, with the
+    replays that record a chosen one)."""
     best_found_s: float
     """Seconds into the solve at which the returned plan was found."""
     saving_obj: float
@@ -234,6 +296,10 @@ class Search(Solver):
     noise: float = 0.3
     """Largest perturbation of the Saving scores in a neighbour's completion."""
     threshold: float = 0.02
+    candidates: int = 64
+    """Nodes tried at most per pilot decision (0: all visitable ones). Where more
+    are visitable (large instances), the pilot tries the best plan's own next
+    node, the nearest visitable CS and the BSs with the best Saving scores."""
     """Threshold acceptance: a neighbour replaces the incumbent if its obj is at
     most ``1 + threshold * (1 - progress)`` times the incumbent's, ``progress``
     going from 0 to 1 over the iteration or time budget (0: plain descent)."""
@@ -247,6 +313,8 @@ class Search(Solver):
             raise ValueError(f"search: batch = {self.batch} must be >= 1")
         if not 0 <= self.noise:
             raise ValueError(f"search: noise = {self.noise} must be >= 0")
+        if self.candidates < 0 or self.candidates == 1:
+            raise ValueError(f"search: candidates = {self.candidates} must be 0 (all) or >= 2")
         if not 0 <= self.threshold:
             raise ValueError(f"search: threshold = {self.threshold} must be >= 0")
 
@@ -259,37 +327,45 @@ class Search(Solver):
         rng = np.random.default_rng(np.random.SeedSequence([seed, 0x5EA2C4]))
         # Saving's plan: where the search starts, and its fallback
         base = BatchSimulator(data, record=True)
+        tic = time.perf_counter()
         saving_obj = float(complete(base, np.zeros(1, np.int64), np.zeros(1))[0])
+        pace = Pace(try_s=time.perf_counter() - tic)  # a whole episode: at least a try
         best = decisions_of(base, 0)
         progress.improve(saving_obj, 0)
         evaluations = 1
         best_obj = saving_obj
         for _ in range(self.pilot_passes):
-            found, obj, evals = self._pilot(data, progress, best, best_obj)
+            found, obj, evals = self._pilot(data, progress, pace, best, best_obj)
             evaluations += evals
             improved = obj < best_obj - TOL
             best, best_obj = found, obj
             if not improved:
                 break  # no better plan in a whole pass (or stopped)
         pilot_obj = progress.best_obj if self.pilot_passes else float("nan")
-        inc = Incumbent(data, replay_decisions(data, best), 0, progress.best_obj)
+        # the incumbent's states are built only if the neighbourhood search runs
+        inc = None
+        if self.iterations and len(best) and not progress.should_stop():
+            inc = Incumbent.from_episode(data, replay_decisions(data, best), progress.best_obj)
         accepted = 0
         gains = np.zeros(len(MOVES), dtype=np.int64)
         bar = tqdm(total=self.iterations, desc=f"search {data.name or ''}".strip(),
                    disable=not show, leave=False)
         it = 0
-        while it < self.iterations and len(inc) and progress.next_chunk(1):
-            child, objs, kinds = self._neighbours(data, inc, rng)
-            evaluations += len(objs)
-            j = int(np.argmin(objs))
-            obj = float(objs[j])
-            if progress.improve(obj, it):
-                best = decisions_of(child, j)
-                gains[kinds[j]] += 1
-            if obj <= inc.obj * (1 + self.threshold * (1 - self._spent(progress, it))) + TOL:
-                moved = decisions_of(child, j)
-                if not np.array_equal(moved, inc.decisions):  # a tie that is the same plan
-                    inc = Incumbent(data, child, j, obj)
+        while inc is not None and it < self.iterations and progress.next_chunk(1):
+            batch = self._neighbours(data, inc, rng)
+            evaluations += len(batch.objs)
+            j = int(np.argmin(batch.objs))
+            obj = float(batch.objs[j])
+            improved = progress.improve(obj, it)
+            threshold = inc.obj * (1 + self.threshold * (1 - self._spent(progress, it))) + TOL
+            if improved or obj <= threshold:
+                moved = inc.changed(data, int(batch.restart[j]), batch.recorded(j), obj)
+                evaluations += 1
+                if improved:
+                    best = moved.decisions
+                    gains[batch.kinds[j]] += 1
+                if obj <= threshold and not np.array_equal(moved.decisions, inc.decisions):
+                    inc = moved  # (a tie that is the same plan changes nothing)
                     accepted += 1
             it += 1
             progress.advance(1)
@@ -314,51 +390,79 @@ class Search(Solver):
             share = max(share, progress.elapsed_s / (progress.elapsed_s + left))
         return min(1.0, share)
 
-    def _pilot(self, data: ProblemData, progress: Progress, best: np.ndarray,
+    def _pilot(self, data: ProblemData, progress: Progress, pace: "Pace", best: np.ndarray,
                best_obj: float):
         """One pilot pass from plan ``best`` (obj ``best_obj``); returns (the best
         decision sequence met, its obj, evaluations).
 
-        At every decision each visitable node is tried, and each try is
-        completed twice: by Saving, and by following the best plan met so far
-        (each EV its own sequence, passing over nodes that are not visitable,
-        then Saving). So the node the best plan takes reproduces it, and a pass
-        is never worse than the plan it starts from. Stops early when the
-        criterion says so."""
+        At every decision each visitable node (at most ``candidates`` of them)
+        is tried, and each try is completed twice: by Saving, and by following
+        the best plan met so far (each EV its own sequence, passing over nodes
+        that are not visitable, then Saving). So the node the best plan takes
+        reproduces it, and a pass is never worse than the plan it starts from.
+        The criterion is checked between chunks of tries sized to the time
+        left, so a pass stops in time even where one decision's tries take long
+        (large instances); a pass cut short returns the best plan met."""
         ref_plan = _plan_arrays([_sequences(replay_decisions(data, best), 0)])
-        sim = BatchSimulator(data, record=True)
+        sim = BatchSimulator(data, record=True)  # the pass's own prefix, one episode
         counts = np.zeros(data.n_ev, dtype=np.int64)
+        scores = np.empty(sim.n_nodes)
         evaluations = 0
         while not sim.done[0]:
-            if progress.should_stop():
-                break
             k = int(sim.selected_ev[0])
-            nodes = np.flatnonzero(sim.action_mask()[0])
+            mask = sim.action_mask()[0]
+            nodes = np.flatnonzero(mask)
+            if self.candidates and len(nodes) > self.candidates:
+                nxt = ref_plan[0][0, k, counts[k]] if counts[k] < ref_plan[1][0, k] else -1
+                nodes = pilot_candidates(sim.inst, sim.state, mask, nxt, self.candidates, scores)
             m = len(nodes)
             # each node twice: completed by Saving, and by following the best plan
-            forks = sim.fork(np.zeros(2 * m, dtype=np.int64))
-            forks.step(np.concatenate([nodes, nodes]))
+            tries = np.concatenate([nodes, nodes])
             pos = np.repeat(counts[None], 2 * m, axis=0)
             pos[:, k] += 1  # each try replaces the best plan's next node of EV k
             plan = np.repeat(ref_plan[0], 2 * m, axis=0)
             plan_len = np.repeat(ref_plan[1], 2 * m, axis=0)
             plan_len[:m] = 0
-            objs = complete(forks, np.zeros(2 * m, np.int64), np.zeros(2 * m), (plan, plan_len, pos))
-            evaluations += 2 * m
+            objs = np.full(2 * m, np.inf)
+            lo = 0
+            while lo < 2 * m:
+                if progress.should_stop():
+                    return best, best_obj, evaluations
+                # as many tries as fit in the time left, so a pass stops in time
+                # even where one decision's tries take long (large instances)
+                fit = progress.time_left_s() / max(pace.try_s, 1e-9)
+                size = min(PILOT_CHUNK, 2 * m - lo, max(2, int(min(fit, PILOT_CHUNK))))
+                cut = slice(lo, lo + size)
+                tic = time.perf_counter()
+                forks = sim.fork(np.zeros(size, dtype=np.int64), record=False)
+                forks.step(tries[cut])
+                objs[cut] = complete(forks, np.zeros(size, np.int64), np.zeros(size),
+                                     (plan[cut], plan_len[cut], pos[cut].copy()))
+                pace.try_s = (time.perf_counter() - tic) / size
+                evaluations += size
+                lo += size
             progress.improve(float(objs.min()), 0)
             best_try = int(np.argmin(objs))  # ties: Saving's, then the lowest node index
-            j = best_try % m
             if objs[best_try] <= best_obj + TOL:  # follow it from here on
+                one = sim.fork(np.zeros(1, dtype=np.int64))  # recorded, with the prefix
+                one.step(tries[best_try: best_try + 1])
+                cut = slice(best_try, best_try + 1)
+                obj = complete(one, np.zeros(1, np.int64), np.zeros(1),
+                               (plan[cut], plan_len[cut], pos[cut].copy()))[0]
+                evaluations += 1
+                if abs(obj - objs[best_try]) > TOL:
+                    raise RuntimeError(f"search: a pilot try replayed to obj {obj}, "
+                                       f"not {objs[best_try]}")
                 best_obj = float(objs[best_try])
-                best = decisions_of(forks, best_try)
-                ref_plan = _plan_arrays([_sequences(forks, best_try)])
+                best = decisions_of(one, 0)
+                ref_plan = _plan_arrays([_sequences(one, 0)])
+            j = best_try % m
             sim.step(nodes[j: j + 1])
             counts[k] += 1
         return best, best_obj, evaluations
 
-    def _neighbours(self, data: ProblemData, inc: Incumbent, rng):
-        """One batch of neighbours of the incumbent, completed; returns
-        (simulator, obj (B,), move kind (B,))."""
+    def _neighbours(self, data: ProblemData, inc: Incumbent, rng) -> "Neighbours":
+        """One batch of neighbours of the incumbent, completed."""
         n_ev, n = data.n_ev, len(inc)
         kinds = rng.choice(len(MOVES), size=self.batch, p=MOVE_SHARES)
         restart = rng.integers(0, n, self.batch)
@@ -395,7 +499,7 @@ class Search(Solver):
                 mine = [seq[: inc.before[restart[b], k]] for k, seq in enumerate(mine)]
             seqs.append(mine)
             pos[b] = inc.before[restart[b]]
-        child = inc.snaps.fork(restart)
+        child = inc.snaps.fork(restart)  # unrecorded: cheap to copy and play
         if pending:  # the new node of replace / insert: a random visitable one there
             masks = child.action_mask()
             for b, k, q in pending:
@@ -407,8 +511,46 @@ class Search(Solver):
         plan, plan_len = _plan_arrays(seqs)
         amp = self.noise * rng.random(self.batch)
         seeds = rng.integers(0, 2**62, self.batch)
-        objs = complete(child, seeds, amp, (plan, plan_len, pos))
-        return child, objs, kinds
+        batch = Neighbours(inc.snaps, restart, kinds, seeds, amp, plan, plan_len, pos.copy())
+        batch.objs = complete(child, seeds, amp, (plan, plan_len, pos))
+        return batch
+
+
+@dataclass
+class Pace:
+    """Seconds one pilot try took lately (sizes the batches of tries to the time left)."""
+
+    try_s: float
+
+
+@dataclass
+class Neighbours:
+    """One completed batch of neighbours: everything needed to play any of them again."""
+
+    snaps: BatchSimulator
+    restart: np.ndarray
+    """(B,) decision each neighbour restarts from."""
+    kinds: np.ndarray
+    """(B,) index into MOVES."""
+    seeds: np.ndarray
+    amp: np.ndarray
+    plan: np.ndarray
+    plan_len: np.ndarray
+    plan_pos: np.ndarray
+    """(B, K) each EV's position in its planned sequence at the restart."""
+    objs: np.ndarray | None = None
+
+    def recorded(self, b: int) -> BatchSimulator:
+        """Neighbour ``b`` played again with a record of the visits from its restart
+        on (the batch itself is unrecorded); the completion is deterministic, so
+        it is the same episode."""
+        one = self.snaps.fork(self.restart[b: b + 1], record=True)
+        cut = slice(b, b + 1)
+        obj = complete(one, self.seeds[cut], self.amp[cut],
+                       (self.plan[cut], self.plan_len[cut], self.plan_pos[cut].copy()))[0]
+        if abs(obj - self.objs[b]) > TOL:
+            raise RuntimeError(f"search: neighbour {b} replayed to obj {obj}, not {self.objs[b]}")
+        return one
 
 
 MOVES = ("replace", "insert", "drop", "relocate", "tail")

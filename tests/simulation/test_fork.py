@@ -1,0 +1,49 @@
+"""Forks with and without visit records play on exactly like the episode they copy."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from evrp_eps.problem.generators import generate
+from evrp_eps.simulation import BatchSimulator
+from evrp_eps.simulation import kernels as K
+
+
+def _first_visitable_but_rotating(sim: BatchSimulator, step: int) -> np.ndarray:
+    """A fixed, valid policy that sends EVs to varied nodes (so CS queues occur)."""
+    nodes = np.flatnonzero(sim.action_mask()[0])
+    return nodes[[(7 * step) % len(nodes)]]
+
+
+@pytest.fixture(scope="module")
+def played():
+    # 12 EVs and one charger per CS: some EVs queue, so a fork can copy a visit
+    # whose charger times are still to be written into its record
+    data = generate("syn-ev12", 1, seed=0)[0]
+    sim = BatchSimulator(data, record=True)
+    states, actions = [], []
+    while not sim.done[0]:
+        states.append(sim.fork(np.zeros(1, dtype=np.int64)))
+        actions.append(_first_visitable_but_rotating(sim, len(actions)))
+        sim.step(actions[-1])
+    rows = sim.state.rec[0, : sim.state.rec_n[0]]
+    assert (rows[:, K.R_TPREP] > rows[:, K.R_TARR] + 1e-9).any(), "no EV queued"
+    return sim, states, actions
+
+
+@pytest.mark.parametrize("record", [None, False, True])
+def test_a_fork_at_any_decision_plays_on_to_the_same_metrics(played, record):
+    full, states, actions = played
+    for cut in range(0, len(actions), 5):
+        fork = states[cut].fork(np.zeros(1, dtype=np.int64), record=record)
+        for node in actions[cut:]:
+            fork.step(node)
+        np.testing.assert_array_equal(fork.metrics(), full.metrics())
+        rows = fork.state.rec[0, : fork.state.rec_n[0]]
+        if record is False:
+            assert rows.shape[0] == 0 and fork.state.rec.shape[1] == 0
+        elif record is True:  # only the visits decided after the fork, complete
+            np.testing.assert_array_equal(rows, full.state.rec[0, cut: full.state.rec_n[0]])
+        else:
+            np.testing.assert_array_equal(rows, full.state.rec[0, : full.state.rec_n[0]])
