@@ -117,6 +117,27 @@ def test_solve_errors(capsys, tmp_path):
     fails(capsys, "solve", not_json, fragments=["t.json", "not valid JSON"])
 
 
+def test_output_paths_are_refused_before_solving(capsys, tmp_path, monkeypatch):
+    def must_not_solve(*a, **k):
+        raise AssertionError("solved before checking the output paths")
+
+    monkeypatch.setattr(cli, "solve", must_not_solve)
+    a_file = tmp_path / "taken"
+    a_file.write_text("x")
+    fails(capsys, "solve", "example", "--plot", a_file, fragments=["--plot", "taken", "a file"])
+    fails(capsys, "solve", "example", "--schedule", a_file, fragments=["--schedule", "a file"])
+    fails(capsys, "solve", "example", "-o", tmp_path, fragments=["-o", "is a folder"])
+    fails(capsys, "solve", "example", "-o", tmp_path / "nowhere" / "s.json",
+          fragments=["nowhere", "does not exist"])
+    fails(capsys, "solve", "example", "--animate", tmp_path / "a.avi",
+          fragments=["--animate", ".gif or .mp4"])
+    fails(capsys, "solve", "example", "--animate", tmp_path / "nowhere" / "a.gif",
+          fragments=["nowhere", "does not exist"])
+    monkeypatch.setattr("matplotlib.animation.writers.is_available", lambda name: False)
+    fails(capsys, "solve", "example", "--animate", tmp_path / "a.mp4",
+          fragments=["a.mp4", "no ffmpeg"])
+
+
 def test_step_cap_error_is_one_line(capsys, monkeypatch):
     def broken(*a, **k):
         raise StepCapError("episode 0 reached the step cap of 10 decisions")

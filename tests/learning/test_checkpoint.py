@@ -67,3 +67,48 @@ def test_save_is_atomic_on_failure(tmp_path, policy, monkeypatch):
         save_policy(NodeSelector(SMALL), path)
     assert path.read_bytes() == before
     assert [p.name for p in tmp_path.iterdir()] == ["p.pt"]  # no temporary left behind
+
+
+def test_a_damaged_file_is_refused_by_its_digest(tmp_path, policy):
+    # regression: bytes flipped inside a policy file loaded without complaint and
+    # gave plans 10-35 % worse
+    path = tmp_path / "p.pt"
+    save_policy(policy, path)
+    payload = torch.load(path, weights_only=True)
+    assert len(payload["digest"]) == 64
+    name = next(iter(payload["state_dict"]))
+    payload["state_dict"][name].view(-1)[0] += 1.0  # one weight changed, digest kept
+    torch.save(payload, path)
+    with pytest.raises(CheckpointError, match="damaged"):
+        load_policy(path)
+
+
+def test_flipped_bytes_never_load_silently(tmp_path, policy):
+    path = tmp_path / "p.pt"
+    save_policy(policy, path)
+    raw = bytearray(path.read_bytes())
+    refused = 0
+    for at in range(len(raw) // 3, len(raw), max(1, len(raw) // 40)):
+        damaged = bytearray(raw)
+        damaged[at: at + 8] = bytes(b ^ 0xFF for b in damaged[at: at + 8])
+        bad = tmp_path / "bad.pt"
+        bad.write_bytes(bytes(damaged))
+        try:
+            loaded = load_policy(bad)
+        except CheckpointError:
+            refused += 1
+            continue
+        # a flip that loads must have changed nothing that matters (e.g. padding)
+        for (n, a), (_, b) in zip(policy.state_dict().items(), loaded.state_dict().items()):
+            assert torch.equal(a, b), n
+    assert refused > 0
+
+
+@pytest.mark.parametrize("value", [float("nan"), float("inf")])
+def test_non_finite_weights_are_refused(tmp_path, policy, value):
+    with torch.no_grad():
+        next(policy.parameters()).view(-1)[3] = value
+    path = tmp_path / "p.pt"
+    save_policy(policy, path)  # a valid digest: the weights themselves are the problem
+    with pytest.raises(CheckpointError, match="NaN or infinite"):
+        load_policy(path)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import json
 
 import numpy as np
@@ -153,9 +154,18 @@ def test_unknown_keys(good):
     rejects(lambda: from_dict(good), "charge_stations[1] (id 'cs1'): unknown field 'charger'")
 
 
+def test_a_misspelt_key_is_named_not_reported_missing(good):
+    # regression: 'capacity_kWh' was reported only as "field 'capacity_kwh' is missing"
+    bs = good["base_stations"][2]
+    bs["capacity_kWh"] = bs.pop("capacity_kwh")
+    rejects(lambda: from_dict(good), "base_stations[2] (id 'bs2'): unknown field 'capacity_kWh'",
+            "did you mean 'capacity_kwh'?")
+    rejects(lambda: from_dict({**good, "params": {"alhpa": 2}}), "did you mean 'alpha'?")
+
+
 def test_positions_follow_coordinates_kind(good):
     rejects(lambda: from_dict({**good, "coordinates": "latlon"}),
-            "base_stations[0] (id 'bs0'): field 'lat' is missing")
+            "base_stations[0] (id 'bs0'): unknown field 'x'", "coordinates = 'latlon'")
     rejects(lambda: from_dict({**good, "coordinates": "matrix"}),
             "base_stations[0] (id 'bs0'): unknown field 'x'")
     rejects(lambda: from_dict({**good, "coordinates": "polar"}), "field 'coordinates' = 'polar'")
@@ -297,3 +307,41 @@ def test_documented_example_parses():
     data = loads(block)
     assert data.name == "two-stations" and data.horizon_h == 24 and data.cs_chargers.tolist() == [1, 2]
     assert data.ev_start_cs.tolist() == [0, 1] and data.distance_km[0, 2] == 5.0
+
+
+def test_integers_too_large_for_a_float_are_named(good):
+    # regression: 'alpha': 1 followed by 400 zeros raised OverflowError in 15 fields,
+    # 'chargers': 10**20 "Python int too large to convert to C long"
+    rejects(lambda: loads(json.dumps({**good, "params": {"alpha": 10**400}})),
+            "params: field 'alpha' = an integer of 401 digits is too large")
+    bs = copy.deepcopy(good)
+    bs["base_stations"][1]["capacity_kwh"] = 10**400
+    rejects(lambda: loads(json.dumps(bs)), "base_stations[1] (id 'bs1'): field 'capacity_kwh'",
+            "is too large (an integer of 401 digits)")
+    cs = copy.deepcopy(good)
+    cs["charge_stations"][0]["chargers"] = 10**20
+    rejects(lambda: loads(json.dumps(cs)), "field 'chargers'", "an integer of at most")
+    ev = copy.deepcopy(good)
+    ev["evs"][0]["start"] = 10**30
+    rejects(lambda: loads(json.dumps(ev)), "evs[0] (id 'ev0'): field 'start'")
+
+
+def test_json_nested_too_deeply_is_one_line():
+    # regression: 100,000 nested lists raised RecursionError
+    rejects(lambda: loads('{"a": ' + "[" * 100_000 + "]" * 100_000 + "}"), "nested too deeply")
+
+
+def test_huge_coordinates_are_refused_before_any_distance(good, recwarn):
+    # regression: x = 1e308 printed a numpy overflow warning before the error
+    good["base_stations"][0]["x"] = 1e308
+    rejects(lambda: from_dict(good), "base_stations[0] (id 'bs0'): field 'x' = 1e+308",
+            "within +-1e+06 km")
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
+
+
+def test_a_horizon_beyond_30_days_is_refused(good):
+    # regression: horizon_h = 1e5 ran for 48 s, 1e308 overflowed the step cap
+    for horizon in (1e5, 1e308):
+        rejects(lambda: from_dict({**good, "params": {"horizon_h": horizon}}),
+                "params: field 'horizon_h'", "must be at most 720 h")
+    assert from_dict({**good, "params": {"horizon_h": 720}}).params.horizon_h == 720.0

@@ -250,3 +250,23 @@ def test_replay_rejects_a_forbidden_node_naming_it():
     data = mask_instance()
     with pytest.raises(PlanError, match=r"plan step 0 of EV 0 \('ev0'\): node 4 \(cs1\)"):
         replay(data, [[4], []])
+
+
+def test_actions_with_zero_clean_up_keep_the_evs_own_order():
+    # regression: with t_cln_bs_h = 0 a clean-up [t, t] and the next move from t
+    # start at the same instant; sorting by start time put the move first, so the
+    # EV's battery curve went back in time and schedules listed steps out of order
+    b = Builder(Params(horizon_h=12.0, t_cln_bs_h=0.0))
+    cs = b.add_charge_station(0, 0, rate_kw=50)
+    b.add_base_station(41, 0, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=5.0)
+    b.add_ev(cs)
+    sol = replay(b.build(), [[0, 1]])
+    kinds = [a.kind for a in sol.record.actions(0)]
+    assert kinds[:5] == ["move", "prepare", "discharge", "clean-up", "move"]
+    acts = sol.record.actions(0)
+    assert acts[3].start_h == acts[3].end_h == acts[4].start_h  # the same instant
+    for before, after in zip(acts, acts[1:]):  # one EV's actions never go back in time
+        assert before.end_h <= after.start_h + 1e-12
+        assert before.ev_kwh_end == pytest.approx(after.ev_kwh_start)
+    ts, _ = sol.record.ev_trajectory(0)
+    assert np.all(np.diff(ts) >= 0)

@@ -106,3 +106,30 @@ def test_pilot_candidates_keep_the_planned_node_the_nearest_cs_and_the_best_scor
     chosen = scores[nodes[(nodes < syn.n_bs) & (nodes != planned)]]
     # the BSs it adds are among the best-scored ones
     assert chosen.min() >= np.sort(bs_scores)[-5]
+
+
+def test_the_progress_bar_shows_the_phase_and_the_best_obj(syn, monkeypatch):
+    shown = []
+
+    class Recorder:  # stands in for tqdm: keeps what the bar would show
+        def __init__(self, total, **kwargs):
+            self.total, self.n = total, 0
+            shown.append(("total", total, kwargs["unit"]))
+
+        def set_postfix_str(self, text, refresh=True):
+            shown.append(("postfix", text))
+
+        def update(self, delta):
+            self.n += delta
+
+        def close(self):
+            pass
+
+    monkeypatch.setattr("evrp_eps.solvers.search.tqdm", Recorder)
+    r = solve(syn, Search(iterations=3, batch=4), stop=MaxRuntime(600), seed=0, progress=True)
+    assert shown[0] == ("total", 600.0, "s")  # a time limit: the bar counts its seconds
+    texts = [x[1] for x in shown[1:]]
+    assert texts[0].startswith("pilot, best obj ")
+    assert texts[-1] == f"search, best obj {r.metrics.obj:.4g}"
+    solve(syn, Search(iterations=3, batch=4), seed=0, progress=True)
+    assert ("total", 3, "it") in shown  # no time limit: neighbourhood iterations

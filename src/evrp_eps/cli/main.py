@@ -16,6 +16,7 @@ import os
 import sys
 import warnings
 from collections.abc import Sequence
+from pathlib import Path
 
 from evrp_eps import __version__
 from evrp_eps.evaluation import evaluate, format_solution, warm_up
@@ -234,6 +235,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also write an animation of the EVs over the map (.gif, or .mp4 with ffmpeg)")
     s.add_argument("--plot", metavar="DIR", default=None,
                    help="also draw the plan (down count, batteries, routes) into DIR/summary.png")
+    s.add_argument("--no-progress", action="store_true",
+                   help="no progress bar (the search shows its phase and best obj on stderr)")
     s.set_defaults(run=cmd_solve)
 
     e = sub.add_parser("evaluate", help="run solvers over a dataset, print a table",
@@ -293,11 +296,41 @@ def cmd_generate(args) -> int:
     return 0
 
 
+def check_outputs(args) -> None:
+    """Refuse, before any solving, output paths that could only fail afterwards."""
+    def parent_exists(flag: str, path: str) -> None:
+        parent = Path(path).expanduser().resolve().parent
+        if not parent.is_dir():
+            raise CliError(f"{flag} {path}: folder {str(parent)!r} does not exist")
+
+    if args.output:
+        if Path(args.output).is_dir():
+            raise CliError(f"-o {args.output}: is a folder; give a file name (SOLUTION.json)")
+        parent_exists("-o", args.output)
+    for flag, folder in (("--schedule", args.schedule), ("--plot", args.plot)):
+        if folder and Path(folder).exists() and not Path(folder).is_dir():
+            raise CliError(f"{flag} {folder}: a file of that name exists; give a folder")
+    if args.animate:
+        suffix = Path(args.animate).suffix.lower()
+        if suffix not in (".gif", ".mp4"):
+            raise CliError(f"--animate {args.animate}: the file must end in .gif or .mp4")
+        if Path(args.animate).is_dir():
+            raise CliError(f"--animate {args.animate}: is a folder; give a file name")
+        parent_exists("--animate", args.animate)
+        if suffix == ".mp4":
+            from matplotlib import animation
+
+            if not animation.writers.is_available("ffmpeg"):
+                raise CliError(f"--animate {args.animate}: no ffmpeg on this machine for an "
+                               ".mp4; write a .gif")
+
+
 def cmd_solve(args) -> int:
     solver = configure_solvers([args.solver], args)[0]  # fail before loading anything
+    check_outputs(args)
     data = apply_overrides([load_instance(args.instance)], args.horizon, args.chargers)[0]
     warm_up(data, [solver])  # time the solver, not the kernels' loading
-    result = solve(data, solver, _stop(args), args.seed)
+    result = solve(data, solver, _stop(args), args.seed, progress=not args.no_progress)
     print(format_solution(result))
     if args.output:
         print(f"wrote solution to {save_result(result, args.output)}")

@@ -1,7 +1,14 @@
-"""Policy checkpoints: atomic writes, and loads that say what does not fit."""
+"""Policy checkpoints: atomic writes with a digest, and loads that say what does not fit.
+
+Every file written by :func:`atomic_save` carries a SHA-256 digest of its whole
+contents (tensors bit for bit, and every other value), and a load that finds a
+digest checks it: a damaged file is refused instead of giving silently worse
+plans. Weights must also be finite.
+"""
 
 from __future__ import annotations
 
+import hashlib
 import os
 import tempfile
 from pathlib import Path
@@ -18,9 +25,40 @@ class CheckpointError(ValueError):
     """A checkpoint file is missing, not ours, or does not fit the model."""
 
 
+DIGEST_KEY = "digest"
+
+
+def contents_digest(payload: dict) -> str:
+    """SHA-256 over everything in ``payload`` but its digest: every tensor's
+    name, dtype, shape and bytes, and every other value's repr."""
+    h = hashlib.sha256()
+
+    def walk(x, where: str) -> None:
+        if isinstance(x, torch.Tensor):
+            t = x.detach().cpu().contiguous()
+            h.update(f"{where}:{t.dtype}:{tuple(t.shape)}:".encode())
+            h.update(t.reshape(-1).view(torch.uint8).numpy().tobytes() if t.numel() else b"")
+        elif isinstance(x, dict):
+            for key in sorted(x, key=repr):
+                if not (where == "" and key == DIGEST_KEY):
+                    walk(x[key], f"{where}/{key!r}")
+        elif isinstance(x, (list, tuple)):
+            h.update(f"{where}:{type(x).__name__}{len(x)}".encode())
+            for i, v in enumerate(x):
+                walk(v, f"{where}/{i}")
+        else:
+            h.update(f"{where}={x!r};".encode())
+
+    walk(payload, "")
+    return h.hexdigest()
+
+
 def atomic_save(obj, path: str | Path) -> None:
     """``torch.save`` to a temporary file beside ``path``, then rename over it,
-    so an interruption never leaves a half-written checkpoint."""
+    so an interruption never leaves a half-written checkpoint. A dict gets a
+    digest of its contents (checked by :func:`read_checkpoint`)."""
+    if isinstance(obj, dict):
+        obj = {**obj, DIGEST_KEY: contents_digest(obj)}
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -58,6 +96,9 @@ def read_checkpoint(path: str | Path) -> dict:
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         raise CheckpointError(f"checkpoint {str(path)!r} is not an evrp-eps policy "
                               f"(format {payload.get('format') if isinstance(payload, dict) else None!r})")
+    if DIGEST_KEY in payload and payload[DIGEST_KEY] != contents_digest(payload):
+        raise CheckpointError(f"checkpoint {str(path)!r} is damaged: its contents do not match "
+                              "the digest written with it")
     if payload.get("version") != VERSION:
         raise CheckpointError(f"checkpoint {str(path)!r} has version {payload.get('version')!r}; "
                               f"this evrp-eps reads version {VERSION}")
@@ -67,9 +108,14 @@ def read_checkpoint(path: str | Path) -> dict:
 def load_state_checked(policy: NodeSelector, state_dict: dict, source: str) -> None:
     """Load weights, naming every missing, unexpected or wrongly shaped tensor."""
     own = policy.state_dict()
+    if not isinstance(state_dict, dict):
+        raise CheckpointError(f"checkpoint {source!r}: its weights are a "
+                              f"{type(state_dict).__name__}, not a table of tensors")
     problems = []
     for name, tensor in state_dict.items():
-        if name not in own:
+        if not isinstance(tensor, torch.Tensor):
+            problems.append(f"{name!r} is a {type(tensor).__name__}, not a tensor")
+        elif name not in own:
             problems.append(f"unexpected tensor {name!r}")
         elif tuple(own[name].shape) != tuple(tensor.shape):
             problems.append(f"{name!r} has shape {tuple(tensor.shape)}, model expects "
@@ -79,6 +125,12 @@ def load_state_checked(policy: NodeSelector, state_dict: dict, source: str) -> N
         shown = "; ".join(problems[:4]) + (f"; and {len(problems) - 4} more" if len(problems) > 4 else "")
         raise CheckpointError(f"checkpoint {source!r} does not fit policy config "
                               f"{policy.config}: {shown}")
+    bad = [name for name, tensor in state_dict.items()
+           if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all())]
+    if bad:
+        more = f" and {len(bad) - 1} more" if len(bad) > 1 else ""
+        raise CheckpointError(f"checkpoint {source!r}: tensor {bad[0]!r}{more} holds NaN or "
+                              "infinite weights (a diverged or damaged policy)")
     policy.load_state_dict(state_dict)
 
 

@@ -30,6 +30,15 @@ class InvalidInstanceError(ValueError):
     """
 
 
+MAX_PLANAR_KM = 1e6
+"""Largest planar coordinate magnitude accepted (km): far beyond any real
+layout, and small enough that no distance overflows."""
+
+MAX_HORIZON_H = 720.0
+"""Longest planning horizon accepted (h): 30 days. Episodes grow with T, and a
+plan with constant consumptions over a longer blackout says little."""
+
+
 @dataclass(frozen=True)
 class Params:
     """Global parameters of an instance, with the paper's defaults."""
@@ -68,17 +77,29 @@ class Params:
                 raise InvalidInstanceError(
                     f"params: field '{f.name}' = {value!r} must be a number"
                 )
-            if not math.isfinite(value):
+            try:
+                number = float(value)
+            except OverflowError:  # an int too large for a float
+                number = math.inf
+            if not math.isfinite(number):
+                shown = value if isinstance(value, float) else f"an integer of {len(str(value))} digits"
                 raise InvalidInstanceError(
-                    f"params: field '{f.name}' = {value!r} must be finite"
+                    f"params: field '{f.name}' = {shown!r} must be finite"
+                    if isinstance(value, float) else
+                    f"params: field '{f.name}' = {shown} is too large"
                 )
-            object.__setattr__(self, f.name, float(value))
+            object.__setattr__(self, f.name, number)
         positive = ("speed_kmh", "horizon_h", "dist_scale_km", "t_wait_h")
         for name in positive:
             if getattr(self, name) <= 0:
                 raise InvalidInstanceError(
                     f"params: field '{name}' = {getattr(self, name)!r} must be > 0"
                 )
+        if self.horizon_h > MAX_HORIZON_H:
+            raise InvalidInstanceError(
+                f"params: field 'horizon_h' = {self.horizon_h!r} must be at most "
+                f"{MAX_HORIZON_H:g} h (30 days)"
+            )
         for name in ("beta", "gamma", "mu"):
             value = getattr(self, name)
             if not 0.0 <= value <= 1.0:
@@ -309,11 +330,15 @@ class ProblemData:
             ok = np.isfinite(pos)
             if self.coordinates == "latlon":
                 ok &= np.abs(pos) <= np.array([90.0, 180.0])
+            elif self.coordinates == "planar":
+                ok &= np.abs(pos) <= MAX_PLANAR_KM
             if ok.all():  # the common case, checked in one vectorised pass
                 continue
             i, c = (int(x) for x in np.argwhere(~ok)[0])
             v = float(pos[i, c])
-            what = "must be finite" if not math.isfinite(v) else "is out of range"
+            what = ("must be finite" if not math.isfinite(v) else
+                    f"must lie within +-{MAX_PLANAR_KM:g} km" if self.coordinates == "planar"
+                    else "is out of range")
             raise InvalidInstanceError(
                 f"{kind}[{i}] (id {ids[i]!r}): field '{names[c]}' = {v!r} {what}"
             )

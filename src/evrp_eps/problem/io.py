@@ -22,6 +22,7 @@ Range rules (negative capacities, unreachable stations, ...) are those of
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import json
 import os
 import zipfile
@@ -60,12 +61,38 @@ def _is_int(v: Any) -> bool:
     return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
 
 
+MAX_INT = 2**53
+"""Largest integer magnitude read from a file (beyond it floats lose integers)."""
+
+
+def _shown(v: Any) -> str:
+    """``repr(v)``, cut short for very long values."""
+    text = repr(v)
+    return text if len(text) <= 80 else f"{text[:60]}..."
+
+
+def _number_problem(v: Any) -> str | None:
+    """Why ``v`` is not a usable number, or None: not a number, or an integer
+    too large for a float (JSON integers have no size limit)."""
+    if not _is_number(v):
+        return "must be a number"
+    if _is_int(v) and abs(int(v)) > MAX_INT:
+        return f"is too large (an integer of {len(str(abs(int(v))))} digits)"
+    return None
+
+
+def _unknown_field(where: str, name: Any, allowed: Sequence[str], extra: str = "") -> str:
+    """The message for an unknown key: a did-you-mean (case-insensitive) and the allowed keys."""
+    lower = {a.lower(): a for a in allowed}
+    close = difflib.get_close_matches(str(name).lower(), list(lower), n=1, cutoff=0.75)
+    hint = f"; did you mean {lower[close[0]]!r}?" if close else ""
+    return f"{where}: unknown field {name!r}{hint} (allowed: {', '.join(allowed)}{extra})"
+
+
 def _check_keys(where: str, obj: dict, allowed: Sequence[str]) -> None:
     unknown = [k for k in obj if k not in allowed]
     if unknown:
-        raise InvalidInstanceError(
-            f"{where}: unknown field {unknown[0]!r} (allowed: {', '.join(allowed)})"
-        )
+        raise InvalidInstanceError(_unknown_field(where, unknown[0], allowed))
 
 
 def _derived_distances(data: ProblemData) -> bool:
@@ -150,21 +177,20 @@ def _read_entities(d: dict, key: str, prefix: str, fields: tuple[str, ...],
             )
         first_index[ident] = i
         ids.append(ident)
-        for name in (*pos_keys, *fields):
-            if name not in obj:
-                raise InvalidInstanceError(f"{where}: field {name!r} is missing")
+        # unknown keys first: a misspelt key is the likely cause of a missing one
         for name in obj:
             if name not in allowed:
                 coords = f", coordinates = {d.get('coordinates', 'planar')!r}" if name in (
                     "x", "y", "lat", "lon") else ""
-                raise InvalidInstanceError(
-                    f"{where}: unknown field {name!r} (allowed: {', '.join(allowed)}{coords})"
-                )
+                raise InvalidInstanceError(_unknown_field(where, name, allowed, coords))
         for name in (*pos_keys, *fields):
-            if not _is_number(obj[name]):
-                raise InvalidInstanceError(
-                    f"{where}: field {name!r} = {obj[name]!r} must be a number"
-                )
+            if name not in obj:
+                raise InvalidInstanceError(f"{where}: field {name!r} is missing")
+        for name in (*pos_keys, *fields):
+            problem = _number_problem(obj[name])
+            if problem:
+                shown = _shown(obj[name])
+                raise InvalidInstanceError(f"{where}: field {name!r} = {shown} {problem}")
     return items, ids
 
 
@@ -208,9 +234,11 @@ def from_dict(d: dict) -> ProblemData:
     chargers = []
     for j, obj in enumerate(cs):
         c = obj.get("chargers", 1)
-        if not _is_int(c):
+        if not _is_int(c) or abs(int(c)) > MAX_INT:
+            shown = _shown(c)
             raise InvalidInstanceError(
-                f"charge_stations[{j}] (id {cs_ids[j]!r}): field 'chargers' = {c!r} must be an integer"
+                f"charge_stations[{j}] (id {cs_ids[j]!r}): field 'chargers' = {shown} must be "
+                f"an integer of at most {MAX_INT}"
             )
         chargers.append(int(c))
     cs_index = {ident: j for j, ident in enumerate(cs_ids)}
@@ -224,7 +252,7 @@ def from_dict(d: dict) -> ProblemData:
             if s not in cs_index:
                 raise InvalidInstanceError(f"{where}: field 'start' = {s!r} is not a charge station id")
             starts.append(cs_index[s])
-        elif _is_int(s):
+        elif _is_int(s) and abs(int(s)) <= MAX_INT:
             starts.append(int(s))  # an index; its range is checked by ProblemData
         else:
             raise InvalidInstanceError(
@@ -240,9 +268,11 @@ def from_dict(d: dict) -> ProblemData:
             )
         for a, row in enumerate(rows):
             for b, v in enumerate(row):
-                if not _is_number(v):
+                problem = _number_problem(v)
+                if problem:
+                    shown = _shown(v)
                     raise InvalidInstanceError(
-                        f"instance: field 'distance_km' [{a}][{b}] = {v!r} must be a number"
+                        f"instance: field 'distance_km' [{a}][{b}] = {shown} {problem}"
                     )
         if any(len(r) != len(rows) for r in rows):
             a = next(i for i, r in enumerate(rows) if len(r) != len(rows))
@@ -295,6 +325,8 @@ def loads(text: str) -> ProblemData:
         d = json.loads(text, parse_constant=_reject_constant)
     except json.JSONDecodeError as exc:
         raise InvalidInstanceError(f"not valid JSON: {exc}") from None
+    except RecursionError:
+        raise InvalidInstanceError("not valid JSON for an instance: nested too deeply") from None
     return from_dict(d)
 
 

@@ -74,10 +74,11 @@ class EpisodeRecord:
         return seq
 
     def actions(self, ev: int | None = None) -> list[Action]:
-        """Timed actions (all EVs, or one), sorted by EV then time, cut at T."""
+        """Timed actions (all EVs, or one), sorted by EV, then in the order the EV
+        did them (so by time), cut at T."""
         horizon = self.horizon_h
-        out: list[Action] = []
-        for row in self.rows:
+        out: list[tuple[int, int, int, Action]] = []
+        for r, row in enumerate(self.rows):
             k = int(row[K.R_EV])
             if ev is not None and k != ev:
                 continue
@@ -99,7 +100,7 @@ class EpisodeRecord:
                 work = "discharge" if kind == K.KIND_BS else "charge"
                 pieces.append((work, dst, dst, t_ws, t_we, e_arr, e_end))
                 pieces.append(("clean-up", dst, dst, t_we, t_ready, e_end, e_end))
-            for name, node, frm, t0, t1, v0, v1 in pieces:
+            for piece, (name, node, frm, t0, t1, v0, v1) in enumerate(pieces):
                 cut = _cut(t0, t1, v0, v1, horizon)
                 if cut is None:
                     continue
@@ -112,10 +113,13 @@ class EpisodeRecord:
                     extra = dict(bs_kwh_start=float(b0), bs_kwh_end=float(b0 + f * (b1 - b0)))
                 if name == "move":
                     extra = dict(distance_km=float(row[K.R_DIST]))
-                out.append(Action(k, name, node, frm, float(t0), float(t1), float(v0),
-                                  float(v1), **extra))
-        out.sort(key=lambda a: (a.ev, a.start_h, ACTION_KINDS.index(a.kind)))
-        return out
+                out.append((k, r, piece, Action(k, name, node, frm, float(t0), float(t1),
+                                                float(v0), float(v1), **extra)))
+        # an EV's visits are in its own decision order and each visit's pieces in
+        # time order: sorting by (EV, visit, piece) rather than by start time keeps
+        # same-instant pieces (a zero-length clean-up, then the next move) in order
+        out.sort(key=lambda x: x[:3])
+        return [a for *_, a in out]
 
     def ev_trajectory(self, ev: int) -> tuple[np.ndarray, np.ndarray]:
         """Breakpoints (t h, battery kWh) of EV ``ev``'s battery over [0, T]."""

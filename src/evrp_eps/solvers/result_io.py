@@ -79,6 +79,12 @@ def save_result(result: Result, path: PathLike) -> Path:
     return path
 
 
+def _short(value) -> str:
+    """``repr(value)``, cut short for very long values."""
+    text = repr(value)
+    return text if len(text) <= 80 else f"{text[:60]}..."
+
+
 def _field(raw: dict, where: str, key: str, kind, default):
     if raw.get(key) is None:
         return default
@@ -86,7 +92,7 @@ def _field(raw: dict, where: str, key: str, kind, default):
     ok = isinstance(value, kind) and not (kind in (int, (int, float)) and isinstance(value, bool))
     if not ok:
         names = {str: "a string", int: "an integer", (int, float): "a number"}
-        raise ValueError(f"{where}: {key} = {value!r} must be {names[kind]}")
+        raise ValueError(f"{where}: {key} = {_short(value)} must be {names[kind]}")
     return value
 
 
@@ -99,6 +105,25 @@ def _plan_nodes(raw, where: str) -> list[list[int]]:
                 raise ValueError(f"{where}: plan_nodes[{k}][{pos}] = {n!r} must be an integer "
                                  "node index")
     return raw
+
+
+def _check_plan_ids(ids, plan: list[list[int]], data, where: str) -> None:
+    """The readable plan (ids per EV id), if present, must say what plan_nodes says:
+    the file is replayed from plan_nodes, so an edit of one alone would be lost."""
+    if ids is None:
+        return
+    if not isinstance(ids, dict):
+        raise ValueError(f"{where}: plan must be an object of node-id lists by EV id")
+    for k, seq in enumerate(plan):
+        ev = data.ev_ids[k]
+        expected = [data.node_id(n) for n in seq]
+        if ids.get(ev) != expected:
+            raise ValueError(f"{where}: plan[{ev!r}] = {ids.get(ev)!r} does not match "
+                             f"plan_nodes[{k}] (ids {expected!r}); the plan is replayed from "
+                             "plan_nodes: edit both, or delete 'plan'")
+    extra = sorted(set(ids) - set(data.ev_ids), key=str)
+    if extra:
+        raise ValueError(f"{where}: plan names EV {extra[0]!r}, which the instance does not have")
 
 
 def _stats(raw, where: str) -> Stats:
@@ -131,9 +156,16 @@ def result_from_dict(raw: dict, where: str = "solution") -> Result:
     solver = _field(raw, where, "solver", str, "replay")
     seed = _field(raw, where, "seed", int, 0)
     time_key = "runtime_s" if version == VERSION else "time_s"
-    runtime = float(_field(raw, where, time_key, (int, float), 0.0))
+    try:
+        runtime = float(_field(raw, where, time_key, (int, float), 0.0))
+    except OverflowError:
+        runtime = float("inf")
+    if not 0 <= runtime < float("inf"):
+        raise ValueError(f"{where}: {time_key} = {_short(raw[time_key])} must be a finite "
+                         "number of seconds >= 0")
     stats = _stats(raw.get("stats", {"kind": "none"}), where) if version == VERSION else Stats()
-    replayed = replay(data, plan, solver=solver, seed=seed)
+    replayed = replay(data, plan, solver=solver, seed=seed)  # checks every node and EV
+    _check_plan_ids(raw.get("plan"), plan, data, where)
     return dataclasses.replace(replayed, runtime_s=runtime, stats=stats)
 
 
@@ -144,6 +176,8 @@ def load_result(path: PathLike) -> Result:
         raw = json.loads(path.read_text(encoding="utf-8"))
     except json.JSONDecodeError as exc:
         raise ValueError(f"{path}: not a JSON file ({exc})") from None
+    except RecursionError:
+        raise ValueError(f"{path}: not a solution file: JSON nested too deeply") from None
     return result_from_dict(raw, str(path))
 
 

@@ -5,8 +5,9 @@ the order the vehicle selector asks for them. Replaying that sequence in the
 simulator reproduces the plan exactly, and every candidate is scored by a real
 simulated episode, so the search obeys the same rules as everything else.
 
-1. **Pilot passes.** At each decision, every visitable node is tried: the
-   episode is forked once per node (twice: one fork completed by the Saving
+1. **Pilot passes.** At each decision, every visitable node (at most
+   ``candidates``, chosen by the Saving score) is tried: the episode is forked
+   once per node (twice: one fork completed by the Saving
    rule, one by following the best plan known so far, each EV its own
    sequence), all forks are completed in one batched compiled rollout, and the
    node whose completion scores best is taken. The best completion met on the
@@ -20,6 +21,10 @@ simulated episode, so the search obeys the same rules as everything else.
    passing over nodes that are not visitable and falling back on Saving with
    seeded noise. A batch of neighbours is simulated together; the best of the
    batch replaces the incumbent under threshold acceptance.
+
+Forks are played without visit records (cheaper to copy and play); the one
+episode a step keeps is played again with a record, which the deterministic
+completions make the same episode.
 
 Seeded: the same seed and the same iteration limit give the same plan.
 """
@@ -296,13 +301,13 @@ class Search(Solver):
     noise: float = 0.3
     """Largest perturbation of the Saving scores in a neighbour's completion."""
     threshold: float = 0.02
+    """Threshold acceptance: a neighbour replaces the incumbent if its obj is at
+    most ``1 + threshold * (1 - progress)`` times the incumbent's, ``progress``
+    going from 0 to 1 over the iteration or time budget (0: plain descent)."""
     candidates: int = 64
     """Nodes tried at most per pilot decision (0: all visitable ones). Where more
     are visitable (large instances), the pilot tries the best plan's own next
     node, the nearest visitable CS and the BSs with the best Saving scores."""
-    """Threshold acceptance: a neighbour replaces the incumbent if its obj is at
-    most ``1 + threshold * (1 - progress)`` times the incumbent's, ``progress``
-    going from 0 to 1 over the iteration or time budget (0: plain descent)."""
 
     def validate(self) -> None:
         if self.pilot_passes < 0:
@@ -324,6 +329,7 @@ class Search(Solver):
 
     def _solve_one(self, data: ProblemData, stop, seed: int, show: bool) -> Result:
         progress = Progress(stop)
+        bar = SearchBar(show, f"search {data.name or ''}".strip(), progress, self.iterations)
         rng = np.random.default_rng(np.random.SeedSequence([seed, 0x5EA2C4]))
         # Saving's plan: where the search starts, and its fallback
         base = BatchSimulator(data, record=True)
@@ -335,7 +341,7 @@ class Search(Solver):
         evaluations = 1
         best_obj = saving_obj
         for _ in range(self.pilot_passes):
-            found, obj, evals = self._pilot(data, progress, pace, best, best_obj)
+            found, obj, evals = self._pilot(data, progress, pace, best, best_obj, bar)
             evaluations += evals
             improved = obj < best_obj - TOL
             best, best_obj = found, obj
@@ -348,8 +354,6 @@ class Search(Solver):
             inc = Incumbent.from_episode(data, replay_decisions(data, best), progress.best_obj)
         accepted = 0
         gains = np.zeros(len(MOVES), dtype=np.int64)
-        bar = tqdm(total=self.iterations, desc=f"search {data.name or ''}".strip(),
-                   disable=not show, leave=False)
         it = 0
         while inc is not None and it < self.iterations and progress.next_chunk(1):
             batch = self._neighbours(data, inc, rng)
@@ -369,8 +373,7 @@ class Search(Solver):
                     accepted += 1
             it += 1
             progress.advance(1)
-            bar.update()
-            bar.set_postfix(best=f"{progress.best_obj:.4g}")
+            bar.tick(progress, "search", it)
         bar.close()
         sim = replay_decisions(data, best)
         metrics = sim.metrics()
@@ -391,7 +394,7 @@ class Search(Solver):
         return min(1.0, share)
 
     def _pilot(self, data: ProblemData, progress: Progress, pace: "Pace", best: np.ndarray,
-               best_obj: float):
+               best_obj: float, bar: "SearchBar"):
         """One pilot pass from plan ``best`` (obj ``best_obj``); returns (the best
         decision sequence met, its obj, evaluations).
 
@@ -459,6 +462,7 @@ class Search(Solver):
             j = best_try % m
             sim.step(nodes[j: j + 1])
             counts[k] += 1
+            bar.tick(progress, "pilot", 0)
         return best, best_obj, evaluations
 
     def _neighbours(self, data: ProblemData, inc: Incumbent, rng) -> "Neighbours":
@@ -514,6 +518,26 @@ class Search(Solver):
         batch = Neighbours(inc.snaps, restart, kinds, seeds, amp, plan, plan_len, pos.copy())
         batch.objs = complete(child, seeds, amp, (plan, plan_len, pos))
         return batch
+
+
+class SearchBar:
+    """One progress bar per solve: seconds of the time limit where there is one,
+    else neighbourhood iterations; it shows the phase and the best obj so far."""
+
+    def __init__(self, show: bool, desc: str, progress: Progress, iterations: int):
+        left = progress.time_left_s()
+        self.timed = bool(np.isfinite(left))
+        self.total = round(float(left), 1) if self.timed else iterations
+        self.bar = tqdm(total=self.total, desc=desc, unit="s" if self.timed else "it",
+                        disable=not show, leave=False)
+
+    def tick(self, progress: Progress, phase: str, iteration: int) -> None:
+        done = min(self.total, round(progress.elapsed_s, 1)) if self.timed else iteration
+        self.bar.set_postfix_str(f"{phase}, best obj {progress.best_obj:.4g}", refresh=False)
+        self.bar.update(done - self.bar.n)
+
+    def close(self) -> None:
+        self.bar.close()
 
 
 @dataclass
