@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import platform
+import time
 from pathlib import Path
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -25,6 +26,22 @@ def hardware() -> str:
     if threads:  # e.g. two single-threaded benchmark runs at once, one core each
         line += f", {threads} numba thread(s) per run"
     return line
+
+
+def solve_each(instances, solver, stop) -> dict:
+    """Solve every instance (seed 0) under ``stop``: mean obj, per-instance obj and
+    the median seconds per instance."""
+    import numpy as np
+
+    from evrp_eps.solvers import solve
+
+    objs, times = [], []
+    for d in instances:
+        t = time.perf_counter()
+        objs.append(solve(d, solver, stop=stop, seed=0).metrics.obj)
+        times.append(time.perf_counter() - t)
+    return {"obj": float(np.mean(objs)), "per_instance": objs,
+            "median_s": float(np.median(times))}
 
 
 def write_results(name: str, payload: dict, markdown: str) -> None:

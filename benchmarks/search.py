@@ -15,13 +15,12 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import RESULTS, hardware, write_results  # noqa: E402
+from _common import RESULTS, hardware, solve_each, write_results  # noqa: E402
 
 from evrp_eps.problem.generators import generate  # noqa: E402
 from evrp_eps.solvers import MaxRuntime, Saving, Search, solve, solver_class  # noqa: E402
@@ -31,16 +30,6 @@ PAPER_BEST = {("syn-ev6", 12): 25.5, ("syn-ev6", 24): 50.2, ("syn-ev12", 12): 13
               ("syn-ev12", 24): 35.7}
 BARS = {("syn-ev6", 12): 21.7, ("syn-ev6", 24): 42.7, ("syn-ev12", 12): 11.5,
         ("syn-ev12", 24): 30.3}
-
-
-def run(instances, solver, stop) -> dict:
-    objs, times = [], []
-    for d in instances:
-        t = time.perf_counter()
-        objs.append(solve(d, solver, stop=stop, seed=0).metrics.obj)
-        times.append(time.perf_counter() - t)
-    return {"obj": float(np.mean(objs)), "per_instance": objs,
-            "median_s": float(np.median(times))}
 
 
 def main(argv=None) -> int:
@@ -61,12 +50,12 @@ def main(argv=None) -> int:
         key = f"{preset} T={horizon:g}"
         instances = generate(preset, args.n, seed=0, horizon_h=horizon)
         solve(instances[0], Search(iterations=1), seed=0)  # compile before timing
-        cell = {"saving": run(instances, Saving(), None)["obj"], "search": {}, "rl": {}}
+        cell = {"saving": solve_each(instances, Saving(), None)["obj"], "search": {}, "rl": {}}
         for limit in limits:
-            cell["search"][limit] = run(instances, Search(iterations=10**9), MaxRuntime(limit))
+            cell["search"][limit] = solve_each(instances, Search(iterations=10**9), MaxRuntime(limit))
             line = f"{key} {limit:g}s: search {cell['search'][limit]['obj']:.3f}"
             if rl is not None:
-                cell["rl"][limit] = run(instances, rl, MaxRuntime(limit))
+                cell["rl"][limit] = solve_each(instances, rl, MaxRuntime(limit))
                 line += f", rl sampling {cell['rl'][limit]['obj']:.3f}"
             print(line, flush=True)
         results[key] = cell

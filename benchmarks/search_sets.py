@@ -18,29 +18,17 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
-import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import hardware, write_results  # noqa: E402
+from _common import hardware, solve_each, write_results  # noqa: E402
 
 from evrp_eps.problem.generators import generate  # noqa: E402
 from evrp_eps.solvers import CPTSN, MaxRuntime, Saving, Search, solve, solver_class  # noqa: E402
 
 SETS = ("syn-th-12,syn-th-24,syn-th-36,syn-th-48,syn-bs-25,syn-bs-50,syn-bs-75,syn-bs-100,"
         "syn-ev-6,syn-ev-12,syn-ev-18,syn-ev-24")
-
-
-def run(instances, solver, stop) -> dict:
-    objs, times = [], []
-    for d in instances:
-        t = time.perf_counter()
-        objs.append(solve(d, solver, stop=stop, seed=0).metrics.obj)
-        times.append(time.perf_counter() - t)
-    return {"obj": float(np.mean(objs)), "per_instance": objs,
-            "median_s": float(np.median(times))}
 
 
 def main(argv=None) -> int:
@@ -62,10 +50,10 @@ def main(argv=None) -> int:
     for preset in [s for s in args.sets.split(",") if s]:
         instances = generate(preset, args.n, seed=0)
         solve(instances[0], Search(iterations=1), seed=0)  # compile before timing
-        row = {"saving": run(instances, Saving(), None),
-               "rl": run(instances, rl_greedy, None),
-               "rl_sampling": run(instances, rl_sampling, stop),
-               "search": run(instances, Search(iterations=10**9), stop)}
+        row = {"saving": solve_each(instances, Saving(), None),
+               "rl": solve_each(instances, rl_greedy, None),
+               "rl_sampling": solve_each(instances, rl_sampling, stop),
+               "search": solve_each(instances, Search(iterations=10**9), stop)}
         sets[preset] = row
         print(f"{preset}: " + ", ".join(f"{k} {v['obj']:.3f}" for k, v in row.items()),
               flush=True)
@@ -73,9 +61,9 @@ def main(argv=None) -> int:
     if args.real_n:
         instances = generate("real-like-ev12", args.real_n, seed=0)
         rstop = MaxRuntime(args.real_limit)
-        real = {"saving": run(instances, Saving(), None),
-                "cp_tsn_load": run(instances, CPTSN(balance="load"), rstop),
-                "search": run(instances, Search(iterations=10**9), rstop)}
+        real = {"saving": solve_each(instances, Saving(), None),
+                "cp_tsn_load": solve_each(instances, CPTSN(balance="load"), rstop),
+                "search": solve_each(instances, Search(iterations=10**9), rstop)}
         print("real-like-ev12: " + ", ".join(f"{k} {v['obj']:.3f}" for k, v in real.items()),
               flush=True)
 

@@ -23,6 +23,7 @@ from evrp_eps.evaluation import evaluate, format_solution, warm_up
 from evrp_eps.evaluation.html_report import write_report
 from evrp_eps.evaluation.schedule import write_schedules
 from evrp_eps.plotting import animate, plot_summary
+from evrp_eps.plotting.animation import check_animation_path
 from evrp_eps.problem.data import InvalidInstanceError
 from evrp_eps.problem.datasets import (apply_overrides, generate_dataset, load_dataset,
                                        load_instance, output_kind, write_dataset)
@@ -311,18 +312,10 @@ def check_outputs(args) -> None:
         if folder and Path(folder).exists() and not Path(folder).is_dir():
             raise CliError(f"{flag} {folder}: a file of that name exists; give a folder")
     if args.animate:
-        suffix = Path(args.animate).suffix.lower()
-        if suffix not in (".gif", ".mp4"):
-            raise CliError(f"--animate {args.animate}: the file must end in .gif or .mp4")
-        if Path(args.animate).is_dir():
-            raise CliError(f"--animate {args.animate}: is a folder; give a file name")
-        parent_exists("--animate", args.animate)
-        if suffix == ".mp4":
-            from matplotlib import animation
-
-            if not animation.writers.is_available("ffmpeg"):
-                raise CliError(f"--animate {args.animate}: no ffmpeg on this machine for an "
-                               ".mp4; write a .gif")
+        try:
+            check_animation_path(args.animate)
+        except ValueError as exc:
+            raise CliError(f"--animate {args.animate}: {exc}") from None
 
 
 def cmd_solve(args) -> int:

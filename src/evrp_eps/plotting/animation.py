@@ -45,6 +45,25 @@ def frame_times(solution: Result, frames: int) -> np.ndarray:
     return np.linspace(0.0, solution.data.horizon_h, frames)
 
 
+def check_animation_path(path: str | os.PathLike) -> Path:
+    """``path`` if an animation can be written there (``.gif``, or ``.mp4`` with
+    ffmpeg, into an existing folder); else a ValueError saying why (callers add
+    what the path was given as)."""
+    from matplotlib import animation
+
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".gif", ".mp4"):
+        raise ValueError(f"{path.name!r} must end in .gif or .mp4")
+    if path.is_dir():
+        raise ValueError(f"{str(path)!r} is a folder; give a file name")
+    if not path.expanduser().resolve().parent.is_dir():
+        raise ValueError(f"folder {str(path.expanduser().resolve().parent)!r} does not exist")
+    if suffix == ".mp4" and not animation.writers.is_available("ffmpeg"):
+        raise ValueError("no ffmpeg on this machine for an .mp4; write a .gif")
+    return path
+
+
 def animate(solution: Result, path: str | os.PathLike, frames: int = 120, fps: int = 12,
             dpi: int = 80) -> Path:
     """Write the animation to ``path`` (``.gif``, or ``.mp4`` with ffmpeg); returns it."""
@@ -54,17 +73,16 @@ def animate(solution: Result, path: str | os.PathLike, frames: int = 120, fps: i
     import matplotlib.pyplot as plt
     from matplotlib import animation
 
-    path = Path(path)
+    try:
+        path = check_animation_path(path)
+    except ValueError as exc:
+        raise ValueError(f"animate: {exc}") from None
     if frames < 2:
         raise ValueError(f"animate: frames = {frames} must be >= 2")
     if path.suffix.lower() == ".gif":
         writer = animation.PillowWriter(fps=fps)
-    elif path.suffix.lower() == ".mp4":
-        if not animation.writers.is_available("ffmpeg"):
-            raise ValueError("animate: no ffmpeg on this machine for an .mp4; write a .gif")
-        writer = animation.FFMpegWriter(fps=fps)
     else:
-        raise ValueError(f"animate: {path.name!r} must end in .gif or .mp4")
+        writer = animation.FFMpegWriter(fps=fps)
     d = solution.data
     fig, (ax_map, ax_bat) = plt.subplots(1, 2, figsize=(10, 5),
                                          gridspec_kw={"width_ratios": [3, 1]})

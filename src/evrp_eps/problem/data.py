@@ -79,14 +79,14 @@ class Params:
                 )
             try:
                 number = float(value)
-            except OverflowError:  # an int too large for a float
-                number = math.inf
-            if not math.isfinite(number):
-                shown = value if isinstance(value, float) else f"an integer of {len(str(value))} digits"
+            except OverflowError:  # JSON integers have no size limit
                 raise InvalidInstanceError(
-                    f"params: field '{f.name}' = {shown!r} must be finite"
-                    if isinstance(value, float) else
-                    f"params: field '{f.name}' = {shown} is too large"
+                    f"params: field '{f.name}' = an integer of {len(str(abs(value)))} digits "
+                    "is too large"
+                ) from None
+            if not math.isfinite(number):
+                raise InvalidInstanceError(
+                    f"params: field '{f.name}' = {value!r} must be finite"
                 )
             object.__setattr__(self, f.name, number)
         positive = ("speed_kmh", "horizon_h", "dist_scale_km", "t_wait_h")

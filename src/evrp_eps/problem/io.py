@@ -65,8 +65,8 @@ MAX_INT = 2**53
 """Largest integer magnitude read from a file (beyond it floats lose integers)."""
 
 
-def _shown(v: Any) -> str:
-    """``repr(v)``, cut short for very long values."""
+def short_repr(v: Any) -> str:
+    """``repr(v)``, cut short for very long values (error messages stay one short line)."""
     text = repr(v)
     return text if len(text) <= 80 else f"{text[:60]}..."
 
@@ -189,7 +189,7 @@ def _read_entities(d: dict, key: str, prefix: str, fields: tuple[str, ...],
         for name in (*pos_keys, *fields):
             problem = _number_problem(obj[name])
             if problem:
-                shown = _shown(obj[name])
+                shown = short_repr(obj[name])
                 raise InvalidInstanceError(f"{where}: field {name!r} = {shown} {problem}")
     return items, ids
 
@@ -235,7 +235,7 @@ def from_dict(d: dict) -> ProblemData:
     for j, obj in enumerate(cs):
         c = obj.get("chargers", 1)
         if not _is_int(c) or abs(int(c)) > MAX_INT:
-            shown = _shown(c)
+            shown = short_repr(c)
             raise InvalidInstanceError(
                 f"charge_stations[{j}] (id {cs_ids[j]!r}): field 'chargers' = {shown} must be "
                 f"an integer of at most {MAX_INT}"
@@ -270,7 +270,7 @@ def from_dict(d: dict) -> ProblemData:
             for b, v in enumerate(row):
                 problem = _number_problem(v)
                 if problem:
-                    shown = _shown(v)
+                    shown = short_repr(v)
                     raise InvalidInstanceError(
                         f"instance: field 'distance_km' [{a}][{b}] = {shown} {problem}"
                     )

@@ -24,7 +24,7 @@ import math
 import os
 from pathlib import Path
 
-from evrp_eps.problem.io import from_dict, to_dict
+from evrp_eps.problem.io import from_dict, short_repr, to_dict
 from evrp_eps.solvers.base import STATS_KINDS, Result, Stats
 from evrp_eps.solvers.replay import replay
 
@@ -79,12 +79,6 @@ def save_result(result: Result, path: PathLike) -> Path:
     return path
 
 
-def _short(value) -> str:
-    """``repr(value)``, cut short for very long values."""
-    text = repr(value)
-    return text if len(text) <= 80 else f"{text[:60]}..."
-
-
 def _field(raw: dict, where: str, key: str, kind, default):
     if raw.get(key) is None:
         return default
@@ -92,7 +86,7 @@ def _field(raw: dict, where: str, key: str, kind, default):
     ok = isinstance(value, kind) and not (kind in (int, (int, float)) and isinstance(value, bool))
     if not ok:
         names = {str: "a string", int: "an integer", (int, float): "a number"}
-        raise ValueError(f"{where}: {key} = {_short(value)} must be {names[kind]}")
+        raise ValueError(f"{where}: {key} = {short_repr(value)} must be {names[kind]}")
     return value
 
 
@@ -161,7 +155,7 @@ def result_from_dict(raw: dict, where: str = "solution") -> Result:
     except OverflowError:
         runtime = float("inf")
     if not 0 <= runtime < float("inf"):
-        raise ValueError(f"{where}: {time_key} = {_short(raw[time_key])} must be a finite "
+        raise ValueError(f"{where}: {time_key} = {short_repr(raw[time_key])} must be a finite "
                          "number of seconds >= 0")
     stats = _stats(raw.get("stats", {"kind": "none"}), where) if version == VERSION else Stats()
     replayed = replay(data, plan, solver=solver, seed=seed)  # checks every node and EV

@@ -515,9 +515,8 @@ class Search(Solver):
         plan, plan_len = _plan_arrays(seqs)
         amp = self.noise * rng.random(self.batch)
         seeds = rng.integers(0, 2**62, self.batch)
-        batch = Neighbours(inc.snaps, restart, kinds, seeds, amp, plan, plan_len, pos.copy())
-        batch.objs = complete(child, seeds, amp, (plan, plan_len, pos))
-        return batch
+        objs = complete(child, seeds, amp, (plan, plan_len, pos.copy()))  # moves its copy on
+        return Neighbours(inc.snaps, restart, kinds, seeds, amp, plan, plan_len, pos, objs)
 
 
 class SearchBar:
@@ -562,7 +561,8 @@ class Neighbours:
     plan_len: np.ndarray
     plan_pos: np.ndarray
     """(B, K) each EV's position in its planned sequence at the restart."""
-    objs: np.ndarray | None = None
+    objs: np.ndarray
+    """(B,) obj of each completed neighbour."""
 
     def recorded(self, b: int) -> BatchSimulator:
         """Neighbour ``b`` played again with a record of the visits from its restart
