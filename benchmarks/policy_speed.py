@@ -24,7 +24,7 @@ from _common import hardware, write_results  # noqa: E402
 
 from evrp_eps.learning.decoding import play  # noqa: E402
 from evrp_eps.learning.env import EVRPEnv  # noqa: E402
-from evrp_eps.learning.policy import CONFIGS, NodeSelector  # noqa: E402
+from evrp_eps.learning.policy import NodeSelector  # noqa: E402
 from evrp_eps.problem.generators import generate  # noqa: E402
 
 

@@ -2,14 +2,21 @@
 
 from __future__ import annotations
 
+import csv
+import dataclasses
+import json
+import math
 import os
+import re
 import socket
+import subprocess
+import sys
 
 import pytest
 import torch
 from policy_helpers import SMALL, small_instances
 
-from evrp_eps.learning.checkpoint import CheckpointError, load_policy
+from evrp_eps.learning.checkpoint import DIGEST_KEY, CheckpointError, load_policy
 from evrp_eps.learning.policy import NodeSelector
 from evrp_eps.learning.train import TrainConfig, Trainer, _seed, train
 
@@ -51,21 +58,60 @@ def test_reinforce_lowers_the_cost_weighted_loss_on_a_fixed_batch(tmp_path):
     assert last < first
 
 
-def test_resume_gives_the_same_parameters_as_an_uninterrupted_run(tmp_path):
-    cfg = tiny_config(epochs=3, imitation_epochs=1)
+TIMING = {"seconds", "wall_s", DIGEST_KEY}
+"""What a resumed run may write differently: wall-clock figures, and the digest
+of a checkpoint that holds them."""
+
+
+def assert_same(a, b, where: str = "checkpoint") -> None:
+    """``a`` and ``b`` (nested dicts, lists, tensors, numbers) are equal, bit for
+    bit, except for the TIMING keys."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and set(a) == set(b), f"{where}: keys {set(a) ^ set(b)}"
+        for k in a:
+            if k not in TIMING:
+                assert_same(a[k], b[k], f"{where}.{k}")
+    elif isinstance(a, (list, tuple)):
+        assert isinstance(b, (list, tuple)) and len(a) == len(b), where
+        for n, (x, y) in enumerate(zip(a, b)):
+            assert_same(x, y, f"{where}[{n}]")
+    elif isinstance(a, torch.Tensor):
+        assert torch.equal(a, b), where
+    elif isinstance(a, float) and math.isnan(a):
+        assert isinstance(b, float) and math.isnan(b), where
+    else:
+        assert a == b, f"{where}: {a!r} != {b!r}"
+
+
+RESUME_IN_A_FRESH_PROCESS = """
+import json, sys
+from evrp_eps.learning.train import TrainConfig, train
+config = TrainConfig.from_dict(json.loads(sys.argv[1]))
+train(config, sys.argv[2], device="cpu", progress=False, resume=True)
+"""
+
+
+def test_resume_in_a_fresh_process_continues_the_run_exactly(tmp_path):
+    """Cut after epoch 1, where the rollout baseline was replaced, and resume in a
+    new process to epoch 3 (which replaces it again): weights, optimiser state,
+    baseline, best.pt and every log column but the timings are those of the
+    uninterrupted run."""
+    cfg = tiny_config(epochs=3, imitation_epochs=0, batches_per_epoch=3, valid_size=8, seed=4,
+                      lr=3e-3)
     full = train(cfg, tmp_path / "full", device="cpu", progress=False)
-    # the same run, stopped after 2 epochs and resumed to 3
-    train(tiny_config(epochs=2, imitation_epochs=1), tmp_path / "cut", device="cpu",
-          progress=False)
-    resumed = train(cfg, tmp_path / "cut", device="cpu", progress=False, resume=True)
-    a, b = torch.load(tmp_path / "full" / "last.pt"), torch.load(tmp_path / "cut" / "last.pt")
-    for name, t in a["state_dict"].items():
-        assert torch.equal(t, b["state_dict"][name]), name
-    for name, t in a["baseline"]["policy"].items():
-        assert torch.equal(t, b["baseline"]["policy"][name]), name
-    assert [r["valid_obj"] for r in full.log] == [r["valid_obj"] for r in resumed.log]
-    lines = (tmp_path / "cut" / "log.csv").read_text().splitlines()
-    assert len(lines) == 4 and lines[0].startswith("epoch,phase,loss")
+    assert [r["baseline_replaced"] for r in full.log] == [True, False, True]
+    train(dataclasses.replace(cfg, epochs=1), tmp_path / "cut", device="cpu", progress=False)
+    done = subprocess.run([sys.executable, "-c", RESUME_IN_A_FRESH_PROCESS,
+                           json.dumps(cfg.to_dict()), str(tmp_path / "cut")],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    for name in ("last.pt", "best.pt"):
+        a, b = (torch.load(tmp_path / run / name) for run in ("full", "cut"))
+        assert_same(a, b, name)
+    assert torch.load(tmp_path / "cut" / "last.pt")["optimizer"]["state"]  # Adam's moments
+    rows = [list(csv.DictReader((tmp_path / run / "log.csv").open())) for run in ("full", "cut")]
+    assert len(rows[0]) == 3
+    assert_same(rows[0], rows[1], "log.csv")
 
 
 def test_every_epoch_leaves_a_checkpoint_and_the_best_policy(tmp_path):
@@ -87,10 +133,34 @@ def test_resume_refuses_a_different_config(tmp_path):
     ({"epochs": 0}, "epochs"), ({"imitation_epochs": 9}, "imitation_epochs"),
     ({"baseline": "critic"}, "baseline"), ({"policy": "huge"}, "policy"),
     ({"baseline": "shared", "samples_per_instance": 1}, "samples_per_instance"),
+    ({"epochs": True}, "'epochs' = True must be an integer"),
+    ({"batch_size": 2.5}, "'batch_size' = 2.5 must be an integer"),
+    ({"batch_size": 10**12}, "'batch_size' = 1000000000000 must lie in"),
+    ({"lr": float("nan")}, "'lr' = nan must be a finite number > 0"),
+    ({"imitation_lr": float("inf")}, "'imitation_lr' = inf"),
+    ({"grad_clip": 0.0}, "'grad_clip' = 0.0"),
+    ({"seed": -1}, "'seed' = -1 must lie in"),
+    ({"presets": ()}, "'presets' = ()"),
+    ({"presets": ("syn-ev7",)}, "syn-ev7"),
+    ({"horizons_h": (1e6,)}, "horizon 1000000.0 h must be at most 720 h"),
+    ({"horizons_h": (-1.0,)}, "'horizons_h' = -1.0"),
+    ({"dataset": 5}, "'dataset' = 5"),
+    ({"policy_overrides": (("embed_dim", 0),)}, "'embed_dim' = 0"),
+    ({"policy_overrides": (("tanh_clip", float("nan")),)}, "'tanh_clip' = nan"),
+    ({"policy_overrides": (("embed_dims", 8),)}, "unknown field 'embed_dims'; did you mean "
+                                                 "'embed_dim'"),
 ])
 def test_bad_train_config_names_the_field(bad, field):
-    with pytest.raises(ValueError, match=field):
+    with pytest.raises(ValueError, match=re.escape(field)) as info:
         tiny_config(**bad)
+    assert "\n" not in str(info.value)
+
+
+def test_a_stored_train_config_with_an_unknown_field_is_refused():
+    stored = {**tiny_config().to_dict(), "learning_rate": 0.1}
+    with pytest.raises(ValueError, match="unknown field 'learning_rate'"):
+        TrainConfig.from_dict(stored)
+    assert TrainConfig.from_dict(tiny_config().to_dict()) == tiny_config()
 
 
 def test_cuda_request_without_cuda_fails_clearly(tmp_path):

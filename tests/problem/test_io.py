@@ -345,3 +345,24 @@ def test_a_horizon_beyond_30_days_is_refused(good):
         rejects(lambda: from_dict({**good, "params": {"horizon_h": horizon}}),
                 "params: field 'horizon_h'", "must be at most 720 h")
     assert from_dict({**good, "params": {"horizon_h": 720}}).params.horizon_h == 720.0
+
+
+def test_a_downtime_weight_that_makes_obj_infinite_is_refused(good):
+    # regression: alpha = 1e308 gave obj inf, and Rand's warm-up a numba typing traceback
+    rejects(lambda: from_dict({**good, "params": {"alpha": 1e308}}),
+            "params: field 'alpha' = 1e+308 must be at most 1e+09")
+    rejects(lambda: from_dict({**good, "params": {"dist_scale_km": 1e-300}}),
+            "params: field 'dist_scale_km' = 1e-300 must be at least 0.001 km")
+    assert from_dict({**good, "params": {"alpha": 1e9}}).params.alpha == 1e9
+
+
+def test_the_largest_weight_still_gives_a_finite_obj():
+    from evrp_eps.problem import Builder, Params
+    from evrp_eps.solvers import Noop, solve
+
+    b = Builder(Params(alpha=1e9, dist_scale_km=1e-3, horizon_h=720.0))
+    cs = b.add_charge_station(0, 0, rate_kw=50)
+    b.add_base_station(100, 0, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=0.0)
+    b.add_ev(cs)
+    obj = solve(b.build(), Noop()).metrics.obj
+    assert obj == pytest.approx(1e9)  # down all the time: alpha * 1

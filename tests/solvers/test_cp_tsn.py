@@ -205,10 +205,14 @@ def test_one_ev_one_bs_model_keeps_the_bs_up():
 
 # --------------------------------------------------------------------------- edge cases
 def test_syn_instance_beats_greedy_and_replays_cleanly():
+    """Regression: this test gave CP-SAT 20 s of wall clock and failed on a busy
+    machine. A work limit with one CP-SAT thread per sub-problem makes the plan
+    the same however fast the machine is (the time limit is never reached)."""
     data = generate("syn-ev6", 1, seed=0)[0]
+    solver = CPTSN(resolution_h=1.0, workers=1, deterministic_time=2.0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TimeLimitWarning)
-        cp = solve_cp(data, 1.0, 20)
+        cp = solve(data, solver, stop=MaxRuntime(600))
     assert cp.metrics.obj < solve(data, Greedy()).metrics.obj
     assert cp.stats.replay_skipped == 0
     assert len(cp.stats.subproblems) == data.n_ev
@@ -276,10 +280,59 @@ def test_empty_instance_without_base_stations():
 
 def test_time_limit_hit_keeps_the_best_plan_and_says_so():
     data = generate("syn-ev12", 1, seed=0)[0]
-    with pytest.warns(TimeLimitWarning, match="before optimality"):
-        cp = solve_cp(data, 0.5, 6)
+    solver = CPTSN(resolution_h=0.5, workers=1, deterministic_time=0.2)  # a work limit:
+    with pytest.warns(TimeLimitWarning, match="before optimality"):     # no race
+        cp = solve(data, solver, stop=MaxRuntime(600))
     assert cp.stats.time_limit_hit and cp.stats.status == "feasible (time limit)"
     assert cp.metrics.obj <= solve(data, Noop()).metrics.obj + 1e-9
+
+
+class StepClock:
+    """A stand-in for :mod:`time` whose ``perf_counter`` moves 1 s per reading."""
+
+    def __init__(self):
+        self.now = 0.0
+        self.readings = 0
+
+    def perf_counter(self) -> float:
+        self.now += 1.0
+        self.readings += 1
+        return self.now
+
+
+def test_the_time_limit_covers_building_the_models(monkeypatch):
+    """Regression: the limit bounded only CP-SAT's search, and on a 0.05 h grid
+    building the six models took longer than a 10 s limit. With a clock that
+    moves 1 s per reading, the build stops at the deadline, long before a model is
+    complete, and says so."""
+    from evrp_eps.solvers.cp_tsn import model, run
+
+    clock = StepClock()
+    monkeypatch.setattr(model, "time", clock)
+    monkeypatch.setattr(run, "time", clock)
+    data = generate("syn-ev6", 1, seed=0)[0]
+    with pytest.raises(NoSolutionError, match="time limit ended while its model was being "
+                                              "built.*time limit 10 s"):
+        solve(data, CPTSN(resolution_h=0.05, jobs=1), stop=MaxRuntime(10))
+    assert clock.readings < 30
+
+
+def test_a_fine_grid_returns_soon_after_its_time_limit():
+    """Generous margin: building these models takes minutes (0.02 h steps); the
+    limit of 1 s must stop it within a few checks."""
+    import time
+
+    data = generate("syn-ev6", 1, seed=0)[0]
+    tic = time.perf_counter()
+    with pytest.raises(NoSolutionError, match="being built"):
+        solve(data, CPTSN(resolution_h=0.02), stop=MaxRuntime(1))
+    assert time.perf_counter() - tic < 30
+
+
+def test_work_limit_must_be_positive():
+    for bad in (0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="deterministic_time"):
+            CPTSN(deterministic_time=bad)
 
 
 def test_no_solution_is_an_error_and_a_cli_exit_status(tmp_path, capsys):

@@ -155,7 +155,7 @@ def _float_list(text: str) -> tuple[float, ...]:
 
 
 def _train_parser(sub) -> None:
-    from evrp_eps.learning.train import TrainConfig
+    from evrp_eps.learning.config import TrainConfig  # no torch: every command builds this
 
     d = TrainConfig()
     t = sub.add_parser(
@@ -383,7 +383,8 @@ def cmd_evaluate(args) -> int:
 
 
 def cmd_train(args) -> int:
-    from evrp_eps.learning.train import TrainConfig, train
+    from evrp_eps.learning.config import TrainConfig
+    from evrp_eps.learning.train import train
 
     if args.threads:
         import torch

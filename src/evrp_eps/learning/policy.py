@@ -21,60 +21,12 @@ Two named configurations (:data:`CONFIGS`):
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
-
 import torch
 from torch import nn
 
 from evrp_eps.learning import features as F
+from evrp_eps.learning.config import CONFIGS, PolicyConfig
 from evrp_eps.learning.decoding import play
-
-
-@dataclass(frozen=True)
-class PolicyConfig:
-    """Hyper-parameters of :class:`NodeSelector`."""
-
-    embed_dim: int = 64
-    n_heads: int = 4
-    node_layers: int = 2
-    ev_layers: int = 1
-    ff_dim: int = 128
-    tanh_clip: float = 10.0
-    inputs: str = "full"
-    """'paper' (the paper's inputs) or 'full' (plus the selected EV's relative features)."""
-    static_encoder: bool = True
-    """Run the node tower once per episode on static features (else every decision)."""
-
-    def __post_init__(self):
-        for name in ("embed_dim", "n_heads", "ff_dim"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"policy config: field {name!r} = {getattr(self, name)} must be >= 1")
-        for name in ("node_layers", "ev_layers"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"policy config: field {name!r} = {getattr(self, name)} must be >= 0")
-        if self.embed_dim % self.n_heads:
-            raise ValueError(f"policy config: embed_dim = {self.embed_dim} is not a multiple of "
-                             f"n_heads = {self.n_heads}")
-        if self.inputs not in ("paper", "full"):
-            raise ValueError(f"policy config: field 'inputs' = {self.inputs!r} must be 'paper' or 'full'")
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "PolicyConfig":
-        known = {f.name for f in fields(cls)}
-        unknown = set(d) - known
-        if unknown:
-            raise ValueError(f"policy config: unknown field(s) {sorted(unknown)}")
-        return cls(**d)
-
-
-CONFIGS = {
-    "paper": PolicyConfig(embed_dim=128, n_heads=8, node_layers=2, ev_layers=2, ff_dim=512,
-                          inputs="paper", static_encoder=False),
-    "fast": PolicyConfig(),
-}
 
 
 def _columns(cfg: PolicyConfig):

@@ -24,7 +24,7 @@ import io
 import os
 import time
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -38,7 +38,8 @@ from evrp_eps.learning.device import resolve_device
 from evrp_eps.learning.checkpoint import (CheckpointError, atomic_save, load_state_checked,
                                           policy_payload, read_checkpoint)
 from evrp_eps.learning.env import EVRPEnv
-from evrp_eps.learning.policy import CONFIGS, NodeSelector, PolicyConfig
+from evrp_eps.learning.config import TrainConfig
+from evrp_eps.learning.policy import NodeSelector
 from evrp_eps.problem.data import ProblemData
 from evrp_eps.problem.datasets import load_dataset
 from evrp_eps.problem.generators import generate
@@ -46,75 +47,6 @@ from evrp_eps.problem.generators import generate
 LOG_COLUMNS = ("epoch", "phase", "loss", "train_obj", "teacher_agreement", "valid_obj",
                "best_valid_obj", "baseline_valid_obj", "p_value", "baseline_replaced",
                "episodes", "seconds", "wall_s")
-
-
-@dataclass(frozen=True)
-class TrainConfig:
-    """Everything that defines a training run (stored in its checkpoints)."""
-
-    presets: tuple[str, ...] = ("syn-ev12", "syn-ev6")
-    """Generators cycled over batches (ignored with ``dataset``)."""
-    horizons_h: tuple[float, ...] = (12.0,)
-    """Horizons cycled over batches (h)."""
-    dataset: str | None = None
-    """Training instances from a file (``evrp-eps generate`` output) instead."""
-    epochs: int = 24
-    batches_per_epoch: int = 50
-    batch_size: int = 64
-    """Instances per batch (all ranks together)."""
-    imitation_epochs: int = 8
-    baseline: str = "rollout"
-    """'rollout' (the paper's greedy-rollout baseline with the t-test) or 'shared'."""
-    samples_per_instance: int = 4
-    """Sampled episodes per instance in REINFORCE batches."""
-    lr: float = 1e-4
-    imitation_lr: float = 1e-3
-    grad_clip: float = 1.0
-    seed: int = 1
-    valid_size: int = 100
-    """Validation instances per preset (seed ``valid_seed``, T = first horizon)."""
-    valid_seed: int = 1_000_003
-    policy: str = "fast"
-    """Named policy config (see ``policy.CONFIGS``), or a JSON-like dict via ``policy_overrides``."""
-    policy_overrides: tuple[tuple[str, object], ...] = ()
-
-    def __post_init__(self):
-        positive = ("epochs", "batches_per_epoch", "batch_size", "samples_per_instance",
-                    "valid_size")
-        for name in positive:
-            if getattr(self, name) < 1:
-                raise ValueError(f"train config: field {name!r} = {getattr(self, name)} must be >= 1")
-        if not 0 <= self.imitation_epochs <= self.epochs:
-            raise ValueError(f"train config: imitation_epochs = {self.imitation_epochs} must be in "
-                             f"[0, epochs = {self.epochs}]")
-        if self.baseline not in ("rollout", "shared"):
-            raise ValueError(f"train config: baseline = {self.baseline!r} must be 'rollout' or 'shared'")
-        if self.baseline == "shared" and self.samples_per_instance < 2:
-            raise ValueError("train config: the shared baseline needs samples_per_instance >= 2")
-        if self.policy not in CONFIGS:
-            raise ValueError(f"train config: policy = {self.policy!r}; known: {sorted(CONFIGS)}")
-        if self.lr <= 0 or self.imitation_lr <= 0:
-            raise ValueError("train config: learning rates must be > 0")
-
-    def policy_config(self) -> PolicyConfig:
-        base = CONFIGS[self.policy].to_dict()
-        return PolicyConfig.from_dict({**base, **dict(self.policy_overrides)})
-
-    def to_dict(self) -> dict:
-        d = asdict(self)
-        d["presets"] = list(self.presets)
-        d["horizons_h"] = list(self.horizons_h)
-        d["policy_overrides"] = [list(kv) for kv in self.policy_overrides]
-        return d
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "TrainConfig":
-        known = {f.name for f in fields(cls)}
-        d = {k: v for k, v in d.items() if k in known}
-        d["presets"] = tuple(d.get("presets", cls.presets))
-        d["horizons_h"] = tuple(float(h) for h in d.get("horizons_h", cls.horizons_h))
-        d["policy_overrides"] = tuple(tuple(kv) for kv in d.get("policy_overrides", ()))
-        return cls(**d)
 
 
 @dataclass

@@ -38,6 +38,13 @@ MAX_HORIZON_H = 720.0
 """Longest planning horizon accepted (h): 30 days. Episodes grow with T, and a
 plan with constant consumptions over a longer blackout says little."""
 
+MAX_ALPHA = 1e9
+"""Largest downtime weight accepted: keeps obj finite (a weight of 1e308 made it
+inf), and 1e9 already makes a km of driving worth nothing beside downtime."""
+
+MIN_DIST_SCALE_KM = 1e-3
+"""Smallest distance scale L accepted (km), for the same reason."""
+
 
 @dataclass(frozen=True)
 class Params:
@@ -100,6 +107,13 @@ class Params:
                 f"params: field 'horizon_h' = {self.horizon_h!r} must be at most "
                 f"{MAX_HORIZON_H:g} h (30 days)"
             )
+        if self.alpha > MAX_ALPHA:
+            raise InvalidInstanceError(
+                f"params: field 'alpha' = {self.alpha!r} must be at most {MAX_ALPHA:g}")
+        if 0 < self.dist_scale_km < MIN_DIST_SCALE_KM:
+            raise InvalidInstanceError(
+                f"params: field 'dist_scale_km' = {self.dist_scale_km!r} must be at least "
+                f"{MIN_DIST_SCALE_KM:g} km")
         for name in ("beta", "gamma", "mu"):
             value = getattr(self, name)
             if not 0.0 <= value <= 1.0:

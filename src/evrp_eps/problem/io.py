@@ -81,7 +81,7 @@ def _number_problem(v: Any) -> str | None:
     return None
 
 
-def _unknown_field(where: str, name: Any, allowed: Sequence[str], extra: str = "") -> str:
+def unknown_field_message(where: str, name: Any, allowed: Sequence[str], extra: str = "") -> str:
     """The message for an unknown key: a did-you-mean (case-insensitive) and the allowed keys."""
     lower = {a.lower(): a for a in allowed}
     close = difflib.get_close_matches(str(name).lower(), list(lower), n=1, cutoff=0.75)
@@ -92,7 +92,7 @@ def _unknown_field(where: str, name: Any, allowed: Sequence[str], extra: str = "
 def _check_keys(where: str, obj: dict, allowed: Sequence[str]) -> None:
     unknown = [k for k in obj if k not in allowed]
     if unknown:
-        raise InvalidInstanceError(_unknown_field(where, unknown[0], allowed))
+        raise InvalidInstanceError(unknown_field_message(where, unknown[0], allowed))
 
 
 def _derived_distances(data: ProblemData) -> bool:
@@ -182,7 +182,7 @@ def _read_entities(d: dict, key: str, prefix: str, fields: tuple[str, ...],
             if name not in allowed:
                 coords = f", coordinates = {d.get('coordinates', 'planar')!r}" if name in (
                     "x", "y", "lat", "lon") else ""
-                raise InvalidInstanceError(_unknown_field(where, name, allowed, coords))
+                raise InvalidInstanceError(unknown_field_message(where, name, allowed, coords))
         for name in (*pos_keys, *fields):
             if name not in obj:
                 raise InvalidInstanceError(f"{where}: field {name!r} is missing")
@@ -501,5 +501,5 @@ def load_batch(path: PathLike) -> list[ProblemData]:
 __all__ = [
     "SCHEMA", "VERSION", "BATCH_FORMAT", "BATCH_VERSION", "to_dict", "from_dict", "dumps",
     "loads", "save_json", "load_json", "save_batch", "load_batch", "load_batch_arrays",
-    "batch_distances_km",
+    "batch_distances_km", "unknown_field_message",
 ]

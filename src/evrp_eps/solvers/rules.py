@@ -16,6 +16,7 @@ import numpy as np
 from numba import njit, prange
 
 from evrp_eps.problem.data import ProblemData
+from evrp_eps.problem.tolerance import TIE_TOL
 from evrp_eps.simulation import kernels as K
 from evrp_eps.simulation.driver import NO_CONTEXT, play_episode, simulate
 from evrp_eps.simulation.lookahead import estimate_bs_visit
@@ -33,13 +34,13 @@ SAVING_MIN_SCORE = 0.1
 @njit(cache=True)
 def nearest_visitable_cs(inst, st, e, mask):
     """Nearest visitable CS node of the selected EV (its own CS, a wait, if it
-    stands at one); ties by lowest index."""
+    stands at one); ties (within ``TIE_TOL`` km) by lowest index."""
     ii = st.inst[e]
     here = st.ev_node[e, st.sel[e]]
     best = -1
     best_d = np.inf
     for n in range(inst.bs_cap.shape[1], inst.dist.shape[1]):
-        if mask[n] and inst.dist[ii, here, n] < best_d:
+        if mask[n] and inst.dist[ii, here, n] < best_d - TIE_TOL:
             best_d = inst.dist[ii, here, n]
             best = n
     return best
@@ -57,7 +58,8 @@ def choose_wait(inst, st, e, mask, count, ctx):
 @njit(cache=True)
 def choose_greedy(inst, st, e, mask, count, ctx):
     """Greed: the visitable BS with the fewest hours of autonomy (battery /
-    consumption) left, else the nearest visitable CS."""
+    consumption) left, else the nearest visitable CS; ties (within ``TIE_TOL``
+    hours) by lowest index."""
     ii = st.inst[e]
     t = st.t_now[e]
     best = -1
@@ -65,7 +67,7 @@ def choose_greedy(inst, st, e, mask, count, ctx):
     for i in range(inst.bs_cap.shape[1]):
         if mask[i]:
             hours = K.bs_battery_at(inst, st, e, i, t) / inst.bs_cons[ii, i]
-            if hours < best_h:
+            if hours < best_h - TIE_TOL:
                 best_h = hours
                 best = i
     if best >= 0:
@@ -103,7 +105,7 @@ def saving_choice(inst, st, e, mask, seed, amp):
     """The visitable BS with the best :func:`saving_score`, each score shifted by
     ``amp * (u - 0.5)`` with ``u = hashed_unit(seed, decision, node)`` (no noise
     for ``amp = 0``), if that is worth more than ``SAVING_MIN_SCORE``; else the
-    nearest visitable CS."""
+    nearest visitable CS. Ties (within ``TIE_TOL``) by lowest index."""
     step = st.n_steps[e]
     best = -1
     best_s = -np.inf
@@ -112,7 +114,7 @@ def saving_choice(inst, st, e, mask, seed, amp):
             s = saving_score(inst, st, e, i)
             if amp != 0.0:
                 s += amp * (hashed_unit(seed, step, i) - 0.5)
-            if s > best_s:
+            if s > best_s + TIE_TOL:
                 best_s = s
                 best = i
     if best >= 0 and best_s > SAVING_MIN_SCORE:

@@ -41,7 +41,7 @@ from numba import njit, prange
 from tqdm.auto import tqdm
 
 from evrp_eps.problem.data import ProblemData
-from evrp_eps.problem.tolerance import TOL
+from evrp_eps.problem.tolerance import TIE_TOL, TOL
 from evrp_eps.simulation import kernels as K
 from evrp_eps.simulation.driver import check_status, continue_episode
 from evrp_eps.simulation.simulator import BatchSimulator
@@ -445,7 +445,8 @@ class Search(Solver):
                 evaluations += size
                 lo += size
             progress.improve(float(objs.min()), 0)
-            best_try = int(np.argmin(objs))  # ties: Saving's, then the lowest node index
+            # ties (within TIE_TOL): Saving's, then the lowest node index
+            best_try = int(np.flatnonzero(objs <= objs.min() + TIE_TOL)[0])
             if objs[best_try] <= best_obj + TOL:  # follow it from here on
                 one = sim.fork(np.zeros(1, dtype=np.int64))  # recorded, with the prefix
                 one.step(tries[best_try: best_try + 1])

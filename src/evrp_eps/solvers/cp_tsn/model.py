@@ -85,8 +85,9 @@ class SubResult:
 
     sub: SubProblem
     status: str
-    """'optimal', 'feasible' (a limit stopped the search), 'infeasible' or 'unknown'
-    (no solution found in time)."""
+    """'optimal', 'feasible' (a limit stopped the search), 'infeasible', 'unknown'
+    (no solution found in time) or 'unbuilt' (the time limit ended while the model
+    was being built)."""
     objective: float | None
     """The model's objective (its share of obj, on the grid), None without a solution."""
     bound: float | None
@@ -110,12 +111,22 @@ class _Place:
     node: int
 
 
+class BuildTimeout(Exception):
+    """Building a model passed its deadline (the time limit covers building too)."""
+
+
 class TSNModel:
-    """The CP-SAT model of one sub-problem; :meth:`solve` returns a :class:`SubResult`."""
+    """The CP-SAT model of one sub-problem; :meth:`solve` returns a :class:`SubResult`.
+
+    ``deadline`` (a :func:`time.perf_counter` reading) bounds the building: on a
+    fine grid it can take longer than the time limit, which covers it, so past the
+    deadline the constructor raises :class:`BuildTimeout`.
+    """
 
     def __init__(self, data: ProblemData, sub: SubProblem, grid: TimeGrid,
-                 scaling: Scaling = Scaling()):
+                 scaling: Scaling = Scaling(), deadline: float = math.inf):
         self.data, self.sub, self.grid, self.sc = data, sub, grid, scaling
+        self.deadline = deadline
         self.m = cp_model.CpModel()
         self._bsb: dict[int, list] = {}
         self._bsr: dict[int, list] = {}
@@ -175,6 +186,7 @@ class TSNModel:
             to_bs = [[] for _ in range(S)]
             moves = []
             for a in places:
+                self._check_deadline()
                 for b in places:
                     if b.kind == ORIGIN or b == a or (a.kind == ORIGIN and b.node == a.node):
                         continue  # choosing the CS it stands at is a wait, not a charge
@@ -240,6 +252,7 @@ class TSNModel:
             # charging at a fast CS: the least of a full step and the room to beta*Q
             full = sc.energy_down(ev_full_kwh(p.beta, d.ev_capacity_kwh[k]))
             for j in sub.cs_nodes:
+                self._check_deadline()
                 at = self.at[k, _Place(CS, j)]
                 rate = float(d.cs_rate_kw[j - n_bs])
                 chs = []
@@ -272,6 +285,7 @@ class TSNModel:
             # discharging at a BS: the simulator's rule, one step at a time
             rate_ev = float(d.ev_discharge_kw[k])
             for i in sub.bs_nodes:
+                self._check_deadline()
                 at = self.at[k, _Place(BS, i)]
                 floor_units = floor_of(k, i)
                 num_coef = sc.power(rate_ev)
@@ -337,6 +351,10 @@ class TSNModel:
         self.hint(("at", k, ORIGIN, self.places[k][0].node, s)
                   for k in sub.evs for s in range(S))
 
+    def _check_deadline(self) -> None:
+        if time.perf_counter() > self.deadline:
+            raise BuildTimeout
+
     def _bs_ceiling(self, i: int) -> int:
         return self.sc.energy_near(bs_ceiling_kwh(self.data.params.gamma,
                                                   self.data.bs_capacity_kwh[i]))
@@ -363,8 +381,10 @@ class TSNModel:
         return self._bsr[i]
 
     # ------------------------------------------------------------ solving
-    def solve(self, time_limit_s: float, workers: int = 1, seed: int = 0) -> SubResult:
-        """Solve within ``time_limit_s`` seconds.
+    def solve(self, time_limit_s: float, workers: int = 1, seed: int = 0,
+              deterministic_time: float | None = None) -> SubResult:
+        """Solve within ``time_limit_s`` seconds (and, if given, CP-SAT's
+        ``deterministic_time``, a work limit that does not depend on the machine).
 
         The hinted plan is completed first on its own (CP-SAT with the hinted
         variables fixed, a few milliseconds): the search may not get back to it
@@ -372,9 +392,9 @@ class TSNModel:
         then runs for the time left, and its plan is used if it is no worse.
         """
         start = time.perf_counter()
-        hinted = self._run(time_limit_s, 1, seed, fix_hint=True)
+        hinted = self._run(time_limit_s, 1, seed, True, deterministic_time)
         left = max(0.0, time_limit_s - (time.perf_counter() - start))
-        searched = self._run(left, workers, seed, fix_hint=False)
+        searched = self._run(left, workers, seed, False, deterministic_time)
         wall = time.perf_counter() - start
         n_vars = len(self.m.proto.variables)
         best, status = None, "unknown"
@@ -392,9 +412,12 @@ class TSNModel:
         return SubResult(self.sub, status, best.objective_value * scale, bound * scale,
                          {k: self._plan(best, k) for k in self.sub.evs}, routes, wall, n_vars)
 
-    def _run(self, time_limit_s: float, workers: int, seed: int, fix_hint: bool):
+    def _run(self, time_limit_s: float, workers: int, seed: int, fix_hint: bool,
+             deterministic_time: float | None):
         solver = cp_model.CpSolver()
         solver.parameters.max_time_in_seconds = max(0.0, float(time_limit_s))
+        if deterministic_time is not None:
+            solver.parameters.max_deterministic_time = float(deterministic_time)
         solver.parameters.num_workers = max(1, int(workers))
         solver.parameters.random_seed = int(seed)
         solver.parameters.fix_variables_to_their_hinted_value = fix_hint

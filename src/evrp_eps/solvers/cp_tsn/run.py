@@ -27,7 +27,7 @@ from evrp_eps.solvers.cp_tsn.decompose import decompose as split
 from evrp_eps.solvers.cp_tsn.decompose import merge as merge_subs
 from evrp_eps.solvers.cp_tsn.errors import NoSolutionError, TimeLimitWarning
 from evrp_eps.solvers.cp_tsn.grid import Scaling, TimeGrid
-from evrp_eps.solvers.cp_tsn.model import SubProblem, SubResult, TSNModel
+from evrp_eps.solvers.cp_tsn.model import BuildTimeout, SubProblem, SubResult, TSNModel
 from evrp_eps.solvers.cp_tsn.solver import CPStats, CPTSN, SubproblemStats
 from evrp_eps.solvers.replay import replay
 
@@ -39,13 +39,16 @@ def _describe(data: ProblemData, sub: SubProblem) -> str:
 def solve_subproblems(data: ProblemData, subs: list[SubProblem], grid: TimeGrid,
                       time_limit_s: float, jobs: int, workers: int, seed: int,
                       scaling: Scaling = Scaling(), progress: bool = False,
-                      hints: list | None = None, desc: str = "cp-tsn") -> list[SubResult]:
-    """Build and solve every sub-problem, ``jobs`` at a time, all within ``time_limit_s``.
+                      hints: list | None = None, desc: str = "cp-tsn",
+                      deterministic_time: float | None = None) -> list[SubResult]:
+    """Build and solve every sub-problem, ``jobs`` at a time, all within ``time_limit_s``
+    (building included: a model not built by then is 'unbuilt').
 
     A sub-problem gets, when it starts, an equal share of the time left among
     those not yet started (times the jobs running at once), so time that early
     ones do not need goes to later ones. ``hints[n]`` (route keys, see
-    :meth:`TSNModel.hint`) warm-starts sub-problem ``n``.
+    :meth:`TSNModel.hint`) warm-starts sub-problem ``n``. ``deterministic_time``
+    is CP-SAT's work limit per sub-problem (see :attr:`CPTSN.deterministic_time`).
     """
     deadline = time.perf_counter() + time_limit_s
     order = sorted(range(len(subs)), key=lambda n: -len(subs[n].bs_nodes) * len(subs[n].evs))
@@ -56,7 +59,14 @@ def solve_subproblems(data: ProblemData, subs: list[SubProblem], grid: TimeGrid,
                disable=not progress or len(subs) < 2)
 
     def run(n: int) -> None:
-        model = TSNModel(data, subs[n], grid, scaling)
+        tic = time.perf_counter()
+        try:
+            model = TSNModel(data, subs[n], grid, scaling, deadline)
+        except BuildTimeout:
+            results[n] = SubResult(subs[n], "unbuilt", None, None,
+                                   wall_s=time.perf_counter() - tic)
+            bar.update()
+            return
         if hints is not None and hints[n]:
             model.hint(hints[n])
         with lock:  # jobs start in threads
@@ -64,7 +74,8 @@ def solve_subproblems(data: ProblemData, subs: list[SubProblem], grid: TimeGrid,
             started[0] += 1
         left = max(0.0, deadline - time.perf_counter())
         share = left if waiting <= jobs else left * jobs / waiting
-        results[n] = model.solve(share, workers=workers, seed=seed)
+        results[n] = model.solve(share, workers=workers, seed=seed,
+                                 deterministic_time=deterministic_time)
         bar.update()
 
     try:
@@ -91,7 +102,7 @@ def _combined(sub: SubProblem, parts: list[SubResult]) -> SubResult:
 
 def merge_rounds(data: ProblemData, results: list[SubResult], grid: TimeGrid, rounds: int,
                  deadline: float, jobs: int, workers: int, seed: int, scaling: Scaling,
-                 progress: bool) -> list[SubResult]:
+                 progress: bool, deterministic_time: float | None = None) -> list[SubResult]:
     """Pair up neighbouring solved sub-problems and solve each pair as one model,
     warm-started with the pair's plans, ``rounds`` times (or until one is left).
 
@@ -108,7 +119,8 @@ def merge_rounds(data: ProblemData, results: list[SubResult], grid: TimeGrid, ro
         hints = [frozenset().union(*(results[n].routes for n in g)) for g in groups]
         left = max(0.0, deadline - time.perf_counter()) / (rounds - r)
         merged = solve_subproblems(data, subs, grid, left, jobs, workers, seed, scaling,
-                                   progress, hints, desc=f"cp-tsn merge {r + 1}")
+                                   progress, hints, desc=f"cp-tsn merge {r + 1}",
+                                   deterministic_time=deterministic_time)
         out = []
         for g, sub, m in zip(groups, subs, merged):
             parts = _combined(sub, [results[n] for n in g])
@@ -129,18 +141,21 @@ def solve_instance(data: ProblemData, params: CPTSN, time_limit: float, seed: in
     n_jobs = max(1, min(p.jobs or cpus, len(subs) or 1))
     n_workers = max(1, p.workers or cpus // n_jobs)
     rounds = p.merge if p.decompose and len(subs) > 1 else 0
-    first = time_limit * (1 - p.merge_share) if rounds else time_limit
+    # the limit covers the whole solve, the split above included
+    left = max(0.0, time_limit - (time.perf_counter() - start))
+    first = left * (1 - p.merge_share) if rounds else left
     scaling = Scaling()
     results = solve_subproblems(data, subs, grid, first, n_jobs, n_workers, seed, scaling,
-                                progress)
+                                progress, deterministic_time=p.deterministic_time)
     if rounds:
         results = merge_rounds(data, results, grid, rounds, start + time_limit, n_jobs,
-                               n_workers, seed, scaling, progress)
+                               n_workers, seed, scaling, progress, p.deterministic_time)
     failed = [r for r in results if not r.has_solution]
     if failed:
         r = failed[0]
-        why = ("the model is infeasible" if r.status == "infeasible"
-               else f"none was found in {r.wall_s:.1f} s")
+        why = {"infeasible": "the model is infeasible",
+               "unbuilt": "the time limit ended while its model was being built"}.get(
+                   r.status, f"none was found in {r.wall_s:.1f} s")
         raise NoSolutionError(
             f"cp-tsn: no solution for instance {data.name or '(unnamed)'}: the sub-problem "
             f"of {_describe(data, r.sub)} at {p.resolution_h:g} h resolution has no plan "
@@ -167,7 +182,10 @@ def solve_instance(data: ProblemData, params: CPTSN, time_limit: float, seed: in
             variables=r.n_variables) for r in results))
     if limit_hit:
         n = sum(r.status == "feasible" for r in results)
-        warnings.warn(f"cp-tsn: the time limit ({time_limit:g} s) stopped {n} of "
+        limit = f"time limit ({time_limit:g} s)"
+        if p.deterministic_time is not None:
+            limit += f" or work limit ({p.deterministic_time:g} per sub-problem)"
+        warnings.warn(f"cp-tsn: the {limit} stopped {n} of "
                       f"{len(results)} sub-problems before optimality; using the best "
                       "plans found", TimeLimitWarning, stacklevel=3)
     return dataclasses.replace(replayed, runtime_s=time.perf_counter() - start, stats=stats)

@@ -113,6 +113,11 @@ class CPTSN(Solver):
     """Rounds that pair neighbouring clusters and re-solve each pair as one model."""
     merge_share: float = 0.5
     """Share of the time limit kept for the merge rounds."""
+    deterministic_time: float | None = None
+    """CP-SAT's work limit per sub-problem, in its deterministic seconds (roughly a
+    second of work each on a current CPU); None: no work limit. With ``workers=1``
+    the plan then does not depend on the machine's speed or load, as long as the
+    time limit does not end the search first."""
 
     def validate(self) -> None:
         if not (self.resolution_h > 0 and math.isfinite(self.resolution_h)):
@@ -125,6 +130,10 @@ class CPTSN(Solver):
             raise ValueError(f"cp-tsn: extra_cs = {self.extra_cs!r} must be >= 0")
         if self.evs_per_cluster < 1:
             raise ValueError(f"cp-tsn: evs_per_cluster = {self.evs_per_cluster!r} must be >= 1")
+        if self.deterministic_time is not None and not (
+                self.deterministic_time > 0 and math.isfinite(self.deterministic_time)):
+            raise ValueError(f"cp-tsn: deterministic_time = {self.deterministic_time!r} must "
+                             "be > 0")
         for name in ("jobs", "workers"):
             value = getattr(self, name)
             if value is not None and value < 1:

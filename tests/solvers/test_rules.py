@@ -1,0 +1,42 @@
+"""The rule-based solvers (w/o EVs, Greed, Saving): choices on hand-built instances."""
+
+from __future__ import annotations
+
+import pytest
+
+from evrp_eps.problem import Builder, Params
+from evrp_eps.problem.tolerance import TIE_TOL
+from evrp_eps.solvers import Greedy, Saving, solve
+
+
+def two_bs_tie():
+    """Two BSs 10 km either side of the EV's CS, both with 7.2 h of autonomy at the
+    start (0.8 * 35.1 / 3.9 and 0.8 * 46.8 / 5.2, as on real-like layouts), which in
+    floats come out as 7.200000000000001 and 7.199999999999999."""
+    b = Builder(Params(horizon_h=12.0))
+    cs = b.add_charge_station(0, 0, rate_kw=50)
+    b.add_base_station(10, 0, capacity_kwh=35.1, consumption_kw=3.9)
+    b.add_base_station(-10, 0, capacity_kwh=46.8, consumption_kw=5.2)
+    b.add_ev(cs)
+    return b.build()
+
+
+def test_greedy_exact_tie_goes_to_the_lowest_index():
+    """Regression: Greed compared hours with a bare ``<``, so the float noise in the
+    last digit sent the EV to BS 1 first."""
+    data = two_bs_tie()
+    hours = data.bs_initial_kwh / data.bs_consumption_kw
+    assert hours[1] < hours[0] and hours[0] - hours[1] < TIE_TOL  # the noise is there
+    first = solve(data, Greedy()).plan[0][0]
+    assert first == 0
+
+
+@pytest.mark.parametrize("solver", [Greedy(), Saving()])
+def test_mirrored_ties_give_mirrored_first_moves(solver):
+    """With the two BSs identical and mirrored, the rule takes the lowest index."""
+    b = Builder(Params(horizon_h=12.0))
+    cs = b.add_charge_station(0, 0, rate_kw=50)
+    for x in (10, -10):
+        b.add_base_station(x, 0, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=2.0)
+    b.add_ev(cs)
+    assert solve(b.build(), solver).plan[0][0] == 0
