@@ -329,6 +329,16 @@ def test_a_fine_grid_returns_soon_after_its_time_limit():
     assert time.perf_counter() - tic < 30
 
 
+def test_a_step_longer_than_half_the_horizon_is_an_error(capsys):
+    """Regression: cp-tsn:100 on a 12 h instance quietly returned the plan of
+    EVs that never move (on a one-step grid no move ends before T)."""
+    code = main(["solve", "example", "--solver", "cp-tsn:100", "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert "resolution_h = 100 h leaves fewer than 2 grid steps in the 12 h horizon" in err
+    assert "at most 6 h" in err
+
+
 def test_work_limit_must_be_positive():
     for bad in (0, -1.0, float("nan"), float("inf")):
         with pytest.raises(ValueError, match="deterministic_time"):

@@ -61,6 +61,11 @@ def test_version_1_files_are_read_without_their_statistics(sampled):
     ({"version": 7}, "version 7 is not supported"),
     ({"plan_nodes": [[1.5]]}, r"plan_nodes\[0\]\[0\] = 1.5 must be an integer"),
     ({"plan_nodes": 3}, "plan_nodes must be a list"),
+    # regressions: these gave KeyError / TypeError tracebacks in plot and report
+    ({"plan_nodes": None}, "has no 'plan_nodes'"),
+    ({"plan_nodes": [[None]]}, r"plan_nodes\[0\]\[0\] = None must be an integer"),
+    ({"plan_nodes": [[True]]}, r"plan_nodes\[0\]\[0\] = True must be an integer"),
+    ({"plan_nodes": [5]}, "plan_nodes must be a list of node-index lists"),
     ({"seed": "x"}, "seed = 'x' must be an integer"),
     ({"solver": 5}, "solver = 5 must be a string"),
     ({"stats": 5}, "stats must be an object"),
@@ -69,3 +74,13 @@ def test_bad_files_name_the_field(sampled, change, match):
     raw = {**result_to_dict(sampled), **change}
     with pytest.raises(ValueError, match=match):
         result_from_dict(raw)
+
+
+def test_null_optional_fields_read_as_absent(sampled):
+    """Regression: a null seed or time gave a TypeError; they mean 'not recorded'."""
+    raw = {**result_to_dict(sampled), "seed": None, "runtime_s": None}
+    again = result_from_dict(raw)
+    assert again.seed == 0 and again.runtime_s == 0.0 and again.plan == sampled.plan
+    old = {**raw, "version": 1, "time_s": None, "info": 5}
+    del old["runtime_s"], old["stats"]
+    assert result_from_dict(old).plan == sampled.plan  # version 1's info is not read

@@ -134,6 +134,12 @@ def solve_instance(data: ProblemData, params: CPTSN, time_limit: float, seed: in
     """CP-TSN on one instance with the parameters ``params``, within ``time_limit`` s."""
     p = params
     start = time.perf_counter()
+    if p.resolution_h > data.horizon_h / 2:
+        # one step: every move ends at or after T, so no EV could ever work
+        raise ValueError(
+            f"cp-tsn: resolution_h = {p.resolution_h:g} h leaves fewer than 2 grid steps in "
+            f"the {data.horizon_h:g} h horizon of instance {data.name or '(unnamed)'}; use "
+            f"at most {data.horizon_h / 2:g} h")
     cpus = os.cpu_count() or 1
     grid = TimeGrid(p.resolution_h, data.horizon_h, p.rounding)
     subs = (split(data, seed, p.extra_cs, p.evs_per_cluster, p.balance) if p.decompose
