@@ -28,9 +28,11 @@ from evrp_eps.problem.data import InvalidInstanceError
 from evrp_eps.problem.datasets import (apply_overrides, generate_dataset, load_dataset,
                                        load_instance, output_kind, write_dataset)
 from evrp_eps.problem.generators import PRESET_PATTERNS, PRESETS, parse_preset
+from evrp_eps.problem.state_io import load_state, save_state
 from evrp_eps.simulation import StepCapError
 from evrp_eps.solvers import (ALIASES, MaxRuntime, Solver, load_result, parse_solver,
-                              parse_value, save_result, solve, solver_class, solver_names)
+                              parse_value, save_result, solve, solver_class, solver_names,
+                              state_at)
 from evrp_eps.solvers.base import option_names
 from evrp_eps.solvers.cp_tsn import NoSolutionError, TimeLimitWarning
 
@@ -228,6 +230,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, default=0, help="solver seed (default 0)")
     _overrides(s)
     _solver_options(s)
+    s.add_argument("--state", metavar="STATE.json", default=None,
+                   help="plan from this live state (time, what each EV is doing, measured BS "
+                        "batteries) instead of t = 0; see docs/state-format.md")
     s.add_argument("-o", "--output", metavar="SOLUTION.json", default=None,
                    help="also write the solution (metrics, plan, timed actions) as JSON")
     s.add_argument("--schedule", metavar="DIR", default=None,
@@ -257,6 +262,17 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also write one row per instance x solver as CSV")
     e.add_argument("--no-progress", action="store_true", help="no progress bars")
     e.set_defaults(run=cmd_evaluate)
+
+    ls = sub.add_parser("state", help="write the live state a saved solution reaches at a time",
+                        description="Replay a solution file written by 'solve -o' up to a "
+                                    "time and write the live state there: every EV's activity, "
+                                    "the BS batteries. Edit it (a breakdown, a measured battery) "
+                                    "and re-plan with 'solve INSTANCE --state STATE.json'.")
+    ls.add_argument("solution", metavar="SOLUTION.json")
+    ls.add_argument("--at", type=float, required=True, metavar="H",
+                    help="time on the plan's clock (h)")
+    ls.add_argument("-o", "--output", required=True, metavar="STATE.json")
+    ls.set_defaults(run=cmd_state)
 
     pl = sub.add_parser("plot", help="draw a saved solution (down count, batteries, routes)",
                         description="Replay a solution file written by 'solve -o' and draw it: "
@@ -322,6 +338,8 @@ def cmd_solve(args) -> int:
     solver = configure_solvers([args.solver], args)[0]  # fail before loading anything
     check_outputs(args)
     data = apply_overrides([load_instance(args.instance)], args.horizon, args.chargers)[0]
+    if args.state:
+        data = load_state(args.state, data)
     warm_up(data, [solver])  # time the solver, not the kernels' loading
     result = solve(data, solver, _stop(args), args.seed, progress=not args.no_progress)
     print(format_solution(result))
@@ -334,6 +352,19 @@ def cmd_solve(args) -> int:
         print(f"wrote plots to {_save_summary_plot(result, args.plot)}")
     if args.animate:
         print(f"wrote animation to {animate(result, args.animate)}")
+    return 0
+
+
+def cmd_state(args) -> int:
+    data = state_at(load_result(args.solution), args.at)
+    path = save_state(data, args.output)
+    counts: dict[str, int] = {}
+    for ev in data.start.evs:
+        counts[ev.activity] = counts.get(ev.activity, 0) + 1
+    doing = ", ".join(f"{n} {a}" for a, n in counts.items())
+    down = sum(b <= 0 for b in data.start.bs_battery_kwh)
+    print(f"state at {args.at:g} h: EVs {doing}; {down} of {data.n_bs} BS down")
+    print(f"wrote state to {path}")
     return 0
 
 

@@ -8,10 +8,12 @@ from evrp_eps.solvers import Result
 
 
 def route_tokens(solution: Result, ev: int) -> list[str]:
-    """Node ids EV ``ev`` visits, from its start CS on; a run of the same node
-    (waits at a CS) is written once with a count, e.g. ``'cs3 (x4)'``."""
+    """Node ids EV ``ev`` visits, from its start CS on (or from where the live state
+    it was planned from has it); a run of the same node (waits at a CS) is written
+    once with a count, e.g. ``'cs3 (x4)'``."""
     d = solution.data
-    nodes = [d.n_bs + int(d.ev_start_cs[ev]), *solution.plan[ev]]
+    first = d.n_bs + int(d.ev_start_cs[ev]) if d.start is None else d.start.evs[ev].node
+    nodes = [first, *solution.plan[ev]]
     out: list[str] = []
     i = 0
     while i < len(nodes):
@@ -46,7 +48,8 @@ def format_solution(solution: Result) -> str:
     width = max(len(i) for i in d.ev_ids)
     lines = [
         f"instance  {d.name or '(unnamed)'}: {d.n_bs} BS, {d.n_cs} CS, {d.n_ev} EV, "
-        f"T = {d.horizon_h:g} h",
+        f"T = {d.horizon_h:g} h"
+        + ("" if d.start is None else f", planned from the live state at {d.start.time_h:g} h"),
         f"solver    {solution.solver} (seed {solution.seed})",
         f"dist      {m.dist_km:.4g} km per EV",
         f"down      {m.down:.4g} BS down on average (of {d.n_bs})",
@@ -54,7 +57,9 @@ def format_solution(solution: Result) -> str:
         f"{m.dist_km / d.params.dist_scale_km:.4g} + {_down_term(d, m.down):.4g})",
         f"time      {format_duration(solution.runtime_s)}",
         *([solution.stats.summary()] if solution.stats.summary() else []),
-        "routes (node ids, from the start CS; (xN) = N times in a row, i.e. waits):",
+        "routes (node ids, from the start CS; (xN) = N times in a row, i.e. waits):"
+        if d.start is None else
+        "routes (node ids, from where each EV is at the state's time; (xN) = N waits):",
     ]
     for k, ev_id in enumerate(d.ev_ids):
         route = " > ".join(route_tokens(solution, k))

@@ -17,6 +17,7 @@ from typing import Literal
 import numpy as np
 
 from evrp_eps.problem.distances import distance_matrix_km
+from evrp_eps.problem.state import LiveState
 from evrp_eps.problem.tolerance import TOL  # noqa: F401  (shared with the simulator, SPEC §3)
 
 CoordinateKind = Literal["planar", "latlon", "matrix"]
@@ -178,6 +179,9 @@ class ProblemData:
     cs_ids: tuple[str, ...] = ()
     ev_ids: tuple[str, ...] = ()
     name: str = ""
+    start: LiveState | None = None
+    """Where the episodes start: None for t = 0 with every EV ready at its start CS,
+    else a live state (see :mod:`evrp_eps.problem.state` and :meth:`with_start`)."""
 
     def __post_init__(self) -> None:
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
@@ -303,6 +307,10 @@ class ProblemData:
 
     def with_horizon(self, horizon_h: float) -> "ProblemData":
         return self.with_params(horizon_h=horizon_h)
+
+    def with_start(self, state: LiveState | None) -> "ProblemData":
+        """A copy whose episodes start from the live ``state`` (None: from t = 0)."""
+        return self.replace(start=state)
 
     def with_chargers(self, chargers: int | np.ndarray) -> "ProblemData":
         """A copy where every CS (or each CS, given an array) has that many chargers."""
@@ -458,3 +466,8 @@ class ProblemData:
                         f"nearest fast CS is {round_trip[i]:.3f} km and needs {need[i]:.3f} kWh, "
                         f"above beta*capacity_kwh = {full[k]:.3f} kWh"
                     )
+        if self.start is not None:
+            if not isinstance(self.start, LiveState):
+                raise InvalidInstanceError(
+                    f"instance: field 'start' = {self.start!r} must be a LiveState or None")
+            self.start.check(self)

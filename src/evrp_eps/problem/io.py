@@ -373,6 +373,11 @@ def save_batch(instances: Sequence[ProblemData], path: PathLike) -> Path:
     instances = list(instances)
     if not instances:
         raise InvalidInstanceError("batch: no instance to save")
+    for b, inst in enumerate(instances):
+        if inst.start is not None:
+            raise InvalidInstanceError(f"batch: instance {b} ({inst.name or 'unnamed'}) starts "
+                                       "from a live state, which a batch file does not hold; "
+                                       "save it as JSON with its state file")
     first = instances[0]
     sizes0 = (first.n_bs, first.n_cs, first.n_ev)
     for b, inst in enumerate(instances):

@@ -8,6 +8,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from evrp_eps.problem.data import ProblemData
+from evrp_eps.problem.state import ACTIVITIES
 from evrp_eps.simulation import kernels as K
 
 
@@ -53,12 +54,45 @@ def pack_instances(instances: Sequence[ProblemData]) -> K.Inst:
         out[K.P_L] = p.dist_scale_km
         return out
 
+    n_ev = first.n_ev
+    cmax = charger_slots(instances)
+
+    def s0_t(d: ProblemData) -> np.ndarray:
+        return np.array([0.0, 0.0] if d.start is None else [d.start.time_h, d.start.down_bs_h])
+
+    def s0_ev(d: ProblemData) -> np.ndarray:
+        out = np.zeros((n_ev, K.N_S0))
+        out[:, K.S_UNTIL] = np.nan
+        out[:, K.S_SINCE] = np.nan
+        if d.start is None:
+            out[:, K.S_ACT] = K.A_READY
+            out[:, K.S_NODE] = d.n_bs + d.ev_start_cs
+            out[:, K.S_KWH] = d.ev_initial_kwh
+            return out
+        for k, ev in enumerate(d.start.evs):
+            out[k] = (ACTIVITIES.index(ev.activity), ev.node, ev.battery_kwh, ev.until_h,
+                      ev.since_h, ev.dist_km)
+        return out
+
+    def s0_bs(d: ProblemData) -> np.ndarray:
+        return np.asarray(d.bs_initial_kwh if d.start is None else d.start.bs_battery_kwh,
+                          dtype=np.float64).reshape(d.n_bs)
+
+    def s0_cs(d: ProblemData) -> np.ndarray:
+        # the cmax chargers that free first (-inf: free now); the rest never matter,
+        # since no more than cmax EVs can charge at once
+        out = np.full((d.n_cs, cmax), np.inf)
+        for j in range(d.n_cs):
+            busy = () if d.start is None else d.start.cs_busy_until_h[j]
+            times = sorted([-np.inf] * max(0, int(d.cs_chargers[j]) - len(busy)) + list(busy))
+            out[j, :min(cmax, len(times))] = times[:cmax]
+        return out
+
     return K.Inst(
         dist=stack(lambda d: d.distance_km),
         r_fast=stack(lambda d: d.dist_to_fast_cs_km),
         bs_cap=stack(lambda d: d.bs_capacity_kwh),
         bs_cons=stack(lambda d: d.bs_consumption_kw),
-        bs_b0=stack(lambda d: d.bs_initial_kwh),
         cs_rate=stack(lambda d: d.cs_rate_kw),
         cs_fast=stack(lambda d: d.cs_is_fast, np.bool_),
         cs_chargers=stack(lambda d: d.cs_chargers, np.int64),
@@ -66,9 +100,20 @@ def pack_instances(instances: Sequence[ProblemData]) -> K.Inst:
         ev_cap=stack(lambda d: d.ev_capacity_kwh),
         ev_cons=stack(lambda d: d.ev_consumption_kwh_per_km),
         ev_rate=stack(lambda d: d.ev_discharge_kw),
-        ev_b0=stack(lambda d: d.ev_initial_kwh),
         prm=stack(prm),
+        s0_t=stack(s0_t),
+        s0_ev=stack(s0_ev),
+        s0_bs=stack(s0_bs),
+        s0_cs=stack(s0_cs),
     )
+
+
+def charger_slots(instances: Sequence[ProblemData]) -> int:
+    """Charger slots per CS the state keeps: more chargers than EVs can never be
+    used at once."""
+    n_ev = instances[0].n_ev
+    most = max((int(d.cs_chargers.max()) for d in instances if d.n_cs), default=1)
+    return int(max(1, min(n_ev, most)))
 
 
 def new_state(inst: K.Inst, episode_instance: np.ndarray, record_rows: int = 0) -> K.State:
@@ -85,8 +130,7 @@ def new_state(inst: K.Inst, episode_instance: np.ndarray, record_rows: int = 0) 
         raise ValueError(f"episode_instance holds indices outside [0, {n_inst})")
     n_ep = ep_inst.size
     n_bs, n_cs, n_ev = inst.bs_cap.shape[1], inst.cs_rate.shape[1], inst.ev_cap.shape[1]
-    # More chargers than EVs can never be used at once.
-    cmax = int(max(1, min(n_ev, inst.cs_chargers.max())))
+    cmax = inst.s0_cs.shape[2]  # see charger_slots
     f = lambda *s: np.zeros((n_ep, *s))  # noqa: E731
     i = lambda *s: np.zeros((n_ep, *s), dtype=np.int64)  # noqa: E731
     b = lambda *s: np.zeros((n_ep, *s), dtype=np.bool_)  # noqa: E731

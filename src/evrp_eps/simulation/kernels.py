@@ -53,6 +53,13 @@ N_PRM = 12
 # What an EV's current visit is.
 KIND_START, KIND_WAIT, KIND_BS, KIND_CS = 0, 1, 2, 3
 
+# The start state (Inst.s0_*): what each EV is doing at the start time t0, as
+# :class:`evrp_eps.problem.state.LiveState` describes it (activities in
+# evrp_eps.problem.state.ACTIVITIES order). Columns of Inst.s0_ev:
+S_ACT, S_NODE, S_KWH, S_UNTIL, S_SINCE, S_DIST = range(6)
+N_S0 = 6
+A_READY, A_DRIVING, A_QUEUEING, A_PREPARING, A_WORKING, A_CLEANING = range(6)
+
 # Columns of a visit record (one row per decision).
 (R_EV, R_KIND, R_FROM, R_TO, R_TDEP, R_TARR, R_TPREP, R_TWS, R_TWE, R_TREADY,
  R_EDEP, R_EARR, R_EEND, R_BWS, R_BWE, R_DIST) = range(16)
@@ -66,7 +73,6 @@ class Inst(NamedTuple):
     r_fast: np.ndarray  # (I, N) km to the nearest fast CS
     bs_cap: np.ndarray  # (I, NB) kWh
     bs_cons: np.ndarray  # (I, NB) kW
-    bs_b0: np.ndarray  # (I, NB) kWh
     cs_rate: np.ndarray  # (I, NC) kW
     cs_fast: np.ndarray  # (I, NC) bool
     cs_chargers: np.ndarray  # (I, NC) int
@@ -74,8 +80,11 @@ class Inst(NamedTuple):
     ev_cap: np.ndarray  # (I, K) kWh
     ev_cons: np.ndarray  # (I, K) kWh/km
     ev_rate: np.ndarray  # (I, K) kW (discharge)
-    ev_b0: np.ndarray  # (I, K) kWh
     prm: np.ndarray  # (I, N_PRM) see P_* indices
+    s0_t: np.ndarray  # (I, 2) start time t0 (h), BS-hours down before t0
+    s0_ev: np.ndarray  # (I, K, N_S0) each EV's activity at t0, see S_* columns
+    s0_bs: np.ndarray  # (I, NB) kWh, BS batteries at t0
+    s0_cs: np.ndarray  # (I, NC, CMAX) h, chargers busy (outside the fleet) until; -inf free
 
 
 class State(NamedTuple):
@@ -150,45 +159,131 @@ def ev_battery_at(st, e, k, t):
 
 @njit(cache=True)
 def reset_episode(inst, st, e):
-    """Put episode ``e`` at t=0: every EV at its start CS, ready to decide."""
+    """Put episode ``e`` at its start state (``Inst.s0_*``): by default t = 0 with
+    every EV at its start CS, ready to decide; from a live state, at its time t0
+    with every EV's activity in progress carried on by the rules."""
     ii = st.inst[e]
-    st.t_now[e] = 0.0
+    t0 = inst.s0_t[ii, 0]
+    st.t_now[e] = t0
     st.sel[e] = -1
     st.done[e] = False
     st.n_steps[e] = 0
-    st.down_int[e] = 0.0
+    st.down_int[e] = inst.s0_t[ii, 1]
     st.rec_n[e] = 0
-    for k in range(inst.ev_cap.shape[1]):
-        node = inst.ev_start[ii, k]
-        b0 = inst.ev_b0[ii, k]
-        st.ev_node[e, k] = node
-        st.ev_from[e, k] = node
-        st.ev_kind[e, k] = KIND_START
-        st.ev_pending[e, k] = False
-        st.ev_t_dep[e, k] = 0.0
-        st.ev_t_arr[e, k] = 0.0
-        st.ev_t_prep[e, k] = 0.0
-        st.ev_t_ws[e, k] = 0.0
-        st.ev_t_we[e, k] = 0.0
-        st.ev_t_ready[e, k] = 0.0
-        st.ev_charge_h[e, k] = 0.0
-        st.ev_e_dep[e, k] = b0
-        st.ev_e_arr[e, k] = b0
-        st.ev_e_end[e, k] = b0
-        st.ev_dist[e, k] = 0.0
-        st.ev_rec[e, k] = -1
     for i in range(inst.bs_cap.shape[1]):
-        b0 = inst.bs_b0[ii, i]
+        b0 = inst.s0_bs[ii, i]
         st.bs_holder[e, i] = -1
-        st.bs_pre_t[e, i] = 0.0
+        st.bs_pre_t[e, i] = t0
         st.bs_pre_b[e, i] = b0
-        st.bs_ws[e, i] = 0.0
+        st.bs_ws[e, i] = t0
         st.bs_b_ws[e, i] = b0
-        st.bs_we[e, i] = 0.0
+        st.bs_we[e, i] = t0
         st.bs_b_we[e, i] = b0
     for j in range(inst.cs_rate.shape[1]):
         for s in range(st.cs_free.shape[2]):
-            st.cs_free[e, j, s] = 0.0 if s < inst.cs_chargers[ii, j] else np.inf
+            st.cs_free[e, j, s] = (max(t0, inst.s0_cs[ii, j, s]) if s < inst.cs_chargers[ii, j]
+                                   else np.inf)
+    for k in range(inst.ev_cap.shape[1]):
+        _start_activity(inst, st, e, k, t0)
+
+
+@njit(cache=True)
+def _take_charger(st, e, j, until):
+    """EV work at CS ``j`` holds the charger that frees first until ``until``."""
+    slot = 0
+    for s in range(1, st.cs_free.shape[2]):
+        if st.cs_free[e, j, s] < st.cs_free[e, j, slot]:
+            slot = s
+    st.cs_free[e, j, slot] = until
+
+
+@njit(cache=True)
+def _start_activity(inst, st, e, k, t0):
+    """EV ``k``'s visit in progress at the start time ``t0`` (see reset_episode)."""
+    ii = st.inst[e]
+    n_bs = inst.bs_cap.shape[1]
+    act = int(inst.s0_ev[ii, k, S_ACT])
+    node = int(inst.s0_ev[ii, k, S_NODE])
+    b = inst.s0_ev[ii, k, S_KWH]
+    until = inst.s0_ev[ii, k, S_UNTIL]
+    st.ev_node[e, k] = node
+    st.ev_from[e, k] = node
+    st.ev_pending[e, k] = False
+    st.ev_rec[e, k] = -1
+    st.ev_dist[e, k] = inst.s0_ev[ii, k, S_DIST]
+    st.ev_t_dep[e, k] = t0
+    st.ev_e_dep[e, k] = b
+    st.ev_charge_h[e, k] = 0.0
+    st.ev_t_arr[e, k] = t0
+    st.ev_t_prep[e, k] = t0
+    st.ev_t_ws[e, k] = t0
+    st.ev_t_we[e, k] = t0
+    st.ev_t_ready[e, k] = max(t0, until)
+    st.ev_e_arr[e, k] = b
+    st.ev_e_end[e, k] = b
+    if act == A_READY or act == A_CLEANING:
+        if node < n_bs:
+            st.ev_kind[e, k] = KIND_BS
+            st.bs_holder[e, node] = k  # an EV holds a BS until it leaves
+        else:
+            st.ev_kind[e, k] = KIND_START if act == A_READY else KIND_CS
+            if act == A_CLEANING:
+                _take_charger(st, e, node - n_bs, st.ev_t_ready[e, k])
+        return
+    if act == A_WORKING:
+        tau = max(0.0, until - t0)
+        if node < n_bs:
+            cons_bs = inst.bs_cons[ii, node]
+            rate = inst.ev_rate[ii, k]
+            b_bs = inst.s0_bs[ii, node]
+            st.ev_kind[e, k] = KIND_BS
+            st.bs_holder[e, node] = k
+            st.bs_ws[e, node] = t0
+            st.bs_we[e, node] = t0 + tau
+            st.bs_b_we[e, node] = bs_kwh_after_discharge(b_bs, rate, cons_bs, tau)
+            st.ev_t_we[e, k] = t0 + tau
+            st.ev_t_ready[e, k] = t0 + tau + inst.prm[ii, P_TCLN_BS]
+            st.ev_e_end[e, k] = ev_kwh_after_discharge(b, rate, tau)
+        else:
+            st.ev_kind[e, k] = KIND_CS
+            st.ev_charge_h[e, k] = tau
+            st.ev_t_we[e, k] = t0 + tau
+            st.ev_t_ready[e, k] = t0 + tau + inst.prm[ii, P_TCLN_CS]
+            st.ev_e_end[e, k] = charged_kwh(ev_full_kwh(inst.prm[ii, P_BETA],
+                                                        inst.ev_cap[ii, k]), b)
+            _take_charger(st, e, node - n_bs, st.ev_t_ready[e, k])
+        return
+    # driving, queueing or preparing: the visit's work is still to come
+    horizon = inst.prm[ii, P_T]
+    speed = inst.prm[ii, P_V]
+    t_arr = until
+    e_arr = b
+    if act == A_DRIVING:
+        km_left = speed * max(0.0, until - t0)
+        e_arr = b - travel_kwh(km_left, inst.ev_cons[ii, k])
+        st.ev_dist[e, k] += km_before_horizon(km_left, speed, horizon - t0)
+    elif act == A_QUEUEING:
+        t_arr = inst.s0_ev[ii, k, S_SINCE]
+    elif node < n_bs:  # preparing at a BS: arrived t_pre before its work starts
+        t_arr = until - inst.prm[ii, P_TPRE_BS]
+    st.ev_t_arr[e, k] = t_arr
+    st.ev_e_arr[e, k] = e_arr
+    if node < n_bs:
+        _arrive_at_bs(inst, st, e, k, node, t_arr, e_arr)
+    elif act == A_PREPARING:  # holds its charger already
+        st.ev_kind[e, k] = KIND_CS
+        full = ev_full_kwh(inst.prm[ii, P_BETA], inst.ev_cap[ii, k])
+        st.ev_charge_h[e, k] = charge_hours(full, e_arr, inst.cs_rate[ii, node - n_bs])
+        st.ev_e_end[e, k] = charged_kwh(full, e_arr)
+        ws, we, ready = session_times(until - inst.prm[ii, P_TPRE_CS], inst.prm[ii, P_TPRE_CS],
+                                      st.ev_charge_h[e, k], inst.prm[ii, P_TCLN_CS])
+        st.ev_t_prep[e, k] = until - inst.prm[ii, P_TPRE_CS]
+        st.ev_t_ws[e, k] = ws
+        st.ev_t_we[e, k] = we
+        st.ev_t_ready[e, k] = ready
+        _take_charger(st, e, node - n_bs, ready)
+    else:
+        _arrive_at_cs(inst, st, e, k, node, e_arr)
 
 
 @njit(cache=True)
@@ -310,6 +405,61 @@ def fill_mask(inst, st, e, out):
 
 
 @njit(cache=True)
+def _arrive_at_bs(inst, st, e, k, node, t_arr, e_arr):
+    """EV ``k``'s visit to BS ``node`` on arrival at ``t_arr`` with ``e_arr`` kWh: the
+    whole visit (preparation, discharge, clean-up) is known at once, since the EV
+    holds the BS from its departure. Returns the BS battery (kWh) at work start
+    and end."""
+    ii = st.inst[e]
+    horizon = inst.prm[ii, P_T]
+    st.ev_kind[e, k] = KIND_BS
+    cons_bs = inst.bs_cons[ii, node]
+    rate = inst.ev_rate[ii, k]
+    t_pre = inst.prm[ii, P_TPRE_BS]
+    ws = t_arr + t_pre
+    # close the drain segment since the previous window, cut at T
+    prev_t = st.bs_we[e, node]
+    prev_b = st.bs_b_we[e, node]
+    st.down_int[e] += zero_time(prev_b, cons_bs, min(ws, horizon) - prev_t)
+    b_ws = drain(prev_b, cons_bs, ws - prev_t)
+    limit = discharge_limit_kwh(inst.prm[ii, P_MU], inst.ev_cap[ii, k],
+                                inst.ev_cons[ii, k], inst.r_fast[ii, node])
+    tau = discharge_hours(b_ws, bs_ceiling_kwh(inst.prm[ii, P_GAMMA], inst.bs_cap[ii, node]),
+                          cons_bs, e_arr, limit, rate)
+    ws, we, ready = session_times(t_arr, t_pre, tau, inst.prm[ii, P_TCLN_BS])
+    b_we = bs_kwh_after_discharge(b_ws, rate, cons_bs, tau)
+    st.bs_pre_t[e, node] = prev_t
+    st.bs_pre_b[e, node] = prev_b
+    st.bs_ws[e, node] = ws
+    st.bs_b_ws[e, node] = b_ws
+    st.bs_we[e, node] = we
+    st.bs_b_we[e, node] = b_we
+    st.bs_holder[e, node] = k
+    st.ev_t_prep[e, k] = t_arr
+    st.ev_t_ws[e, k] = ws
+    st.ev_t_we[e, k] = we
+    st.ev_t_ready[e, k] = ready
+    st.ev_e_end[e, k] = ev_kwh_after_discharge(e_arr, rate, tau)
+    return b_ws, b_we
+
+
+@njit(cache=True)
+def _arrive_at_cs(inst, st, e, k, node, e_arr):
+    """EV ``k``'s visit to CS ``node``, arriving with ``e_arr`` kWh at
+    ``ev_t_arr``: the charge is known, the charger is given at arrival (advance)."""
+    ii = st.inst[e]
+    st.ev_kind[e, k] = KIND_CS
+    full = ev_full_kwh(inst.prm[ii, P_BETA], inst.ev_cap[ii, k])
+    st.ev_charge_h[e, k] = charge_hours(full, e_arr, inst.cs_rate[ii, node - inst.bs_cap.shape[1]])
+    st.ev_e_end[e, k] = charged_kwh(full, e_arr)
+    st.ev_pending[e, k] = True  # charger given at arrival, see advance()
+    st.ev_t_prep[e, k] = np.nan
+    st.ev_t_ws[e, k] = np.nan
+    st.ev_t_we[e, k] = np.nan
+    st.ev_t_ready[e, k] = np.inf
+
+
+@njit(cache=True)
 def apply_action(inst, st, e, node):
     """The selected EV of episode ``e`` departs to ``node`` at ``t_now``.
 
@@ -353,45 +503,9 @@ def apply_action(inst, st, e, node):
         st.ev_e_arr[e, k] = e_arr
         st.ev_dist[e, k] += km_before_horizon(d, speed, horizon - t)
         if node < n_bs:
-            st.ev_kind[e, k] = KIND_BS
-            cons_bs = inst.bs_cons[ii, node]
-            rate = inst.ev_rate[ii, k]
-            t_pre = inst.prm[ii, P_TPRE_BS]
-            ws = t_arr + t_pre
-            # close the drain segment since the previous window, cut at T
-            prev_t = st.bs_we[e, node]
-            prev_b = st.bs_b_we[e, node]
-            st.down_int[e] += zero_time(prev_b, cons_bs, min(ws, horizon) - prev_t)
-            b_ws = drain(prev_b, cons_bs, ws - prev_t)
-            limit = discharge_limit_kwh(inst.prm[ii, P_MU], inst.ev_cap[ii, k],
-                                        inst.ev_cons[ii, k], inst.r_fast[ii, node])
-            tau = discharge_hours(b_ws, bs_ceiling_kwh(inst.prm[ii, P_GAMMA],
-                                                       inst.bs_cap[ii, node]),
-                                  cons_bs, e_arr, limit, rate)
-            ws, we, ready = session_times(t_arr, t_pre, tau, inst.prm[ii, P_TCLN_BS])
-            b_we = bs_kwh_after_discharge(b_ws, rate, cons_bs, tau)
-            st.bs_pre_t[e, node] = prev_t
-            st.bs_pre_b[e, node] = prev_b
-            st.bs_ws[e, node] = ws
-            st.bs_b_ws[e, node] = b_ws
-            st.bs_we[e, node] = we
-            st.bs_b_we[e, node] = b_we
-            st.bs_holder[e, node] = k
-            st.ev_t_prep[e, k] = t_arr
-            st.ev_t_ws[e, k] = ws
-            st.ev_t_we[e, k] = we
-            st.ev_t_ready[e, k] = ready
-            st.ev_e_end[e, k] = ev_kwh_after_discharge(e_arr, rate, tau)
+            b_ws, b_we = _arrive_at_bs(inst, st, e, k, node, t_arr, e_arr)
         else:
-            st.ev_kind[e, k] = KIND_CS
-            full = ev_full_kwh(inst.prm[ii, P_BETA], inst.ev_cap[ii, k])
-            st.ev_charge_h[e, k] = charge_hours(full, e_arr, inst.cs_rate[ii, node - n_bs])
-            st.ev_e_end[e, k] = charged_kwh(full, e_arr)
-            st.ev_pending[e, k] = True  # charger given at arrival, see advance()
-            st.ev_t_prep[e, k] = np.nan
-            st.ev_t_ws[e, k] = np.nan
-            st.ev_t_we[e, k] = np.nan
-            st.ev_t_ready[e, k] = np.inf
+            _arrive_at_cs(inst, st, e, k, node, e_arr)
 
     r = st.rec_n[e]
     if r < st.rec.shape[1]:

@@ -121,10 +121,22 @@ class EpisodeRecord:
         out.sort(key=lambda x: x[:3])
         return [a for *_, a in out]
 
+    def _start(self) -> tuple[float, np.ndarray, np.ndarray]:
+        """(t0 h, BS kWh, EV kWh) where the episode starts: t = 0 with the initial
+        batteries, or the live state it was planned from. (The visits a live state
+        has in progress are not records: curves draw them as idle.)"""
+        s = self.data.start
+        if s is None:
+            return 0.0, self.data.bs_initial_kwh, self.data.ev_initial_kwh
+        return (s.time_h, np.asarray(s.bs_battery_kwh),
+                np.asarray([e.battery_kwh for e in s.evs]))
+
     def ev_trajectory(self, ev: int) -> tuple[np.ndarray, np.ndarray]:
-        """Breakpoints (t h, battery kWh) of EV ``ev``'s battery over [0, T]."""
-        ts = [0.0]
-        vs = [float(self.data.ev_initial_kwh[ev])]
+        """Breakpoints (t h, battery kWh) of EV ``ev``'s battery over [t0, T] (t0 = 0
+        unless planned from a live state)."""
+        t0, _, ev_kwh = self._start()
+        ts = [t0]
+        vs = [float(ev_kwh[ev])]
         for a in self.actions(ev):
             if a.start_h > ts[-1]:  # idle gap (never happens: visits chain), kept flat
                 ts.append(a.start_h)
@@ -137,7 +149,7 @@ class EpisodeRecord:
         return np.asarray(ts), np.asarray(vs)
 
     def bs_trajectory(self, bs: int) -> tuple[np.ndarray, np.ndarray]:
-        """Breakpoints (t h, battery kWh) of BS ``bs``'s battery over [0, T],
+        """Breakpoints (t h, battery kWh) of BS ``bs``'s battery over [t0, T],
         including the instants where it reaches 0 (goes down)."""
         horizon = self.horizon_h
         cons = float(self.data.bs_consumption_kw[bs])
@@ -146,8 +158,9 @@ class EpisodeRecord:
             for row in self.rows
             if int(row[K.R_KIND]) == K.KIND_BS and int(row[K.R_TO]) == bs
         )
-        ts = [0.0]
-        vs = [float(self.data.bs_initial_kwh[bs])]
+        t_start, bs_kwh, _ = self._start()
+        ts = [t_start]
+        vs = [float(bs_kwh[bs])]
 
         def drain_to(t_end):
             t0, b0 = ts[-1], vs[-1]
@@ -185,7 +198,7 @@ class EpisodeRecord:
             if down:
                 events.append((self.horizon_h, -1))
         events.sort()
-        ts, counts, c = [0.0], [0], 0
+        ts, counts, c = [self._start()[0]], [0], 0
         for t, delta in events:
             c += delta
             if t == ts[-1]:

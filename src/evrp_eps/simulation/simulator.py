@@ -15,9 +15,11 @@ import numpy as np
 from numba import njit, prange
 
 from evrp_eps.problem.data import ProblemData
+from evrp_eps.problem.state import EVStatus, LiveState
 from evrp_eps.simulation import kernels as K
 from evrp_eps.simulation.batch import new_state, pack_instances, step_cap
 from evrp_eps.simulation.record import EpisodeRecord
+from evrp_eps.simulation.rules import km_before_horizon, zero_time
 
 
 class InvalidActionError(ValueError):
@@ -209,6 +211,73 @@ class BatchSimulator:
         ev = np.empty((self.n_episodes, self.inst.ev_cap.shape[1]))
         _batteries_now(self.inst, self.state, bs, ev)
         return bs, ev
+
+    def live_state(self, episode: int = 0, at_h: float | None = None) -> LiveState:
+        """The state of an unfinished episode at its current decision (or at
+        ``at_h``, no later than it and after every earlier decision), as a
+        :class:`~evrp_eps.problem.state.LiveState`: an instance started from it
+        (``data.with_start(state)``) and given the rest of this episode's
+        decisions plays the same episode (same metrics, up to float rounding)."""
+        st, e = self.state, episode
+        if st.done[e]:
+            raise ValueError(f"episode {e} has finished: it has no live state")
+        data = self.instances[int(st.inst[e])]
+        t0 = float(st.t_now[e]) if at_h is None else float(at_h)
+        if t0 > st.t_now[e]:
+            raise ValueError(f"live_state at {t0:g} h: the episode's next decision comes "
+                             f"first, at {float(st.t_now[e]):g} h")
+        horizon, speed = data.horizon_h, data.params.speed_kmh
+        bs_now = [float(K.bs_battery_at(self.inst, st, e, i, t0)) for i in range(data.n_bs)]
+        ev_now = [float(K.ev_battery_at(st, e, k, t0)) for k in range(data.n_ev)]
+        evs = []
+        for k in range(data.n_ev):
+            node, kind = int(st.ev_node[e, k]), int(st.ev_kind[e, k])
+            b, dist = float(ev_now[k]), float(st.ev_dist[e, k])
+            t_arr, t_ready = float(st.ev_t_arr[e, k]), float(st.ev_t_ready[e, k])
+            if st.ev_pending[e, k] or t0 < t_arr:
+                # the km still ahead were counted at departure: they come back
+                # when the state is played
+                dist -= km_before_horizon(speed * (t_arr - t0), speed, horizon - t0)
+                ev = EVStatus("driving", node, b, until_h=t_arr, dist_km=max(0.0, dist))
+            elif kind in (K.KIND_START, K.KIND_WAIT) or t0 >= t_ready:
+                ev = EVStatus("ready", node, b, until_h=t_ready, dist_km=dist)
+            elif t0 < st.ev_t_prep[e, k]:
+                ev = EVStatus("queueing", node, b, since_h=t_arr, dist_km=dist)
+            elif t0 < st.ev_t_ws[e, k]:
+                ev = EVStatus("preparing", node, b, until_h=float(st.ev_t_ws[e, k]), dist_km=dist)
+            elif t0 < st.ev_t_we[e, k]:
+                ev = EVStatus("working", node, b, until_h=float(st.ev_t_we[e, k]), dist_km=dist)
+            else:
+                ev = EVStatus("cleaning", node, b, until_h=t_ready, dist_km=dist)
+            evs.append(ev)
+        # BS-hours down before t0: the kernel integrates a BS's downtime when a
+        # drain segment closes, so take out what it counted ahead of t0 and add
+        # what it has not counted yet
+        down = float(st.down_int[e])
+        for i in range(data.n_bs):
+            cons = float(data.bs_consumption_kw[i])
+            ws, we = float(st.bs_ws[e, i]), float(st.bs_we[e, i])
+            if st.bs_holder[e, i] >= 0 and ws > t0:
+                down -= zero_time(float(bs_now[i]), cons, min(ws, horizon) - t0)
+            elif we < t0:
+                down += zero_time(float(st.bs_b_we[e, i]), cons, t0 - we)
+        return LiveState(time_h=t0, evs=tuple(evs),
+                         bs_battery_kwh=tuple(bs_now),
+                         cs_busy_until_h=tuple(() for _ in range(data.n_cs)),
+                         down_bs_h=max(0.0, down))
+
+    def play_until(self, record: EpisodeRecord, time_h: float) -> None:
+        """Take, in this one-episode simulator, the decisions of ``record`` (an
+        episode of the same instance) that come before ``time_h``."""
+        if self.n_episodes != 1:
+            raise ValueError("play_until needs a simulator of one episode")
+        for n, row in enumerate(record.rows):
+            if self.state.done[0] or self.state.t_now[0] >= time_h:
+                return
+            if int(row[K.R_EV]) != int(self.state.sel[0]):
+                raise ValueError(f"decision {n} of the record is EV {int(row[K.R_EV])}'s, "
+                                 f"this episode selects EV {int(self.state.sel[0])}")
+            self.step(np.array([int(row[K.R_TO])]))
 
     def metrics(self) -> np.ndarray:
         """(E, 3) [dist km/EV, down, obj] of finished episodes (NaN rows otherwise)."""

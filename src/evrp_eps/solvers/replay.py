@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Literal
 
@@ -10,6 +11,7 @@ from numba import njit, prange
 
 from evrp_eps.problem.data import ProblemData
 from evrp_eps.simulation.driver import STATUS_ABORTED, play_episode, simulate
+from evrp_eps.simulation.simulator import BatchSimulator
 from evrp_eps.solvers.base import ReplayStats, Result, results_from_simulator, timed
 from evrp_eps.solvers.rules import choose_greedy, choose_wait
 
@@ -96,6 +98,24 @@ def plan_context(data: ProblemData, plans: Sequence[Sequence[Sequence[int]]]):
     return (plan, plan_len, np.zeros((n_ep, n_ev), dtype=np.int64), np.zeros(n_ep, np.int64))
 
 
+def state_at(result: Result, time_h: float) -> ProblemData:
+    """``result``'s instance started from the live state its plan reaches at
+    ``time_h`` (h): the decisions before ``time_h`` taken, every EV caught in what
+    it is doing then. Re-plan from it with any solver, or edit it first (see
+    :mod:`evrp_eps.problem.state_io`)."""
+    data = result.data
+    start = 0.0 if data.start is None else data.start.time_h
+    if not (math.isfinite(time_h) and start <= time_h < data.horizon_h):
+        raise ValueError(f"state at {time_h!r} h: the time must lie in [{start:g}, "
+                         f"T = {data.horizon_h:g}) h")
+    sim = BatchSimulator(data)
+    sim.play_until(result.record, time_h)
+    if sim.done[0]:
+        raise ValueError(f"state at {time_h:g} h: the plan takes no decision after it (every "
+                         "EV is busy to the horizon): nothing left to re-plan")
+    return data.with_start(sim.live_state(0, at_h=time_h))
+
+
 def replay(data: ProblemData, plan: Sequence[Sequence[int]], solver: str = "replay",
            seed: int = 0, skip_forbidden: bool = False,
            then: Literal["wait", "greedy"] = "wait") -> Result:
@@ -129,4 +149,4 @@ def replay(data: ProblemData, plan: Sequence[Sequence[int]], solver: str = "repl
     return results_from_simulator(sim, metrics, solver, seed, seconds, stats)[0]
 
 
-__all__ = ["PlanError", "plan_context", "replay"]
+__all__ = ["PlanError", "plan_context", "replay", "state_at"]

@@ -8,6 +8,7 @@ This module alone writes and reads it. Format ``evrp-eps/solution``, version 2::
      "stats": {"kind": "none" | "sampling" | "replay" | "cp-tsn" | ..., ...typed fields},
      "plan": {ev id: [node ids]}, "plan_nodes": [[node indices] per EV],
      "instance_data": the instance (as an instance file holds it),
+     "state": the live state it was planned from (as a state file holds it), if any,
      "actions": the timed action log (for reading; never read back)}
 
 Reading replays ``plan_nodes`` on ``instance_data`` in the simulator, so the
@@ -25,6 +26,7 @@ import os
 from pathlib import Path
 
 from evrp_eps.problem.io import from_dict, short_repr, to_dict
+from evrp_eps.problem.state_io import state_from_dict, state_to_dict
 from evrp_eps.solvers.base import STATS_KINDS, Result, Stats
 from evrp_eps.solvers.replay import replay
 
@@ -48,6 +50,7 @@ def result_to_dict(result: Result) -> dict:
         "plan": {d.ev_ids[k]: [d.node_id(n) for n in seq] for k, seq in enumerate(result.plan)},
         "plan_nodes": [list(seq) for seq in result.plan],
         "instance_data": to_dict(d),
+        **({"state": state_to_dict(d)} if d.start is not None else {}),
         "actions": [
             {**a.to_dict(), "ev": d.ev_ids[a.ev], "node": d.node_id(a.node),
              "from_node": d.node_id(a.from_node)}
@@ -144,6 +147,8 @@ def result_from_dict(raw: dict, where: str = "solution") -> Result:
         raise ValueError(f"{where}: the solution file has no 'instance_data' (written by an "
                          "older evrp-eps); solve the instance again with -o")
     data = from_dict(raw["instance_data"])
+    if raw.get("state") is not None:
+        data = state_from_dict(data, raw["state"])
     if raw.get("plan_nodes") is None:
         raise ValueError(f"{where}: the solution file has no 'plan_nodes'")
     plan = _plan_nodes(raw["plan_nodes"], where)

@@ -148,6 +148,12 @@ class CPTSN(Solver):
                     seed: int, progress: bool) -> list[Result]:
         from evrp_eps.solvers.cp_tsn import run  # OR-Tools: loaded only to solve
 
+        for data in instances:
+            if data.start is not None:
+                raise ValueError(f"cp-tsn plans from t = 0 only, and instance "
+                                 f"{data.name or '(unnamed)'} starts from a live state at "
+                                 f"{data.start.time_h:g} h; use search, saving, greedy, random "
+                                 "or rl")
         limit = self.time_limit_s(stop)
         return [run.solve_instance(data, self, limit, seed, progress)
                 for data in tqdm(instances, desc=self.label,

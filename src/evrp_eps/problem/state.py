@@ -1,0 +1,169 @@
+"""The live state of a blackout: where every EV is and what it is doing, now.
+
+A plan is usually made at t = 0 with every EV at its start CS. During a real
+blackout it is remade from the state of the moment: the current time, what
+each EV is doing (and until when), the batteries measured at the BSs, the
+chargers that other vehicles occupy. A :class:`LiveState` holds exactly that;
+``ProblemData.with_start(state)`` makes an instance whose episodes start from
+it, so every solver that plays the simulator plans from it, and the simulator
+carries each activity in progress on by the usual rules (an EV on its way
+arrives and works, one that is charging finishes its charge...).
+
+An EV's activity is one of :data:`ACTIVITIES`:
+
+``ready``
+    standing at ``node`` (a CS, or the BS it has just served), free to leave at
+    ``until_h`` (now if omitted; later for an EV that waits);
+``driving``
+    on its way to ``node``, arriving at ``until_h``; ``battery_kwh`` is its
+    battery now, and the rest of the trip costs ``C_ev * V * (until_h - now)``;
+``queueing``
+    arrived at CS ``node`` at ``since_h`` and waiting for a charger (first come,
+    first served);
+``preparing``
+    at ``node``, its discharge or charge starting at ``until_h``;
+``working``
+    discharging into BS ``node`` or charging at CS ``node`` until ``until_h``;
+``cleaning``
+    finished its work at ``node``, cleaning up until ``until_h``.
+
+Times are hours on the instance's clock (0 = the start of the blackout plan,
+the horizon T is the end); the state's time must lie in [0, T).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from evrp_eps.problem.tolerance import TOL
+
+ACTIVITIES = ("ready", "driving", "queueing", "preparing", "working", "cleaning")
+"""What an EV can be doing at the state's time (see the module docstring)."""
+
+HOLDS_CHARGER = ("preparing", "working", "cleaning")
+"""Activities at a CS that occupy one of its chargers."""
+
+
+class InvalidStateError(ValueError):
+    """A live state that does not fit its instance, or breaks a rule."""
+
+
+@dataclass(frozen=True)
+class EVStatus:
+    """What one EV is doing at the state's time (see the module docstring)."""
+
+    activity: str
+    node: int
+    """Node index: BSs first (0 .. n_bs-1), then CSs."""
+    battery_kwh: float
+    """Battery now (kWh)."""
+    until_h: float = math.nan
+    """End of the activity (h); NaN for 'ready now' and for 'queueing'."""
+    since_h: float = math.nan
+    """Queueing: arrival time at the CS (h)."""
+    dist_km: float = 0.0
+    """km driven so far (counted in the plan's distance)."""
+
+
+@dataclass(frozen=True)
+class LiveState:
+    """The state of every EV, BS and CS at ``time_h`` (one entry per entity, in
+    the instance's order)."""
+
+    time_h: float
+    evs: tuple[EVStatus, ...]
+    bs_battery_kwh: tuple[float, ...]
+    """Measured BS batteries now (kWh; 0 = down)."""
+    cs_busy_until_h: tuple[tuple[float, ...], ...] = ()
+    """Per CS, when each charger used by a vehicle outside the fleet frees (h);
+    empty: all free (an empty tuple for every CS is the default)."""
+    down_bs_h: float = 0.0
+    """BS-hours spent down before ``time_h`` (counted in the plan's downtime)."""
+    note: str = field(default="", compare=False)
+
+    def check(self, data) -> None:
+        """Raise :class:`InvalidStateError` if this state does not fit ``data`` (a
+        :class:`~evrp_eps.problem.data.ProblemData`): sizes, times, nodes, batteries,
+        one EV per BS, no more EVs at a CS's chargers than it has."""
+        t0, horizon = self.time_h, data.horizon_h
+        if not (isinstance(t0, float) and 0 <= t0 < horizon):
+            raise InvalidStateError(f"state: time_h = {t0!r} must lie in [0, T = {horizon:g}) h")
+        if not (math.isfinite(self.down_bs_h) and self.down_bs_h >= 0):
+            raise InvalidStateError(f"state: down_bs_h = {self.down_bs_h!r} must be >= 0")
+        for name, got, want in (("evs", len(self.evs), data.n_ev),
+                                ("base_stations", len(self.bs_battery_kwh), data.n_bs),
+                                ("charge_stations", len(self.cs_busy_until_h), data.n_cs)):
+            if got != want:
+                raise InvalidStateError(f"state: {got} {name} given, the instance has {want}")
+        for i, b in enumerate(self.bs_battery_kwh):
+            cap = float(data.bs_capacity_kwh[i])
+            if not (math.isfinite(b) and 0 <= b <= cap + TOL):
+                raise InvalidStateError(f"state: base station {data.bs_ids[i]!r}: battery_kwh = "
+                                        f"{b!r} must lie in [0, capacity {cap:g}]")
+        holder: dict[int, int] = {}
+        at_chargers = [0] * data.n_cs
+        for k, ev in enumerate(self.evs):
+            self._check_ev(data, k, ev)
+            if ev.node < data.n_bs and ev.activity != "queueing":
+                if ev.node in holder:
+                    raise InvalidStateError(
+                        f"state: EVs {data.ev_ids[holder[ev.node]]!r} and {data.ev_ids[k]!r} "
+                        f"are both at base station {data.bs_ids[ev.node]!r} (one at a time)")
+                holder[ev.node] = k
+            elif ev.node >= data.n_bs and ev.activity in HOLDS_CHARGER:
+                at_chargers[ev.node - data.n_bs] += 1
+        for j, busy in enumerate(self.cs_busy_until_h):
+            if any(not (isinstance(t, float) and math.isfinite(t)) for t in busy):
+                raise InvalidStateError(f"state: charge station {data.cs_ids[j]!r}: busy_until_h "
+                                        f"= {list(busy)!r} must hold finite times")
+            used = at_chargers[j] + sum(t > t0 for t in busy)
+            if used > data.cs_chargers[j]:
+                raise InvalidStateError(
+                    f"state: charge station {data.cs_ids[j]!r} has {int(data.cs_chargers[j])} "
+                    f"charger(s), but {used} are in use at {t0:g} h")
+
+    def _check_ev(self, data, k: int, ev: EVStatus) -> None:
+        where = f"state: EV {data.ev_ids[k]!r}"
+        t0 = self.time_h
+        if ev.activity not in ACTIVITIES:
+            raise InvalidStateError(f"{where}: activity = {ev.activity!r}; one of "
+                                    f"{', '.join(ACTIVITIES)}")
+        if not (isinstance(ev.node, int) and 0 <= ev.node < data.n_nodes):
+            raise InvalidStateError(f"{where}: node {ev.node!r} is not in the instance")
+        place = data.node_id(ev.node)
+        if ev.activity == "queueing" and ev.node < data.n_bs:
+            raise InvalidStateError(f"{where}: queueing at {place!r}, which is not a CS")
+        cap = float(data.ev_capacity_kwh[k])
+        if not (math.isfinite(ev.battery_kwh) and 0 <= ev.battery_kwh <= cap + TOL):
+            raise InvalidStateError(f"{where}: battery_kwh = {ev.battery_kwh!r} must lie in "
+                                    f"[0, capacity {cap:g}]")
+        if not (math.isfinite(ev.dist_km) and ev.dist_km >= 0):
+            raise InvalidStateError(f"{where}: dist_km = {ev.dist_km!r} must be >= 0")
+        timed = ev.activity in ("driving", "preparing", "working", "cleaning")
+        if timed and not (math.isfinite(ev.until_h) and ev.until_h >= t0 - TOL):
+            raise InvalidStateError(f"{where}: {ev.activity} needs until_h >= time_h = {t0:g} "
+                                    f"(got {ev.until_h!r})")
+        if ev.activity == "ready" and not (math.isnan(ev.until_h) or math.isfinite(ev.until_h)):
+            raise InvalidStateError(f"{where}: until_h = {ev.until_h!r} must be a time")
+        if ev.activity == "queueing" and not (math.isfinite(ev.since_h) and ev.since_h <= t0):
+            raise InvalidStateError(f"{where}: queueing needs since_h <= time_h = {t0:g} "
+                                    f"(got {ev.since_h!r})")
+        if ev.activity == "driving":
+            left_kwh = (float(data.ev_consumption_kwh_per_km[k]) * data.params.speed_kmh
+                        * (ev.until_h - t0))
+            if left_kwh > ev.battery_kwh + TOL:
+                raise InvalidStateError(
+                    f"{where}: driving to {place!r} until {ev.until_h:g} h needs {left_kwh:.3f} "
+                    f"kWh more, it has {ev.battery_kwh:g}")
+
+
+def forecast_bs_kwh(data, time_h: float) -> tuple[float, ...]:
+    """The BS batteries (kWh) at ``time_h`` if no EV had come: each drains from its
+    initial battery at its consumption, down to 0 (the default for a BS a state
+    file does not measure)."""
+    return tuple(max(0.0, float(b) - float(c) * time_h)
+                 for b, c in zip(data.bs_initial_kwh, data.bs_consumption_kw))
+
+
+__all__ = ["ACTIVITIES", "EVStatus", "InvalidStateError", "LiveState", "forecast_bs_kwh"]

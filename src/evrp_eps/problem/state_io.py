@@ -1,0 +1,205 @@
+"""Reading and writing live-state files (schema ``evrp-eps/state`` version 1).
+
+A state file says, for one instance, what is happening at one moment (see
+:mod:`evrp_eps.problem.state` and ``docs/state-format.md``); entities are named
+by their ids in the instance::
+
+    {"schema": "evrp-eps/state", "version": 1, "time_h": 3.5,
+     "evs": [{"id": "ev0", "activity": "driving", "node": "bs3",
+              "battery_kwh": 30.2, "until_h": 4.1}, ...],
+     "base_stations": [{"id": "bs3", "battery_kwh": 4.0, "consumption_kw": 2.2}],
+     "charge_stations": [{"id": "cs1", "busy_until_h": [4.0]}]}
+
+Every EV must be given; a BS left out is assumed to have drained as forecast
+(from its initial battery at its consumption), a CS left out to have no charger
+used by other vehicles. ``consumption_kw`` revises a BS's consumption from now on.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from evrp_eps.problem.data import InvalidInstanceError, ProblemData
+from evrp_eps.problem.io import short_repr, unknown_field_message
+from evrp_eps.problem.state import (ACTIVITIES, EVStatus, InvalidStateError, LiveState,
+                                    forecast_bs_kwh)
+
+STATE_SCHEMA = "evrp-eps/state"
+STATE_VERSION = 1
+
+_TOP = ("schema", "version", "time_h", "down_bs_h", "evs", "base_stations", "charge_stations",
+        "note")
+_EV = ("id", "activity", "node", "battery_kwh", "until_h", "since_h", "dist_km")
+_BS = ("id", "battery_kwh", "consumption_kw")
+_CS = ("id", "busy_until_h")
+
+
+def _number(where: str, name: str, v: Any, default: float | None = None) -> float:
+    if v is None and default is not None:
+        return default
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise InvalidStateError(f"{where}: field {name!r} = {short_repr(v)} must be a number")
+    try:
+        x = float(v)
+    except OverflowError:
+        raise InvalidStateError(f"{where}: field {name!r} is an integer too large") from None
+    if not math.isfinite(x):
+        raise InvalidStateError(f"{where}: field {name!r} = {short_repr(v)} must be finite")
+    return x
+
+
+def _objects(raw: dict, key: str, allowed: tuple[str, ...], ids: tuple[str, ...]
+             ) -> dict[int, dict]:
+    """The entries of one entity list, by entity index (ids checked, no repeats)."""
+    items = raw.get(key, [])
+    if not isinstance(items, list):
+        raise InvalidStateError(f"state: field {key!r} must be a list of objects")
+    index = {ident: n for n, ident in enumerate(ids)}
+    out: dict[int, dict] = {}
+    for n, obj in enumerate(items):
+        if not isinstance(obj, dict):
+            raise InvalidStateError(f"state: {key}[{n}] must be an object, got {short_repr(obj)}")
+        for name in obj:
+            if name not in allowed:
+                raise InvalidStateError(unknown_field_message(f"state: {key}[{n}]", name, allowed))
+        ident = obj.get("id")
+        if ident not in index:
+            raise InvalidStateError(f"state: {key}[{n}]: id {short_repr(ident)} is not in the "
+                                    "instance")
+        if index[ident] in out:
+            raise InvalidStateError(f"state: {key}[{n}]: id {ident!r} is given twice")
+        out[index[ident]] = obj
+    return out
+
+
+def state_from_dict(data: ProblemData, raw: Any) -> ProblemData:
+    """``data`` started from the state in ``raw`` (its BS consumptions revised where
+    the state says so). Raises :class:`InvalidStateError` (a ``ValueError``) with a
+    one-line message naming the entity, field and value."""
+    if not isinstance(raw, dict) or raw.get("schema") != STATE_SCHEMA:
+        raise InvalidStateError(f"state: not a state file (no schema {STATE_SCHEMA!r})")
+    if raw.get("version") != STATE_VERSION:
+        raise InvalidStateError(f"state: version {short_repr(raw.get('version'))} is not "
+                                f"supported (this evrp-eps reads {STATE_VERSION})")
+    for name in raw:
+        if name not in _TOP:
+            raise InvalidStateError(unknown_field_message("state", name, _TOP))
+    t0 = _number("state", "time_h", raw.get("time_h"))
+    nodes = {ident: n for n, ident in enumerate((*data.bs_ids, *data.cs_ids))}
+    evs_raw = _objects(raw, "evs", _EV, data.ev_ids)
+    missing = [data.ev_ids[k] for k in range(data.n_ev) if k not in evs_raw]
+    if missing:
+        raise InvalidStateError(f"state: EV {missing[0]!r} is missing (every EV must be given)")
+    evs = []
+    for k in range(data.n_ev):
+        obj = evs_raw[k]
+        where = f"state: EV {data.ev_ids[k]!r}"
+        for name in ("activity", "node", "battery_kwh"):
+            if name not in obj:
+                raise InvalidStateError(f"{where}: field {name!r} is missing")
+        if obj["activity"] not in ACTIVITIES:
+            raise InvalidStateError(f"{where}: activity = {short_repr(obj['activity'])}; one of "
+                                    f"{', '.join(ACTIVITIES)}")
+        if obj["node"] not in nodes:
+            raise InvalidStateError(f"{where}: node {short_repr(obj['node'])} is not a BS or CS "
+                                    "id of the instance")
+        evs.append(EVStatus(
+            activity=obj["activity"], node=nodes[obj["node"]],
+            battery_kwh=_number(where, "battery_kwh", obj["battery_kwh"]),
+            until_h=_number(where, "until_h", obj.get("until_h"), math.nan),
+            since_h=_number(where, "since_h", obj.get("since_h"), math.nan),
+            dist_km=_number(where, "dist_km", obj.get("dist_km"), 0.0)))
+    battery = list(forecast_bs_kwh(data, t0))
+    consumption = data.bs_consumption_kw.copy()
+    for i, obj in _objects(raw, "base_stations", _BS, data.bs_ids).items():
+        where = f"state: base station {data.bs_ids[i]!r}"
+        if "battery_kwh" in obj:
+            battery[i] = _number(where, "battery_kwh", obj["battery_kwh"])
+        if "consumption_kw" in obj:
+            consumption[i] = _number(where, "consumption_kw", obj["consumption_kw"])
+    busy: list[tuple[float, ...]] = [() for _ in range(data.n_cs)]
+    for j, obj in _objects(raw, "charge_stations", _CS, data.cs_ids).items():
+        where = f"state: charge station {data.cs_ids[j]!r}"
+        times = obj.get("busy_until_h", [])
+        if not isinstance(times, list):
+            raise InvalidStateError(f"{where}: busy_until_h must be a list of times (h)")
+        busy[j] = tuple(_number(where, "busy_until_h", t) for t in times)
+    note = raw.get("note", "")
+    state = LiveState(time_h=t0, evs=tuple(evs), bs_battery_kwh=tuple(battery),
+                      cs_busy_until_h=tuple(busy),
+                      down_bs_h=_number("state", "down_bs_h", raw.get("down_bs_h"), 0.0),
+                      note=note if isinstance(note, str) else "")
+    try:
+        revised = data.replace(bs_consumption_kw=consumption) if not np.array_equal(
+            consumption, data.bs_consumption_kw) else data
+        return revised.with_start(state)
+    except InvalidInstanceError as exc:  # e.g. a revised consumption out of range
+        raise InvalidStateError(str(exc)) from None
+
+
+def state_to_dict(data: ProblemData) -> dict:
+    """The state file (as a dict) of ``data.start``, every entity written out."""
+    s = data.start
+    if s is None:
+        raise ValueError("this instance starts at t = 0: it has no live state to write")
+
+    def ev(k: int, e: EVStatus) -> dict:
+        out: dict[str, Any] = {"id": data.ev_ids[k], "activity": e.activity,
+                               "node": data.node_id(e.node), "battery_kwh": e.battery_kwh}
+        if not math.isnan(e.until_h):
+            out["until_h"] = e.until_h
+        if not math.isnan(e.since_h):
+            out["since_h"] = e.since_h
+        out["dist_km"] = e.dist_km
+        return out
+
+    d: dict[str, Any] = {
+        "schema": STATE_SCHEMA, "version": STATE_VERSION, "time_h": s.time_h,
+        "down_bs_h": s.down_bs_h,
+        "evs": [ev(k, e) for k, e in enumerate(s.evs)],
+        "base_stations": [{"id": data.bs_ids[i], "battery_kwh": b}
+                          for i, b in enumerate(s.bs_battery_kwh)],
+        "charge_stations": [{"id": data.cs_ids[j], "busy_until_h": list(t)}
+                            for j, t in enumerate(s.cs_busy_until_h) if t],
+    }
+    if s.note:
+        d["note"] = s.note
+    return d
+
+
+def _reject_constant(name: str):
+    raise InvalidStateError(f"state: not valid JSON: {name} is not a number in JSON")
+
+
+def load_state(path: str | os.PathLike, data: ProblemData) -> ProblemData:
+    """``data`` started from the state file at ``path`` (see :func:`state_from_dict`)."""
+    path = Path(path)
+    try:
+        raw = json.loads(path.read_text(encoding="utf-8"), parse_constant=_reject_constant)
+    except json.JSONDecodeError as exc:
+        raise InvalidStateError(f"{path}: not a JSON file ({exc})") from None
+    except RecursionError:
+        raise InvalidStateError(f"{path}: not a state file: JSON nested too deeply") from None
+    except UnicodeDecodeError:
+        raise InvalidStateError(f"{path}: not a text file") from None
+    try:
+        return state_from_dict(data, raw)
+    except InvalidStateError as exc:
+        raise InvalidStateError(f"{path}: {exc}") from None
+
+
+def save_state(data: ProblemData, path: str | os.PathLike) -> Path:
+    """Write ``data.start`` as a state file; returns the path."""
+    path = Path(path)
+    path.write_text(json.dumps(state_to_dict(data), indent=1) + "\n", encoding="utf-8")
+    return path
+
+
+__all__ = ["STATE_SCHEMA", "STATE_VERSION", "load_state", "save_state", "state_from_dict",
+           "state_to_dict"]

@@ -1,0 +1,235 @@
+"""Planning from a live state: episodes that start mid-blackout, with every EV's
+activity in progress carried on by the rules."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from helpers import random_instance
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from evrp_eps.cli.main import main
+from evrp_eps.problem import Builder, Params
+from evrp_eps.problem.generators import generate
+from evrp_eps.problem.state import EVStatus, InvalidStateError, LiveState
+from evrp_eps.problem.state_io import load_state, save_state, state_from_dict, state_to_dict
+from evrp_eps.simulation.simulator import BatchSimulator
+from evrp_eps.solvers import Random, Saving, Search, load_result, replay, save_result, solve
+from evrp_eps.solvers import MaxIterations, state_at
+
+
+def rest_of(record, decisions: int, n_ev: int) -> list[list[int]]:
+    """Per-EV node sequences of the decisions of ``record`` from ``decisions`` on."""
+    rest: list[list[int]] = [[] for _ in range(n_ev)]
+    for row in record.rows[decisions:]:
+        rest[int(row[0])].append(int(row[3]))
+    return rest
+
+
+def assert_same_metrics(a, b):
+    for name in ("dist_km", "down", "obj"):
+        x, y = getattr(a, name), getattr(b, name)
+        assert y == pytest.approx(x, rel=1e-9, abs=1e-9), name
+
+
+# ------------------------------------------------------------ cut and re-plan
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), plan_seed=st.integers(0, 1000),
+       cut=st.floats(0.0, 0.999))
+def test_cutting_an_episode_and_replanning_the_rest_reproduces_it(seed, plan_seed, cut):
+    """Cut a recorded episode at any time, start a new one from the state there and
+    give it the rest of the recorded decisions: same km, downtime and obj."""
+    try:
+        data = random_instance(seed)
+    except ValueError:  # an invalid random draw (e.g. a BS out of reach)
+        return
+    full = solve(data, Random(samples=1), seed=plan_seed)
+    at = cut * data.horizon_h
+    sim = BatchSimulator(data)
+    sim.play_until(full.record, at)
+    if sim.done[0]:
+        return
+    cut_data = data.with_start(sim.live_state(0, at_h=at))
+    again = replay(cut_data, rest_of(full.record, int(sim.state.n_steps[0]), data.n_ev))
+    assert_same_metrics(full.metrics, again.metrics)
+    # and through the state file
+    reread = state_from_dict(data, json.loads(json.dumps(state_to_dict(cut_data))))
+    assert reread.start == cut_data.start
+
+
+def test_every_activity_is_met_by_the_cuts():
+    """The property above is not vacuous: its cuts catch EVs in every activity."""
+    seen = set()
+    for seed in range(40):
+        try:
+            data = random_instance(seed)
+        except ValueError:
+            continue
+        full = solve(data, Random(samples=1), seed=3)
+        for frac in np.linspace(0.05, 0.95, 12):
+            sim = BatchSimulator(data)
+            sim.play_until(full.record, frac * data.horizon_h)
+            if not sim.done[0]:
+                seen |= {e.activity for e in sim.live_state(0, at_h=frac * data.horizon_h).evs}
+    assert seen == {"ready", "driving", "queueing", "preparing", "working", "cleaning"}
+
+
+def test_state_at_a_decision_of_a_syn_instance_replays_exactly():
+    data = generate("syn-ev12", 1, seed=0)[0]
+    full = solve(data, Saving())
+    for at in (1.0, 4.5, 9.0):
+        cut = state_at(full, at)
+        assert cut.start.time_h == at
+        again = solve(cut, Saving())  # Saving from the cut makes the same decisions
+        assert_same_metrics(full.metrics, again.metrics)
+
+
+def test_a_state_at_time_zero_is_the_usual_start():
+    data = generate("syn-ev6", 1, seed=0)[0]
+    evs = tuple(EVStatus("ready", data.n_bs + int(data.ev_start_cs[k]),
+                         float(data.ev_initial_kwh[k])) for k in range(data.n_ev))
+    state = LiveState(0.0, evs, tuple(float(b) for b in data.bs_initial_kwh),
+                      tuple(() for _ in range(data.n_cs)))
+    assert solve(data.with_start(state), Saving()).metrics == solve(data, Saving()).metrics
+
+
+# ------------------------------------------------------- hand-computed cases
+def one_bs(horizon_h: float = 6.0, chargers: int = 1):
+    """CS cs0 (50 kW) at the origin, BS bs0 10 km east (11.7 kWh, 1.5 kW), EVs of
+    10 kW discharge, 0.161 kWh/km, 60 kWh."""
+    b = Builder(Params(horizon_h=horizon_h))
+    cs = b.add_charge_station(0, 0, rate_kw=50, chargers=chargers)
+    b.add_base_station(10, 0, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=9.0)
+    b.add_ev(cs)
+    b.add_ev(cs)
+    return b.build()
+
+
+def test_an_ev_discharging_at_the_cut_finishes_its_work_then_goes_on():
+    """At 1 h, ev0 discharges into bs0 (2 kWh) until 1.5 h: the BS gets
+    2 + (10 - 1.5) * 0.5 = 6.25 kWh, drains to 0 at 1.5 + 6.25 / 1.5 = 5.667 h and is
+    down 1/3 h before T = 6 h. ev0 cleans up to 2 h, then (its plan empty) drives the
+    10 km to cs0; ev1 waits at cs0. 0.5 BS-hours were down before the cut, 5 km
+    driven."""
+    data = one_bs()
+    state = LiveState(time_h=1.0, evs=(
+        EVStatus("working", 0, 30.0, until_h=1.5, dist_km=10.0),
+        EVStatus("ready", 1, 40.0)), bs_battery_kwh=(2.0,), cs_busy_until_h=((),),
+        down_bs_h=0.5)
+    r = replay(data.with_start(state), [[], [1]])
+    assert r.metrics.dist_km == pytest.approx((10.0 + 10.0) / 2)
+    assert r.metrics.down == pytest.approx((0.5 + 1 / 3) / 6.0)
+    assert r.metrics.obj == pytest.approx(10.0 / 100 + 100 * (0.5 + 1 / 3) / 6.0)
+    ev0 = [a for a in r.record.actions(0)]
+    assert ev0[0].kind == "move" and ev0[0].start_h == pytest.approx(2.0)  # after clean-up
+    assert ev0[0].ev_kwh_end == pytest.approx(30.0 - 10.0 * 0.5 - 0.161 * 10)
+
+
+def test_queue_order_is_first_come_first_served_after_other_vehicles():
+    """cs0 has one charger, busy with an outside vehicle until 2 h; ev1 arrived at
+    0.5 h, ev0 at 0.8 h. ev1 prepares from 2 h (10 min) and charges 60*0.8 - 20 = 28
+    kWh at 50 kW (0.56 h), cleans up 10 min: the charger frees at 2 + 1/6 + 0.56 +
+    1/6 h for ev0."""
+    data = one_bs()
+    state = LiveState(time_h=1.0, evs=(
+        EVStatus("queueing", 1, 30.0, since_h=0.8), EVStatus("queueing", 1, 20.0, since_h=0.5)),
+        bs_battery_kwh=(9.0,), cs_busy_until_h=((2.0,),))
+    r = replay(data.with_start(state), [[], []])
+    free = 2.0 + 1 / 6 + 28 / 50 + 1 / 6
+    first_ev0 = r.record.actions(0)[0]
+    first_ev1 = r.record.actions(1)[0]
+    assert first_ev1.kind == "wait" and first_ev1.start_h == pytest.approx(free)
+    assert first_ev0.start_h == pytest.approx(free + 1 / 6 + (48 - 30) / 50 + 1 / 6)
+
+
+# ------------------------------------------------------------------ bad states
+@pytest.mark.parametrize("change, match", [
+    (lambda s: {**s, "time_h": 6.0}, r"time_h = 6.0 must lie in \[0, T = 6\)"),
+    (lambda s: {**s, "evs": s["evs"][:1]}, "EV 'ev1' is missing"),
+    (lambda s: {**s, "evs": [{**s["evs"][0], "activity": "flying"}, s["evs"][1]]},
+     "activity = 'flying'"),
+    (lambda s: {**s, "evs": [{**s["evs"][0], "node": "bs9"}, s["evs"][1]]},
+     "node 'bs9' is not a BS or CS id"),
+    (lambda s: {**s, "evs": [{**s["evs"][0], "battery": 3}, s["evs"][1]]},
+     "unknown field 'battery'; did you mean 'battery_kwh'"),
+    (lambda s: {**s, "evs": [{**s["evs"][0], "node": "bs0", "activity": "working",
+                              "until_h": 2.0}] * 2}, "is given twice"),
+    (lambda s: {**s, "evs": [{"id": "ev0", "activity": "working", "node": "bs0",
+                              "battery_kwh": 30, "until_h": 2.0},
+                             {"id": "ev1", "activity": "driving", "node": "bs0",
+                              "battery_kwh": 30, "until_h": 2.0}]}, "both at base station 'bs0'"),
+    (lambda s: {**s, "evs": [{"id": "ev0", "activity": "driving", "node": "bs0",
+                              "battery_kwh": 1, "until_h": 3.0}, s["evs"][1]]},
+     "needs 13.202 kWh more, it has 1"),
+    (lambda s: {**s, "charge_stations": [{"id": "cs0", "busy_until_h": [3.0]}],
+                "evs": [{"id": "ev0", "activity": "working", "node": "cs0",
+                         "battery_kwh": 30, "until_h": 2.0}, s["evs"][1]]},
+     "has 1 charger\\(s\\), but 2 are in use at 1 h"),
+    (lambda s: {**s, "base_stations": [{"id": "bs0", "battery_kwh": -1}]},
+     r"battery_kwh = -1.0 must lie in \[0"),
+    (lambda s: {**s, "base_stations": [{"id": "bs0", "consumption_kw": 0}]},
+     "consumption_kw"),
+    (lambda s: {**s, "time_h": float("nan")}, "time_h"),
+    (lambda s: {**s, "version": 2}, "version 2 is not supported"),
+])
+def test_bad_states_are_one_line_errors_naming_the_field(change, match):
+    data = one_bs()
+    good = {"schema": "evrp-eps/state", "version": 1, "time_h": 1.0,
+            "evs": [{"id": "ev0", "activity": "ready", "node": "cs0", "battery_kwh": 30},
+                    {"id": "ev1", "activity": "ready", "node": "cs0", "battery_kwh": 30}]}
+    state_from_dict(data, good)
+    with pytest.raises(InvalidStateError, match=match) as info:
+        state_from_dict(data, change(good))
+    assert "\n" not in str(info.value)
+
+
+def test_a_missing_bs_drains_as_forecast_and_a_revised_consumption_applies():
+    data = one_bs()
+    raw = {"schema": "evrp-eps/state", "version": 1, "time_h": 2.0,
+           "evs": [{"id": "ev0", "activity": "ready", "node": "cs0", "battery_kwh": 30},
+                   {"id": "ev1", "activity": "ready", "node": "cs0", "battery_kwh": 30}]}
+    assert state_from_dict(data, raw).start.bs_battery_kwh == (9.0 - 1.5 * 2.0,)
+    revised = state_from_dict(data, {**raw, "base_stations": [{"id": "bs0",
+                                                              "consumption_kw": 2.5}]})
+    assert revised.bs_consumption_kw[0] == 2.5 and revised.start.bs_battery_kwh == (6.0,)
+
+
+def test_cp_tsn_refuses_a_live_state():
+    from evrp_eps.solvers import CPTSN
+
+    data = state_at(solve(one_bs(), Saving()), 1.0)
+    with pytest.raises(ValueError, match="cp-tsn plans from t = 0 only"):
+        solve(data, CPTSN())
+
+
+# -------------------------------------------------------------- files and CLI
+def test_solutions_planned_from_a_state_round_trip(tmp_path):
+    data = state_at(solve(generate("syn-ev6", 1, seed=0)[0], Saving()), 3.0)
+    r = solve(data, Search(iterations=2, batch=4), stop=MaxIterations(2))
+    again = load_result(save_result(r, tmp_path / "s.json"))
+    assert again.data.start == data.start and again.metrics == r.metrics
+    save_state(data, tmp_path / "state.json")
+    assert load_state(tmp_path / "state.json", generate("syn-ev6", 1, seed=0)[0]).start == \
+        data.start
+
+
+def test_cli_writes_a_state_and_replans_from_it(tmp_path, capsys):
+    sol, state = tmp_path / "plan.json", tmp_path / "state.json"
+    assert main(["solve", "example", "--solver", "saving", "-o", str(sol), "--no-progress"]) == 0
+    assert main(["state", str(sol), "--at", "3", "-o", str(state)]) == 0
+    out = capsys.readouterr().out
+    assert "state at 3 h: EVs" in out and "wrote state to" in out
+    raw = json.loads(state.read_text())
+    raw["evs"][1] = {**raw["evs"][1], "activity": "ready", "until_h": 12.0}  # it breaks down
+    state.write_text(json.dumps(raw))
+    assert main(["solve", "example", "--solver", "saving", "--state", str(state),
+                 "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert "planned from the live state at 3 h" in out
+    assert main(["state", str(sol), "--at", "12", "-o", str(state)]) == 2
+    assert "must lie in [0, T = 12) h" in capsys.readouterr().err
+    assert not math.isnan(raw["time_h"])
