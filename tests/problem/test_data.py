@@ -73,6 +73,26 @@ def test_bs_out_of_reach_of_every_fast_cs(tiny_builder):
             "evs[0] (id 'ev0')")
 
 
+def test_a_bs_one_ev_cannot_reach_is_valid_and_never_visitable_for_it(tiny_builder):
+    """Regression: one EV short of range for a BS made the instance invalid; now only a
+    BS that no EV can serve is. 30 km east and back: 60 km * 0.161 = 9.66 kWh, above
+    the 8 kWh ceiling of a 10 kWh EV, within reach of a 60 kWh one."""
+    from evrp_eps.simulation.simulator import BatchSimulator
+
+    tiny_builder.add_base_station(30, 0, capacity_kwh=11.7, consumption_kw=1.5, id="east")
+    tiny_builder.add_ev(0, capacity_kwh=10.0, initial_kwh=8.0, id="small")
+    data = tiny_builder.build()
+    assert data.out_of_reach() == [(2, 2)]
+    sim = BatchSimulator(data)
+    for _ in range(200):  # every decision of the small EV: 'east' is never allowed
+        if sim.all_done:
+            break
+        mask = sim.action_mask()[0]
+        if sim.selected_ev[0] == 2:
+            assert not mask[2]
+        sim.step(np.array([int(np.flatnonzero(mask)[-1])]))
+
+
 def test_ev_cannot_reach_a_fast_cs_from_its_start(tiny_builder):
     tiny_builder.add_charge_station(500, 0, rate_kw=3, id="remote")
     tiny_builder.add_ev(2, id="stuck")

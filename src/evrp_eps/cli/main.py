@@ -24,11 +24,13 @@ from evrp_eps.evaluation.html_report import write_report
 from evrp_eps.evaluation.schedule import write_schedules
 from evrp_eps.plotting import animate, plot_summary
 from evrp_eps.plotting.animation import check_animation_path
-from evrp_eps.problem.data import InvalidInstanceError
+from evrp_eps.problem.data import InvalidInstanceError, Params
 from evrp_eps.problem.datasets import (apply_overrides, generate_dataset, load_dataset,
                                        load_instance, output_kind, write_dataset)
 from evrp_eps.problem.generators import PRESET_PATTERNS, PRESETS, parse_preset
-from evrp_eps.problem.state_io import load_state, save_state
+from evrp_eps.problem.importer import import_csv
+from evrp_eps.problem.io import save_json
+from evrp_eps.problem.state_io import edit_state, load_state, save_state
 from evrp_eps.simulation import StepCapError
 from evrp_eps.solvers import (ALIASES, MaxRuntime, Solver, load_result, parse_solver,
                               parse_value, save_result, solve, solver_class, solver_names,
@@ -263,6 +265,23 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--no-progress", action="store_true", help="no progress bars")
     e.set_defaults(run=cmd_evaluate)
 
+    im = sub.add_parser("import", help="write an instance from CSV files of sites and fleet",
+                        description="Build a validated instance from base_stations.csv, "
+                                    "charge_stations.csv and evs.csv (columns in "
+                                    "docs/import.md), with straight-line or great-circle "
+                                    "distances, or a road matrix (CSV, or OSRM / Valhalla "
+                                    "table JSON).")
+    im.add_argument("--base-stations", required=True, metavar="BS.csv")
+    im.add_argument("--charge-stations", required=True, metavar="CS.csv")
+    im.add_argument("--evs", required=True, metavar="EVS.csv")
+    im.add_argument("--distances", default=None, metavar="MATRIX.csv|.json",
+                    help="road distances (km) or durations; default: from the positions")
+    im.add_argument("--horizon", type=float, default=None, metavar="T",
+                    help="planning horizon in hours (default 12)")
+    im.add_argument("--name", default="", help="instance name")
+    im.add_argument("-o", "--output", required=True, metavar="INSTANCE.json")
+    im.set_defaults(run=cmd_import)
+
     ls = sub.add_parser("state", help="write the live state a saved solution reaches at a time",
                         description="Replay a solution file written by 'solve -o' up to a "
                                     "time and write the live state there: every EV's activity, "
@@ -271,6 +290,11 @@ def build_parser() -> argparse.ArgumentParser:
     ls.add_argument("solution", metavar="SOLUTION.json")
     ls.add_argument("--at", type=float, required=True, metavar="H",
                     help="time on the plan's clock (h)")
+    ls.add_argument("--out-of-service", action="append", default=[], metavar="EV",
+                    help="this EV stops where it is until the horizon (e.g. a breakdown); "
+                         "repeatable")
+    ls.add_argument("--bs-battery", action="append", default=[], metavar="BS=KWH",
+                    help="a measured BS battery (kWh; 0 = down); repeatable")
     ls.add_argument("-o", "--output", required=True, metavar="STATE.json")
     ls.set_defaults(run=cmd_state)
 
@@ -355,8 +379,34 @@ def cmd_solve(args) -> int:
     return 0
 
 
+def cmd_import(args) -> int:
+    params = Params() if args.horizon is None else Params(horizon_h=args.horizon)
+    data = import_csv(args.base_stations, args.charge_stations, args.evs, args.distances,
+                      params=params, name=args.name)
+    for i, k in data.out_of_reach():
+        print(f"{PROG}: warning: EV {data.ev_ids[k]!r} cannot serve base station "
+              f"{data.bs_ids[i]!r} (out of its range from every fast CS); other EVs can",
+              file=sys.stderr)
+    save_json(data, args.output)
+    roads = "road matrix" if args.distances else f"{data.coordinates} distances"
+    print(f"instance {data.name or '(unnamed)'}: {data.n_bs} BS, {data.n_cs} CS, "
+          f"{data.n_ev} EV, T = {data.horizon_h:g} h, {roads}")
+    print(f"wrote instance to {args.output}")
+    return 0
+
+
 def cmd_state(args) -> int:
-    data = state_at(load_result(args.solution), args.at)
+    measured = {}
+    for item in args.bs_battery:
+        ident, sep, value = item.partition("=")
+        try:
+            measured[ident.strip()] = float(value)
+        except ValueError:
+            raise CliError(f"--bs-battery {item!r}: expected BS=KWH, e.g. bs3=2.5") from None
+        if not sep:
+            raise CliError(f"--bs-battery {item!r}: expected BS=KWH, e.g. bs3=2.5")
+    data = edit_state(state_at(load_result(args.solution), args.at), args.out_of_service,
+                      measured)
     path = save_state(data, args.output)
     counts: dict[str, int] = {}
     for ev in data.start.evs:

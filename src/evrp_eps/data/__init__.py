@@ -21,6 +21,13 @@ def example_path(name: str = "example-syn-ev6.json") -> pathlib.Path:
     return pathlib.Path(str(resources.files(__name__).joinpath(name)))
 
 
+def dispatch_example_dir() -> pathlib.Path:
+    """Folder of the bundled dispatcher example: ``base_stations.csv``,
+    ``charge_stations.csv``, ``evs.csv`` (8 BSs, 3 CSs by latitude/longitude, two EV
+    models) and ``road_km.csv`` (a road distance matrix); see docs/dispatch.md."""
+    return pathlib.Path(str(resources.files(__name__).joinpath("dispatch")))
+
+
 POLICY = "policy-fast.pt"
 """File name of the shipped node-selector checkpoint (see docs/rl.md)."""
 
@@ -34,4 +41,4 @@ def policy_path() -> pathlib.Path:
     return path
 
 
-__all__ = ["EXAMPLES", "POLICY", "example_path", "policy_path"]
+__all__ = ["EXAMPLES", "POLICY", "dispatch_example_dir", "example_path", "policy_path"]

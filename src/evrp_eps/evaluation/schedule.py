@@ -55,8 +55,17 @@ def _clock(hours: float) -> str:
 def ev_sheet(solution: Result, ev: int) -> str:
     """A plain-text sheet for one EV's driver (40 columns)."""
     d = solution.data
-    lines = [f"EV {d.ev_ids[ev]}  ({d.name or 'plan'}, {solution.solver})",
-             f"start at {d.cs_ids[d.ev_start_cs[ev]]}, {d.ev_initial_kwh[ev]:.1f} kWh", ""]
+    if d.start is None:
+        where = f"start at {d.cs_ids[d.ev_start_cs[ev]]}, {d.ev_initial_kwh[ev]:.1f} kWh"
+    else:  # planned from a live state: say what the EV is doing then
+        e = d.start.evs[ev]
+        doing = ("out of service" if e.activity == "ready" and e.until_h >= d.horizon_h
+                 else e.activity)
+        until = ("" if e.activity in ("ready", "queueing") or doing != e.activity
+                 else f" until {_clock(e.until_h)}")
+        where = (f"at {_clock(d.start.time_h)}: {doing} at {d.node_id(e.node)}{until}, "
+                 f"{e.battery_kwh:.1f} kWh")
+    lines = [f"EV {d.ev_ids[ev]}  ({d.name or 'plan'}, {solution.solver})", where, ""]
     for r in schedule_rows(solution):
         if r["ev"] != d.ev_ids[ev]:
             continue

@@ -316,6 +316,24 @@ class ProblemData:
         """A copy where every CS (or each CS, given an array) has that many chargers."""
         return self.replace(cs_chargers=np.broadcast_to(chargers, (self.n_cs,)).copy())
 
+    def out_of_reach(self) -> list[tuple[int, int]]:
+        """(BS, EV) pairs where that EV, fully charged, cannot drive from a fast CS
+        to the BS and on to a fast CS: it never serves that BS (another EV does)."""
+        if not self.n_bs:
+            return []
+        need, full = self._round_trip_kwh()
+        return [(int(i), int(k)) for k, i in np.argwhere(need > full[:, None] + TOL)]
+
+    def _round_trip_kwh(self) -> tuple[np.ndarray, np.ndarray]:
+        """((n_ev, n_bs) kWh each EV needs from the nearest fast CS to each BS and on
+        to a fast CS, (n_ev,) its charge ceiling beta * capacity in kWh)."""
+        fast_nodes = self.n_bs + np.flatnonzero(self.cs_is_fast)
+        r = self.dist_to_fast_cs_km
+        round_trip = (self.distance_km[fast_nodes][:, : self.n_bs].min(axis=0)
+                      + r[: self.n_bs])
+        return (self.ev_consumption_kwh_per_km[:, None] * round_trip[None, :],
+                self.params.beta * self.ev_capacity_kwh)
+
     # ------------------------------------------------------------ validation
     def _check_shapes(self) -> None:
         n_bs, n_cs, n_ev = self.n_bs, self.n_cs, self.n_ev
@@ -449,23 +467,21 @@ class ProblemData:
                 f"{self.cs_ids[self.ev_start_cs[k]]!r} ({r[start_nodes[k]]:.3f} km, "
                 f"needs {need[k]:.3f} kWh)"
             )
-        # Every BS must be reachable from a fast CS by a fully charged EV that can
-        # then reach a fast CS again; otherwise it lies outside every EV's range.
+        # Every BS must be reachable from a fast CS by some fully charged EV that can
+        # then reach a fast CS again; otherwise no EV could ever serve it. (An EV
+        # that cannot serve a BS simply never finds it visitable: see out_of_reach.)
         if self.n_bs:
-            fast_nodes = self.n_bs + np.flatnonzero(fast)
-            round_trip = dist[fast_nodes][:, : self.n_bs].min(axis=0) + r[: self.n_bs]  # (n_bs,)
-            full = p.beta * self.ev_capacity_kwh
-            for k in range(self.n_ev):
-                need = self.ev_consumption_kwh_per_km[k] * round_trip
-                bad = np.flatnonzero(need > full[k] + TOL)
-                if bad.size:
-                    i = int(bad[0])
-                    raise InvalidInstanceError(
-                        f"base_stations[{i}] (id {self.bs_ids[i]!r}): out of reach of every "
-                        f"fast CS for evs[{k}] (id {self.ev_ids[k]!r}): a round trip from the "
-                        f"nearest fast CS is {round_trip[i]:.3f} km and needs {need[i]:.3f} kWh, "
-                        f"above beta*capacity_kwh = {full[k]:.3f} kWh"
-                    )
+            need, full = self._round_trip_kwh()
+            served = (need <= full[:, None] + TOL).any(axis=0)
+            if not served.all():
+                i = int(np.flatnonzero(~served)[0])
+                k = int(np.argmin(need[:, i] - full))
+                raise InvalidInstanceError(
+                    f"base_stations[{i}] (id {self.bs_ids[i]!r}): out of reach of every "
+                    f"fast CS for every EV: the round trip from the nearest fast CS needs "
+                    f"{need[k, i]:.3f} kWh of evs[{k}] (id {self.ev_ids[k]!r}), above its "
+                    f"beta*capacity_kwh = {full[k]:.3f} kWh"
+                )
         if self.start is not None:
             if not isinstance(self.start, LiveState):
                 raise InvalidInstanceError(

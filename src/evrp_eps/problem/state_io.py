@@ -17,9 +17,11 @@ used by other vehicles. ``consumption_kw`` revises a BS's consumption from now o
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -143,6 +145,31 @@ def state_from_dict(data: ProblemData, raw: Any) -> ProblemData:
         raise InvalidStateError(str(exc)) from None
 
 
+def edit_state(data: ProblemData, out_of_service: Sequence[str] = (),
+               bs_battery_kwh: Mapping[str, float] | None = None) -> ProblemData:
+    """``data`` (started from a live state) with the EVs ``out_of_service`` (ids)
+    stopped where they are (at their node, or the node they were heading to) until
+    the horizon, and the BS batteries ``bs_battery_kwh`` (id -> kWh) as measured."""
+    s = data.start
+    if s is None:
+        raise InvalidStateError("state: this instance starts at t = 0; take a state first")
+    evs = list(s.evs)
+    for ident in out_of_service:
+        if ident not in data.ev_ids:
+            raise InvalidStateError(f"state: no EV {ident!r} in the instance")
+        k = data.ev_ids.index(ident)
+        e = evs[k]
+        evs[k] = EVStatus("ready", e.node, e.battery_kwh, until_h=data.horizon_h,
+                          dist_km=e.dist_km)
+    battery = list(s.bs_battery_kwh)
+    for ident, kwh in (bs_battery_kwh or {}).items():
+        if ident not in data.bs_ids:
+            raise InvalidStateError(f"state: no base station {ident!r} in the instance")
+        battery[data.bs_ids.index(ident)] = _number(f"state: base station {ident!r}",
+                                                    "battery_kwh", kwh)
+    return data.with_start(dataclasses.replace(s, evs=tuple(evs), bs_battery_kwh=tuple(battery)))
+
+
 def state_to_dict(data: ProblemData) -> dict:
     """The state file (as a dict) of ``data.start``, every entity written out."""
     s = data.start
@@ -201,5 +228,5 @@ def save_state(data: ProblemData, path: str | os.PathLike) -> Path:
     return path
 
 
-__all__ = ["STATE_SCHEMA", "STATE_VERSION", "load_state", "save_state", "state_from_dict",
+__all__ = ["STATE_SCHEMA", "STATE_VERSION", "edit_state", "load_state", "save_state", "state_from_dict",
            "state_to_dict"]
