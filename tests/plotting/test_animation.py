@@ -10,9 +10,10 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from PIL import Image  # noqa: E402
 
-from evrp_eps.plotting.animation import animate, ev_batteries, ev_positions  # noqa: E402
+from evrp_eps.plotting.animation import (animate, bs_batteries, ev_batteries,  # noqa: E402
+                                         ev_positions, frame_times)
 from evrp_eps.problem import Builder, Params  # noqa: E402
-from evrp_eps.solvers import replay  # noqa: E402
+from evrp_eps.solvers import replay, state_at  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -34,6 +35,18 @@ def test_positions_follow_the_moves(sol):
 def test_batteries_follow_the_trajectory(sol):
     assert ev_batteries(sol, 0.0)[0] == pytest.approx(48.0)
     assert ev_batteries(sol, 0.5)[0] == pytest.approx(48.0 - 0.161 * 41 / 2)
+
+
+def test_bs_batteries_drain_then_fill(sol):
+    # 5 kWh at 1.5 kW until the EV's discharge starts at 1.5 h (1 h drive, 0.5 h prepare)
+    assert bs_batteries(sol, 1.0)[0] == pytest.approx(5.0 - 1.5)
+    assert bs_batteries(sol, 1.5)[0] == pytest.approx(5.0 - 1.5 * 1.5)
+
+
+def test_a_plan_from_a_live_state_is_drawn_from_the_states_time(sol):
+    later = replay(state_at(sol, 2.0), [[1]])  # discharging at the BS at 2 h
+    assert frame_times(later, 5)[0] == 2.0
+    np.testing.assert_allclose(ev_positions(later, 2.0), [[41, 0]])
 
 
 def test_gif_has_every_frame(sol, tmp_path):

@@ -88,6 +88,18 @@ def test_routes_on_latlon_use_longitude_as_x():
     drawn = np.vstack([c.get_offsets() for c in ax.collections if len(c.get_offsets())])
     lon_lat = np.vstack([data.bs_pos, data.cs_pos])[:, ::-1]
     assert sorted(map(tuple, drawn.tolist())) == sorted(map(tuple, lon_lat.tolist()))
+    # the local aspect: a degree of longitude is cos(latitude) of a degree of latitude
+    assert ax.get_aspect() == pytest.approx(1 / np.cos(np.radians(35.6825)))
+    assert {t.get_text() for t in ax.texts} >= {"bs0", "bs1", "cs0", "cs1"}  # small map: ids
+
+
+def test_routes_colour_bss_by_their_state_at_the_horizon(sols):
+    sol = sols[0]  # w/o EVs: every BS that runs out before T is down at T
+    ax = plot_routes(sol)
+    d = sol.data
+    down_at_t = int(np.sum(d.bs_initial_kwh < d.bs_consumption_kw * d.horizon_h))
+    by_label = {c.get_label(): len(c.get_offsets()) for c in ax.collections}
+    assert by_label["BS down at T"] == down_at_t and by_label["BS up at T"] == d.n_bs - down_at_t
 
 
 def test_summary_has_four_rows_per_solution(sols):

@@ -22,7 +22,9 @@ def ev_positions(solution: Result, t_h: float) -> np.ndarray:
     """(n_ev, 2) map positions of every EV at time ``t_h`` (see :func:`node_xy`)."""
     d = solution.data
     xy, _, _ = node_xy(d)
-    out = xy[d.n_bs + d.ev_start_cs].astype(float).copy()
+    first = (d.n_bs + d.ev_start_cs if d.start is None
+             else np.array([e.node for e in d.start.evs], dtype=np.int64))
+    out = xy[first].astype(float).copy()
     for k in range(d.n_ev):
         for a in solution.record.actions(k):
             if a.start_h > t_h:
@@ -41,8 +43,15 @@ def ev_batteries(solution: Result, t_h: float) -> np.ndarray:
     return np.array([np.interp(t_h, *solution.record.ev_trajectory(k)) for k in range(d.n_ev)])
 
 
+def bs_batteries(solution: Result, t_h: float) -> np.ndarray:
+    """(n_bs,) battery (kWh) of every BS at ``t_h``, from the exact trajectories."""
+    d = solution.data
+    return np.array([np.interp(t_h, *solution.record.bs_trajectory(i)) for i in range(d.n_bs)])
+
+
 def frame_times(solution: Result, frames: int) -> np.ndarray:
-    return np.linspace(0.0, solution.data.horizon_h, frames)
+    d = solution.data
+    return np.linspace(0.0 if d.start is None else d.start.time_h, d.horizon_h, frames)
 
 
 def check_animation_path(path: str | os.PathLike) -> Path:
@@ -92,23 +101,28 @@ def animate(solution: Result, path: str | os.PathLike, frames: int = 120, fps: i
     times = frame_times(solution, frames)
     dots = ax_map.scatter(*ev_positions(solution, 0.0).T, s=70, zorder=5,
                           c=[ev_colour(k) for k in range(d.n_ev)], edgecolors="k")
-    cap = float(d.ev_capacity_kwh.max())
-    bars = ax_bat.barh(range(d.n_ev), ev_batteries(solution, 0.0),
+    # each EV's gauge on its own capacity (a fleet may mix 60 and 100 kWh EVs)
+    cap = d.ev_capacity_kwh
+    bars = ax_bat.barh(range(d.n_ev), 100 * ev_batteries(solution, times[0]) / cap,
                        color=[ev_colour(k) for k in range(d.n_ev)])
-    ax_bat.set_xlim(0, cap)
+    ax_bat.set_xlim(0, 100)
     ax_bat.set_yticks(range(d.n_ev), d.ev_ids)
     ax_bat.invert_yaxis()
-    ax_bat.set_xlabel("battery (kWh)")
+    ax_bat.set_xlabel("battery (% of its capacity)")
+    xy, _, _ = node_xy(d)
+    bs_dots = ax_map.scatter(xy[: d.n_bs, 0], xy[: d.n_bs, 1], s=25, zorder=4,
+                             c=np.zeros(d.n_bs), cmap="RdYlGn", vmin=0, vmax=1)
     clock = fig.suptitle("")
 
     def draw(i):
         t = times[i]
         dots.set_offsets(ev_positions(solution, t))
-        for bar, e in zip(bars, ev_batteries(solution, t)):
-            bar.set_width(e)
+        bs_dots.set_array((bs_batteries(solution, t) > 0).astype(float))  # red: down
+        for bar, e, c in zip(bars, ev_batteries(solution, t), cap):
+            bar.set_width(100 * e / c)
         h, m = divmod(int(round(t * 60)), 60)
         clock.set_text(f"{d.name or 'plan'} ({solution.solver})   t = {h:d}:{m:02d}")
-        return [dots, clock, *bars]
+        return [dots, bs_dots, clock, *bars]
 
     anim = animation.FuncAnimation(fig, draw, frames=frames, blit=False)
     anim.save(path, writer=writer, dpi=dpi)

@@ -110,16 +110,30 @@ def node_xy(data) -> tuple[np.ndarray, str, str]:
     return node_positions(data), "layout x", "layout y"
 
 
-def plot_routes(solution: Result, ax=None):
-    """The route network: BSs sized by capacity, CSs marked fast or slow, one colour
-    per EV with arrows in travel order (waits, which stay put, draw nothing)."""
+LABEL_NODES_UP_TO = 30
+"""plot_routes names the stations by id on maps of at most this many nodes."""
+
+
+def plot_routes(solution: Result, ax=None, labels: bool | None = None):
+    """The route network: BSs sized by capacity and coloured by their state at the
+    horizon (down or up), CSs marked fast or slow, one colour per EV with arrows in
+    travel order (waits, which stay put, draw nothing). ``labels`` names every
+    station by id (default: on maps of at most LABEL_NODES_UP_TO stations).
+    Latitude/longitude maps keep the local aspect (a degree of longitude is
+    cos(latitude) of a degree of latitude)."""
     ax = _axes(ax)
     d = solution.data
     xy, xlabel, ylabel = node_xy(d)
     bs, cs = xy[: d.n_bs], xy[d.n_bs:]
     if d.n_bs:
         size = 15 + 60 * d.bs_capacity_kwh / d.bs_capacity_kwh.max()
-        ax.scatter(bs[:, 0], bs[:, 1], s=size, c="0.55", marker="o", label="BS", zorder=2)
+        down = np.array([solution.record.bs_trajectory(i)[1][-1] <= 0.0
+                         for i in range(d.n_bs)])
+        for mask, colour, label in ((~down, "tab:green", "BS up at T"),
+                                    (down, "tab:red", "BS down at T")):
+            if mask.any():
+                ax.scatter(bs[mask, 0], bs[mask, 1], s=size[mask], c=colour, marker="o",
+                           label=label, zorder=2)
     fast = d.cs_is_fast
     ax.scatter(cs[fast, 0], cs[fast, 1], s=45, c="k", marker="^", label="fast CS", zorder=2)
     if (~fast).any():
@@ -133,9 +147,17 @@ def plot_routes(solution: Result, ax=None):
             ax.annotate("", xy=(x1, y1), xytext=(x0, y0), zorder=3,
                         arrowprops=dict(arrowstyle="->", color=ev_colour(k), lw=1.0))
         ax.plot([], [], color=ev_colour(k), label=d.ev_ids[k])  # legend entry
+    if labels or (labels is None and d.n_nodes <= LABEL_NODES_UP_TO):
+        for n in range(d.n_nodes):
+            ax.annotate(d.node_id(n), xy[n], xytext=(3, 3), textcoords="offset points",
+                        fontsize="x-small", zorder=4)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
-    ax.set_aspect("equal", adjustable="datalim")
+    if d.coordinates == "latlon":
+        mean_lat = float(np.mean(np.vstack([d.bs_pos, d.cs_pos])[:, 0]))
+        ax.set_aspect(1.0 / max(np.cos(np.radians(mean_lat)), 1e-3), adjustable="datalim")
+    else:
+        ax.set_aspect("equal", adjustable="datalim")
     if d.n_ev <= 12:
         ax.legend(fontsize="x-small", ncol=2, loc="best")
     return ax
