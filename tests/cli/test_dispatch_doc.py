@@ -28,12 +28,12 @@ def test_the_dispatch_walk_through_runs_as_written(tmp_path, monkeypatch, capsys
     out = capsys.readouterr().out
     # the outputs the page quotes
     assert "instance city-centre: 8 BS, 3 CS, 3 EV, T = 12 h, road matrix" in out
-    assert "planned from the live state at 3 h" in out
+    assert "planned from the live state at 07:00" in out
     state = json.loads(Path("state.json").read_text())
     truck = next(e for e in state["evs"] if e["id"] == "truck-1")
     assert truck["activity"] == "ready" and truck["until_h"] == 12.0
     assert {"id": "harbour", "battery_kwh": 3.0} in state["base_stations"]
     sheet = Path("schedules-3h/ev-truck-1.txt").read_text()
-    assert "at 3:00: out of service at" in sheet
+    assert "at 07:00: out of service at" in sheet
     for name in ("plan.html", "replan.html", "schedules/ev-van-1.txt"):
         assert Path(name).is_file(), name

@@ -54,3 +54,20 @@ def test_cli_solve_schedule(tmp_path, capsys):
     assert main(["solve", "example", "--schedule", str(tmp_path / "s")]) == 0
     assert "wrote 8 schedule files" in capsys.readouterr().out  # csv, json, 6 EV sheets
     assert (tmp_path / "s" / "ev-ev5.txt").read_text().startswith("EV ev5")
+
+
+def test_with_a_start_time_sheets_and_tables_show_the_wall_clock():
+    """The plan starts at 23:00 (UTC+9): the drive of 0:00-1:00 is 23:00-00:00, the
+    discharge from 1:30 is at 00:30 the next day, under a line for the new date."""
+    data = one_ev_one_bs().replace(start_time="2026-12-16T23:00+09:00")
+    sol = replay(data, [[0, 1]])
+    rows = schedule_rows(sol)
+    assert (rows[0]["start"], rows[0]["end"]) == ("23:00", "00:00 +1d")
+    assert rows[2]["start"] == "00:30 +1d"
+    sheet = ev_sheet(sol, 0)
+    assert "times: wall clock, the plan starts 2026-12-16 23:00 UTC+09:00" in sheet
+    lines = sheet.splitlines()
+    assert lines.index("--- 2026-12-17 ---") < lines.index("00:30-01:17  give 7.8 kWh to bs0")
+    from evrp_eps.evaluation.html_report import report_html
+    page = report_html(sol)
+    assert "2026-12-16 23:00 UTC+09:00" in page and "<td>00:30 +1d</td>" in page

@@ -229,7 +229,7 @@ def test_cli_writes_a_state_and_replans_from_it(tmp_path, capsys):
     assert main(["solve", "example", "--solver", "saving", "--state", str(state),
                  "--no-progress"]) == 0
     out = capsys.readouterr().out
-    assert "planned from the live state at 3 h" in out
+    assert "planned from the live state at 3:00" in out
     assert main(["state", str(sol), "--at", "12", "-o", str(state)]) == 2
     assert "must lie in [0, T = 12) h" in capsys.readouterr().err
     assert not math.isnan(raw["time_h"])

@@ -232,6 +232,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, default=0, help="solver seed (default 0)")
     _overrides(s)
     _solver_options(s)
+    s.add_argument("--start-time", default=None, metavar="ISO",
+                   help="wall-clock time of the plan's start, ISO 8601 with a zone (e.g. "
+                        "2026-12-16T04:00+09:00); default: the instance's, if any")
     s.add_argument("--state", metavar="STATE.json", default=None,
                    help="plan from this live state (time, what each EV is doing, measured BS "
                         "batteries) instead of t = 0; see docs/state-format.md")
@@ -279,6 +282,9 @@ def build_parser() -> argparse.ArgumentParser:
     im.add_argument("--horizon", type=float, default=None, metavar="T",
                     help="planning horizon in hours (default 12)")
     im.add_argument("--name", default="", help="instance name")
+    im.add_argument("--start-time", default="", metavar="ISO",
+                    help="wall-clock time of the plan's start, ISO 8601 with a zone (e.g. "
+                         "2026-12-16T04:00+09:00): schedules and reports then show clock times")
     im.add_argument("-o", "--output", required=True, metavar="INSTANCE.json")
     im.set_defaults(run=cmd_import)
 
@@ -362,6 +368,8 @@ def cmd_solve(args) -> int:
     solver = configure_solvers([args.solver], args)[0]  # fail before loading anything
     check_outputs(args)
     data = apply_overrides([load_instance(args.instance)], args.horizon, args.chargers)[0]
+    if args.start_time is not None:
+        data = data.replace(start_time=args.start_time)
     if args.state:
         data = load_state(args.state, data)
     warm_up(data, [solver])  # time the solver, not the kernels' loading
@@ -383,6 +391,8 @@ def cmd_import(args) -> int:
     params = Params() if args.horizon is None else Params(horizon_h=args.horizon)
     data = import_csv(args.base_stations, args.charge_stations, args.evs, args.distances,
                       params=params, name=args.name)
+    if args.start_time:
+        data = data.replace(start_time=args.start_time)
     for i, k in data.out_of_reach():
         print(f"{PROG}: warning: EV {data.ev_ids[k]!r} cannot serve base station "
               f"{data.bs_ids[i]!r} (out of its range from every fast CS); other EVs can",

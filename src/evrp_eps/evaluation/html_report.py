@@ -14,6 +14,7 @@ from pathlib import Path
 
 from evrp_eps.evaluation.schedule import schedule_rows
 from evrp_eps.plotting import plot_bs_batteries, plot_down_count, plot_ev_batteries, plot_routes
+from evrp_eps.problem.clock import clock_text, start_text
 from evrp_eps.solvers.base import Result
 
 _STYLE = """
@@ -60,7 +61,11 @@ def report_html(solution: Result) -> str:
                f"<tr><th class=l>solver</th><td class=l>{e(solution.solver)} (seed {solution.seed})</td></tr>"
                f"<tr><th class=l>size</th><td class=l>{d.n_bs} BS, {d.n_cs} CS, {d.n_ev} EV, "
                f"T = {d.horizon_h:g} h</td></tr>"
-               f"<tr><th class=l>dist</th><td id=dist>{m.dist_km:.4g} km per EV</td></tr>"
+               + (f"<tr><th class=l>start</th><td class=l>{e(start_text(d.start_time))}</td></tr>"
+                  if d.start_time else "")
+               + (f"<tr><th class=l>planned from</th><td class=l>the live state at "
+                  f"{e(clock_text(d.start_time, d.start.time_h))}</td></tr>" if d.start else "")
+               + f"<tr><th class=l>dist</th><td id=dist>{m.dist_km:.4g} km per EV</td></tr>"
                f"<tr><th class=l>down</th><td id=down>{m.down:.4g} BS down on average</td></tr>"
                f"<tr><th class=l>obj</th><td id=obj>{m.obj:.4g}</td></tr>"
                f"<tr><th class=l>time</th><td>{solution.runtime_s:.3g} s</td></tr>"
@@ -68,15 +73,16 @@ def report_html(solution: Result) -> str:
                   f"{e(' '.join(solution.stats.summary().split()))}</td></tr>"
                   if solution.stats.summary() else "")
                + "</table>")
+    when = "clock" if d.start_time else "h:mm"
     head = ("<tr><th class=l>EV</th><th>step</th><th class=l>action</th><th class=l>node</th>"
-            "<th>start (h)</th><th>end (h)</th><th>battery (kWh)</th><th>delivered</th>"
-            "<th>charged</th><th>km</th></tr>")
+            f"<th>start ({when})</th><th>end ({when})</th><th>battery (kWh)</th>"
+            "<th>delivered (kWh)</th><th>charged (kWh)</th><th>distance (km)</th></tr>")
     sched = []
     for ev_id in d.ev_ids:
         body = "".join(
             f"<tr class=action><td class=l>{e(r['ev'])}</td><td>{r['step']}</td>"
             f"<td class=l>{e(r['action'])}</td><td class=l>{e(r['node'])} ({e(r['node_kind'])})</td>"
-            f"<td>{r['start_h']:.2f}</td><td>{r['end_h']:.2f}</td>"
+            f"<td>{e(r['start'])}</td><td>{e(r['end'])}</td>"
             f"<td>{r['battery_start_kwh']:.1f} &rarr; {r['battery_end_kwh']:.1f}</td>"
             f"<td>{r['delivered_kwh']:.1f}</td><td>{r['charged_kwh']:.1f}</td>"
             f"<td>{r['distance_km']:.1f}</td></tr>"

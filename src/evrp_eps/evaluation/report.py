@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 from evrp_eps.evaluation.metrics import format_duration
+from evrp_eps.problem.clock import clock_text, start_text
 from evrp_eps.solvers import Result
 
 
@@ -49,7 +50,10 @@ def format_solution(solution: Result) -> str:
     lines = [
         f"instance  {d.name or '(unnamed)'}: {d.n_bs} BS, {d.n_cs} CS, {d.n_ev} EV, "
         f"T = {d.horizon_h:g} h"
-        + ("" if d.start is None else f", planned from the live state at {d.start.time_h:g} h"),
+        + ("" if d.start is None else
+           f", planned from the live state at {clock_text(d.start_time, d.start.time_h)}"),
+        *([f"start     {start_text(d.start_time)} (times below: wall clock)"]
+          if d.start_time else []),
         f"solver    {solution.solver} (seed {solution.seed})",
         f"dist      {m.dist_km:.4g} km per EV",
         f"down      {m.down:.4g} BS down on average (of {d.n_bs})",

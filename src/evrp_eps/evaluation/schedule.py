@@ -14,9 +14,11 @@ import json
 import os
 from pathlib import Path
 
+from evrp_eps.problem.clock import clock_text, date_text, day_of, start_text
 from evrp_eps.solvers.base import Result
 
-SCHEDULE_FIELDS = ("ev", "step", "action", "node", "node_kind", "from_node", "start_h", "end_h",
+SCHEDULE_FIELDS = ("ev", "step", "action", "node", "node_kind", "from_node", "start", "end",
+                   "start_h", "end_h",
                    "battery_start_kwh", "battery_end_kwh", "delivered_kwh", "charged_kwh",
                    "distance_km")
 
@@ -38,18 +40,15 @@ def schedule_rows(solution: Result) -> list[dict]:
         rows.append({
             "ev": d.ev_ids[a.ev], "step": step[a.ev], "action": a.kind,
             "node": d.node_id(a.node), "node_kind": _kind(d, a.node),
-            "from_node": d.node_id(a.from_node), "start_h": a.start_h, "end_h": a.end_h,
+            "from_node": d.node_id(a.from_node),
+            "start": clock_text(d.start_time, a.start_h), "end": clock_text(d.start_time, a.end_h),
+            "start_h": a.start_h, "end_h": a.end_h,
             "battery_start_kwh": a.ev_kwh_start, "battery_end_kwh": a.ev_kwh_end,
             "delivered_kwh": used if a.kind == "discharge" else 0.0,
             "charged_kwh": -used if a.kind == "charge" else 0.0,
             "distance_km": a.distance_km,
         })
     return rows
-
-
-def _clock(hours: float) -> str:
-    minutes = int(round(hours * 60))
-    return f"{minutes // 60:d}:{minutes % 60:02d}"
 
 
 def ev_sheet(solution: Result, ev: int) -> str:
@@ -62,10 +61,14 @@ def ev_sheet(solution: Result, ev: int) -> str:
         doing = ("out of service" if e.activity == "ready" and e.until_h >= d.horizon_h
                  else e.activity)
         until = ("" if e.activity in ("ready", "queueing") or doing != e.activity
-                 else f" until {_clock(e.until_h)}")
-        where = (f"at {_clock(d.start.time_h)}: {doing} at {d.node_id(e.node)}{until}, "
+                 else f" until {clock_text(d.start_time, e.until_h)}")
+        where = (f"at {clock_text(d.start_time, d.start.time_h)}: {doing} at "
+                 f"{d.node_id(e.node)}{until}, "
                  f"{e.battery_kwh:.1f} kWh")
-    lines = [f"EV {d.ev_ids[ev]}  ({d.name or 'plan'}, {solution.solver})", where, ""]
+    lines = [f"EV {d.ev_ids[ev]}  ({d.name or 'plan'}, {solution.solver})", where,
+             *([f"times: wall clock, the plan starts {start_text(d.start_time)}"]
+               if d.start_time else ["times: h:mm from the start of the plan"]), ""]
+    day = 0  # calendar days past the start's (a line marks each new day)
     for r in schedule_rows(solution):
         if r["ev"] != d.ev_ids[ev]:
             continue
@@ -75,7 +78,12 @@ def ev_sheet(solution: Result, ev: int) -> str:
                 "queue": f"queue at {r['node']}", "wait": f"wait at {r['node']}",
                 "prepare": f"prepare at {r['node']}",
                 "clean-up": f"clean up at {r['node']}"}[r["action"]]
-        lines.append(f"{_clock(r['start_h'])}-{_clock(r['end_h'])}  {what}")
+        if d.start_time and day_of(d.start_time, r["start_h"]) != day:
+            day = day_of(d.start_time, r["start_h"])
+            lines.append(f"--- {date_text(d.start_time, r['start_h'])} ---")
+        start = clock_text(d.start_time, r["start_h"], days=False)
+        end = clock_text(d.start_time, r["end_h"], days=False)
+        lines.append(f"{start}-{end}  {what}")
         lines.append(f"      battery {r['battery_start_kwh']:.1f} -> {r['battery_end_kwh']:.1f} kWh")
     return "\n".join(lines) + "\n"
 

@@ -16,6 +16,7 @@ from typing import Literal
 
 import numpy as np
 
+from evrp_eps.problem.clock import parse_start_time
 from evrp_eps.problem.distances import distance_matrix_km
 from evrp_eps.problem.state import LiveState
 from evrp_eps.problem.tolerance import TOL  # noqa: F401  (shared with the simulator, SPEC §3)
@@ -179,6 +180,9 @@ class ProblemData:
     cs_ids: tuple[str, ...] = ()
     ev_ids: tuple[str, ...] = ()
     name: str = ""
+    start_time: str = ""
+    """Wall-clock time of the plan's t = 0, ISO 8601 with a zone (e.g.
+    ``2026-12-16T04:00+09:00``); "" for none (times are then shown as h:mm from 0)."""
     start: LiveState | None = None
     """Where the episodes start: None for t = 0 with every EV ready at its start CS,
     else a live state (see :mod:`evrp_eps.problem.state` and :meth:`with_start`)."""
@@ -482,6 +486,11 @@ class ProblemData:
                     f"{need[k, i]:.3f} kWh of evs[{k}] (id {self.ev_ids[k]!r}), above its "
                     f"beta*capacity_kwh = {full[k]:.3f} kWh"
                 )
+        if self.start_time:
+            try:
+                parse_start_time(self.start_time)
+            except ValueError as exc:
+                raise InvalidInstanceError(f"instance: field 'start_time' = {exc}") from None
         if self.start is not None:
             if not isinstance(self.start, LiveState):
                 raise InvalidInstanceError(

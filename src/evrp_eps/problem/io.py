@@ -39,8 +39,8 @@ VERSION = 1
 BATCH_FORMAT = "evrp-eps/batch"
 BATCH_VERSION = 1
 
-_TOP_KEYS = ("schema", "version", "name", "coordinates", "params", "base_stations",
-             "charge_stations", "evs", "distance_km")
+_TOP_KEYS = ("schema", "version", "name", "start_time", "coordinates", "params",
+             "base_stations", "charge_stations", "evs", "distance_km")
 _POS_KEYS = {"planar": ("x", "y"), "latlon": ("lat", "lon"), "matrix": ()}
 # JSON entity list -> (id prefix, numeric fields that are required, in order).
 _BS_FIELDS = ("capacity_kwh", "consumption_kw", "initial_kwh")
@@ -148,6 +148,9 @@ def to_dict(data: ProblemData) -> dict:
             for k in range(data.n_ev)
         ],
     }
+    if data.start_time:
+        d = {**{k: d[k] for k in ("schema", "version", "name")}, "start_time": data.start_time,
+             **{k: v for k, v in d.items() if k not in ("schema", "version", "name")}}
     if not _derived_distances(data):
         d["distance_km"] = data.distance_km.tolist()
     return d
@@ -219,6 +222,10 @@ def from_dict(d: dict) -> ProblemData:
     name = d.get("name", "")
     if not isinstance(name, str):
         raise InvalidInstanceError(f"instance: field 'name' = {name!r} must be a string")
+    start_time = d.get("start_time", "")
+    if not isinstance(start_time, str):
+        raise InvalidInstanceError(f"instance: field 'start_time' = {short_repr(start_time)} "
+                                   "must be a string (ISO 8601 with a zone)")
     coordinates = d.get("coordinates", "planar")
     if coordinates not in _POS_KEYS:
         raise InvalidInstanceError(
@@ -300,6 +307,7 @@ def from_dict(d: dict) -> ProblemData:
         ev_discharge_kw=col(evs, "discharge_kw"), ev_initial_kwh=col(evs, "initial_kwh"),
         params=params, coordinates=coordinates, distance_km=distance,
         bs_ids=tuple(bs_ids), cs_ids=tuple(cs_ids), ev_ids=tuple(ev_ids), name=name,
+        start_time=start_time,
     )
 
 
@@ -374,10 +382,10 @@ def save_batch(instances: Sequence[ProblemData], path: PathLike) -> Path:
     if not instances:
         raise InvalidInstanceError("batch: no instance to save")
     for b, inst in enumerate(instances):
-        if inst.start is not None:
-            raise InvalidInstanceError(f"batch: instance {b} ({inst.name or 'unnamed'}) starts "
-                                       "from a live state, which a batch file does not hold; "
-                                       "save it as JSON with its state file")
+        if inst.start is not None or inst.start_time:
+            what = "starts from a live state" if inst.start is not None else "has a start time"
+            raise InvalidInstanceError(f"batch: instance {b} ({inst.name or 'unnamed'}) {what}, "
+                                       "which a batch file does not hold; save it as JSON")
     first = instances[0]
     sizes0 = (first.n_bs, first.n_cs, first.n_ev)
     for b, inst in enumerate(instances):
