@@ -119,3 +119,18 @@ def test_cli_import_warns_about_an_ev_that_cannot_serve_a_bs(planar, tmp_path, c
     assert err == ["evrp-eps: warning: EV 'bike' cannot serve base station 'far' (out of its "
                    "range from every fast CS); other EVs can"]
     assert main(["solve", str(out), "--solver", "saving", "--no-progress"]) == 0
+
+
+def test_names_are_read_kept_in_files_and_shown(tmp_path):
+    from evrp_eps.evaluation.schedule import ev_sheet
+    from evrp_eps.problem.io import load_json, save_json
+    from evrp_eps.solvers import Saving, solve
+
+    data = import_csv(EX / "base_stations.csv", EX / "charge_stations.csv", EX / "evs.csv")
+    assert data.node_label(0) == "North Hill tower" and data.node_id(0) == "north-hill"
+    assert data.ev_label(2) == "Truck (100 kWh)"
+    again = load_json(save_json(data, tmp_path / "city.json"))
+    assert (again.bs_names, again.cs_names, again.ev_names) == (
+        data.bs_names, data.cs_names, data.ev_names)
+    sheet = ev_sheet(solve(data, Saving()), 0)
+    assert sheet.startswith("EV van-1 (Van 1 (Leaf))") and "start at Central depot" in sheet

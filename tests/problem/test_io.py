@@ -366,3 +366,9 @@ def test_the_largest_weight_still_gives_a_finite_obj():
     b.add_ev(cs)
     obj = solve(b.build(), Noop()).metrics.obj
     assert obj == pytest.approx(1e9)  # down all the time: alpha * 1
+
+
+def test_a_name_must_be_a_string(good):
+    good["base_stations"][0]["name"] = 5
+    rejects(lambda: from_dict(good), "base_stations[0] (id 'bs0'): field 'name' = 5 must be a "
+                                     "string")

@@ -81,7 +81,8 @@ def report_html(solution: Result) -> str:
     for ev_id in d.ev_ids:
         body = "".join(
             f"<tr class=action><td class=l>{e(r['ev'])}</td><td>{r['step']}</td>"
-            f"<td class=l>{e(r['action'])}</td><td class=l>{e(r['node'])} ({e(r['node_kind'])})</td>"
+            f"<td class=l>{e(r['action'])}</td><td class=l>{e(r['node_name'])} "
+            f"({e(r['node_kind'])})</td>"
             f"<td>{e(r['start'])}</td><td>{e(r['end'])}</td>"
             f"<td>{r['battery_start_kwh']:.1f} &rarr; {r['battery_end_kwh']:.1f}</td>"
             f"<td>{r['delivered_kwh']:.1f}</td><td>{r['charged_kwh']:.1f}</td>"

@@ -17,7 +17,8 @@ from pathlib import Path
 from evrp_eps.problem.clock import clock_text, date_text, day_of, start_text
 from evrp_eps.solvers.base import Result
 
-SCHEDULE_FIELDS = ("ev", "step", "action", "node", "node_kind", "from_node", "start", "end",
+SCHEDULE_FIELDS = ("ev", "step", "action", "node", "node_name", "node_kind", "from_node",
+                   "start", "end",
                    "start_h", "end_h",
                    "battery_start_kwh", "battery_end_kwh", "delivered_kwh", "charged_kwh",
                    "distance_km")
@@ -39,7 +40,8 @@ def schedule_rows(solution: Result) -> list[dict]:
         used = a.ev_kwh_start - a.ev_kwh_end
         rows.append({
             "ev": d.ev_ids[a.ev], "step": step[a.ev], "action": a.kind,
-            "node": d.node_id(a.node), "node_kind": _kind(d, a.node),
+            "node": d.node_id(a.node), "node_name": d.node_label(a.node),
+            "node_kind": _kind(d, a.node),
             "from_node": d.node_id(a.from_node),
             "start": clock_text(d.start_time, a.start_h), "end": clock_text(d.start_time, a.end_h),
             "start_h": a.start_h, "end_h": a.end_h,
@@ -55,7 +57,8 @@ def ev_sheet(solution: Result, ev: int) -> str:
     """A plain-text sheet for one EV's driver (40 columns)."""
     d = solution.data
     if d.start is None:
-        where = f"start at {d.cs_ids[d.ev_start_cs[ev]]}, {d.ev_initial_kwh[ev]:.1f} kWh"
+        where = (f"start at {d.node_label(d.n_bs + int(d.ev_start_cs[ev]))}, "
+                 f"{d.ev_initial_kwh[ev]:.1f} kWh")
     else:  # planned from a live state: say what the EV is doing then
         e = d.start.evs[ev]
         doing = ("out of service" if e.activity == "ready" and e.until_h >= d.horizon_h
@@ -63,21 +66,22 @@ def ev_sheet(solution: Result, ev: int) -> str:
         until = ("" if e.activity in ("ready", "queueing") or doing != e.activity
                  else f" until {clock_text(d.start_time, e.until_h)}")
         where = (f"at {clock_text(d.start_time, d.start.time_h)}: {doing} at "
-                 f"{d.node_id(e.node)}{until}, "
+                 f"{d.node_label(e.node)}{until}, "
                  f"{e.battery_kwh:.1f} kWh")
-    lines = [f"EV {d.ev_ids[ev]}  ({d.name or 'plan'}, {solution.solver})", where,
+    title = d.ev_ids[ev] + (f" ({d.ev_names[ev]})" if d.ev_names[ev] else "")
+    lines = [f"EV {title}  ({d.name or 'plan'}, {solution.solver})", where,
              *([f"times: wall clock, the plan starts {start_text(d.start_time)}"]
                if d.start_time else ["times: h:mm from the start of the plan"]), ""]
     day = 0  # calendar days past the start's (a line marks each new day)
     for r in schedule_rows(solution):
         if r["ev"] != d.ev_ids[ev]:
             continue
-        what = {"move": f"drive to {r['node']} ({r['distance_km']:.1f} km)",
-                "discharge": f"give {r['delivered_kwh']:.1f} kWh to {r['node']}",
-                "charge": f"charge {r['charged_kwh']:.1f} kWh at {r['node']}",
-                "queue": f"queue at {r['node']}", "wait": f"wait at {r['node']}",
-                "prepare": f"prepare at {r['node']}",
-                "clean-up": f"clean up at {r['node']}"}[r["action"]]
+        at = r["node_name"]
+        what = {"move": f"drive to {at} ({r['distance_km']:.1f} km)",
+                "discharge": f"give {r['delivered_kwh']:.1f} kWh to {at}",
+                "charge": f"charge {r['charged_kwh']:.1f} kWh at {at}",
+                "queue": f"queue at {at}", "wait": f"wait at {at}",
+                "prepare": f"prepare at {at}", "clean-up": f"clean up at {at}"}[r["action"]]
         if d.start_time and day_of(d.start_time, r["start_h"]) != day:
             day = day_of(d.start_time, r["start_h"])
             lines.append(f"--- {date_text(d.start_time, r['start_h'])} ---")

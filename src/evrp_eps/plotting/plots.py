@@ -118,7 +118,8 @@ def plot_routes(solution: Result, ax=None, labels: bool | None = None):
     """The route network: BSs sized by capacity and coloured by their state at the
     horizon (down or up), CSs marked fast or slow, one colour per EV with arrows in
     travel order (waits, which stay put, draw nothing). ``labels`` names every
-    station by id (default: on maps of at most LABEL_NODES_UP_TO stations).
+    station (its name, else its id; default: on maps of at most LABEL_NODES_UP_TO
+    stations).
     Latitude/longitude maps keep the local aspect (a degree of longitude is
     cos(latitude) of a degree of latitude)."""
     ax = _axes(ax)
@@ -146,10 +147,10 @@ def plot_routes(solution: Result, ax=None, labels: bool | None = None):
             (x0, y0), (x1, y1) = xy[a.from_node], xy[a.node]
             ax.annotate("", xy=(x1, y1), xytext=(x0, y0), zorder=3,
                         arrowprops=dict(arrowstyle="->", color=ev_colour(k), lw=1.0))
-        ax.plot([], [], color=ev_colour(k), label=d.ev_ids[k])  # legend entry
+        ax.plot([], [], color=ev_colour(k), label=d.ev_label(k))  # legend entry
     if labels or (labels is None and d.n_nodes <= LABEL_NODES_UP_TO):
         for n in range(d.n_nodes):
-            ax.annotate(d.node_id(n), xy[n], xytext=(3, 3), textcoords="offset points",
+            ax.annotate(d.node_label(n), xy[n], xytext=(3, 3), textcoords="offset points",
                         fontsize="x-small", zorder=4)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)

@@ -34,31 +34,33 @@ class Builder:
 
     def add_base_station(self, x: float, y: float, *, capacity_kwh: float,
                          consumption_kw: float, initial_kwh: float | None = None,
-                         id: str | None = None) -> int:
+                         id: str | None = None, name: str = "") -> int:
         """Add a BS at (x, y) (km, or lat/lon degrees); returns its BS index.
+        ``name`` is what maps and schedules show (default: the id).
 
         ``initial_kwh`` defaults to the fill ceiling ``gamma * capacity_kwh``."""
         if initial_kwh is None:
             initial_kwh = self.params.gamma * capacity_kwh
-        self._bs.append((x, y, capacity_kwh, consumption_kw, initial_kwh, id or f"bs{len(self._bs)}"))
+        self._bs.append((x, y, capacity_kwh, consumption_kw, initial_kwh, id or f"bs{len(self._bs)}",
+                         name))
         return len(self._bs) - 1
 
     def add_charge_station(self, x: float, y: float, *, rate_kw: float, chargers: int = 1,
-                           id: str | None = None) -> int:
+                           id: str | None = None, name: str = "") -> int:
         """Add a CS; returns its CS index (not its node index)."""
-        self._cs.append((x, y, rate_kw, chargers, id or f"cs{len(self._cs)}"))
+        self._cs.append((x, y, rate_kw, chargers, id or f"cs{len(self._cs)}", name))
         return len(self._cs) - 1
 
     def add_ev(self, start_cs: int, *, capacity_kwh: float = EV_CAPACITY_KWH,
                consumption_kwh_per_km: float = EV_CONSUMPTION_KWH_PER_KM,
                discharge_kw: float = EV_DISCHARGE_KW, initial_kwh: float | None = None,
-               id: str | None = None) -> int:
+               id: str | None = None, name: str = "") -> int:
         """Add an EV at CS index ``start_cs``; ``initial_kwh`` defaults to
         ``beta * capacity_kwh``. Returns its EV index."""
         if initial_kwh is None:
             initial_kwh = self.params.beta * capacity_kwh
         self._ev.append((start_cs, capacity_kwh, consumption_kwh_per_km, discharge_kw,
-                         initial_kwh, id or f"ev{len(self._ev)}"))
+                         initial_kwh, id or f"ev{len(self._ev)}", name))
         return len(self._ev) - 1
 
     def set_distance_matrix(self, distance_km) -> None:
@@ -66,9 +68,9 @@ class Builder:
         self.distance_km = np.asarray(distance_km, dtype=float)
 
     def build(self) -> ProblemData:
-        bs = list(zip(*self._bs)) or [()] * 6
-        cs = list(zip(*self._cs)) or [()] * 5
-        ev = list(zip(*self._ev)) or [()] * 6
+        bs = list(zip(*self._bs)) or [()] * 7
+        cs = list(zip(*self._cs)) or [()] * 6
+        ev = list(zip(*self._ev)) or [()] * 7
         return ProblemData(
             bs_pos=np.column_stack([bs[0], bs[1]]) if self._bs else np.zeros((0, 2)),
             bs_capacity_kwh=bs[2], bs_consumption_kw=bs[3], bs_initial_kwh=bs[4],
@@ -78,4 +80,5 @@ class Builder:
             ev_consumption_kwh_per_km=ev[2], ev_discharge_kw=ev[3], ev_initial_kwh=ev[4],
             params=self.params, coordinates=self.coordinates, distance_km=self.distance_km,
             bs_ids=tuple(bs[5]), cs_ids=tuple(cs[4]), ev_ids=tuple(ev[5]), name=self.name,
+            bs_names=tuple(bs[6]), cs_names=tuple(cs[5]), ev_names=tuple(ev[6]),
         )

@@ -179,6 +179,10 @@ class ProblemData:
     bs_ids: tuple[str, ...] = ()
     cs_ids: tuple[str, ...] = ()
     ev_ids: tuple[str, ...] = ()
+    bs_names: tuple[str, ...] = ()
+    """Readable names of the BSs for maps, schedules and reports ("" or () for the id)."""
+    cs_names: tuple[str, ...] = ()
+    ev_names: tuple[str, ...] = ()
     name: str = ""
     start_time: str = ""
     """Wall-clock time of the plan's t = 0, ISO 8601 with a zone (e.g.
@@ -294,6 +298,16 @@ class ProblemData:
         """Readable id of a node index (BS ids first, then CS ids)."""
         return self.bs_ids[node] if node < self.n_bs else self.cs_ids[node - self.n_bs]
 
+    def node_label(self, node: int) -> str:
+        """A node's name where it has one, else its id (for maps and schedules)."""
+        if node < self.n_bs:
+            return self.bs_names[node] or self.bs_ids[node]
+        return self.cs_names[node - self.n_bs] or self.cs_ids[node - self.n_bs]
+
+    def ev_label(self, ev: int) -> str:
+        """An EV's name where it has one, else its id."""
+        return self.ev_names[ev] or self.ev_ids[ev]
+
     # -------------------------------------------------------------- variants
     def replace(self, **changes) -> "ProblemData":
         """A validated copy with some fields replaced (the distances are kept
@@ -353,6 +367,11 @@ class ProblemData:
                     f"instance: field '{name}' has shape {getattr(self, name).shape}, "
                     f"expected {shape}"
                 )
+        for name, n in (("bs_names", n_bs), ("cs_names", n_cs), ("ev_names", n_ev)):
+            names = tuple(getattr(self, name)) or ("",) * n
+            if len(names) != n or not all(isinstance(x, str) for x in names):
+                raise InvalidInstanceError(f"instance: field '{name}' must hold {n} strings")
+            object.__setattr__(self, name, names)
         for name, ids, n in (("bs_ids", self.bs_ids, n_bs), ("cs_ids", self.cs_ids, n_cs),
                              ("ev_ids", self.ev_ids, n_ev)):
             if len(ids) != n:

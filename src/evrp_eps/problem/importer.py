@@ -150,12 +150,13 @@ def import_csv(base_stations: PathLike, charge_stations: PathLike, evs: PathLike
                                        f"{cs_t.rows[n]['chargers']!r} must be a whole number >= 1")
         b.add_charge_station(_number(cs_t, n, pos[0]), _number(cs_t, n, pos[1]),
                              rate_kw=_number(cs_t, n, "rate_kw"), chargers=int(chargers),
-                             id=ident)
+                             id=ident, name=cs_t.rows[n].get("name", ""))
     for n, ident in enumerate(_ids(bs_t)):
         b.add_base_station(_number(bs_t, n, pos[0]), _number(bs_t, n, pos[1]),
                            capacity_kwh=_number(bs_t, n, "capacity_kwh"),
                            consumption_kw=_number(bs_t, n, "consumption_kw"),
-                           initial_kwh=_number(bs_t, n, "initial_kwh", None), id=ident)
+                           initial_kwh=_number(bs_t, n, "initial_kwh", None), id=ident,
+                           name=bs_t.rows[n].get("name", ""))
     for n, ident in enumerate(_ids(ev_t)):
         start = ev_t.rows[n].get("start", "")
         if start not in cs_ids:
@@ -164,7 +165,8 @@ def import_csv(base_stations: PathLike, charge_stations: PathLike, evs: PathLike
         b.add_ev(cs_ids.index(start), capacity_kwh=_number(ev_t, n, "capacity_kwh"),
                  consumption_kwh_per_km=_number(ev_t, n, "consumption_kwh_per_km"),
                  discharge_kw=_number(ev_t, n, "discharge_kw"),
-                 initial_kwh=_number(ev_t, n, "initial_kwh", None), id=ident)
+                 initial_kwh=_number(ev_t, n, "initial_kwh", None), id=ident,
+                 name=ev_t.rows[n].get("name", ""))
     data = b.build()
     if distances is not None:
         km = read_matrix(distances, [*data.bs_ids, *data.cs_ids], params.speed_kmh)

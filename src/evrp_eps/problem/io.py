@@ -124,23 +124,27 @@ def to_dict(data: ProblemData) -> dict:
     def position(p: np.ndarray) -> dict:
         return dict(zip(pos_keys, p.tolist()))
 
+    def named(name: str) -> dict:
+        return {"name": name} if name else {}
+
     d: dict[str, Any] = {
         "schema": SCHEMA, "version": VERSION, "name": data.name,
         "coordinates": data.coordinates, "params": data.params.to_dict(),
         "base_stations": [
-            {"id": data.bs_ids[i], **position(data.bs_pos[i]),
+            {"id": data.bs_ids[i], **named(data.bs_names[i]), **position(data.bs_pos[i]),
              "capacity_kwh": float(data.bs_capacity_kwh[i]),
              "consumption_kw": float(data.bs_consumption_kw[i]),
              "initial_kwh": float(data.bs_initial_kwh[i])}
             for i in range(data.n_bs)
         ],
         "charge_stations": [
-            {"id": data.cs_ids[j], **position(data.cs_pos[j]),
+            {"id": data.cs_ids[j], **named(data.cs_names[j]), **position(data.cs_pos[j]),
              "rate_kw": float(data.cs_rate_kw[j]), "chargers": int(data.cs_chargers[j])}
             for j in range(data.n_cs)
         ],
         "evs": [
-            {"id": data.ev_ids[k], "start": data.cs_ids[int(data.ev_start_cs[k])],
+            {"id": data.ev_ids[k], **named(data.ev_names[k]),
+             "start": data.cs_ids[int(data.ev_start_cs[k])],
              "capacity_kwh": float(data.ev_capacity_kwh[k]),
              "consumption_kwh_per_km": float(data.ev_consumption_kwh_per_km[k]),
              "discharge_kw": float(data.ev_discharge_kw[k]),
@@ -234,9 +238,20 @@ def from_dict(d: dict) -> ProblemData:
     params = _params_from_mapping(d.get("params", {}))
     pos_keys = _POS_KEYS[coordinates]
 
-    bs, bs_ids = _read_entities(d, "base_stations", "bs", _BS_FIELDS, {}, pos_keys)
-    cs, cs_ids = _read_entities(d, "charge_stations", "cs", _CS_FIELDS, {"chargers": 1}, pos_keys)
-    evs, ev_ids = _read_entities(d, "evs", "ev", _EV_FIELDS, {"start": None}, ())
+    bs, bs_ids = _read_entities(d, "base_stations", "bs", _BS_FIELDS, {"name": ""}, pos_keys)
+    cs, cs_ids = _read_entities(d, "charge_stations", "cs", _CS_FIELDS,
+                                {"chargers": 1, "name": ""}, pos_keys)
+    evs, ev_ids = _read_entities(d, "evs", "ev", _EV_FIELDS, {"start": None, "name": ""}, ())
+
+    def names(items: list[dict], key: str, ids: list[str]) -> tuple[str, ...]:
+        out = []
+        for n, obj in enumerate(items):
+            v = obj.get("name", "")
+            if not isinstance(v, str):
+                raise InvalidInstanceError(f"{key}[{n}] (id {ids[n]!r}): field 'name' = "
+                                           f"{short_repr(v)} must be a string")
+            out.append(v)
+        return tuple(out)
 
     chargers = []
     for j, obj in enumerate(cs):
@@ -307,7 +322,8 @@ def from_dict(d: dict) -> ProblemData:
         ev_discharge_kw=col(evs, "discharge_kw"), ev_initial_kwh=col(evs, "initial_kwh"),
         params=params, coordinates=coordinates, distance_km=distance,
         bs_ids=tuple(bs_ids), cs_ids=tuple(cs_ids), ev_ids=tuple(ev_ids), name=name,
-        start_time=start_time,
+        bs_names=names(bs, "base_stations", bs_ids), cs_names=names(cs, "charge_stations", cs_ids),
+        ev_names=names(evs, "evs", ev_ids), start_time=start_time,
     )
 
 
@@ -382,8 +398,10 @@ def save_batch(instances: Sequence[ProblemData], path: PathLike) -> Path:
     if not instances:
         raise InvalidInstanceError("batch: no instance to save")
     for b, inst in enumerate(instances):
-        if inst.start is not None or inst.start_time:
-            what = "starts from a live state" if inst.start is not None else "has a start time"
+        named = any(inst.bs_names + inst.cs_names + inst.ev_names)
+        if inst.start is not None or inst.start_time or named:
+            what = ("starts from a live state" if inst.start is not None else
+                    "has a start time" if inst.start_time else "has names")
             raise InvalidInstanceError(f"batch: instance {b} ({inst.name or 'unnamed'}) {what}, "
                                        "which a batch file does not hold; save it as JSON")
     first = instances[0]
