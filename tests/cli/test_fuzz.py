@@ -182,3 +182,37 @@ def test_damaged_solution_files_load_or_fail_in_one_line(tmp_path):
     check_exit(rc, err, "solver: 5")
     assert rc == 2 and "solver" in err
     assert seen[0] > 5 and seen[2] > 50
+
+
+def test_damaged_state_files_replan_or_fail_in_one_line(tmp_path):
+    """Live-state files: every mutant re-plans (exit 0) or is one error line."""
+    instance = tmp_path / "i.json"
+    instance.write_text(json.dumps(BASES["planar"]))
+    plan, state = tmp_path / "plan.json", tmp_path / "state.json"
+    assert run_cli("solve", instance, "--solver", "saving", "--no-progress", "-o", plan)[0] == 0
+    assert run_cli("state", plan, "--at", "3", "-o", state)[0] == 0
+    base = json.loads(state.read_text())
+    rng = random.Random(11)
+    seen = {0: 0, 2: 0}
+    for n in range(120):
+        d = copy.deepcopy(base)
+        paths = _paths(d)
+        path = rng.choice(paths)
+        kind = rng.choice(["delete", "replace", "replace", "truncate"])
+        if kind == "delete":
+            del _at(d, path[:-1])[path[-1]]
+        elif kind == "replace":
+            choices = REPLACEMENTS + ("driving", "queueing", "working", "cs0", "bs3", 2.5, 11.9)
+            _at(d, path[:-1])[path[-1]] = rng.choice(choices)
+        text = json.dumps(d).replace(json.dumps(DEEP), "[" * 100_000 + "]" * 100_000)
+        if kind == "truncate":
+            text = text[: rng.randrange(len(text))]
+        mutant = tmp_path / "mutant.json"
+        mutant.write_text(text)
+        what = f"state mutant {n}: {text[:300]!r}"
+        with hang_guard(60):
+            rc, _, err = run_cli("solve", instance, "--solver", "saving", "--no-progress",
+                                 "--state", mutant)
+        check_exit(rc, err, what)
+        seen[rc] += 1
+    assert seen[0] > 10 and seen[2] > 30

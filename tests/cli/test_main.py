@@ -112,9 +112,22 @@ def test_solve_errors(capsys, tmp_path):
     fails(capsys, "solve", "example", "--horizon", "-1", fragments=["'horizon_h' = -1.0"])
     fails(capsys, "solve", "example", "--chargers", "x", fragments=["--chargers", "'x'"])
     fails(capsys, "solve", "example", "--solver", "random:0", fragments=["samples = 0"])
+    # regression: --horizon 1e308 overflowed the step cap (a traceback)
+    fails(capsys, "solve", "example", "--horizon", "1e308",
+          fragments=["'horizon_h' = 1e+308 must be at most 720 h"])
+    fails(capsys, "solve", "example", "--start-time", "tonight",
+          fragments=["'start_time' = 'tonight' is not an ISO 8601 time"])
     not_json = tmp_path / "t.json"
     not_json.write_text("{")
     fails(capsys, "solve", not_json, fragments=["t.json", "not valid JSON"])
+
+
+def test_rl_0_is_greedy_decoding_by_design():
+    """rl:S samples S episodes; S = 0, the default, decodes greedily (documented in
+    'evrp-eps solvers'), so rl:0 and rl are the same solver."""
+    from evrp_eps.solvers import parse_solver
+
+    assert parse_solver("rl:0") == parse_solver("rl") and parse_solver("rl").samples == 0
 
 
 def test_output_paths_are_refused_before_solving(capsys, tmp_path, monkeypatch):

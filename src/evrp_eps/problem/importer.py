@@ -33,6 +33,9 @@ from evrp_eps.problem.io import short_repr, unknown_field_message
 
 PathLike = str | os.PathLike
 
+MAX_CHARGERS = 10**6
+"""Most chargers a CS row may give (far beyond any site; keeps the count an int64)."""
+
 _POSITION = {"planar": ("x", "y"), "latlon": ("lat", "lon")}
 _BS = (("capacity_kwh", "consumption_kw"), ("initial_kwh", "name"))
 _CS = (("rate_kw",), ("chargers", "name"))
@@ -145,9 +148,10 @@ def import_csv(base_stations: PathLike, charge_stations: PathLike, evs: PathLike
     cs_ids = _ids(cs_t)
     for n, ident in enumerate(cs_ids):
         chargers = _number(cs_t, n, "chargers", 1.0)
-        if chargers != int(chargers) or chargers < 1:
+        if chargers != int(chargers) or not 1 <= chargers <= MAX_CHARGERS:
             raise InvalidInstanceError(f"{cs_t.path}: row {n + 2}, column 'chargers' = "
-                                       f"{cs_t.rows[n]['chargers']!r} must be a whole number >= 1")
+                                       f"{cs_t.rows[n]['chargers']!r} must be a whole number in "
+                                       f"[1, {MAX_CHARGERS}]")
         b.add_charge_station(_number(cs_t, n, pos[0]), _number(cs_t, n, pos[1]),
                              rate_kw=_number(cs_t, n, "rate_kw"), chargers=int(chargers),
                              id=ident, name=cs_t.rows[n].get("name", ""))

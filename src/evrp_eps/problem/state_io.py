@@ -71,7 +71,7 @@ def _objects(raw: dict, key: str, allowed: tuple[str, ...], ids: tuple[str, ...]
             if name not in allowed:
                 raise InvalidStateError(unknown_field_message(f"state: {key}[{n}]", name, allowed))
         ident = obj.get("id")
-        if ident not in index:
+        if not isinstance(ident, str) or ident not in index:
             raise InvalidStateError(f"state: {key}[{n}]: id {short_repr(ident)} is not in the "
                                     "instance")
         if index[ident] in out:
@@ -105,10 +105,10 @@ def state_from_dict(data: ProblemData, raw: Any) -> ProblemData:
         for name in ("activity", "node", "battery_kwh"):
             if name not in obj:
                 raise InvalidStateError(f"{where}: field {name!r} is missing")
-        if obj["activity"] not in ACTIVITIES:
+        if not isinstance(obj["activity"], str) or obj["activity"] not in ACTIVITIES:
             raise InvalidStateError(f"{where}: activity = {short_repr(obj['activity'])}; one of "
                                     f"{', '.join(ACTIVITIES)}")
-        if obj["node"] not in nodes:
+        if not isinstance(obj["node"], str) or obj["node"] not in nodes:
             raise InvalidStateError(f"{where}: node {short_repr(obj['node'])} is not a BS or CS "
                                     "id of the instance")
         evs.append(EVStatus(
