@@ -172,3 +172,22 @@ def test_format_sig(x, text):
 
 def test_format_km():
     assert format_km(164.37) == "164" and format_km(0.0) == "0" and format_km(78.5001) == "79"
+
+
+def test_warm_up_runs_on_a_tiny_instance_whatever_comes_next(monkeypatch):
+    """Regression: solve warmed up on the full instance (minutes at 10,000 BSs); the
+    compiled kernels depend on the data's types only, so a tiny instance does."""
+    import sys
+
+    E = sys.modules["evrp_eps.evaluation.evaluate"]  # the module, not its evaluate()
+    sizes = []
+    for cls in (Greedy, Random):
+        orig = cls.solve_batch
+
+        def spy(self, instances, *args, _orig=orig):
+            sizes.extend(d.n_bs for d in instances)
+            return _orig(self, instances, *args)
+
+        monkeypatch.setattr(cls, "solve_batch", spy)
+    E.warm_up(solvers=[Greedy(), Random(samples=4)])
+    assert sizes and set(sizes) == {E.warm_up_instance().n_bs} == {3}

@@ -97,3 +97,30 @@ def test_the_shipped_policy_solves_the_example():
     greedy = solve(data, Greedy())
     assert np.isfinite(sol.metrics.obj)
     assert sol.metrics.obj < greedy.metrics.obj  # trained: better than Greed here
+
+
+def test_greedy_decoding_runs_on_one_thread_and_gives_them_back(monkeypatch):
+    """Threads that wait for each other are many times slower on a busy machine: rl
+    greedy on a few instances uses one thread, then restores the process's."""
+    import numba
+    import torch
+
+    from evrp_eps.learning import solver as S
+
+    seen = []
+    real = S.RL._solve
+
+    def spy(self, *args):
+        seen.append((torch.get_num_threads(), numba.get_num_threads()))
+        return real(self, *args)
+
+    monkeypatch.setattr(S.RL, "_solve", spy)
+    before = (torch.get_num_threads(), numba.get_num_threads())
+    data = generate("syn-ev-2", 1, seed=0)[0]
+    solve(data, S.RL())
+    solve(data, S.RL(threads=2))
+    assert seen[0] == (1, 1)
+    assert seen[1] == (2, min(2, numba.config.NUMBA_NUM_THREADS))
+    assert (torch.get_num_threads(), numba.get_num_threads()) == before
+    with pytest.raises(ValueError, match="threads = 0"):
+        S.RL(threads=0)

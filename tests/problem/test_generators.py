@@ -151,3 +151,30 @@ def test_unknown_presets():
     assert parse_preset("syn-bs-025").name == "syn-bs-25"
     with pytest.raises(ValueError):
         generate("syn-ev6", -1)
+
+
+def test_any_size_pattern_gives_n_bs_m_evs_and_m_css():
+    from evrp_eps.problem.generators import parse_preset
+
+    spec = parse_preset("SYN-BS300-EV20")
+    assert (spec.name, spec.n_bs, spec.n_ev, spec.n_cs) == ("syn-bs300-ev20", 300, 20, 20)
+    d = generate("syn-bs30-ev4", 1, seed=0)[0]
+    assert (d.n_bs, d.n_ev, d.n_cs) == (30, 4, 4)
+    with pytest.raises(ValueError, match="unknown preset"):
+        parse_preset("syn-bs0-ev3")
+
+
+def test_distances_in_blocks_are_those_of_the_whole_matrix(monkeypatch):
+    """Regression for memory: the matrices are filled in blocks of rows (no (n, n, 2)
+    temporaries); the values are bit for bit those of the one-shot formula."""
+    from evrp_eps.problem import distances as D
+
+    rng = np.random.default_rng(3)
+    pts = rng.uniform(0, 300, (37, 2))
+    whole = np.sqrt(((pts[:, None, :] - pts[None, :, :]) ** 2).sum(axis=-1))
+    monkeypatch.setattr(D, "BLOCK_ELEMENTS", 100)  # blocks of 2 rows, a short last one
+    assert np.array_equal(D.euclidean_km(pts), whole)
+    ll = np.column_stack([rng.uniform(34, 36, 37), rng.uniform(135, 137, 37)])
+    blocked = D.haversine_km(ll)
+    monkeypatch.setattr(D, "BLOCK_ELEMENTS", 10**9)
+    assert np.array_equal(blocked, D.haversine_km(ll))

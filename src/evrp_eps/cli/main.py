@@ -83,6 +83,9 @@ def _solver_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("-O", "--option", action="append", default=[], metavar="KEY=VALUE",
                    help="set a solver option by name (repeatable), e.g. -O samples=500, "
                         "-O merge=1; 'evrp-eps solvers' lists each solver's options")
+    p.add_argument("--threads", type=_positive_int, default=None, metavar="N",
+                   help="CPU threads for the simulator's parallel loops and (rl) torch "
+                        "(default: every core, except rl greedy decoding, which runs on one)")
     p.add_argument("--policy", metavar="CHECKPOINT.pt", default=None,
                    help="rl: policy checkpoint (default: the shipped policy)")
     p.add_argument("--device", default=None, metavar="DEVICE",
@@ -134,6 +137,14 @@ def configure_solvers(texts: Sequence[str], args) -> list[Solver]:
             typed = parse_value(cls, opt, value) if isinstance(value, str) and \
                 flag.startswith("-O") else value
             solvers[i] = dataclasses.replace(solvers[i], **{opt: typed})
+    if args.threads is not None:
+        import numba
+
+        numba.set_num_threads(min(args.threads, numba.config.NUMBA_NUM_THREADS))
+        set_by_o = {k.strip() for k, _, _ in (o.partition("=") for o in args.option)}
+        for i, s in enumerate(solvers):  # rl sets its own threads while it solves
+            if "threads" in option_names(type(s)) and "threads" not in set_by_o:
+                solvers[i] = dataclasses.replace(s, threads=args.threads)
     return solvers
 
 
@@ -372,7 +383,7 @@ def cmd_solve(args) -> int:
         data = data.replace(start_time=args.start_time)
     if args.state:
         data = load_state(args.state, data)
-    warm_up(data, [solver])  # time the solver, not the kernels' loading
+    warm_up(solvers=[solver])  # time the solver, not the kernels' loading (a tiny instance)
     result = solve(data, solver, _stop(args), args.seed, progress=not args.no_progress)
     print(format_solution(result))
     if args.output:
@@ -522,7 +533,7 @@ def cmd_presets(args) -> int:
     for name in PRESETS:
         p = parse_preset(name)
         print(f"{p.name:<16} {p.layout:<10} {p.n_ev:>4} {p.n_bs:>4} {p.n_cs:>4} {p.horizon_h:>5g}")
-    print(f"patterns (any N, T >= 1): {', '.join(PRESET_PATTERNS)}")
+    print(f"patterns (any N, M, T >= 1): {', '.join(PRESET_PATTERNS)}")
     return 0
 
 

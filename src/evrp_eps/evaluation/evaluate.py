@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import csv
+import functools
 import os
 import time
 from collections.abc import Sequence
@@ -20,7 +21,8 @@ from pathlib import Path
 
 from evrp_eps.evaluation.metrics import (InstanceMetrics, SolverSummary, format_duration,
                                          format_km, format_sig, summarize)
-from evrp_eps.problem.data import ProblemData
+from evrp_eps.problem.builder import Builder
+from evrp_eps.problem.data import Params, ProblemData
 from evrp_eps.problem.datasets import apply_overrides
 from evrp_eps.solvers import (Greedy, Metrics, Noop, Random, Solver, StoppingCriterion,
                               parse_solver, solve, solve_batch)
@@ -131,14 +133,31 @@ def read_per_instance_csv(path: PathLike) -> list[InstanceMetrics]:
                 for r in csv.DictReader(fh)]
 
 
-def warm_up(data: ProblemData, solvers: Sequence[Solver] = ()) -> None:
-    """Load (or compile) the simulator kernels, so that the first solver timed
-    is not charged for it: runs noop, greedy and one random rollout on one
-    instance, plus the warm-up of each of ``solvers`` (rl loads its policy)."""
+@functools.cache
+def warm_up_instance() -> ProblemData:
+    """A tiny instance (3 BSs, 2 CSs, 2 EVs) for warming up: the compiled kernels
+    depend on the types of the data, not on its size, so warming up on the
+    instance to be solved would only cost its solving time once more."""
+    b = Builder(Params(horizon_h=4.0), name="warm-up")
+    b.add_charge_station(0, 0, rate_kw=50, chargers=2)
+    b.add_charge_station(6, 2, rate_kw=3)
+    for x, y, kwh in ((3, 4, 2.0), (-4, 1, 6.0), (1, -5, 0.5)):
+        b.add_base_station(x, y, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=kwh)
+    b.add_ev(0)
+    b.add_ev(1, initial_kwh=30.0)
+    return b.build()
+
+
+def warm_up(data: ProblemData | None = None, solvers: Sequence[Solver] = ()) -> None:
+    """Load (or compile) the simulator kernels and what ``solvers`` need (rl loads
+    its policy), so that the first solver timed is not charged for it. Runs on
+    :func:`warm_up_instance`, whatever the size of the instances to come
+    (``data``, kept for callers that pass it, is not used)."""
+    tiny = warm_up_instance()
     for solver in (Noop(), Greedy(), Random(samples=1)):
-        solve(data, solver)
+        solve(tiny, solver)
     for solver in solvers:
-        solver.warm_up(data)
+        solver.warm_up(tiny)
 
 
 def evaluate(instances: Sequence[ProblemData], solvers: Sequence[Solver | str],
@@ -174,7 +193,7 @@ def evaluate(instances: Sequence[ProblemData], solvers: Sequence[Solver | str],
     instances = apply_overrides(instances, horizon_h=horizon_h, chargers=chargers)
 
     if warmup:
-        warm_up(instances[0], parsed)
+        warm_up(solvers=parsed)
     rows, per_instance = [], []
     for solver in parsed:
         start = time.perf_counter()

@@ -11,12 +11,14 @@ into the solver registry under the name ``rl``; importing it imports torch.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 from collections.abc import Sequence
 from pathlib import Path
 from typing import ClassVar
 
+import numba
 import numpy as np
 import torch
 from tqdm.auto import tqdm
@@ -60,6 +62,27 @@ def sample_chunk(net, data: ProblemData, n: int, seed: int, chunk: int):
     return played.obj, played
 
 
+GREEDY_ONE_THREAD_UP_TO = 8
+"""Greedy decoding of at most this many instances runs on one thread (see RL.threads)."""
+
+
+@contextlib.contextmanager
+def cpu_threads(n: int | None):
+    """Run the block with ``n`` torch threads and ``n`` threads for the simulator's
+    parallel loops (at most the cores numba was started with); None changes nothing."""
+    if n is None:
+        yield
+        return
+    old_torch, old_numba = torch.get_num_threads(), numba.get_num_threads()
+    torch.set_num_threads(n)
+    numba.set_num_threads(min(n, numba.config.NUMBA_NUM_THREADS))
+    try:
+        yield
+    finally:
+        torch.set_num_threads(old_torch)
+        numba.set_num_threads(old_numba)
+
+
 @register
 class RL(Solver):
     """The learned node selector: greedy decoding (``samples=0``) or the best of
@@ -78,15 +101,31 @@ class RL(Solver):
     """Policy checkpoint (.pt); None: the shipped policy."""
     device: str = "cpu"
     """Torch device: 'cpu', 'cuda[:N]' or 'auto'."""
+    threads: int | None = None
+    """CPU threads of torch and of the simulator's parallel loops during the solve;
+    None: 1 for greedy decoding of up to GREEDY_ONE_THREAD_UP_TO instances (one
+    decision of a few episodes gains nothing from more threads, and threads that
+    wait for each other are many times slower on a busy machine), else as the
+    process has them."""
 
     def validate(self) -> None:
         if self.samples < 0:
             raise ValueError(f"rl: samples = {self.samples} must be >= 0 (0 = greedy)")
+        if self.threads is not None and self.threads < 1:
+            raise ValueError(f"rl: threads = {self.threads} must be >= 1")
         if self.policy is not None and not Path(self.policy).is_file():
             raise FileNotFoundError(f"no such policy checkpoint: {self.policy!r}")
 
     def solve_batch(self, instances: Sequence[ProblemData], stop: StoppingCriterion | None,
                     seed: int, progress: bool) -> list[Result]:
+        threads = self.threads
+        if threads is None and self.samples == 0 and len(instances) <= GREEDY_ONE_THREAD_UP_TO:
+            threads = 1
+        with cpu_threads(threads):
+            return self._solve(instances, stop, seed, progress)
+
+    def _solve(self, instances: Sequence[ProblemData], stop: StoppingCriterion | None,
+               seed: int, progress: bool) -> list[Result]:
         net = load_solver_policy(self.policy, self.device)
         if self.samples == 0:
             def run():

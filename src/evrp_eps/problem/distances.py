@@ -8,20 +8,41 @@ EARTH_RADIUS_KM = 6371.0088
 """Mean Earth radius (IUGG), km."""
 
 
+BLOCK_ELEMENTS = 1 << 21
+"""Entries computed at once: the matrices are filled in blocks of rows, so that
+the temporaries stay a few tens of MB however many nodes (the (n, n) result is
+the only full-size array)."""
+
+
+def _rows(n: int):
+    step = max(1, BLOCK_ELEMENTS // max(n, 1))
+    for a in range(0, n, step):
+        yield slice(a, min(n, a + step))
+
+
 def euclidean_km(points: np.ndarray) -> np.ndarray:
     """(n, n) Euclidean distances for planar (x, y) points in km."""
-    diff = points[:, None, :] - points[None, :, :]
-    return np.sqrt((diff**2).sum(axis=-1))
+    n = len(points)
+    out = np.empty((n, n))
+    for rows in _rows(n):  # the same arithmetic as on the whole matrix, block by block
+        diff = points[rows, None, :] - points[None, :, :]
+        out[rows] = np.sqrt((diff**2).sum(axis=-1))
+    return out
 
 
 def haversine_km(latlon_deg: np.ndarray) -> np.ndarray:
     """(n, n) great-circle distances in km for (lat, lon) points in degrees."""
     lat = np.radians(latlon_deg[:, 0])
     lon = np.radians(latlon_deg[:, 1])
-    dlat = lat[:, None] - lat[None, :]
-    dlon = lon[:, None] - lon[None, :]
-    a = np.sin(dlat / 2) ** 2 + np.cos(lat)[:, None] * np.cos(lat)[None, :] * np.sin(dlon / 2) ** 2
-    return 2 * EARTH_RADIUS_KM * np.arcsin(np.sqrt(np.clip(a, 0.0, 1.0)))
+    cos_lat = np.cos(lat)
+    n = len(lat)
+    out = np.empty((n, n))
+    for rows in _rows(n):
+        dlat = lat[rows, None] - lat[None, :]
+        dlon = lon[rows, None] - lon[None, :]
+        a = np.sin(dlat / 2) ** 2 + cos_lat[rows, None] * cos_lat[None, :] * np.sin(dlon / 2) ** 2
+        out[rows] = 2 * EARTH_RADIUS_KM * np.arcsin(np.sqrt(np.clip(a, 0.0, 1.0)))
+    return out
 
 
 def distance_matrix_km(points: np.ndarray, coordinates: str) -> np.ndarray:

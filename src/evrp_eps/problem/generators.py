@@ -81,7 +81,7 @@ PRESETS: tuple[str, ...] = (
 )
 """The paper's datasets. ``syn-bs-N`` and ``syn-ev-N`` accept any N >= 1,
 ``syn-th-T`` any T >= 1 (hours)."""
-PRESET_PATTERNS: tuple[str, ...] = ("syn-bs-<N>", "syn-ev-<N>", "syn-th-<T>")
+PRESET_PATTERNS: tuple[str, ...] = ("syn-bs-<N>", "syn-ev-<N>", "syn-th-<T>", "syn-bs<N>-ev<M>")
 
 _FIXED = {
     "syn-ev6": ("synthetic", 6, 50, 12),
@@ -112,6 +112,11 @@ def parse_preset(preset: str) -> PresetSpec:
         if kind == "bs":
             return PresetSpec(name, "synthetic", 12, n, 12)
         return PresetSpec(name, "synthetic", n, 50, n)
+    m = re.fullmatch(r"syn-bs(\d+)-ev(\d+)", name)
+    if m and int(m.group(1)) >= 1 and int(m.group(2)) >= 1:
+        # any size: N BSs, M EVs and (as in syn-ev-<M>) M CSs
+        n_bs, n_ev = int(m.group(1)), int(m.group(2))
+        return PresetSpec(f"syn-bs{n_bs}-ev{n_ev}", "synthetic", n_ev, n_bs, n_ev)
     raise ValueError(
         f"unknown preset {preset!r}; valid presets: {', '.join(preset_names())} (N, T >= 1)"
     )

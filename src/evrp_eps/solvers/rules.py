@@ -174,6 +174,9 @@ class RuleSolver(Solver):
             lambda: simulate(instances, type(self).rollouts, record=True))
         return results_from_simulator(sim, metrics, self.label, seed, seconds)
 
+    def warm_up(self, data: ProblemData) -> None:
+        self.solve_batch([data], None, 0, False)
+
 
 @register
 class Noop(RuleSolver):

@@ -31,6 +31,8 @@ Seeded: the same seed and the same iteration limit give the same plan.
 
 from __future__ import annotations
 
+import dataclasses
+
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -326,6 +328,11 @@ class Search(Solver):
     def solve_batch(self, instances: Sequence[ProblemData], stop: StoppingCriterion | None,
                     seed: int, progress: bool) -> list[Result]:
         return [self._solve_one(data, stop, seed, progress) for data in instances]
+
+    def warm_up(self, data: ProblemData) -> None:
+        """Compile the pilot and neighbourhood kernels: a few iterations on ``data``."""
+        dataclasses.replace(self, iterations=2, pilot_passes=1, batch=2).solve_batch(
+            [data], None, 0, False)
 
     def _solve_one(self, data: ProblemData, stop, seed: int, show: bool) -> Result:
         progress = Progress(stop)

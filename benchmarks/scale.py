@@ -1,0 +1,84 @@
+"""Large instances: time and peak memory per solver, from 1000 x 100 to 10,000 x 1000.
+
+    python benchmarks/scale.py [--sizes 1000x100,5000x500,10000x1000] [--solvers greedy,saving,rl]
+                               [--horizon 24]
+
+Each (size, solver) runs in a fresh process: it generates the first seed-0
+instance of ``syn-bs<N>-ev<M>`` (N BSs, M EVs, M CSs, one charger per CS), warms
+the solver up on a tiny instance, solves, and reports the solve's seconds, the
+whole process's wall seconds and its peak resident memory (ru_maxrss). Prints a
+table, writes ``results/scale.{json,md}``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import hardware, write_results  # noqa: E402
+
+ONE_RUN = """
+import json, resource, sys, time
+from evrp_eps.evaluation import warm_up
+from evrp_eps.problem.generators import generate
+from evrp_eps.solvers import parse_solver, solve
+preset, solver_text, horizon = sys.argv[1], sys.argv[2], float(sys.argv[3])
+tic = time.perf_counter()
+data = generate(preset, 1, seed=0, horizon_h=horizon)[0]
+built = time.perf_counter() - tic
+solver = parse_solver(solver_text)
+warm_up(solvers=[solver])
+tic = time.perf_counter()
+result = solve(data, solver)
+print(json.dumps({"solve_s": time.perf_counter() - tic, "build_s": built,
+                  "obj": result.metrics.obj,
+                  "peak_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20}))
+"""
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", default="1000x100,5000x500,10000x1000")
+    ap.add_argument("--solvers", default="greedy,saving,rl")
+    ap.add_argument("--horizon", type=float, default=24.0)
+    args = ap.parse_args(argv)
+    rows = []
+    for size in args.sizes.split(","):
+        n_bs, n_ev = (int(v) for v in size.lower().split("x"))
+        preset = f"syn-bs{n_bs}-ev{n_ev}"
+        for solver in args.solvers.split(","):
+            tic = time.perf_counter()
+            done = subprocess.run([sys.executable, "-c", ONE_RUN, preset, solver,
+                                   str(args.horizon)], capture_output=True, text=True)
+            wall = time.perf_counter() - tic
+            if done.returncode:
+                print(f"{preset} {solver}: failed: {done.stderr.strip()[-500:]}", flush=True)
+                rows.append({"size": size, "solver": solver, "failed": done.stderr[-2000:]})
+                continue
+            out = json.loads(done.stdout.strip().splitlines()[-1])
+            rows.append({"size": size, "solver": solver, "wall_s": wall, **out})
+            print(f"{size:>11} {solver:<8} solve {out['solve_s']:7.2f} s  wall {wall:7.1f} s  "
+                  f"peak {out['peak_gb']:.2f} GB  obj {out['obj']:.3f}", flush=True)
+    lines = [f"Hardware: {hardware()}. First seed-0 instance of syn-bs<N>-ev<M>, T = "
+             f"{args.horizon:g} h, one charger per CS; one fresh process per row.", "",
+             "| BS x EV | solver | solve s | process wall s | peak memory GB | obj |",
+             "|--:|:--|--:|--:|--:|--:|"]
+    for r in rows:
+        if "failed" in r:
+            lines.append(f"| {r['size']} | {r['solver']} | failed | | | |")
+        else:
+            lines.append(f"| {r['size']} | {r['solver']} | {r['solve_s']:.2f} | {r['wall_s']:.1f} "
+                         f"| {r['peak_gb']:.2f} | {r['obj']:.3f} |")
+    md = "\n".join(lines) + "\n"
+    print(md)
+    write_results("scale", {"hardware": hardware(), "horizon_h": args.horizon, "rows": rows}, md)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
