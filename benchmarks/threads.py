@@ -50,7 +50,7 @@ def main(argv=None) -> int:
     ap.add_argument("--busy", type=int, default=3, help="busy-loop processes beside it")
     args = ap.parse_args(argv)
     data = generate("syn-bs500-ev50", 1, seed=0, horizon_h=24.0)[0]
-    solvers = {"rl (default: 1 thread)": parse_solver("rl"),
+    solvers = {"rl (default: 1 thread here)": parse_solver("rl"),
                "rl, threads=2": parse_solver("rl").__class__(threads=2)}
     for s in solvers.values():
         warm_up(solvers=[s])

@@ -62,8 +62,12 @@ def sample_chunk(net, data: ProblemData, n: int, seed: int, chunk: int):
     return played.obj, played
 
 
-GREEDY_ONE_THREAD_UP_TO = 8
-"""Greedy decoding of at most this many instances runs on one thread (see RL.threads)."""
+GREEDY_ONE_THREAD_NODES = 2000
+"""Greedy decoding of instances with at most this many nodes in all runs on one
+thread (see RL.threads): below it a decision is too little work to share (550
+nodes: 0.62 s on one thread, 0.56 s on two, quiet; 1.1 s against 6.0 s beside
+three busy processes); above it the policy's matrix products gain from every core
+(5,500 nodes: 36 s on one thread, 26 s on two)."""
 
 
 @contextlib.contextmanager
@@ -103,9 +107,9 @@ class RL(Solver):
     """Torch device: 'cpu', 'cuda[:N]' or 'auto'."""
     threads: int | None = None
     """CPU threads of torch and of the simulator's parallel loops during the solve;
-    None: 1 for greedy decoding of up to GREEDY_ONE_THREAD_UP_TO instances (one
-    decision of a few episodes gains nothing from more threads, and threads that
-    wait for each other are many times slower on a busy machine), else as the
+    None: 1 for greedy decoding of up to GREEDY_ONE_THREAD_NODES nodes in all (one
+    decision of a few small episodes gains nothing from more threads, and threads
+    that wait for each other are many times slower on a busy machine), else as the
     process has them."""
 
     def validate(self) -> None:
@@ -119,7 +123,8 @@ class RL(Solver):
     def solve_batch(self, instances: Sequence[ProblemData], stop: StoppingCriterion | None,
                     seed: int, progress: bool) -> list[Result]:
         threads = self.threads
-        if threads is None and self.samples == 0 and len(instances) <= GREEDY_ONE_THREAD_UP_TO:
+        if threads is None and self.samples == 0 and sum(
+                d.n_nodes for d in instances) <= GREEDY_ONE_THREAD_NODES:
             threads = 1
         with cpu_threads(threads):
             return self._solve(instances, stop, seed, progress)
