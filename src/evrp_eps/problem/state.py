@@ -34,6 +34,7 @@ the horizon T is the end); the state's time must lie in [0, T).
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field
 
 from evrp_eps.problem.tolerance import TOL
@@ -87,7 +88,7 @@ class LiveState:
         :class:`~evrp_eps.problem.data.ProblemData`): sizes, times, nodes, batteries,
         one EV per BS, no more EVs at a CS's chargers than it has."""
         t0, horizon = self.time_h, data.horizon_h
-        if not (isinstance(t0, float) and 0 <= t0 < horizon):
+        if isinstance(t0, bool) or not isinstance(t0, numbers.Real) or not 0 <= t0 < horizon:
             raise InvalidStateError(f"state: time_h = {t0!r} must lie in [0, T = {horizon:g}) h")
         if not (math.isfinite(self.down_bs_h) and self.down_bs_h >= 0):
             raise InvalidStateError(f"state: down_bs_h = {self.down_bs_h!r} must be >= 0")
@@ -114,7 +115,8 @@ class LiveState:
             elif ev.node >= data.n_bs and ev.activity in HOLDS_CHARGER:
                 at_chargers[ev.node - data.n_bs] += 1
         for j, busy in enumerate(self.cs_busy_until_h):
-            if any(not (isinstance(t, float) and math.isfinite(t)) for t in busy):
+            if any(isinstance(t, bool) or not isinstance(t, numbers.Real) or not math.isfinite(t)
+                   for t in busy):
                 raise InvalidStateError(f"state: charge station {data.cs_ids[j]!r}: busy_until_h "
                                         f"= {list(busy)!r} must hold finite times")
             used = at_chargers[j] + sum(t > t0 for t in busy)
@@ -129,7 +131,8 @@ class LiveState:
         if ev.activity not in ACTIVITIES:
             raise InvalidStateError(f"{where}: activity = {ev.activity!r}; one of "
                                     f"{', '.join(ACTIVITIES)}")
-        if not (isinstance(ev.node, int) and 0 <= ev.node < data.n_nodes):
+        if isinstance(ev.node, bool) or not isinstance(ev.node, numbers.Integral) or not (
+                0 <= ev.node < data.n_nodes):
             raise InvalidStateError(f"{where}: node {ev.node!r} is not in the instance")
         place = data.node_id(ev.node)
         if ev.activity == "queueing" and ev.node < data.n_bs:

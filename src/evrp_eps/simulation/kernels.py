@@ -218,7 +218,7 @@ def _start_activity(inst, st, e, k, t0):
     st.ev_t_prep[e, k] = t0
     st.ev_t_ws[e, k] = t0
     st.ev_t_we[e, k] = t0
-    st.ev_t_ready[e, k] = max(t0, until)
+    st.ev_t_ready[e, k] = until if until > t0 else t0  # NaN (no end given): now
     st.ev_e_arr[e, k] = b
     st.ev_e_end[e, k] = b
     if act == A_READY or act == A_CLEANING:
@@ -404,7 +404,7 @@ def fill_mask(inst, st, e, out):
     return count
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _arrive_at_bs(inst, st, e, k, node, t_arr, e_arr):
     """EV ``k``'s visit to BS ``node`` on arrival at ``t_arr`` with ``e_arr`` kWh: the
     whole visit (preparation, discharge, clean-up) is known at once, since the EV
@@ -443,7 +443,7 @@ def _arrive_at_bs(inst, st, e, k, node, t_arr, e_arr):
     return b_ws, b_we
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _arrive_at_cs(inst, st, e, k, node, e_arr):
     """EV ``k``'s visit to CS ``node``, arriving with ``e_arr`` kWh at
     ``ev_t_arr``: the charge is known, the charger is given at arrival (advance)."""
