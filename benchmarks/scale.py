@@ -7,7 +7,7 @@ Each (size, solver) runs in a fresh process: it generates the first seed-0
 instance of ``syn-bs<N>-ev<M>`` (N BSs, M EVs, M CSs, one charger per CS), warms
 the solver up on a tiny instance, solves, and reports the solve's seconds, the
 whole process's wall seconds and its peak resident memory (ru_maxrss). Prints a
-table, writes ``results/scale.{json,md}``.
+table, writes ``results/scale.{json,md}`` (or ``--out``).
 """
 
 from __future__ import annotations
@@ -46,6 +46,7 @@ def main(argv=None) -> int:
     ap.add_argument("--sizes", default="1000x100,5000x500,10000x1000")
     ap.add_argument("--solvers", default="greedy,saving,rl")
     ap.add_argument("--horizon", type=float, default=24.0)
+    ap.add_argument("--out", default="scale", help="results/OUT.{json,md} (default scale)")
     args = ap.parse_args(argv)
     rows = []
     for size in args.sizes.split(","):
@@ -76,7 +77,7 @@ def main(argv=None) -> int:
                          f"| {r['peak_gb']:.2f} | {r['obj']:.3f} |")
     md = "\n".join(lines) + "\n"
     print(md)
-    write_results("scale", {"hardware": hardware(), "horizon_h": args.horizon, "rows": rows}, md)
+    write_results(args.out, {"hardware": hardware(), "horizon_h": args.horizon, "rows": rows}, md)
     return 0
 
 

@@ -40,3 +40,28 @@ def test_mirrored_ties_give_mirrored_first_moves(solver):
         b.add_base_station(x, 0, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=2.0)
     b.add_ev(cs)
     assert solve(b.build(), solver).plan[0][0] == 0
+
+
+def test_on_large_instances_saving_scores_each_evs_nearest_bss():
+    """Above NEAR_BS BSs, Saving scores only the NEAR_BS nearest of where the EV
+    stands (scoring all 10,000 at every decision took 42 s); its every BS visit is
+    to one of them."""
+    import numpy as np
+
+    from evrp_eps.problem.generators import generate
+    from evrp_eps.simulation import kernels as K
+    from evrp_eps.simulation.batch import NEAR_BS, nearest_bs
+
+    data = generate(f"syn-bs{NEAR_BS + 200}-ev6", 1, seed=0, horizon_h=6.0)[0]
+    near = nearest_bs(data)
+    assert near.shape == (data.n_nodes, NEAR_BS)
+    for node in (0, data.n_bs + 2):
+        d = data.distance_km[node, : data.n_bs]
+        assert np.all(np.diff(d[near[node]]) >= 0)  # nearest first
+        assert d[near[node]].max() <= np.sort(d)[NEAR_BS - 1]  # the nearest, no other
+    rows = solve(data, Saving()).record.rows
+    to_bs = rows[rows[:, K.R_TO] < data.n_bs]
+    assert len(to_bs) > 5
+    for row in to_bs:
+        assert int(row[K.R_TO]) in near[int(row[K.R_FROM])]
+    assert nearest_bs(generate("syn-ev6", 1, seed=0)[0]).shape[1] == 0  # small: every BS

@@ -105,7 +105,32 @@ def pack_instances(instances: Sequence[ProblemData]) -> K.Inst:
         s0_ev=stack(s0_ev),
         s0_bs=stack(s0_bs),
         s0_cs=stack(s0_cs),
+        near_bs=stack(nearest_bs, np.int64),
     )
+
+
+NEAR_BS = 1000
+"""Candidate BSs a distance-aware rule (Saving) scores on large instances (more
+BSs than this): each node's NEAR_BS nearest. Scoring every BS at every decision
+costs n_bs per decision, 42 s for Saving at 10,000 BSs and 1,000 EVs. Instances
+of at most NEAR_BS BSs (every preset and benchmark set up to 1,000 BSs) score
+every BS, as before."""
+
+
+def nearest_bs(data: ProblemData) -> np.ndarray:
+    """(n_nodes, NEAR_BS) indices of each node's nearest BSs, nearest first (ties by
+    index, within the list); (n_nodes, 0) for instances with at most NEAR_BS BSs."""
+    if data.n_bs <= NEAR_BS:
+        return np.zeros((data.n_nodes, 0), dtype=np.int64)
+    out = np.empty((data.n_nodes, NEAR_BS), dtype=np.int64)
+    step = max(1, (1 << 22) // data.n_bs)
+    for a in range(0, data.n_nodes, step):
+        rows = data.distance_km[a: a + step, : data.n_bs]
+        part = np.argpartition(rows, NEAR_BS - 1, axis=1)[:, :NEAR_BS]
+        d = np.take_along_axis(rows, part, axis=1)
+        order = np.lexsort((part, d), axis=1)  # by distance, then index
+        out[a: a + step] = np.take_along_axis(part, order, axis=1)
+    return out
 
 
 def charger_slots(instances: Sequence[ProblemData]) -> int:

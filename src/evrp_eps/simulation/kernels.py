@@ -85,6 +85,8 @@ class Inst(NamedTuple):
     s0_ev: np.ndarray  # (I, K, N_S0) each EV's activity at t0, see S_* columns
     s0_bs: np.ndarray  # (I, NB) kWh, BS batteries at t0
     s0_cs: np.ndarray  # (I, NC, CMAX) h, chargers busy (outside the fleet) until; -inf free
+    near_bs: np.ndarray  # (I, N, NEAR) int: each node's NEAR nearest BSs; NEAR = 0 on
+    # instances with at most NEAR_BS BSs (see evrp_eps.simulation.batch.nearest_bs)
 
 
 class State(NamedTuple):

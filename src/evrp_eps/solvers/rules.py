@@ -105,17 +105,22 @@ def saving_choice(inst, st, e, mask, seed, amp):
     """The visitable BS with the best :func:`saving_score`, each score shifted by
     ``amp * (u - 0.5)`` with ``u = hashed_unit(seed, decision, node)`` (no noise
     for ``amp = 0``), if that is worth more than ``SAVING_MIN_SCORE``; else the
-    nearest visitable CS. Ties (within ``TIE_TOL``) by lowest index."""
+    nearest visitable CS. Ties (within ``TIE_TOL``) by lowest index. On large
+    instances (``inst.near_bs`` not empty) only the EV's nearest BSs are scored."""
     step = st.n_steps[e]
     best = -1
     best_s = -np.inf
-    for i in range(inst.bs_cap.shape[1]):
+    ii = st.inst[e]
+    near = inst.near_bs[ii, st.ev_node[e, st.sel[e]]]
+    n = near.shape[0] if near.shape[0] > 0 else inst.bs_cap.shape[1]
+    for c in range(n):
+        i = near[c] if near.shape[0] > 0 else c
         if mask[i]:
             s = saving_score(inst, st, e, i)
             if amp != 0.0:
                 s += amp * (hashed_unit(seed, step, i) - 0.5)
-            if s > best_s + TIE_TOL:
-                best_s = s
+            if s > best_s + TIE_TOL or (s >= best_s - TIE_TOL and i < best):
+                best_s = s if s > best_s else best_s
                 best = i
     if best >= 0 and best_s > SAVING_MIN_SCORE:
         return best
