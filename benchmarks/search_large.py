@@ -1,12 +1,16 @@
 """The anytime search on a large instance: 1,000 BSs, 100 CSs, 100 EVs.
 
     python benchmarks/search_large.py [--limits 10,60] [--seed 0]
+                                      [--preset syn-bs1000-ev100 --horizon 24 --out NAME]
 
 The instance takes the BSs of a ``syn-bs-1000`` instance and the CSs and EVs of
 a ``syn-ev-100`` instance (the paper's distributions), spread over 300 x 300 km
 (positions x3), T = 12 h. Solves it with Saving and with ``Search()`` under
 ``MaxRuntime(L)`` for each limit, and prints obj, the wall time (the limit must
 hold), the evaluations and the peak memory. Writes results/search-large.json and .md.
+With ``--preset``, the instance is that preset's first one (e.g. ``syn-bs1000-ev100``,
+1,000 BSs, 100 EVs, 100 CSs) at ``--horizon`` hours, and the results go to
+``results/OUT.{json,md}``.
 """
 
 from __future__ import annotations
@@ -45,11 +49,15 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--limits", default="10,60", help="seconds (default 10,60)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--preset", default=None, help="solve this preset's first instance instead")
+    ap.add_argument("--horizon", type=float, default=None, help="with --preset: T in hours")
+    ap.add_argument("--out", default="search-large", help="results/OUT.{json,md}")
     args = ap.parse_args(argv)
     limits = [float(x) for x in args.limits.split(",")]
     hw = hardware()
     print(hw)
-    data = large_instance(args.seed)
+    data = (large_instance(args.seed) if args.preset is None else
+            generate(args.preset, 1, seed=args.seed, horizon_h=args.horizon)[0])
     solve(generate("syn-ev6", 1, seed=0)[0], Search(iterations=1), seed=0)  # compile
     rows = []
     t = time.perf_counter()
@@ -74,7 +82,7 @@ def main(argv=None) -> int:
     lines += [""] + [f"- {row['summary']}" for row in rows if row["summary"]] + [""]
     md = "\n".join(lines)
     print(md)
-    write_results("search-large", {"hardware": hw, "instance": data.name, "rows": rows,
+    write_results(args.out, {"hardware": hw, "instance": data.name, "rows": rows,
                                    "peak_mb": peak_mb}, md)
     return 0
 
