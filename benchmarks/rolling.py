@@ -88,11 +88,11 @@ def run_static(forecast, truth, breakdown, solver):
     try:
         cut = state_at(first, t_b)
     except ValueError:  # nothing is decided after the breakdown
-        return first.metrics, 1
+        return first.metrics
     # the decisions taken before t_b (departure times rise with the decisions)
     decided = int(np.searchsorted(first.record.rows[:, 4], t_b, side="left"))
     rest = plan_left(plan, first.record, decided)
-    return replay(broken(cut, ev), rest, skip_forbidden=True).metrics, 1
+    return replay(broken(cut, ev), rest, skip_forbidden=True).metrics
 
 
 def run_replanned(forecast, truth, breakdown, solver, every_h: float, oracle: bool):
@@ -100,19 +100,18 @@ def run_replanned(forecast, truth, breakdown, solver, every_h: float, oracle: bo
     re-plan from it (on the forecast, or on the truth for the oracle), ..."""
     ev, t_b = breakdown
     world = truth  # the true instance, started from the current live state
-    t, plans = 0.0, 0
+    t = 0.0
     while True:
         planning = world if oracle else forecast.with_start(world.start)
         plan = solve(planning, solver).plan
-        plans += 1
         done = replay(world, plan, skip_forbidden=True)
         t_next = t + every_h
         if t_next >= truth.horizon_h - 1e-9:
-            return done.metrics, plans
+            return done.metrics
         try:
             world = state_at(done, t_next)
         except ValueError:  # the plan decides nothing more
-            return done.metrics, plans
+            return done.metrics
         if abs(t_next - t_b) < 1e-9:
             world = broken(world, ev)
         t = t_next
@@ -139,9 +138,9 @@ def main(argv=None) -> int:
             for mode in per:
                 tic = time.perf_counter()
                 if mode == "static":
-                    m, _ = run_static(data, truth, (ev, t_b), solver)
+                    m = run_static(data, truth, (ev, t_b), solver)
                 else:
-                    m, _ = run_replanned(data, truth, (ev, t_b), solver, args.every,
+                    m = run_replanned(data, truth, (ev, t_b), solver, args.every,
                                          oracle=mode == "oracle")
                 seconds[mode].append(time.perf_counter() - tic)
                 per[mode].append({"obj": m.obj, "down": m.down, "dist_km": m.dist_km})

@@ -146,6 +146,16 @@ def test_queue_order_is_first_come_first_served_after_other_vehicles():
     assert first_ev0.start_h == pytest.approx(free + 1 / 6 + (48 - 30) / 50 + 1 / 6)
 
 
+def test_outside_vehicles_stay_on_their_chargers_in_a_later_state():
+    """Regression: a state taken from a plan that started from a state dropped the
+    chargers held by vehicles outside the fleet, freeing them early."""
+    data = one_bs(chargers=2)
+    start = LiveState(time_h=1.0, evs=(EVStatus("ready", 1, 40.0), EVStatus("ready", 1, 40.0)),
+                      bs_battery_kwh=(9.0,), cs_busy_until_h=((2.0, 5.0),))
+    later = state_at(replay(data.with_start(start), [[1] * 20, [1] * 20]), 3.0)
+    assert later.start.cs_busy_until_h == ((5.0,),)  # the one freeing at 2 h is gone
+
+
 # ------------------------------------------------------------------ bad states
 @pytest.mark.parametrize("change, match", [
     (lambda s: {**s, "time_h": 6.0}, r"time_h = 6.0 must lie in \[0, T = 6\)"),

@@ -419,13 +419,11 @@ def cmd_import(args) -> int:
 def cmd_state(args) -> int:
     measured = {}
     for item in args.bs_battery:
-        ident, sep, value = item.partition("=")
+        ident, _, value = item.partition("=")
         try:
             measured[ident.strip()] = float(value)
-        except ValueError:
+        except ValueError:  # also no '=' at all: the value is then empty
             raise CliError(f"--bs-battery {item!r}: expected BS=KWH, e.g. bs3=2.5") from None
-        if not sep:
-            raise CliError(f"--bs-battery {item!r}: expected BS=KWH, e.g. bs3=2.5")
     data = edit_state(state_at(load_result(args.solution), args.at), args.out_of_service,
                       measured)
     path = save_state(data, args.output)

@@ -148,11 +148,10 @@ def warm_up_instance() -> ProblemData:
     return b.build()
 
 
-def warm_up(data: ProblemData | None = None, solvers: Sequence[Solver] = ()) -> None:
+def warm_up(solvers: Sequence[Solver] = ()) -> None:
     """Load (or compile) the simulator kernels and what ``solvers`` need (rl loads
     its policy), so that the first solver timed is not charged for it. Runs on
-    :func:`warm_up_instance`, whatever the size of the instances to come
-    (``data``, kept for callers that pass it, is not used)."""
+    :func:`warm_up_instance`, whatever the size of the instances to come."""
     tiny = warm_up_instance()
     for solver in (Noop(), Greedy(), Random(samples=1)):
         solve(tiny, solver)

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from evrp_eps.problem.data import InvalidInstanceError, ProblemData
-from evrp_eps.problem.io import short_repr, unknown_field_message
+from evrp_eps.problem.io import _number_problem, short_repr, unknown_field_message
 from evrp_eps.problem.state import (ACTIVITIES, EVStatus, InvalidStateError, LiveState,
                                     forecast_bs_kwh)
 
@@ -45,15 +45,12 @@ _CS = ("id", "busy_until_h")
 def _number(where: str, name: str, v: Any, default: float | None = None) -> float:
     if v is None and default is not None:
         return default
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise InvalidStateError(f"{where}: field {name!r} = {short_repr(v)} must be a number")
-    try:
-        x = float(v)
-    except OverflowError:
-        raise InvalidStateError(f"{where}: field {name!r} is an integer too large") from None
-    if not math.isfinite(x):
-        raise InvalidStateError(f"{where}: field {name!r} = {short_repr(v)} must be finite")
-    return x
+    problem = _number_problem(v)
+    if problem is None and not math.isfinite(float(v)):
+        problem = "must be finite"
+    if problem:
+        raise InvalidStateError(f"{where}: field {name!r} = {short_repr(v)} {problem}")
+    return float(v)
 
 
 def _objects(raw: dict, key: str, allowed: tuple[str, ...], ids: tuple[str, ...]

@@ -261,9 +261,12 @@ class BatchSimulator:
                 down -= zero_time(float(bs_now[i]), cons, min(ws, horizon) - t0)
             elif we < t0:
                 down += zero_time(float(st.bs_b_we[e, i]), cons, t0 - we)
+        # chargers held by vehicles outside the fleet are data of the start state:
+        # those still busy at t0 stay busy (the fleet's own show in their activities)
+        busy = tuple(() for _ in range(data.n_cs)) if data.start is None else tuple(
+            tuple(t for t in times if t > t0) for times in data.start.cs_busy_until_h)
         return LiveState(time_h=t0, evs=tuple(evs),
-                         bs_battery_kwh=tuple(bs_now),
-                         cs_busy_until_h=tuple(() for _ in range(data.n_cs)),
+                         bs_battery_kwh=tuple(bs_now), cs_busy_until_h=busy,
                          down_bs_h=max(0.0, down))
 
     def play_until(self, record: EpisodeRecord, time_h: float) -> None:

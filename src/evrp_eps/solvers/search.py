@@ -32,7 +32,6 @@ Seeded: the same seed and the same iteration limit give the same plan.
 from __future__ import annotations
 
 import dataclasses
-
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
