@@ -47,7 +47,11 @@ REAL_ROWS = {
 
 
 def run(instances, solver, label, time_limit=None, **options):
+    """``solver`` on every instance; CP-TSN as in the paper (its models' own plan,
+    no fallback rule) unless ``options`` says otherwise."""
     rows = []
+    if solver.startswith("cp-tsn"):
+        options = {"fallback": "none", **options}
     solver = parse_solver(solver, **options)
     stop = MaxRuntime(time_limit) if time_limit else None
     for d in instances:

@@ -1,13 +1,20 @@
 """Large instances: time and peak memory per solver, from 1000 x 100 to 10,000 x 1000.
 
     python benchmarks/scale.py [--sizes 1000x100,5000x500,10000x1000] [--solvers greedy,saving,rl]
-                               [--horizon 24]
+                               [--horizon 24] [--time-limit S]
 
 Each (size, solver) runs in a fresh process: it generates the first seed-0
 instance of ``syn-bs<N>-ev<M>`` (N BSs, M EVs, M CSs, one charger per CS), warms
 the solver up on a tiny instance, solves, and reports the solve's seconds, the
 whole process's wall seconds and its peak resident memory (ru_maxrss). Prints a
-table, writes ``results/scale.{json,md}`` (or ``--out``).
+table, writes ``results/scale.{json,md}`` (or ``--out``). ``--time-limit`` gives
+every solve that limit (``MaxRuntime``), e.g. for CP-TSN or the search:
+
+    python benchmarks/scale.py --sizes 200x24 --solvers saving,cp-tsn,cp-tsn:0.5:none \
+        --time-limit 120 --out scale-cp-tsn
+
+A solver ``NAME:VALUE:none`` is ``NAME:VALUE`` with ``fallback=none`` (CP-TSN's
+grid models' own plan, as in the paper).
 """
 
 from __future__ import annotations
@@ -26,17 +33,22 @@ ONE_RUN = """
 import json, resource, sys, time
 from evrp_eps.evaluation import warm_up
 from evrp_eps.problem.generators import generate
-from evrp_eps.solvers import parse_solver, solve
+from evrp_eps.solvers import MaxRuntime, parse_solver, solve
 preset, solver_text, horizon = sys.argv[1], sys.argv[2], float(sys.argv[3])
+limit = float(sys.argv[4])
+options = {}
+if solver_text.endswith(":none"):
+    solver_text, options = solver_text[:-len(":none")], {"fallback": "none"}
 tic = time.perf_counter()
 data = generate(preset, 1, seed=0, horizon_h=horizon)[0]
 built = time.perf_counter() - tic
-solver = parse_solver(solver_text)
+solver = parse_solver(solver_text, **options)
 warm_up(solvers=[solver])
 tic = time.perf_counter()
-result = solve(data, solver)
+result = solve(data, solver, stop=MaxRuntime(limit) if limit > 0 else None)
 print(json.dumps({"solve_s": time.perf_counter() - tic, "build_s": built,
                   "obj": result.metrics.obj,
+                  "returned": getattr(result.stats, "returned", None),
                   "peak_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20}))
 """
 
@@ -47,6 +59,8 @@ def main(argv=None) -> int:
     ap.add_argument("--solvers", default="greedy,saving,rl")
     ap.add_argument("--horizon", type=float, default=24.0)
     ap.add_argument("--out", default="scale", help="results/OUT.{json,md} (default scale)")
+    ap.add_argument("--time-limit", type=float, default=0.0,
+                    help="seconds per solve (default: none)")
     args = ap.parse_args(argv)
     rows = []
     for size in args.sizes.split(","):
@@ -55,7 +69,8 @@ def main(argv=None) -> int:
         for solver in args.solvers.split(","):
             tic = time.perf_counter()
             done = subprocess.run([sys.executable, "-c", ONE_RUN, preset, solver,
-                                   str(args.horizon)], capture_output=True, text=True)
+                                   str(args.horizon), str(args.time_limit)],
+                                  capture_output=True, text=True)
             wall = time.perf_counter() - tic
             if done.returncode:
                 print(f"{preset} {solver}: failed: {done.stderr.strip()[-500:]}", flush=True)
@@ -66,18 +81,22 @@ def main(argv=None) -> int:
             print(f"{size:>11} {solver:<8} solve {out['solve_s']:7.2f} s  wall {wall:7.1f} s  "
                   f"peak {out['peak_gb']:.2f} GB  obj {out['obj']:.3f}", flush=True)
     lines = [f"Hardware: {hardware()}. First seed-0 instance of syn-bs<N>-ev<M>, T = "
-             f"{args.horizon:g} h, one charger per CS; one fresh process per row.", "",
-             "| BS x EV | solver | solve s | process wall s | peak memory GB | obj |",
-             "|--:|:--|--:|--:|--:|--:|"]
+             f"{args.horizon:g} h, one charger per CS; one fresh process per row"
+             + (f"; time limit {args.time_limit:g} s per solve" if args.time_limit else "")
+             + ". `returned`: whose plan CP-TSN returned (its grid models' or its fallback rule's).",
+             "",
+             "| BS x EV | solver | solve s | process wall s | peak memory GB | obj | returned |",
+             "|--:|:--|--:|--:|--:|--:|:--|"]
     for r in rows:
         if "failed" in r:
-            lines.append(f"| {r['size']} | {r['solver']} | failed | | | |")
+            lines.append(f"| {r['size']} | {r['solver']} | failed | | | | |")
         else:
             lines.append(f"| {r['size']} | {r['solver']} | {r['solve_s']:.2f} | {r['wall_s']:.1f} "
-                         f"| {r['peak_gb']:.2f} | {r['obj']:.3f} |")
+                         f"| {r['peak_gb']:.2f} | {r['obj']:.3f} | {r.get('returned') or '-'} |")
     md = "\n".join(lines) + "\n"
     print(md)
-    write_results(args.out, {"hardware": hardware(), "horizon_h": args.horizon, "rows": rows}, md)
+    write_results(args.out, {"hardware": hardware(), "horizon_h": args.horizon,
+                             "time_limit_s": args.time_limit, "rows": rows}, md)
     return 0
 
 

@@ -8,7 +8,7 @@
    shipped RL policy decoded greedily and RL sampling given the same wall time,
    with Saving for reference.
 2. **Real-like-ev12** (first ``--real-n`` seed-0 instances): ``Search()`` beside
-   load-balanced CP-TSN (``CPTSN(balance="load")``), both under
+   load-balanced CP-TSN as in the paper (``CPTSN(balance="load", fallback="none")``), both under
    ``MaxRuntime(real-limit)`` per instance.
 
 Prints the tables and writes results/search-sets.json and .md.
@@ -62,7 +62,7 @@ def main(argv=None) -> int:
         instances = generate("real-like-ev12", args.real_n, seed=0)
         rstop = MaxRuntime(args.real_limit)
         real = {"saving": solve_each(instances, Saving(), None),
-                "cp_tsn_load": solve_each(instances, CPTSN(balance="load"), rstop),
+                "cp_tsn_load": solve_each(instances, CPTSN(balance="load", fallback="none"), rstop),
                 "search": solve_each(instances, Search(iterations=10**9), rstop)}
         print("real-like-ev12: " + ", ".join(f"{k} {v['obj']:.3f}" for k, v in real.items()),
               flush=True)

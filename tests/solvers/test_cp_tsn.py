@@ -16,7 +16,7 @@ from evrp_eps.problem import Builder, Params
 from evrp_eps.problem.generators import generate
 from evrp_eps.problem.io import save_json
 from evrp_eps.solvers import (CPTSN, Exhaustive, Greedy, MaxIterations, MaxRuntime, Noop,
-                              parse_solver, solve)
+                              Saving, parse_solver, solve)
 from evrp_eps.solvers.cp_tsn import CPStats, NoSolutionError, TimeLimitWarning
 from evrp_eps.solvers.cp_tsn.decompose import (LOAD_TOLERANCE, bs_workload_h, decompose,
                                                 load_balanced_labels, merge, pair_up,
@@ -26,7 +26,9 @@ from evrp_eps.solvers.cp_tsn.model import SubProblem, TSNModel
 
 
 def solve_cp(data, resolution_h: float, time_limit: float, **params):
-    """CP-TSN at ``resolution_h`` within ``time_limit`` seconds."""
+    """CP-TSN at ``resolution_h`` within ``time_limit`` seconds; the grid models'
+    own plan (no fallback rule) unless ``params`` says otherwise."""
+    params = {"fallback": "none", **params}
     return solve(data, CPTSN(resolution_h=resolution_h, **params), stop=MaxRuntime(time_limit))
 
 
@@ -209,7 +211,7 @@ def test_syn_instance_beats_greedy_and_replays_cleanly():
     machine. A work limit with one CP-SAT thread per sub-problem makes the plan
     the same however fast the machine is (the time limit is never reached)."""
     data = generate("syn-ev6", 1, seed=0)[0]
-    solver = CPTSN(resolution_h=1.0, workers=1, deterministic_time=2.0)
+    solver = CPTSN(resolution_h=1.0, workers=1, deterministic_time=2.0, fallback="none")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TimeLimitWarning)
         cp = solve(data, solver, stop=MaxRuntime(600))
@@ -313,7 +315,7 @@ def test_the_time_limit_covers_building_the_models(monkeypatch):
     data = generate("syn-ev6", 1, seed=0)[0]
     with pytest.raises(NoSolutionError, match="time limit ended while its model was being "
                                               "built.*time limit 10 s"):
-        solve(data, CPTSN(resolution_h=0.05, jobs=1), stop=MaxRuntime(10))
+        solve(data, CPTSN(resolution_h=0.05, jobs=1, fallback="none"), stop=MaxRuntime(10))
     assert clock.readings < 30
 
 
@@ -324,9 +326,11 @@ def test_a_fine_grid_returns_soon_after_its_time_limit():
 
     data = generate("syn-ev6", 1, seed=0)[0]
     tic = time.perf_counter()
-    with pytest.raises(NoSolutionError, match="being built"):
-        solve(data, CPTSN(resolution_h=0.02), stop=MaxRuntime(1))
+    with pytest.warns(TimeLimitWarning, match="being built.*returning the saving plan"):
+        result = solve(data, CPTSN(resolution_h=0.02), stop=MaxRuntime(1))
     assert time.perf_counter() - tic < 30
+    assert result.stats.returned == "saving" and result.stats.status == "no plan"
+    assert result.plan == solve(data, Saving()).plan and result.solver == "cp-tsn:0.02"
 
 
 def test_a_step_longer_than_half_the_horizon_is_an_error(capsys):
@@ -345,15 +349,41 @@ def test_work_limit_must_be_positive():
             CPTSN(deterministic_time=bad)
 
 
-def test_no_solution_is_an_error_and_a_cli_exit_status(tmp_path, capsys):
+def test_no_solution_without_a_fallback_is_an_error_and_a_cli_exit_status(tmp_path, capsys):
     data = generate("syn-ev12", 1, seed=0)[0]
     with pytest.raises(NoSolutionError, match="no solution .* Raise the time limit"):
         solve_cp(data, 0.5, 1e-6)
     path = tmp_path / "one.json"
     save_json(data, path)
-    code = main(["solve", str(path), "--solver", "cp-tsn:0.5", "--time-limit", "0.000001"])
+    code = main(["solve", str(path), "--solver", "cp-tsn:0.5", "--time-limit", "0.000001",
+                 "-O", "fallback=none"])
     assert code == EXIT_NO_SOLUTION
     assert "no solution" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("rule, solver", [("saving", Saving), ("greedy", Greedy)])
+def test_a_model_stopped_at_its_hint_returns_the_fallback_plan(rule, solver):
+    """With a work limit too small to improve on the all-wait hint, the models'
+    plan is the idle one; the fallback rule's plan scores better and is returned,
+    and the stats say so (deterministic: one worker, a work limit)."""
+    data = generate("syn-ev6", 1, seed=0)[0]
+    result = solve(data, CPTSN(resolution_h=1.0, workers=1, deterministic_time=1e-4,
+                               fallback=rule), stop=MaxRuntime(600))
+    idle = solve(data, Noop())
+    assert result.stats.model_obj == pytest.approx(idle.metrics.obj)
+    assert result.stats.returned == rule
+    assert result.plan == solve(data, solver()).plan
+    assert result.metrics == solve(data, solver()).metrics
+    assert f"so the {rule} plan, which scores better, is returned" in result.stats.summary()
+
+
+def test_the_models_plan_is_kept_where_it_beats_the_fallback():
+    data = generate("syn-ev6", 1, seed=0)[0]
+    result = solve(data, CPTSN(resolution_h=1.0, workers=1, deterministic_time=2.0,
+                               fallback="greedy"), stop=MaxRuntime(600))
+    assert result.metrics.obj < solve(data, Greedy()).metrics.obj
+    assert result.stats.returned == "cp-tsn"
+    assert result.stats.model_obj == result.metrics.obj
 
 
 def test_cli_solve_prints_the_model_line(capsys):

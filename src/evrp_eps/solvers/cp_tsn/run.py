@@ -29,7 +29,12 @@ from evrp_eps.solvers.cp_tsn.errors import NoSolutionError, TimeLimitWarning
 from evrp_eps.solvers.cp_tsn.grid import Scaling, TimeGrid
 from evrp_eps.solvers.cp_tsn.model import BuildTimeout, SubProblem, SubResult, TSNModel
 from evrp_eps.solvers.cp_tsn.solver import CPStats, CPTSN, SubproblemStats
+from evrp_eps.problem.tolerance import TOL
+from evrp_eps.solvers.base import solve
 from evrp_eps.solvers.replay import replay
+from evrp_eps.solvers.rules import Greedy, Saving
+
+FALLBACKS = {"saving": Saving, "greedy": Greedy}
 
 def _describe(data: ProblemData, sub: SubProblem) -> str:
     evs = ", ".join(data.ev_ids[k] for k in sub.evs)
@@ -140,6 +145,9 @@ def solve_instance(data: ProblemData, params: CPTSN, time_limit: float, seed: in
             f"cp-tsn: resolution_h = {p.resolution_h:g} h leaves fewer than 2 grid steps in "
             f"the {data.horizon_h:g} h horizon of instance {data.name or '(unnamed)'}; use "
             f"at most {data.horizon_h / 2:g} h")
+    # the fallback rule's plan first: it takes milliseconds, and the limit covers it
+    fallback = (solve(data, FALLBACKS[p.fallback](), seed=seed) if p.fallback != "none"
+                else None)
     cpus = os.cpu_count() or 1
     grid = TimeGrid(p.resolution_h, data.horizon_h, p.rounding)
     subs = (split(data, seed, p.extra_cs, p.evs_per_cluster, p.balance) if p.decompose
@@ -162,11 +170,22 @@ def solve_instance(data: ProblemData, params: CPTSN, time_limit: float, seed: in
         why = {"infeasible": "the model is infeasible",
                "unbuilt": "the time limit ended while its model was being built"}.get(
                    r.status, f"none was found in {r.wall_s:.1f} s")
-        raise NoSolutionError(
-            f"cp-tsn: no solution for instance {data.name or '(unnamed)'}: the sub-problem "
-            f"of {_describe(data, r.sub)} at {p.resolution_h:g} h resolution has no plan "
-            f"({why}; time limit {time_limit:g} s for the whole instance). Raise the time "
-            "limit, use a coarser resolution or keep the decomposition.")
+        message = (f"cp-tsn: no solution for instance {data.name or '(unnamed)'}: the "
+                   f"sub-problem of {_describe(data, r.sub)} at {p.resolution_h:g} h "
+                   f"resolution has no plan ({why}; time limit {time_limit:g} s for the whole "
+                   "instance)")
+        if fallback is None:
+            raise NoSolutionError(f"{message}. Raise the time limit, use a coarser resolution "
+                                  "or keep the decomposition.")
+        warnings.warn(f"{message}; returning the {p.fallback} plan", TimeLimitWarning,
+                      stacklevel=3)
+        stats = CPStats(
+            resolution_h=p.resolution_h, time_limit_s=time_limit, decomposed=p.decompose,
+            balance=p.balance if p.decompose else None, status="no plan",
+            time_limit_hit=r.status in ("unknown", "unbuilt"), cp_objective=float("nan"),
+            cp_bound=float("nan"), replay_skipped=0, returned=p.fallback)
+        return dataclasses.replace(fallback, solver=p.label,
+                                   runtime_s=time.perf_counter() - start, stats=stats)
     plan: list[list[int]] = [[] for _ in range(data.n_ev)]
     for r in results:
         for k, seq in r.plans.items():
@@ -194,4 +213,8 @@ def solve_instance(data: ProblemData, params: CPTSN, time_limit: float, seed: in
         warnings.warn(f"cp-tsn: the {limit} stopped {n} of "
                       f"{len(results)} sub-problems before optimality; using the best "
                       "plans found", TimeLimitWarning, stacklevel=3)
+    stats = dataclasses.replace(stats, model_obj=replayed.metrics.obj)
+    if fallback is not None and fallback.metrics.obj < replayed.metrics.obj - TOL:
+        replayed = dataclasses.replace(fallback, solver=p.label)
+        stats = dataclasses.replace(stats, returned=p.fallback)
     return dataclasses.replace(replayed, runtime_s=time.perf_counter() - start, stats=stats)

@@ -57,6 +57,12 @@ class CPStats(Stats):
     replay_skipped: int
     """Plan nodes the replay passed over (not visitable on the exact timeline)."""
     subproblems: tuple[SubproblemStats, ...] = ()
+    returned: str = "cp-tsn"
+    """Whose plan the result is: 'cp-tsn' (the grid models'), or the fallback
+    rule's ('saving' or 'greedy') where that scored better in the simulator."""
+    model_obj: float = float("nan")
+    """obj of the grid models' plan replayed in the simulator (the result's obj
+    unless the fallback's plan was better)."""
 
     @classmethod
     def from_dict(cls, raw: dict) -> "CPStats":
@@ -69,10 +75,14 @@ class CPStats(Stats):
 
     def summary(self) -> str:
         n = len(self.subproblems)
-        return (f"cp model  {self.status}: objective {self.cp_objective:.4g}, bound "
+        text = (f"cp model  {self.status}: objective {self.cp_objective:.4g}, bound "
                 f"{self.cp_bound:.4g} (on the {self.resolution_h:g} h grid, {n} "
                 f"sub-problem{'s' if n != 1 else ''}); {self.replay_skipped} plan node(s) "
                 "skipped in the replay")
+        if self.returned != "cp-tsn":
+            text += (f"; the models' plan replayed to obj {self.model_obj:.4g}, so the "
+                     f"{self.returned} plan, which scores better, is returned")
+        return text
 
 
 @register
@@ -113,6 +123,12 @@ class CPTSN(Solver):
     """Rounds that pair neighbouring clusters and re-solve each pair as one model."""
     merge_share: float = 0.5
     """Share of the time limit kept for the merge rounds."""
+    fallback: Literal["saving", "greedy", "none"] = "saving"
+    """A rule whose plan is returned instead where it scores better in the
+    simulator than the grid models' plan: so CP-TSN is never worse than that
+    rule, at any time limit (on large instances a short limit may end before
+    the models improve on the all-wait plan). 'none': always the models' plan,
+    as in the paper."""
     deterministic_time: float | None = None
     """CP-SAT's work limit per sub-problem, in its deterministic seconds (roughly a
     second of work each on a current CPU); None: no work limit. With ``workers=1``
