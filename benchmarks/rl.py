@@ -39,7 +39,9 @@ from evrp_eps.problem.generators import generate  # noqa: E402
 from evrp_eps.solvers import parse_solver  # noqa: E402
 
 DOCS = Path(__file__).resolve().parent.parent / "docs" / "rl-results.md"
-TRAINING_LOG = RESULTS / "policy-fast-training-log.csv"
+TRAINING_LOG = RESULTS / "policy-expert-training-log.csv"
+"""The shipped policy's training log (expert iteration, started from policy-fast,
+whose own log is policy-fast-training-log.csv)."""
 """The shipped policy's training curve (a copy of its run's log.csv)."""
 
 # SPEC §7: paper obj (dist, down) per solver and cell; w/o EVs: down only.
@@ -152,7 +154,7 @@ def main(argv=None) -> int:
     md = ["# RL solver results\n",
           f"Made by `python benchmarks/rl.py{' --skip-random' if args.skip_random else ''}` on "
           f"{hw}. {args.n} seed-0 instances per dataset, one charger per CS, solver seed 0; "
-          f"policy: {args.policy or 'the shipped evrp_eps/data/policy-fast.pt'}. "
+          f"policy: {args.policy or 'the shipped evrp_eps/data/policy-expert.pt'}. "
           "Cells: obj (dist km/EV, down); paper figures from its Table 3 (RTX A6000 "
           "times, total over 100 instances).\n"]
     if args.skip_random:
@@ -187,21 +189,27 @@ def main(argv=None) -> int:
         import csv
         rows = list(csv.DictReader(TRAINING_LOG.open()))
         md.append("\n## Training curve of the shipped policy\n")
-        md.append("From `benchmarks/results/policy-fast-training-log.csv` (the run's log.csv). "
+        md.append("From `benchmarks/results/policy-expert-training-log.csv` (the run's log.csv; "
+                  "it started from policy-fast, whose run is in "
+                  "`benchmarks/results/policy-fast-training-log.csv`). "
                   "valid obj: greedy decoding on 100 Syn-ev12 + 100 Syn-ev6 validation "
                   "instances (seed 1000003), mean of the two; the Saving rule scores 21.37 "
-                  "there.\n")
+                  "there, policy-fast 20.714. Teacher agreement: the share of the teacher's "
+                  "(the search's) decisions that are the policy's argmax.\n")
         md.append("| epoch | phase | valid obj | teacher agreement | baseline p-value | "
-                  "baseline replaced | episodes | s |")
-        md.append("|--:|:--|--:|--:|--:|:--|--:|--:|")
+                  "baseline replaced | episodes | s | CPU s |")
+        md.append("|--:|:--|--:|--:|--:|:--|--:|--:|--:|")
         for r in rows:
             agree = "-" if r["teacher_agreement"] == "nan" else f"{float(r['teacher_agreement']):.3f}"
             pv = "-" if r["p_value"] == "nan" else f"{float(r['p_value']):.2g}"
             md.append(f"| {r['epoch']} | {r['phase']} | {float(r['valid_obj']):.3f} | {agree} | "
                       f"{pv} | {r['baseline_replaced']} | {r['episodes']} | "
-                      f"{float(r['seconds']):.0f} |")
+                      f"{float(r['seconds']):.0f} | {float(r.get('cpu_s') or 'nan'):.0f} |")
         total = sum(float(r["seconds"]) for r in rows)
-        md.append(f"\nTotal training time: {total / 3600:.2f} h wall-clock on 2 cores.\n")
+        cpu = sum(float(r.get("cpu_s") or 0) for r in rows)
+        md.append(f"\nTotal training time: {total / 3600:.2f} h wall-clock on 2 cores, "
+                  f"{cpu / 3600:.2f} CPU hours (add the teacher plans' CPU hours and "
+                  "policy-fast's: `python benchmarks/expert_iteration.py summary`).\n")
     md.append("\n## Bars (issue 3)\n")
     md.append("| bar | measured | limit | met |")
     md.append("|:--|--:|--:|:--|")

@@ -54,6 +54,25 @@ def test_train_bad_option_names_it(capsys, tmp_path):
     assert rc == 2 and "imitation_epochs" in err
 
 
+def test_train_from_teacher_plans_and_the_shipped_policy(capsys, tmp_path):
+    from evrp_eps.learning.teacher import make_teacher_plans
+    from evrp_eps.solvers import Greedy
+
+    make_teacher_plans(tmp_path / "teacher", "syn-bs-8", 2, 0, 6.0, Greedy(), progress=False)
+    rc, out, err = run(capsys, "train", "-o", tmp_path / "run", *TINY, "--teacher",
+                       tmp_path / "teacher", "--teacher-weight", "0.5", "--init-policy",
+                       "fast")
+    assert rc == 0, err
+    stored = torch.load(tmp_path / "run" / "last.pt", weights_only=False)["train_config"]
+    assert stored["teacher"] == str(tmp_path / "teacher") and stored["teacher_weight"] == 0.5
+    rc, _, err = run(capsys, "train", "-o", tmp_path / "none", *TINY, "--teacher",
+                     tmp_path / "nowhere")
+    assert rc == 2 and "no teacher chunk files" in err and len(err.strip().splitlines()) == 1
+    rc, _, err = run(capsys, "train", "-o", tmp_path / "bad", *TINY, "--init-policy",
+                     tmp_path / "missing.pt")
+    assert rc == 2 and "missing.pt" in err and len(err.strip().splitlines()) == 1
+
+
 def test_solve_with_a_given_policy_and_sampling(capsys, tmp_path):
     torch.manual_seed(0)
     policy = tmp_path / "p.pt"

@@ -214,3 +214,20 @@ def test_bad_policy_config_names_the_field(bad, field):
 def test_unknown_named_config_lists_the_known_ones():
     with pytest.raises(ValueError, match="fast"):
         NodeSelector("huge")
+
+
+@pytest.mark.parametrize("name, ev_layers", [("fast", 1), ("paper", 2), ("fast", 0)])
+def test_the_selected_evs_row_is_the_full_ev_towers_row(name, ev_layers):
+    """The EV tower's last layer is computed for the selected EV only; that row
+    must equal the full tower's (float rounding aside), with gradients."""
+    torch.manual_seed(3)
+    cfg = PolicyConfig.from_dict({**CONFIGS[name].to_dict(), "ev_layers": ev_layers})
+    net = NodeSelector(cfg)
+    x = torch.randn(4, 9, cfg.embed_dim, requires_grad=True)
+    selected = torch.tensor([0, 8, 3, 3])
+    full = net.ev_tower(x)[torch.arange(4), selected]
+    mine = net._selected_ev(x, selected)
+    torch.testing.assert_close(mine, full, rtol=1e-5, atol=1e-5)
+    g_full, = torch.autograd.grad(full.sum(), x)
+    g_mine, = torch.autograd.grad(mine.sum(), x)
+    torch.testing.assert_close(g_mine, g_full, rtol=1e-4, atol=1e-5)

@@ -58,7 +58,7 @@ def test_reinforce_lowers_the_cost_weighted_loss_on_a_fixed_batch(tmp_path):
     assert last < first
 
 
-TIMING = {"seconds", "wall_s", DIGEST_KEY}
+TIMING = {"seconds", "wall_s", "cpu_s", DIGEST_KEY}
 """What a resumed run may write differently: wall-clock figures, and the digest
 of a checkpoint that holds them."""
 
@@ -145,6 +145,10 @@ def test_resume_refuses_a_different_config(tmp_path):
     ({"horizons_h": (1e6,)}, "horizon 1000000.0 h must be at most 720 h"),
     ({"horizons_h": (-1.0,)}, "'horizons_h' = -1.0"),
     ({"dataset": 5}, "'dataset' = 5"),
+    ({"teacher": 5}, "'teacher' = 5 must be a path"),
+    ({"init_policy": 1.5}, "'init_policy' = 1.5 must be a path"),
+    ({"teacher_weight": -1.0}, "'teacher_weight' = -1.0 must be a finite number >= 0"),
+    ({"teacher_weight": 0.5}, "teacher_weight = 0.5 needs a teacher folder"),
     ({"policy_overrides": (("embed_dim", 0),)}, "'embed_dim' = 0"),
     ({"policy_overrides": (("tanh_clip", float("nan")),)}, "'tanh_clip' = nan"),
     ({"policy_overrides": (("embed_dims", 8),)}, "unknown field 'embed_dims'; did you mean "

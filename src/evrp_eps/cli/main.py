@@ -87,7 +87,8 @@ def _solver_options(p: argparse.ArgumentParser) -> None:
                    help="CPU threads for the simulator's parallel loops and (rl) torch "
                         "(default: every core, except rl greedy decoding, which runs on one)")
     p.add_argument("--policy", metavar="CHECKPOINT.pt", default=None,
-                   help="rl: policy checkpoint (default: the shipped policy)")
+                   help="rl: policy checkpoint, or a bundled one by name: expert (the "
+                        "default) or fast (the earlier one)")
     p.add_argument("--device", default=None, metavar="DEVICE",
                    help="rl: torch device, cpu, cuda or auto (default cpu)")
     p.add_argument("--no-decompose", dest="decompose", action="store_false", default=None,
@@ -175,7 +176,8 @@ def _train_parser(sub) -> None:
     d = TrainConfig()
     t = sub.add_parser(
         "train", help="train the RL node selector (imitation warm start + REINFORCE)",
-        description="Train the node selector: imitation of the Saving rule, then REINFORCE "
+        description="Train the node selector: imitation of the Saving rule (or of teacher "
+                    "plans), then REINFORCE "
                     "with a baseline. Writes OUT/last.pt (resumable), OUT/best.pt (the policy "
                     "of the best validation epoch) and OUT/log.csv after every epoch. Under "
                     "torchrun it trains with DDP. See docs/rl.md.")
@@ -208,6 +210,15 @@ def _train_parser(sub) -> None:
     t.add_argument("--seed", type=int, default=d.seed, help=f"training seed (default {d.seed})")
     t.add_argument("--valid-size", type=_positive_int, default=d.valid_size,
                    help=f"validation instances per preset (default {d.valid_size})")
+    t.add_argument("--teacher", default=None, metavar="DIR",
+                   help="imitate the plans in this folder of teacher chunk files "
+                        "(benchmarks/expert_iteration.py writes them) instead of the Saving rule")
+    t.add_argument("--teacher-weight", type=float, default=d.teacher_weight,
+                   help="REINFORCE epochs with --teacher: add this times the imitation loss "
+                        f"of a teacher batch (default {d.teacher_weight:g})")
+    t.add_argument("--init-policy", default=None, metavar="CHECKPOINT",
+                   help="start from these weights instead of random ones: a checkpoint, or a "
+                        "bundled policy by name (expert, fast)")
     t.add_argument("--device", default="auto", help="auto, cpu or cuda (default auto)")
     t.add_argument("--threads", type=_positive_int, default=None,
                    help="torch CPU threads (default: torch's choice)")
@@ -498,7 +509,8 @@ def cmd_train(args) -> int:
         imitation_epochs=args.imitation_epochs, baseline=args.baseline,
         samples_per_instance=args.samples_per_instance, lr=args.lr,
         imitation_lr=args.imitation_lr, grad_clip=args.grad_clip, seed=args.seed,
-        valid_size=args.valid_size, policy=args.config)
+        valid_size=args.valid_size, policy=args.config, teacher=args.teacher,
+        teacher_weight=args.teacher_weight, init_policy=args.init_policy)
     if not args.resume and os.path.exists(os.path.join(args.out, "last.pt")):
         raise CliError(f"{args.out!r} already holds a run (last.pt); pass --resume to continue "
                        "it or choose another --out")

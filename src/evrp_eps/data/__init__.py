@@ -28,17 +28,25 @@ def dispatch_example_dir() -> pathlib.Path:
     return pathlib.Path(str(resources.files(__name__).joinpath("dispatch")))
 
 
-POLICY = "policy-fast.pt"
-"""File name of the shipped node-selector checkpoint (see docs/rl.md)."""
+POLICIES = {"expert": "policy-expert.pt", "fast": "policy-fast.pt"}
+"""The bundled node-selector checkpoints by name (see docs/rl.md): ``expert``,
+taught by the search (the default), and ``fast``, the earlier one it started
+from (kept so that its results can be reproduced)."""
+POLICY = POLICIES["expert"]
+"""File name of the checkpoint that ``--solver rl`` loads by default."""
 
 
-def policy_path() -> pathlib.Path:
-    """Path of the shipped policy checkpoint that ``--solver rl`` loads by default."""
-    path = pathlib.Path(str(resources.files(__name__).joinpath(POLICY)))
+def policy_path(name: str = "expert") -> pathlib.Path:
+    """Path of a bundled policy checkpoint (default: the one ``--solver rl`` loads)."""
+    if name not in POLICIES:
+        raise ValueError(f"unknown bundled policy {name!r}; bundled: {', '.join(POLICIES)}")
+    path = pathlib.Path(str(resources.files(__name__).joinpath(POLICIES[name])))
     if not path.is_file():
-        raise FileNotFoundError(f"the shipped policy {POLICY} is missing from {path.parent}; "
-                                "reinstall evrp-eps or pass a checkpoint with --policy")
+        raise FileNotFoundError(f"the bundled policy {POLICIES[name]} is missing from "
+                                f"{path.parent}; reinstall evrp-eps or pass a checkpoint with "
+                                "--policy")
     return path
 
 
-__all__ = ["EXAMPLES", "POLICY", "dispatch_example_dir", "example_path", "policy_path"]
+__all__ = ["EXAMPLES", "POLICIES", "POLICY", "dispatch_example_dir", "example_path",
+           "policy_path"]

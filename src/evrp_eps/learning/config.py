@@ -122,6 +122,16 @@ class TrainConfig:
     policy: str = "fast"
     """Named policy config (see :data:`CONFIGS`), changed by ``policy_overrides``."""
     policy_overrides: tuple[tuple[str, object], ...] = ()
+    teacher: str | None = None
+    """Folder of teacher plan chunks (:mod:`evrp_eps.learning.teacher`): the
+    imitation epochs then imitate those plans, on their instances, instead of
+    the Saving rule (batches cycle over the instance sizes found there)."""
+    teacher_weight: float = 0.0
+    """REINFORCE epochs with ``teacher``: add this times the imitation loss of a
+    teacher batch to every batch's loss (0: pure REINFORCE)."""
+    init_policy: str | None = None
+    """Checkpoint whose weights the run starts from, or a bundled policy by name
+    ('expert', 'fast'); None: random weights. Its policy config must be this run's."""
 
     def __post_init__(self):
         where = "train config"
@@ -158,6 +168,18 @@ class TrainConfig:
         if self.dataset is not None and not isinstance(self.dataset, str):
             raise ValueError(f"{where}: field 'dataset' = {short_repr(self.dataset)} must be a "
                              "path")
+        for name in ("teacher", "init_policy"):
+            if getattr(self, name) is not None and not isinstance(getattr(self, name), str):
+                raise ValueError(f"{where}: field {name!r} = {short_repr(getattr(self, name))} "
+                                 "must be a path")
+        if isinstance(self.teacher_weight, bool) or not isinstance(
+                self.teacher_weight, (int, float)) or not (
+                math.isfinite(self.teacher_weight) and self.teacher_weight >= 0):
+            raise ValueError(f"{where}: field 'teacher_weight' = "
+                             f"{short_repr(self.teacher_weight)} must be a finite number >= 0")
+        if self.teacher_weight and self.teacher is None:
+            raise ValueError(f"{where}: teacher_weight = {self.teacher_weight} needs a teacher "
+                             "folder")
         if self.policy not in CONFIGS:
             raise ValueError(f"{where}: policy = {short_repr(self.policy)}; known: "
                              f"{sorted(CONFIGS)}")

@@ -34,10 +34,14 @@ class EVRPEnv:
 
     ``episode_instance[e]`` is the instance episode ``e`` plays (default: one
     episode per instance); many replicas of one instance share its data.
+    ``teacher_plans[e][k]``, if given, is EV k's node sequence in a plan of
+    episode ``e``'s instance (a solver's :attr:`~evrp_eps.solvers.Result.plan`):
+    :meth:`teacher_actions` then follows those plans instead of the Saving rule.
     """
 
     def __init__(self, instances: Sequence[ProblemData] | ProblemData,
-                 episode_instance: np.ndarray | None = None, record: bool = False):
+                 episode_instance: np.ndarray | None = None, record: bool = False,
+                 teacher_plans: Sequence[Sequence[Sequence[int]]] | None = None):
         self.sim = BatchSimulator(instances, episode_instance, record=record)
         self.instances = self.sim.instances
         self.xy = pack_positions(self.instances)
@@ -47,6 +51,16 @@ class EVRPEnv:
         self._mask = np.zeros((e, n), dtype=np.bool_)
         self._teacher = np.zeros(e, dtype=np.int64)
         self._scratch = np.zeros((e, n), dtype=np.bool_)
+        self._plans = None
+        if teacher_plans is not None:
+            if len(teacher_plans) != e or any(len(p) != k for p in teacher_plans):
+                raise ValueError(f"teacher_plans: expected {e} plans of {k} EV sequences each")
+            longest = max(1, max(len(seq) for p in teacher_plans for seq in p))
+            self._plans = np.full((e, k, longest), -1, dtype=np.int64)
+            for i, p in enumerate(teacher_plans):
+                for j, seq in enumerate(p):
+                    self._plans[i, j, :len(seq)] = seq
+            self._plan_pos = np.zeros((e, k), dtype=np.int64)
 
     @property
     def n_episodes(self) -> int:
@@ -74,6 +88,8 @@ class EVRPEnv:
 
     def reset(self) -> None:
         self.sim.reset()
+        if self._plans is not None:
+            self._plan_pos[:] = 0
 
     def static_node_features(self) -> np.ndarray:
         """(I, N, NODE_FEATURES) features at t = 0 of each *instance*; the
@@ -92,11 +108,33 @@ class EVRPEnv:
         return Observation(self._node, self._ev, self._mask, np.maximum(st.sel, 0), ~st.done)
 
     def teacher_actions(self) -> np.ndarray:
-        """The Saving rule's choice for every episode (-1 where finished)."""
-        saving_actions(self.sim.inst, self.sim.state, self._scratch, self._teacher)
+        """The teacher's choice for every episode (-1 where finished): the next
+        node of the selected EV in its teacher plan, or else the Saving rule's.
+        Call :meth:`observe` first (a teacher plan's node is checked against
+        its mask)."""
+        if self._plans is None:
+            saving_actions(self.sim.inst, self.sim.state, self._scratch, self._teacher)
+            return self._teacher
+        st = self.sim.state
+        active = np.flatnonzero(~st.done)
+        sel = st.sel[active]
+        nodes = self._plans[active, sel, np.minimum(self._plan_pos[active, sel],
+                                                    self._plans.shape[2] - 1)]
+        inside = (nodes >= 0) & (nodes < self._mask.shape[1])
+        ok = inside & self._mask[active, np.where(inside, nodes, 0)]
+        if not ok.all():
+            e = int(active[np.flatnonzero(~ok)[0]])
+            raise ValueError(f"teacher plan of episode {e} ({self.instances[st.inst[e]].name}) "
+                             "does not replay: its next node is missing or not visitable")
+        self._teacher[:] = -1
+        self._teacher[active] = nodes
         return self._teacher
 
     def step(self, nodes: np.ndarray) -> None:
+        if self._plans is not None:
+            st = self.sim.state
+            active = np.flatnonzero(~st.done)
+            self._plan_pos[active, st.sel[active]] += 1
         self.sim.step(nodes)
 
     def metrics(self) -> np.ndarray:

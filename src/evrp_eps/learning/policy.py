@@ -114,13 +114,31 @@ class NodeSelector(nn.Module):
             x = self._embed_nodes(node, n_bs, self.bs_static, self.cs_static,
                                   self.embed_bs, self.embed_cs)
             h = self.node_tower(x)
-        g = self.ev_tower(self.embed_ev(ev.index_select(-1, self.ev_cols)))
-        rows = torch.arange(g.shape[0], device=g.device)
-        q = self.query(torch.cat([g[rows, selected], h.mean(dim=1)], dim=-1))
+        mine = self._selected_ev(self.embed_ev(ev.index_select(-1, self.ev_cols)), selected)
+        q = self.query(torch.cat([mine, h.mean(dim=1)], dim=-1))
         # q . key(h_n) = (q W_k) . h_n: one (B, H) product instead of keying all B x N nodes
         u = torch.einsum("bh,bnh->bn", q @ self.key.weight, h) / math.sqrt(h.shape[-1])
         u = self.config.tanh_clip * torch.tanh(u)
         return u.masked_fill(~mask, float("-inf"))
+
+    def _selected_ev(self, x: torch.Tensor, selected: torch.Tensor) -> torch.Tensor:
+        """(B, H) EV-tower output of the selected EV of each episode, for EV
+        embeddings ``x`` (B, K, H). The last layer is computed for that EV's row
+        only (its attention over all K EVs, then its feed-forward): the other rows'
+        outputs are never used, and on fleets of a thousand EVs the full layer,
+        K x K attention at every decision, was most of the decoding time."""
+        rows = torch.arange(x.shape[0], device=x.device)
+        if self.config.ev_layers == 0:
+            return x[rows, selected]
+        layers = self.ev_tower.layers
+        for layer in layers[:-1]:
+            x = layer(x)
+        last = layers[-1]
+        mine = x[rows, selected][:, None]  # (B, 1, H)
+        # nn.TransformerEncoderLayer with post-norm, ReLU and no dropout (see _tower)
+        y = last.norm1(mine + last.self_attn(mine, x, x, need_weights=False)[0])
+        y = last.norm2(y + last.linear2(torch.relu(last.linear1(y))))
+        return y[:, 0]
 
     def forward(self, env, decode: str = "greedy", generator: torch.Generator | None = None):
         """Play every episode of ``env`` (see :func:`decoding.play`); a forward

@@ -23,7 +23,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from evrp_eps.data import policy_path
+from evrp_eps.data import POLICIES, policy_path
 from evrp_eps.learning.checkpoint import load_policy
 from evrp_eps.learning.decoding import play
 from evrp_eps.learning.device import resolve_device
@@ -44,8 +44,11 @@ def _load(path: str, device: str, mtime_ns: int):
 
 
 def load_solver_policy(policy: str | Path | None = None, device: str = "cpu"):
-    """The policy ``rl`` uses: ``policy`` (a checkpoint path) or the shipped one,
-    on ``device`` ('cpu', 'cuda[:N]' or 'auto'); cached until the file changes."""
+    """The policy ``rl`` uses: ``policy`` (a checkpoint path, or the name of a
+    bundled one: 'expert', 'fast') or the default bundled one, on ``device``
+    ('cpu', 'cuda[:N]' or 'auto'); cached until the file changes."""
+    if policy and str(policy) in POLICIES and not Path(policy).exists():
+        policy = policy_path(str(policy))
     path = (Path(policy) if policy else policy_path()).resolve()
     if not path.is_file():
         raise FileNotFoundError(f"no such policy checkpoint: {str(path)!r}")
@@ -102,7 +105,8 @@ class RL(Solver):
     samples: int = 0
     """Sampled episodes per instance; 0 decodes greedily."""
     policy: str | None = None
-    """Policy checkpoint (.pt); None: the shipped policy."""
+    """Policy checkpoint (.pt), or a bundled one by name ('expert', 'fast'); None:
+    the default bundled policy ('expert')."""
     device: str = "cpu"
     """Torch device: 'cpu', 'cuda[:N]' or 'auto'."""
     threads: int | None = None

@@ -37,6 +37,8 @@ from evrp_eps.learning.baselines import greedy_obj, make_baseline
 from evrp_eps.learning.device import resolve_device
 from evrp_eps.learning.checkpoint import (CheckpointError, atomic_save, load_state_checked,
                                           policy_payload, read_checkpoint)
+from evrp_eps.data import POLICIES, policy_path
+from evrp_eps.learning.teacher import load_teacher_plans
 from evrp_eps.learning.env import EVRPEnv
 from evrp_eps.learning.config import TrainConfig
 from evrp_eps.learning.policy import NodeSelector
@@ -46,7 +48,7 @@ from evrp_eps.problem.generators import generate
 
 LOG_COLUMNS = ("epoch", "phase", "loss", "train_obj", "teacher_agreement", "valid_obj",
                "best_valid_obj", "baseline_valid_obj", "p_value", "baseline_replaced",
-               "episodes", "seconds", "wall_s")
+               "episodes", "seconds", "wall_s", "cpu_s")
 
 
 @dataclass
@@ -114,6 +116,12 @@ class Trainer:
             self.train_instances = load_dataset(config.dataset)
         torch.manual_seed(_seed(config.seed, 0xC0FFEE))
         self.policy = NodeSelector(config.policy_config()).to(self.device)
+        if config.init_policy:
+            path = config.init_policy
+            if path in POLICIES and not os.path.exists(path):  # a bundled policy by name
+                path = str(policy_path(path))
+            load_state_checked(self.policy, read_checkpoint(path)["state_dict"], path)
+        self.teacher_groups = self._teacher_groups() if config.teacher else []
         self.model = self.policy
         if self.dist.enabled:
             ids = [self.device.index] if self.device.type == "cuda" else None
@@ -144,6 +152,30 @@ class Trainer:
         return generate(preset, per_rank, _seed(cfg.seed, epoch, b, self.dist.rank),
                         horizon_h=horizon)
 
+    def _teacher_groups(self) -> list[list[tuple[ProblemData, list]]]:
+        """The teacher's (instance, plan) pairs, grouped by instance size (a batch
+        plays same-sized instances), in a fixed order."""
+        groups: dict[tuple[int, int, int], list] = {}
+        for chunk in load_teacher_plans(self.config.teacher):
+            for data, plan in zip(chunk.instances(), chunk.plans):
+                groups.setdefault((data.n_bs, data.n_cs, data.n_ev), []).append((data, plan))
+        return [groups[key] for key in sorted(groups)]
+
+    def teacher_batch(self, epoch: int, b: int, salt: int = 0):
+        """This rank's (instances, plans) of teacher batch ``b`` of epoch ``epoch``."""
+        cfg = self.config
+        per_rank = cfg.batch_size // self.dist.world
+        group = self.teacher_groups[b % len(self.teacher_groups)]
+        rng = np.random.default_rng(_seed(cfg.seed, epoch, b, 0x7EAC, salt))
+        pick = rng.choice(len(group), cfg.batch_size, replace=len(group) < cfg.batch_size)
+        mine = [group[i] for i in pick[self.dist.rank * per_rank:(self.dist.rank + 1) * per_rank]]
+        return [d for d, _ in mine], [p for _, p in mine]
+
+    def _imitation_loss(self, env: EVRPEnv):
+        played = self.model(env, "teacher")
+        decisions = max(int((played.actions >= 0).sum()), 1)
+        return played, -played.log_prob.sum() / decisions
+
     def _imitating(self, epoch: int) -> bool:
         return epoch <= self.config.imitation_epochs
 
@@ -155,16 +187,19 @@ class Trainer:
 
     def train_batch(self, epoch: int, b: int) -> dict:
         cfg = self.config
-        instances = self.batch_instances(epoch, b)
         self.model.train()
         self.optimizer.zero_grad(set_to_none=True)
         if self._imitating(epoch):
-            env = EVRPEnv(instances)
-            played = self.model(env, "teacher")
-            decisions = max(int((played.actions >= 0).sum()), 1)
-            loss = -played.log_prob.sum() / decisions
+            if self.teacher_groups:
+                instances, plans = self.teacher_batch(epoch, b)
+                env = EVRPEnv(instances, teacher_plans=plans)
+            else:
+                instances = self.batch_instances(epoch, b)
+                env = EVRPEnv(instances)
+            played, loss = self._imitation_loss(env)
             stats = {"agreement": played.agreement}
         else:
+            instances = self.batch_instances(epoch, b)
             s = cfg.samples_per_instance
             env = EVRPEnv(instances, np.repeat(np.arange(len(instances)), s))
             gen = torch.Generator(device=self.device)
@@ -174,6 +209,11 @@ class Trainer:
             adv = torch.as_tensor(played.obj - base, dtype=torch.float32, device=self.device)
             loss = (adv * played.log_prob).mean()
             stats = {"agreement": float("nan")}
+            if cfg.teacher_weight:
+                taught_on, plans = self.teacher_batch(epoch, b, salt=1)
+                taught, imitation = self._imitation_loss(EVRPEnv(taught_on, teacher_plans=plans))
+                loss = loss + cfg.teacher_weight * imitation
+                stats = {"agreement": taught.agreement}
         loss.backward()
         torch.nn.utils.clip_grad_norm_(self.policy.parameters(), cfg.grad_clip)
         self.optimizer.step()
@@ -249,6 +289,7 @@ class Trainer:
                 self._ensure_baseline()
             self._set_lr(epoch)
             start = time.perf_counter()
+            cpu_start = time.process_time()
             rows = []
             bar = tqdm(range(cfg.batches_per_epoch), disable=not self.progress, leave=False,
                        desc=f"epoch {epoch}/{cfg.epochs} ({'imitation' if imitating else 'RL'})")
@@ -280,6 +321,7 @@ class Trainer:
                 * (1 if imitating else cfg.samples_per_instance),
                 "seconds": seconds,
                 "wall_s": (self.log[-1]["wall_s"] if self.log else 0.0) + seconds,
+                "cpu_s": time.process_time() - cpu_start,
             })
             self.save()
             self.dist.barrier()
