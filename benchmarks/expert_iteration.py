@@ -122,10 +122,10 @@ def curve(args) -> None:
     new_h = old_h[-1] + teacher_h + np.cumsum([float(r["cpu_s"]) for r in new]) / 3600
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.plot(old_h, [float(r["valid_obj"]) for r in old], "o-", ms=3,
-            label="shipped policy-fast (Saving imitation, then REINFORCE)")
+            label="policy fast (Saving imitation, then REINFORCE)")
     ax.plot(np.concatenate([[old_h[-1] + teacher_h], new_h]),
             [float(old[-1]["valid_obj"])] + [float(r["valid_obj"]) for r in new], "s-", ms=3,
-            label="expert iteration from it (search imitation, then REINFORCE + imitation)")
+            label="policy expert, from fast (search imitation, then REINFORCE + imitation)")
     ax.axvspan(old_h[-1], old_h[-1] + teacher_h, color="0.9", label="teacher plans (search)")
     ax.axvline(6.0, color="k", ls=":", lw=1, label="6 CPU-hour budget")
     ax.set_xlabel("CPU hours (training and teacher plans)")

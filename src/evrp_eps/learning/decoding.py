@@ -55,8 +55,8 @@ def play(policy, env: EVRPEnv, decode: str = "greedy", generator: torch.Generato
     """Run every episode of ``env`` (from its reset state) to its horizon.
 
     ``decode``: 'greedy' (argmax), 'sample' (from the softmax, drawing with
-    ``generator``), 'teacher' (follow the Saving rule, scoring its choices:
-    the imitation warm start). Gradients flow into ``log_prob`` when torch
+    ``generator``), 'teacher' (follow the env's teacher, the Saving rule or
+    given teacher plans, scoring its choices: imitation). Gradients flow into ``log_prob`` when torch
     grad mode is on.
     """
     if decode not in DECODES:

@@ -1,9 +1,12 @@
 """Training the node selector: imitation warm start, then REINFORCE.
 
 Each epoch is ``batches_per_epoch`` batches. The first ``imitation_epochs``
-epochs teach the policy the Saving rule's choices (teacher forcing,
-cross-entropy per decision), a cheap way to a good starting point; the
-remaining epochs run REINFORCE against a baseline (:mod:`baselines`). After
+epochs teach the policy a teacher's choices (teacher forcing, cross-entropy
+per decision): the Saving rule's, or with ``teacher`` the plans in a folder of
+teacher chunks (:mod:`teacher`, e.g. the search's: expert iteration). The
+remaining epochs run REINFORCE against a baseline (:mod:`baselines`), plus
+``teacher_weight`` times the imitation loss of a teacher batch if set. A run
+starts from random weights or from ``init_policy``'s. After
 every epoch the policy is decoded greedily on the validation instances; the
 best epoch is kept in ``best.pt``.
 
