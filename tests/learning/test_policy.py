@@ -231,3 +231,14 @@ def test_the_selected_evs_row_is_the_full_ev_towers_row(name, ev_layers):
     g_full, = torch.autograd.grad(full.sum(), x)
     g_mine, = torch.autograd.grad(mine.sum(), x)
     torch.testing.assert_close(g_mine, g_full, rtol=1e-4, atol=1e-5)
+
+
+def test_the_node_tower_in_chunks_is_the_whole_tower():
+    """Large instances encode their nodes with queries in chunks (memory); the
+    embeddings must be the whole tower's (float rounding aside)."""
+    torch.manual_seed(4)
+    net = NodeSelector("fast").eval()
+    x = torch.randn(2, 2500, net.config.embed_dim)
+    with torch.no_grad():
+        torch.testing.assert_close(net._tower_in_chunks(net.node_tower, x), net.node_tower(x),
+                                   rtol=1e-4, atol=1e-5)

@@ -124,3 +124,20 @@ def test_greedy_decoding_runs_on_one_thread_and_gives_them_back(monkeypatch):
     assert (torch.get_num_threads(), numba.get_num_threads()) == before
     with pytest.raises(ValueError, match="threads = 0"):
         S.RL(threads=0)
+
+
+def test_bundled_policies_by_name():
+    """``expert`` is the default; the earlier ``fast`` stays loadable by name, from
+    code and from the command line, and plans differently."""
+    from evrp_eps.cli.main import main
+
+    data = generate("syn-ev12", 3, seed=0)
+    default = solve_batch(data, RL())
+    expert = solve_batch(data, RL(policy="expert"))
+    fast = solve_batch(data, RL(policy="fast"))
+    assert [r.plan for r in default] == [r.plan for r in expert]
+    assert [r.plan for r in fast] != [r.plan for r in expert]
+    assert load_solver_policy("fast") is load_solver_policy(str(policy_path("fast")))
+    assert main(["solve", "example", "--solver", "rl", "--policy", "fast", "--no-progress"]) == 0
+    with pytest.raises(FileNotFoundError, match="bundled policies by name: expert, fast"):
+        RL(policy="slow")

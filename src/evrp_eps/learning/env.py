@@ -92,8 +92,19 @@ class EVRPEnv:
             self._plan_pos[:] = 0
 
     def static_node_features(self) -> np.ndarray:
-        """(I, N, NODE_FEATURES) features at t = 0 of each *instance*; the
-        static columns (:data:`features.NODE_STATIC`) stay valid all episode."""
+        """(I, N, NODE_FEATURES) features of each *instance*, read where its first
+        episode stands now; only the static columns (:data:`features.NODE_STATIC`),
+        which stay valid all episode, are meant to be used.
+
+        They come from the env's own simulator: a second one would copy every
+        instance's data again (a 1 GB distance matrix at 10,000 BSs)."""
+        ep_inst = self.episode_instance
+        instances, first = np.unique(ep_inst, return_index=True)
+        if len(instances) == len(self.instances) and not self.sim.state.done[first].any():
+            F.observe_all(self.sim.inst, self.sim.state, self.xy, self._node, self._ev,
+                          self._mask)
+            return self._node[first].copy()
+        # an instance without a running episode: features of a fresh simulator
         sim = BatchSimulator(self.instances)
         node = np.zeros((len(self.instances), sim.n_nodes, F.NODE_FEATURES))
         ev = np.zeros((len(self.instances), self.n_ev, F.EV_FEATURES))

@@ -52,6 +52,11 @@ def _tower(cfg: PolicyConfig, layers: int) -> nn.Module:
     return nn.TransformerEncoder(layer, layers, enable_nested_tensor=False)
 
 
+CHUNKED_ATTENTION_NODES = 4096
+"""Above this many nodes the node tower attends in chunks of queries (memory)."""
+ATTENTION_CHUNK = 1024
+
+
 class NodeSelector(nn.Module):
     """Scores every node for the selected EV; see the module docstring."""
 
@@ -99,6 +104,8 @@ class NodeSelector(nn.Module):
             return None
         x = self._embed_nodes(static_node, n_bs, self.bs_static, self.cs_static,
                               self.embed_bs, self.embed_cs)
+        if x.shape[1] > CHUNKED_ATTENTION_NODES and self.config.node_layers:
+            return self._tower_in_chunks(self.node_tower, x)
         return self.node_tower(x)
 
     def logits(self, cache: torch.Tensor | None, node: torch.Tensor, ev: torch.Tensor,
@@ -120,6 +127,21 @@ class NodeSelector(nn.Module):
         u = torch.einsum("bh,bnh->bn", q @ self.key.weight, h) / math.sqrt(h.shape[-1])
         u = self.config.tanh_clip * torch.tanh(u)
         return u.masked_fill(~mask, float("-inf"))
+
+    @staticmethod
+    def _tower_in_chunks(tower: nn.Module, x: torch.Tensor) -> torch.Tensor:
+        """``tower(x)`` with each layer's queries taken ``ATTENTION_CHUNK`` rows at a
+        time: the same result (float rounding aside), but attention weights of
+        ``ATTENTION_CHUNK x N`` per head instead of ``N x N`` (2 GB at 11,000 nodes)."""
+        for layer in tower.layers:
+            out = []
+            for lo in range(0, x.shape[1], ATTENTION_CHUNK):
+                q = x[:, lo:lo + ATTENTION_CHUNK]
+                # nn.TransformerEncoderLayer with post-norm, ReLU and no dropout (see _tower)
+                y = layer.norm1(q + layer.self_attn(q, x, x, need_weights=False)[0])
+                out.append(layer.norm2(y + layer.linear2(torch.relu(layer.linear1(y)))))
+            x = torch.cat(out, dim=1)
+        return x
 
     def _selected_ev(self, x: torch.Tensor, selected: torch.Tensor) -> torch.Tensor:
         """(B, H) EV-tower output of the selected EV of each episode, for EV

@@ -121,8 +121,10 @@ class RL(Solver):
             raise ValueError(f"rl: samples = {self.samples} must be >= 0 (0 = greedy)")
         if self.threads is not None and self.threads < 1:
             raise ValueError(f"rl: threads = {self.threads} must be >= 1")
-        if self.policy is not None and not Path(self.policy).is_file():
-            raise FileNotFoundError(f"no such policy checkpoint: {self.policy!r}")
+        if self.policy is not None and self.policy not in POLICIES and not Path(
+                self.policy).is_file():
+            raise FileNotFoundError(f"no such policy checkpoint: {self.policy!r} (bundled "
+                                    f"policies by name: {', '.join(POLICIES)})")
 
     def solve_batch(self, instances: Sequence[ProblemData], stop: StoppingCriterion | None,
                     seed: int, progress: bool) -> list[Result]:
