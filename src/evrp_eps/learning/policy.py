@@ -52,6 +52,15 @@ def _tower(cfg: PolicyConfig, layers: int) -> nn.Module:
     return nn.TransformerEncoder(layer, layers, enable_nested_tensor=False)
 
 
+def _layer_rows(layer: nn.TransformerEncoderLayer, rows: torch.Tensor,
+                x: torch.Tensor) -> torch.Tensor:
+    """An encoder layer's output for the rows ``rows`` (B, R, H) of its input
+    ``x`` (B, N, H): their attention over all N rows, then the feed-forward.
+    The layers of :func:`_tower`: post-norm, ReLU, no dropout."""
+    y = layer.norm1(rows + layer.self_attn(rows, x, x, need_weights=False)[0])
+    return layer.norm2(y + layer.linear2(torch.relu(layer.linear1(y))))
+
+
 CHUNKED_ATTENTION_NODES = 4096
 """Above this many nodes the node tower attends in chunks of queries (memory)."""
 ATTENTION_CHUNK = 1024
@@ -136,10 +145,7 @@ class NodeSelector(nn.Module):
         for layer in tower.layers:
             out = []
             for lo in range(0, x.shape[1], ATTENTION_CHUNK):
-                q = x[:, lo:lo + ATTENTION_CHUNK]
-                # nn.TransformerEncoderLayer with post-norm, ReLU and no dropout (see _tower)
-                y = layer.norm1(q + layer.self_attn(q, x, x, need_weights=False)[0])
-                out.append(layer.norm2(y + layer.linear2(torch.relu(layer.linear1(y)))))
+                out.append(_layer_rows(layer, x[:, lo:lo + ATTENTION_CHUNK], x))
             x = torch.cat(out, dim=1)
         return x
 
@@ -155,12 +161,7 @@ class NodeSelector(nn.Module):
         layers = self.ev_tower.layers
         for layer in layers[:-1]:
             x = layer(x)
-        last = layers[-1]
-        mine = x[rows, selected][:, None]  # (B, 1, H)
-        # nn.TransformerEncoderLayer with post-norm, ReLU and no dropout (see _tower)
-        y = last.norm1(mine + last.self_attn(mine, x, x, need_weights=False)[0])
-        y = last.norm2(y + last.linear2(torch.relu(last.linear1(y))))
-        return y[:, 0]
+        return _layer_rows(layers[-1], x[rows, selected][:, None], x)[:, 0]
 
     def forward(self, env, decode: str = "greedy", generator: torch.Generator | None = None):
         """Play every episode of ``env`` (see :func:`decoding.play`); a forward
