@@ -2,13 +2,11 @@
 
 Two steps, each resumable (run the same command again after an interruption):
 
-    python benchmarks/expert_iteration.py plans --job ev12-t12   # teacher plans
-    python benchmarks/expert_iteration.py plans --job ev6-t12
-    python benchmarks/expert_iteration.py plans --job ev6-t24
-    python benchmarks/expert_iteration.py plans --job ev12-t24
-
+    python benchmarks/expert_iteration.py plans --job ev6-t12     # teacher plans,
+    python benchmarks/expert_iteration.py plans --job ev12-t12    # one job per core
     python benchmarks/expert_iteration.py train -o runs/expert    # imitation, then RL
-    python benchmarks/expert_iteration.py summary                 # CPU hours per phase
+    python benchmarks/expert_iteration.py summary --run runs/expert   # CPU hours
+    python benchmarks/expert_iteration.py curve --run runs/expert     # the figure
 
 Each job solves its training instances (seed TEACHER_SEED, disjoint from the
 validation seed 1000003 and the seed-0 evaluation sets) with the search under
@@ -16,7 +14,7 @@ its own iteration counts, one numba thread, and writes chunk files to
 ``runs/teacher/``; the CPU seconds of every chunk are stored in it. Jobs may run
 side by side (one per core): the plans do not depend on the machine's speed.
 
-``train`` starts from the shipped policy and runs ``TRAIN`` (below): imitation
+``train`` starts from the bundled ``fast`` policy and runs :func:`train_config`: imitation
 epochs on the teacher plans, then REINFORCE epochs that keep a share of the
 imitation loss. Its log (``RUN/log.csv``) has the CPU seconds of every epoch.
 """
@@ -33,7 +31,7 @@ from evrp_eps.learning.teacher import load_teacher_plans, make_teacher_plans
 from evrp_eps.solvers.search import Search
 
 SHIPPED_LOG = "benchmarks/results/policy-fast-training-log.csv"
-"""The shipped policy's training log: its wall seconds on 2 cores count as CPU
+"""The ``fast`` policy's training log: its wall seconds on 2 cores count as CPU
 time twice over (an upper bound), since the new policy starts from it."""
 
 TEACHER_SEED = 20261216
@@ -58,8 +56,9 @@ def train_config(teacher: str, epochs: int = 0):
     from evrp_eps.learning.config import TrainConfig
     from evrp_eps.data import policy_path
 
-    return TrainConfig(teacher=teacher, init_policy=str(policy_path("fast")), epochs=epochs or TRAIN_EPOCHS,
-                       imitation_epochs=IMITATION_EPOCHS, imitation_lr=3e-4,
+    return TrainConfig(teacher=teacher, init_policy=str(policy_path("fast")),
+                       epochs=epochs or TRAIN_EPOCHS, imitation_epochs=IMITATION_EPOCHS,
+                       imitation_lr=3e-4,
                        teacher_weight=TEACHER_WEIGHT, seed=TEACHER_SEED)
 
 
