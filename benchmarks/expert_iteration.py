@@ -54,9 +54,8 @@ def plans(args) -> None:
 
 def train_config(teacher: str, epochs: int = 0):
     from evrp_eps.learning.config import TrainConfig
-    from evrp_eps.data import policy_path
 
-    return TrainConfig(teacher=teacher, init_policy=str(policy_path("fast")),
+    return TrainConfig(teacher=teacher, init_policy="fast",
                        epochs=epochs or TRAIN_EPOCHS, imitation_epochs=IMITATION_EPOCHS,
                        imitation_lr=3e-4,
                        teacher_weight=TEACHER_WEIGHT, seed=TEACHER_SEED)

@@ -39,8 +39,16 @@ def test_chunks_hold_replayable_plans_and_a_rerun_keeps_them(tmp_path):
             assert result.metrics.obj == pytest.approx(obj, abs=1e-9)
             assert [list(s) for s in result.plan] == plan
     stamps = [p.stat().st_mtime_ns for p in paths]
-    make_teacher_plans(tmp_path, "syn-bs-8", 5, 3, 6.0, Saving(), chunk=2, progress=False)
+    make_teacher_plans(tmp_path, "syn-bs-8", 5, 3, 6.0, Greedy(), chunk=2, progress=False)
     assert [p.stat().st_mtime_ns for p in paths] == stamps  # kept, not solved again
+
+
+def test_a_rerun_with_another_teacher_is_refused(tmp_path):
+    """Regression: a rerun with another solver kept the first solver's chunks
+    without a word, so its plans passed for the new teacher's."""
+    make_teacher_plans(tmp_path, "syn-bs-8", 2, 3, 6.0, Greedy(), chunk=2, progress=False)
+    with pytest.raises(ValueError, match="holds plans of Greedy.*not of Saving"):
+        make_teacher_plans(tmp_path, "syn-bs-8", 2, 3, 6.0, Saving(), chunk=2, progress=False)
 
 
 def test_a_damaged_or_foreign_chunk_is_refused(tmp_path):
@@ -61,6 +69,17 @@ def test_teacher_forcing_follows_the_plans_exactly():
         assert played.plan(e, d.n_ev) == plans[e]
         assert played.obj[e] == pytest.approx(solve(d, Greedy()).metrics.obj, abs=1e-9)
     assert 0 <= played.agreement <= 1
+
+
+def test_a_teacher_plan_that_runs_out_is_an_error_not_a_repeat():
+    """Regression: a sequence as long as the longest one, once used up, read its
+    own last node again (the position was clamped onto it): here every EV's plan
+    is one wait at its start CS, which then repeated, visitable, to the horizon."""
+    data = [generate_instance("syn-bs-8", 4, 0, horizon_h=6.0)]
+    d = data[0]
+    plan = [[d.n_bs + int(d.ev_start_cs[k])] for k in range(d.n_ev)]
+    with pytest.raises(ValueError, match="does not replay"):
+        play(NodeSelector(SMALL), EVRPEnv(data, teacher_plans=[plan]), "teacher")
 
 
 def test_a_teacher_plan_that_does_not_replay_is_an_error():

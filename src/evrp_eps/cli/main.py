@@ -19,7 +19,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from evrp_eps import __version__
-from evrp_eps.data import POLICIES
+from evrp_eps.data import POLICIES, resolve_policy
 from evrp_eps.evaluation import evaluate, format_solution, warm_up
 from evrp_eps.evaluation.html_report import write_report
 from evrp_eps.evaluation.schedule import write_schedules
@@ -120,8 +120,7 @@ def configure_solvers(texts: Sequence[str], args) -> list[Solver]:
         if not eq or not key.strip():
             raise CliError(f"-O {item!r}: expected KEY=VALUE")
         given.append((key.strip(), f"-O {key.strip()}", text.strip()))
-    if args.policy is not None and args.policy not in POLICIES and not os.path.isfile(
-            args.policy):
+    if args.policy is not None and not resolve_policy(args.policy).is_file():
         raise FileNotFoundError(f"no such policy checkpoint: {args.policy!r} (bundled policies "
                                 f"by name: {', '.join(POLICIES)})")
     for opt, flag, value in given:

@@ -48,5 +48,15 @@ def policy_path(name: str = "expert") -> pathlib.Path:
     return path
 
 
+def resolve_policy(policy: str | pathlib.Path | None) -> pathlib.Path:
+    """The checkpoint file ``policy`` names: a path, or a bundled policy by name
+    (``expert``, ``fast``) where no file of that name exists; None: the default."""
+    if policy is None or str(policy) == "":
+        return policy_path()
+    if str(policy) in POLICIES and not pathlib.Path(policy).exists():
+        return policy_path(str(policy))
+    return pathlib.Path(policy)
+
+
 __all__ = ["EXAMPLES", "POLICIES", "POLICY", "dispatch_example_dir", "example_path",
-           "policy_path"]
+           "policy_path", "resolve_policy"]

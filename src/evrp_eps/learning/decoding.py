@@ -56,8 +56,8 @@ def play(policy, env: EVRPEnv, decode: str = "greedy", generator: torch.Generato
 
     ``decode``: 'greedy' (argmax), 'sample' (from the softmax, drawing with
     ``generator``), 'teacher' (follow the env's teacher, the Saving rule or
-    given teacher plans, scoring its choices: imitation). Gradients flow into ``log_prob`` when torch
-    grad mode is on.
+    given teacher plans, scoring its choices: imitation). Gradients flow into
+    ``log_prob`` when torch grad mode is on.
     """
     if decode not in DECODES:
         raise ValueError(f"decode = {decode!r} must be one of {DECODES}")

@@ -55,7 +55,9 @@ class EVRPEnv:
         if teacher_plans is not None:
             if len(teacher_plans) != e or any(len(p) != k for p in teacher_plans):
                 raise ValueError(f"teacher_plans: expected {e} plans of {k} EV sequences each")
-            longest = max(1, max(len(seq) for p in teacher_plans for seq in p))
+            # one column more than the longest sequence, always -1: a position past
+            # the end of a sequence (clamped to the last column) reads "no node"
+            longest = max(len(seq) for p in teacher_plans for seq in p) + 1
             self._plans = np.full((e, k, longest), -1, dtype=np.int64)
             for i, p in enumerate(teacher_plans):
                 for j, seq in enumerate(p):

@@ -23,7 +23,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from evrp_eps.data import POLICIES, policy_path
+from evrp_eps.data import POLICIES, resolve_policy
 from evrp_eps.learning.checkpoint import load_policy
 from evrp_eps.learning.decoding import play
 from evrp_eps.learning.device import resolve_device
@@ -47,9 +47,7 @@ def load_solver_policy(policy: str | Path | None = None, device: str = "cpu"):
     """The policy ``rl`` uses: ``policy`` (a checkpoint path, or the name of a
     bundled one: 'expert', 'fast') or the default bundled one, on ``device``
     ('cpu', 'cuda[:N]' or 'auto'); cached until the file changes."""
-    if policy and str(policy) in POLICIES and not Path(policy).exists():
-        policy = policy_path(str(policy))
-    path = (Path(policy) if policy else policy_path()).resolve()
+    path = resolve_policy(policy).resolve()
     if not path.is_file():
         raise FileNotFoundError(f"no such policy checkpoint: {str(path)!r}")
     return _load(str(path), str(resolve_device(device)), path.stat().st_mtime_ns)
@@ -121,8 +119,7 @@ class RL(Solver):
             raise ValueError(f"rl: samples = {self.samples} must be >= 0 (0 = greedy)")
         if self.threads is not None and self.threads < 1:
             raise ValueError(f"rl: threads = {self.threads} must be >= 1")
-        if self.policy is not None and self.policy not in POLICIES and not Path(
-                self.policy).is_file():
+        if self.policy is not None and not resolve_policy(self.policy).is_file():
             raise FileNotFoundError(f"no such policy checkpoint: {self.policy!r} (bundled "
                                     f"policies by name: {', '.join(POLICIES)})")
 

@@ -90,8 +90,10 @@ def make_teacher_plans(out_dir: str | Path, preset: str, n: int, seed: int, hori
                        progress: bool = True, start: int = 0) -> list[Path]:
     """Solve instances ``start .. n-1`` of ``preset`` (``seed``, horizon ``horizon_h`` h)
     with ``solver`` and write their plans in chunk files under ``out_dir``;
-    chunks already there are kept. ``start`` (a multiple of ``chunk``) lets
-    several processes share one job. Returns the chunk paths."""
+    chunks already there are kept if the same solver made them (another
+    solver's chunk is an error: its plans would pass for this one's). ``start``
+    (a multiple of ``chunk``) lets several processes share one job. Returns the
+    chunk paths."""
     parse_preset(preset)
     if n < 1 or chunk < 1:
         raise ValueError(f"teacher plans: n = {n} and chunk = {chunk} must be >= 1")
@@ -108,6 +110,10 @@ def make_teacher_plans(out_dir: str | Path, preset: str, n: int, seed: int, hori
         paths.append(path)
         size = min(chunk, n - first)
         if path.exists():
+            made_by = read_chunk(path).solver
+            if made_by != repr(solver):
+                raise ValueError(f"{str(path)!r} holds plans of {made_by}, not of "
+                                 f"{solver!r}; use another folder")
             bar.update(size)
             continue
         tic = time.process_time()

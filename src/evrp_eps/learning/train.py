@@ -40,7 +40,7 @@ from evrp_eps.learning.baselines import greedy_obj, make_baseline
 from evrp_eps.learning.device import resolve_device
 from evrp_eps.learning.checkpoint import (CheckpointError, atomic_save, load_state_checked,
                                           policy_payload, read_checkpoint)
-from evrp_eps.data import POLICIES, policy_path
+from evrp_eps.data import resolve_policy
 from evrp_eps.learning.teacher import load_teacher_plans
 from evrp_eps.learning.env import EVRPEnv
 from evrp_eps.learning.config import TrainConfig
@@ -120,9 +120,7 @@ class Trainer:
         torch.manual_seed(_seed(config.seed, 0xC0FFEE))
         self.policy = NodeSelector(config.policy_config()).to(self.device)
         if config.init_policy:
-            path = config.init_policy
-            if path in POLICIES and not os.path.exists(path):  # a bundled policy by name
-                path = str(policy_path(path))
+            path = str(resolve_policy(config.init_policy))
             load_state_checked(self.policy, read_checkpoint(path)["state_dict"], path)
         self.teacher_groups = self._teacher_groups() if config.teacher else []
         self.model = self.policy
