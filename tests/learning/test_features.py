@@ -4,10 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from evrp_eps.learning import features as F
 from evrp_eps.learning.env import EVRPEnv
+from evrp_eps.problem.generators import generate
 from evrp_eps.problem.layout import node_positions
+from evrp_eps.simulation.lookahead import estimate_bs_visit
 
 
 def test_planar_positions_fill_the_unit_square(tiny):
@@ -56,3 +60,30 @@ def test_finished_episodes_expose_one_dummy_node(tiny):
     obs = env.observe()
     assert not obs.active[0]
     assert obs.mask[0].tolist() == [True] + [False] * (tiny.n_nodes - 1)
+
+
+@settings(max_examples=6, deadline=None)
+@given(seed=st.integers(0, 10_000), steps=st.integers(0, 40))
+def test_look_ahead_and_cs_columns_match_their_one_at_a_time_definitions(seed, steps):
+    """The feature kernel computes the look-ahead of every BS and the EVs at every
+    CS in single passes; mid-episode they must equal estimate_bs_visit per BS and
+    a count of the EVs at or heading to each CS."""
+    inst = generate("syn-ev12", 1, seed=seed, horizon_h=12.0)
+    env = EVRPEnv(inst)
+    for _ in range(steps):
+        if env.all_done:
+            break
+        env.observe()
+        env.step(env.teacher_actions())
+    if env.all_done:
+        return
+    obs = env.observe()
+    st_, inst_ = env.sim.state, env.sim.inst
+    k = int(obs.selected[0])
+    horizon = inst[0].horizon_h
+    for i in range(env.n_bs):
+        saved, spent = estimate_bs_visit(inst_, st_, 0, k, i)
+        assert obs.node[0, i, 8] == saved / horizon
+        assert obs.node[0, i, 9] == spent / horizon
+    at = np.bincount(st_.ev_node[0], minlength=inst[0].n_nodes)[env.n_bs:]
+    np.testing.assert_array_equal(obs.node[0, env.n_bs:, 4], at / env.n_ev)

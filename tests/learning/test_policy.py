@@ -242,3 +242,37 @@ def test_the_node_tower_in_chunks_is_the_whole_tower():
     with torch.no_grad():
         torch.testing.assert_close(net._tower_in_chunks(net.node_tower, x), net.node_tower(x),
                                    rtol=1e-4, atol=1e-5)
+
+
+def test_compatibilities_without_forming_the_node_embeddings_are_the_direct_ones(instances):
+    """The static-encoder policy scores nodes without forming h = cache + MLP(x);
+    its logits and their gradients must be those of the direct computation."""
+    torch.manual_seed(5)
+    net = NodeSelector("fast")
+    env = EVRPEnv(instances)
+    obs = env.observe()
+    n_bs = env.n_bs
+    static = torch.tensor(env.static_node_features(), dtype=torch.float32)
+    node = torch.tensor(obs.node, dtype=torch.float32)
+    ev = torch.tensor(obs.ev, dtype=torch.float32)
+    selected = torch.from_numpy(obs.selected)
+    mask = torch.from_numpy(obs.mask.copy())
+    cache = net.encode(static, n_bs)
+    fast = net.logits(cache, node, ev, selected, mask, n_bs)
+    h = cache + net._embed_nodes(node, n_bs, net.bs_dynamic, net.cs_dynamic, net.dyn_bs,
+                                 net.dyn_cs)
+    mine = net._selected_ev(net.embed_ev(ev.index_select(-1, net.ev_cols)), selected)
+    q = net.query(torch.cat([mine, h.mean(dim=1)], dim=-1))
+    u = torch.einsum("bh,bnh->bn", q, net.key(h)) / net.config.embed_dim ** 0.5
+    direct = (net.config.tanh_clip * torch.tanh(u)).masked_fill(~mask, float("-inf"))
+    torch.testing.assert_close(fast, direct, rtol=1e-5, atol=1e-5)
+    finite = mask
+    params = [p for p in net.parameters() if p.requires_grad]
+    g_fast = torch.autograd.grad(fast[finite].sum(), params, allow_unused=True,
+                                 retain_graph=True)
+    g_direct = torch.autograd.grad(direct[finite].sum(), params, allow_unused=True)
+    for a, b in zip(g_fast, g_direct):
+        if a is None or b is None:
+            assert a is None and b is None
+        else:
+            torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)

@@ -67,7 +67,9 @@ def test_compiled_visitable_equals_its_python_mirror(seed, n_bs, n_cs):
     if rng.random() < 0.3:  # exactly at a boundary: the tolerance decides
         ev_kwh = cons * km_row[-1] - TOL / 2
     for node in range(n):
-        args = (node, n_bs, here, ev_kwh, cons, floor, km_row, r_fast, holder, fast)
+        args = (node, n_bs, here, ev_kwh, cons, floor, float(km_row[node]), float(r_fast[node]),
+                int(holder[node]) if node < n_bs else -1,
+                bool(fast[node - n_bs]) if node >= n_bs else False)
         assert bool(R.visitable(*args)) == bool(R.visitable.py_func(*args))
 
 

@@ -4,7 +4,7 @@ The features are read from the simulator state (never recomputed by other
 rules), in one compiled call per decision for all episodes. Each row holds
 the paper's inputs first, then a few *relative* features of the selected EV
 (travel hours to the node, the one-visit look-ahead of
-:func:`~evrp_eps.simulation.lookahead.estimate_bs_visit`), which let a small
+:func:`~evrp_eps.simulation.lookahead.estimate_visit`), which let a small
 model learn from few episodes; the ``paper`` policy configuration reads only
 the paper's columns.
 
@@ -35,7 +35,7 @@ from numba import njit, prange
 from evrp_eps.problem.layout import node_positions, pack_positions
 from evrp_eps.problem.tolerance import TOL
 from evrp_eps.simulation import kernels as K
-from evrp_eps.simulation.lookahead import estimate_bs_visit
+from evrp_eps.simulation.lookahead import estimate_visit, ev_visit_context
 from evrp_eps.simulation.rules import (charge_hours, ev_full_kwh, session_times, travel_hours,
                                        travel_kwh)
 
@@ -78,6 +78,13 @@ def _observe_episode(inst, st, e, xy, node_out, ev_out, mask_out):
     gamma = inst.prm[ii, K.P_GAMMA]
     here = st.ev_node[e, k_sel]
     left = max(horizon - t, TOL)  # h, keeps hours-to-down / left finite at T
+    ev = ev_visit_context(inst, st, e, k_sel)
+    # EVs at or heading to each CS, counted in one pass over the fleet (a count per
+    # CS over all EVs was a million steps per decision at 1,000 CSs and 1,000 EVs)
+    at_cs = np.zeros(n_nodes - n_bs, dtype=np.int64)
+    for k in range(n_ev):
+        if st.ev_node[e, k] >= n_bs:
+            at_cs[st.ev_node[e, k] - n_bs] += 1
     for n in range(n_nodes):
         row = node_out[e, n]
         row[0] = xy[ii, n, 0]
@@ -92,18 +99,15 @@ def _observe_episode(inst, st, e, xy, node_out, ev_out, mask_out):
             row[5] = _clip01(b / c / left)
             h = st.bs_holder[e, n]
             row[7] = 1.0 if (h >= 0 and h != k_sel) else 0.0
-            saved, spent = estimate_bs_visit(inst, st, e, k_sel, n)
+            saved, spent = estimate_visit(ev, b, c, inst.bs_cap[ii, n], inst.dist[ii, here, n],
+                                          inst.r_fast[ii, n])
             row[8] = saved / horizon
             row[9] = spent / horizon
         else:
             j = n - n_bs
             row[2] = inst.cs_rate[ii, j] / RATE_SCALE_KW
             row[3] = 1.0 if inst.cs_fast[ii, j] else 0.0
-            cnt = 0
-            for k in range(n_ev):
-                if st.ev_node[e, k] == n:
-                    cnt += 1
-            row[4] = cnt / n_ev
+            row[4] = at_cs[j] / n_ev
             row[5] = 0.0
             row[7] = 1.0 if n == here else 0.0
             free = np.inf

@@ -123,19 +123,45 @@ class NodeSelector(nn.Module):
 
         ``cache``: :meth:`encode` output for these episodes; ``node`` (B, N, F)
         and ``ev`` (B, K, F) features; ``selected`` (B,) EV index; ``mask`` (B, N)."""
+        mine = self._selected_ev(self.embed_ev(ev.index_select(-1, self.ev_cols)), selected)
         if self.config.static_encoder:
-            h = cache + self._embed_nodes(node, n_bs, self.bs_dynamic, self.cs_dynamic,
-                                          self.dyn_bs, self.dyn_cs)
+            u = self._compatibilities(cache, node, mine, n_bs)
         else:
             x = self._embed_nodes(node, n_bs, self.bs_static, self.cs_static,
                                   self.embed_bs, self.embed_cs)
             h = self.node_tower(x)
-        mine = self._selected_ev(self.embed_ev(ev.index_select(-1, self.ev_cols)), selected)
-        q = self.query(torch.cat([mine, h.mean(dim=1)], dim=-1))
-        # q . key(h_n) = (q W_k) . h_n: one (B, H) product instead of keying all B x N nodes
-        u = torch.einsum("bh,bnh->bn", q @ self.key.weight, h) / math.sqrt(h.shape[-1])
+            q = self.query(torch.cat([mine, h.mean(dim=1)], dim=-1))
+            # q . key(h_n) = (q W_k) . h_n: one (B, H) product instead of keying all B x N nodes
+            u = torch.einsum("bh,bnh->bn", q @ self.key.weight, h)
+        u = u / math.sqrt(self.config.embed_dim)
         u = self.config.tanh_clip * torch.tanh(u)
         return u.masked_fill(~mask, float("-inf"))
+
+    def _compatibilities(self, cache: torch.Tensor, node: torch.Tensor,
+                               mine: torch.Tensor, n_bs: int) -> torch.Tensor:
+        """(B, N) ``q . key(h_n)`` for node embeddings ``h_n = cache_n + W2 r_n + b2``,
+        ``r_n = relu(W1 x_n + b1)`` the dynamic MLP's hidden layer (BS and CS
+        rows each their own), without forming ``h``.
+
+        The MLP's last layer is linear, so the query's node mean is
+        ``mean(cache) + W2 mean(r) + b2`` (per row type) and
+        ``q W_k . h_n = q W_k . cache_n + (q W_k W2) . r_n + q W_k . b2``: one
+        (B, H) x (H, H) product instead of an H x H layer on every node at every
+        decision (most of the decoding time on 10,000-node instances). The same
+        function as forming ``h``, up to float rounding."""
+        parts = []
+        for rows, cols, mlp in ((node[:, :n_bs], self.bs_dynamic, self.dyn_bs),
+                                (node[:, n_bs:], self.cs_dynamic, self.dyn_cs)):
+            first, last = mlp[0], mlp[2]
+            parts.append((torch.relu(first(rows.index_select(-1, cols))), last))
+        n = node.shape[1]
+        mean = cache.mean(dim=1)
+        for r, last in parts:
+            mean = mean + (r.sum(dim=1) @ last.weight.T + r.shape[1] * last.bias) / n
+        w = self.query(torch.cat([mine, mean], dim=-1)) @ self.key.weight  # (B, H)
+        u = [torch.einsum("bh,bnh->bn", w @ last.weight, r) + (w @ last.bias)[:, None]
+             for r, last in parts]
+        return torch.einsum("bh,bnh->bn", w, cache) + torch.cat(u, dim=1)
 
     @staticmethod
     def _tower_in_chunks(tower: nn.Module, x: torch.Tensor) -> torch.Tensor:

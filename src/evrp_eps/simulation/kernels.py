@@ -375,9 +375,12 @@ def is_visitable(inst, st, e, node):
         return False
     ii = st.inst[e]
     here = st.ev_node[e, k]
-    return visitable(node, inst.bs_cap.shape[1], here, st.ev_e_end[e, k], inst.ev_cons[ii, k],
-                     ev_floor_kwh(inst.prm[ii, P_MU], inst.ev_cap[ii, k]), inst.dist[ii, here],
-                     inst.r_fast[ii], st.bs_holder[e], inst.cs_fast[ii])
+    n_bs = inst.bs_cap.shape[1]
+    return visitable(node, n_bs, here, st.ev_e_end[e, k], inst.ev_cons[ii, k],
+                     ev_floor_kwh(inst.prm[ii, P_MU], inst.ev_cap[ii, k]),
+                     inst.dist[ii, here, node], inst.r_fast[ii, node],
+                     st.bs_holder[e, node] if node < n_bs else -1,
+                     inst.cs_fast[ii, node - n_bs] if node >= n_bs else False)
 
 
 @njit(cache=True)
@@ -394,13 +397,15 @@ def fill_mask(inst, st, e, out):
     energy = st.ev_e_end[e, k]
     cons = inst.ev_cons[ii, k]
     floor_kwh = ev_floor_kwh(inst.prm[ii, P_MU], inst.ev_cap[ii, k])
-    dist_row = inst.dist[ii, here]
-    r_fast = inst.r_fast[ii]
-    holder = st.bs_holder[e]
-    cs_fast = inst.cs_fast[ii]
     count = 0
-    for n in range(out.shape[0]):
-        ok = visitable(n, n_bs, here, energy, cons, floor_kwh, dist_row, r_fast, holder, cs_fast)
+    for n in range(n_bs):
+        ok = visitable(n, n_bs, here, energy, cons, floor_kwh, inst.dist[ii, here, n],
+                       inst.r_fast[ii, n], st.bs_holder[e, n], False)
+        out[n] = ok
+        count += ok
+    for n in range(n_bs, out.shape[0]):
+        ok = visitable(n, n_bs, here, energy, cons, floor_kwh, inst.dist[ii, here, n],
+                       inst.r_fast[ii, n], -1, inst.cs_fast[ii, n - n_bs])
         out[n] = ok
         count += ok
     return count

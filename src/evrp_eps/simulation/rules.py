@@ -169,23 +169,25 @@ def reach_bs_kwh(km_to_bs, km_bs_to_fast_cs, ev_kwh_per_km):
 
 
 @njit(cache=True, inline="always")
-def visitable(node, n_bs, here, ev_kwh, ev_kwh_per_km, floor_kwh, km_row, km_to_fast_cs,
-              bs_holder, cs_fast):
+def visitable(node, n_bs, here, ev_kwh, ev_kwh_per_km, floor_kwh, km, km_to_fast_cs, bs_holder,
+              cs_fast):
     """The visitable-node rule for an EV at node ``here`` holding ``ev_kwh``.
 
-    ``floor_kwh`` is :func:`ev_floor_kwh`; ``km_row`` the distances (km) from
-    ``here`` to every node; ``km_to_fast_cs`` r(n) of every node; ``bs_holder`` the
-    EV holding each BS (-1 if free); ``cs_fast`` the fast flags of the CSs.
+    ``floor_kwh`` is :func:`ev_floor_kwh`; ``km`` the distance (km) from ``here``
+    to ``node``; ``km_to_fast_cs`` r(node); ``bs_holder`` the EV holding ``node``
+    if it is a BS (-1 if free; unused for a CS); ``cs_fast`` whether ``node`` is a
+    fast CS (unused for a BS). Plain numbers rather than rows, so that a loop
+    over all nodes costs a few ns per node (see the simulator docs).
     """
     if node < n_bs:
-        if bs_holder[node] >= 0 or node == here:
+        if bs_holder >= 0 or node == here:
             return False
         if ev_kwh <= floor_kwh + TOL:
             return False
-        return reach_bs_kwh(km_row[node], km_to_fast_cs[node], ev_kwh_per_km) <= ev_kwh + TOL
-    if travel_kwh(km_row[node], ev_kwh_per_km) > ev_kwh + TOL:
+        return reach_bs_kwh(km, km_to_fast_cs, ev_kwh_per_km) <= ev_kwh + TOL
+    if travel_kwh(km, ev_kwh_per_km) > ev_kwh + TOL:
         return False
-    return cs_fast[node - n_bs] or node == here
+    return cs_fast or node == here
 
 
 RULES = (travel_hours, travel_kwh, km_before_horizon, drain, zero_time, ev_floor_kwh,

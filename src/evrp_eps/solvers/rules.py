@@ -19,7 +19,7 @@ from evrp_eps.problem.data import ProblemData
 from evrp_eps.problem.tolerance import TIE_TOL
 from evrp_eps.simulation import kernels as K
 from evrp_eps.simulation.driver import NO_CONTEXT, play_episode, simulate
-from evrp_eps.simulation.lookahead import estimate_bs_visit
+from evrp_eps.simulation.lookahead import estimate_visit, ev_visit_context
 from evrp_eps.solvers.base import Result, Solver, register, results_from_simulator, timed
 from evrp_eps.solvers.stop import StoppingCriterion
 
@@ -76,13 +76,13 @@ def choose_greedy(inst, st, e, mask, count, ctx):
 
 
 @njit(cache=True, inline="always")
-def saving_score(inst, st, e, i):
-    """The Saving rule's score of sending the selected EV of episode ``e`` to BS ``i``:
-    downtime saved per EV-hour of the visit, less a penalty per hour of travel."""
-    ii = st.inst[e]
-    k = st.sel[e]
-    saved, spent = estimate_bs_visit(inst, st, e, k, i)
-    travel_h = inst.dist[ii, st.ev_node[e, k], i] / inst.prm[ii, K.P_V]
+def saving_score(ev, bs_kwh, bs_cons_kw, bs_capacity_kwh, km, km_to_fast_cs):
+    """The Saving rule's score of sending an EV to a BS: downtime saved per
+    EV-hour of the visit, less a penalty per hour of travel. The arguments are
+    those of :func:`~evrp_eps.simulation.lookahead.estimate_visit` (``ev`` from
+    :func:`~evrp_eps.simulation.lookahead.ev_visit_context`)."""
+    saved, spent = estimate_visit(ev, bs_kwh, bs_cons_kw, bs_capacity_kwh, km, km_to_fast_cs)
+    travel_h = km / ev[2]  # ev[2]: speed, km/h
     return saved / (spent + SAVING_SLACK_H) - SAVING_TRAVEL_PENALTY * travel_h
 
 
@@ -111,12 +111,16 @@ def saving_choice(inst, st, e, mask, seed, amp):
     best = -1
     best_s = -np.inf
     ii = st.inst[e]
-    near = inst.near_bs[ii, st.ev_node[e, st.sel[e]]]
+    t = st.t_now[e]
+    here = st.ev_node[e, st.sel[e]]
+    ev = ev_visit_context(inst, st, e, st.sel[e])
+    near = inst.near_bs[ii, here]
     n = near.shape[0] if near.shape[0] > 0 else inst.bs_cap.shape[1]
     for c in range(n):
         i = near[c] if near.shape[0] > 0 else c
         if mask[i]:
-            s = saving_score(inst, st, e, i)
+            s = saving_score(ev, K.bs_battery_at(inst, st, e, i, t), inst.bs_cons[ii, i],
+                             inst.bs_cap[ii, i], inst.dist[ii, here, i], inst.r_fast[ii, i])
             if amp != 0.0:
                 s += amp * (hashed_unit(seed, step, i) - 0.5)
             if s > best_s + TIE_TOL or (s >= best_s - TIE_TOL and i < best):

@@ -45,6 +45,7 @@ from evrp_eps.problem.data import ProblemData
 from evrp_eps.problem.tolerance import TIE_TOL, TOL
 from evrp_eps.simulation import kernels as K
 from evrp_eps.simulation.driver import check_status, continue_episode
+from evrp_eps.simulation.lookahead import ev_visit_context
 from evrp_eps.simulation.simulator import BatchSimulator
 from evrp_eps.solvers.base import (Result, Solver, Stats, register, results_from_simulator)
 from evrp_eps.solvers.rules import nearest_visitable_cs, saving_choice, saving_score
@@ -129,8 +130,16 @@ def pilot_candidates(inst, st, mask, planned, n, scores):
         keep[cs] = True
     if planned >= 0 and mask[planned]:
         keep[planned] = True
+    ii = st.inst[e]
+    t = st.t_now[e]
+    here = st.ev_node[e, st.sel[e]]
+    ev = ev_visit_context(inst, st, e, st.sel[e])
     for i in range(mask.shape[0]):
-        scores[i] = saving_score(inst, st, e, i) if i < n_bs and mask[i] else -np.inf
+        scores[i] = -np.inf
+        if i < n_bs and mask[i]:
+            scores[i] = saving_score(ev, K.bs_battery_at(inst, st, e, i, t), inst.bs_cons[ii, i],
+                                     inst.bs_cap[ii, i], inst.dist[ii, here, i],
+                                     inst.r_fast[ii, i])
     order = np.argsort(-scores, kind="mergesort")  # best first; ties by node index
     taken = keep.sum()
     for i in order:
