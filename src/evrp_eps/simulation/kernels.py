@@ -129,18 +129,27 @@ class State(NamedTuple):
 # --------------------------------------------------------------- primitives
 # (drain and zero_time, the BS battery rules, live in evrp_eps.simulation.rules)
 @njit(cache=True, inline="always")
+def bs_kwh_at(t, cons_kw, pre_t, pre_b, ws, b_ws, we, b_we):
+    """Exact battery (kWh) at time ``t`` >= ``pre_t`` of a BS drawing ``cons_kw``
+    whose last segments are: drain from ``pre_b`` kWh at ``pre_t``, work from
+    (``ws``, ``b_ws``) to (``we``, ``b_we``), drain after (the ``bs_*`` state
+    fields). Plain numbers, for loops over BSs (see the simulator docs)."""
+    if t <= ws:
+        return drain(pre_b, cons_kw, t - pre_t)
+    if t <= we:
+        span = we - ws
+        if span <= 0.0:
+            return b_we
+        f = (t - ws) / span
+        return b_ws + f * (b_we - b_ws)
+    return drain(b_we, cons_kw, t - we)
+
+
+@njit(cache=True, inline="always")
 def bs_battery_at(inst, st, e, i, t):
     """Exact battery (kWh) of BS ``i`` of episode ``e`` at time ``t`` >= ``bs_pre_t``."""
-    c = inst.bs_cons[st.inst[e], i]
-    if t <= st.bs_ws[e, i]:
-        return drain(st.bs_pre_b[e, i], c, t - st.bs_pre_t[e, i])
-    if t <= st.bs_we[e, i]:
-        span = st.bs_we[e, i] - st.bs_ws[e, i]
-        if span <= 0.0:
-            return st.bs_b_we[e, i]
-        f = (t - st.bs_ws[e, i]) / span
-        return st.bs_b_ws[e, i] + f * (st.bs_b_we[e, i] - st.bs_b_ws[e, i])
-    return drain(st.bs_b_we[e, i], c, t - st.bs_we[e, i])
+    return bs_kwh_at(t, inst.bs_cons[st.inst[e], i], st.bs_pre_t[e, i], st.bs_pre_b[e, i],
+                     st.bs_ws[e, i], st.bs_b_ws[e, i], st.bs_we[e, i], st.bs_b_we[e, i])
 
 
 @njit(cache=True)
@@ -387,27 +396,36 @@ def is_visitable(inst, st, e, node):
 def fill_mask(inst, st, e, out):
     """Write the visitable mask (True = allowed) of episode ``e`` into ``out``;
     returns how many nodes are visitable."""
+    # Every field is read before the branch: numba then releases the Inst and
+    # State tuples in the entry block, where their per-array reference counts
+    # cancel out; read inside the branch, they cost ~0.5 us per call (see the
+    # simulator docs).
     k = st.sel[e]
-    if k < 0:
-        out[:] = False
-        return 0
+    kk = max(k, 0)
     ii = st.inst[e]
     n_bs = inst.bs_cap.shape[1]
-    here = st.ev_node[e, k]
-    energy = st.ev_e_end[e, k]
-    cons = inst.ev_cons[ii, k]
-    floor_kwh = ev_floor_kwh(inst.prm[ii, P_MU], inst.ev_cap[ii, k])
+    here = st.ev_node[e, kk]
+    energy = st.ev_e_end[e, kk]
+    cons = inst.ev_cons[ii, kk]
+    floor_kwh = ev_floor_kwh(inst.prm[ii, P_MU], inst.ev_cap[ii, kk])
+    dist_row = inst.dist[ii, here]
+    r_fast = inst.r_fast[ii]
+    holder = st.bs_holder[e]
+    cs_fast = inst.cs_fast[ii]
     count = 0
-    for n in range(n_bs):
-        ok = visitable(n, n_bs, here, energy, cons, floor_kwh, inst.dist[ii, here, n],
-                       inst.r_fast[ii, n], st.bs_holder[e, n], False)
-        out[n] = ok
-        count += ok
-    for n in range(n_bs, out.shape[0]):
-        ok = visitable(n, n_bs, here, energy, cons, floor_kwh, inst.dist[ii, here, n],
-                       inst.r_fast[ii, n], -1, inst.cs_fast[ii, n - n_bs])
-        out[n] = ok
-        count += ok
+    if k < 0:
+        out[:] = False
+    else:
+        for n in range(n_bs):
+            ok = visitable(n, n_bs, here, energy, cons, floor_kwh, dist_row[n], r_fast[n],
+                           holder[n], False)
+            out[n] = ok
+            count += ok
+        for n in range(n_bs, out.shape[0]):
+            ok = visitable(n, n_bs, here, energy, cons, floor_kwh, dist_row[n], r_fast[n], -1,
+                           cs_fast[n - n_bs])
+            out[n] = ok
+            count += ok
     return count
 
 

@@ -31,19 +31,25 @@ SAVING_MIN_SCORE = 0.1
 
 
 # ------------------------------------------------------------------ choosers
+@njit(cache=True, inline="always")
+def nearest_cs_in(km_row, mask, n_bs):
+    """The CS node with the smallest ``km_row`` among those ``mask`` allows (-1 if
+    none); ties (within ``TIE_TOL`` km) by lowest index."""
+    best = -1
+    best_d = np.inf
+    for n in range(n_bs, km_row.shape[0]):
+        if mask[n] and km_row[n] < best_d - TIE_TOL:
+            best_d = km_row[n]
+            best = n
+    return best
+
+
 @njit(cache=True)
 def nearest_visitable_cs(inst, st, e, mask):
     """Nearest visitable CS node of the selected EV (its own CS, a wait, if it
     stands at one); ties (within ``TIE_TOL`` km) by lowest index."""
-    ii = st.inst[e]
-    here = st.ev_node[e, st.sel[e]]
-    best = -1
-    best_d = np.inf
-    for n in range(inst.bs_cap.shape[1], inst.dist.shape[1]):
-        if mask[n] and inst.dist[ii, here, n] < best_d - TIE_TOL:
-            best_d = inst.dist[ii, here, n]
-            best = n
-    return best
+    return nearest_cs_in(inst.dist[st.inst[e], st.ev_node[e, st.sel[e]]], mask,
+                         inst.bs_cap.shape[1])
 
 
 @njit(cache=True)
@@ -107,28 +113,35 @@ def saving_choice(inst, st, e, mask, seed, amp):
     for ``amp = 0``), if that is worth more than ``SAVING_MIN_SCORE``; else the
     nearest visitable CS. Ties (within ``TIE_TOL``) by lowest index. On large
     instances (``inst.near_bs`` not empty) only the EV's nearest BSs are scored."""
+    # every field is read before the loop (see kernels.fill_mask for why)
     step = st.n_steps[e]
-    best = -1
-    best_s = -np.inf
     ii = st.inst[e]
     t = st.t_now[e]
-    here = st.ev_node[e, st.sel[e]]
-    ev = ev_visit_context(inst, st, e, st.sel[e])
+    k = st.sel[e]
+    here = st.ev_node[e, k]
+    ev = ev_visit_context(inst, st, e, k)
     near = inst.near_bs[ii, here]
-    n = near.shape[0] if near.shape[0] > 0 else inst.bs_cap.shape[1]
+    n_bs = inst.bs_cap.shape[1]
+    cons, cap, r_fast = inst.bs_cons[ii], inst.bs_cap[ii], inst.r_fast[ii]
+    km_row = inst.dist[ii, here]
+    pre_t, pre_b, ws, b_ws = st.bs_pre_t[e], st.bs_pre_b[e], st.bs_ws[e], st.bs_b_ws[e]
+    we, b_we = st.bs_we[e], st.bs_b_we[e]
+    best = -1
+    best_s = -np.inf
+    n = near.shape[0] if near.shape[0] > 0 else n_bs
     for c in range(n):
         i = near[c] if near.shape[0] > 0 else c
         if mask[i]:
-            s = saving_score(ev, K.bs_battery_at(inst, st, e, i, t), inst.bs_cons[ii, i],
-                             inst.bs_cap[ii, i], inst.dist[ii, here, i], inst.r_fast[ii, i])
+            b = K.bs_kwh_at(t, cons[i], pre_t[i], pre_b[i], ws[i], b_ws[i], we[i], b_we[i])
+            s = saving_score(ev, b, cons[i], cap[i], km_row[i], r_fast[i])
             if amp != 0.0:
                 s += amp * (hashed_unit(seed, step, i) - 0.5)
             if s > best_s + TIE_TOL or (s >= best_s - TIE_TOL and i < best):
                 best_s = s if s > best_s else best_s
                 best = i
-    if best >= 0 and best_s > SAVING_MIN_SCORE:
-        return best
-    return nearest_visitable_cs(inst, st, e, mask)
+    if best < 0 or best_s <= SAVING_MIN_SCORE:
+        best = nearest_cs_in(km_row, mask, n_bs)
+    return best
 
 
 @njit(cache=True)
