@@ -38,7 +38,7 @@ def large_instance(seed: int):
     return bs.replace(
         bs_pos=bs.bs_pos * SCALE, cs_pos=fleet.cs_pos * SCALE, cs_rate_kw=fleet.cs_rate_kw,
         cs_chargers=fleet.cs_chargers, cs_ids=fleet.cs_ids, ev_ids=fleet.ev_ids,
-        ev_start_cs=fleet.ev_start_cs,
+        cs_names=fleet.cs_names, ev_names=fleet.ev_names, ev_start_cs=fleet.ev_start_cs,
         ev_capacity_kwh=fleet.ev_capacity_kwh,
         ev_consumption_kwh_per_km=fleet.ev_consumption_kwh_per_km,
         ev_discharge_kw=fleet.ev_discharge_kw, ev_initial_kwh=fleet.ev_initial_kwh,
