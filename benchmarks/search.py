@@ -1,6 +1,7 @@
 """The anytime search against the paper's best figures and against RL sampling.
 
     python benchmarks/search.py [--n 20] [--limits 1,5,15,60] [--cells ...] [--rl]
+                                [--pilot-depth 1|2] [--out NAME]
 
 For each of the paper's four cells (first N seed-0 instances, one charger per
 CS) and each time limit L (seconds per instance), solves every instance with
@@ -38,6 +39,8 @@ def main(argv=None) -> int:
     ap.add_argument("--limits", default="1,5,15,60", help="seconds per instance (default 1,5,15,60)")
     ap.add_argument("--cells", default="syn-ev6:12,syn-ev6:24,syn-ev12:12,syn-ev12:24")
     ap.add_argument("--rl", action="store_true", help="also RL sampling with the same wall time")
+    ap.add_argument("--pilot-depth", type=int, default=1, choices=(1, 2),
+                    help="the search's pilot_depth (2: nested pilot)")
     ap.add_argument("--out", default="search")
     args = ap.parse_args(argv)
     limits = [float(x) for x in args.limits.split(",")]
@@ -45,6 +48,8 @@ def main(argv=None) -> int:
     hw = hardware()
     print(hw)
     rl = solver_class("rl")(samples=10**9) if args.rl else None
+    search = Search(iterations=10**9, pilot_depth=args.pilot_depth)
+    shown = "Search()" if args.pilot_depth == 1 else f"Search(pilot_depth={args.pilot_depth})"
     results: dict = {}
     for preset, horizon in cells:
         key = f"{preset} T={horizon:g}"
@@ -52,7 +57,7 @@ def main(argv=None) -> int:
         solve(instances[0], Search(iterations=1), seed=0)  # compile before timing
         cell = {"saving": solve_each(instances, Saving(), None)["obj"], "search": {}, "rl": {}}
         for limit in limits:
-            cell["search"][limit] = solve_each(instances, Search(iterations=10**9), MaxRuntime(limit))
+            cell["search"][limit] = solve_each(instances, search, MaxRuntime(limit))
             line = f"{key} {limit:g}s: search {cell['search'][limit]['obj']:.3f}"
             if rl is not None:
                 cell["rl"][limit] = solve_each(instances, rl, MaxRuntime(limit))
@@ -61,7 +66,7 @@ def main(argv=None) -> int:
         results[key] = cell
 
     lines = [f"Hardware: {hw}. First {args.n} seed-0 instances per cell, one charger per CS; "
-             "mean obj; search = Search() under MaxRuntime(L) per instance.", "",
+             f"mean obj; search = {shown} under MaxRuntime(L) per instance.", "",
              "| cell | paper best | bar (0.85x) | Saving | " +
              " | ".join(f"search {x:g}s" for x in limits) +
              ("".join(f" | RL sampling {x:g}s" for x in limits) if rl is not None else "") + " |",

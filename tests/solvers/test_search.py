@@ -76,6 +76,8 @@ def test_random_instances_replay_and_never_lose_to_saving(seed):
     ({"batch": 0}, "batch = 0"), ({"iterations": -1}, "iterations = -1"),
     ({"threshold": -1}, "threshold = -1"), ({"pilot_passes": -1}, "pilot_passes = -1"),
     ({"candidates": 1}, "candidates = 1"), ({"candidates": -2}, "candidates = -2"),
+    ({"pilot_depth": 3}, "pilot_depth = 3"), ({"pilot_depth": 0}, "pilot_depth = 0"),
+    ({"nested_tries": 0}, "nested_tries = 0"),
 ])
 def test_bad_options_are_named(options, match):
     with pytest.raises(ValueError, match=match):
@@ -90,6 +92,27 @@ def test_a_pilot_capped_to_few_candidates_still_never_loses_to_its_start(syn):
     assert r.metrics.obj <= r.stats.saving_obj
     full = solve(syn, Search(iterations=0, pilot_passes=2), seed=0)
     assert r.stats.evaluations < full.stats.evaluations / 5
+
+
+def test_a_nested_pilot_replays_repeats_and_here_beats_a_level_1_pass(syn):
+    # not a guarantee (ties can part the two passes), but what it should do: the
+    # level-2 pass plays the level-1 pass's own choice on by a level-1 pass
+    one = solve(syn, Search(iterations=0, pilot_passes=1), seed=0)
+    two = solve(syn, Search(iterations=0, pilot_passes=1, pilot_depth=2, nested_tries=2), seed=0)
+    assert replay(syn, two.plan).metrics == two.metrics
+    assert two.metrics.obj <= one.metrics.obj + 1e-12
+    assert two.stats.evaluations > 5 * one.stats.evaluations
+    again = solve(syn, Search(iterations=0, pilot_passes=1, pilot_depth=2, nested_tries=2), seed=0)
+    assert again.plan == two.plan
+
+
+def test_a_nested_pilot_honours_its_time_limit(syn, monkeypatch):
+    ticks = itertools.count()
+    monkeypatch.setattr("evrp_eps.solvers.stop.time.perf_counter", lambda: 0.05 * next(ticks))
+    r = solve(syn, Search(iterations=10**6, pilot_depth=2), stop=MaxRuntime(3.0), seed=0)
+    assert r.stats.stopped_by == "stop" and r.stats.iterations == 0
+    assert replay(syn, r.plan).metrics == r.metrics
+    assert r.metrics.obj <= r.stats.saving_obj
 
 
 def test_pilot_candidates_keep_the_planned_node_the_nearest_cs_and_the_best_scores(syn):

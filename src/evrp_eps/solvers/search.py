@@ -12,7 +12,9 @@ simulated episode, so the search obeys the same rules as everything else.
    sequence), all forks are completed in one batched compiled rollout, and the
    node whose completion scores best is taken. The best completion met on the
    way becomes the plan followed from then on, so a pass is never worse than
-   the plan it starts from (the first starts from Saving's).
+   the plan it starts from (the first starts from Saving's). A nested pass
+   (``pilot_depth = 2``) also plays the best few tries of every decision on by
+   whole level-1 passes and takes the node whose pass found the best plan.
 2. **Large-neighbourhood search.** The states of the incumbent at each of its
    decisions are kept. A neighbour changes the incumbent's per-EV sequences
    (replace or insert a random visitable node at a decision, drop a node, move
@@ -318,6 +320,13 @@ class Search(Solver):
     """Nodes tried at most per pilot decision (0: all visitable ones). Where more
     are visitable (large instances), the pilot tries the best plan's own next
     node, the nearest visitable CS and the BSs with the best Saving scores."""
+    pilot_depth: int = 1
+    """Levels of the pilot. 1: each try is completed by Saving and by the best
+    plan. 2 (nested): besides, at every decision the ``nested_tries`` best tries
+    are each played on by a whole level-1 pass, and the node whose pass found
+    the best plan is taken; a pass then costs about a hundred times more."""
+    nested_tries: int = 3
+    """Tries per decision that a level-2 pilot plays on by a level-1 pass."""
 
     def validate(self) -> None:
         if self.pilot_passes < 0:
@@ -330,6 +339,10 @@ class Search(Solver):
             raise ValueError(f"search: noise = {self.noise} must be >= 0")
         if self.candidates < 0 or self.candidates == 1:
             raise ValueError(f"search: candidates = {self.candidates} must be 0 (all) or >= 2")
+        if self.pilot_depth not in (1, 2):
+            raise ValueError(f"search: pilot_depth = {self.pilot_depth} must be 1 or 2")
+        if self.nested_tries < 1:
+            raise ValueError(f"search: nested_tries = {self.nested_tries} must be >= 1")
         if not 0 <= self.threshold:
             raise ValueError(f"search: threshold = {self.threshold} must be >= 0")
 
@@ -418,12 +431,24 @@ class Search(Solver):
         the best plan met so far (each EV its own sequence, passing over nodes
         that are not visitable, then Saving). So the node the best plan takes
         reproduces it, and a pass is never worse than the plan it starts from.
-        The criterion is checked between chunks of tries sized to the time
-        left, so a pass stops in time even where one decision's tries take long
-        (large instances); a pass cut short returns the best plan met."""
-        ref_plan = _plan_arrays([_sequences(replay_decisions(data, best), 0)])
+        With ``pilot_depth = 2`` the best tries are also played on by level-1
+        passes (see ``pilot_depth``). The criterion is checked between chunks
+        of tries sized to the time left, so a pass stops in time even where one
+        decision's tries take long (large instances); a pass cut short returns
+        the best plan met."""
         sim = BatchSimulator(data, record=True)  # the pass's own prefix, one episode
-        counts = np.zeros(data.n_ev, dtype=np.int64)
+        ref_plan = _plan_arrays([_sequences(replay_decisions(data, best), 0)])
+        return self._pass(data, progress, pace, sim, np.zeros(data.n_ev, dtype=np.int64),
+                          ref_plan, best, best_obj, bar, self.pilot_depth)
+
+    def _pass(self, data: ProblemData, progress: Progress, pace: "Pace", sim: BatchSimulator,
+              counts: np.ndarray, ref_plan, best: np.ndarray, best_obj: float,
+              bar: "SearchBar", level: int):
+        """A pilot pass of ``level`` from the recorded one-episode ``sim`` (its
+        own copy is played; ``counts``: nodes each EV has taken so far), whose
+        prefix the best plan ``best`` (per-EV sequences ``ref_plan``) extends."""
+        sim = sim.fork(np.zeros(1, dtype=np.int64))
+        counts = counts.copy()
         scores = np.empty(sim.n_nodes)
         evaluations = 0
         while not sim.done[0]:
@@ -462,24 +487,55 @@ class Search(Solver):
             progress.improve(float(objs.min()), 0)
             # ties (within TIE_TOL): Saving's, then the lowest node index
             best_try = int(np.flatnonzero(objs <= objs.min() + TIE_TOL)[0])
+            j = best_try % m
             if objs[best_try] <= best_obj + TOL:  # follow it from here on
-                one = sim.fork(np.zeros(1, dtype=np.int64))  # recorded, with the prefix
-                one.step(tries[best_try: best_try + 1])
-                cut = slice(best_try, best_try + 1)
-                obj = complete(one, np.zeros(1, np.int64), np.zeros(1),
-                               (plan[cut], plan_len[cut], pos[cut].copy()))[0]
-                evaluations += 1
-                if abs(obj - objs[best_try]) > TOL:
-                    raise RuntimeError(f"search: a pilot try replayed to obj {obj}, "
-                                       f"not {objs[best_try]}")
+                one, evals = self._played(sim, tries, plan, plan_len, pos, best_try, objs)
+                evaluations += evals
                 best_obj = float(objs[best_try])
                 best = decisions_of(one, 0)
                 ref_plan = _plan_arrays([_sequences(one, 0)])
-            j = best_try % m
+            if level > 1 and m > 1:
+                # the best tries (by their better completion), each played on by a pass
+                per_node = np.minimum(objs[:m], objs[m:])
+                nested_best = np.inf
+                for i in np.argsort(per_node, kind="stable")[: self.nested_tries]:
+                    i = int(i)
+                    t = i if objs[i] <= objs[i + m] else i + m
+                    one, evals = self._played(sim, tries, plan, plan_len, pos, t, objs)
+                    inner_counts = counts.copy()
+                    inner_counts[k] += 1
+                    head = sim.fork(np.zeros(1, dtype=np.int64))
+                    head.step(nodes[i: i + 1])
+                    dec, obj, inner = self._pass(
+                        data, progress, pace, head, inner_counts,
+                        _plan_arrays([_sequences(one, 0)]), decisions_of(one, 0),
+                        float(objs[t]), bar, level - 1)
+                    evaluations += evals + inner
+                    if obj < nested_best - TIE_TOL:
+                        nested_best, j = obj, i
+                    if obj < best_obj - TOL:
+                        best_obj, best = obj, dec
+                        ref_plan = _plan_arrays([_sequences(replay_decisions(data, dec), 0)])
+                    if progress.should_stop():
+                        return best, best_obj, evaluations
             sim.step(nodes[j: j + 1])
             counts[k] += 1
             bar.tick(progress, "pilot", 0)
         return best, best_obj, evaluations
+
+    @staticmethod
+    def _played(sim: BatchSimulator, tries, plan, plan_len, pos, t: int, objs):
+        """Try ``t`` of a pilot decision played again with a record (the
+        completions are deterministic, so it must score ``objs[t]`` again);
+        returns (the finished one-episode simulator, evaluations)."""
+        one = sim.fork(np.zeros(1, dtype=np.int64))  # recorded, with the prefix
+        one.step(tries[t: t + 1])
+        cut = slice(t, t + 1)
+        obj = complete(one, np.zeros(1, np.int64), np.zeros(1),
+                       (plan[cut], plan_len[cut], pos[cut].copy()))[0]
+        if abs(obj - objs[t]) > TOL:
+            raise RuntimeError(f"search: a pilot try replayed to obj {obj}, not {objs[t]}")
+        return one, 1
 
     def _neighbours(self, data: ProblemData, inc: Incumbent, rng) -> "Neighbours":
         """One batch of neighbours of the incumbent, completed."""
