@@ -44,6 +44,12 @@ JOBS = {
 """The jobs behind the shipped ``expert`` policy (Syn-ev12 was stopped at 375
 instances to leave the CPU budget for training)."""
 
+IMITATION_EPOCHS = 4
+TRAIN_EPOCHS = 22
+"""The shipped run: 10 epochs, then resumed to 22 (resuming is exact, so this is
+the same run as 22 epochs at once)."""
+TEACHER_WEIGHT = 0.5
+
 
 def plans(args) -> None:
     numba.set_num_threads(1)
@@ -59,13 +65,6 @@ def train_config(teacher: str, epochs: int = 0):
                        epochs=epochs or TRAIN_EPOCHS, imitation_epochs=IMITATION_EPOCHS,
                        imitation_lr=3e-4,
                        teacher_weight=TEACHER_WEIGHT, seed=TEACHER_SEED)
-
-
-IMITATION_EPOCHS = 4
-TRAIN_EPOCHS = 22
-"""The shipped run: 10 epochs, then resumed to 22 (resuming is exact, so this is
-the same run as 22 epochs at once)."""
-TEACHER_WEIGHT = 0.5
 
 
 def train(args) -> None:

@@ -41,8 +41,7 @@ from evrp_eps.solvers import parse_solver  # noqa: E402
 DOCS = Path(__file__).resolve().parent.parent / "docs" / "rl-results.md"
 TRAINING_LOG = RESULTS / "policy-expert-training-log.csv"
 """The shipped policy's training log (expert iteration, started from policy-fast,
-whose own log is policy-fast-training-log.csv)."""
-"""The shipped policy's training curve (a copy of its run's log.csv)."""
+whose own log is policy-fast-training-log.csv): a copy of its run's log.csv."""
 
 # SPEC §7: paper obj (dist, down) per solver and cell; w/o EVs: down only.
 PAPER = {

@@ -51,6 +51,14 @@ def test_a_rerun_with_another_teacher_is_refused(tmp_path):
         make_teacher_plans(tmp_path, "syn-bs-8", 2, 3, 6.0, Saving(), chunk=2, progress=False)
 
 
+def test_a_kept_chunk_with_fewer_plans_than_its_instances_is_refused(tmp_path):
+    """Regression: the last chunk of a run with a smaller n was kept by a run with
+    a larger one, so the instances it lacked were silently never solved."""
+    make_teacher_plans(tmp_path, "syn-bs-8", 3, 3, 6.0, Greedy(), chunk=2, progress=False)
+    with pytest.raises(ValueError, match="holds 1 plans, not the 2 of instances 2..3"):
+        make_teacher_plans(tmp_path, "syn-bs-8", 4, 3, 6.0, Greedy(), chunk=2, progress=False)
+
+
 def test_a_damaged_or_foreign_chunk_is_refused(tmp_path):
     bad = tmp_path / "teacher-x.npz"
     bad.write_bytes(b"not a zip")

@@ -110,10 +110,14 @@ def make_teacher_plans(out_dir: str | Path, preset: str, n: int, seed: int, hori
         paths.append(path)
         size = min(chunk, n - first)
         if path.exists():
-            made_by = read_chunk(path).solver
-            if made_by != repr(solver):
-                raise ValueError(f"{str(path)!r} holds plans of {made_by}, not of "
+            kept = read_chunk(path)
+            if kept.solver != repr(solver):
+                raise ValueError(f"{str(path)!r} holds plans of {kept.solver}, not of "
                                  f"{solver!r}; use another folder")
+            if len(kept.plans) != size:  # e.g. the last chunk of a smaller n
+                raise ValueError(f"{str(path)!r} holds {len(kept.plans)} plans, not the "
+                                 f"{size} of instances {first}..{first + size - 1}; delete it "
+                                 "to solve them again")
             bar.update(size)
             continue
         tic = time.process_time()

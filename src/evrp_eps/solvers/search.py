@@ -489,8 +489,8 @@ class Search(Solver):
             best_try = int(np.flatnonzero(objs <= objs.min() + TIE_TOL)[0])
             j = best_try % m
             if objs[best_try] <= best_obj + TOL:  # follow it from here on
-                one, evals = self._played(sim, tries, plan, plan_len, pos, best_try, objs)
-                evaluations += evals
+                one = self._played(sim, tries, plan, plan_len, pos, best_try, objs)
+                evaluations += 1
                 best_obj = float(objs[best_try])
                 best = decisions_of(one, 0)
                 ref_plan = _plan_arrays([_sequences(one, 0)])
@@ -501,7 +501,7 @@ class Search(Solver):
                 for i in np.argsort(per_node, kind="stable")[: self.nested_tries]:
                     i = int(i)
                     t = i if objs[i] <= objs[i + m] else i + m
-                    one, evals = self._played(sim, tries, plan, plan_len, pos, t, objs)
+                    one = self._played(sim, tries, plan, plan_len, pos, t, objs)
                     inner_counts = counts.copy()
                     inner_counts[k] += 1
                     head = sim.fork(np.zeros(1, dtype=np.int64))
@@ -510,7 +510,7 @@ class Search(Solver):
                         data, progress, pace, head, inner_counts,
                         _plan_arrays([_sequences(one, 0)]), decisions_of(one, 0),
                         float(objs[t]), bar, level - 1)
-                    evaluations += evals + inner
+                    evaluations += 1 + inner
                     if obj < nested_best - TIE_TOL:
                         nested_best, j = obj, i
                     if obj < best_obj - TOL:
@@ -526,8 +526,8 @@ class Search(Solver):
     @staticmethod
     def _played(sim: BatchSimulator, tries, plan, plan_len, pos, t: int, objs):
         """Try ``t`` of a pilot decision played again with a record (the
-        completions are deterministic, so it must score ``objs[t]`` again);
-        returns (the finished one-episode simulator, evaluations)."""
+        completions are deterministic, so it must score ``objs[t]`` again): the
+        finished one-episode simulator."""
         one = sim.fork(np.zeros(1, dtype=np.int64))  # recorded, with the prefix
         one.step(tries[t: t + 1])
         cut = slice(t, t + 1)
@@ -535,7 +535,7 @@ class Search(Solver):
                        (plan[cut], plan_len[cut], pos[cut].copy()))[0]
         if abs(obj - objs[t]) > TOL:
             raise RuntimeError(f"search: a pilot try replayed to obj {obj}, not {objs[t]}")
-        return one, 1
+        return one
 
     def _neighbours(self, data: ProblemData, inc: Incumbent, rng) -> "Neighbours":
         """One batch of neighbours of the incumbent, completed."""
