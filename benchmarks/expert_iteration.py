@@ -1,28 +1,43 @@
 """Expert iteration for the node selector: search plans as imitation targets.
 
-Two steps, each resumable (run the same command again after an interruption):
+Two rounds, each of two steps, each step resumable (run the same command
+again after an interruption). Round 1 (the ``expert`` policy, from ``fast``):
 
     python benchmarks/expert_iteration.py plans --job ev6-t12     # teacher plans,
     python benchmarks/expert_iteration.py plans --job ev12-t12    # one job per core
     python benchmarks/expert_iteration.py train -o runs/expert    # imitation, then RL
     python benchmarks/expert_iteration.py summary --run runs/expert   # CPU hours
-    python benchmarks/expert_iteration.py curve --run runs/expert     # the figure
+
+Round 2 (from ``expert``; not shipped, see ``ROUNDS``): the same teacher on more
+instances. Its folder starts as a copy of round 1's chunks (the same solver and
+instances give the same plans, so copying only saves their CPU time):
+
+    mkdir -p runs/teacher-r2 && cp runs/teacher/*.npz runs/teacher-r2/
+    python benchmarks/expert_iteration.py plans --round 2 --job ev6-t12
+    python benchmarks/expert_iteration.py plans --round 2 --job ev12-t12
+    python benchmarks/expert_iteration.py train --round 2 -o runs/expert-r2
+    python benchmarks/expert_iteration.py summary --round 2 --run runs/expert-r2
+    python benchmarks/expert_iteration.py curve       # the figure, every round
 
 Each job solves its training instances (seed TEACHER_SEED, disjoint from the
 validation seed 1000003 and the seed-0 evaluation sets) with the search under
-its own iteration counts, one numba thread, and writes chunk files to
-``runs/teacher/``; the CPU seconds of every chunk are stored in it. Jobs may run
-side by side (one per core): the plans do not depend on the machine's speed.
+its own iteration counts, one numba thread, and writes chunk files to the
+round's folder; the CPU seconds of every chunk are stored in it. Jobs may run
+side by side (one per core, or two processes on one job with ``--start``): the
+plans do not depend on the machine's speed.
 
-``train`` starts from the bundled ``fast`` policy and runs :func:`train_config`: imitation
-epochs on the teacher plans, then REINFORCE epochs that keep a share of the
-imitation loss. Its log (``RUN/log.csv``) has the CPU seconds of every epoch.
+``train`` starts from the round's starting policy and runs :func:`train_config`:
+imitation epochs on the teacher plans, then REINFORCE epochs that keep a share
+of the imitation loss. Its log (``RUN/log.csv``) has the CPU seconds of every epoch.
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import sys
+from dataclasses import dataclass
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -35,53 +50,89 @@ SHIPPED_LOG = "benchmarks/results/policy-fast-training-log.csv"
 time twice over (an upper bound), since the new policy starts from it."""
 
 TEACHER_SEED = 20261216
-TEACHER_DIR = "runs/teacher"
-JOBS = {
-    # job: (preset, horizon h, instances, teacher)
-    "ev12-t12": ("syn-ev12", 12.0, 375, Search(pilot_passes=2, iterations=50)),
-    "ev6-t12": ("syn-ev6", 12.0, 1000, Search(pilot_passes=2, iterations=50)),
-}
-"""The jobs behind the shipped ``expert`` policy (Syn-ev12 was stopped at 375
-instances to leave the CPU budget for training)."""
-
-IMITATION_EPOCHS = 4
-TRAIN_EPOCHS = 22
-"""The shipped run: 10 epochs, then resumed to 22 (resuming is exact, so this is
-the same run as 22 epochs at once)."""
+TEACHER = Search(pilot_passes=2, iterations=50)
+"""The teacher of every round. On the 100 seed-0 evaluation instances it scores
+13.77 (Syn-ev12 T=12) and 24.94 (Syn-ev6 T=12), in 0.50 and 0.22 CPU-s per plan."""
+JOBS = {"ev12-t12": ("syn-ev12", 12.0), "ev6-t12": ("syn-ev6", 12.0)}
+"""job: (preset, horizon h)."""
 TEACHER_WEIGHT = 0.5
+
+
+@dataclass(frozen=True)
+class Round:
+    """One round of expert iteration: its teacher plans and its training run."""
+
+    teacher_dir: str
+    instances: dict
+    """job: training instances 0 .. n-1 solved by the teacher."""
+    init_policy: str
+    imitation_epochs: int
+    epochs: int
+    seed: int
+    log: str
+    """The committed log of the run that made the shipped policy."""
+
+
+ROUNDS = {
+    1: Round("runs/teacher", {"ev12-t12": 375, "ev6-t12": 1000}, "fast", 4, 22, TEACHER_SEED,
+             "benchmarks/results/policy-expert-training-log.csv"),
+    # Syn-ev12 was stopped at 375 instances in round 1 to leave the CPU budget for
+    # training; the search got about 8x cheaper per plan after it.
+    2: Round("runs/teacher-r2", {"ev12-t12": 2000, "ev6-t12": 2000}, "expert", 6, 40,
+             TEACHER_SEED + 2, "benchmarks/results/policy-expert-r2-training-log.csv"),
+}
+"""Round 1 made the shipped ``expert`` policy (10 epochs, then resumed to 22:
+resuming is exact, so that is the same run as 22 epochs at once). Round 2 (26
+epochs, then resumed to 40) is better on its validation set but worse than
+``expert`` on 7 of the 16 evaluation sets, so it was not shipped
+(benchmarks/results/policy-compare-r2.md)."""
 
 
 def plans(args) -> None:
     numba.set_num_threads(1)
-    preset, horizon, n, teacher = JOBS[args.job]
-    make_teacher_plans(args.out, preset, args.count or n, TEACHER_SEED, horizon, teacher,
-                       start=args.start)
+    rnd = ROUNDS[args.round]
+    preset, horizon = JOBS[args.job]
+    make_teacher_plans(args.out or rnd.teacher_dir, preset, args.count or rnd.instances[args.job],
+                       TEACHER_SEED, horizon, TEACHER, start=args.start)
 
 
-def train_config(teacher: str, epochs: int = 0):
+def train_config(round_: int = 1, teacher: str = "", epochs: int = 0):
     from evrp_eps.learning.config import TrainConfig
 
-    return TrainConfig(teacher=teacher, init_policy="fast",
-                       epochs=epochs or TRAIN_EPOCHS, imitation_epochs=IMITATION_EPOCHS,
-                       imitation_lr=3e-4,
-                       teacher_weight=TEACHER_WEIGHT, seed=TEACHER_SEED)
+    rnd = ROUNDS[round_]
+    return TrainConfig(teacher=teacher or rnd.teacher_dir, init_policy=rnd.init_policy,
+                       epochs=epochs or rnd.epochs, imitation_epochs=rnd.imitation_epochs,
+                       imitation_lr=3e-4, teacher_weight=TEACHER_WEIGHT, seed=rnd.seed)
 
 
 def train(args) -> None:
     from evrp_eps.learning.train import train as run_training
 
-    result = run_training(train_config(args.teacher, args.epochs), args.run, resume=args.resume,
-                          verbose=True)
+    result = run_training(train_config(args.round, args.teacher, args.epochs), args.run,
+                          resume=args.resume, verbose=True)
     print(f"best epoch {result.best_epoch}: valid obj {result.best_valid_obj:.3f} "
           f"({result.best_path})")
 
 
-def summary(args) -> None:
-    import csv
+def _log_cpu_h(path: str, phase: str | None = None) -> float:
+    return sum(float(r["cpu_s"] or 0) for r in csv.DictReader(open(path))
+               if phase is None or r["phase"] == phase) / 3600
 
-    chunks = load_teacher_plans(args.out)
+
+def _teacher_h(round_: int) -> float:
+    """CPU hours of the teacher plans of this round's folder (it holds the
+    earlier rounds' plans too)."""
+    return sum(c.cpu_s for c in load_teacher_plans(ROUNDS[round_].teacher_dir)) / 3600
+
+
+def _shipped_h() -> float:
+    return 2 * sum(float(r["seconds"]) for r in csv.DictReader(open(SHIPPED_LOG))) / 3600
+
+
+def summary(args) -> None:
+    rnd = ROUNDS[args.round]
     rows: dict = {}
-    for c in chunks:
+    for c in load_teacher_plans(args.out or rnd.teacher_dir):
         r = rows.setdefault((c.preset, c.horizon_h), [0, 0.0, 0.0])
         r[0] += len(c.objs)
         r[1] += float(c.objs.sum())
@@ -90,40 +141,50 @@ def summary(args) -> None:
     print("|:--|--:|--:|--:|--:|")
     for (preset, h), (n, total, cpu) in sorted(rows.items()):
         print(f"| {preset} | {h:g} | {n} | {total / n:.3f} | {cpu / 3600:.2f} |")
-    teacher_h = sum(r[2] for r in rows.values()) / 3600
-    shipped_h = 2 * sum(float(r["seconds"]) for r in csv.DictReader(open(SHIPPED_LOG))) / 3600
-    print(f"teacher plans: {teacher_h:.2f} CPU h; shipped policy (starting point): "
-          f"{shipped_h:.2f} CPU h (2 x wall)")
+    total_h = sum(r[2] for r in rows.values()) / 3600 + _shipped_h()
+    print(f"teacher plans (every round so far): {total_h - _shipped_h():.2f} CPU h; "
+          f"policy fast (where round 1 starts): {_shipped_h():.2f} CPU h (2 x wall)")
+    for earlier in range(1, args.round):
+        h = _log_cpu_h(ROUNDS[earlier].log)
+        print(f"round {earlier} training ({ROUNDS[earlier].log}): {h:.2f} CPU h")
+        total_h += h
     if args.run:
-        log = list(csv.DictReader(open(f"{args.run}/log.csv")))
         for phase in ("imitation", "rl"):
-            h = sum(float(r["cpu_s"] or 0) for r in log if r["phase"] == phase) / 3600
-            print(f"{phase} epochs: {h:.2f} CPU h")
-            teacher_h += h
-        print(f"total: {teacher_h + shipped_h:.2f} CPU h")
+            h = _log_cpu_h(f"{args.run}/log.csv", phase)
+            print(f"round {args.round} {phase} epochs: {h:.2f} CPU h")
+            total_h += h
+    print(f"total: {total_h:.2f} CPU h")
 
 
 def curve(args) -> None:
-    """Validation obj against cumulative CPU hours: the shipped policy's run, then
-    this run from where that one ended plus the teacher plans' CPU hours."""
-    import csv
-
+    """Validation obj against cumulative CPU hours: policy fast's run, then each
+    round's teacher plans (shaded) and training run, from the committed logs
+    (``--run`` replaces the last round's log by a run folder's)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     old = list(csv.DictReader(open(SHIPPED_LOG)))
-    old_h = np.cumsum([2 * float(r["seconds"]) for r in old]) / 3600
-    teacher_h = sum(c.cpu_s for c in load_teacher_plans(args.out)) / 3600
-    new = list(csv.DictReader(open(f"{args.run}/log.csv")))
-    new_h = old_h[-1] + teacher_h + np.cumsum([float(r["cpu_s"]) for r in new]) / 3600
+    hours = np.cumsum([2 * float(r["seconds"]) for r in old]) / 3600
     fig, ax = plt.subplots(figsize=(7, 4))
-    ax.plot(old_h, [float(r["valid_obj"]) for r in old], "o-", ms=3,
+    ax.plot(hours, [float(r["valid_obj"]) for r in old], "o-", ms=3,
             label="policy fast (Saving imitation, then REINFORCE)")
-    ax.plot(np.concatenate([[old_h[-1] + teacher_h], new_h]),
-            [float(old[-1]["valid_obj"])] + [float(r["valid_obj"]) for r in new], "s-", ms=3,
-            label="policy expert, from fast (search imitation, then REINFORCE + imitation)")
-    ax.axvspan(old_h[-1], old_h[-1] + teacher_h, color="0.9", label="teacher plans (search)")
+    at, last_obj, teacher_done = hours[-1], float(old[-1]["valid_obj"]), 0.0
+    labels = {1: "round 1: policy expert, from fast", 2: "round 2, from expert (not shipped)"}
+    for r in sorted(ROUNDS):
+        log_path = f"{args.run}/log.csv" if args.run and r == max(ROUNDS) else ROUNDS[r].log
+        if not Path(log_path).exists():
+            continue
+        teacher = _teacher_h(r) - teacher_done
+        teacher_done += teacher
+        ax.axvspan(at, at + teacher, color="0.9",
+                   label="teacher plans (search)" if r == 1 else None)
+        at += teacher
+        log = list(csv.DictReader(open(log_path)))
+        h = at + np.cumsum([float(x["cpu_s"]) for x in log]) / 3600
+        ax.plot(np.concatenate([[at], h]), [last_obj] + [float(x["valid_obj"]) for x in log],
+                "s-", ms=3, label=labels.get(r, f"round {r}") + " (imitation, then REINFORCE)")
+        at, last_obj = h[-1], float(log[-1]["valid_obj"])
     ax.axvline(6.0, color="k", ls=":", lw=1, label="6 CPU-hour budget")
     ax.set_xlabel("CPU hours (training and teacher plans)")
     ax.set_ylabel("validation obj (greedy decoding)")
@@ -139,26 +200,28 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     p = sub.add_parser("plans", help="teacher plans of one job")
+    p.add_argument("--round", type=int, choices=sorted(ROUNDS), default=1)
     p.add_argument("--job", choices=sorted(JOBS), required=True)
     p.add_argument("--count", type=int, default=0, help="instances (default: the job's)")
     p.add_argument("--start", type=int, default=0,
                    help="first instance (a multiple of 25): lets processes share a job")
-    p.add_argument("--out", default=TEACHER_DIR)
+    p.add_argument("--out", default="", help="chunk folder (default: the round's)")
     p.set_defaults(fn=plans)
     t = sub.add_parser("train", help="imitation of the teacher plans, then RL")
+    t.add_argument("--round", type=int, choices=sorted(ROUNDS), default=1)
     t.add_argument("-o", "--run", default="runs/expert")
-    t.add_argument("--teacher", default=TEACHER_DIR)
+    t.add_argument("--teacher", default="", help="chunk folder (default: the round's)")
     t.add_argument("--resume", action="store_true")
     t.add_argument("--epochs", type=int, default=0,
-                   help=f"epochs in all (default {TRAIN_EPOCHS}; raise it with --resume)")
+                   help="epochs in all (default: the round's; raise it with --resume)")
     t.set_defaults(fn=train)
     s = sub.add_parser("summary", help="instances, teacher obj and CPU hours per job")
-    s.add_argument("--out", default=TEACHER_DIR)
-    s.add_argument("--run", default="", help="a training run whose log to add")
+    s.add_argument("--round", type=int, choices=sorted(ROUNDS), default=1)
+    s.add_argument("--out", default="", help="chunk folder (default: the round's)")
+    s.add_argument("--run", default="", help="the round's training run, whose log to add")
     s.set_defaults(fn=summary)
     c = sub.add_parser("curve", help="figure: validation obj against CPU hours")
-    c.add_argument("--out", default=TEACHER_DIR)
-    c.add_argument("--run", default="runs/expert")
+    c.add_argument("--run", default="", help="a run folder for the last round's log")
     c.add_argument("--figure", default="docs/figures/training-curve.png")
     c.set_defaults(fn=curve)
     args = ap.parse_args(argv)
