@@ -70,7 +70,7 @@ class Round:
     epochs: int
     seed: int
     log: str
-    """The committed log of the run that made the shipped policy."""
+    """The committed copy of the round's training log (RUN/log.csv)."""
 
 
 ROUNDS = {

@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 from evrp_eps.problem.generators import generate
 from evrp_eps.simulation import BatchSimulator
 from evrp_eps.solvers.rules import nearest_visitable_cs
+from evrp_eps.solvers import search
 from evrp_eps.solvers.search import pilot_candidates
 from evrp_eps.solvers import (Exhaustive, MaxIterations, MaxRuntime, Saving, Search, SearchStats,
                               replay, solve)
@@ -59,6 +60,30 @@ def test_it_honours_its_time_limit(syn, monkeypatch):
     r = solve(syn, Search(iterations=10**6, batch=4), stop=MaxRuntime(3.0), seed=0)
     assert r.stats.stopped_by == "stop" and r.stats.iterations < 100
     assert replay(syn, r.plan).metrics == r.metrics
+
+
+def test_a_swap_neighbour_exchanges_one_bs_visit_between_two_evs(syn, monkeypatch):
+    # only swaps: each neighbour's planned sequences are the incumbent's with one
+    # BS of one EV and one BS of another EV trading places, restarted no later
+    # than the first of the two
+    monkeypatch.setattr(search, "MOVE_SHARES",
+                        tuple(float(m == "swap") for m in search.MOVES))
+    sim = BatchSimulator(syn, record=True)
+    obj = float(search.complete(sim, np.zeros(1, np.int64), np.zeros(1))[0])
+    inc = search.Incumbent.from_episode(
+        syn, search.replay_decisions(syn, search.decisions_of(sim, 0)), obj)
+    batch = Search(batch=8)._neighbours(syn, inc, np.random.default_rng(0))
+    for b in range(8):
+        seqs = [batch.plan[b, k, : batch.plan_len[b, k]] for k in range(syn.n_ev)]
+        changed = [(k, q) for k in range(syn.n_ev) for q in range(len(inc.seqs[k]))
+                   if len(seqs[k]) != len(inc.seqs[k]) or seqs[k][q] != inc.seqs[k][q]]
+        assert [len(s) for s in seqs] == [len(s) for s in inc.seqs]
+        (k1, q1), (k2, q2) = changed
+        assert k1 != k2
+        assert seqs[k1][q1] == inc.seqs[k2][q2] < syn.n_bs
+        assert seqs[k2][q2] == inc.seqs[k1][q1] < syn.n_bs
+        assert batch.restart[b] <= min(inc.index[k1][q1], inc.index[k2][q2])
+    assert np.all(np.isfinite(batch.objs))
 
 
 @settings(max_examples=10, deadline=None)

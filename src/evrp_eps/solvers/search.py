@@ -18,7 +18,8 @@ simulated episode, so the search obeys the same rules as everything else.
 2. **Large-neighbourhood search.** The states of the incumbent at each of its
    decisions are kept. A neighbour changes the incumbent's per-EV sequences
    (replace or insert a random visitable node at a decision, drop a node, move
-   a BS visit to another EV, or re-decide everything after a decision), restarts
+   a BS visit to another EV, swap BS visits between two EVs, or re-decide
+   everything after a decision), restarts
    from the state before the first change and follows the changed sequences,
    passing over nodes that are not visitable and falling back on Saving with
    seeded noise. A batch of neighbours is simulated together; the best of the
@@ -571,6 +572,15 @@ class Search(Solver):
                     mine[k1] = np.delete(mine[k1], q1)
                     mine[k2] = np.insert(mine[k2], q2, node)
                     restart[b] = min(inc.restart_of(k1, q1), inc.restart_of(k2, q2))
+            elif move == "swap":  # two EVs exchange one BS visit each
+                k1, k2 = (int(x) for x in rng.choice(n_ev, 2, replace=n_ev < 2))
+                bs1 = np.flatnonzero(mine[k1] < data.n_bs)
+                bs2 = np.flatnonzero(mine[k2] < data.n_bs)
+                if len(bs1) and len(bs2) and k1 != k2:
+                    q1, q2 = int(rng.choice(bs1)), int(rng.choice(bs2))
+                    mine[k1], mine[k2] = mine[k1].copy(), mine[k2].copy()
+                    mine[k1][q1], mine[k2][q2] = inc.seqs[k2][q2], inc.seqs[k1][q1]
+                    restart[b] = min(inc.restart_of(k1, q1), inc.restart_of(k2, q2))
             else:  # "tail": everyone re-decides from the restart by noisy Saving
                 mine = [seq[: inc.before[restart[b], k]] for k, seq in enumerate(mine)]
             seqs.append(mine)
@@ -649,11 +659,16 @@ class Neighbours:
         return one
 
 
-MOVES = ("replace", "insert", "drop", "relocate", "tail")
+MOVES = ("replace", "insert", "drop", "relocate", "tail", "swap")
 """Neighbourhood moves: replace or insert a random visitable node at a decision,
-drop a node from an EV's sequence, move a BS visit to another EV, or re-decide
-everything after a decision by noisy Saving."""
-MOVE_SHARES = (0.3, 0.15, 0.15, 0.25, 0.15)
+drop a node from an EV's sequence, move a BS visit to another EV, re-decide
+everything after a decision by noisy Saving, or let two EVs exchange one BS
+visit each."""
+MOVE_SHARES = (0.25, 0.125, 0.125, 0.2, 0.125, 0.175)
+"""How often each move is drawn. "swap" was added with 0.175, the others keeping
+their ratios: on the first 20 seed-0 Syn-ev12 T=12 instances at 15 s each it
+gave 13.16 and 13.13 (seeds 0, 1) against 13.21-13.28 without it (seeds 0-3).
+Exchanging two consecutive nodes of one EV gave 13.30 and was left out."""
 
 
 __all__ = ["Search", "SearchStats", "choose_noisy_saving", "complete", "decisions_of",
