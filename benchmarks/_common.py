@@ -28,9 +28,9 @@ def hardware() -> str:
     return line
 
 
-def solve_each(instances, solver, stop) -> dict:
-    """Solve every instance (seed 0) under ``stop``: mean obj, per-instance obj and
-    the median seconds per instance."""
+def solve_each(instances, solver, stop, seed: int = 0) -> dict:
+    """Solve every instance (solver seed ``seed``) under ``stop``: mean obj,
+    per-instance obj and the median seconds per instance."""
     import numpy as np
 
     from evrp_eps.solvers import solve
@@ -38,7 +38,7 @@ def solve_each(instances, solver, stop) -> dict:
     objs, times = [], []
     for d in instances:
         t = time.perf_counter()
-        objs.append(solve(d, solver, stop=stop, seed=0).metrics.obj)
+        objs.append(solve(d, solver, stop=stop, seed=seed).metrics.obj)
         times.append(time.perf_counter() - t)
     return {"obj": float(np.mean(objs)), "per_instance": objs,
             "median_s": float(np.median(times))}

@@ -71,15 +71,19 @@ class Round:
     seed: int
     log: str
     """The committed copy of the round's training log (RUN/log.csv)."""
+    label: str
+    """The round's curve in the figure."""
 
 
 ROUNDS = {
     1: Round("runs/teacher", {"ev12-t12": 375, "ev6-t12": 1000}, "fast", 4, 22, TEACHER_SEED,
-             "benchmarks/results/policy-expert-training-log.csv"),
+             "benchmarks/results/policy-expert-training-log.csv",
+             "round 1: policy expert, from fast"),
     # Syn-ev12 was stopped at 375 instances in round 1 to leave the CPU budget for
     # training; the search got about 8x cheaper per plan after it.
     2: Round("runs/teacher-r2", {"ev12-t12": 2000, "ev6-t12": 2000}, "expert", 6, 40,
-             TEACHER_SEED + 2, "benchmarks/results/policy-expert-r2-training-log.csv"),
+             TEACHER_SEED + 2, "benchmarks/results/policy-expert-r2-training-log.csv",
+             "round 2, from expert (not shipped)"),
 }
 """Round 1 made the shipped ``expert`` policy (10 epochs, then resumed to 22:
 resuming is exact, so that is the same run as 22 epochs at once). Round 2 (26
@@ -141,9 +145,10 @@ def summary(args) -> None:
     print("|:--|--:|--:|--:|--:|")
     for (preset, h), (n, total, cpu) in sorted(rows.items()):
         print(f"| {preset} | {h:g} | {n} | {total / n:.3f} | {cpu / 3600:.2f} |")
-    total_h = sum(r[2] for r in rows.values()) / 3600 + _shipped_h()
-    print(f"teacher plans (every round so far): {total_h - _shipped_h():.2f} CPU h; "
-          f"policy fast (where round 1 starts): {_shipped_h():.2f} CPU h (2 x wall)")
+    teacher_h, fast_h = sum(r[2] for r in rows.values()) / 3600, _shipped_h()
+    print(f"teacher plans (every round so far): {teacher_h:.2f} CPU h; "
+          f"policy fast (where round 1 starts): {fast_h:.2f} CPU h (2 x wall)")
+    total_h = teacher_h + fast_h
     for earlier in range(1, args.round):
         h = _log_cpu_h(ROUNDS[earlier].log)
         print(f"round {earlier} training ({ROUNDS[earlier].log}): {h:.2f} CPU h")
@@ -170,7 +175,6 @@ def curve(args) -> None:
     ax.plot(hours, [float(r["valid_obj"]) for r in old], "o-", ms=3,
             label="policy fast (Saving imitation, then REINFORCE)")
     at, last_obj, teacher_done = hours[-1], float(old[-1]["valid_obj"]), 0.0
-    labels = {1: "round 1: policy expert, from fast", 2: "round 2, from expert (not shipped)"}
     for r in sorted(ROUNDS):
         log_path = f"{args.run}/log.csv" if args.run and r == max(ROUNDS) else ROUNDS[r].log
         if not Path(log_path).exists():
@@ -183,7 +187,7 @@ def curve(args) -> None:
         log = list(csv.DictReader(open(log_path)))
         h = at + np.cumsum([float(x["cpu_s"]) for x in log]) / 3600
         ax.plot(np.concatenate([[at], h]), [last_obj] + [float(x["valid_obj"]) for x in log],
-                "s-", ms=3, label=labels.get(r, f"round {r}") + " (imitation, then REINFORCE)")
+                "s-", ms=3, label=ROUNDS[r].label + " (imitation, then REINFORCE)")
         at, last_obj = h[-1], float(log[-1]["valid_obj"])
     ax.axvline(6.0, color="k", ls=":", lw=1, label="6 CPU-hour budget")
     ax.set_xlabel("CPU hours (training and teacher plans)")

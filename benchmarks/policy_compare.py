@@ -23,6 +23,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import hardware, write_results  # noqa: E402
 
+from evrp_eps.data import POLICIES, POLICY  # noqa: E402
 from evrp_eps.problem.generators import generate  # noqa: E402
 from evrp_eps.solvers import parse_solver  # noqa: E402
 from evrp_eps.solvers.base import solve_batch  # noqa: E402
@@ -37,7 +38,9 @@ SETS = ([("syn-ev6", 12.0), ("syn-ev6", 24.0), ("syn-ev12", 12.0), ("syn-ev12", 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("candidates", nargs="+", help="policy checkpoints (.pt) or bundled names")
-    ap.add_argument("--shipped", default="expert", help="the policy to beat (default: expert)")
+    shipped = next(name for name, file in POLICIES.items() if file == POLICY)
+    ap.add_argument("--shipped", default=shipped,
+                    help=f"the policy to beat (default: the bundled default, {shipped})")
     ap.add_argument("--n", type=int, default=100, help="seed-0 instances per set (default 100)")
     ap.add_argument("--out", default="policy-compare")
     args = ap.parse_args(argv)

@@ -1,7 +1,7 @@
 """The anytime search against the paper's best figures and against RL sampling.
 
     python benchmarks/search.py [--n 20] [--limits 1,5,15,60] [--cells ...] [--rl]
-                                [--pilot-depth 1|2] [--out NAME]
+                                [--pilot-depth 1|2] [--seed S] [--out NAME]
 
 For each of the paper's four cells (first N seed-0 instances, one charger per
 CS) and each time limit L (seconds per instance), solves every instance with
@@ -41,6 +41,8 @@ def main(argv=None) -> int:
     ap.add_argument("--rl", action="store_true", help="also RL sampling with the same wall time")
     ap.add_argument("--pilot-depth", type=int, default=1, choices=(1, 2),
                     help="the search's pilot_depth (2: nested pilot)")
+    ap.add_argument("--seed", type=int, default=0,
+                    help="the search's and RL sampling's seed (default 0)")
     ap.add_argument("--out", default="search")
     args = ap.parse_args(argv)
     limits = [float(x) for x in args.limits.split(",")]
@@ -57,16 +59,17 @@ def main(argv=None) -> int:
         solve(instances[0], Search(iterations=1), seed=0)  # compile before timing
         cell = {"saving": solve_each(instances, Saving(), None)["obj"], "search": {}, "rl": {}}
         for limit in limits:
-            cell["search"][limit] = solve_each(instances, search, MaxRuntime(limit))
+            cell["search"][limit] = solve_each(instances, search, MaxRuntime(limit), args.seed)
             line = f"{key} {limit:g}s: search {cell['search'][limit]['obj']:.3f}"
             if rl is not None:
-                cell["rl"][limit] = solve_each(instances, rl, MaxRuntime(limit))
+                cell["rl"][limit] = solve_each(instances, rl, MaxRuntime(limit), args.seed)
                 line += f", rl sampling {cell['rl'][limit]['obj']:.3f}"
             print(line, flush=True)
         results[key] = cell
 
     lines = [f"Hardware: {hw}. First {args.n} seed-0 instances per cell, one charger per CS; "
-             f"mean obj; search = {shown} under MaxRuntime(L) per instance.", "",
+             f"mean obj; search = {shown} under MaxRuntime(L) per instance, seed {args.seed}.",
+             "",
              "| cell | paper best | bar (0.85x) | Saving | " +
              " | ".join(f"search {x:g}s" for x in limits) +
              ("".join(f" | RL sampling {x:g}s" for x in limits) if rl is not None else "") + " |",
@@ -105,7 +108,7 @@ def main(argv=None) -> int:
                          + " |")
     md = "\n".join(lines) + "\n"
     print(md)
-    write_results(args.out, {"hardware": hw, "n": args.n, "limits": limits,
+    write_results(args.out, {"hardware": hw, "n": args.n, "limits": limits, "seed": args.seed,
                              "results": {k: {**v, "search": {str(a): b for a, b in
                                                              v["search"].items()},
                                              "rl": {str(a): b for a, b in v["rl"].items()}}
