@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 
 import numpy as np
@@ -102,11 +103,26 @@ def test_random_instances_replay_and_never_lose_to_saving(seed):
     ({"threshold": -1}, "threshold = -1"), ({"pilot_passes": -1}, "pilot_passes = -1"),
     ({"candidates": 1}, "candidates = 1"), ({"candidates": -2}, "candidates = -2"),
     ({"pilot_depth": 3}, "pilot_depth = 3"), ({"pilot_depth": 0}, "pilot_depth = 0"),
-    ({"nested_tries": 0}, "nested_tries = 0"),
+    ({"nested_tries": 0}, "nested_tries = 0"), ({"repilot_after": -1}, "repilot_after = -1"),
 ])
 def test_bad_options_are_named(options, match):
     with pytest.raises(ValueError, match=match):
         Search(**options)
+
+
+def test_a_stalled_search_reruns_the_pilot_from_its_best_plan(syn):
+    # every 3 iterations without a new best, a whole pilot pass (hundreds of
+    # tries here) is run from the best plan: seeded and replayable like the rest
+    plain = solve(syn, Search(iterations=12, batch=4), seed=2)
+    r = solve(syn, Search(iterations=12, batch=4, repilot_after=3), seed=2)
+    assert plain.stats.pilot_reruns == 0 and r.stats.pilot_reruns >= 1
+    assert r.stats.iterations == 12
+    assert r.stats.evaluations > plain.stats.evaluations + 100 * r.stats.pilot_reruns
+    assert replay(syn, r.plan).metrics == r.metrics
+    assert r.metrics.obj <= r.stats.pilot_obj <= r.stats.saving_obj
+    again = solve(syn, Search(iterations=12, batch=4, repilot_after=3), seed=2)
+    assert again.plan == r.plan and again.stats == dataclasses.replace(
+        r.stats, best_found_s=again.stats.best_found_s)
 
 
 def test_a_pilot_capped_to_few_candidates_still_never_loses_to_its_start(syn):

@@ -23,7 +23,9 @@ simulated episode, so the search obeys the same rules as everything else.
    from the state before the first change and follows the changed sequences,
    passing over nodes that are not visitable and falling back on Saving with
    seeded noise. A batch of neighbours is simulated together; the best of the
-   batch replaces the incumbent under threshold acceptance.
+   batch replaces the incumbent under threshold acceptance. When the search
+   stalls (``repilot_after`` iterations without a new best), a pilot pass is
+   run from the best plan and the search goes on from the plan it returns.
 
 Forks are played without visit records (cheaper to copy and play); the one
 episode a step keeps is played again with a record, which the deterministic
@@ -284,11 +286,15 @@ class SearchStats(Stats):
     """New bests found by each neighbourhood move."""
     stopped_by: str
     """'iterations' (the solver's own count) or 'stop' (the criterion)."""
+    pilot_reruns: int = 0
+    """Pilot passes run from the best plan when the neighbourhood search stalled
+    (see ``Search.repilot_after``)."""
 
     def summary(self) -> str:
         return (f"search    {self.iterations} iterations, {self.evaluations} evaluations; "
                 f"Saving {self.saving_obj:.4g} -> pilot {self.pilot_obj:.4g} -> best found "
-                f"after {self.best_found_s:.3g} s (stopped by {self.stopped_by})")
+                f"after {self.best_found_s:.3g} s, {self.pilot_reruns} pilot reruns "
+                f"(stopped by {self.stopped_by})")
 
 
 @register
@@ -328,6 +334,12 @@ class Search(Solver):
     the best plan is taken; a pass then costs about a hundred times more."""
     nested_tries: int = 3
     """Tries per decision that a level-2 pilot plays on by a level-1 pass."""
+    repilot_after: int = 3000
+    """Neighbourhood iterations without a new best after which a pilot pass is
+    run from the best plan, the search going on from the plan it returns
+    (0: never). On the first 20 seed-0 instances at 15 s each, 3000 gave 13.10
+    and 13.05 (seeds 0, 1) against 13.16 and 13.13 without on Syn-ev12 T=12,
+    and 24.75 against 24.79 on Syn-ev6 T=12 (1000: 13.12)."""
 
     def validate(self) -> None:
         if self.pilot_passes < 0:
@@ -346,6 +358,8 @@ class Search(Solver):
             raise ValueError(f"search: nested_tries = {self.nested_tries} must be >= 1")
         if not 0 <= self.threshold:
             raise ValueError(f"search: threshold = {self.threshold} must be >= 0")
+        if self.repilot_after < 0:
+            raise ValueError(f"search: repilot_after = {self.repilot_after} must be >= 0")
 
     def solve_batch(self, instances: Sequence[ProblemData], stop: StoppingCriterion | None,
                     seed: int, progress: bool) -> list[Result]:
@@ -384,7 +398,19 @@ class Search(Solver):
         accepted = 0
         gains = np.zeros(len(MOVES), dtype=np.int64)
         it = 0
+        stale = 0  # iterations since the last new best
+        reruns = 0
         while inc is not None and it < self.iterations and progress.next_chunk(1):
+            if self.repilot_after and stale >= self.repilot_after:
+                found, obj, evals = self._pilot(data, progress, pace, best, progress.best_obj, bar)
+                evaluations += evals
+                stale = 0
+                reruns += 1
+                best = found  # no worse than the best: the search goes on from there
+                inc = Incumbent.from_episode(data, replay_decisions(data, best), obj)
+                evaluations += 1
+                if progress.should_stop():
+                    break
             batch = self._neighbours(data, inc, rng)
             evaluations += len(batch.objs)
             j = int(np.argmin(batch.objs))
@@ -397,10 +423,12 @@ class Search(Solver):
                 if improved:
                     best = moved.decisions
                     gains[batch.kinds[j]] += 1
+                    stale = -1
                 if obj <= threshold and not np.array_equal(moved.decisions, inc.decisions):
                     inc = moved  # (a tie that is the same plan changes nothing)
                     accepted += 1
             it += 1
+            stale += 1
             progress.advance(1)
             bar.tick(progress, "search", it)
         bar.close()
@@ -410,7 +438,8 @@ class Search(Solver):
                             best_found_s=progress.best_found_s, saving_obj=saving_obj,
                             pilot_obj=pilot_obj, accepted=accepted,
                             improvements=dict(zip(MOVES, gains.tolist())),
-                            stopped_by="iterations" if it >= self.iterations else "stop")
+                            stopped_by="iterations" if it >= self.iterations else "stop",
+                            pilot_reruns=reruns)
         return results_from_simulator(sim, metrics, self.label, seed, progress.elapsed_s,
                                       stats)[0]
 
