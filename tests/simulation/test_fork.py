@@ -47,3 +47,16 @@ def test_a_fork_at_any_decision_plays_on_to_the_same_metrics(played, record):
             np.testing.assert_array_equal(rows, full.state.rec[0, cut: full.state.rec_n[0]])
         else:
             np.testing.assert_array_equal(rows, full.state.rec[0, : full.state.rec_n[0]])
+
+
+def test_copy_episode_copies_every_field_of_the_state(played):
+    # a field added to State but not to copy_episode would leave stale values
+    # in the search's snapshots: every field must come across exactly
+    _, states, _ = played
+    src = states[len(states) // 2].fork(np.array([0, 0]))
+    dst = states[0].fork(np.array([0, 0, 0]))
+    K.copy_episode(src.state, 1, dst.state, 2)
+    for name in K.State._fields:
+        np.testing.assert_array_equal(getattr(dst.state, name)[2],
+                                      getattr(src.state, name)[1], err_msg=name)
+    assert dst.state.t_now[0] < dst.state.t_now[2]

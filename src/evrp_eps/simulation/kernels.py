@@ -126,6 +126,46 @@ class State(NamedTuple):
     rec_n: np.ndarray  # (E,) rows used in rec
 
 
+@njit(cache=True)
+def copy_episode(src, i, dst, j):
+    """Copy episode ``i`` of state ``src`` into episode ``j`` of ``dst`` (every
+    field; both with records of the same length, e.g. none). Written out field
+    by field so compiled loops can snapshot episodes; a test checks that it
+    names every field of :class:`State`."""
+    dst.inst[j] = src.inst[i]
+    dst.t_now[j] = src.t_now[i]
+    dst.sel[j] = src.sel[i]
+    dst.done[j] = src.done[i]
+    dst.n_steps[j] = src.n_steps[i]
+    dst.down_int[j] = src.down_int[i]
+    dst.ev_node[j] = src.ev_node[i]
+    dst.ev_from[j] = src.ev_from[i]
+    dst.ev_kind[j] = src.ev_kind[i]
+    dst.ev_pending[j] = src.ev_pending[i]
+    dst.ev_t_dep[j] = src.ev_t_dep[i]
+    dst.ev_t_arr[j] = src.ev_t_arr[i]
+    dst.ev_t_prep[j] = src.ev_t_prep[i]
+    dst.ev_t_ws[j] = src.ev_t_ws[i]
+    dst.ev_t_we[j] = src.ev_t_we[i]
+    dst.ev_t_ready[j] = src.ev_t_ready[i]
+    dst.ev_charge_h[j] = src.ev_charge_h[i]
+    dst.ev_e_dep[j] = src.ev_e_dep[i]
+    dst.ev_e_arr[j] = src.ev_e_arr[i]
+    dst.ev_e_end[j] = src.ev_e_end[i]
+    dst.ev_dist[j] = src.ev_dist[i]
+    dst.ev_rec[j] = src.ev_rec[i]
+    dst.bs_holder[j] = src.bs_holder[i]
+    dst.bs_pre_t[j] = src.bs_pre_t[i]
+    dst.bs_pre_b[j] = src.bs_pre_b[i]
+    dst.bs_ws[j] = src.bs_ws[i]
+    dst.bs_b_ws[j] = src.bs_b_ws[i]
+    dst.bs_we[j] = src.bs_we[i]
+    dst.bs_b_we[j] = src.bs_b_we[i]
+    dst.cs_free[j] = src.cs_free[i]
+    dst.rec[j] = src.rec[i]
+    dst.rec_n[j] = src.rec_n[i]
+
+
 # --------------------------------------------------------------- primitives
 # (drain and zero_time, the BS battery rules, live in evrp_eps.simulation.rules)
 @njit(cache=True, inline="always")

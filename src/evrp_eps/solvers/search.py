@@ -163,23 +163,35 @@ def decisions_of(sim: BatchSimulator, e: int) -> np.ndarray:
     return st.rec[e, : st.rec_n[e], K.R_TO].astype(np.int64)
 
 
-def states_along(start: BatchSimulator, decisions: np.ndarray) -> BatchSimulator:
-    """An unrecorded simulator whose episode ``j`` stands where ``start``'s one
-    episode stands after taking ``decisions[:j]``."""
-    sim = start.fork(np.zeros(1, dtype=np.int64), record=False)
-    snaps = sim.fork(np.zeros(len(decisions), dtype=np.int64))
-    for j, node in enumerate(decisions):
-        for target, source in zip(snaps.state, sim.state):
-            target[j] = source[0]
-        sim.step(np.array([node]))
+@njit(cache=True)
+def _snapshots_along(inst, st, decisions, snaps, offset):
+    """Play episode 0 of ``st`` through ``decisions``, copying its state into
+    episode ``offset + j`` of ``snaps`` before decision ``j``; returns the first
+    decision that is not visitable where it comes, or -1."""
+    for j in range(decisions.shape[0]):
+        K.copy_episode(st, 0, snaps, offset + j)
+        if st.done[0] or not K.is_visitable(inst, st, 0, decisions[j]):
+            return j
+        K.apply_action(inst, st, 0, decisions[j])
+        K.advance(inst, st, 0)
+    return -1
+
+
+def states_along(start: BatchSimulator, decisions: np.ndarray, episode: int = 0,
+                 head: int = 0) -> BatchSimulator:
+    """An unrecorded simulator of the states along a plan: its first ``head``
+    episodes are ``start``'s, then episode ``head + j`` stands where
+    ``start``'s episode ``episode`` stands after taking ``decisions[:j]``."""
+    plain = None if start.state.rec.shape[1] == 0 else False  # (None: a plain copy, cheaper)
+    sim = start.fork(np.array([episode], dtype=np.int64), record=plain)
+    keep = np.concatenate([np.arange(head), np.full(len(decisions), episode)])
+    snaps = start.fork(keep.astype(np.int64), record=plain)
+    decisions = np.ascontiguousarray(decisions, dtype=np.int64)
+    bad = _snapshots_along(sim.inst, sim.state, decisions, snaps.state, head)
+    if bad >= 0:
+        raise RuntimeError(f"search: decision {bad} (node {decisions[bad]}) is not visitable "
+                           "where the plan is replayed")
     return snaps
-
-
-def _joined(head: BatchSimulator, tail: BatchSimulator) -> BatchSimulator:
-    """The episodes of ``head`` followed by those of ``tail`` (same instances)."""
-    out = head.fork(np.zeros(0, dtype=np.int64))
-    out.state = K.State(*(np.concatenate([a, b]) for a, b in zip(head.state, tail.state)))
-    return out
 
 
 class Incumbent:
@@ -217,9 +229,7 @@ class Incumbent:
         rows = tail.state.rec[0, : tail.state.rec_n[0]]
         decisions = np.concatenate([self.decisions[:restart], rows[:, K.R_TO].astype(np.int64)])
         evs = np.concatenate([self.evs[:restart], rows[:, K.R_EV].astype(np.int64)])
-        head = self.snaps.fork(np.arange(restart, dtype=np.int64))
-        start = self.snaps.fork(np.array([restart], dtype=np.int64))
-        snaps = _joined(head, states_along(start, decisions[restart:]))
+        snaps = states_along(self.snaps, decisions[restart:], episode=restart, head=restart)
         return Incumbent(data, decisions, evs, obj, snaps)
 
     def __len__(self) -> int:
@@ -243,14 +253,15 @@ def _sequences(sim: BatchSimulator, e: int) -> list[np.ndarray]:
 def _plan_arrays(plans: list[list[np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
     """(plan (E, K, L), plan_len (E, K)) of per-episode, per-EV node sequences."""
     n_ev = len(plans[0])
-    longest = max(1, max(len(x) for mine in plans for x in mine))
-    plan = np.zeros((len(plans), n_ev, longest), dtype=np.int64)
-    plan_len = np.zeros((len(plans), n_ev), dtype=np.int64)
-    for e, mine in enumerate(plans):
-        for k, x in enumerate(mine):
-            plan[e, k, : len(x)] = x
-            plan_len[e, k] = len(x)
-    return plan, plan_len
+    seqs = [x for mine in plans for x in mine]
+    plan_len = np.fromiter(map(len, seqs), dtype=np.int64, count=len(seqs))
+    plan = np.zeros((len(seqs), max(1, int(plan_len.max(initial=0)))), dtype=np.int64)
+    # one scatter of all sequences: row = (episode, EV), column = position
+    rows = np.repeat(np.arange(len(seqs)), plan_len)
+    cols = np.arange(rows.size) - np.repeat(np.cumsum(plan_len) - plan_len, plan_len)
+    if rows.size:
+        plan[rows, cols] = np.concatenate(seqs)
+    return plan.reshape(len(plans), n_ev, -1), plan_len.reshape(len(plans), n_ev)
 
 
 def replay_decisions(data: ProblemData, decisions: np.ndarray) -> BatchSimulator:
