@@ -434,12 +434,11 @@ class Search(Solver):
                 if improved:
                     best = moved.decisions
                     gains[batch.kinds[j]] += 1
-                    stale = -1
                 if obj <= threshold and not np.array_equal(moved.decisions, inc.decisions):
                     inc = moved  # (a tie that is the same plan changes nothing)
                     accepted += 1
             it += 1
-            stale += 1
+            stale = 0 if improved else stale + 1
             progress.advance(1)
             bar.tick(progress, "search", it)
         bar.close()
