@@ -25,6 +25,9 @@ def hardware() -> str:
     threads = os.environ.get("NUMBA_NUM_THREADS")
     if threads:  # e.g. two single-threaded benchmark runs at once, one core each
         line += f", {threads} numba thread(s) per run"
+    omp = os.environ.get("OMP_NUM_THREADS")
+    if omp:  # torch's intra-op threads (RL solvers)
+        line += f", {omp} torch thread(s) per run"
     return line
 
 
