@@ -2,6 +2,7 @@
 
     python benchmarks/search.py [--n 20] [--limits 1,5,15,60] [--cells ...] [--rl]
                                 [--pilot-depth 1|2] [--seed S] [--out NAME]
+                                [--merge NAME,NAME,...]
 
 For each of the paper's four cells (first N seed-0 instances, one charger per
 CS) and each time limit L (seconds per instance), solves every instance with
@@ -10,6 +11,11 @@ the same wall time (``RL(samples=10**9)`` under the same criterion); Saving is
 listed for reference. Prints the mean obj per cell and limit beside the bar
 (0.85 x the paper's best figure), writes results/search.json and .md and a
 figure of obj against seconds (results/search-anytime.png).
+
+``--merge`` joins the limits of earlier runs (their results/NAME.json, made with
+the same ``--n`` and ``--seed``) to this run's, cell by cell, before the table
+and the figure are made; with ``--limits ""`` nothing is solved, so runs made
+apart (e.g. two cells at a time, side by side) become one table and one curve.
 """
 
 from __future__ import annotations
@@ -44,16 +50,19 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0,
                     help="the search's and RL sampling's seed (default 0)")
     ap.add_argument("--out", default="search")
+    ap.add_argument("--merge", default="",
+                    help="comma-separated names of earlier results files to join (see above)")
     args = ap.parse_args(argv)
-    limits = [float(x) for x in args.limits.split(",")]
+    limits = [float(x) for x in args.limits.split(",") if x]
     cells = [(c.split(":")[0], float(c.split(":")[1])) for c in args.cells.split(",")]
     hw = hardware()
     print(hw)
+    merged = [load_run(name, args.n, args.seed) for name in args.merge.split(",") if name]
     rl = solver_class("rl")(samples=10**9) if args.rl else None
     search = Search(iterations=10**9, pilot_depth=args.pilot_depth)
     shown = "Search()" if args.pilot_depth == 1 else f"Search(pilot_depth={args.pilot_depth})"
     results: dict = {}
-    for preset, horizon in cells:
+    for preset, horizon in cells if limits else []:  # (no limits: only --merge)
         key = f"{preset} T={horizon:g}"
         instances = generate(preset, args.n, seed=0, horizon_h=horizon)
         solve(instances[0], Search(iterations=1), seed=0)  # compile before timing
@@ -66,14 +75,17 @@ def main(argv=None) -> int:
                 line += f", rl sampling {cell['rl'][limit]['obj']:.3f}"
             print(line, flush=True)
         results[key] = cell
+    with_rl = rl is not None
+    if merged:
+        hw, with_rl, limits = merge_runs(results, limits, cells, merged, hw)
 
     lines = [f"Hardware: {hw}. First {args.n} seed-0 instances per cell, one charger per CS; "
              f"mean obj; search = {shown} under MaxRuntime(L) per instance, seed {args.seed}.",
              "",
              "| cell | paper best | bar (0.85x) | Saving | " +
              " | ".join(f"search {x:g}s" for x in limits) +
-             ("".join(f" | RL sampling {x:g}s" for x in limits) if rl is not None else "") + " |",
-             "|:--|--:|--:|--:|" + "--:|" * (len(limits) * (2 if rl is not None else 1))]
+             ("".join(f" | RL sampling {x:g}s" for x in limits) if with_rl else "") + " |",
+             "|:--|--:|--:|--:|" + "--:|" * (len(limits) * (2 if with_rl else 1))]
     for (preset, horizon) in cells:
         key = f"{preset} T={horizon:g}"
         cell = results[key]
@@ -84,7 +96,7 @@ def main(argv=None) -> int:
             obj = cell["search"][x]["obj"]
             met = obj <= BARS.get(ph, -np.inf)
             row.append(f"{obj:.2f}{' (met)' if met else ''}")
-        if rl is not None:
+        if with_rl:
             row += [f"{cell['rl'][x]['obj']:.2f}" for x in limits]
         lines.append("| " + " | ".join(row) + " |")
     committed = RESULTS / "rl.json"
@@ -125,7 +137,7 @@ def main(argv=None) -> int:
             key = f"{preset} T={horizon:g}"
             cell = results[key]
             ax.plot(limits, [cell["search"][x]["obj"] for x in limits], "o-", label="search")
-            if rl is not None:
+            if with_rl:
                 ax.plot(limits, [cell["rl"][x]["obj"] for x in limits], "s-",
                         label="RL sampling")
             ax.axhline(cell["saving"], color="grey", ls=":", label="Saving")
@@ -141,6 +153,48 @@ def main(argv=None) -> int:
         fig.savefig(RESULTS / f"{args.out}-anytime.png", dpi=110)
         plt.close(fig)
     return 0
+
+
+def load_run(name: str, n: int, seed: int) -> dict:
+    """An earlier run's results/NAME.json, checked to be of the same instances and seed."""
+    import json
+
+    path = RESULTS / f"{name}.json"
+    if not path.exists():
+        raise SystemExit(f"--merge: {path} does not exist")
+    run = json.loads(path.read_text())
+    if run["n"] != n or run["seed"] != seed:
+        raise SystemExit(f"--merge: {name} has n = {run['n']}, seed = {run['seed']}; "
+                         f"this run has n = {n}, seed = {seed}")
+    return run
+
+
+def merge_runs(results: dict, limits: list, cells: list, runs: list, hw: str):
+    """Join the limits of earlier ``runs`` into ``results`` (in place), for the
+    cells in ``cells``; returns the hardware line(s), whether every limit has RL
+    sampling beside it, and the sorted limits."""
+    hws = [hw] if limits else []
+    all_limits = set(limits)
+    for run in runs:
+        if run["hardware"] not in hws:
+            hws.append(run["hardware"])
+        for preset, horizon in cells:
+            key = f"{preset} T={horizon:g}"
+            if key not in run["results"]:
+                continue
+            theirs = run["results"][key]
+            cell = results.setdefault(key, {"saving": theirs["saving"], "search": {}, "rl": {}})
+            for part in ("search", "rl"):
+                for limit, row in theirs[part].items():
+                    cell[part].setdefault(float(limit), row)
+            all_limits |= {float(x) for x in theirs["search"]}
+    missing = [(preset, horizon) for preset, horizon in cells
+               if f"{preset} T={horizon:g}" not in results]
+    if missing:
+        raise SystemExit(f"--merge: no run has cell {missing[0][0]} T={missing[0][1]:g}")
+    limits = sorted(all_limits)
+    both = all(x in results[f"{p} T={h:g}"]["rl"] for p, h in cells for x in limits)
+    return "; ".join(hws), both, limits
 
 
 if __name__ == "__main__":
