@@ -173,11 +173,10 @@ def merge_runs(results: dict, limits: list, cells: list, runs: list, hw: str):
     """Join the limits of earlier ``runs`` into ``results`` (in place), for the
     cells in ``cells``; returns the hardware line(s), whether every limit has RL
     sampling beside it, and the sorted limits."""
-    hws = [hw] if limits else []
+    hws = {hw: set(limits)} if limits else {}  # hardware line -> the limits run there
     all_limits = set(limits)
     for run in runs:
-        if run["hardware"] not in hws:
-            hws.append(run["hardware"])
+        hws.setdefault(run["hardware"], set()).update(float(x) for x in run["limits"])
         for preset, horizon in cells:
             key = f"{preset} T={horizon:g}"
             if key not in run["results"]:
@@ -194,7 +193,12 @@ def merge_runs(results: dict, limits: list, cells: list, runs: list, hw: str):
         raise SystemExit(f"--merge: no run has cell {missing[0][0]} T={missing[0][1]:g}")
     limits = sorted(all_limits)
     both = all(x in results[f"{p} T={h:g}"]["rl"] for p, h in cells for x in limits)
-    return "; ".join(hws), both, limits
+    if len(hws) > 1:
+        hw = "; ".join(", ".join(f"{x:g}" for x in sorted(xs)) + f" s: {line}"
+                       for line, xs in hws.items())
+    else:
+        hw = next(iter(hws))
+    return hw, both, limits
 
 
 if __name__ == "__main__":
