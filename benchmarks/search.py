@@ -58,6 +58,8 @@ def main(argv=None) -> int:
     hw = hardware()
     print(hw)
     merged = [load_run(name, args.n, args.seed) for name in args.merge.split(",") if name]
+    if not limits and not merged:
+        ap.error("--limits is empty and nothing is given to --merge")
     rl = solver_class("rl")(samples=10**9) if args.rl else None
     search = Search(iterations=10**9, pilot_depth=args.pilot_depth)
     shown = "Search()" if args.pilot_depth == 1 else f"Search(pilot_depth={args.pilot_depth})"
