@@ -51,6 +51,19 @@ def test_a_rerun_with_another_teacher_is_refused(tmp_path):
         make_teacher_plans(tmp_path, "syn-bs-8", 2, 3, 6.0, Saving(), chunk=2, progress=False)
 
 
+def test_a_rerun_with_another_solver_seed_is_refused(tmp_path):
+    """Regression: a chunk did not record the teacher's solver seed, so a rerun
+    with another seed kept the plans made with the first one."""
+    make_teacher_plans(tmp_path, "syn-bs-8", 2, 3, 6.0, "random:4", chunk=2, progress=False,
+                       solver_seed=1)
+    assert read_chunk(next(tmp_path.glob("teacher-*.npz"))).solver_seed == 1
+    make_teacher_plans(tmp_path, "syn-bs-8", 2, 3, 6.0, "random:4", chunk=2, progress=False,
+                       solver_seed=1)  # the same seed: kept
+    with pytest.raises(ValueError, match="made with solver seed 1, not 2"):
+        make_teacher_plans(tmp_path, "syn-bs-8", 2, 3, 6.0, "random:4", chunk=2,
+                           progress=False, solver_seed=2)
+
+
 def test_a_kept_chunk_with_fewer_plans_than_its_instances_is_refused(tmp_path):
     """Regression: the last chunk of a run with a smaller n was kept by a run with
     a larger one, so the instances it lacked were silently never solved."""

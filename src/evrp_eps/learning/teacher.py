@@ -48,6 +48,9 @@ class TeacherChunk:
     """obj of each plan, as the solver reported it."""
     cpu_s: float
     """CPU seconds (process time) the chunk took to solve."""
+    solver_seed: int = 0
+    """The seed the solver was given (chunks written before it was recorded were
+    all made with seed 0)."""
 
     def instances(self) -> list[ProblemData]:
         return [generate_instance(self.preset, self.seed, self.first + i, horizon_h=self.horizon_h)
@@ -59,6 +62,7 @@ def _write_chunk(chunk: TeacherChunk, path: Path) -> None:
     nodes = [n for plan in chunk.plans for seq in plan for n in seq]
     meta = {"preset": chunk.preset, "seed": chunk.seed, "horizon_h": chunk.horizon_h,
             "first": chunk.first, "solver": chunk.solver, "cpu_s": chunk.cpu_s,
+            "solver_seed": chunk.solver_seed,
             "n_ev": len(chunk.plans[0]) if chunk.plans else 0}
     tmp = path.with_name(f".{path.name}.tmp")
     with open(tmp, "wb") as f:
@@ -82,7 +86,8 @@ def read_chunk(path: str | Path) -> TeacherChunk:
     seqs = [nodes[e - n:e].tolist() for e, n in zip(ends, lengths)]
     plans = [seqs[i * n_ev:(i + 1) * n_ev] for i in range(len(objs))]
     return TeacherChunk(meta["preset"], int(meta["seed"]), float(meta["horizon_h"]),
-                        int(meta["first"]), meta["solver"], plans, objs, float(meta["cpu_s"]))
+                        int(meta["first"]), meta["solver"], plans, objs, float(meta["cpu_s"]),
+                        int(meta.get("solver_seed", 0)))
 
 
 def make_teacher_plans(out_dir: str | Path, preset: str, n: int, seed: int, horizon_h: float,
@@ -90,8 +95,9 @@ def make_teacher_plans(out_dir: str | Path, preset: str, n: int, seed: int, hori
                        progress: bool = True, start: int = 0) -> list[Path]:
     """Solve instances ``start .. n-1`` of ``preset`` (``seed``, horizon ``horizon_h`` h)
     with ``solver`` and write their plans in chunk files under ``out_dir``;
-    chunks already there are kept if the same solver made them (another
-    solver's chunk is an error: its plans would pass for this one's). ``start``
+    chunks already there are kept if the same solver with the same
+    ``solver_seed`` made them (a chunk of another solver or seed is an error:
+    its plans would pass for this run's). ``start``
     (a multiple of ``chunk``) lets several processes share one job. Returns the
     chunk paths."""
     parse_preset(preset)
@@ -114,6 +120,9 @@ def make_teacher_plans(out_dir: str | Path, preset: str, n: int, seed: int, hori
             if kept.solver != repr(solver):
                 raise ValueError(f"{str(path)!r} holds plans of {kept.solver}, not of "
                                  f"{solver!r}; use another folder")
+            if kept.solver_seed != solver_seed:
+                raise ValueError(f"{str(path)!r} holds plans made with solver seed "
+                                 f"{kept.solver_seed}, not {solver_seed}; use another folder")
             if len(kept.plans) != size:  # e.g. the last chunk of a smaller n
                 raise ValueError(f"{str(path)!r} holds {len(kept.plans)} plans, not the "
                                  f"{size} of instances {first}..{first + size - 1}; delete it "
@@ -130,7 +139,8 @@ def make_teacher_plans(out_dir: str | Path, preset: str, n: int, seed: int, hori
             bar.update(1)
             bar.set_postfix(obj=f"{np.mean(objs):.3f}")
         _write_chunk(TeacherChunk(preset, seed, horizon_h, first, repr(solver), plans,
-                                  np.array(objs), time.process_time() - tic), path)
+                                  np.array(objs), time.process_time() - tic, solver_seed),
+                     path)
     bar.close()
     return paths
 
