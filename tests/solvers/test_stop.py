@@ -7,6 +7,7 @@ import math
 import pytest
 
 from evrp_eps.solvers import AnyOf, MaxIterations, MaxRuntime, NoImprovement, Progress
+from evrp_eps.solvers.stop import PROBE_DIVISOR
 
 
 class Clock:
@@ -69,7 +70,7 @@ def test_next_chunk_respects_counts_and_time(clock):
     p.advance(500)
     assert p.next_chunk(2048) == 0
     t = Progress(MaxRuntime(10))
-    assert t.next_chunk(2048) == 2048  # no pace known yet
+    assert t.next_chunk(2048) == 2048 // PROBE_DIVISOR  # no pace known yet: a probe
     t.advance(1000)
     clock.now += 8.0  # 8 ms per iteration, 2 s left: 250 fit
     assert t.next_chunk(2048) == 250
@@ -77,6 +78,18 @@ def test_next_chunk_respects_counts_and_time(clock):
     assert t.next_chunk(2048) == 1  # always at least one before the limit
     clock.now += 0.001
     assert t.next_chunk(2048) == 0
+
+
+def test_the_first_chunk_under_a_time_limit_is_a_probe(clock):
+    """Regression: before any pace was known, a time-limited solve drew a whole
+    first chunk (1,280 RL samples, 1.8 s), so a 0.2 s limit ran 1.8 s."""
+    t = Progress(MaxRuntime(0.2))
+    assert t.next_chunk(1280) == 80
+    assert t.next_chunk(8) == 1  # at least one
+    t.advance(80)
+    clock.now += 0.1  # 1.25 ms each, 0.1 s left: 80 more fit
+    assert t.next_chunk(1280) == 80
+    assert Progress(MaxIterations(5000) | NoImprovement(10)).next_chunk(1280) == 1280
 
 
 @pytest.mark.parametrize("make, match", [

@@ -126,6 +126,11 @@ class AnyOf(StoppingCriterion):
         return min(c.iterations_left(progress) for c in self.criteria)
 
 
+PROBE_DIVISOR = 16
+"""Under a time limit, the first chunk of work is this many times smaller than
+a full one: it measures the pace that sizes the chunks after it."""
+
+
 class Progress:
     """The running state of one solve against its criterion: clock, iterations, best.
 
@@ -174,14 +179,20 @@ class Progress:
         """Iterations to do next, at most ``size``: 0 once the criterion is met;
         no more than its iteration limit leaves; and, under a time limit, no more
         than fit in the time left at the pace so far (at least 1), so that a
-        solve ends close to its limit instead of up to a whole chunk past it."""
+        solve ends close to its limit instead of up to a whole chunk past it.
+        Under a time limit the first chunk, before any pace is known, is cut to
+        ``size // PROBE_DIVISOR`` (at least 1): a whole first chunk of RL
+        samples took 1.8 s, so a 0.2 s limit ran nine times too long."""
         if self.should_stop():
             return 0
         n = min(size, self.iterations_left())
         left = self.time_left_s()
-        if math.isfinite(left) and self.iterations > 0:
-            pace_s = self.elapsed_s / self.iterations
-            n = min(n, max(1, int(left / pace_s)))
+        if math.isfinite(left):
+            if self.iterations > 0:
+                pace_s = self.elapsed_s / self.iterations
+                n = min(n, max(1, int(left / pace_s)))
+            else:
+                n = min(n, max(1, size // PROBE_DIVISOR))
         return int(max(n, 0))
 
     def iterations_left(self) -> float:
