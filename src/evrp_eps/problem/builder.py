@@ -6,7 +6,7 @@ import numpy as np
 
 from evrp_eps.problem.data import CoordinateKind, Params, ProblemData
 
-# Per-EV defaults: Nissan Leaf e+ (SPEC §1).
+# Per-EV defaults: Nissan Leaf e+ (the paper's EV).
 EV_CAPACITY_KWH = 60.0
 EV_CONSUMPTION_KWH_PER_KM = 0.161
 EV_DISCHARGE_KW = 10.0

@@ -19,7 +19,7 @@ import numpy as np
 from evrp_eps.problem.clock import parse_start_time
 from evrp_eps.problem.distances import distance_matrix_km
 from evrp_eps.problem.state import LiveState
-from evrp_eps.problem.tolerance import TOL  # noqa: F401  (shared with the simulator, SPEC §3)
+from evrp_eps.problem.tolerance import TOL  # noqa: F401  (shared with the simulator's comparisons)
 
 CoordinateKind = Literal["planar", "latlon", "matrix"]
 
@@ -441,7 +441,7 @@ class ProblemData:
         check("evs", self.ev_ids, self.ev_start_cs, "start",
               lambda a: (a >= 0) & (a < self.n_cs), f"is not a CS index in [0, {self.n_cs})")
 
-        # Discharging must always raise the BS battery: D_ev > C_bs (SPEC §2).
+        # Discharging must always raise the BS battery: D_ev > C_bs (the EV cycle).
         if self.n_bs:
             k = int(np.argmin(self.ev_discharge_kw))
             i = int(np.argmax(self.bs_consumption_kw))
@@ -478,7 +478,7 @@ class ProblemData:
                 f"{p.min_fast_rate_kw}); rates: {self.cs_rate_kw.tolist()}"
             )
         r = self.dist_to_fast_cs_km
-        # Every EV must reach a fast CS from where it starts (SPEC §3).
+        # Every EV must reach a fast CS from where it starts (visitability).
         start_nodes = self.n_bs + self.ev_start_cs
         need = self.ev_consumption_kwh_per_km * r[start_nodes]
         bad = np.flatnonzero(need > self.ev_initial_kwh + TOL)

@@ -151,7 +151,8 @@ def _charge_stations(rng: np.random.Generator, n: int, layout: str):
     else:
         pos = _annulus(rng, n, *REAL_LIKE_CS_RING_KM)
     rate = np.where(rng.random(n) < CS_FAST_PROB, CS_FAST_RATE_KW, CS_SLOW_RATE_KW)
-    # SPEC §6: floor(n/2); at least one, else an instance with one CS may have no fast CS.
+    # at least floor(n/2) fast CSs, as the paper draws them; at least one, else an
+    # instance with one CS may have no fast CS
     need = max(1, n // 2)
     if np.count_nonzero(rate == CS_FAST_RATE_KW) < need:
         rate[rng.choice(n, size=need, replace=False)] = CS_FAST_RATE_KW

@@ -33,7 +33,7 @@ __all__ = ["TOL", "bs_ceiling_kwh", "bs_kwh_after_discharge", "bs_net_charge_kw"
            "zero_time", "RULES"]
 
 
-# ------------------------------------------------------------- moves (SPEC §1-§2)
+# -------------------------------------------------------------------------- moves
 @njit(cache=True, inline="always")
 def travel_hours(km, speed_kmh):
     """Hours a move of ``km`` takes at ``speed_kmh``: ``d / V``."""
@@ -54,7 +54,7 @@ def km_before_horizon(km, speed_kmh, hours_left_h):
     return km if km < driven else driven
 
 
-# ------------------------------------------------------------ batteries (SPEC §2)
+# ---------------------------------------------------------------------- batteries
 @njit(cache=True, inline="always")
 def drain(b_kwh, cons_kw, dt_h):
     """Battery (kWh) after draining ``dt_h`` hours at ``cons_kw`` from ``b_kwh``,
@@ -90,7 +90,7 @@ def bs_ceiling_kwh(gamma, bs_capacity_kwh):
     return gamma * bs_capacity_kwh
 
 
-# ------------------------------------------------------ work at a BS (SPEC §2)
+# ---------------------------------------------------------------- work at a BS
 @njit(cache=True, inline="always")
 def discharge_limit_kwh(mu, ev_capacity_kwh, ev_kwh_per_km, km_to_fast_cs):
     """The discharge limit ``Lim = max(mu * Q_ev, C_ev * r(i))`` (kWh) of an EV at a
@@ -132,7 +132,7 @@ def ev_kwh_after_discharge(ev_kwh, ev_rate_kw, hours_h):
     return ev_kwh - ev_rate_kw * hours_h
 
 
-# ------------------------------------------------------- work at a CS (SPEC §2)
+# ----------------------------------------------------------------- work at a CS
 @njit(cache=True, inline="always")
 def charge_hours(ev_full, ev_kwh, cs_rate_kw):
     """Charge duration (h) at a CS: ``max(0, (beta*Q_ev - e) / D_cs)``; ``ev_full`` is
@@ -161,7 +161,7 @@ def session_times(start_h, t_pre_h, work_h, t_cln_h):
     return ws, we, ready
 
 
-# --------------------------------------------------------- visitability (SPEC §3)
+# ------------------------------------------------------------------- visitability
 @njit(cache=True, inline="always")
 def reach_bs_kwh(km_to_bs, km_bs_to_fast_cs, ev_kwh_per_km):
     """kWh an EV needs to reach a BS and go on to a fast CS: ``C_ev * (d(n,i) + r(i))``."""

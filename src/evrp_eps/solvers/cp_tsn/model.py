@@ -54,8 +54,9 @@ from evrp_eps.problem.tolerance import TOL
 from evrp_eps.simulation import rules
 from evrp_eps.solvers.cp_tsn.grid import Scaling, TimeGrid
 
-# The rules of SPEC §2-§3 in kWh / h, from the simulator's own formulas (their
-# pure-Python mirrors); the model scales what they give to integers.
+# The rules of the EV cycle and of visitability (docs/simulator.md) in kWh / h, from
+# the simulator's own formulas (their pure-Python mirrors); the model scales what
+# they give to integers.
 discharge_limit_kwh = rules.discharge_limit_kwh.py_func
 ev_floor_kwh = rules.ev_floor_kwh.py_func
 ev_full_kwh = rules.ev_full_kwh.py_func
@@ -194,7 +195,7 @@ class TSNModel:
                     cost = sc.energy_up(travel_kwh(km, cons))
                     need = cost
                     if b.kind == BS:
-                        # SPEC §3, and (stricter, harmless) arrive at or above the discharge
+                        # visitability, and (stricter, harmless) arrive at or above the discharge
                         # floor: an EV arriving below it could not give anything
                         need = max(sc.energy_up(reach_bs_kwh(km, r_fast[b.node], cons)),
                                    cost + floor_of(k, b.node))
@@ -241,7 +242,7 @@ class TSNModel:
                     m.add(at[s] + sum(dep[pl, s]) == inflow)
                     if s >= 1 and dep[pl, s]:
                         m.add(sum(dep[pl, s]) <= at[s - 1])
-            # visitability at departure (SPEC §3)
+            # visitability at departure
             for s in range(S):
                 if leave_need[s]:
                     m.add(e[s] >= sum(u * v for u, v in leave_need[s]))
