@@ -18,7 +18,7 @@ from evrp_eps.solvers.rules import nearest_visitable_cs
 from evrp_eps.solvers import search
 from evrp_eps.solvers.search import pilot_candidates
 from evrp_eps.solvers import (Exhaustive, MaxIterations, MaxRuntime, Saving, Search, SearchStats,
-                              replay, solve)
+                              parse_solver, replay, solve)
 
 
 @pytest.mark.parametrize("data", [two_bs(), two_bs(6.0), three_bs(3.0, 2)])
@@ -41,6 +41,24 @@ def test_same_seed_and_iterations_give_the_same_plan(syn):
     # a criterion's iteration limit acts as the solver's own
     c = solve(syn, Search(iterations=100, batch=8), stop=MaxIterations(8), seed=3)
     assert c.plan == a.plan and c.stats.stopped_by == "stop"
+
+
+def test_a_time_limit_alone_is_what_the_default_search_runs_for(syn):
+    """Regression: ``Search()`` stopped after its default 1000 iterations even
+    under a longer time limit, so ``--time-limit 60`` searched for about 2 s."""
+    assert Search().iterations is None and Search().label == "search"
+    assert parse_solver("search").iterations is None
+    assert parse_solver("search:50").label == "search:50"
+    # without a criterion: the default count
+    r = solve(syn, Search(pilot_passes=0, batch=1), seed=0)
+    assert r.stats.iterations == search.DEFAULT_ITERATIONS and r.stats.stopped_by == "iterations"
+    # with one: the criterion decides (here an iteration limit past the default)
+    r = solve(syn, Search(pilot_passes=0, batch=1), stop=MaxIterations(1200), seed=0)
+    assert r.stats.iterations == 1200 and r.stats.stopped_by == "stop"
+    # and a count given explicitly still holds under a criterion
+    r = solve(syn, Search(iterations=7, pilot_passes=0, batch=1), stop=MaxIterations(1200),
+              seed=0)
+    assert r.stats.iterations == 7 and r.stats.stopped_by == "iterations"
 
 
 def test_the_plan_replays_to_what_it_reports_and_beats_saving(syn):

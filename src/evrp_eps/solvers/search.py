@@ -116,6 +116,11 @@ def complete(sim: BatchSimulator, seeds: np.ndarray, amp: np.ndarray, plans=None
     return sim.metrics()[:, 2]
 
 
+DEFAULT_ITERATIONS = 1000
+"""Neighbourhood batches of ``Search()`` when no stopping criterion is given."""
+UNBOUNDED = 2**62
+"""No limit of the search's own: the stopping criterion decides."""
+
 PILOT_CHUNK = 512
 """Pilot tries completed per batch at most; the stopping criterion is checked
 between batches."""
@@ -315,12 +320,18 @@ class Search(Solver):
 
     name: ClassVar[str] = "search"
     description: ClassVar[str] = ("anytime search: pilot passes over simulated rollouts, then "
-                                  "large-neighbourhood search (search:ITERATIONS)")
+                                  "large-neighbourhood search (search:ITERATIONS; with no "
+                                  "count it runs to --time-limit, or 1000 iterations "
+                                  "without one)")
     shorthand: ClassVar[str] = "iterations"
+    shorthand_default_hidden: ClassVar[bool] = True
     uses_stop: ClassVar[bool] = True
 
-    iterations: int = 1000
-    """Neighbourhood batches at most (a stopping criterion may end the search sooner)."""
+    iterations: int | None = None
+    """Neighbourhood batches at most (a stopping criterion may end the search
+    sooner). None: :data:`DEFAULT_ITERATIONS` where no stopping criterion is given,
+    else as many as the criterion allows, so that a time limit alone
+    (``MaxRuntime(60)``, ``--time-limit 60``) is what the search runs for."""
     batch: int = 16
     """Neighbours simulated together in one iteration (16 beat 8, 32, 64 and 128 on
     three Syn-ev12 instances at 20 s: more, smaller steps)."""
@@ -355,7 +366,7 @@ class Search(Solver):
     def validate(self) -> None:
         if self.pilot_passes < 0:
             raise ValueError(f"search: pilot_passes = {self.pilot_passes} must be >= 0")
-        if self.iterations < 0:
+        if self.iterations is not None and self.iterations < 0:
             raise ValueError(f"search: iterations = {self.iterations} must be >= 0")
         if self.batch < 1:
             raise ValueError(f"search: batch = {self.batch} must be >= 1")
@@ -381,9 +392,16 @@ class Search(Solver):
         dataclasses.replace(self, iterations=2, pilot_passes=1, batch=2).solve_batch(
             [data], None, 0, False)
 
+    def iteration_limit(self, stop: StoppingCriterion | None) -> int:
+        """The search's own limit on neighbourhood batches under criterion ``stop``."""
+        if self.iterations is not None:
+            return self.iterations
+        return DEFAULT_ITERATIONS if stop is None else UNBOUNDED
+
     def _solve_one(self, data: ProblemData, stop, seed: int, show: bool) -> Result:
         progress = Progress(stop)
-        bar = SearchBar(show, f"search {data.name or ''}".strip(), progress, self.iterations)
+        limit = self.iteration_limit(stop)
+        bar = SearchBar(show, f"search {data.name or ''}".strip(), progress, limit)
         rng = np.random.default_rng(np.random.SeedSequence([seed, 0x5EA2C4]))
         # Saving's plan: where the search starts, and its fallback
         base = BatchSimulator(data, record=True)
@@ -404,14 +422,14 @@ class Search(Solver):
         pilot_obj = progress.best_obj if self.pilot_passes else float("nan")
         # the incumbent's states are built only if the neighbourhood search runs
         inc = None
-        if self.iterations and len(best) and not progress.should_stop():
+        if limit and len(best) and not progress.should_stop():
             inc = Incumbent.from_episode(data, replay_decisions(data, best), progress.best_obj)
         accepted = 0
         gains = np.zeros(len(MOVES), dtype=np.int64)
         it = 0
         stale = 0  # iterations since the last new best
         reruns = 0
-        while inc is not None and it < self.iterations and progress.next_chunk(1):
+        while inc is not None and it < limit and progress.next_chunk(1):
             if self.repilot_after and stale >= self.repilot_after:
                 found, obj, evals = self._pilot(data, progress, pace, best, progress.best_obj, bar)
                 evaluations += evals
@@ -427,7 +445,8 @@ class Search(Solver):
             j = int(np.argmin(batch.objs))
             obj = float(batch.objs[j])
             improved = progress.improve(obj, it)
-            threshold = inc.obj * (1 + self.threshold * (1 - self._spent(progress, it))) + TOL
+            spent = self._spent(progress, it, limit)
+            threshold = inc.obj * (1 + self.threshold * (1 - spent)) + TOL
             if improved or obj <= threshold:
                 moved = inc.changed(data, int(batch.restart[j]), batch.recorded(j), obj)
                 evaluations += 1
@@ -448,14 +467,19 @@ class Search(Solver):
                             best_found_s=progress.best_found_s, saving_obj=saving_obj,
                             pilot_obj=pilot_obj, accepted=accepted,
                             improvements=dict(zip(MOVES, gains.tolist())),
-                            stopped_by="iterations" if it >= self.iterations else "stop",
+                            stopped_by="iterations" if it >= limit else "stop",
                             pilot_reruns=reruns)
         return results_from_simulator(sim, metrics, self.label, seed, progress.elapsed_s,
                                       stats)[0]
 
-    def _spent(self, progress: Progress, it: int) -> float:
-        """Share of the budget used: iterations or time, whichever is further on."""
-        share = it / self.iterations if self.iterations else 1.0
+    @staticmethod
+    def _spent(progress: Progress, it: int, limit: int) -> float:
+        """Share of the budget used: iterations (the search's own ``limit`` or the
+        criterion's) or time, whichever is further on."""
+        share = it / limit if limit else 1.0
+        left_it = progress.iterations_left()
+        if np.isfinite(left_it):
+            share = max(share, it / max(it + left_it, 1))
         left = progress.time_left_s()
         if np.isfinite(left):
             share = max(share, progress.elapsed_s / (progress.elapsed_s + left))
@@ -647,7 +671,10 @@ class SearchBar:
     def __init__(self, show: bool, desc: str, progress: Progress, iterations: int):
         left = progress.time_left_s()
         self.timed = bool(np.isfinite(left))
-        self.total = round(float(left), 1) if self.timed else iterations
+        count = min(iterations, progress.iterations_left())  # the solver's or the criterion's
+        # (no total where only a criterion such as NoImprovement ends the search)
+        self.total = (round(float(left), 1) if self.timed
+                      else int(count) if count < UNBOUNDED else None)
         self.bar = tqdm(total=self.total, desc=desc, unit="s" if self.timed else "it",
                         disable=not show, leave=False)
 
