@@ -52,6 +52,7 @@ def test_a_time_limit_alone_is_what_the_default_search_runs_for(syn):
     # without a criterion: the default count
     r = solve(syn, Search(pilot_passes=0, batch=1), seed=0)
     assert r.stats.iterations == search.DEFAULT_ITERATIONS and r.stats.stopped_by == "iterations"
+    assert "Saving" in r.stats.summary() and "pilot nan" not in r.stats.summary()  # no pilot ran
     # with one: the criterion decides (here an iteration limit past the default)
     r = solve(syn, Search(pilot_passes=0, batch=1), stop=MaxIterations(1200), seed=0)
     assert r.stats.iterations == 1200 and r.stats.stopped_by == "stop"

@@ -307,8 +307,9 @@ class SearchStats(Stats):
     (see ``Search.repilot_after``)."""
 
     def summary(self) -> str:
+        pilot = "" if np.isnan(self.pilot_obj) else f" -> pilot {self.pilot_obj:.4g}"
         return (f"search    {self.iterations} iterations, {self.evaluations} evaluations; "
-                f"Saving {self.saving_obj:.4g} -> pilot {self.pilot_obj:.4g} -> best found "
+                f"Saving {self.saving_obj:.4g}{pilot} -> best found "
                 f"after {self.best_found_s:.3g} s, {self.pilot_reruns} pilot reruns "
                 f"(stopped by {self.stopped_by})")
 
