@@ -1,8 +1,8 @@
 """The anytime search against the paper's best figures and against RL sampling.
 
     python benchmarks/search.py [--n 20] [--limits 1,5,15,60] [--cells ...] [--rl]
-                                [--pilot-depth 1|2] [--seed S] [--out NAME]
-                                [--merge NAME,NAME,...]
+                                [--pilot-depth 1|2] [-O KEY=VALUE ...] [--seed S]
+                                [--out NAME] [--merge NAME,NAME,...]
 
 For each of the paper's four cells (first N seed-0 instances, one charger per
 CS) and each time limit L (seconds per instance), solves every instance with
@@ -11,6 +11,9 @@ the same wall time (``RL(samples=10**9)`` under the same criterion); Saving is
 listed for reference. Prints the mean obj per cell and limit beside the bar
 (0.85 x the paper's best figure), writes results/search.json and .md and a
 figure of obj against seconds (results/search-anytime.png).
+
+``-O KEY=VALUE`` sets any other option of ``Search`` (``-O noise=0.1``), so
+that each measured variant of the search's parameters can be run again.
 
 ``--merge`` joins the limits of earlier runs (their results/NAME.json, made with
 the same ``--n`` and ``--seed``) to this run's, cell by cell, before the table
@@ -31,6 +34,7 @@ from _common import RESULTS, hardware, solve_each, write_results  # noqa: E402
 
 from evrp_eps.problem.generators import generate  # noqa: E402
 from evrp_eps.solvers import MaxRuntime, Saving, Search, solve, solver_class  # noqa: E402
+from evrp_eps.solvers.base import parse_value  # noqa: E402
 
 # cell -> the paper's best obj (Table 3) and the bar, 0.85 x that
 PAPER_BEST = {("syn-ev6", 12): 25.5, ("syn-ev6", 24): 50.2, ("syn-ev12", 12): 13.5,
@@ -47,6 +51,8 @@ def main(argv=None) -> int:
     ap.add_argument("--rl", action="store_true", help="also RL sampling with the same wall time")
     ap.add_argument("--pilot-depth", type=int, default=1, choices=(1, 2),
                     help="the search's pilot_depth (2: nested pilot)")
+    ap.add_argument("-O", "--option", action="append", default=[], metavar="KEY=VALUE",
+                    help="another Search option, e.g. -O noise=0.1 (repeatable)")
     ap.add_argument("--seed", type=int, default=0,
                     help="the search's and RL sampling's seed (default 0)")
     ap.add_argument("--out", default="search")
@@ -57,12 +63,25 @@ def main(argv=None) -> int:
     cells = [(c.split(":")[0], float(c.split(":")[1])) for c in args.cells.split(",")]
     hw = hardware()
     print(hw)
-    merged = [load_run(name, args.n, args.seed) for name in args.merge.split(",") if name]
-    if not limits and not merged:
+    if not limits and not args.merge:
         ap.error("--limits is empty and nothing is given to --merge")
     rl = solver_class("rl")(samples=10**9) if args.rl else None
-    search = Search(iterations=10**9, pilot_depth=args.pilot_depth)
-    shown = "Search()" if args.pilot_depth == 1 else f"Search(pilot_depth={args.pilot_depth})"
+    options = {"pilot_depth": args.pilot_depth} if args.pilot_depth != 1 else {}
+    for item in args.option:
+        key, sep, value = item.partition("=")
+        if not sep:
+            ap.error(f"-O {item!r}: expected KEY=VALUE")
+        try:
+            options[key] = parse_value(Search, key, value, "-O")
+        except (TypeError, ValueError) as err:
+            ap.error(str(err))
+    try:
+        search = Search(**options)
+    except (TypeError, ValueError) as err:
+        ap.error(str(err))
+    merged = [load_run(name, args.n, args.seed, options)
+              for name in args.merge.split(",") if name]
+    shown = "Search(" + ", ".join(f"{k}={v!r}" for k, v in options.items()) + ")"
     results: dict = {}
     for preset, horizon in cells if limits else []:  # (no limits: only --merge)
         key = f"{preset} T={horizon:g}"
@@ -123,6 +142,7 @@ def main(argv=None) -> int:
     md = "\n".join(lines) + "\n"
     print(md)
     write_results(args.out, {"hardware": hw, "n": args.n, "limits": limits, "seed": args.seed,
+                             "options": options,
                              "results": {k: {**v, "search": {str(a): b for a, b in
                                                              v["search"].items()},
                                              "rl": {str(a): b for a, b in v["rl"].items()}}
@@ -157,8 +177,9 @@ def main(argv=None) -> int:
     return 0
 
 
-def load_run(name: str, n: int, seed: int) -> dict:
-    """An earlier run's results/NAME.json, checked to be of the same instances and seed."""
+def load_run(name: str, n: int, seed: int, options: dict) -> dict:
+    """An earlier run's results/NAME.json, checked to be of the same instances, seed
+    and search options."""
     import json
 
     path = RESULTS / f"{name}.json"
@@ -168,6 +189,9 @@ def load_run(name: str, n: int, seed: int) -> dict:
     if run["n"] != n or run["seed"] != seed:
         raise SystemExit(f"--merge: {name} has n = {run['n']}, seed = {run['seed']}; "
                          f"this run has n = {n}, seed = {seed}")
+    if "options" in run and run["options"] != options:  # (older runs did not record them)
+        raise SystemExit(f"--merge: {name} was run with search options {run.get('options', {})}; "
+                         f"this run has {options}")
     return run
 
 
