@@ -62,6 +62,19 @@ def test_a_time_limit_alone_is_what_the_default_search_runs_for(syn):
     assert r.stats.iterations == 7 and r.stats.stopped_by == "iterations"
 
 
+def test_trajectories_in_worker_processes_keep_the_best_and_repeat(syn):
+    one = solve(syn, Search(iterations=6, batch=4), seed=3)
+    two = solve(syn, Search(iterations=6, batch=4, workers=2), seed=3)
+    # the first trajectory is the one-process search with the same seed
+    assert two.metrics.obj <= one.metrics.obj + 1e-12
+    assert replay(syn, two.plan).metrics == two.metrics
+    assert isinstance(two.stats, SearchStats) and two.stats.iterations == 6
+    again = solve(syn, Search(iterations=6, batch=4, workers=2), seed=3)
+    assert again.plan == two.plan and again.metrics == two.metrics
+    seeds = Search(workers=3).trajectory_seeds(3)
+    assert seeds[0] == 3 and len(set(seeds)) == 3 and seeds == Search(workers=3).trajectory_seeds(3)
+
+
 def test_the_plan_replays_to_what_it_reports_and_beats_saving(syn):
     r = solve(syn, Search(iterations=5, batch=8), seed=1)
     assert replay(syn, r.plan).metrics == r.metrics
@@ -118,7 +131,7 @@ def test_random_instances_replay_and_never_lose_to_saving(seed):
 
 
 @pytest.mark.parametrize("options, match", [
-    ({"batch": 0}, "batch = 0"), ({"iterations": -1}, "iterations = -1"),
+    ({"batch": 0}, "batch = 0"), ({"workers": 0}, "workers = 0"), ({"iterations": -1}, "iterations = -1"),
     ({"threshold": -1}, "threshold = -1"), ({"pilot_passes": -1}, "pilot_passes = -1"),
     ({"candidates": 1}, "candidates = 1"), ({"candidates": -2}, "candidates = -2"),
     ({"pilot_depth": 3}, "pilot_depth = 3"), ({"pilot_depth": 0}, "pilot_depth = 0"),

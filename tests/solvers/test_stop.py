@@ -92,6 +92,13 @@ def test_the_first_chunk_under_a_time_limit_is_a_probe(clock):
     assert Progress(MaxIterations(5000) | NoImprovement(10)).next_chunk(1280) == 1280
 
 
+def test_a_criterion_picked_up_later_has_that_much_less_time():
+    c = (MaxRuntime(10) | MaxIterations(5)).after(4.0)
+    assert c.time_left_s(0.0) == pytest.approx(6.0) and Progress(c).iterations_left() == 5
+    assert 0 < MaxRuntime(2).after(5.0).seconds <= 1e-6  # already passed: stops at once
+    assert NoImprovement(3).after(1.0) == NoImprovement(3)
+
+
 @pytest.mark.parametrize("make, match", [
     (lambda: MaxRuntime(0), "seconds = 0"),
     (lambda: MaxRuntime(math.inf), "seconds = inf"),

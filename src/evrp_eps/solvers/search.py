@@ -37,8 +37,11 @@ Seeded: the same seed and the same iteration limit give the same plan.
 from __future__ import annotations
 
 import dataclasses
+import math
+import multiprocessing
 import time
 from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -53,6 +56,7 @@ from evrp_eps.simulation.driver import check_status, continue_episode
 from evrp_eps.simulation.lookahead import ev_visit_context
 from evrp_eps.simulation.simulator import BatchSimulator
 from evrp_eps.solvers.base import (Result, Solver, Stats, register, results_from_simulator)
+from evrp_eps.solvers.replay import replay
 from evrp_eps.solvers.rules import nearest_visitable_cs, saving_choice, saving_score
 from evrp_eps.solvers.stop import Progress, StoppingCriterion
 
@@ -357,6 +361,14 @@ class Search(Solver):
     the best plan is taken; a pass then costs about a hundred times more."""
     nested_tries: int = 3
     """Tries per decision that a level-2 pilot plays on by a level-1 pass."""
+    workers: int = 1
+    """Search trajectories run at once, each in a process of its own on one thread,
+    the best plan kept (ties: the first). The first trajectory has ``seed``, the
+    others seeds derived from it, so with ``MaxIterations`` (or no criterion) the
+    result is never worse than ``workers=1`` with the same seed. The processes
+    are started once per :func:`~evrp_eps.solvers.solve_batch` call and count
+    against a time limit; the statistics are the best trajectory's. 1: one
+    trajectory in this process (its batches on every thread)."""
     repilot_after: int = 3000
     """Neighbourhood iterations without a new best after which a pilot pass is
     run from the best plan, the search going on from the plan it returns
@@ -383,10 +395,49 @@ class Search(Solver):
             raise ValueError(f"search: threshold = {self.threshold} must be >= 0")
         if self.repilot_after < 0:
             raise ValueError(f"search: repilot_after = {self.repilot_after} must be >= 0")
+        if self.workers < 1:
+            raise ValueError(f"search: workers = {self.workers} must be >= 1")
 
     def solve_batch(self, instances: Sequence[ProblemData], stop: StoppingCriterion | None,
                     seed: int, progress: bool) -> list[Result]:
+        if self.workers > 1:
+            return self._solve_in_workers(instances, stop, seed, progress)
         return [self._solve_one(data, stop, seed, progress) for data in instances]
+
+    def trajectory_seeds(self, seed: int) -> list[int]:
+        """The seed of each of the ``workers`` trajectories: ``seed`` first."""
+        more = np.random.SeedSequence([seed, 0x7A3C]).generate_state(self.workers - 1,
+                                                                     dtype=np.uint64)
+        return [seed] + [int(x >> np.uint64(2)) for x in more]
+
+    def _solve_in_workers(self, instances: Sequence[ProblemData], stop, seed: int,
+                          show: bool) -> list[Result]:
+        """Each instance solved by ``workers`` one-thread trajectories in processes
+        of their own (spawned once for all the instances), the best plan kept."""
+        one = dataclasses.replace(self, workers=1)
+        seeds = self.trajectory_seeds(seed)
+        out = []
+        context = multiprocessing.get_context("spawn")  # (fork and numba's threads do not mix)
+        pool = ProcessPoolExecutor(self.workers, mp_context=context, initializer=_one_thread)
+        try:
+            for data in instances:
+                start = time.time()  # a clock every process reads alike
+                futures = [pool.submit(_trajectory, one, data, stop, s, start) for s in seeds]
+                _wait_with_bar(futures, show, f"search {data.name or ''}".strip(), stop,
+                               self.workers)
+                plans = [f.result() for f in futures]
+                w = min(range(len(plans)), key=lambda i: (plans[i][1], i))
+                plan, obj, stats = plans[w]
+                result = replay(data, plan, self.label, seed)
+                if abs(result.metrics.obj - obj) > TOL:
+                    raise RuntimeError(f"search: trajectory {w} replayed to obj "
+                                       f"{result.metrics.obj}, not {obj}")
+                out.append(dataclasses.replace(result, runtime_s=time.time() - start,
+                                               stats=stats))
+        finally:
+            # the idle processes exit by themselves: no waiting for them here
+            pool.shutdown(wait=False, cancel_futures=True)
+        return out
 
     def warm_up(self, data: ProblemData) -> None:
         """Compile the pilot and neighbourhood kernels: a few iterations on ``data``."""
@@ -663,6 +714,39 @@ class Search(Solver):
         seeds = rng.integers(0, 2**62, self.batch)
         objs = complete(child, seeds, amp, (plan, plan_len, pos.copy()))  # moves its copy on
         return Neighbours(inc.snaps, restart, kinds, seeds, amp, plan, plan_len, pos, objs)
+
+
+def _one_thread() -> None:
+    """Initialise a trajectory's process: one thread for the compiled loops (the
+    processes themselves share the cores)."""
+    import numba
+
+    numba.set_num_threads(1)
+
+
+def _trajectory(solver: "Search", data: ProblemData, stop, seed: int, start: float):
+    """One trajectory of :meth:`Search._solve_in_workers`, in a worker process:
+    (per-EV plan, obj, statistics). ``start`` is when the solve began
+    (``time.time()``), so that a time limit counts the time before this process
+    picked the work up."""
+    if stop is not None:
+        stop = stop.after(time.time() - start)
+    result = solver.solve_batch([data], stop, seed, False)[0]
+    return [[int(n) for n in seq] for seq in result.plan], result.metrics.obj, result.stats
+
+
+def _wait_with_bar(futures, show: bool, desc: str, stop, workers: int) -> None:
+    """Wait for every future, with a bar of the seconds of the time limit (if any)."""
+    left = math.inf if stop is None else stop.time_left_s(0.0)
+    timed = math.isfinite(left)
+    tic = time.perf_counter()
+    with tqdm(total=round(left, 1) if timed else None, desc=desc, unit="s", disable=not show,
+              leave=False, postfix=f"{workers} trajectories") as bar:
+        pending = set(futures)
+        while pending:
+            _, pending = wait(pending, timeout=0.5)
+            done = round(time.perf_counter() - tic, 1)
+            bar.update((min(done, bar.total) if timed else done) - bar.n)
 
 
 class SearchBar:

@@ -34,6 +34,11 @@ class StoppingCriterion(ABC):
         """Iterations left before the criterion stops the solve (inf: no such limit)."""
         return math.inf
 
+    def after(self, elapsed_s: float) -> "StoppingCriterion":
+        """The criterion for a solve that starts ``elapsed_s`` seconds into this
+        one (another process picking up the work): time limits shortened by that."""
+        return self
+
     def __or__(self, other: "StoppingCriterion") -> "AnyOf":
         if not isinstance(other, StoppingCriterion):
             return NotImplemented
@@ -64,6 +69,10 @@ class MaxRuntime(StoppingCriterion):
 
     def time_left_s(self, elapsed_s: float) -> float:
         return max(0.0, self.seconds - elapsed_s)
+
+    def after(self, elapsed_s: float) -> "MaxRuntime":
+        # (a limit already passed leaves a token microsecond: seconds must be > 0)
+        return MaxRuntime(max(self.seconds - max(elapsed_s, 0.0), 1e-6))
 
 
 @dataclass(frozen=True)
@@ -124,6 +133,9 @@ class AnyOf(StoppingCriterion):
 
     def iterations_left(self, progress: "Progress") -> float:
         return min(c.iterations_left(progress) for c in self.criteria)
+
+    def after(self, elapsed_s: float) -> "AnyOf":
+        return AnyOf(*(c.after(elapsed_s) for c in self.criteria))
 
 
 PROBE_DIVISOR = 16
