@@ -190,7 +190,7 @@ def load_run(name: str, n: int, seed: int, options: dict) -> dict:
         raise SystemExit(f"--merge: {name} has n = {run['n']}, seed = {run['seed']}; "
                          f"this run has n = {n}, seed = {seed}")
     if "options" in run and run["options"] != options:  # (older runs did not record them)
-        raise SystemExit(f"--merge: {name} was run with search options {run.get('options', {})}; "
+        raise SystemExit(f"--merge: {name} was run with search options {run['options']}; "
                          f"this run has {options}")
     return run
 

@@ -440,8 +440,10 @@ class Search(Solver):
         return out
 
     def warm_up(self, data: ProblemData) -> None:
-        """Compile the pilot and neighbourhood kernels: a few iterations on ``data``."""
-        dataclasses.replace(self, iterations=2, pilot_passes=1, batch=2).solve_batch(
+        """Compile the pilot and neighbourhood kernels: a few iterations on ``data``
+        (in this process: the compiled code is cached on disk, where worker
+        processes load it from)."""
+        dataclasses.replace(self, iterations=2, pilot_passes=1, batch=2, workers=1).solve_batch(
             [data], None, 0, False)
 
     def iteration_limit(self, stop: StoppingCriterion | None) -> int:
