@@ -28,8 +28,14 @@ from evrp_eps.solvers import parse_solver, solve  # noqa: E402
 
 
 def spin(stop) -> None:
+    """Keep one core busy until ``stop`` is set.
+
+    The event is looked at only every million steps: ``is_set`` takes a lock that all the
+    loops share, and loops that wait on it leave the core idle, which would make the
+    machine less busy than the bar means."""
     while not stop.is_set():
-        pass
+        for _ in range(1_000_000):
+            pass
 
 
 def timings(data, solvers: dict, repeats: int) -> dict:
