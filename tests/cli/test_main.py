@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import signal
 
 from evrp_eps import __version__
 import evrp_eps.cli.main as cli
@@ -165,6 +166,32 @@ def test_keyboard_interrupt_exits_130(capsys, monkeypatch):
 
     monkeypatch.setattr(cli, "cmd_solvers", interrupted)
     rc, _, err = run(capsys, "solvers")
+    assert rc == 130 and err.strip() == "evrp-eps: interrupted"
+
+
+def test_a_ctrl_c_during_an_anytime_solve_keeps_the_best_plan(capsys, monkeypatch, tmp_path):
+    """The search stops on a first Ctrl-C; its plan is printed and written as usual."""
+    def pressed_at_once(*args, **kwargs):
+        signal.raise_signal(signal.SIGINT)
+        return solve(*args, **kwargs)
+
+    monkeypatch.setattr(cli, "solve", pressed_at_once)
+    out = tmp_path / "sol.json"
+    rc, text, err = run(capsys, "solve", "example", "--solver", "search", "--no-progress",
+                        "-o", out)
+    assert rc == 0 and "stopping with the best plan so far" in err
+    assert "interrupted: this is the best plan found before the interruption" in err
+    assert "stopped by interrupt" in text and out.exists()
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_a_ctrl_c_during_a_one_plan_solve_aborts(capsys, monkeypatch):
+    def pressed_at_once(*args, **kwargs):
+        signal.raise_signal(signal.SIGINT)
+        return solve(*args, **kwargs)
+
+    monkeypatch.setattr(cli, "solve", pressed_at_once)
+    rc, _, err = run(capsys, "solve", "example", "--solver", "greedy", "--no-progress")
     assert rc == 130 and err.strip() == "evrp-eps: interrupted"
 
 

@@ -33,6 +33,10 @@ def test_rl_shorthand_is_the_sample_count():
     assert parse_solver("rl") == RL() and RL().label == "rl" and RL(samples=5).label == "rl:5"
 
 
+def test_only_sampling_stops_early_on_a_ctrl_c():
+    assert RL(samples=5).stops_on_interrupt() and not RL().stops_on_interrupt()  # greedy: one plan
+
+
 def test_greedy_solutions_replay_to_the_same_metrics(policy_file):
     instances = small_instances(3)
     sols = solve_batch(instances, RL(policy=policy_file))

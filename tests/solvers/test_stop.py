@@ -1,13 +1,17 @@
-"""Stopping criteria: what each one stops at, combinations, and how chunks are cut."""
+"""Stopping criteria: what each one stops at, combinations, how chunks are cut, Ctrl-C."""
 
 from __future__ import annotations
 
 import math
+import signal
 
 import pytest
 
-from evrp_eps.solvers import AnyOf, MaxIterations, MaxRuntime, NoImprovement, Progress
-from evrp_eps.solvers.stop import PROBE_DIVISOR
+from evrp_eps.problem.generators import generate
+from evrp_eps.solvers import (AnyOf, MaxIterations, MaxRuntime, NoImprovement, Progress, Random,
+                              Saving, Search, replay, solve)
+from evrp_eps.solvers.stop import (PROBE_DIVISOR, StoppingCriterion, interrupt_requested,
+                                   stop_on_interrupt)
 
 
 class Clock:
@@ -118,3 +122,74 @@ def test_a_criterion_must_be_a_criterion():
         Progress(30)
     with pytest.raises(TypeError, match="not a stopping criterion"):
         AnyOf(MaxRuntime(1), 3)
+
+
+# ------------------------------------------------------------------ Ctrl-C
+class CtrlCAt(StoppingCriterion):
+    """Presses Ctrl-C (raises SIGINT in this process) once ``at`` iterations are
+    done, and never stops a solve by itself."""
+
+    def __init__(self, at: int):
+        self.at, self.pressed = at, False
+
+    def reached(self, progress):
+        if progress.iterations >= self.at and not self.pressed:
+            self.pressed = True
+            signal.raise_signal(signal.SIGINT)
+        return False
+
+
+@pytest.fixture(scope="module")
+def syn():
+    return generate("syn-ev6", 1, seed=5)[0]
+
+
+def test_a_first_ctrl_c_stops_the_search_with_its_best_plan(syn):
+    notices = []
+    with stop_on_interrupt(lambda: notices.append(1)):
+        r = solve(syn, Search(pilot_passes=0, batch=2), stop=CtrlCAt(5) | MaxIterations(10**6),
+                  seed=0)
+        assert interrupt_requested()
+    # stopped at the check after the press, not at the limit
+    assert r.stats.stopped_by == "interrupt" and r.stats.iterations in (5, 6)
+    assert notices == [1]
+    assert replay(syn, r.plan).metrics == r.metrics
+    assert r.metrics.obj <= solve(syn, Saving()).metrics.obj + 1e-12
+    # the block puts Ctrl-C back as it was
+    assert not interrupt_requested()
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_a_first_ctrl_c_stops_sampling_between_chunks(syn):
+    with stop_on_interrupt():
+        r = solve(syn, Random(samples=10**6), stop=CtrlCAt(1), seed=0)
+    assert r.stats.stopped_by == "interrupt" and 0 < r.stats.samples < 10**6
+    assert replay(syn, r.plan).metrics == r.metrics
+
+
+def test_a_second_ctrl_c_aborts():
+    with pytest.raises(KeyboardInterrupt):
+        with stop_on_interrupt():
+            signal.raise_signal(signal.SIGINT)
+            assert interrupt_requested()
+            signal.raise_signal(signal.SIGINT)
+    assert not interrupt_requested()
+
+
+def test_a_ctrl_c_reaches_the_search_trajectories_in_worker_processes(syn):
+    """Worker processes stop on the parent's request: pressed before the solve,
+    every trajectory returns at its first check (no neighbourhood step)."""
+    with stop_on_interrupt():
+        signal.raise_signal(signal.SIGINT)
+        r = solve(syn, Search(workers=2), stop=MaxIterations(10**6), seed=0)
+    assert r.stats.stopped_by == "interrupt" and r.stats.iterations == 0
+    assert replay(syn, r.plan).metrics == r.metrics
+    assert r.metrics.obj <= solve(syn, Saving()).metrics.obj + 1e-12
+
+
+def test_which_solvers_stop_early_on_a_ctrl_c():
+    from evrp_eps.solvers import CPTSN, Exhaustive, Greedy, Noop
+    assert Random().stops_on_interrupt() and Search().stops_on_interrupt()
+    # one plan built, or CP-SAT models that run to their own limits
+    assert not any(s.stops_on_interrupt() for s in (Noop(), Greedy(), Saving(), Exhaustive(),
+                                                    CPTSN()))

@@ -10,6 +10,7 @@ stderr and exit status 2; an interrupt exits with 130. See ``docs/cli.md``.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import difflib
 import os
@@ -38,6 +39,7 @@ from evrp_eps.solvers import (ALIASES, MaxRuntime, Solver, load_result, parse_so
                               state_at)
 from evrp_eps.solvers.base import option_names
 from evrp_eps.solvers.cp_tsn import NoSolutionError, TimeLimitWarning
+from evrp_eps.solvers.stop import interrupt_requested, stop_on_interrupt
 
 PROG = "evrp-eps"
 EXIT_USAGE = 2
@@ -396,8 +398,17 @@ def cmd_solve(args) -> int:
         data = data.replace(start_time=args.start_time)
     if args.state:
         data = load_state(args.state, data)
-    warm_up(solvers=[solver])  # time the solver, not the kernels' loading (a tiny instance)
-    result = solve(data, solver, _stop(args), args.seed, progress=not args.no_progress)
+    # an anytime solver stops on a first Ctrl-C with its best plan, which is then
+    # printed and written as usual; solvers that build one plan abort at once
+    guard = stop_on_interrupt(_notice_interrupt) if solver.stops_on_interrupt() \
+        else contextlib.nullcontext()
+    with guard:
+        warm_up(solvers=[solver])  # time the solver, not the kernels' loading (a tiny instance)
+        result = solve(data, solver, _stop(args), args.seed, progress=not args.no_progress)
+        interrupted = interrupt_requested()
+    if interrupted:
+        print(f"{PROG}: warning: interrupted: this is the best plan found before the "
+              "interruption", file=sys.stderr)
     print(format_solution(result))
     if args.output:
         print(f"wrote solution to {save_result(result, args.output)}")
@@ -409,6 +420,11 @@ def cmd_solve(args) -> int:
     if args.animate:
         print(f"wrote animation to {animate(result, args.animate)}")
     return 0
+
+
+def _notice_interrupt() -> None:
+    print(f"\n{PROG}: interrupted: stopping with the best plan so far (Ctrl-C again to "
+          "abort)", file=sys.stderr, flush=True)
 
 
 def cmd_import(args) -> int:

@@ -114,6 +114,9 @@ class RL(Solver):
     that wait for each other are many times slower on a busy machine), else as the
     process has them."""
 
+    def stops_on_interrupt(self) -> bool:
+        return self.samples > 0  # (greedy decoding builds one plan)
+
     def validate(self) -> None:
         if self.samples < 0:
             raise ValueError(f"rl: samples = {self.samples} must be >= 0 (0 = greedy)")

@@ -100,7 +100,8 @@ class SamplingStats(Stats):
     best_found_s: float
     """Seconds into the solve at which the kept sample was found."""
     stopped_by: str
-    """What ended the sampling: 'samples' (the solver's own count) or 'stop' (the criterion)."""
+    """What ended the sampling: 'samples' (the solver's own count), 'stop' (the
+    criterion) or 'interrupt' (a Ctrl-C, see :func:`~evrp_eps.solvers.stop.stop_on_interrupt`)."""
 
     def summary(self) -> str:
         return (f"sampled   {self.samples} episodes (stopped by {self.stopped_by}); best is "
@@ -178,7 +179,8 @@ def best_of_samples(samples: int, chunk_size: int, stop: StoppingCriterion | Non
         chunk += 1
     stats = SamplingStats(samples=progress.iterations, best_sample=progress.best_iteration - 1,
                           best_found_s=progress.best_found_s,
-                          stopped_by="samples" if progress.iterations >= samples else "stop")
+                          stopped_by="samples" if progress.iterations >= samples
+                          else progress.stop_reason())
     return best, stats, progress
 
 
@@ -209,6 +211,13 @@ class Solver:
 
     def validate(self) -> None:
         """Check parameter values (ranges); raise ValueError naming the field."""
+
+    def stops_on_interrupt(self) -> bool:
+        """Whether a first Ctrl-C inside :func:`~evrp_eps.solvers.stop.stop_on_interrupt`
+        ends this solver's work early with its best plan so far (it checks its
+        criterion as it goes). False for solvers that build one plan, and for
+        CP-TSN, whose models run to their own limits."""
+        return False
 
     shorthand_default_hidden: ClassVar[bool] = False
     """Label ``rl`` rather than ``rl:0`` when the shorthand parameter has its default."""

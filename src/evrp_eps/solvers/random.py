@@ -62,6 +62,9 @@ class Random(Solver):
     samples: int = 12800
     """Rollouts per instance (at most: a stopping criterion may end it sooner)."""
 
+    def stops_on_interrupt(self) -> bool:
+        return True
+
     def validate(self) -> None:
         if self.samples < 1:
             raise ValueError(f"random: samples = {self.samples} must be >= 1")

@@ -58,7 +58,8 @@ from evrp_eps.simulation.simulator import BatchSimulator
 from evrp_eps.solvers.base import (Result, Solver, Stats, register, results_from_simulator)
 from evrp_eps.solvers.replay import replay
 from evrp_eps.solvers.rules import nearest_visitable_cs, saving_choice, saving_score
-from evrp_eps.solvers.stop import Progress, StoppingCriterion
+from evrp_eps.solvers.stop import (Progress, StoppingCriterion, listen_for_request,
+                                   release_request, shared_request)
 
 
 # ------------------------------------------------------------ compiled parts
@@ -305,7 +306,8 @@ class SearchStats(Stats):
     improvements: dict
     """New bests found by each neighbourhood move."""
     stopped_by: str
-    """'iterations' (the solver's own count) or 'stop' (the criterion)."""
+    """'iterations' (the solver's own count), 'stop' (the criterion) or 'interrupt'
+    (a Ctrl-C, see :func:`~evrp_eps.solvers.stop.stop_on_interrupt`)."""
     pilot_reruns: int = 0
     """Pilot passes run from the best plan when the neighbourhood search stalled
     (see ``Search.repilot_after``)."""
@@ -398,6 +400,9 @@ class Search(Solver):
         if self.workers < 1:
             raise ValueError(f"search: workers = {self.workers} must be >= 1")
 
+    def stops_on_interrupt(self) -> bool:
+        return True
+
     def solve_batch(self, instances: Sequence[ProblemData], stop: StoppingCriterion | None,
                     seed: int, progress: bool) -> list[Result]:
         if self.workers > 1:
@@ -418,7 +423,10 @@ class Search(Solver):
         seeds = self.trajectory_seeds(seed)
         out = []
         context = multiprocessing.get_context("spawn")  # (fork and numba's threads do not mix)
-        pool = ProcessPoolExecutor(self.workers, mp_context=context, initializer=_one_thread)
+        # a first Ctrl-C (inside stop_on_interrupt) reaches the workers as this request
+        request = shared_request(context)
+        pool = ProcessPoolExecutor(self.workers, mp_context=context, initializer=_one_thread,
+                                   initargs=(request,))
         try:
             for data in instances:
                 start = time.time()  # a clock every process reads alike
@@ -437,6 +445,7 @@ class Search(Solver):
         finally:
             # the idle processes exit by themselves: no waiting for them here
             pool.shutdown(wait=False, cancel_futures=True)
+            release_request(request)
         return out
 
     def warm_up(self, data: ProblemData) -> None:
@@ -521,7 +530,7 @@ class Search(Solver):
                             best_found_s=progress.best_found_s, saving_obj=saving_obj,
                             pilot_obj=pilot_obj, accepted=accepted,
                             improvements=dict(zip(MOVES, gains.tolist())),
-                            stopped_by="iterations" if it >= limit else "stop",
+                            stopped_by="iterations" if it >= limit else progress.stop_reason(),
                             pilot_reruns=reruns)
         return results_from_simulator(sim, metrics, self.label, seed, progress.elapsed_s,
                                       stats)[0]
@@ -718,12 +727,14 @@ class Search(Solver):
         return Neighbours(inc.snaps, restart, kinds, seeds, amp, plan, plan_len, pos, objs)
 
 
-def _one_thread() -> None:
+def _one_thread(request=None) -> None:
     """Initialise a trajectory's process: one thread for the compiled loops (the
-    processes themselves share the cores)."""
+    processes themselves share the cores), and the parent's Ctrl-C request to
+    stop on (see :func:`~evrp_eps.solvers.stop.shared_request`)."""
     import numba
 
     numba.set_num_threads(1)
+    listen_for_request(request)
 
 
 def _trajectory(solver: "Search", data: ProblemData, stop, seed: int, start: float):

@@ -9,13 +9,21 @@ and the counts. Criteria combine with ``|`` (stop at whichever comes first)::
 What one *iteration* is depends on the solver: for ``Random`` and RL sampling it
 is one sampled episode. Solvers that construct one plan and are done (Greed,
 Saving, RL greedy) take no criterion; CP-TSN reads only the time part.
+
+Inside :func:`stop_on_interrupt` (what ``evrp-eps solve`` runs in), the first
+Ctrl-C asks every solve that checks its criterion to stop at its next check and
+return its best plan so far, whatever the criterion; a second Ctrl-C aborts.
 """
 
 from __future__ import annotations
 
 import math
+import signal
+import threading
 import time
 from abc import ABC, abstractmethod
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 
@@ -182,10 +190,15 @@ class Progress:
         return False
 
     def should_stop(self) -> bool:
-        return self.stop is not None and self.stop.reached(self)
+        return interrupt_requested() or (self.stop is not None and self.stop.reached(self))
 
     def time_left_s(self) -> float:
         return math.inf if self.stop is None else self.stop.time_left_s(self.elapsed_s)
+
+    def stop_reason(self) -> str:
+        """Why a solve ended before its own count: ``'interrupt'`` (a Ctrl-C, see
+        :func:`stop_on_interrupt`) or ``'stop'`` (its criterion)."""
+        return "interrupt" if interrupt_requested() else "stop"
 
     def next_chunk(self, size: int) -> int:
         """Iterations to do next, at most ``size``: 0 once the criterion is met;
@@ -211,5 +224,75 @@ class Progress:
         return math.inf if self.stop is None else self.stop.iterations_left(self)
 
 
+# ------------------------------------------------------------------ Ctrl-C
+_requests: list = []
+"""Events that a first Ctrl-C inside :func:`stop_on_interrupt` sets: this
+process's own, and those shared with worker processes (:func:`shared_request`)."""
+
+
+def interrupt_requested() -> bool:
+    """Whether a Ctrl-C has asked the solves in progress to stop (see
+    :func:`stop_on_interrupt`); every :class:`Progress` stops on it."""
+    return any(r.is_set() for r in _requests)
+
+
+@contextmanager
+def stop_on_interrupt(notice: Callable[[], None] | None = None) -> Iterator[None]:
+    """Within this block, the first Ctrl-C (SIGINT) does not abort: every solve that
+    checks a criterion (sampling, search) stops at its next check and returns the
+    best plan found so far, and ``notice()`` is called (to tell the user); a
+    second Ctrl-C raises :class:`KeyboardInterrupt` as usual. Solvers that build
+    one plan, and CP-TSN's models, finish their work first. Outside the main
+    thread (where signals cannot be caught) the block changes nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    own = threading.Event()
+
+    def on_sigint(signum, frame):
+        if own.is_set():
+            raise KeyboardInterrupt
+        for request in list(_requests):
+            request.set()
+        if notice is not None:
+            notice()
+
+    _requests.append(own)
+    previous = signal.signal(signal.SIGINT, on_sigint)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        _requests.remove(own)
+
+
+def shared_request(context):
+    """An event of multiprocessing ``context`` that a first Ctrl-C sets, for worker
+    processes to stop on (:func:`listen_for_request`); give it back with
+    :func:`release_request`. None outside :func:`stop_on_interrupt`, where
+    Ctrl-C stops the workers as usual."""
+    if not _requests:
+        return None
+    request = context.Event()
+    if interrupt_requested():
+        request.set()
+    _requests.append(request)
+    return request
+
+
+def release_request(request) -> None:
+    """Stop setting ``request`` (from :func:`shared_request`) on Ctrl-C."""
+    if request is not None and request in _requests:
+        _requests.remove(request)
+
+
+def listen_for_request(request) -> None:
+    """In a worker process: stop on ``request`` (from :func:`shared_request`)
+    instead of on Ctrl-C, which the parent process turns into that request."""
+    if request is not None:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        _requests.append(request)
+
+
 __all__ = ["AnyOf", "MaxIterations", "MaxRuntime", "NoImprovement", "Progress",
-           "StoppingCriterion"]
+           "StoppingCriterion", "interrupt_requested", "stop_on_interrupt"]
