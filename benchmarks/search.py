@@ -72,7 +72,7 @@ def main(argv=None) -> int:
         if not sep:
             ap.error(f"-O {item!r}: expected KEY=VALUE")
         try:
-            options[key] = parse_value(Search, key, value, "-O")
+            options[key] = parse_value(Search, key, value)
         except (TypeError, ValueError) as err:
             ap.error(str(err))
     try:
