@@ -69,3 +69,15 @@ def three_bs(horizon_h: float, n_ev: int):
     for k in range(n_ev):
         b.add_ev(c0 if k == 0 else c1, initial_kwh=20.0)
     return b.build()
+
+
+def late_bs():
+    """One EV at a fast CS; a BS 20.5 km away (0.5 h at 41 km/h) whose 0.5 kWh at
+    1 kW run out at 0.5 h. Work can start at 1.0 h at the earliest (0.5 h of
+    travel, 0.5 h of preparation), so the BS is down for 0.5 h of the 2 h
+    horizon at least, and the EV drives 20.5 km: obj >= 0.205 + 100 * 0.5 / 2."""
+    b = Builder(Params(horizon_h=2.0))
+    c0 = b.add_charge_station(0, 0, rate_kw=50)
+    b.add_base_station(20.5, 0, capacity_kwh=46.8, consumption_kw=1.0, initial_kwh=0.5)
+    b.add_ev(c0)
+    return b.build()

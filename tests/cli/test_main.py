@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 import signal
 
+from helpers import late_bs, two_bs
+
 from evrp_eps import __version__
 import evrp_eps.cli.main as cli
 from evrp_eps.cli.main import main
@@ -12,7 +14,8 @@ from evrp_eps.data import example_path
 from evrp_eps.problem.generators import generate
 from evrp_eps.problem.io import load_batch, load_json, save_json
 from evrp_eps.simulation import StepCapError
-from evrp_eps.solvers import CPTSN, Greedy, MaxRuntime, Random, solve
+from evrp_eps.solvers import (CPTSN, Greedy, MaxRuntime, Random, load_result, save_result, solve,
+                              state_at)
 
 
 def run(capsys, *argv: str) -> tuple[int, str, str]:
@@ -295,3 +298,25 @@ def test_python_dash_m(tmp_path):
     p = subprocess.run([sys.executable, "-m", "evrp_eps", "--version"], capture_output=True,
                        text=True, check=False)
     assert p.returncode == 0 and p.stdout.strip() == f"evrp-eps {__version__}"
+
+
+# --------------------------------------------------------------------- bound
+def test_bound_prints_how_far_a_saved_plan_can_be_from_the_best(capsys, tmp_path):
+    path, sol = tmp_path / "i.json", tmp_path / "sol.json"
+    save_json(late_bs(), path)
+    assert run(capsys, "solve", path, "--solver", "exhaustive", "-o", sol)[0] == 0
+    rc, text, _ = run(capsys, "bound", sol, "--time-limit", "600")
+    assert rc == 0
+    assert "plan   obj 25.2050 " in text  # 0.205 + 100 * 0.5 / 2: proven optimal by the bound
+    assert "bound  obj >= 25.2050 (0.25 h grid, solved to optimality" in text
+    assert "the plan is at most 0.0 % above the best plan" in text
+
+
+def test_bound_errors_are_one_line(capsys, tmp_path):
+    fails(capsys, "bound", tmp_path / "missing.json", fragments=["missing.json"])
+    sol, later = tmp_path / "sol.json", tmp_path / "later.json"
+    save_result(solve(two_bs(6.0), "saving"), sol)
+    fails(capsys, "bound", sol, "--step", "0", fragments=["--step", "must be > 0"])
+    fails(capsys, "bound", sol, "--step", "7", fragments=["step_h = 7.0 h must be at most"])
+    save_result(solve(state_at(load_result(sol), 1.0), "saving"), later)  # planned from 1 h
+    fails(capsys, "bound", later, fragments=["bounds plans from t = 0 only"])

@@ -21,7 +21,8 @@ from pathlib import Path
 
 from evrp_eps import __version__
 from evrp_eps.data import POLICIES, resolve_policy
-from evrp_eps.evaluation import evaluate, format_solution, warm_up
+from evrp_eps.evaluation import evaluate, format_duration, format_solution, warm_up
+from evrp_eps.evaluation.bound import lower_bound
 from evrp_eps.evaluation.html_report import write_report
 from evrp_eps.evaluation.schedule import write_schedules
 from evrp_eps.plotting import animate, plot_summary
@@ -346,6 +347,19 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("-o", "--output", metavar="REPORT.html", default="report.html")
     rp.set_defaults(run=cmd_report)
 
+    bd = sub.add_parser("bound", help="how far a saved plan can at most be from the best plan",
+                        description="Replay a solution file written by 'solve -o', compute a "
+                                    "proven lower bound on the obj of every plan of its "
+                                    "instance (a time-indexed relaxation; see the solvers "
+                                    "guide) and print how far above it the plan is. The bound "
+                                    "is valid at any time limit; a longer one may raise it.")
+    bd.add_argument("solution", metavar="SOLUTION.json")
+    bd.add_argument("--time-limit", type=_positive_float, default=60.0, metavar="SECONDS",
+                    help="wall-clock limit of the relaxation's solver (default 60)")
+    bd.add_argument("--step", type=_positive_float, default=0.25, metavar="H",
+                    help="time grid of the relaxation in hours (default 0.25)")
+    bd.set_defaults(run=cmd_bound)
+
     _train_parser(sub)
     sv = sub.add_parser("solvers", help="list the registered solvers")
     sv.set_defaults(run=cmd_solvers)
@@ -473,6 +487,27 @@ def cmd_plot(args) -> int:
 
 def cmd_report(args) -> int:
     print(f"wrote report to {write_report(load_result(args.solution), args.output)}")
+    return 0
+
+
+def cmd_bound(args) -> int:
+    solution = load_result(args.solution)
+    m = solution.metrics
+    print(f"plan   obj {m.obj:.4f} (dist {m.dist_km:.0f} km/EV, down {m.down:.3g})")
+    try:
+        bound = lower_bound(solution.data, step_h=args.step, time_limit_s=args.time_limit)
+    except RuntimeError as exc:  # (the relaxation's solver stopped without a bound)
+        raise CliError(str(exc)) from None
+    how = "solved to optimality" if bound.optimal else "stopped at its time limit"
+    print(f"bound  obj >= {bound.obj:.4f} ({args.step:g} h grid, {how}, "
+          f"{format_duration(bound.time_s)})")
+    if bound.obj > 0:
+        gap = max(0.0, m.obj / bound.obj - 1)  # (the solvers' tolerances: never below 0)
+        print(f"the plan is at most {100 * gap:.1f} % above the best plan")
+    elif m.obj > 0:
+        print("the bound is 0: it says nothing about this plan")
+    else:
+        print("the plan is optimal (obj 0)")
     return 0
 
 

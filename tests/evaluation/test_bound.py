@@ -1,0 +1,103 @@
+"""The lower bound: exact where the relaxation is tight, never above a real plan, bad options named."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from helpers import late_bs, three_bs, two_bs, valid_random_instance
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+from evrp_eps.evaluation import bound as bound_module
+from evrp_eps.evaluation.bound import lower_bound
+from evrp_eps.problem import Builder, Params
+from evrp_eps.solvers import Exhaustive, Saving, Search, solve, state_at
+
+
+def test_the_bound_is_the_optimum_where_only_the_earliest_arrival_binds():
+    data = late_bs()
+    best = solve(data, Exhaustive()).metrics.obj
+    assert best == pytest.approx(0.205 + 25.0, abs=1e-9)
+    bound = lower_bound(data, time_limit_s=600)
+    assert bound.optimal
+    assert bound.obj == pytest.approx(best, abs=1e-6)
+    assert bound.relaxed_down == pytest.approx(0.25, abs=1e-9)  # 0.5 h of the 2 h
+
+
+def test_the_linear_model_counts_visits_fractionally_and_bounds_below_the_integer_one():
+    data = late_bs()
+    linear = lower_bound(data, integer_visits=False)
+    # the same 0.5 h down; a fraction of a visit pays only a fraction of the 20.5 km
+    assert 25.0 < linear.obj < 25.205
+    assert linear.optimal
+
+
+def test_a_base_station_that_lasts_the_horizon_gives_a_zero_bound():
+    b = Builder(Params(horizon_h=5.0))
+    c0 = b.add_charge_station(0, 0, rate_kw=50)
+    b.add_base_station(10, 0, capacity_kwh=46.8, consumption_kw=1.0, initial_kwh=30.0)
+    b.add_ev(c0)
+    for integer in (False, True):
+        assert lower_bound(b.build(), integer_visits=integer).obj == pytest.approx(0.0, abs=1e-9)
+
+
+@pytest.mark.parametrize("data", [two_bs(), two_bs(6.0), three_bs(3.0, 2)])
+def test_it_stays_below_the_optimum_that_exhaustive_search_proves(data):
+    best = solve(data, Exhaustive()).metrics.obj
+    bound = lower_bound(data, time_limit_s=600)
+    assert 0.0 <= bound.obj <= best + 1e-6
+
+
+@settings(max_examples=12, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.sampled_from([0.25, 0.5, 0.7]), st.booleans())
+def test_random_instances_never_have_a_plan_below_the_bound(seed, step_h, flow):
+    # heterogeneous EVs, slow and fast CSs, 1-2 chargers per CS, horizons of 1-24 h,
+    # grids that do or do not divide the preparation time
+    data = valid_random_instance(seed)
+    assume(data is not None)
+    plans = [solve(data, Saving()).metrics.obj,
+             solve(data, Search(iterations=10, batch=8), seed=0).metrics.obj]
+    linear = lower_bound(data, step_h=step_h, integer_visits=False, travel_flow=flow)
+    integer = lower_bound(data, step_h=step_h, travel_flow=flow, time_limit_s=2)
+    assert 0.0 <= linear.obj <= integer.obj + 1e-6
+    assert integer.obj <= min(plans) + 1e-6
+
+
+@pytest.mark.parametrize("seed", [1, 5, 9])
+def test_moves_from_far_nodes_taken_together_only_loosen_the_bound(seed, monkeypatch):
+    # (what large instances get: each node's moves come from its nearest nodes one by one)
+    data = valid_random_instance(seed)
+    full = lower_bound(data, integer_visits=False)
+    monkeypatch.setattr(bound_module, "FLOW_SOURCES", 1)
+    near = lower_bound(data, integer_visits=False)
+    assert near.obj <= full.obj + 1e-6
+    assert near.obj <= solve(data, Saving()).metrics.obj + 1e-6
+    assert near.obj >= lower_bound(data, integer_visits=False, travel_flow=False).obj - 1e-6
+
+
+@pytest.mark.parametrize("options, match", [
+    ({"step_h": 0}, r"step_h = 0 must be a finite number > 0"),
+    ({"step_h": math.nan}, r"step_h = nan"),
+    ({"step_h": 3.0}, r"step_h = 3.0 h must be at most the horizon \(2 h\)"),
+    ({"time_limit_s": -1}, r"time_limit_s = -1 must be a finite number > 0"),
+])
+def test_bad_options_are_named(options, match):
+    with pytest.raises(ValueError, match=match):
+        lower_bound(late_bs(), **options)
+
+
+def test_a_flag_given_as_a_number_is_refused():
+    with pytest.raises(TypeError, match="step_h = True must be a number"):
+        lower_bound(late_bs(), step_h=True)
+
+
+def test_an_unknown_option_is_an_error():
+    with pytest.raises(TypeError):
+        lower_bound(late_bs(), time_limit=5)  # (time_limit_s is meant)
+
+
+def test_a_live_start_state_is_refused():
+    live = state_at(solve(two_bs(6.0), Saving()), 1.0)
+    with pytest.raises(ValueError, match="bounds plans from t = 0 only"):
+        lower_bound(live)
