@@ -43,7 +43,8 @@ def search_plans(names: list[str], n: int) -> dict[str, tuple[str, list[float]]]
                      f"expected at least n={n} and seed 0")
         for key, cell in run["results"].items():
             limit = max(cell["search"], key=float)
-            out[key] = (f"`results/{name}.json` at {float(limit):g} s", cell["search"][limit]["per_instance"][:n])
+            objs = cell["search"][limit]["per_instance"][:n]
+            out[key] = (f"`results/{name}.json` at {float(limit):g} s", objs)
     return out
 
 

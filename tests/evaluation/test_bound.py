@@ -1,4 +1,4 @@
-"""The lower bound: exact where the relaxation is tight, never above a real plan, bad options named."""
+"""The lower bound: exact where the relaxation is tight, never above a plan, bad options named."""
 
 from __future__ import annotations
 

@@ -119,6 +119,49 @@ def test_a_swap_neighbour_exchanges_one_bs_visit_between_two_evs(syn, monkeypatc
     assert np.all(np.isfinite(batch.objs))
 
 
+def _only(move, syn, monkeypatch):
+    """The incumbent (Saving's plan) and a batch of 8 neighbours made by ``move`` only."""
+    monkeypatch.setattr(search, "MOVE_SHARES", tuple(float(m == move) for m in search.MOVES))
+    sim = BatchSimulator(syn, record=True)
+    obj = float(search.complete(sim, np.zeros(1, np.int64), np.zeros(1))[0])
+    inc = search.Incumbent.from_episode(
+        syn, search.replay_decisions(syn, search.decisions_of(sim, 0)), obj)
+    batch = Search(batch=8)._neighbours(syn, inc, np.random.default_rng(0))
+    assert np.all(np.isfinite(batch.objs))
+    return inc, [[list(batch.plan[b, k, : batch.plan_len[b, k]]) for k in range(syn.n_ev)]
+                 for b in range(8)], batch.restart
+
+
+def test_a_chain_neighbour_moves_two_or_three_consecutive_nodes_to_another_ev(syn, monkeypatch):
+    inc, plans, restart = _only("chain", syn, monkeypatch)
+    old = [list(x) for x in inc.seqs]
+    for seqs, start in zip(plans, restart):
+        found = [(k1, k2, q1, q2, n) for k1 in range(syn.n_ev) for k2 in range(syn.n_ev)
+                 for n in (2, 3) for q1 in range(len(old[k1]) - n + 1)
+                 for q2 in range(len(old[k2]) + 1) if k1 != k2
+                 and seqs[k1] == old[k1][:q1] + old[k1][q1 + n:]
+                 and seqs[k2] == old[k2][:q2] + old[k1][q1:q1 + n] + old[k2][q2:]
+                 and all(seqs[k] == old[k] for k in range(syn.n_ev) if k not in (k1, k2))]
+        assert any(start <= min(inc.restart_of(k1, q1), inc.restart_of(k2, q2))
+                   for k1, k2, q1, q2, _ in found)
+
+
+def test_a_cross_neighbour_lets_two_evs_exchange_the_rest_of_their_sequences(syn, monkeypatch):
+    inc, plans, restart = _only("cross", syn, monkeypatch)
+    old = [list(x) for x in inc.seqs]
+    moved = 0
+    for seqs, start in zip(plans, restart):
+        found = [(k1, k2, q1, q2) for k1 in range(syn.n_ev) for k2 in range(syn.n_ev)
+                 for q1 in range(len(old[k1]) + 1) for q2 in range(len(old[k2]) + 1)
+                 if k1 != k2 and seqs[k1] == old[k1][:q1] + old[k2][q2:]
+                 and seqs[k2] == old[k2][:q2] + old[k1][q1:]
+                 and all(seqs[k] == old[k] for k in range(syn.n_ev) if k not in (k1, k2))]
+        assert any(start <= min(inc.restart_of(k1, q1), inc.restart_of(k2, q2))
+                   for k1, k2, q1, q2 in found)
+        moved += seqs != old
+    assert moved >= 6
+
+
 @settings(max_examples=10, deadline=None)
 @given(st.integers(0, 2**31 - 1))
 def test_random_instances_replay_and_never_lose_to_saving(seed):

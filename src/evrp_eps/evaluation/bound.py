@@ -10,12 +10,15 @@ bounded.
 What the relaxation keeps (each item holds for every plan the simulator plays):
 
 - **Base station batteries, exactly.** Over each grid period, battery change =
-  ``D_ev * work - C_bs * (period - downtime)``, with the battery in
-  ``[0, max(gamma*Q_bs, B0)]``; downtime is the objective's integral, period by period.
+  ``D_ev * work - C_bs * (period - downtime)`` (the fastest EV's ``D_ev``), with
+  the battery in ``[0, max(gamma*Q_bs, B0)]``; downtime is the objective's
+  integral, period by period.
 - **One EV at a base station at a time**: at most ``step_h`` hours of work there
   per period.
-- **Nobody is anywhere at once**: no work at BS i before the earliest arrival of
-  any EV from its start CS plus the preparation time.
+- **No work before an EV can be there**: none at BS i before the earliest
+  arrival of any EV from its start CS plus the preparation time; and without an
+  arrival by some time, the BS has drained as if no EV existed (implied for
+  whole visits; it makes fractional ones in the linear model pay).
 - **Visits cost time**: visits are counted (an integer, cumulative, per BS,
   ``integer_visits``); the work of one visit is at most what fills the BS from
   empty or empties the EV to its discharge limit; every visit needs its
@@ -29,7 +32,9 @@ What the relaxation keeps (each item holds for every plan the simulator plays):
   fed by moves from other nodes, and moves out of a node are at most the
   arrivals there (plus the EVs that start there), so the km driven by time T
   are at least those of the cheapest such move pattern (an assignment bound:
-  cycles are allowed, which is why it is a bound and not a route).
+  cycles are allowed, which is why it is a bound and not a route). On large
+  instances, moves from beyond a node's ``FLOW_SOURCES`` nearest are taken
+  together, at the distance of the nearest of them.
 
 What it drops: where exactly each EV is (beyond the above), the charger queues,
 slow stations, the vehicle selector's order and the decision rules. That is what

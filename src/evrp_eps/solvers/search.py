@@ -18,8 +18,9 @@ simulated episode, so the search obeys the same rules as everything else.
 2. **Large-neighbourhood search.** The states of the incumbent at each of its
    decisions are kept. A neighbour changes the incumbent's per-EV sequences
    (replace or insert a random visitable node at a decision, drop a node, move
-   a BS visit to another EV, swap BS visits between two EVs, or re-decide
-   everything after a decision), restarts
+   a BS visit or 2-3 consecutive nodes to another EV, swap BS visits between
+   two EVs, exchange the rest of two EVs' sequences, or re-decide everything
+   after a decision), restarts
    from the state before the first change and follows the changed sequences,
    passing over nodes that are not visitable and falling back on Saving with
    seeded noise. A batch of neighbours is simulated together; the best of the
@@ -707,6 +708,25 @@ class Search(Solver):
                     mine[k1], mine[k2] = mine[k1].copy(), mine[k2].copy()
                     mine[k1][q1], mine[k2][q2] = inc.seqs[k2][q2], inc.seqs[k1][q1]
                     restart[b] = min(inc.restart_of(k1, q1), inc.restart_of(k2, q2))
+            elif move == "chain":  # 2-3 consecutive nodes of one EV move to another
+                k1, k2 = (int(x) for x in rng.choice(n_ev, 2, replace=n_ev < 2))
+                length = int(rng.integers(2, 4))
+                if len(mine[k1]) >= length and k1 != k2:
+                    q1 = int(rng.integers(len(mine[k1]) - length + 1))
+                    q2 = int(rng.integers(len(mine[k2]) + 1))
+                    segment = mine[k1][q1:q1 + length]
+                    mine[k1] = np.delete(mine[k1], np.arange(q1, q1 + length))
+                    mine[k2] = np.insert(mine[k2], q2, segment)
+                    restart[b] = min(inc.restart_of(k1, q1), inc.restart_of(k2, q2))
+            elif move == "cross":  # two EVs exchange the rest of their sequences
+                k1, k2 = (int(x) for x in rng.choice(n_ev, 2, replace=n_ev < 2))
+                if k1 != k2:
+                    q1 = int(rng.integers(len(mine[k1]) + 1))
+                    q2 = int(rng.integers(len(mine[k2]) + 1))
+                    a, c = mine[k1], mine[k2]
+                    mine[k1] = np.concatenate([a[:q1], c[q2:]]).astype(np.int64)
+                    mine[k2] = np.concatenate([c[:q2], a[q1:]]).astype(np.int64)
+                    restart[b] = min(inc.restart_of(k1, q1), inc.restart_of(k2, q2))
             else:  # "tail": everyone re-decides from the restart by noisy Saving
                 mine = [seq[: inc.before[restart[b], k]] for k, seq in enumerate(mine)]
             seqs.append(mine)
@@ -823,16 +843,21 @@ class Neighbours:
         return one
 
 
-MOVES = ("replace", "insert", "drop", "relocate", "tail", "swap")
+MOVES = ("replace", "insert", "drop", "relocate", "tail", "swap", "chain", "cross")
 """Neighbourhood moves: replace or insert a random visitable node at a decision,
 drop a node from an EV's sequence, move a BS visit to another EV, re-decide
-everything after a decision by noisy Saving, or let two EVs exchange one BS
-visit each."""
-MOVE_SHARES = (0.25, 0.125, 0.125, 0.2, 0.125, 0.175)
+everything after a decision by noisy Saving, let two EVs exchange one BS visit
+each, move 2-3 consecutive nodes of one EV to another, or let two EVs exchange
+the rest of their sequences (each from a position of its own)."""
+MOVE_SHARES = (0.175, 0.0875, 0.0875, 0.14, 0.0875, 0.1225, 0.15, 0.15)
 """How often each move is drawn. "swap" was added with 0.175, the others keeping
 their ratios: on the first 20 seed-0 Syn-ev12 T=12 instances at 15 s each it
 gave 13.16 and 13.13 (seeds 0, 1) against 13.21-13.28 without it (seeds 0-3).
-Exchanging two consecutive nodes of one EV gave 13.30 and was left out."""
+Exchanging two consecutive nodes of one EV gave 13.30 and was left out. "chain"
+and "cross" were added with 0.15 each, the others keeping their ratios: on the
+same instances at 15 s (AMD EPYC, one process) 12.94 and 12.89 (seeds 0, 1)
+against 13.24 and 13.15 without them; at 60 s with two workers 12.72 against
+12.83 there, and 24.62 against 24.63 on Syn-ev6 T=12."""
 
 
 __all__ = ["Search", "SearchStats", "choose_noisy_saving", "complete", "decisions_of",
