@@ -106,9 +106,8 @@ def lower_bound(data: ProblemData, *, step_h: float = 0.25, integer_visits: bool
     """
     _check_options(data, step_h, time_limit_s)
     t_start = time.perf_counter()
-    solver, status, down = _solve(data, step_h, integer_visits, travel_flow, time_limit_s)
+    solver, optimal, down = _solve(data, step_h, integer_visits, travel_flow, time_limit_s)
     value = solver.Objective().Value()
-    optimal = status == _OPTIMAL
     proven = value if optimal or not integer_visits else solver.Objective().BestBound()
     relaxed_down = sum(v.solution_value() for row in down for v in row) / data.horizon_h
     if integer_visits and not optimal:
@@ -124,12 +123,9 @@ def lower_bound(data: ProblemData, *, step_h: float = 0.25, integer_visits: bool
                       time_s=time.perf_counter() - t_start)
 
 
-_OPTIMAL = 0  # pywraplp.Solver.OPTIMAL (pywraplp is imported where a model is solved)
-
-
 def _solve(data: ProblemData, step_h: float, integer_visits: bool, travel_flow: bool,
            time_limit_s: float):
-    """Build and solve the relaxation; returns (solver, status, down variables)."""
+    """Build and solve the relaxation; returns (solver, solved to optimality, down variables)."""
     from ortools.linear_solver import pywraplp  # (heavy; only the bound needs it)
 
     p = data.params
@@ -249,7 +245,6 @@ def _solve(data: ProblemData, step_h: float, integer_visits: bool, travel_flow: 
         # presolve would tighten bounds along the battery chains for many rounds
         solver.SetSolverSpecificParametersAsString("presolving/maxrounds = 3\n")
     status = solver.Solve()
-    assert pywraplp.Solver.OPTIMAL == _OPTIMAL
     # (the plan with no visits is feasible, so a failure is the time limit's); a
     # linear model is a bound only when solved: SCIP's proven bound holds at any stop
     solved = (pywraplp.Solver.OPTIMAL, pywraplp.Solver.FEASIBLE) if integer_visits else (
@@ -257,7 +252,7 @@ def _solve(data: ProblemData, step_h: float, integer_visits: bool, travel_flow: 
     if status not in solved:
         raise RuntimeError(f"lower_bound: the relaxation was not solved within "
                            f"time_limit_s = {time_limit_s:g} s (status {status}); try a longer one")
-    return solver, status, down
+    return solver, status == pywraplp.Solver.OPTIMAL, down
 
 
 FLOW_SOURCES = 100
