@@ -1,7 +1,7 @@
 """How far the search's plans can at most be from the best possible: a proven lower bound.
 
     python benchmarks/lower_bound.py [--n 20] [--cells ...] [--time-limit 20] [--step 0.25]
-                                     [--against NAME,NAME,...] [--out NAME]
+                                     [--against NAME,NAME,...] [--bounds NAME] [--out NAME]
 
 For each cell (first N seed-0 instances, one charger per CS), computes
 ``lower_bound()`` of every instance (the integer relaxation, SCIP under
@@ -11,6 +11,10 @@ the same instances): no plan can score below the bound, so the search is at
 most ``search / bound - 1`` above the best possible plan, and a bar below the
 mean bound cannot be met by any solver. Checks that every plan stays above its
 instance's bound. Writes results/NAME.json and .md.
+
+``--bounds NAME`` takes the bounds from an earlier run's results/NAME.json (made
+with the same ``--n``, ``--step`` and ``--time-limit``) instead of solving them
+again, so newer search plans are set beside them in seconds.
 """
 
 from __future__ import annotations
@@ -30,7 +34,7 @@ from search import BARS, PAPER_BEST  # noqa: E402
 from evrp_eps.evaluation.bound import lower_bound  # noqa: E402
 from evrp_eps.problem.generators import generate  # noqa: E402
 
-DEFAULT_AGAINST = "search-workers2-60-rest,search-workers2-60-amd-ev12"
+DEFAULT_AGAINST = "search-bars-amd"
 
 
 def search_plans(names: list[str], n: int) -> dict[str, tuple[str, list[float]]]:
@@ -48,6 +52,25 @@ def search_plans(names: list[str], n: int) -> dict[str, tuple[str, list[float]]]
     return out
 
 
+def stored_bounds(name: str, args, cells) -> dict:
+    """An earlier run's results/NAME.json, checked to hold bounds of these instances
+    and cells, solved with the same grid and time limit."""
+    path = RESULTS / f"{name}.json"
+    if not path.exists():
+        sys.exit(f"lower_bound.py: --bounds: {path} does not exist")
+    run = json.loads(path.read_text())
+    ours = {"n": args.n, "seed": 0, "step_h": args.step, "time_limit_s": args.time_limit}
+    for field, value in ours.items():
+        if run.get(field) != value:
+            sys.exit(f"lower_bound.py: --bounds: results/{name}.json has {field} = "
+                     f"{run.get(field)!r}; this run has {value!r}")
+    for preset, horizon in cells:
+        if f"{preset} T={horizon:g}" not in run["results"]:
+            sys.exit(f"lower_bound.py: --bounds: results/{name}.json has no cell "
+                     f"{preset} T={horizon:g}")
+    return run
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=20, help="instances per cell (default 20)")
@@ -57,22 +80,30 @@ def main(argv=None) -> int:
     ap.add_argument("--step", type=float, default=0.25, help="time grid in hours (default 0.25)")
     ap.add_argument("--against", default=DEFAULT_AGAINST,
                     help="results files of benchmarks/search.py runs to compare with")
+    ap.add_argument("--bounds", default="",
+                    help="take the bounds from an earlier run's results/NAME.json (see above)")
     ap.add_argument("--out", default="lower-bound")
     args = ap.parse_args(argv)
     cells = [(c.split(":")[0], float(c.split(":")[1])) for c in args.cells.split(",")]
     plans = search_plans([x for x in args.against.split(",") if x], args.n)
-    hw = hardware()
+    stored = stored_bounds(args.bounds, args, cells) if args.bounds else None
+    # (reused bounds were solved on the machine of their run: its line is the one shown)
+    hw = stored["hardware"] if stored else hardware()
     print(hw)
     results: dict = {}
     for preset, horizon in cells:
         key = f"{preset} T={horizon:g}"
-        instances = generate(preset, args.n, seed=0, horizon_h=horizon)
-        bounds = [lower_bound(d, step_h=args.step, time_limit_s=args.time_limit)
-                  for d in tqdm(instances, desc=key)]
-        cell = {"bound": float(np.mean([b.obj for b in bounds])),
-                "per_instance": [b.obj for b in bounds],
-                "optimal": sum(b.optimal for b in bounds),
-                "median_s": float(np.median([b.time_s for b in bounds]))}
+        if stored:
+            cell = {k: stored["results"][key][k]
+                    for k in ("bound", "per_instance", "optimal", "median_s")}
+        else:
+            instances = generate(preset, args.n, seed=0, horizon_h=horizon)
+            bounds = [lower_bound(d, step_h=args.step, time_limit_s=args.time_limit)
+                      for d in tqdm(instances, desc=key)]
+            cell = {"bound": float(np.mean([b.obj for b in bounds])),
+                    "per_instance": [b.obj for b in bounds],
+                    "optimal": sum(b.optimal for b in bounds),
+                    "median_s": float(np.median([b.time_s for b in bounds]))}
         if key in plans:
             source, objs = plans[key]
             below = [j for j, (o, b) in enumerate(zip(objs, cell["per_instance"])) if o < b - 1e-6]
@@ -101,6 +132,8 @@ def main(argv=None) -> int:
                      f"{c['optimal']} of {args.n} |")
     sources = sorted({c["search_from"] for c in results.values() if "search_from" in c})
     lines += ["", "Search plans: " + ", ".join(sources) + "."]
+    if stored:
+        lines += ["", f"Bounds: `results/{args.bounds}.json` (not solved again)."]
     md = "\n".join(lines) + "\n"
     print("\n" + md)
     write_results(args.out, {"hardware": hw, "n": args.n, "seed": 0, "step_h": args.step,
