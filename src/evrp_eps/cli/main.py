@@ -21,8 +21,8 @@ from pathlib import Path
 
 from evrp_eps import __version__
 from evrp_eps.data import POLICIES, resolve_policy
-from evrp_eps.evaluation import evaluate, format_duration, format_solution, warm_up
-from evrp_eps.evaluation.bound import lower_bound
+from evrp_eps.evaluation import (evaluate, format_duration, format_solution, lower_bound,
+                                  warm_up)
 from evrp_eps.evaluation.html_report import write_report
 from evrp_eps.evaluation.schedule import write_schedules
 from evrp_eps.plotting import animate, plot_summary
