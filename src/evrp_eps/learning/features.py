@@ -151,7 +151,8 @@ def observe_all(inst, st, xy, node_out, ev_out, mask_out):
     """Fill the (E, N, NODE_FEATURES), (E, K, EV_FEATURES) features and the
     (E, N) action mask of every unfinished episode (finished: mask all False,
     except node 0 so that a softmax over it stays defined)."""
-    for e in prange(st.inst.shape[0]):
+    for ep in prange(st.inst.shape[0]):
+        e = np.int64(ep)  # (a prange index is uint64: see driver.py)
         if st.done[e]:
             node_out[e] = 0.0
             ev_out[e] = 0.0

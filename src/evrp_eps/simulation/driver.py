@@ -16,10 +16,17 @@ one small parallel entry point::
 
     @njit(cache=True, parallel=True)
     def greedy_rollouts(inst, st, ctx, step_cap, status, masks):
-        for e in prange(st.inst.shape[0]):
+        for ep in prange(st.inst.shape[0]):
+            e = np.int64(ep)  # (a prange index is uint64: see driver.py)
             status[e] = play_episode(inst, st, e, choose_greedy, ctx, step_cap, masks[e])
 
 and runs it with :func:`simulate`, which allocates the scratch ``masks`` (E, n_nodes).
+
+Episode indices are passed to the kernels as ``int64``, never as the ``uint64``
+of a ``prange`` index, nor as a literal such as ``0``: numba compiles every
+kernel once per argument type, and each entry point inlines the whole simulator:
+the extra types made a fresh install's first use of every solver compile for
+237 s instead of 188 s (``benchmarks/compile_time.py``, 2 cores).
 """
 
 from __future__ import annotations

@@ -393,9 +393,9 @@ def advance(inst, st, e):
     horizon = inst.prm[st.inst[e], P_T]
     n_ev = st.ev_node.shape[1]
     while True:
-        ka = -1
+        ka = np.int64(-1)  # (not a literal: one signature of _serve_arrival)
         ta = np.inf
-        kd = -1
+        kd = np.int64(-1)
         td = np.inf
         for k in range(n_ev):
             if st.ev_pending[e, k]:

@@ -32,14 +32,16 @@ class StepCapError(RuntimeError):
 
 @njit(cache=True, parallel=True)
 def _reset_all(inst, st):
-    for e in prange(st.inst.shape[0]):
+    for ep in prange(st.inst.shape[0]):
+        e = np.int64(ep)  # (a prange index is uint64: see driver.py)
         K.reset_episode(inst, st, e)
         K.advance(inst, st, e)
 
 
 @njit(cache=True, parallel=True)
 def _mask_all(inst, st, out):
-    for e in prange(st.inst.shape[0]):
+    for ep in prange(st.inst.shape[0]):
+        e = np.int64(ep)  # (a prange index is uint64: see driver.py)
         if st.done[e]:
             out[e, :] = False
         else:
@@ -48,7 +50,8 @@ def _mask_all(inst, st, out):
 
 @njit(cache=True, parallel=True)
 def _step_all(inst, st, actions, bad):
-    for e in prange(st.inst.shape[0]):
+    for ep in prange(st.inst.shape[0]):
+        e = np.int64(ep)  # (a prange index is uint64: see driver.py)
         bad[e] = False
         if st.done[e]:
             continue
@@ -61,7 +64,8 @@ def _step_all(inst, st, actions, bad):
 
 @njit(cache=True, parallel=True)
 def _batteries_now(inst, st, bs_out, ev_out):
-    for e in prange(st.inst.shape[0]):
+    for ep in prange(st.inst.shape[0]):
+        e = np.int64(ep)  # (a prange index is uint64: see driver.py)
         t = st.t_now[e]
         for i in range(bs_out.shape[1]):
             bs_out[e, i] = K.bs_battery_at(inst, st, e, i, t)
@@ -72,7 +76,8 @@ def _batteries_now(inst, st, bs_out, ev_out):
 @njit(cache=True, parallel=True)
 def metrics_all(inst, st, out):
     """``out[e] = (dist km/EV, down, obj)`` for every episode."""
-    for e in prange(st.inst.shape[0]):
+    for ep in prange(st.inst.shape[0]):
+        e = np.int64(ep)  # (a prange index is uint64: see driver.py)
         out[e, 0], out[e, 1], out[e, 2] = K.episode_metrics(inst, st, e)
 
 

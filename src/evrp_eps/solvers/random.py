@@ -36,7 +36,8 @@ def choose_uniform(inst, st, e, mask, count, ctx):
 
 @njit(cache=True, parallel=True)
 def uniform_rollouts(inst, st, ctx, step_cap, status, masks):
-    for e in prange(st.inst.shape[0]):
+    for ep in prange(st.inst.shape[0]):
+        e = np.int64(ep)  # (a prange index is uint64: see driver.py)
         status[e] = play_episode(inst, st, e, choose_uniform, ctx, step_cap, masks[e])
 
 

@@ -66,19 +66,22 @@ def choose_plan_skip_greedy(inst, st, e, mask, count, ctx):
 
 @njit(cache=True, parallel=True)
 def plan_rollouts(inst, st, ctx, step_cap, status, masks):
-    for e in prange(st.inst.shape[0]):
+    for ep in prange(st.inst.shape[0]):
+        e = np.int64(ep)  # (a prange index is uint64: see driver.py)
         status[e] = play_episode(inst, st, e, choose_plan, ctx, step_cap, masks[e])
 
 
 @njit(cache=True, parallel=True)
 def plan_skip_rollouts(inst, st, ctx, step_cap, status, masks):
-    for e in prange(st.inst.shape[0]):
+    for ep in prange(st.inst.shape[0]):
+        e = np.int64(ep)  # (a prange index is uint64: see driver.py)
         status[e] = play_episode(inst, st, e, choose_plan_skip, ctx, step_cap, masks[e])
 
 
 @njit(cache=True, parallel=True)
 def plan_skip_greedy_rollouts(inst, st, ctx, step_cap, status, masks):
-    for e in prange(st.inst.shape[0]):
+    for ep in prange(st.inst.shape[0]):
+        e = np.int64(ep)  # (a prange index is uint64: see driver.py)
         status[e] = play_episode(inst, st, e, choose_plan_skip_greedy, ctx, step_cap, masks[e])
 
 

@@ -148,25 +148,28 @@ def saving_choice(inst, st, e, mask, seed, amp):
 def choose_saving(inst, st, e, mask, count, ctx):
     """Saving: the visitable BS with the best :func:`saving_score`, if that is
     worth more than ``SAVING_MIN_SCORE``; else the nearest visitable CS."""
-    return saving_choice(inst, st, e, mask, 0, 0.0)
+    return saving_choice(inst, st, e, mask, np.int64(0), 0.0)
 
 
 # -------------------------------------------------------------- entry points
 @njit(cache=True, parallel=True)
 def wait_rollouts(inst, st, ctx, step_cap, status, masks):
-    for e in prange(st.inst.shape[0]):
+    for ep in prange(st.inst.shape[0]):
+        e = np.int64(ep)  # (a prange index is uint64: see driver.py)
         status[e] = play_episode(inst, st, e, choose_wait, ctx, step_cap, masks[e])
 
 
 @njit(cache=True, parallel=True)
 def greedy_rollouts(inst, st, ctx, step_cap, status, masks):
-    for e in prange(st.inst.shape[0]):
+    for ep in prange(st.inst.shape[0]):
+        e = np.int64(ep)  # (a prange index is uint64: see driver.py)
         status[e] = play_episode(inst, st, e, choose_greedy, ctx, step_cap, masks[e])
 
 
 @njit(cache=True, parallel=True)
 def saving_rollouts(inst, st, ctx, step_cap, status, masks):
-    for e in prange(st.inst.shape[0]):
+    for ep in prange(st.inst.shape[0]):
+        e = np.int64(ep)  # (a prange index is uint64: see driver.py)
         status[e] = play_episode(inst, st, e, choose_saving, ctx, step_cap, masks[e])
 
 
@@ -174,7 +177,8 @@ def saving_rollouts(inst, st, ctx, step_cap, status, masks):
 def saving_actions(inst, st, mask, out):
     """The Saving rule's node for every unfinished episode (``out[e]``, -1 if
     done); ``mask`` (E, N) is scratch space. The RL warm start imitates it."""
-    for e in prange(st.inst.shape[0]):
+    for ep in prange(st.inst.shape[0]):
+        e = np.int64(ep)  # (a prange index is uint64: see driver.py)
         if st.done[e]:
             out[e] = -1
         else:

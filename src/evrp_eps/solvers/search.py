@@ -86,14 +86,15 @@ def choose_plan_then_noisy_saving(inst, st, e, mask, count, ctx):
         plan_pos[e, k] += 1
         if mask[node]:
             return node
-    return choose_noisy_saving(inst, st, e, mask, count, ctx)
+    return saving_choice(inst, st, e, mask, ctx[0][e], ctx[1][e])  # = choose_noisy_saving
 
 
 @njit(cache=True, parallel=True)
 def plan_then_saving_continue(inst, st, ctx, step_cap, status, masks):
     """Play every unfinished episode on from its current decision with
     :func:`choose_plan_then_noisy_saving`."""
-    for e in prange(st.inst.shape[0]):
+    for ep in prange(st.inst.shape[0]):
+        e = np.int64(ep)  # (a prange index is uint64: see driver.py)
         status[e] = continue_episode(inst, st, e, choose_plan_then_noisy_saving, ctx, step_cap,
                                      masks[e])
 
@@ -102,7 +103,8 @@ def plan_then_saving_continue(inst, st, ctx, step_cap, status, masks):
 def noisy_saving_continue(inst, st, ctx, step_cap, status, masks):
     """Play every unfinished episode on from its current decision with
     :func:`choose_noisy_saving`."""
-    for e in prange(st.inst.shape[0]):
+    for ep in prange(st.inst.shape[0]):
+        e = np.int64(ep)  # (a prange index is uint64: see driver.py)
         status[e] = continue_episode(inst, st, e, choose_noisy_saving, ctx, step_cap, masks[e])
 
 
@@ -138,7 +140,7 @@ def pilot_candidates(inst, st, mask, planned, n, scores):
     visitable: ``planned`` (the best plan's next node, if visitable), the
     nearest visitable CS, and the BSs with the best Saving scores, ``n`` in all,
     in increasing node order. ``scores`` (N,) is scratch space."""
-    e = 0
+    e = np.int64(0)
     n_bs = inst.bs_cap.shape[1]
     keep = np.zeros(mask.shape[0], dtype=np.bool_)
     cs = nearest_visitable_cs(inst, st, e, mask)
@@ -179,12 +181,13 @@ def _snapshots_along(inst, st, decisions, snaps, offset):
     """Play episode 0 of ``st`` through ``decisions``, copying its state into
     episode ``offset + j`` of ``snaps`` before decision ``j``; returns the first
     decision that is not visitable where it comes, or -1."""
+    e = np.int64(0)  # (not a literal 0: the kernels' int64 signature)
     for j in range(decisions.shape[0]):
-        K.copy_episode(st, 0, snaps, offset + j)
-        if st.done[0] or not K.is_visitable(inst, st, 0, decisions[j]):
+        K.copy_episode(st, e, snaps, offset + j)
+        if st.done[e] or not K.is_visitable(inst, st, e, decisions[j]):
             return j
-        K.apply_action(inst, st, 0, decisions[j])
-        K.advance(inst, st, 0)
+        K.apply_action(inst, st, e, decisions[j])
+        K.advance(inst, st, e)
     return -1
 
 

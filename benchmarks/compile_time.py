@@ -1,0 +1,113 @@
+"""First-use compile time: the seconds a fresh install waits before each solver's first plan.
+
+    python benchmarks/compile_time.py [--revs 7786246,.] [--out compile-time]
+
+The simulator and the rule-based solvers are numba kernels, compiled on first
+use and cached on disk beside the source. For each revision (a git revision, or
+``.`` for the working tree) the package's ``src`` is copied to a fresh folder
+(no cache), and one new process solves the tiny warm-up instance with each
+solver in turn (``noop``, ``greedy``, ``saving``, ``random:1``, the search's
+and the RL solver's warm-ups), timing each: what that solver compiles beyond the
+ones before it. A second process on the same copy does the same again, loading
+the cached kernels. The revisions are measured one after the other in the same
+run, so their figures compare. Prints a table and writes results/NAME.json and .md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import hardware, write_results  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+STEPS = ["noop", "greedy", "saving", "random:1", "search", "rl"]
+
+CHILD = """
+import json, os, sys, time
+t = time.perf_counter()
+import evrp_eps as ee
+from evrp_eps.evaluation.evaluate import warm_up_instance
+out = {"import": time.perf_counter() - t}
+tiny = warm_up_instance()
+for step in sys.argv[1:]:
+    t = time.perf_counter()
+    solver = ee.parse_solver(step)
+    if step in ("search", "rl"):
+        solver.warm_up(tiny)  # what `evrp-eps solve` runs before a timed solve
+    else:
+        ee.solve(tiny, solver)
+    out[step] = time.perf_counter() - t
+assert ee.__file__.startswith(os.environ["EVRP_SRC"]), ee.__file__  # the copy, not an install
+print(json.dumps(out))
+"""
+
+
+def checkout_src(rev: str, into: Path) -> Path:
+    """The package source of ``rev`` (``.``: the working tree) copied under ``into``."""
+    if rev == ".":
+        subprocess.run(["cp", "-r", str(ROOT / "src"), str(into)], check=True)
+        # (a copy of the working tree's caches would not be cold)
+        for cache in into.glob("src/**/__pycache__"):
+            subprocess.run(["rm", "-rf", str(cache)], check=True)
+    else:
+        archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "src"],
+                                 capture_output=True, check=True).stdout
+        subprocess.run(["tar", "-x", "-C", str(into)], input=archive, check=True)
+    return into / "src"
+
+
+def timed_steps(src: Path, cache_dir: Path) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(src), NUMBA_CACHE_DIR=str(cache_dir),
+               EVRP_SRC=str(src))
+    run = subprocess.run([sys.executable, "-c", CHILD, *STEPS], env=env, capture_output=True,
+                         text=True, check=False)
+    if run.returncode:
+        raise SystemExit(f"compile_time: the timed process failed:\n{run.stderr[-3000:]}")
+    return json.loads(run.stdout.strip().splitlines()[-1])
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--revs", default=".",
+                    help="comma-separated git revisions to measure, '.' for the working tree")
+    ap.add_argument("--out", default="compile-time")
+    args = ap.parse_args(argv)
+    revs = [r.strip() for r in args.revs.split(",") if r.strip()]
+    figures = {}
+    for rev in revs:
+        with tempfile.TemporaryDirectory(prefix="evrp-compile-") as tmp:
+            src = checkout_src(rev, Path(tmp))
+            cache = Path(tmp) / "numba-cache"
+            cold = timed_steps(src, cache)
+            cached = timed_steps(src, cache)
+        figures[rev] = {"cold_s": cold, "cached_s": cached}
+        print(f"{rev}: cold {sum(cold.values()):.1f} s, cached {sum(cached.values()):.1f} s",
+              flush=True)
+    rows = ["import", *STEPS]
+    head = " | ".join(f"{r} cold s | {r} cached s" for r in revs)
+    lines = [f"Hardware: {hardware()}. First use of each solver in a new process on a fresh copy "
+             "of the package (no compiled kernels cached), then the same in a second process "
+             "(kernels loaded from the cache); each row is what that step adds to the ones above.",
+             "", f"| step | {head} |", "|:--|" + "--:|--:|" * len(revs)]
+    for row in [*rows, "total"]:
+        cells = []
+        for r in revs:
+            for kind in ("cold_s", "cached_s"):
+                f = figures[r][kind]
+                cells.append(f"{sum(f.values()) if row == 'total' else f[row]:.1f}")
+        lines.append(f"| {row} | " + " | ".join(cells) + " |")
+    markdown = "\n".join(lines) + "\n"
+    print("\n" + markdown)
+    write_results(args.out, {"hardware": hardware(), "revs": revs, "figures": figures}, markdown)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
