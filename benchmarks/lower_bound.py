@@ -59,7 +59,8 @@ def stored_bounds(name: str, args, cells) -> dict:
     if not path.exists():
         sys.exit(f"lower_bound.py: --bounds: {path} does not exist")
     run = json.loads(path.read_text())
-    ours = {"n": args.n, "seed": 0, "step_h": args.step, "time_limit_s": args.time_limit}
+    ours = {"n": args.n, "seed": 0, "step_h": args.step, "time_limit_s": args.time_limit,
+            "node_limit": args.node_limit}
     for field, value in ours.items():
         if run.get(field) != value:
             sys.exit(f"lower_bound.py: --bounds: results/{name}.json has {field} = "
@@ -78,6 +79,9 @@ def main(argv=None) -> int:
     ap.add_argument("--time-limit", type=float, default=20.0,
                     help="SCIP's seconds per instance (default 20)")
     ap.add_argument("--step", type=float, default=0.25, help="time grid in hours (default 0.25)")
+    ap.add_argument("--node-limit", type=int, default=None,
+                    help="SCIP's branch-and-bound nodes per instance at most (default: none); "
+                         "where it stops SCIP first, the bounds are the same on any machine")
     ap.add_argument("--against", default=DEFAULT_AGAINST,
                     help="results files of benchmarks/search.py runs to compare with")
     ap.add_argument("--bounds", default="",
@@ -98,7 +102,8 @@ def main(argv=None) -> int:
                     for k in ("bound", "per_instance", "optimal", "median_s")}
         else:
             instances = generate(preset, args.n, seed=0, horizon_h=horizon)
-            bounds = [lower_bound(d, step_h=args.step, time_limit_s=args.time_limit)
+            bounds = [lower_bound(d, step_h=args.step, time_limit_s=args.time_limit,
+                                  node_limit=args.node_limit)
                       for d in tqdm(instances, desc=key)]
             cell = {"bound": float(np.mean([b.obj for b in bounds])),
                     "per_instance": [b.obj for b in bounds],
@@ -117,7 +122,9 @@ def main(argv=None) -> int:
 
     lines = [f"Hardware: {hw}. First {args.n} seed-0 instances per cell, one charger per CS; "
              f"mean obj. Bound: `lower_bound(step_h={args.step:g}, "
-             f"time_limit_s={args.time_limit:g})` per instance (no plan scores below it).", "",
+             f"time_limit_s={args.time_limit:g}"
+             + (f", node_limit={args.node_limit}" if args.node_limit else "")
+             + ")` per instance (no plan scores below it).", "",
              "| cell | paper best | bar | search | lower bound | search / bound | "
              "bar / bound | solved to optimality |",
              "|:--|--:|--:|--:|--:|--:|--:|--:|"]
@@ -137,7 +144,8 @@ def main(argv=None) -> int:
     md = "\n".join(lines) + "\n"
     print("\n" + md)
     write_results(args.out, {"hardware": hw, "n": args.n, "seed": 0, "step_h": args.step,
-                             "time_limit_s": args.time_limit, "results": results}, md)
+                             "time_limit_s": args.time_limit, "node_limit": args.node_limit,
+                             "results": results}, md)
     return 0
 
 

@@ -305,7 +305,7 @@ def test_bound_prints_how_far_a_saved_plan_can_be_from_the_best(capsys, tmp_path
     path, sol = tmp_path / "i.json", tmp_path / "sol.json"
     save_json(late_bs(), path)
     assert run(capsys, "solve", path, "--solver", "exhaustive", "-o", sol)[0] == 0
-    rc, text, _ = run(capsys, "bound", sol, "--time-limit", "600")
+    rc, text, _ = run(capsys, "bound", sol, "--time-limit", "600", "--node-limit", "1")
     assert rc == 0
     assert "plan   obj 25.2050 " in text  # 0.205 + 100 * 0.5 / 2: proven optimal by the bound
     assert "bound  obj >= 25.2050 (0.25 h grid, solved to optimality" in text
@@ -318,5 +318,6 @@ def test_bound_errors_are_one_line(capsys, tmp_path):
     save_result(solve(two_bs(6.0), "saving"), sol)
     fails(capsys, "bound", sol, "--step", "0", fragments=["--step", "must be > 0"])
     fails(capsys, "bound", sol, "--step", "7", fragments=["step_h = 7.0 h must be at most"])
+    fails(capsys, "bound", sol, "--node-limit", "0", fragments=["--node-limit"])
     save_result(solve(state_at(load_result(sol), 1.0), "saving"), later)  # planned from 1 h
     fails(capsys, "bound", later, fragments=["bounds plans from t = 0 only"])

@@ -59,7 +59,8 @@ def test_random_instances_never_have_a_plan_below_the_bound(seed, step_h, flow):
     plans = [solve(data, Saving()).metrics.obj,
              solve(data, Search(iterations=10, batch=8), seed=0).metrics.obj]
     linear = lower_bound(data, step_h=step_h, integer_visits=False, travel_flow=flow)
-    integer = lower_bound(data, step_h=step_h, travel_flow=flow, time_limit_s=2)
+    # (a node limit, not a time limit, stops SCIP: the same bound on any machine)
+    integer = lower_bound(data, step_h=step_h, travel_flow=flow, node_limit=5, time_limit_s=600)
     assert 0.0 <= linear.obj <= integer.obj + 1e-6
     assert integer.obj <= min(plans) + 1e-6
 
@@ -81,6 +82,7 @@ def test_moves_from_far_nodes_taken_together_only_loosen_the_bound(seed, monkeyp
     ({"step_h": math.nan}, r"step_h = nan"),
     ({"step_h": 3.0}, r"step_h = 3.0 h must be at most the horizon \(2 h\)"),
     ({"time_limit_s": -1}, r"time_limit_s = -1 must be a finite number > 0"),
+    ({"node_limit": 0}, r"node_limit = 0 must be >= 1"),
 ])
 def test_bad_options_are_named(options, match):
     with pytest.raises(ValueError, match=match):
@@ -90,6 +92,18 @@ def test_bad_options_are_named(options, match):
 def test_a_flag_given_as_a_number_is_refused():
     with pytest.raises(TypeError, match="step_h = True must be a number"):
         lower_bound(late_bs(), step_h=True)
+
+
+@pytest.mark.parametrize("node_limit", [True, 2.5, "10"])
+def test_a_node_limit_must_be_an_integer(node_limit):
+    with pytest.raises(TypeError, match=f"node_limit = {node_limit!r} must be an integer or None"):
+        lower_bound(late_bs(), node_limit=node_limit)
+
+
+def test_a_node_limit_still_gives_the_optimum_where_the_root_proves_it():
+    # (one node: SCIP's root, which proves the optimum of this instance)
+    bound = lower_bound(late_bs(), node_limit=1, time_limit_s=600)
+    assert bound.obj == pytest.approx(0.205 + 25.0, abs=1e-6)
 
 
 def test_an_unknown_option_is_an_error():

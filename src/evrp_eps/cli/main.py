@@ -358,6 +358,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="wall-clock limit of the relaxation's solver (default 60)")
     bd.add_argument("--step", type=_positive_float, default=0.25, metavar="H",
                     help="time grid of the relaxation in hours (default 0.25)")
+    bd.add_argument("--node-limit", type=_positive_int, default=None, metavar="N",
+                    help="branch-and-bound nodes of SCIP at most (default: no limit); if it "
+                         "stops SCIP before the time limit, the bound is the same on any machine")
     bd.set_defaults(run=cmd_bound)
 
     _train_parser(sub)
@@ -495,10 +498,11 @@ def cmd_bound(args) -> int:
     m = solution.metrics
     print(f"plan   obj {m.obj:.4f} (dist {m.dist_km:.0f} km/EV, down {m.down:.3g})")
     try:
-        bound = lower_bound(solution.data, step_h=args.step, time_limit_s=args.time_limit)
+        bound = lower_bound(solution.data, step_h=args.step, time_limit_s=args.time_limit,
+                            node_limit=args.node_limit)
     except RuntimeError as exc:  # (the relaxation's solver stopped without a bound)
         raise CliError(str(exc)) from None
-    how = "solved to optimality" if bound.optimal else "stopped at its time limit"
+    how = "solved to optimality" if bound.optimal else "stopped at its time or node limit"
     print(f"bound  obj >= {bound.obj:.4f} ({args.step:g} h grid, {how}, "
           f"{format_duration(bound.time_s)})")
     if bound.obj > 0:

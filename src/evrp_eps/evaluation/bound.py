@@ -77,12 +77,18 @@ class LowerBound:
     """Wall-clock seconds of building and solving the model."""
 
 
-def _check_options(data: ProblemData, step_h: float, time_limit_s: float) -> None:
+def _check_options(data: ProblemData, step_h: float, time_limit_s: float,
+                   node_limit: int | None) -> None:
     for name, value in (("step_h", step_h), ("time_limit_s", time_limit_s)):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise TypeError(f"lower_bound: {name} = {value!r} must be a number")
         if not math.isfinite(value) or value <= 0:
             raise ValueError(f"lower_bound: {name} = {value!r} must be a finite number > 0")
+    if node_limit is not None:
+        if isinstance(node_limit, bool) or not isinstance(node_limit, int):
+            raise TypeError(f"lower_bound: node_limit = {node_limit!r} must be an integer or None")
+        if node_limit < 1:
+            raise ValueError(f"lower_bound: node_limit = {node_limit!r} must be >= 1")
     if step_h > data.horizon_h:
         raise ValueError(f"lower_bound: step_h = {step_h!r} h must be at most the horizon "
                          f"({data.horizon_h:g} h)")
@@ -92,7 +98,8 @@ def _check_options(data: ProblemData, step_h: float, time_limit_s: float) -> Non
 
 
 def lower_bound(data: ProblemData, *, step_h: float = 0.25, integer_visits: bool = True,
-                travel_flow: bool = True, time_limit_s: float = 60.0) -> LowerBound:
+                travel_flow: bool = True, time_limit_s: float = 60.0,
+                node_limit: int | None = None) -> LowerBound:
     """A proven lower bound on the obj of every plan of ``data`` (see the module doc).
 
     ``step_h``: the time grid (h); finer grids are tighter and larger.
@@ -103,10 +110,15 @@ def lower_bound(data: ProblemData, *, step_h: float = 0.25, integer_visits: bool
     ``time_limit_s``: the wall-clock limit of each solve (at most two: SCIP's, then,
     if SCIP stops early, the linear model's); the bound is valid at any limit and
     may be higher with a longer one. A linear model not solved within it is an error.
+    ``node_limit``: SCIP's branch-and-bound nodes at most (None: no limit). A limit
+    that stops SCIP before ``time_limit_s`` makes the bound the same on every
+    machine, however fast (SCIP runs on one thread, deterministically); a time
+    limit alone gives a faster machine a bound at least as high, not the same one.
     """
-    _check_options(data, step_h, time_limit_s)
+    _check_options(data, step_h, time_limit_s, node_limit)
     t_start = time.perf_counter()
-    solver, optimal, down = _solve(data, step_h, integer_visits, travel_flow, time_limit_s)
+    solver, optimal, down = _solve(data, step_h, integer_visits, travel_flow, time_limit_s,
+                                   node_limit)
     value = solver.Objective().Value()
     proven = value if optimal or not integer_visits else solver.Objective().BestBound()
     relaxed_down = sum(v.solution_value() for row in down for v in row) / data.horizon_h
@@ -114,7 +126,7 @@ def lower_bound(data: ProblemData, *, step_h: float = 0.25, integer_visits: bool
         # stopped early: SCIP's proven bound, but never below the linear model's
         # (which SCIP may not have reached at a short limit)
         try:
-            linear, _, _ = _solve(data, step_h, False, travel_flow, time_limit_s)
+            linear, _, _ = _solve(data, step_h, False, travel_flow, time_limit_s, None)
             proven = max(proven, linear.Objective().Value())
         except RuntimeError:  # not solved in time: SCIP's bound stands
             pass
@@ -124,7 +136,7 @@ def lower_bound(data: ProblemData, *, step_h: float = 0.25, integer_visits: bool
 
 
 def _solve(data: ProblemData, step_h: float, integer_visits: bool, travel_flow: bool,
-           time_limit_s: float):
+           time_limit_s: float, node_limit: int | None):
     """Build and solve the relaxation; returns (solver, solved to optimality, down variables)."""
     from ortools.linear_solver import pywraplp  # (heavy; only the bound needs it)
 
@@ -243,7 +255,11 @@ def _solve(data: ProblemData, step_h: float, integer_visits: bool, travel_flow: 
         hinted = [v for row in visits for v in row] + sessions + charge_h
         solver.SetHint(hinted, [0.0] * len(hinted))
         # presolve would tighten bounds along the battery chains for many rounds
-        solver.SetSolverSpecificParametersAsString("presolving/maxrounds = 3\n")
+        scip = "presolving/maxrounds = 3\n"
+        if node_limit is not None:
+            scip += f"limits/nodes = {node_limit}\n"
+        if not solver.SetSolverSpecificParametersAsString(scip):
+            raise RuntimeError(f"lower_bound: SCIP refused its parameters {scip!r}")
     status = solver.Solve()
     # (the plan with no visits is feasible, so a failure is the time limit's); a
     # linear model is a bound only when solved: SCIP's proven bound holds at any stop
