@@ -24,8 +24,8 @@ from evrp_eps.evaluation.metrics import (InstanceMetrics, SolverSummary, format_
 from evrp_eps.problem.builder import Builder
 from evrp_eps.problem.data import Params, ProblemData
 from evrp_eps.problem.datasets import apply_overrides
-from evrp_eps.solvers import (Greedy, Metrics, Noop, Random, Solver, StoppingCriterion,
-                              parse_solver, solve, solve_batch)
+from evrp_eps.solvers import (Metrics, Noop, Solver, StoppingCriterion, parse_solver, solve,
+                              solve_batch)
 
 PathLike = str | os.PathLike
 
@@ -151,10 +151,14 @@ def warm_up_instance() -> ProblemData:
 def warm_up(solvers: Sequence[Solver] = ()) -> None:
     """Load (or compile) the simulator kernels and what ``solvers`` need (rl loads
     its policy), so that the first solver timed is not charged for it. Runs on
-    :func:`warm_up_instance`, whatever the size of the instances to come."""
+    :func:`warm_up_instance`, whatever the size of the instances to come.
+
+    Only the simulator itself (by a w/o-EVs episode) and what each solver's own
+    ``warm_up`` names: on a fresh install, also compiling Greed and Rand made the
+    first ``evrp-eps solve example --solver rl`` take 128 s instead of 82 s
+    (``benchmarks/compile_time.py --what cli``, 2 cores)."""
     tiny = warm_up_instance()
-    for solver in (Noop(), Greedy(), Random(samples=1)):
-        solve(tiny, solver)
+    solve(tiny, Noop())
     for solver in solvers:
         solver.warm_up(tiny)
 

@@ -155,6 +155,18 @@ class CPTSN(Solver):
             if value is not None and value < 1:
                 raise ValueError(f"cp-tsn: {name} = {value!r} must be >= 1")
 
+    def warm_up(self, data: ProblemData) -> None:
+        """Compile what the grid models' plans go through: their replay (and the
+        rule it hands over to), and the fallback rule they are compared with."""
+        from evrp_eps.solvers.replay import replay
+        from evrp_eps.solvers.rules import Greedy, Saving
+
+        rules = {"saving": Saving, "greedy": Greedy}
+        if self.fallback in rules:
+            rules[self.fallback]().warm_up(data)
+        replay(data, [[] for _ in range(data.n_ev)], solver=self.label, skip_forbidden=True,
+               then=self.then)
+
     def time_limit_s(self, stop: StoppingCriterion | None) -> float:
         """Seconds per instance that ``stop`` allows (its time part), else the default."""
         left = math.inf if stop is None else stop.time_left_s(0.0)
