@@ -34,7 +34,7 @@ def test_every_prange_loop_binds_an_int64_episode_index():
                 assert f"e = np.int64({var})" in lines[n + 1], (
                     f"{path.name}:{n + 1}: a prange loop whose index reaches the kernels "
                     f"as uint64; bind 'e = np.int64({var})' first")
-    assert loops >= 15  # (the check found the loops it is about)
+    assert loops >= 10  # (the check found the loops it is about)
 
 
 def test_no_kernel_is_called_with_a_literal_episode_index():

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 from typing import Literal
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from evrp_eps.problem.data import ProblemData
 from evrp_eps.simulation.driver import STATUS_ABORTED, play_episode, simulate
@@ -64,24 +64,21 @@ def choose_plan_skip_greedy(inst, st, e, mask, count, ctx):
     return node if node >= 0 else choose_greedy(inst, st, e, mask, count, ctx)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)  # (one episode per replay: threads would only cost compiling)
 def plan_rollouts(inst, st, ctx, step_cap, status, masks):
-    for ep in prange(st.inst.shape[0]):
-        e = np.int64(ep)  # (a prange index is uint64: see driver.py)
+    for e in range(st.inst.shape[0]):
         status[e] = play_episode(inst, st, e, choose_plan, ctx, step_cap, masks[e])
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)  # (one episode per replay: threads would only cost compiling)
 def plan_skip_rollouts(inst, st, ctx, step_cap, status, masks):
-    for ep in prange(st.inst.shape[0]):
-        e = np.int64(ep)  # (a prange index is uint64: see driver.py)
+    for e in range(st.inst.shape[0]):
         status[e] = play_episode(inst, st, e, choose_plan_skip, ctx, step_cap, masks[e])
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)  # (one episode per replay: threads would only cost compiling)
 def plan_skip_greedy_rollouts(inst, st, ctx, step_cap, status, masks):
-    for ep in prange(st.inst.shape[0]):
-        e = np.int64(ep)  # (a prange index is uint64: see driver.py)
+    for e in range(st.inst.shape[0]):
         status[e] = play_episode(inst, st, e, choose_plan_skip_greedy, ctx, step_cap, masks[e])
 
 
