@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -59,10 +60,8 @@ print(json.dumps(out))
 def checkout_src(rev: str, into: Path) -> Path:
     """The package source of ``rev`` (``.``: the working tree) copied under ``into``."""
     if rev == ".":
-        subprocess.run(["cp", "-r", str(ROOT / "src"), str(into)], check=True)
-        # (a copy of the working tree's caches would not be cold)
-        for cache in into.glob("src/**/__pycache__"):
-            subprocess.run(["rm", "-rf", str(cache)], check=True)
+        # (without the working tree's caches, which would not be cold)
+        shutil.copytree(ROOT / "src", into / "src", ignore=shutil.ignore_patterns("__pycache__"))
     else:
         archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "src"],
                                  capture_output=True, check=True).stdout

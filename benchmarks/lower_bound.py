@@ -1,7 +1,8 @@
 """How far the search's plans can at most be from the best possible: a proven lower bound.
 
     python benchmarks/lower_bound.py [--n 20] [--cells ...] [--time-limit 20] [--step 0.25]
-                                     [--against NAME,NAME,...] [--bounds NAME] [--out NAME]
+                                     [--node-limit N] [--against NAME,NAME,...] [--bounds NAME]
+                                     [--out NAME]
 
 For each cell (first N seed-0 instances, one charger per CS), computes
 ``lower_bound()`` of every instance (the integer relaxation, SCIP under

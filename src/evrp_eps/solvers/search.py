@@ -86,7 +86,9 @@ def choose_plan_then_noisy_saving(inst, st, e, mask, count, ctx):
         plan_pos[e, k] += 1
         if mask[node]:
             return node
-    return saving_choice(inst, st, e, mask, ctx[0][e], ctx[1][e])  # = choose_noisy_saving
+    # choose_noisy_saving's rule, called without this chooser's longer ctx: passing
+    # that ctx on would compile choose_noisy_saving for a second ctx type
+    return saving_choice(inst, st, e, mask, ctx[0][e], ctx[1][e])
 
 
 @njit(cache=True, parallel=True)
