@@ -14,7 +14,7 @@ from evrp_eps.solvers.rules import Greedy, Noop, RuleSolver, Saving  # isort: sk
 from evrp_eps.solvers.random import Random  # isort: skip
 from evrp_eps.solvers.cp_tsn import CPTSN, CPStats  # isort: skip
 from evrp_eps.solvers.exhaustive import Exhaustive  # isort: skip
-from evrp_eps.solvers.search import Search, SearchStats  # isort: skip
+from evrp_eps.solvers.search import Search, SearchStats, WarmUpWarning  # isort: skip
 from evrp_eps.solvers.replay import PlanError, replay, state_at
 from evrp_eps.solvers.result_io import load_result, result_json, save_result
 from evrp_eps.solvers.stop import (AnyOf, MaxIterations, MaxRuntime, NoImprovement, Progress,
@@ -26,6 +26,6 @@ __all__ = [
     "ReplayStats", "Result", "RuleSolver", "SOLVERS", "SamplingStats", "Saving", "Search",
     "SearchStats", "Solver", "Stats", "StoppingCriterion", "UnknownOptionError", "load_result",
     "parse_solver", "parse_value", "register", "replay", "result_json", "save_result", "solve",
-    "state_at",
+    "state_at", "WarmUpWarning",
     "solve_batch", "solver_class", "solver_names",
 ]

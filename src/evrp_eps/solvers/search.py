@@ -41,6 +41,7 @@ import dataclasses
 import math
 import multiprocessing
 import time
+import warnings
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, wait
 from dataclasses import dataclass
@@ -317,6 +318,9 @@ class SearchStats(Stats):
     pilot_reruns: int = 0
     """Pilot passes run from the best plan when the neighbourhood search stalled
     (see ``Search.repilot_after``)."""
+    first_episode_s: float = float("nan")
+    """Seconds the first simulated episode (Saving's plan) took. In a new process it
+    includes compiling the simulator's kernels, or loading them from the disk cache."""
 
     def summary(self) -> str:
         pilot = "" if np.isnan(self.pilot_obj) else f" -> pilot {self.pilot_obj:.4g}"
@@ -412,8 +416,14 @@ class Search(Solver):
     def solve_batch(self, instances: Sequence[ProblemData], stop: StoppingCriterion | None,
                     seed: int, progress: bool) -> list[Result]:
         if self.workers > 1:
-            return self._solve_in_workers(instances, stop, seed, progress)
-        return [self._solve_one(data, stop, seed, progress) for data in instances]
+            results = self._solve_in_workers(instances, stop, seed, progress)
+        else:
+            results = [self._solve_one(data, stop, seed, progress) for data in instances]
+        for result in results:
+            message = warm_up_message(result, stop)
+            if message:
+                warnings.warn(message, WarmUpWarning, stacklevel=3)
+        return results
 
     def trajectory_seeds(self, seed: int) -> list[int]:
         """The seed of each of the ``workers`` trajectories: ``seed`` first."""
@@ -476,7 +486,8 @@ class Search(Solver):
         base = BatchSimulator(data, record=True)
         tic = time.perf_counter()
         saving_obj = float(complete(base, np.zeros(1, np.int64), np.zeros(1))[0])
-        pace = Pace(try_s=time.perf_counter() - tic)  # a whole episode: at least a try
+        first_episode_s = time.perf_counter() - tic
+        pace = Pace(try_s=first_episode_s)  # a whole episode: at least a try
         best = decisions_of(base, 0)
         progress.improve(saving_obj, 0)
         evaluations = 1
@@ -537,7 +548,7 @@ class Search(Solver):
                             pilot_obj=pilot_obj, accepted=accepted,
                             improvements=dict(zip(MOVES, gains.tolist())),
                             stopped_by="iterations" if it >= limit else progress.stop_reason(),
-                            pilot_reruns=reruns)
+                            pilot_reruns=reruns, first_episode_s=first_episode_s)
         return results_from_simulator(sim, metrics, self.label, seed, progress.elapsed_s,
                                       stats)[0]
 
@@ -752,6 +763,29 @@ class Search(Solver):
         return Neighbours(inc.snaps, restart, kinds, seeds, amp, plan, plan_len, pos, objs)
 
 
+class WarmUpWarning(UserWarning):
+    """A timed search spent most of its time limit compiling (or loading) its kernels
+    and returned Saving's plan."""
+
+
+def warm_up_message(result: Result, stop: StoppingCriterion | None) -> str | None:
+    """Why ``result`` is only Saving's plan, where the first simulated episode is the
+    reason: a time limit stopped the search before it improved on Saving, and that
+    episode took at least half the solve's time (in a new process, mostly compiling;
+    on a huge instance, the episode itself). None otherwise."""
+    st = result.stats
+    if stop is None or not math.isfinite(stop.time_left_s(0.0)) or st.stopped_by != "stop":
+        return None
+    if result.metrics.obj < st.saving_obj - TOL or not st.first_episode_s >= 0.5 * result.runtime_s:
+        return None
+    return (f"search: {st.first_episode_s:.1f} s of the {result.runtime_s:.1f} s solve went to "
+            "the first simulated episode (in a new process that includes compiling the "
+            "kernels or loading them from the disk cache), and the time limit stopped the "
+            "search before it improved on it: the plan returned is the Saving rule's. Call "
+            "evrp_eps.evaluation.warm_up([Search()]) once before timed solves, or give a "
+            "longer time limit")
+
+
 def _one_thread(request=None) -> None:
     """Initialise a trajectory's process: one thread for the compiled loops (the
     processes themselves share the cores), and the parent's Ctrl-C request to
@@ -769,7 +803,9 @@ def _trajectory(solver: "Search", data: ProblemData, stop, seed: int, start: flo
     picked the work up."""
     if stop is not None:
         stop = stop.after(time.time() - start)
-    result = solver.solve_batch([data], stop, seed, False)[0]
+    with warnings.catch_warnings():  # the parent warns once, about the plan it returns
+        warnings.simplefilter("ignore", WarmUpWarning)
+        result = solver.solve_batch([data], stop, seed, False)[0]
     return [[int(n) for n in seq] for seq in result.plan], result.metrics.obj, result.stats
 
 
