@@ -6,6 +6,7 @@ import dataclasses
 import itertools
 
 import numpy as np
+from numba.core import event as numba_event
 
 import pytest
 from helpers import three_bs, two_bs, valid_random_instance
@@ -95,47 +96,54 @@ def test_it_honours_its_time_limit(syn, monkeypatch):
     assert replay(syn, r.plan).metrics == r.metrics
 
 
-def _clock(monkeypatch, first_episode_s: float):
-    """A fake clock moving 0.05 s at every reading, and ``first_episode_s`` more
-    during the search's first simulated episode (as when it compiles)."""
+def _clock(monkeypatch, compile_s: float):
+    """A fake clock moving 0.05 s at every reading, and ``compile_s`` more during the
+    search's first simulated episode, inside numba's compiler lock (as when a new
+    process compiles its kernels)."""
+    Search().warm_up(generate("syn-ev6", 1, seed=5)[0])  # real compiling: before the clock
     ticks = itertools.count()
     jump = [0.0]
-    monkeypatch.setattr("evrp_eps.solvers.stop.time.perf_counter",
-                        lambda: 0.05 * next(ticks) + jump[0])
+
+    def now():
+        return 0.05 * next(ticks) + jump[0]
+
+    monkeypatch.setattr("evrp_eps.solvers.stop.time.perf_counter", now)
+    monkeypatch.setattr(numba_event, "timer", now)
     complete = search.complete
 
-    def first_is_slow(*args, **kwargs):
-        out = complete(*args, **kwargs)
+    def first_compiles(*args, **kwargs):
         if not jump[0]:
-            jump[0] = first_episode_s
-        return out
+            numba_event.start_event("numba:compiler_lock")
+            jump[0] = compile_s
+            numba_event.end_event("numba:compiler_lock")
+        return complete(*args, **kwargs)
 
-    monkeypatch.setattr(search, "complete", first_is_slow)
+    monkeypatch.setattr(search, "complete", first_compiles)
 
 
 def test_a_time_limit_spent_compiling_warns_that_the_plan_is_savings(syn, monkeypatch):
     """Regression: a first timed search in a new process compiled for longer than its
     limit and returned Saving's plan without a word."""
-    _clock(monkeypatch, first_episode_s=20.0)
-    with pytest.warns(search.WarmUpWarning, match=r"first simulated episode.*warm_up"):
+    _clock(monkeypatch, compile_s=20.0)
+    with pytest.warns(search.WarmUpWarning,
+                      match=r"20 s of the 2\d s solve went to compiling.*the Saving rule's plan"):
         r = solve(syn, Search(), stop=MaxRuntime(15.0), seed=0)
-    assert r.stats.stopped_by == "stop" and r.stats.first_episode_s >= 20.0
+    assert r.stats.stopped_by == "stop" and r.stats.compile_s == pytest.approx(20.05)
     assert r.metrics.obj == pytest.approx(r.stats.saving_obj, abs=1e-12)
 
 
-def test_no_warm_up_warning_when_the_first_episode_was_quick(syn, monkeypatch, recwarn):
-    _clock(monkeypatch, first_episode_s=0.0)
+def test_no_warm_up_warning_where_the_kernels_were_compiled(syn, monkeypatch, recwarn):
+    _clock(monkeypatch, compile_s=0.0)
     r = solve(syn, Search(batch=4), stop=MaxRuntime(3.0), seed=0)
-    assert r.stats.stopped_by == "stop" and r.stats.first_episode_s < 0.5 * r.runtime_s
-    # nor without a time limit, however slow the first episode
-    slow = dataclasses.replace(r, stats=dataclasses.replace(r.stats, first_episode_s=1e3))
+    assert r.stats.stopped_by == "stop" and r.stats.compile_s < 0.5 * r.runtime_s
+    assert not [w for w in recwarn if w.category is search.WarmUpWarning]
+    # nor without a time limit, however long the compiling
+    slow = dataclasses.replace(r, stats=dataclasses.replace(r.stats, compile_s=1e3))
     assert search.warm_up_message(slow, None) is None
     assert search.warm_up_message(slow, MaxIterations(5)) is None
-    # (and with one, if the plan were Saving's, it would)
-    savings = dataclasses.replace(slow, stats=dataclasses.replace(slow.stats,
-                                                                  saving_obj=r.metrics.obj))
-    assert search.warm_up_message(savings, MaxRuntime(3.0)) is not None
-    assert not [w for w in recwarn if w.category is search.WarmUpWarning]
+    # (with one, it would: the plan is better than Saving's, and the message says so)
+    assert r.metrics.obj < r.stats.saving_obj
+    assert "the best plan the time left found" in search.warm_up_message(slow, MaxRuntime(3.0))
 
 
 def test_a_swap_neighbour_exchanges_one_bs_visit_between_two_evs(syn, monkeypatch):
@@ -240,8 +248,7 @@ def test_a_stalled_search_reruns_the_pilot_from_its_best_plan(syn):
     assert r.metrics.obj <= r.stats.pilot_obj <= r.stats.saving_obj
     again = solve(syn, Search(iterations=12, batch=4, repilot_after=3), seed=2)
     assert again.plan == r.plan and again.stats == dataclasses.replace(
-        r.stats, best_found_s=again.stats.best_found_s,
-        first_episode_s=again.stats.first_episode_s)  # (the two timings differ)
+        r.stats, best_found_s=again.stats.best_found_s)
 
 
 def test_a_pilot_capped_to_few_candidates_still_never_loses_to_its_start(syn):

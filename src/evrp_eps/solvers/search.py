@@ -49,6 +49,7 @@ from typing import ClassVar
 
 import numpy as np
 from numba import njit, prange
+from numba.core import event as numba_event
 from tqdm.auto import tqdm
 
 from evrp_eps.problem.data import ProblemData
@@ -318,9 +319,9 @@ class SearchStats(Stats):
     pilot_reruns: int = 0
     """Pilot passes run from the best plan when the neighbourhood search stalled
     (see ``Search.repilot_after``)."""
-    first_episode_s: float = float("nan")
-    """Seconds the first simulated episode (Saving's plan) took. In a new process it
-    includes compiling the simulator's kernels, or loading them from the disk cache."""
+    compile_s: float = 0.0
+    """Seconds of the solve spent compiling the simulator's kernels or loading them
+    from the disk cache (their first use in a process; 0 once they are loaded)."""
 
     def summary(self) -> str:
         pilot = "" if np.isnan(self.pilot_obj) else f" -> pilot {self.pilot_obj:.4g}"
@@ -478,6 +479,16 @@ class Search(Solver):
         return DEFAULT_ITERATIONS if stop is None else UNBOUNDED
 
     def _solve_one(self, data: ProblemData, stop, seed: int, show: bool) -> Result:
+        """One trajectory on ``data``, with the seconds it spent compiling."""
+        # numba holds its compiler lock while it compiles or loads a kernel from the cache
+        compiling = numba_event.TimingListener()
+        with numba_event.install_listener("numba:compiler_lock", compiling):
+            result = self._search(data, stop, seed, show)
+        compile_s = compiling.duration if compiling.done else 0.0
+        return dataclasses.replace(result, stats=dataclasses.replace(result.stats,
+                                                                     compile_s=compile_s))
+
+    def _search(self, data: ProblemData, stop, seed: int, show: bool) -> Result:
         progress = Progress(stop)
         limit = self.iteration_limit(stop)
         bar = SearchBar(show, f"search {data.name or ''}".strip(), progress, limit)
@@ -486,8 +497,7 @@ class Search(Solver):
         base = BatchSimulator(data, record=True)
         tic = time.perf_counter()
         saving_obj = float(complete(base, np.zeros(1, np.int64), np.zeros(1))[0])
-        first_episode_s = time.perf_counter() - tic
-        pace = Pace(try_s=first_episode_s)  # a whole episode: at least a try
+        pace = Pace(try_s=time.perf_counter() - tic)  # a whole episode: at least a try
         best = decisions_of(base, 0)
         progress.improve(saving_obj, 0)
         evaluations = 1
@@ -548,7 +558,7 @@ class Search(Solver):
                             pilot_obj=pilot_obj, accepted=accepted,
                             improvements=dict(zip(MOVES, gains.tolist())),
                             stopped_by="iterations" if it >= limit else progress.stop_reason(),
-                            pilot_reruns=reruns, first_episode_s=first_episode_s)
+                            pilot_reruns=reruns)
         return results_from_simulator(sim, metrics, self.label, seed, progress.elapsed_s,
                                       stats)[0]
 
@@ -764,26 +774,25 @@ class Search(Solver):
 
 
 class WarmUpWarning(UserWarning):
-    """A timed search spent most of its time limit compiling (or loading) its kernels
-    and returned Saving's plan."""
+    """A timed search spent most of its time compiling (or loading) its kernels."""
 
 
 def warm_up_message(result: Result, stop: StoppingCriterion | None) -> str | None:
-    """Why ``result`` is only Saving's plan, where the first simulated episode is the
-    reason: a time limit stopped the search before it improved on Saving, and that
-    episode took at least half the solve's time (in a new process, mostly compiling;
-    on a huge instance, the episode itself). None otherwise."""
+    """Why ``result`` was searched for less than its time limit, where compiling is the
+    reason: a time limit stopped the search, and compiling the kernels (or loading them
+    from the disk cache) took at least half the solve. None otherwise."""
     st = result.stats
     if stop is None or not math.isfinite(stop.time_left_s(0.0)) or st.stopped_by != "stop":
         return None
-    if result.metrics.obj < st.saving_obj - TOL or not st.first_episode_s >= 0.5 * result.runtime_s:
+    if not st.compile_s >= 0.5 * result.runtime_s:
         return None
-    return (f"search: {st.first_episode_s:.1f} s of the {result.runtime_s:.1f} s solve went to "
-            "the first simulated episode (in a new process that includes compiling the "
-            "kernels or loading them from the disk cache), and the time limit stopped the "
-            "search before it improved on it: the plan returned is the Saving rule's. Call "
-            "evrp_eps.evaluation.warm_up([Search()]) once before timed solves, or give a "
-            "longer time limit")
+    plan = ("the Saving rule's plan" if result.metrics.obj >= st.saving_obj - TOL else
+            "the best plan the time left found")
+    return (f"search: {st.compile_s:.0f} s of the {result.runtime_s:.0f} s solve went to "
+            "compiling the kernels (their first use in this process; it cannot be cut short "
+            f"by the time limit), so it returns {plan}. Call "
+            "evrp_eps.evaluation.warm_up([Search()]) once before timed solves (the compiled "
+            "kernels are then cached on disk for later processes too)")
 
 
 def _one_thread(request=None) -> None:
