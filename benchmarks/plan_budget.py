@@ -44,17 +44,6 @@ def bs_class(capacity_kwh: float) -> str:
     return "small" if capacity_kwh < 5.0 else "medium" if capacity_kwh < 20.0 else "large"
 
 
-def down_hours(result) -> np.ndarray:
-    """Hours each BS is down over the horizon in ``result``'s simulated record."""
-    rec = result.record
-    out = np.zeros(result.data.n_bs)
-    for i in range(result.data.n_bs):
-        t, v = rec.bs_trajectory(i)
-        flat = (v[:-1] <= 0.0) & (v[1:] <= 0.0)  # pieces at 0: the BS is down
-        out[i] = float(np.sum(np.diff(t)[flat]))
-    return out
-
-
 def budget(result, without_evs) -> dict:
     """EV-hours by action, and per BS class: BS-hours saved, visits, kWh, EV-hours."""
     data = result.data
@@ -62,7 +51,7 @@ def budget(result, without_evs) -> dict:
     hours = dict.fromkeys(ACTION_KINDS, 0.0)
     per = {c: {"bs": 0, "down_without_evs_bs_h": 0.0, "saved_bs_h": 0.0, "visits": 0,
                "kwh": 0.0, "ev_h": 0.0} for c in CLASSES}
-    down, down_without = down_hours(result), down_hours(without_evs)
+    down, down_without = result.record.bs_down_hours(), without_evs.record.bs_down_hours()
     for i in range(data.n_bs):
         c = per[bs_class(float(data.bs_capacity_kwh[i]))]
         c["bs"] += 1

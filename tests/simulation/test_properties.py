@@ -62,6 +62,7 @@ def test_invariants_under_random_visitable_actions(inst_seed, play_seed):
         t, count = rec.down_count()
         area = np.sum(np.diff(np.append(t, horizon)) * count)
         assert abs(area / horizon - sim.metrics()[e, 1]) < 1e-6
+        assert abs(rec.bs_down_hours().sum() / horizon - sim.metrics()[e, 1]) < 1e-6
         # energy balance: what EVs discharge is what BSs receive (rise + own use)
         for a in rec.actions():
             if a.kind == "discharge":

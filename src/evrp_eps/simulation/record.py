@@ -184,6 +184,15 @@ class EpisodeRecord:
         drain_to(horizon)
         return np.asarray(ts), np.asarray(vs)
 
+    def bs_down_hours(self) -> np.ndarray:
+        """Hours each BS is down (battery at 0) over [t0, T], from its trajectory."""
+        out = np.zeros(self.data.n_bs)
+        for i in range(self.data.n_bs):
+            t, v = self.bs_trajectory(i)
+            down = (v[:-1] <= 0.0) & (v[1:] <= 0.0)  # a piece at 0 from end to end
+            out[i] = float(np.sum(np.diff(t)[down]))
+        return out
+
     def down_count(self) -> tuple[np.ndarray, np.ndarray]:
         """Step function of the number of down BSs: (t breakpoints, count on [t_i, t_i+1))."""
         events: list[tuple[float, int]] = []
