@@ -76,6 +76,46 @@ def test_trajectories_in_worker_processes_keep_the_best_and_repeat(syn):
     assert seeds[0] == 3 and len(set(seeds)) == 3 and seeds == Search(workers=3).trajectory_seeds(3)
 
 
+def _worker_pids():
+    kept = search._WorkerPool._kept
+    return None if kept is None else sorted(kept.executor._processes)
+
+
+def test_worker_processes_are_kept_for_the_next_solve_until_released(syn):
+    Search.release_workers()
+    first = solve(syn, Search(iterations=2, batch=2, workers=2), seed=0)
+    pids = _worker_pids()
+    assert pids is not None and len(pids) == 2
+    # the next solve runs in the same processes, with the same plan as a fresh pool
+    again = solve(syn, Search(iterations=2, batch=2, workers=2), seed=0)
+    assert _worker_pids() == pids and again.plan == first.plan
+    # another size replaces them
+    solve(syn, Search(iterations=2, batch=2, workers=3), seed=0)
+    assert len(_worker_pids()) == 3 and not set(_worker_pids()) & set(pids)
+    Search.release_workers()
+    assert _worker_pids() is None
+    fresh = solve(syn, Search(iterations=2, batch=2, workers=2), seed=0)
+    assert fresh.plan == first.plan
+
+
+def test_regression_an_interrupted_solve_ends_its_worker_pool(syn, monkeypatch):
+    """A Ctrl-C outside stop_on_interrupt (or any error) while the trajectories run:
+    the kept workers are told to stop and the pool is not kept half-busy."""
+    solve(syn, Search(iterations=2, batch=2, workers=2), seed=0)
+    kept = search._WorkerPool._kept
+
+    def interrupted(futures, *args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(search, "_wait_with_bar", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        solve(syn, Search(iterations=10**6, batch=2, workers=2), seed=0)
+    assert kept.request.is_set() and search._WorkerPool._kept is None
+    monkeypatch.undo()
+    r = solve(syn, Search(iterations=2, batch=2, workers=2), seed=0)
+    assert r.stats.iterations == 2 and search._WorkerPool._kept is not kept
+
+
 def test_the_plan_replays_to_what_it_reports_and_beats_saving(syn):
     r = solve(syn, Search(iterations=5, batch=8), seed=1)
     assert replay(syn, r.plan).metrics == r.metrics

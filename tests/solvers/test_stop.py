@@ -185,6 +185,9 @@ def test_a_ctrl_c_reaches_the_search_trajectories_in_worker_processes(syn):
     assert r.stats.stopped_by == "interrupt" and r.stats.iterations == 0
     assert replay(syn, r.plan).metrics == r.metrics
     assert r.metrics.obj <= solve(syn, Saving()).metrics.obj + 1e-12
+    # the same (kept) workers, after the block: the request is not left set
+    r = solve(syn, Search(workers=2, pilot_passes=0, batch=2), stop=MaxIterations(3), seed=0)
+    assert r.stats.stopped_by == "stop" and r.stats.iterations == 3
 
 
 def test_which_solvers_stop_early_on_a_ctrl_c():

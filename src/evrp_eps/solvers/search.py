@@ -40,9 +40,12 @@ from __future__ import annotations
 import dataclasses
 import math
 import multiprocessing
+import os
+import threading
 import time
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from concurrent.futures import ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from typing import ClassVar
@@ -62,7 +65,7 @@ from evrp_eps.solvers.base import (Result, Solver, Stats, register, results_from
 from evrp_eps.solvers.replay import replay
 from evrp_eps.solvers.rules import nearest_visitable_cs, saving_choice, saving_score
 from evrp_eps.solvers.stop import (Progress, StoppingCriterion, listen_for_request,
-                                   release_request, shared_request)
+                                   release_request, share_request)
 
 
 # ------------------------------------------------------------ compiled parts
@@ -379,9 +382,10 @@ class Search(Solver):
     the best plan kept (ties: the first). The first trajectory has ``seed``, the
     others seeds derived from it, so with ``MaxIterations`` (or no criterion) the
     result is never worse than ``workers=1`` with the same seed. The processes
-    are started once per :func:`~evrp_eps.solvers.solve_batch` call and count
-    against a time limit; the statistics are the best trajectory's. 1: one
-    trajectory in this process (its batches on every thread)."""
+    are started by the first such solve (their start, and loading the compiled
+    kernels, count against its time limit) and kept for the next ones, which then
+    start at once; :meth:`release_workers` ends them. The statistics are the best
+    trajectory's. 1: one trajectory in this process (its batches on every thread)."""
     repilot_after: int = 3000
     """Neighbourhood iterations without a new best after which a pilot pass is
     run from the best plan, the search going on from the plan it returns
@@ -435,16 +439,12 @@ class Search(Solver):
     def _solve_in_workers(self, instances: Sequence[ProblemData], stop, seed: int,
                           show: bool) -> list[Result]:
         """Each instance solved by ``workers`` one-thread trajectories in processes
-        of their own (spawned once for all the instances), the best plan kept."""
+        of their own (kept from one solve to the next: :class:`_WorkerPool`), the
+        best plan kept."""
         one = dataclasses.replace(self, workers=1)
         seeds = self.trajectory_seeds(seed)
         out = []
-        context = multiprocessing.get_context("spawn")  # (fork and numba's threads do not mix)
-        # a first Ctrl-C (inside stop_on_interrupt) reaches the workers as this request
-        request = shared_request(context)
-        pool = ProcessPoolExecutor(self.workers, mp_context=context, initializer=_one_thread,
-                                   initargs=(request,))
-        try:
+        with _WorkerPool.lease(self.workers) as pool:
             for data in instances:
                 start = time.time()  # a clock every process reads alike
                 futures = [pool.submit(_trajectory, one, data, stop, s, start) for s in seeds]
@@ -459,18 +459,24 @@ class Search(Solver):
                                        f"{result.metrics.obj}, not {obj}")
                 out.append(dataclasses.replace(result, runtime_s=time.time() - start,
                                                stats=stats))
-        finally:
-            # the idle processes exit by themselves: no waiting for them here
-            pool.shutdown(wait=False, cancel_futures=True)
-            release_request(request)
         return out
+
+    @staticmethod
+    def release_workers() -> None:
+        """End the worker processes that ``workers > 1`` searches keep for the next
+        solve (each holds a few hundred MB once its kernels are loaded). They are
+        started again when needed; a program that exits ends them anyway."""
+        _WorkerPool.release()
 
     def warm_up(self, data: ProblemData) -> None:
         """Compile the pilot and neighbourhood kernels: a few iterations on ``data``
         (in this process: the compiled code is cached on disk, where worker
-        processes load it from)."""
-        dataclasses.replace(self, iterations=2, pilot_passes=1, batch=2, workers=1).solve_batch(
-            [data], None, 0, False)
+        processes load it from). With ``workers > 1``, the worker processes are
+        then started and load the kernels too, and are kept for the timed solves."""
+        tiny = dataclasses.replace(self, iterations=2, pilot_passes=1, batch=2)
+        dataclasses.replace(tiny, workers=1).solve_batch([data], None, 0, False)
+        if self.workers > 1:
+            tiny.solve_batch([data], None, 0, False)
 
     def iteration_limit(self, stop: StoppingCriterion | None) -> int:
         """The search's own limit on neighbourhood batches under criterion ``stop``."""
@@ -795,14 +801,82 @@ def warm_up_message(result: Result, stop: StoppingCriterion | None) -> str | Non
             "kernels are then cached on disk for later processes too)")
 
 
-def _one_thread(request=None) -> None:
+def _one_thread(request) -> None:
     """Initialise a trajectory's process: one thread for the compiled loops (the
-    processes themselves share the cores), and the parent's Ctrl-C request to
-    stop on (see :func:`~evrp_eps.solvers.stop.shared_request`)."""
+    processes themselves share the cores), and its pool's stop request to stop on
+    instead of Ctrl-C (see :class:`_WorkerPool`)."""
     import numba
 
     numba.set_num_threads(1)
     listen_for_request(request)
+
+
+class _WorkerPool:
+    """The worker processes of ``workers > 1`` searches, kept from one solve to the
+    next: spawning a process and loading the compiled kernels there takes about
+    2 s on 2 cores, most of a short time limit, and a dispatcher re-plans in one
+    long-running process. One pool at a time, for one solve at a time; a solve
+    that finds it busy (another thread) or of another size uses a pool of its own.
+
+    Its workers ignore Ctrl-C and stop on the pool's ``request`` instead: a first
+    Ctrl-C inside :func:`~evrp_eps.solvers.stop_on_interrupt` sets it, and the
+    search returns the best plans found; any other way out of a solve (a second
+    Ctrl-C, an error) sets it too and ends the pool, whose workers stop at their
+    next check and exit."""
+
+    _kept: "_WorkerPool | None" = None
+    _lock = threading.Lock()
+
+    def __init__(self, size: int):
+        context = multiprocessing.get_context("spawn")  # (fork and numba's threads do not mix)
+        self.size, self.pid = size, os.getpid()
+        self.request = context.Event()
+        self.executor = ProcessPoolExecutor(size, mp_context=context, initializer=_one_thread,
+                                            initargs=(self.request,))
+
+    def end(self) -> None:
+        self.request.set()  # running trajectories stop at their next check
+        # the idle processes exit by themselves: no waiting for them here
+        self.executor.shutdown(wait=False, cancel_futures=True)
+
+    @classmethod
+    def release(cls) -> None:
+        with cls._lock:
+            kept, cls._kept = cls._kept, None
+        if kept is not None and kept.pid == os.getpid():
+            kept.end()
+
+    @classmethod
+    @contextmanager
+    def lease(cls, size: int) -> Iterator[ProcessPoolExecutor]:
+        """The kept pool of ``size`` workers (started if need be) for one solve."""
+        mine = cls._lock.acquire(blocking=False)
+        if mine:
+            kept = cls._kept
+            if kept is not None and (kept.size != size or kept.pid != os.getpid()
+                                     or getattr(kept.executor, "_broken", False)):
+                if kept.pid == os.getpid():  # (a forked child's copy is not its own)
+                    kept.end()
+                kept = cls._kept = None
+            pool = kept or cls(size)
+        else:  # another thread's solve holds the kept pool: a private one
+            pool = cls(size)
+        share_request(pool.request)
+        ok = False
+        try:
+            yield pool.executor
+            ok = True
+        finally:
+            release_request(pool.request)
+            if ok and mine:
+                pool.request.clear()  # (every trajectory has returned)
+                cls._kept = pool
+            else:
+                pool.end()
+                if mine:
+                    cls._kept = None
+            if mine:
+                cls._lock.release()
 
 
 def _trajectory(solver: "Search", data: ProblemData, stop, seed: int, start: float):

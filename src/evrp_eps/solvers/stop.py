@@ -227,7 +227,7 @@ class Progress:
 # ------------------------------------------------------------------ Ctrl-C
 _requests: list = []
 """Events that a first Ctrl-C inside :func:`stop_on_interrupt` sets: this
-process's own, and those shared with worker processes (:func:`shared_request`)."""
+process's own, and those shared with worker processes (:func:`share_request`)."""
 
 
 def interrupt_requested() -> bool:
@@ -266,28 +266,27 @@ def stop_on_interrupt(notice: Callable[[], None] | None = None) -> Iterator[None
         _requests.remove(own)
 
 
-def shared_request(context):
-    """An event of multiprocessing ``context`` that a first Ctrl-C sets, for worker
-    processes to stop on (:func:`listen_for_request`); give it back with
-    :func:`release_request`. None outside :func:`stop_on_interrupt`, where
-    Ctrl-C stops the workers as usual."""
-    if not _requests:
-        return None
-    request = context.Event()
+def share_request(request) -> None:
+    """Inside :func:`stop_on_interrupt`, have a first Ctrl-C set ``request`` too (an
+    event that worker processes stop on, :func:`listen_for_request`), at once if one
+    was pressed already; give it back with :func:`release_request`. Outside the
+    block nothing changes: a Ctrl-C then raises :class:`KeyboardInterrupt` here, and
+    the caller sets ``request`` itself to stop the workers."""
+    if not _requests or request in _requests:
+        return
     if interrupt_requested():
         request.set()
     _requests.append(request)
-    return request
 
 
 def release_request(request) -> None:
-    """Stop setting ``request`` (from :func:`shared_request`) on Ctrl-C."""
+    """Stop setting ``request`` (see :func:`share_request`) on Ctrl-C."""
     if request is not None and request in _requests:
         _requests.remove(request)
 
 
 def listen_for_request(request) -> None:
-    """In a worker process: stop on ``request`` (from :func:`shared_request`)
+    """In a worker process: stop on ``request`` (see :func:`share_request`)
     instead of on Ctrl-C, which the parent process turns into that request."""
     if request is not None:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
