@@ -447,7 +447,17 @@ class Search(Solver):
         with _WorkerPool.lease(self.workers) as pool:
             for data in instances:
                 start = time.time()  # a clock every process reads alike
-                futures = [pool.submit(_trajectory, one, data, stop, s, start) for s in seeds]
+                # the construction draws no random numbers: made once, here on every
+                # thread, instead of once per trajectory on one thread each
+                progress = Progress(stop)
+                bar = SearchBar(show, f"search {data.name or ''}".strip(), progress,
+                                one.iteration_limit(stop))
+                with _compile_timer() as compiling:
+                    begun = one._construct(data, progress, bar)
+                bar.close()
+                begun.compile_s = compiling.seconds
+                futures = [pool.submit(_trajectory, one, data, stop, s, start, begun)
+                           for s in seeds]
                 _wait_with_bar(futures, show, f"search {data.name or ''}".strip(), stop,
                                self.workers)
                 plans = [f.result() for f in futures]
@@ -484,22 +494,18 @@ class Search(Solver):
             return self.iterations
         return DEFAULT_ITERATIONS if stop is None else UNBOUNDED
 
-    def _solve_one(self, data: ProblemData, stop, seed: int, show: bool) -> Result:
-        """One trajectory on ``data``, with the seconds it spent compiling."""
-        # numba holds its compiler lock while it compiles or loads a kernel from the cache
-        compiling = numba_event.TimingListener()
-        with numba_event.install_listener("numba:compiler_lock", compiling):
-            result = self._search(data, stop, seed, show)
-        compile_s = compiling.duration if compiling.done else 0.0
-        return dataclasses.replace(result, stats=dataclasses.replace(result.stats,
-                                                                     compile_s=compile_s))
+    def _solve_one(self, data: ProblemData, stop, seed: int, show: bool,
+                   start: "Start | None" = None, offset_s: float = 0.0) -> Result:
+        """One trajectory on ``data``, with the seconds it spent compiling (see
+        :meth:`_search` for ``start`` and ``offset_s``)."""
+        with _compile_timer() as compiling:
+            result = self._search(data, stop, seed, show, start, offset_s)
+        return dataclasses.replace(result, stats=dataclasses.replace(
+            result.stats, compile_s=compiling.seconds + (start.compile_s if start else 0.0)))
 
-    def _search(self, data: ProblemData, stop, seed: int, show: bool) -> Result:
-        progress = Progress(stop)
-        limit = self.iteration_limit(stop)
-        bar = SearchBar(show, f"search {data.name or ''}".strip(), progress, limit)
-        rng = np.random.default_rng(np.random.SeedSequence([seed, 0x5EA2C4]))
-        # Saving's plan: where the search starts, and its fallback
+    def _construct(self, data: ProblemData, progress: Progress, bar: "SearchBar") -> "Start":
+        """Saving's plan, then the pilot passes from it: where the neighbourhood
+        search starts. It draws no random numbers (the same plan for every seed)."""
         base = BatchSimulator(data, record=True)
         tic = time.perf_counter()
         saving_obj = float(complete(base, np.zeros(1, np.int64), np.zeros(1))[0])
@@ -516,6 +522,23 @@ class Search(Solver):
             if not improved:
                 break  # no better plan in a whole pass (or stopped)
         pilot_obj = progress.best_obj if self.pilot_passes else float("nan")
+        return Start(best, progress.best_obj, saving_obj, pilot_obj, evaluations,
+                     progress.best_found_s, pace)
+
+    def _search(self, data: ProblemData, stop, seed: int, show: bool,
+                start: "Start | None" = None, offset_s: float = 0.0) -> Result:
+        """Construct (unless ``start`` holds a construction made already, by the
+        parent process ``offset_s`` seconds before this solve began), then improve."""
+        progress = Progress(stop)
+        limit = self.iteration_limit(stop)
+        bar = SearchBar(show, f"search {data.name or ''}".strip(), progress, limit)
+        rng = np.random.default_rng(np.random.SeedSequence([seed, 0x5EA2C4]))
+        if start is None:
+            start = self._construct(data, progress, bar)
+            offset_s = 0.0
+        else:
+            progress.improve(start.obj, 0)
+        best, evaluations, pace = start.decisions, start.evaluations, start.pace
         # the incumbent's states are built only if the neighbourhood search runs
         inc = None
         if limit and len(best) and not progress.should_stop():
@@ -559,14 +582,16 @@ class Search(Solver):
         bar.close()
         sim = replay_decisions(data, best)
         metrics = sim.metrics()
+        found_s = (offset_s + progress.best_found_s if progress.best_obj < start.obj
+                   else start.found_s)
         stats = SearchStats(iterations=it, evaluations=evaluations,
-                            best_found_s=progress.best_found_s, saving_obj=saving_obj,
-                            pilot_obj=pilot_obj, accepted=accepted,
+                            best_found_s=found_s, saving_obj=start.saving_obj,
+                            pilot_obj=start.pilot_obj, accepted=accepted,
                             improvements=dict(zip(MOVES, gains.tolist())),
                             stopped_by="iterations" if it >= limit else progress.stop_reason(),
                             pilot_reruns=reruns)
-        return results_from_simulator(sim, metrics, self.label, seed, progress.elapsed_s,
-                                      stats)[0]
+        return results_from_simulator(sim, metrics, self.label, seed,
+                                      offset_s + progress.elapsed_s, stats)[0]
 
     @staticmethod
     def _spent(progress: Progress, it: int, limit: int) -> float:
@@ -879,16 +904,16 @@ class _WorkerPool:
                 cls._lock.release()
 
 
-def _trajectory(solver: "Search", data: ProblemData, stop, seed: int, start: float):
+def _trajectory(solver: "Search", data: ProblemData, stop, seed: int, start: float,
+                begun: Start):
     """One trajectory of :meth:`Search._solve_in_workers`, in a worker process:
-    (per-EV plan, obj, statistics). ``start`` is when the solve began
-    (``time.time()``), so that a time limit counts the time before this process
-    picked the work up."""
+    (per-EV plan, obj, statistics), improving the construction ``begun``.
+    ``start`` is when the solve began (``time.time()``), so that a time limit
+    counts the time before this process picked the work up."""
+    offset_s = time.time() - start
     if stop is not None:
-        stop = stop.after(time.time() - start)
-    with warnings.catch_warnings():  # the parent warns once, about the plan it returns
-        warnings.simplefilter("ignore", WarmUpWarning)
-        result = solver.solve_batch([data], stop, seed, False)[0]
+        stop = stop.after(offset_s)
+    result = solver._solve_one(data, stop, seed, False, begun, offset_s)
     return [[int(n) for n in seq] for seq in result.plan], result.metrics.obj, result.stats
 
 
@@ -927,6 +952,40 @@ class SearchBar:
 
     def close(self) -> None:
         self.bar.close()
+
+
+@dataclass
+@dataclass
+class Start:
+    """A construction (Saving's plan, then the pilot passes) for a trajectory to
+    improve: made once by the parent process for all the trajectories of
+    ``workers > 1``, since it draws no random numbers."""
+
+    decisions: np.ndarray
+    obj: float
+    saving_obj: float
+    pilot_obj: float
+    evaluations: int
+    found_s: float
+    """Seconds into the solve at which ``decisions`` was found."""
+    pace: "Pace"
+    compile_s: float = 0.0
+    """Seconds the construction spent compiling kernels (or loading them)."""
+
+
+class _CompileTime:
+    seconds = 0.0
+
+
+@contextmanager
+def _compile_timer() -> Iterator[_CompileTime]:
+    """Measures the seconds the block spends compiling kernels or loading them from
+    the disk cache: numba holds its compiler lock for both."""
+    timer = _CompileTime()
+    compiling = numba_event.TimingListener()
+    with numba_event.install_listener("numba:compiler_lock", compiling):
+        yield timer
+    timer.seconds = compiling.duration if compiling.done else 0.0
 
 
 @dataclass
