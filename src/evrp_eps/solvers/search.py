@@ -459,7 +459,8 @@ class Search(Solver):
                 futures = [pool.submit(_trajectory, one, data, stop, s, start, begun)
                            for s in seeds]
                 _wait_with_bar(futures, show, f"search {data.name or ''}".strip(), stop,
-                               self.workers)
+                               f"{self.workers} trajectories from obj {begun.obj:.4g}",
+                               time.time() - start)
                 plans = [f.result() for f in futures]
                 w = min(range(len(plans)), key=lambda i: (plans[i][1], i))
                 plan, obj, stats = plans[w]
@@ -917,18 +918,20 @@ def _trajectory(solver: "Search", data: ProblemData, stop, seed: int, start: flo
     return [[int(n) for n in seq] for seq in result.plan], result.metrics.obj, result.stats
 
 
-def _wait_with_bar(futures, show: bool, desc: str, stop, workers: int) -> None:
-    """Wait for every future, with a bar of the seconds of the time limit (if any)."""
+def _wait_with_bar(futures, show: bool, desc: str, stop, postfix: str,
+                   elapsed_s: float) -> None:
+    """Wait for every future, with a bar of the seconds of the time limit (if any),
+    starting at the ``elapsed_s`` the solve has run already."""
     left = math.inf if stop is None else stop.time_left_s(0.0)
     timed = math.isfinite(left)
-    tic = time.perf_counter()
+    tic = time.perf_counter() - elapsed_s
     with tqdm(total=round(left, 1) if timed else None, desc=desc, unit="s", disable=not show,
-              leave=False, postfix=f"{workers} trajectories") as bar:
+              leave=False, postfix=postfix) as bar:
         pending = set(futures)
         while pending:
-            _, pending = wait(pending, timeout=0.5)
             done = round(time.perf_counter() - tic, 1)
             bar.update((min(done, bar.total) if timed else done) - bar.n)
+            _, pending = wait(pending, timeout=0.5)
 
 
 class SearchBar:
