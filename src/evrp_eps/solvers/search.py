@@ -475,8 +475,8 @@ class Search(Solver):
     @staticmethod
     def release_workers() -> None:
         """End the worker processes that ``workers > 1`` searches keep for the next
-        solve (each holds a few hundred MB once its kernels are loaded). They are
-        started again when needed; a program that exits ends them anyway."""
+        solve (each held about 180 MB after a Syn-ev12 solve). They are started
+        again when needed; a program that exits ends them anyway."""
         _WorkerPool.release()
 
     def warm_up(self, data: ProblemData) -> None:
