@@ -116,6 +116,23 @@ def test_regression_an_interrupted_solve_ends_its_worker_pool(syn, monkeypatch):
     assert r.stats.iterations == 2 and search._WorkerPool._kept is not kept
 
 
+def test_regression_a_kept_worker_that_died_is_replaced(syn):
+    """A kept worker killed between solves (out of memory, by hand): the next solve
+    starts new processes instead of failing on the broken pool."""
+    import os
+    import signal
+    import time
+
+    first = solve(syn, Search(iterations=2, batch=2, workers=2), seed=0)
+    kept = search._WorkerPool._kept
+    os.kill(_worker_pids()[0], signal.SIGKILL)
+    deadline = time.monotonic() + 60  # (the pool notices the death on its own thread)
+    while not kept.executor._broken and time.monotonic() < deadline:
+        time.sleep(0.05)
+    again = solve(syn, Search(iterations=2, batch=2, workers=2), seed=0)
+    assert search._WorkerPool._kept is not kept and again.plan == first.plan
+
+
 def test_the_plan_replays_to_what_it_reports_and_beats_saving(syn):
     r = solve(syn, Search(iterations=5, batch=8), seed=1)
     assert replay(syn, r.plan).metrics == r.metrics

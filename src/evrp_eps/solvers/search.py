@@ -877,16 +877,21 @@ class _WorkerPool:
     def lease(cls, size: int) -> Iterator[ProcessPoolExecutor]:
         """The kept pool of ``size`` workers (started if need be) for one solve."""
         mine = cls._lock.acquire(blocking=False)
-        if mine:
-            kept = cls._kept
-            if kept is not None and (kept.size != size or kept.pid != os.getpid()
-                                     or getattr(kept.executor, "_broken", False)):
-                if kept.pid == os.getpid():  # (a forked child's copy is not its own)
-                    kept.end()
-                kept = cls._kept = None
-            pool = kept or cls(size)
-        else:  # another thread's solve holds the kept pool: a private one
-            pool = cls(size)
+        try:
+            if mine:
+                kept = cls._kept
+                if kept is not None and (kept.size != size or kept.pid != os.getpid()
+                                         or getattr(kept.executor, "_broken", False)):
+                    if kept.pid == os.getpid():  # (a forked child's copy is not its own)
+                        kept.end()
+                    kept = cls._kept = None
+                pool = kept or cls(size)
+            else:  # another thread's solve holds the kept pool: a private one
+                pool = cls(size)
+        except BaseException:
+            if mine:
+                cls._lock.release()
+            raise
         share_request(pool.request)
         ok = False
         try:
