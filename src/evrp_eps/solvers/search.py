@@ -839,8 +839,8 @@ def _one_thread(request) -> None:
 
 class _WorkerPool:
     """The worker processes of ``workers > 1`` searches, kept from one solve to the
-    next: spawning a process and loading the compiled kernels there takes about
-    2 s on 2 cores, most of a short time limit, and a dispatcher re-plans in one
+    next: spawning a process and loading the compiled kernels there takes 1-2 s
+    on 2 cores, most of a short time limit, and a dispatcher re-plans in one
     long-running process. One pool at a time, for one solve at a time; a solve
     that finds it busy (another thread) or of another size uses a pool of its own.
 
@@ -962,7 +962,6 @@ class SearchBar:
         self.bar.close()
 
 
-@dataclass
 @dataclass
 class Start:
     """A construction (Saving's plan, then the pilot passes) for a trajectory to
