@@ -70,6 +70,9 @@ def test_trajectories_in_worker_processes_keep_the_best_and_repeat(syn):
     assert two.metrics.obj <= one.metrics.obj + 1e-12
     assert replay(syn, two.plan).metrics == two.metrics
     assert isinstance(two.stats, SearchStats) and two.stats.iterations == 6
+    # the construction the trajectories share is the one-process search's own
+    assert (two.stats.saving_obj, two.stats.pilot_obj) == (one.stats.saving_obj,
+                                                           one.stats.pilot_obj)
     again = solve(syn, Search(iterations=6, batch=4, workers=2), seed=3)
     assert again.plan == two.plan and again.metrics == two.metrics
     seeds = Search(workers=3).trajectory_seeds(3)
