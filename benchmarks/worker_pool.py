@@ -8,10 +8,9 @@ On the first N seed-0 Syn-ev12 T = 12 h instances, ``Search(workers=2)`` under
 loading the compiled kernels count against the limit, as every solve did before
 the pool was kept) and once by the pool the previous solve left; and, beside
 them, by ``Search()`` (one trajectory in this process, its batches on both
-threads). Reports the
-median wall seconds per solve, the median neighbourhood iterations of the best
-trajectory and the mean obj. Writes results/NAME.json and .md (default
-worker-pool).
+threads). Reports the median wall seconds per solve, the median neighbourhood
+iterations of the best trajectory and the mean obj. Writes results/NAME.json and
+.md (default worker-pool).
 """
 
 from __future__ import annotations

@@ -841,8 +841,9 @@ class _WorkerPool:
     """The worker processes of ``workers > 1`` searches, kept from one solve to the
     next: spawning a process and loading the compiled kernels there takes 1-2 s
     on 2 cores, most of a short time limit, and a dispatcher re-plans in one
-    long-running process. One pool at a time, for one solve at a time; a solve
-    that finds it busy (another thread) or of another size uses a pool of its own.
+    long-running process. One pool is kept, for one solve at a time: a solve that
+    finds it busy (in another thread) uses a pool of its own for that solve, and
+    one that needs another number of workers (or finds it broken) replaces it.
 
     Its workers ignore Ctrl-C and stop on the pool's ``request`` instead: a first
     Ctrl-C inside :func:`~evrp_eps.solvers.stop_on_interrupt` sets it, and the
