@@ -321,3 +321,36 @@ def test_bound_errors_are_one_line(capsys, tmp_path):
     fails(capsys, "bound", sol, "--node-limit", "0", fragments=["--node-limit"])
     save_result(solve(state_at(load_result(sol), 1.0), "saving"), later)  # planned from 1 h
     fails(capsys, "bound", later, fragments=["bounds plans from t = 0 only"])
+
+
+def test_warm_up_compiles_the_named_solvers_and_times_each(capsys):
+    rc, text, _ = run(capsys, "warm-up", "--solvers", "greedy", "saving")
+    assert rc == 0
+    lines = text.splitlines()
+    assert [line.split()[0] for line in lines[:-1]] == ["simulator", "greedy", "saving"]
+    assert lines[-1].startswith("warmed up 2 solvers in ")
+
+
+def test_warm_up_defaults_to_every_solver_and_checks_names_first(capsys, monkeypatch):
+    from evrp_eps.solvers import solver_names
+
+    warmed: list[list[str]] = []
+    monkeypatch.setattr(cli, "warm_up", lambda solvers: warmed.append([s.name for s in solvers]))
+    rc, text, _ = run(capsys, "warm-up")
+    assert rc == 0
+    assert warmed == [[]] + [[name] for name in solver_names()]
+    assert f"warmed up {len(solver_names())} solvers" in text
+    warmed.clear()
+    fails(capsys, "warm-up", "--solvers", "greedy", "nope", fragments=["unknown solver 'nope'"])
+    assert warmed == []  # nothing compiled before the bad name was found
+
+
+def test_every_command_is_in_the_usage_block_of_the_cli_doc():
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[2] / "docs" / "cli.md").read_text()
+    usage = text.split("```", 2)[1]  # the first code block: the synopsis of every command
+    listed = {line.split()[0] for line in usage.splitlines()[2:] if line.startswith("  ")
+              and not line.startswith("   ")}
+    sub = next(a for a in cli.build_parser()._actions if a.dest == "command")
+    assert listed == set(sub.choices)

@@ -15,6 +15,7 @@ import dataclasses
 import difflib
 import os
 import sys
+import time
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
@@ -364,6 +365,18 @@ def build_parser() -> argparse.ArgumentParser:
     bd.set_defaults(run=cmd_bound)
 
     _train_parser(sub)
+    wu = sub.add_parser(
+        "warm-up", help="compile the solvers' kernels now, so that later runs start at once",
+        description="Compile the simulator's kernels and what each solver needs (or load "
+                    "them from the disk cache), on a tiny instance, and print the seconds "
+                    "each took. The compiled kernels are cached on disk, so that a later "
+                    "'evrp-eps solve' (or a program's first solve) starts in about a second "
+                    "instead of compiling for a minute or two: run it once after installing, "
+                    "e.g. when preparing the machines a dispatch team will plan on.")
+    wu.add_argument("--solvers", nargs="+", default=None, metavar="SOLVER",
+                    help=f"solvers to warm up; {_solver_help()} (default: all of them)")
+    wu.set_defaults(run=cmd_warm_up)
+
     sv = sub.add_parser("solvers", help="list the registered solvers")
     sv.set_defaults(run=cmd_solvers)
     pr = sub.add_parser("presets", help="list the instance generator presets")
@@ -576,6 +589,20 @@ def cmd_train(args) -> int:
     if int(os.environ.get("RANK", "0")) == 0:
         print(f"best epoch {result.best_epoch}: validation obj {result.best_valid_obj:.4f}; "
               f"policy in {result.best_path}, log in {result.out_dir / 'log.csv'}")
+    return 0
+
+
+def cmd_warm_up(args) -> int:
+    names = args.solvers if args.solvers is not None else solver_names()
+    solvers = [parse_solver(name) for name in names]  # fail before compiling anything
+    rows = []
+    for label, todo in [("simulator", [])] + [(s.label, [s]) for s in solvers]:
+        tic = time.perf_counter()
+        warm_up(solvers=todo)
+        rows.append((label, time.perf_counter() - tic))
+        print(f"{label:<12} {format_duration(rows[-1][1]):>8}", flush=True)
+    print(f"warmed up {len(solvers)} solver{'s' * (len(solvers) != 1)} in "
+          f"{format_duration(sum(sec for _, sec in rows))}; later runs load the cached kernels")
     return 0
 
 

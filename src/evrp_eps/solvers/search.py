@@ -823,8 +823,9 @@ def warm_up_message(result: Result, stop: StoppingCriterion | None) -> str | Non
     return (f"search: {st.compile_s:.0f} s of the {result.runtime_s:.0f} s solve went to "
             "compiling the kernels (their first use in this process; it cannot be cut short "
             f"by the time limit), so it returns {plan}. Call "
-            "evrp_eps.evaluation.warm_up([Search()]) once before timed solves (the compiled "
-            "kernels are then cached on disk for later processes too)")
+            "evrp_eps.evaluation.warm_up([Search()]) once before timed solves, or run "
+            "'evrp-eps warm-up' once after installing (the compiled kernels are cached on "
+            "disk for later processes)")
 
 
 def _one_thread(request) -> None:
