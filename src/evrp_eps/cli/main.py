@@ -1,4 +1,5 @@
-"""The ``evrp-eps`` command line: generate, solve, evaluate, train, solvers, presets.
+"""The ``evrp-eps`` command line: generate, import, solve, state, evaluate, plot, report, bound,
+train, warm-up, solvers, presets.
 
 A thin layer over the library (:mod:`evrp_eps.evaluation`,
 :mod:`evrp_eps.problem`, :mod:`evrp_eps.solvers`): it parses options, calls
