@@ -11,6 +11,7 @@ from evrp_eps import __version__
 import evrp_eps.cli.main as cli
 from evrp_eps.cli.main import main
 from evrp_eps.data import example_path
+from evrp_eps.evaluation import read_csv, read_per_instance_csv
 from evrp_eps.problem.generators import generate
 from evrp_eps.problem.io import load_batch, load_json, save_json
 from evrp_eps.simulation import StepCapError
@@ -354,3 +355,30 @@ def test_every_command_is_in_the_usage_block_of_the_cli_doc():
               and not line.startswith("   ")}
     sub = next(a for a in cli.build_parser()._actions if a.dest == "command")
     assert listed == set(sub.choices)
+
+
+def test_a_ctrl_c_during_evaluate_keeps_the_instances_solved(capsys, monkeypatch, tmp_path):
+    """The table and files hold what was solved before the interruption; exit 130."""
+    real = Random.solve_batch
+
+    def solve_batch(self, group, stop, seed, progress):
+        if group[0].name.endswith("/2"):  # the third instance
+            raise KeyboardInterrupt
+        return real(self, group, stop, seed, progress)
+
+    monkeypatch.setattr(Random, "solve_batch", solve_batch)
+    summary, rows = tmp_path / "t.csv", tmp_path / "pi.csv"
+    rc, out, err = run(capsys, "evaluate", "syn-ev6:3", "--solvers", "greedy", "random:5",
+                       "saving", "--no-progress", "--csv", summary, "--per-instance", rows)
+    assert rc == 130
+    assert "interrupted: the table and files hold the instances solved" in err
+    assert "syn-ev6:3: 3 instances, T = 12 h, seed 0, interrupted" in out
+    assert "| random:5 (2 of 3 instances) |" in out and "saving" not in out
+    assert [(r.solver, r.instances) for r in read_csv(summary)] == [("greedy", 3), ("random:5", 2)]
+    assert len(read_per_instance_csv(rows)) == 5
+    # interrupted before anything was solved: nothing to show or write
+    monkeypatch.setattr(Random, "solve_batch", lambda *a: (_ for _ in ()).throw(KeyboardInterrupt))
+    rc, out, err = run(capsys, "evaluate", "syn-ev6:3", "--solvers", "random:5",
+                       "--no-progress", "--csv", tmp_path / "none.csv")
+    assert rc == 130 and err.strip() == "evrp-eps: interrupted" and out == ""
+    assert not (tmp_path / "none.csv").exists()

@@ -8,8 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from evrp_eps.evaluation import (EvaluationTable, evaluate, format_duration, format_km,
-                                 format_sig, read_csv, read_per_instance_csv)
+from evrp_eps.evaluation import (EvaluationInterrupted, EvaluationTable, evaluate,
+                                 format_duration, format_km, format_sig, read_csv,
+                                 read_per_instance_csv)
 from evrp_eps.evaluation.evaluate import INSTANCE_FIELDS, SUMMARY_FIELDS
 from evrp_eps.problem.generators import generate
 from evrp_eps.solvers import (CPTSN, Greedy, MaxIterations, MaxRuntime, Random, parse_solver,
@@ -191,3 +192,44 @@ def test_warm_up_runs_on_a_tiny_instance_whatever_comes_next(monkeypatch):
         monkeypatch.setattr(cls, "solve_batch", spy)
     E.warm_up(solvers=[Greedy(), Random(samples=4)])
     assert sizes and set(sizes) == {E.warm_up_instance().n_bs} == {3}
+
+
+def _interrupt_random_at(monkeypatch, victim: str) -> None:
+    """Random raises KeyboardInterrupt (a Ctrl-C) when it reaches instance ``victim``."""
+    real = Random.solve_batch
+
+    def solve_batch(self, group, stop, seed, progress):
+        if any(d.name == victim for d in group):
+            raise KeyboardInterrupt
+        return real(self, group, stop, seed, progress)
+
+    monkeypatch.setattr(Random, "solve_batch", solve_batch)
+
+
+def test_an_interrupted_evaluation_keeps_the_instances_solved_before_it(instances, monkeypatch):
+    _interrupt_random_at(monkeypatch, instances[2].name)
+    with pytest.raises(EvaluationInterrupted) as caught:
+        evaluate(instances, ["noop", "greedy", "random:20", "saving"], seed=1, progress=False,
+                 warmup=False, dataset="d")
+    assert isinstance(caught.value, KeyboardInterrupt)  # code that catches Ctrl-C still does
+    t = caught.value.table
+    assert t.interrupted and t.n_instances == 3
+    assert [(r.solver, r.instances) for r in t.rows] == [("noop", 3), ("greedy", 3),
+                                                         ("random:20", 2)]
+    kept = t.instances_of("random:20")
+    assert [m.index for m in kept] == [0, 1]
+    for m, data in zip(kept, instances):
+        assert m.metrics == solve(data, parse_solver("random:20"), seed=1).metrics
+    assert t.row("random:20").metrics.obj == pytest.approx(np.mean([m.metrics.obj for m in kept]))
+    assert "| random:20 (2 of 3 instances) |" in t.to_markdown()
+    assert "| greedy |" in t.to_markdown()
+    assert t.caption().endswith(", interrupted") and t.to_dict()["interrupted"] is True
+
+
+def test_an_evaluation_interrupted_before_any_instance_has_no_row(instances, monkeypatch):
+    _interrupt_random_at(monkeypatch, instances[0].name)
+    with pytest.raises(EvaluationInterrupted) as caught:
+        evaluate(instances, ["random:20", "greedy"], progress=False, warmup=False)
+    assert caught.value.table.rows == [] and caught.value.table.per_instance == []
+    table = evaluate(instances[1:], ["greedy"], progress=False, warmup=False)
+    assert not table.interrupted and "interrupted" not in table.caption()

@@ -23,8 +23,8 @@ from pathlib import Path
 
 from evrp_eps import __version__
 from evrp_eps.data import POLICIES, resolve_policy
-from evrp_eps.evaluation import (evaluate, format_duration, format_solution, lower_bound,
-                                  warm_up)
+from evrp_eps.evaluation import (EvaluationInterrupted, evaluate, format_duration,
+                                  format_solution, lower_bound, warm_up)
 from evrp_eps.evaluation.html_report import write_report
 from evrp_eps.evaluation.schedule import write_schedules
 from evrp_eps.plotting import animate, plot_summary
@@ -550,8 +550,16 @@ def cmd_evaluate(args) -> int:
             raise FileNotFoundError(f"no such directory for output {out!r}")
     progress = not args.no_progress
     instances = load_dataset(args.dataset, progress=progress)
-    table = evaluate(instances, solvers, stop=_stop(args), seed=args.seed, progress=progress,
-                     chargers=args.chargers, horizon_h=args.horizon, dataset=args.dataset)
+    try:
+        table = evaluate(instances, solvers, stop=_stop(args), seed=args.seed,
+                         progress=progress, chargers=args.chargers, horizon_h=args.horizon,
+                         dataset=args.dataset)
+    except EvaluationInterrupted as exc:  # keep what was solved before the Ctrl-C
+        table = exc.table
+        if not table.rows:
+            raise
+        print(f"\n{PROG}: interrupted: the table and files hold the instances solved "
+              "before the interruption", file=sys.stderr, flush=True)
     text = f"{table.caption()}\n\n{table.to_markdown()}"
     print(text, end="")
     if args.markdown:
@@ -561,7 +569,7 @@ def cmd_evaluate(args) -> int:
         table.to_csv(args.csv)
     if args.per_instance:
         table.per_instance_csv(args.per_instance)
-    return 0
+    return EXIT_INTERRUPTED if table.interrupted else 0
 
 
 def cmd_train(args) -> int:

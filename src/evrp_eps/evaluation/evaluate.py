@@ -19,6 +19,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from tqdm.auto import tqdm
+
 from evrp_eps.evaluation.metrics import (InstanceMetrics, SolverSummary, format_duration,
                                          format_km, format_sig, summarize)
 from evrp_eps.problem.builder import Builder
@@ -50,6 +52,9 @@ class EvaluationTable:
     chargers: int | None = None
     """The charger override applied to every CS, if any."""
     meta: dict = field(default_factory=dict)
+    interrupted: bool = False
+    """Whether the evaluation was interrupted: the last row may cover fewer
+    instances than the dataset, and later solvers have none."""
 
     # --------------------------------------------------------------- access
     def row(self, solver: str) -> SolverSummary:
@@ -73,6 +78,8 @@ class EvaluationTable:
         if self.chargers is not None:
             parts.append(f"{self.chargers} charger{'s' if self.chargers != 1 else ''} per CS")
         parts.append(f"seed {self.seed}")
+        if self.interrupted:
+            parts.append("interrupted")
         return f"{self.dataset or 'dataset'}: {', '.join(parts)}"
 
     def to_markdown(self) -> str:
@@ -81,7 +88,10 @@ class EvaluationTable:
         lines = ["| solver | dist | down | obj | time |", "|:--|--:|--:|--:|--:|"]
         for r in self.rows:
             m = r.metrics
-            lines.append(f"| {r.label} | {format_km(m.dist_km)} | {format_sig(m.down)} | "
+            label = r.label  # a row cut short by an interruption says so
+            if self.n_instances and r.instances != self.n_instances:
+                label = f"{r.label} ({r.instances} of {self.n_instances} instances)"
+            lines.append(f"| {label} | {format_km(m.dist_km)} | {format_sig(m.down)} | "
                          f"{format_sig(m.obj)} | {format_duration(r.time_s)} |")
         return "\n".join(lines) + "\n"
 
@@ -90,6 +100,7 @@ class EvaluationTable:
         return {
             "dataset": self.dataset, "n_instances": self.n_instances, "seed": self.seed,
             "horizon_h": self.horizon_h, "chargers": self.chargers, "meta": dict(self.meta),
+            "interrupted": self.interrupted,
             "solvers": [r.to_dict() for r in self.rows],
             "instances": [m.to_dict() for m in self.per_instance],
         }
@@ -198,25 +209,56 @@ def evaluate(instances: Sequence[ProblemData], solvers: Sequence[Solver | str],
     if warmup:
         warm_up(solvers=parsed)
     rows, per_instance = [], []
-    for solver in parsed:
-        start = time.perf_counter()
-        results = solve_batch(instances, solver, stop, seed, progress)
-        elapsed = time.perf_counter() - start
-        label = solver.label
-        mine = [InstanceMetrics(solver=label, index=i, instance=d.name, metrics=r.metrics,
-                                time_s=r.runtime_s)
-                for i, (d, r) in enumerate(zip(instances, results))]
-        per_instance += mine
-        rows.append(summarize(label, mine, elapsed))
-
     horizons = {d.horizon_h for d in instances}
-    return EvaluationTable(rows=rows, per_instance=per_instance, dataset=dataset,
-                           n_instances=len(instances), seed=seed,
-                           horizon_h=horizons.pop() if len(horizons) == 1 else None,
-                           chargers=chargers)
+
+    def table(interrupted: bool = False) -> EvaluationTable:
+        return EvaluationTable(rows=rows, per_instance=per_instance, dataset=dataset,
+                               n_instances=len(instances), seed=seed,
+                               horizon_h=next(iter(horizons)) if len(horizons) == 1 else None,
+                               chargers=chargers, interrupted=interrupted)
+
+    for solver in parsed:
+        label = solver.label
+        mine: list[InstanceMetrics] = []
+        start = time.perf_counter()
+        done_s = 0.0  # seconds up to the last instance solved
+        try:
+            if solver.solves_together():
+                results = solve_batch(instances, solver, stop, seed, progress)
+                mine = [_row(label, i, d, r) for i, (d, r) in enumerate(zip(instances, results))]
+            else:  # one at a time anyway: keep each result as it comes
+                bar = tqdm(instances, desc=label, unit="instance",
+                           disable=not progress or len(instances) < 2)
+                for i, d in enumerate(bar):
+                    mine.append(_row(label, i, d, solve(d, solver, stop, seed, progress)))
+                    done_s = time.perf_counter() - start
+            done_s = time.perf_counter() - start
+        except KeyboardInterrupt as exc:
+            if mine:
+                per_instance += mine
+                rows.append(summarize(label, mine, done_s))
+            raise EvaluationInterrupted(table(interrupted=True)) from exc
+        per_instance += mine
+        rows.append(summarize(label, mine, done_s))
+    return table()
+
+
+def _row(label: str, index: int, data: ProblemData, result) -> InstanceMetrics:
+    return InstanceMetrics(solver=label, index=index, instance=data.name,
+                           metrics=result.metrics, time_s=result.runtime_s)
+
+
+class EvaluationInterrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`evaluate`. ``table`` holds what was solved before it:
+    the rows of the solvers that finished, and a row over the instances solved so
+    far of the one interrupted (its ``instances`` count says how many)."""
+
+    def __init__(self, table: EvaluationTable):
+        super().__init__("evaluation interrupted")
+        self.table = table
 
 
 __all__ = [
-    "EvaluationTable", "INSTANCE_FIELDS", "SUMMARY_FIELDS", "evaluate", "read_csv",
+    "EvaluationInterrupted", "EvaluationTable", "INSTANCE_FIELDS", "SUMMARY_FIELDS", "evaluate", "read_csv",
     "read_per_instance_csv", "warm_up",
 ]

@@ -117,6 +117,9 @@ class RL(Solver):
     def stops_on_interrupt(self) -> bool:
         return self.samples > 0  # (greedy decoding builds one plan)
 
+    def solves_together(self) -> bool:
+        return self.samples == 0  # greedy decoding: one batched episode per instance
+
     def validate(self) -> None:
         if self.samples < 0:
             raise ValueError(f"rl: samples = {self.samples} must be >= 0 (0 = greedy)")

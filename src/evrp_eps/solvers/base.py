@@ -219,6 +219,14 @@ class Solver:
         CP-TSN, whose models run to their own limits."""
         return False
 
+    def solves_together(self) -> bool:
+        """Whether :meth:`solve_batch` plays several instances at once, faster than
+        one by one (rule solvers, rl greedy decoding). Solvers that take one
+        instance at a time anyway return False, and
+        :func:`~evrp_eps.evaluation.evaluate` then keeps each result as it comes,
+        so that an interruption loses only the instance in progress."""
+        return False
+
     shorthand_default_hidden: ClassVar[bool] = False
     """Label ``rl`` rather than ``rl:0`` when the shorthand parameter has its default."""
 

@@ -194,6 +194,9 @@ class RuleSolver(Solver):
 
     rollouts: ClassVar[Callable]
 
+    def solves_together(self) -> bool:
+        return True  # one batched rollout over all the instances
+
     def solve_batch(self, instances: Sequence[ProblemData], stop: StoppingCriterion | None,
                     seed: int, progress: bool) -> list[Result]:
         (sim, metrics, _), seconds = timed(
