@@ -382,3 +382,22 @@ def test_a_ctrl_c_during_evaluate_keeps_the_instances_solved(capsys, monkeypatch
                        "--no-progress", "--csv", tmp_path / "none.csv")
     assert rc == 130 and err.strip() == "evrp-eps: interrupted" and out == ""
     assert not (tmp_path / "none.csv").exists()
+
+
+def test_a_sigterm_is_handled_as_a_ctrl_c(capsys, monkeypatch, tmp_path):
+    """A service manager's or batch system's SIGTERM stops an anytime solve with its
+    best plan, as a first Ctrl-C does, and the handler is given back afterwards."""
+    def terminated_at_once(*args, **kwargs):
+        signal.raise_signal(signal.SIGTERM)
+        return solve(*args, **kwargs)
+
+    before = signal.getsignal(signal.SIGTERM)
+    monkeypatch.setattr(cli, "solve", terminated_at_once)
+    out = tmp_path / "sol.json"
+    rc, text, err = run(capsys, "solve", "example", "--solver", "search", "--no-progress",
+                        "-o", out)
+    assert rc == 0 and "stopping with the best plan so far" in err
+    assert "stopped by interrupt" in text and out.exists()
+    rc, _, err = run(capsys, "solve", "example", "--solver", "greedy", "--no-progress")
+    assert rc == 130 and err.strip() == "evrp-eps: interrupted"
+    assert signal.getsignal(signal.SIGTERM) is before

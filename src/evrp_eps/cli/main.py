@@ -15,7 +15,9 @@ import contextlib
 import dataclasses
 import difflib
 import os
+import signal
 import sys
+import threading
 import time
 import warnings
 from collections.abc import Sequence
@@ -658,6 +660,29 @@ def _silence_stdout() -> None:
         pass
 
 
+@contextlib.contextmanager
+def _terminate_as_interrupt():
+    """Within this block a SIGTERM (a service manager stopping the program, a batch
+    system's time limit) is handled as a Ctrl-C would be at that moment: an
+    anytime solve stops with its best plan, an evaluation keeps what it solved."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def on_sigterm(signum, frame):
+        handler = signal.getsignal(signal.SIGINT)
+        if callable(handler):
+            handler(signal.SIGINT, frame)
+        else:  # SIGINT ignored or left to the system: stop as an interrupt does
+            raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, on_sigterm)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line with ``argv`` (default ``sys.argv[1:]``); returns the exit status."""
     def show_warning(message, category, *_args, **_kwargs):
@@ -665,7 +690,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     try:
         args = build_parser().parse_args(argv)
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), _terminate_as_interrupt():
             warnings.simplefilter("always", TimeLimitWarning)
             warnings.showwarning = show_warning
             return int(args.run(args) or 0)
