@@ -346,15 +346,27 @@ def test_warm_up_defaults_to_every_solver_and_checks_names_first(capsys, monkeyp
     assert warmed == []  # nothing compiled before the bad name was found
 
 
-def test_every_command_is_in_the_usage_block_of_the_cli_doc():
+def test_every_command_and_option_is_in_the_synopsis_of_the_cli_doc():
+    import re
     from pathlib import Path
 
     text = (Path(__file__).resolve().parents[2] / "docs" / "cli.md").read_text()
     usage = text.split("```", 2)[1]  # the first code block: the synopsis of every command
-    listed = {line.split()[0] for line in usage.splitlines()[2:] if line.startswith("  ")
-              and not line.startswith("   ")}
+    synopsis: dict[str, str] = {}  # command -> its lines
+    for line in usage.splitlines()[2:]:
+        if line.startswith("  ") and not line.startswith("   "):
+            command = line.split()[0]
+            synopsis[command] = line
+        elif line.strip():
+            synopsis[command] += " " + line
     sub = next(a for a in cli.build_parser()._actions if a.dest == "command")
-    assert listed == set(sub.choices)
+    assert set(synopsis) == set(sub.choices)
+    for command, parser in sub.choices.items():
+        for action in parser._actions:
+            flags = [f for f in action.option_strings if f not in ("-h", "--help")]
+            if flags:
+                assert any(re.search(re.escape(f) + r"(?![\w-])", synopsis[command])
+                           for f in flags), (command, flags)
 
 
 def test_a_ctrl_c_during_evaluate_keeps_the_instances_solved(capsys, monkeypatch, tmp_path):
