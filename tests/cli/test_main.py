@@ -413,3 +413,14 @@ def test_a_sigterm_is_handled_as_a_ctrl_c(capsys, monkeypatch, tmp_path):
     rc, _, err = run(capsys, "solve", "example", "--solver", "greedy", "--no-progress")
     assert rc == 130 and err.strip() == "evrp-eps: interrupted"
     assert signal.getsignal(signal.SIGTERM) is before
+
+
+def test_evaluate_jobs(capsys):
+    def table_without_times(*extra):
+        rc, out, _ = run(capsys, "evaluate", "syn-ev6:2", "--solvers", "greedy", "random:10",
+                         "--no-progress", *extra)
+        assert rc == 0
+        return [line.rsplit("|", 2)[0] for line in out.splitlines()]
+
+    assert table_without_times("--jobs", "2") == table_without_times()
+    fails(capsys, "evaluate", "syn-ev6:2", "--jobs", "0", fragments=["--jobs"])

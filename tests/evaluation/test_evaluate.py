@@ -13,8 +13,8 @@ from evrp_eps.evaluation import (EvaluationInterrupted, EvaluationTable, evaluat
                                  read_per_instance_csv)
 from evrp_eps.evaluation.evaluate import INSTANCE_FIELDS, SUMMARY_FIELDS
 from evrp_eps.problem.generators import generate
-from evrp_eps.solvers import (CPTSN, Greedy, MaxIterations, MaxRuntime, Random, parse_solver,
-                              solve)
+from evrp_eps.solvers import (CPTSN, Greedy, MaxIterations, MaxRuntime, Random, Search,
+                              parse_solver, solve)
 
 SOLVERS = ["noop", "greedy", "random:20"]
 
@@ -233,3 +233,44 @@ def test_an_evaluation_interrupted_before_any_instance_has_no_row(instances, mon
     assert caught.value.table.rows == [] and caught.value.table.per_instance == []
     table = evaluate(instances[1:], ["greedy"], progress=False, warmup=False)
     assert not table.interrupted and "interrupted" not in table.caption()
+
+
+def test_jobs_solve_instances_in_processes_of_their_own_with_the_same_results(instances, table):
+    t = evaluate(instances, SOLVERS, seed=1, progress=False, jobs=2)
+    assert [(r.solver, r.instances) for r in t.rows] == [(r.solver, 3) for r in table.rows]
+    assert [(m.solver, m.index, m.metrics) for m in t.per_instance] == [
+        (m.solver, m.index, m.metrics) for m in table.per_instance]
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(ValueError, match="jobs"):
+            evaluate(instances, ["greedy"], jobs=bad)
+    with pytest.raises(ValueError, match="both start processes"):
+        evaluate(instances, [Search(workers=2)], jobs=2)
+
+
+def test_an_interrupt_while_jobs_run_keeps_what_they_finished(instances, monkeypatch):
+    import importlib
+
+    # (evrp_eps.evaluation.evaluate, as an attribute, is the function)
+    ev = importlib.import_module("evrp_eps.evaluation.evaluate")
+    ended = []
+
+    class Jobs:  # jobs that finish the last instances first, then see a Ctrl-C
+        def __init__(self, jobs, solvers):
+            assert jobs == 3
+
+        def solve(self, group, solver, stop, seed):
+            for i in (2, 1):
+                yield i, solve(group[i], solver, stop, seed)
+            raise KeyboardInterrupt
+
+        def end(self, now=True):
+            ended.append(now)
+
+    monkeypatch.setattr(ev, "_JobPool", Jobs)
+    with pytest.raises(EvaluationInterrupted) as caught:
+        evaluate(instances, ["greedy", "random:20"], seed=1, progress=False, warmup=False,
+                 jobs=3)
+    t = caught.value.table
+    assert [(r.solver, r.instances) for r in t.rows] == [("greedy", 3), ("random:20", 2)]
+    assert [m.index for m in t.instances_of("random:20")] == [1, 2]
+    assert ended == [True]  # the jobs in progress are ended at once

@@ -292,6 +292,11 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--seed", type=int, default=0, help="solver seed (default 0)")
     _overrides(e)
     _solver_options(e)
+    e.add_argument("--jobs", type=_positive_int, default=1, metavar="N",
+                   help="solve N instances at once, each in a process of its own, for the "
+                        "solvers that take one instance at a time (random, rl:S, search, "
+                        "cp-tsn, exhaustive); at most the number of cores, since under "
+                        "--time-limit more jobs leave each less time (default 1)")
     e.add_argument("--markdown", metavar="OUT.md", help="also write the table as Markdown")
     e.add_argument("--csv", metavar="OUT.csv", help="also write one row per solver as CSV")
     e.add_argument("--per-instance", metavar="OUT.csv",
@@ -555,7 +560,7 @@ def cmd_evaluate(args) -> int:
     try:
         table = evaluate(instances, solvers, stop=_stop(args), seed=args.seed,
                          progress=progress, chargers=args.chargers, horizon_h=args.horizon,
-                         dataset=args.dataset)
+                         dataset=args.dataset, jobs=args.jobs)
     except EvaluationInterrupted as exc:  # keep what was solved before the Ctrl-C
         table = exc.table
         if not table.rows:

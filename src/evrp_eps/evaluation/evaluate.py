@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import csv
 import functools
+import gc
 import os
+import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -177,7 +179,7 @@ def warm_up(solvers: Sequence[Solver] = ()) -> None:
 def evaluate(instances: Sequence[ProblemData], solvers: Sequence[Solver | str],
              stop: StoppingCriterion | None = None, seed: int = 0, progress: bool = True,
              chargers: int | None = None, horizon_h: float | None = None, dataset: str = "",
-             warmup: bool = True) -> EvaluationTable:
+             warmup: bool = True, jobs: int = 1) -> EvaluationTable:
     """Run every solver on every instance and tabulate the metrics.
 
     ``solvers`` are :class:`~evrp_eps.solvers.Solver` objects or solver strings
@@ -188,7 +190,19 @@ def evaluate(instances: Sequence[ProblemData], solvers: Sequence[Solver | str],
     the instances. Same-sized instances are solved as one batch; a row's
     ``time_s`` is the total wall-clock time of its solver over the dataset,
     after a :func:`warm_up` (unless ``warmup`` is false).
+
+    ``jobs > 1`` solves that many instances at once, each in a process of its
+    own with its share of the threads, for the solvers that take one instance
+    at a time (``solves_together()`` false: random, rl:S, search, cp-tsn,
+    exhaustive); the others play their one batch here. Results do not depend on
+    ``jobs`` where no time limit applies (each instance gets the same seed);
+    under a time limit, jobs beyond the machine's cores leave each less time.
+
+    A Ctrl-C (or SIGTERM in the command line) raises :class:`EvaluationInterrupted`,
+    whose ``table`` holds every instance solved before it.
     """
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise ValueError(f"evaluate: jobs = {jobs!r} must be an integer >= 1")
     instances = list(instances)
     if not instances:
         raise ValueError("no instance to evaluate")
@@ -204,6 +218,10 @@ def evaluate(instances: Sequence[ProblemData], solvers: Sequence[Solver | str],
                 raise ValueError(f"two solvers are labelled {solver.label!r} ({other!r} and "
                                  f"{solver!r}); a table needs one label per row")
         parsed.append(solver)
+    for solver in parsed:
+        if jobs > 1 and getattr(solver, "workers", 1) > 1:  # (processes of processes)
+            raise ValueError(f"evaluate: jobs = {jobs} and {solver.label} with workers = "
+                             f"{solver.workers} both start processes; use one or the other")
     instances = apply_overrides(instances, horizon_h=horizon_h, chargers=chargers)
 
     if warmup:
@@ -217,6 +235,7 @@ def evaluate(instances: Sequence[ProblemData], solvers: Sequence[Solver | str],
                                horizon_h=next(iter(horizons)) if len(horizons) == 1 else None,
                                chargers=chargers, interrupted=interrupted)
 
+    pool: _JobPool | None = None  # started by the first solver that uses it
     for solver in parsed:
         label = solver.label
         mine: list[InstanceMetrics] = []
@@ -226,6 +245,14 @@ def evaluate(instances: Sequence[ProblemData], solvers: Sequence[Solver | str],
             if solver.solves_together():
                 results = solve_batch(instances, solver, stop, seed, progress)
                 mine = [_row(label, i, d, r) for i, (d, r) in enumerate(zip(instances, results))]
+            elif jobs > 1 and len(instances) > 1:
+                pool = pool or _JobPool(jobs, parsed)
+                with tqdm(total=len(instances), desc=label, unit="instance",
+                          disable=not progress) as bar:
+                    for i, result in pool.solve(instances, solver, stop, seed):
+                        mine.append(_row(label, i, instances[i], result))
+                        done_s = time.perf_counter() - start
+                        bar.update()
             else:  # one at a time anyway: keep each result as it comes
                 bar = tqdm(instances, desc=label, unit="instance",
                            disable=not progress or len(instances) < 2)
@@ -234,13 +261,79 @@ def evaluate(instances: Sequence[ProblemData], solvers: Sequence[Solver | str],
                     done_s = time.perf_counter() - start
             done_s = time.perf_counter() - start
         except KeyboardInterrupt as exc:
+            if pool is not None:
+                pool.end()  # the instances in progress are given up
             if mine:
+                mine.sort(key=lambda m: m.index)
                 per_instance += mine
                 rows.append(summarize(label, mine, done_s))
             raise EvaluationInterrupted(table(interrupted=True)) from exc
+        except BaseException:
+            if pool is not None:
+                pool.end()
+            raise
+        mine.sort(key=lambda m: m.index)  # (jobs finish in any order)
         per_instance += mine
         rows.append(summarize(label, mine, done_s))
+    if pool is not None:
+        pool.end(now=False)
     return table()
+
+
+def _job_init(threads: int, solvers: Sequence[Solver]) -> None:
+    """Initialise an evaluation job's process: its share of the threads, no
+    Ctrl-C of its own (the evaluating process ends the jobs), and the solvers'
+    kernels loaded before any instance is timed."""
+    import signal
+
+    import numba
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # tqdm's default lock is a system semaphore, which a job ended at once (an
+    # interrupt) could not give back; a job's bars are its own, so a thread lock
+    tqdm.set_lock(threading.RLock())
+    os.environ["OMP_NUM_THREADS"] = str(threads)  # torch's threads, where a solver loads it
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    warm_up(solvers)
+
+
+def _solve_job(task):
+    index, data, solver, stop, seed = task
+    return index, solve(data, solver, stop, seed)
+
+
+class _JobPool:
+    """The processes of ``evaluate(jobs=N)``, each solving one instance at a time."""
+
+    def __init__(self, jobs: int, solvers: Sequence[Solver]):
+        import multiprocessing
+
+        import numba
+
+        threads = max(1, numba.config.NUMBA_NUM_THREADS // jobs)
+        context = multiprocessing.get_context("spawn")  # (fork and numba's threads do not mix)
+        self._pool = context.Pool(jobs, initializer=_job_init, initargs=(threads, list(solvers)))
+
+    def solve(self, instances: Sequence[ProblemData], solver: Solver,
+              stop: StoppingCriterion | None, seed: int):
+        """Yield (index, result) for each instance, as the jobs finish them."""
+        tasks = [(i, d, solver, stop, seed) for i, d in enumerate(instances)]
+        yield from self._pool.imap_unordered(_solve_job, tasks)
+
+    def end(self, now: bool = True) -> None:
+        """End the processes: at once (giving up the instances in progress), or
+        once idle (``now=False``, after the last solver)."""
+        if self._pool is None:
+            return
+        if now:
+            self._pool.terminate()
+        else:
+            self._pool.close()
+        self._pool.join()
+        # drop the pool now: its queues' semaphores are given back when it is collected,
+        # which an exiting interpreter would not do (the system would warn of a leak)
+        self._pool = None
+        gc.collect()
 
 
 def _row(label: str, index: int, data: ProblemData, result) -> InstanceMetrics:
@@ -259,6 +352,6 @@ class EvaluationInterrupted(KeyboardInterrupt):
 
 
 __all__ = [
-    "EvaluationInterrupted", "EvaluationTable", "INSTANCE_FIELDS", "SUMMARY_FIELDS", "evaluate", "read_csv",
-    "read_per_instance_csv", "warm_up",
+    "EvaluationInterrupted", "EvaluationTable", "INSTANCE_FIELDS", "SUMMARY_FIELDS", "evaluate",
+    "read_csv", "read_per_instance_csv", "warm_up",
 ]
