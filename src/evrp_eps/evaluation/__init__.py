@@ -8,7 +8,7 @@ from evrp_eps.evaluation.metrics import (InstanceMetrics, SolverSummary, format_
 from evrp_eps.evaluation.report import format_solution
 
 __all__ = [
-    "EvaluationInterrupted", "EvaluationTable", "InstanceMetrics", "LowerBound", "SolverSummary", "evaluate",
-    "format_duration", "format_km", "format_sig", "format_solution", "lower_bound", "read_csv",
-    "read_per_instance_csv", "summarize", "warm_up",
+    "EvaluationInterrupted", "EvaluationTable", "InstanceMetrics", "LowerBound", "SolverSummary",
+    "evaluate", "format_duration", "format_km", "format_sig", "format_solution", "lower_bound",
+    "read_csv", "read_per_instance_csv", "summarize", "warm_up",
 ]

@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import csv
 import functools
-import gc
 import os
+import signal
 import threading
 import time
 from collections.abc import Sequence
@@ -246,7 +246,7 @@ def evaluate(instances: Sequence[ProblemData], solvers: Sequence[Solver | str],
                 results = solve_batch(instances, solver, stop, seed, progress)
                 mine = [_row(label, i, d, r) for i, (d, r) in enumerate(zip(instances, results))]
             elif jobs > 1 and len(instances) > 1:
-                pool = pool or _JobPool(jobs, parsed)
+                pool = pool or _JobPool(jobs, [s for s in parsed if not s.solves_together()])
                 with tqdm(total=len(instances), desc=label, unit="instance",
                           disable=not progress) as bar:
                     for i, result in pool.solve(instances, solver, stop, seed):
@@ -254,11 +254,11 @@ def evaluate(instances: Sequence[ProblemData], solvers: Sequence[Solver | str],
                         done_s = time.perf_counter() - start
                         bar.update()
             else:  # one at a time anyway: keep each result as it comes
-                bar = tqdm(instances, desc=label, unit="instance",
-                           disable=not progress or len(instances) < 2)
-                for i, d in enumerate(bar):
-                    mine.append(_row(label, i, d, solve(d, solver, stop, seed, progress)))
-                    done_s = time.perf_counter() - start
+                with tqdm(instances, desc=label, unit="instance",
+                          disable=not progress or len(instances) < 2) as bar:
+                    for i, d in enumerate(bar):
+                        mine.append(_row(label, i, d, solve(d, solver, stop, seed, progress)))
+                        done_s = time.perf_counter() - start
             done_s = time.perf_counter() - start
         except KeyboardInterrupt as exc:
             if pool is not None:
@@ -284,8 +284,6 @@ def _job_init(threads: int, solvers: Sequence[Solver]) -> None:
     """Initialise an evaluation job's process: its share of the threads, no
     Ctrl-C of its own (the evaluating process ends the jobs), and the solvers'
     kernels loaded before any instance is timed."""
-    import signal
-
     import numba
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -330,10 +328,7 @@ class _JobPool:
         else:
             self._pool.close()
         self._pool.join()
-        # drop the pool now: its queues' semaphores are given back when it is collected,
-        # which an exiting interpreter would not do (the system would warn of a leak)
         self._pool = None
-        gc.collect()
 
 
 def _row(label: str, index: int, data: ProblemData, result) -> InstanceMetrics:
