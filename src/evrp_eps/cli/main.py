@@ -295,8 +295,9 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--jobs", type=_positive_int, default=1, metavar="N",
                    help="solve N instances at once, each in a process of its own, for the "
                         "solvers that take one instance at a time (random, rl:S, search, "
-                        "cp-tsn, exhaustive); at most the number of cores, since under "
-                        "--time-limit more jobs leave each less time (default 1)")
+                        "cp-tsn, exhaustive), sharing --threads among them; at most the "
+                        "number of cores, since under --time-limit more jobs leave each less "
+                        "time (default 1)")
     e.add_argument("--markdown", metavar="OUT.md", help="also write the table as Markdown")
     e.add_argument("--csv", metavar="OUT.csv", help="also write one row per solver as CSV")
     e.add_argument("--per-instance", metavar="OUT.csv",

@@ -308,7 +308,7 @@ class _JobPool:
 
         import numba
 
-        threads = max(1, numba.config.NUMBA_NUM_THREADS // jobs)
+        threads = max(1, numba.get_num_threads() // jobs)  # this process's share each
         context = multiprocessing.get_context("spawn")  # (fork and numba's threads do not mix)
         self._pool = context.Pool(jobs, initializer=_job_init, initargs=(threads, list(solvers)))
 
