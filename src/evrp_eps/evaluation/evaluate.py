@@ -187,9 +187,10 @@ def evaluate(instances: Sequence[ProblemData], solvers: Sequence[Solver | str],
     all are checked before anything runs. ``stop`` and ``seed`` go to every
     solver (the criterion applies to each instance on its own). ``chargers``
     gives every CS that many chargers, ``horizon_h`` sets T (h), on copies of
-    the instances. Same-sized instances are solved as one batch; a row's
-    ``time_s`` is the total wall-clock time of its solver over the dataset,
-    after a :func:`warm_up` (unless ``warmup`` is false).
+    the instances. A solver whose ``solves_together()`` is true plays
+    same-sized instances as one batch; the others are given one instance at a
+    time. A row's ``time_s`` is the total wall-clock time of its solver over the
+    dataset, after a :func:`warm_up` (unless ``warmup`` is false).
 
     ``jobs > 1`` solves that many instances at once, each in a process of its
     own with its share of the threads, for the solvers that take one instance
