@@ -612,14 +612,13 @@ def cmd_train(args) -> int:
 def cmd_warm_up(args) -> int:
     names = args.solvers if args.solvers is not None else solver_names()
     solvers = [parse_solver(name) for name in names]  # fail before compiling anything
-    rows = []
+    start = time.perf_counter()
     for label, todo in [("simulator", [])] + [(s.label, [s]) for s in solvers]:
         tic = time.perf_counter()
         warm_up(solvers=todo)
-        rows.append((label, time.perf_counter() - tic))
-        print(f"{label:<12} {format_duration(rows[-1][1]):>8}", flush=True)
+        print(f"{label:<12} {format_duration(time.perf_counter() - tic):>8}", flush=True)
     print(f"warmed up {len(solvers)} solver{'s' * (len(solvers) != 1)} in "
-          f"{format_duration(sum(sec for _, sec in rows))}; later runs load the cached kernels")
+          f"{format_duration(time.perf_counter() - start)}; later runs load the cached kernels")
     return 0
 
 
