@@ -46,7 +46,7 @@ import time
 import warnings
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
-from concurrent.futures import ProcessPoolExecutor, wait
+from concurrent.futures import ProcessPoolExecutor, as_completed, wait
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -64,8 +64,10 @@ from evrp_eps.simulation.simulator import BatchSimulator
 from evrp_eps.solvers.base import (Result, Solver, Stats, register, results_from_simulator)
 from evrp_eps.solvers.replay import replay
 from evrp_eps.solvers.rules import nearest_visitable_cs, saving_choice, saving_score
-from evrp_eps.solvers.stop import (Progress, StoppingCriterion, listen_for_request,
-                                   release_request, share_request)
+from evrp_eps.solvers.regions import region_instance, split_regions
+from evrp_eps.solvers.rules import Saving
+from evrp_eps.solvers.stop import (MaxRuntime, Progress, StoppingCriterion, interrupt_requested,
+                                   listen_for_request, release_request, share_request)
 
 
 # ------------------------------------------------------------ compiled parts
@@ -132,6 +134,10 @@ def complete(sim: BatchSimulator, seeds: np.ndarray, amp: np.ndarray, plans=None
 
 
 DEFAULT_ITERATIONS = 1000
+REGION_EVS = 6
+"""EVs per region where ``Search.regions`` is automatic."""
+REGIONS_FROM_BS = 200
+"""BSs from which ``Search.regions`` splits an instance automatically."""
 """Neighbourhood batches of ``Search()`` when no stopping criterion is given."""
 UNBOUNDED = 2**62
 """No limit of the search's own: the stopping criterion decides."""
@@ -325,9 +331,20 @@ class SearchStats(Stats):
     compile_s: float = 0.0
     """Seconds of the solve spent compiling the simulator's kernels or loading them
     from the disk cache (their first use in a process; 0 once they are loaded)."""
+    regions: int = 1
+    """Regions the instance was searched in (1: the whole instance; see
+    ``Search.regions``); the counts above are then summed over the regions."""
+    regions_searched: int = 1
+    """Regions whose search ran (the others, not reached before a stop, kept
+    Saving's plan of their region)."""
+    joined_obj: float = float("nan")
+    """obj of the regions' joined plan on the whole instance (NaN: one region)."""
 
     def summary(self) -> str:
         pilot = "" if np.isnan(self.pilot_obj) else f" -> pilot {self.pilot_obj:.4g}"
+        if self.regions > 1:
+            pilot = (f" -> {self.regions} regions ({self.regions_searched} searched) joined "
+                     f"{self.joined_obj:.4g}")
         return (f"search    {self.iterations} iterations, {self.evaluations} evaluations; "
                 f"Saving {self.saving_obj:.4g}{pilot} -> best found "
                 f"after {self.best_found_s:.3g} s, {self.pilot_reruns} pilot reruns "
@@ -392,6 +409,14 @@ class Search(Solver):
     (0: never). On the first 20 seed-0 instances at 15 s each, 3000 gave 13.10
     and 13.05 (seeds 0, 1) against 13.16 and 13.13 without on Syn-ev12 T=12,
     and 24.75 against 24.79 on Syn-ev6 T=12 (1000: 13.12)."""
+    regions: int | None = None
+    """Regions the instance is split into, each searched on its own (see
+    :mod:`evrp_eps.solvers.regions`), the regions' plans then joined and scored on
+    the whole instance (kept only where they beat Saving's plan). None: automatic,
+    one region per :data:`REGION_EVS` EVs on instances of at least
+    :data:`REGIONS_FROM_BS` BSs, else the whole instance; 1: always the whole
+    instance. The stopping criterion applies to each region (a time limit is
+    shared among them); with ``workers > 1`` that many regions are searched at once."""
 
     def validate(self) -> None:
         if self.pilot_passes < 0:
@@ -414,13 +439,30 @@ class Search(Solver):
             raise ValueError(f"search: repilot_after = {self.repilot_after} must be >= 0")
         if self.workers < 1:
             raise ValueError(f"search: workers = {self.workers} must be >= 1")
+        if self.regions is not None and self.regions < 1:
+            raise ValueError(f"search: regions = {self.regions} must be >= 1 (or None: "
+                             "automatic)")
+
+    def region_count(self, data: ProblemData) -> int:
+        """Regions ``data`` is searched in (1: the whole instance; see ``regions``)."""
+        if data.start is not None:
+            return 1  # (a live state is not split: re-plans search the whole instance)
+        n = self.regions
+        if n is None:
+            n = max(1, round(data.n_ev / REGION_EVS)) if data.n_bs >= REGIONS_FROM_BS else 1
+        return max(1, min(n, data.n_bs, data.n_ev))
 
     def stops_on_interrupt(self) -> bool:
         return True
 
     def solve_batch(self, instances: Sequence[ProblemData], stop: StoppingCriterion | None,
                     seed: int, progress: bool) -> list[Result]:
-        if self.workers > 1:
+        regional = [self.region_count(data) > 1 for data in instances]
+        if any(regional):
+            results = [self._solve_in_regions(data, stop, seed, progress) if split
+                       else self.solve_batch([data], stop, seed, progress)[0]
+                       for data, split in zip(instances, regional)]
+        elif self.workers > 1:
             results = self._solve_in_workers(instances, stop, seed, progress)
         else:
             results = [self._solve_one(data, stop, seed, progress) for data in instances]
@@ -471,6 +513,75 @@ class Search(Solver):
                 out.append(dataclasses.replace(result, runtime_s=time.time() - start,
                                                stats=stats))
         return out
+
+    def _solve_in_regions(self, data: ProblemData, stop, seed: int, show: bool) -> Result:
+        """Search each region on its own instance, join the plans and score them on
+        ``data``; the joined plan is kept where it beats Saving's."""
+        progress = Progress(stop)
+        tic = time.perf_counter()
+        saving = _played(data, None)
+        episode_s = time.perf_counter() - tic
+        progress.improve(saving.metrics()[0, 2], 0)
+        regions = split_regions(data, self.region_count(data), seed)
+        subs = [region_instance(data, r) for r in regions]
+        one = dataclasses.replace(self, regions=1, workers=1)
+        seeds = np.random.SeedSequence([seed, 0x2E610]).generate_state(len(regions),
+                                                                        dtype=np.uint64)
+        seeds = [int(x >> np.uint64(2)) for x in seeds]
+        # a time limit is shared evenly, less the time to score the joined plan
+        deadline = time.time() + progress.time_left_s() - 2 * episode_s
+        plans: list = [None] * len(regions)
+        bar = tqdm(total=len(regions), desc=f"search {data.name or ''} regions".strip(),
+                   unit="region", disable=not show, leave=False)
+        with _compile_timer() as compiling:
+            if self.workers > 1:
+                with _WorkerPool.lease(self.workers) as pool:
+                    futures = {pool.submit(_region_search, one, sub, stop, s, deadline,
+                                           len(regions), self.workers, r): r
+                               for r, ((sub, _), s) in enumerate(zip(subs, seeds))}
+                    for future in as_completed(futures):
+                        plans[futures[future]] = future.result()
+                        bar.update(1)
+            else:
+                for r, ((sub, _), s) in enumerate(zip(subs, seeds)):
+                    plans[r] = _region_search(one, sub, stop, s, deadline, len(regions), 1, r)
+                    bar.update(1)
+        bar.close()
+        joined: list[list[int]] = [[] for _ in range(data.n_ev)]
+        totals = {"iterations": 0, "evaluations": 1, "accepted": 0, "pilot_reruns": 0}
+        gains = np.zeros(len(MOVES), dtype=np.int64)
+        searched = 0
+        for region, (sub, nodes), found in zip(regions, subs, plans):
+            if found is None:  # not reached (interrupted, or out of time): Saving's
+                found = (Saving().solve_batch([sub], None, seed, False)[0].plan, None)
+            plan, stats = found
+            for k, seq in zip(region.evs, plan):
+                joined[k] = [int(nodes[n]) for n in seq]
+            if stats is not None:
+                searched += 1
+                for key in totals:
+                    totals[key] += getattr(stats, key)
+                gains += np.array([stats.improvements[m] for m in MOVES])
+        played = _played(data, joined)
+        totals["evaluations"] += 1
+        joined_obj = float(played.metrics()[0, 2])
+        saving_obj = float(saving.metrics()[0, 2])
+        better = joined_obj < saving_obj - TOL
+        sim = played if better else saving
+        ended = {found[1].stopped_by for found in plans if found is not None}
+        stopped_by = ("interrupt" if interrupt_requested() else
+                      "iterations" if ended == {"iterations"} and searched == len(regions)
+                      else "stop")
+        stats = SearchStats(iterations=totals["iterations"], evaluations=totals["evaluations"],
+                            best_found_s=progress.elapsed_s if better else 0.0,
+                            saving_obj=saving_obj, pilot_obj=float("nan"),
+                            accepted=totals["accepted"],
+                            improvements=dict(zip(MOVES, gains.tolist())),
+                            stopped_by=stopped_by, pilot_reruns=totals["pilot_reruns"],
+                            compile_s=compiling.seconds, regions=len(regions),
+                            regions_searched=searched, joined_obj=joined_obj)
+        return results_from_simulator(sim, sim.metrics(), self.label, seed, progress.elapsed_s,
+                                      stats)[0]
 
     @staticmethod
     def release_workers() -> None:
@@ -910,6 +1021,38 @@ class _WorkerPool:
                     cls._kept = None
             if mine:
                 cls._lock.release()
+
+
+def _played(data: ProblemData, plan: list[list[int]] | None) -> BatchSimulator:
+    """A recorded episode of ``data`` that follows ``plan`` (each EV's nodes, those not
+    visitable when their turn comes passed over) and then Saving; None: Saving alone."""
+    sim = BatchSimulator(data, record=True)
+    zero = np.zeros(1, dtype=np.int64)
+    if plan is None:
+        complete(sim, zero, np.zeros(1))
+    else:
+        arrays = _plan_arrays([[np.asarray(seq, dtype=np.int64) for seq in plan]])
+        complete(sim, zero, np.zeros(1), arrays + (np.zeros((1, data.n_ev), np.int64),))
+    return sim
+
+
+def _region_search(solver: "Search", sub: ProblemData, stop, seed: int, deadline: float,
+                   n_regions: int, at_once: int, index: int):
+    """One region's search (in this process or a worker's): its (plan, statistics),
+    or None if no time is left for it. Under a time limit each region gets an even
+    share of what is left before ``deadline`` (``time.time()``), ``at_once`` regions
+    running side by side; the rest of the criterion applies to each region anew."""
+    if interrupt_requested():
+        return None
+    left = deadline - time.time()
+    if math.isfinite(left):
+        if left <= 0:
+            return None
+        waves_left = max(1, math.ceil((n_regions - index) / at_once))
+        share = MaxRuntime(max(left / waves_left, 1e-3))
+        stop = share if stop is None else share | stop
+    result = solver._solve_one(sub, stop, seed, False)
+    return [[int(n) for n in seq] for seq in result.plan], result.stats
 
 
 def _trajectory(solver: "Search", data: ProblemData, stop, seed: int, start: float,

@@ -1,0 +1,105 @@
+"""Regions of a large instance, and the search that searches them one by one."""
+
+from __future__ import annotations
+
+import numpy as np
+
+import pytest
+from helpers import valid_random_instance
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+from evrp_eps.problem.generators import generate
+from evrp_eps.solvers import MaxIterations, Saving, Search, replay, solve
+from evrp_eps.solvers.cp_tsn.decompose import bs_workload_h
+from evrp_eps.solvers.regions import region_instance, split_regions
+
+
+@pytest.fixture(scope="module")
+def syn12():
+    return generate("syn-ev12", 1, seed=4)[0]
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.integers(1, 5))
+def test_regions_cover_every_bs_and_every_ev_exactly_once(seed, n_regions):
+    data = valid_random_instance(seed)
+    assume(data is not None and data.n_ev > 0)
+    regions = split_regions(data, n_regions, seed=seed)
+    assert 1 <= len(regions) <= max(1, min(n_regions, data.n_bs, data.n_ev))
+    assert sorted(i for r in regions for i in r.bs_nodes) == list(range(data.n_bs))
+    assert sorted(k for r in regions for k in r.evs) == list(range(data.n_ev))
+    for r in regions:
+        assert r.evs, "every region has an EV"
+        sub, nodes = region_instance(data, r)  # validated: every BS can reach a fast CS
+        assert np.array_equal(sub.distance_km, data.distance_km[np.ix_(nodes, nodes)])
+        assert [nodes[sub.n_bs + j] for j in sub.ev_start_cs] == \
+            [data.n_bs + data.ev_start_cs[k] for k in r.evs]
+        assert np.array_equal(sub.bs_initial_kwh, data.bs_initial_kwh[list(r.bs_nodes)])
+    assert split_regions(data, n_regions, seed=seed) == regions
+
+
+def test_evs_go_to_regions_in_proportion_to_their_workload(syn12):
+    regions = split_regions(syn12, 3, seed=0)
+    load = bs_workload_h(syn12)
+    share = np.array([load[list(r.bs_nodes)].sum() for r in regions]) / load.sum()
+    seats = np.array([len(r.evs) for r in regions])
+    assert seats.sum() == syn12.n_ev
+    # one EV each, the other 9 by largest remainders: within one of the quota
+    assert np.all(np.abs(seats - (1 + share * (syn12.n_ev - 3))) < 1)
+
+
+def test_a_bad_region_count_is_named(syn12):
+    with pytest.raises(ValueError, match="n_regions = 0"):
+        split_regions(syn12, 0)
+    with pytest.raises(ValueError, match="regions = 0"):
+        Search(regions=0)
+
+
+def test_the_region_count_is_automatic_from_200_bss_and_off_on_a_live_state(syn12):
+    assert Search().region_count(syn12) == 1  # 50 BSs: the whole instance
+    assert Search(regions=3).region_count(syn12) == 3
+    big = generate("syn-bs200-ev24", 1, seed=0)[0]
+    assert Search().region_count(big) == 4  # 24 EVs / 6
+    assert Search(regions=1).region_count(big) == 1
+    plan = solve(syn12, Saving())
+    from evrp_eps.solvers.replay import state_at
+
+    assert Search(regions=3).region_count(state_at(plan, 2.0)) == 1
+
+
+def test_a_regional_search_repeats_replays_and_never_loses_to_saving(syn12):
+    solver = Search(regions=3, iterations=4, pilot_passes=1)
+    a = solve(syn12, solver, seed=2)
+    b = solve(syn12, solver, seed=2)
+    assert a.plan == b.plan and a.metrics == b.metrics
+    assert a.stats.regions == 3 and a.stats.regions_searched == 3
+    assert a.stats.iterations == 3 * 4 and a.stats.stopped_by == "iterations"
+    assert a.metrics.obj == pytest.approx(replay(syn12, a.plan).metrics.obj, abs=1e-9)
+    saving = solve(syn12, Saving()).metrics.obj
+    assert a.stats.saving_obj == pytest.approx(saving, abs=1e-12)
+    assert a.metrics.obj <= saving + 1e-9
+    assert a.metrics.obj == pytest.approx(min(saving, a.stats.joined_obj), abs=1e-9)
+    assert "3 regions (3 searched) joined" in a.stats.summary()
+
+
+def test_each_region_searches_for_the_criterion_given(syn12):
+    result = solve(syn12, Search(regions=2, pilot_passes=0), stop=MaxIterations(3), seed=0)
+    assert result.stats.iterations == 2 * 3
+
+
+def test_regions_not_reached_before_an_interrupt_keep_savings_plan(syn12, monkeypatch):
+    from evrp_eps.solvers import search
+
+    calls = []
+    monkeypatch.setattr(search, "interrupt_requested", lambda: len(calls) > 0)
+    original = Search._solve_one
+
+    def count(self, *args, **kwargs):
+        calls.append(1)
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(Search, "_solve_one", count)
+    result = solve(syn12, Search(regions=3, iterations=2, pilot_passes=1), seed=0)
+    assert result.stats.regions_searched == 1 and result.stats.stopped_by == "interrupt"
+    assert result.metrics.obj == pytest.approx(replay(syn12, result.plan).metrics.obj, abs=1e-9)
