@@ -424,3 +424,56 @@ def test_evaluate_jobs(capsys):
 
     assert table_without_times("--jobs", "2") == table_without_times()
     fails(capsys, "evaluate", "syn-ev6:2", "--jobs", "0", fragments=["--jobs"])
+
+
+# ------------------------------------------------------ bad values, inputs kept
+def test_regression_a_negative_seed_is_named_before_anything_is_loaded(capsys, tmp_path):
+    # it failed after loading, as "expected non-negative integer", naming no option
+    for command in (["solve", tmp_path / "missing.json", "--solver", "random:5"],
+                    ["generate", "syn-ev6", "-o", tmp_path / "x.json"]):
+        fails(capsys, *command, "--seed", "-3", fragments=("--seed", "-3 must lie in [0, "))
+    fails(capsys, "solve", "example", "--solver", "cp-tsn", "--seed", str(2**32),
+          fragments=("--seed", "4294967296 must lie in [0, 4294967295]"))
+
+
+def test_an_infinite_time_limit_is_named(capsys):
+    fails(capsys, "solve", "example", "--solver", "random:5", "--time-limit", "inf",
+          fragments=("--time-limit", "inf must be a finite number"))
+
+
+def test_regression_an_output_that_names_an_input_is_refused_and_the_input_kept(capsys, tmp_path):
+    instance = tmp_path / "ex.json"
+    save_json(two_bs(), instance)
+    before = instance.read_text()
+    fails(capsys, "solve", instance, "--solver", "greedy", "-o", instance,
+          fragments=(f"-o {instance}: is the input INSTANCE", "give another file name"))
+    assert instance.read_text() == before
+    solution = tmp_path / "sol.json"
+    assert run(capsys, "solve", instance, "--solver", "greedy", "-o", solution)[0] == 0
+    for command in (["state", solution, "--at", "1"], ["report", solution]):
+        fails(capsys, *command, "-o", solution, fragments=("is the input SOLUTION",))
+    assert load_result(solution).solver == "greedy"
+
+
+def test_regression_a_failed_write_keeps_the_old_file_whole(tmp_path, monkeypatch):
+    from pathlib import Path
+
+    path = tmp_path / "sol.json"
+    save_json(two_bs(), path)
+    before = path.read_text()
+
+    def full_disk(self, text, encoding=None):
+        with open(self, "w", encoding=encoding) as f:
+            f.write(text[:10])
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(Path, "write_text", full_disk)
+    try:
+        save_json(late_bs(), path)
+    except OSError as exc:
+        assert f"cannot write {path}" in str(exc) and "No space left" in str(exc)
+    else:
+        raise AssertionError("the write did not fail")
+    monkeypatch.undo()
+    assert path.read_text() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["sol.json"]  # no temporary left

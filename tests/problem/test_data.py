@@ -146,6 +146,18 @@ def test_duplicate_ids(tiny):
     rejects(lambda: tiny.replace(cs_ids=("a", "a")), "field 'cs_ids' repeats id 'a'")
 
 
+def test_regression_an_id_naming_both_a_bs_and_a_cs_is_refused(tiny):
+    # it made the road matrix give the BS the CS's row, and state files name nodes by id
+    rejects(lambda: tiny.replace(bs_ids=("depot", "bs1"), cs_ids=("depot", "cs1")),
+            "instance: id 'depot' names both a base station and a charge station")
+
+
+def test_regression_a_wait_shorter_than_a_minute_is_refused():
+    # a microsecond wait over 30 days asked for 515 GiB of episode record
+    rejects(lambda: Params(t_wait_h=1e-6), "params: field 't_wait_h' = 1e-06 must be at least")
+    assert Params(t_wait_h=1 / 60).t_wait_h == 1 / 60
+
+
 def test_bad_params():
     rejects(lambda: Params(mu=0.9), "params: field 'mu' = 0.9")
     rejects(lambda: Params(horizon_h=0), "params: field 'horizon_h' = 0.0 must be > 0")

@@ -99,6 +99,9 @@ def test_charger_queue_second_ev_waits_first_ones_session():
     # with two chargers nobody queues
     sol2 = replay(data.with_chargers(2), [[node_a], [node_a]])
     assert "queue" not in [x.kind for x in sol2.record.actions(1)]
+    # nor with a billion, which once built a Python list of a billion free chargers
+    sol3 = replay(data.with_chargers(10**9), [[node_a], [node_a]])
+    assert sol3.record.actions(1) == sol2.record.actions(1)
 
 
 def test_queue_is_first_come_by_arrival_not_by_decision():

@@ -14,6 +14,7 @@ import argparse
 import contextlib
 import dataclasses
 import difflib
+import math
 import os
 import signal
 import sys
@@ -73,6 +74,20 @@ def _positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"invalid integer value: {text!r}") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"{value} must be >= 1")
+    return value
+
+
+MAX_SEED = 2**32 - 1
+"""Largest seed every solver takes (CP-SAT's limit)."""
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid integer value: {text!r}") from None
+    if not 0 <= value <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"{value} must lie in [0, {MAX_SEED}]")
     return value
 
 
@@ -167,6 +182,8 @@ def _positive_float(text: str) -> float:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"invalid number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{value} must be a finite number")
     if not value > 0:
         raise argparse.ArgumentTypeError(f"{value} must be > 0")
     return value
@@ -216,7 +233,7 @@ def _train_parser(sub) -> None:
                    help=f"imitation learning rate (default {d.imitation_lr})")
     t.add_argument("--grad-clip", type=float, default=d.grad_clip,
                    help=f"gradient norm clip (default {d.grad_clip})")
-    t.add_argument("--seed", type=int, default=d.seed, help=f"training seed (default {d.seed})")
+    t.add_argument("--seed", type=_seed, default=d.seed, help=f"training seed (default {d.seed})")
     t.add_argument("--valid-size", type=_positive_int, default=d.valid_size,
                    help=f"validation instances per preset (default {d.valid_size})")
     t.add_argument("--teacher", default=None, metavar="DIR",
@@ -247,7 +264,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "(see 'evrp-eps presets')")
     g.add_argument("-n", type=_positive_int, default=1, metavar="N",
                    help="number of instances (default 1)")
-    g.add_argument("--seed", type=int, default=0, help="generation seed (default 0)")
+    g.add_argument("--seed", type=_seed, default=0, help="generation seed (default 0)")
     _overrides(g)
     g.add_argument("-o", "--output", required=True, metavar="OUT",
                    help="a .json file (N = 1), a .npz batch, or a directory "
@@ -260,7 +277,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("instance", metavar="INSTANCE",
                    help="an instance .json file, or 'example' (the bundled example)")
     s.add_argument("--solver", default="greedy", help=f"one of {_solver_help()} (default greedy)")
-    s.add_argument("--seed", type=int, default=0, help="solver seed (default 0)")
+    s.add_argument("--seed", type=_seed, default=0, help="solver seed (default 0)")
     _overrides(s)
     _solver_options(s)
     s.add_argument("--start-time", default=None, metavar="ISO",
@@ -289,7 +306,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "PRESET:N[:SEED] generated on the fly (e.g. syn-ev12:100:0)")
     e.add_argument("--solvers", nargs="+", default=["noop", "greedy"], metavar="SOLVER",
                    help=f"solvers to run, in order; {_solver_help()} (default: noop greedy)")
-    e.add_argument("--seed", type=int, default=0, help="solver seed (default 0)")
+    e.add_argument("--seed", type=_seed, default=0, help="solver seed (default 0)")
     _overrides(e)
     _solver_options(e)
     e.add_argument("--jobs", type=_positive_int, default=1, metavar="N",
@@ -408,8 +425,21 @@ def cmd_generate(args) -> int:
     return 0
 
 
+def refuse_overwriting_inputs(outputs, inputs) -> None:
+    """Refuse an output path that names one of the command's input files: writing
+    it would replace that input. Both are (flag, path) pairs; None paths are skipped."""
+    for out_flag, out in outputs:
+        for in_flag, source in inputs:
+            if out and source and os.path.isfile(out) and os.path.isfile(source) \
+                    and os.path.samefile(out, source):
+                raise CliError(f"{out_flag} {out}: is the input {in_flag} {source}; writing "
+                               "it would replace that file: give another file name")
+
+
 def check_outputs(args) -> None:
     """Refuse, before any solving, output paths that could only fail afterwards."""
+    refuse_overwriting_inputs([("-o", args.output)],
+                              [("INSTANCE", args.instance), ("--state", args.state)])
     def parent_exists(flag: str, path: str) -> None:
         parent = Path(path).expanduser().resolve().parent
         if not parent.is_dir():
@@ -467,6 +497,9 @@ def _notice_interrupt() -> None:
 
 
 def cmd_import(args) -> int:
+    refuse_overwriting_inputs([("-o", args.output)], [
+        ("--base-stations", args.base_stations), ("--charge-stations", args.charge_stations),
+        ("--evs", args.evs), ("--distances", args.distances)])
     params = Params() if args.horizon is None else Params(horizon_h=args.horizon)
     data = import_csv(args.base_stations, args.charge_stations, args.evs, args.distances,
                       params=params, name=args.name)
@@ -485,6 +518,7 @@ def cmd_import(args) -> int:
 
 
 def cmd_state(args) -> int:
+    refuse_overwriting_inputs([("-o", args.output)], [("SOLUTION", args.solution)])
     measured = {}
     for item in args.bs_battery:
         ident, _, value = item.partition("=")
@@ -511,6 +545,7 @@ def cmd_plot(args) -> int:
 
 
 def cmd_report(args) -> int:
+    refuse_overwriting_inputs([("-o", args.output)], [("SOLUTION", args.solution)])
     print(f"wrote report to {write_report(load_result(args.solution), args.output)}")
     return 0
 
@@ -556,6 +591,9 @@ def cmd_evaluate(args) -> int:
     for out in (args.markdown, args.csv, args.per_instance):
         if out and not os.path.isdir(os.path.dirname(os.path.abspath(out))):
             raise FileNotFoundError(f"no such directory for output {out!r}")
+    refuse_overwriting_inputs([("--markdown", args.markdown), ("--csv", args.csv),
+                               ("--per-instance", args.per_instance)],
+                              [("DATASET", args.dataset)])
     progress = not args.no_progress
     instances = load_dataset(args.dataset, progress=progress)
     try:

@@ -15,6 +15,7 @@ from pathlib import Path
 from evrp_eps.evaluation.schedule import schedule_rows
 from evrp_eps.plotting import plot_bs_batteries, plot_down_count, plot_ev_batteries, plot_routes
 from evrp_eps.problem.clock import clock_text, start_text
+from evrp_eps.problem.io import write_text_atomic
 from evrp_eps.solvers.base import Result
 
 _STYLE = """
@@ -102,6 +103,4 @@ def report_html(solution: Result) -> str:
 
 
 def write_report(solution: Result, path: str | os.PathLike) -> Path:
-    path = Path(path)
-    path.write_text(report_html(solution), encoding="utf-8")
-    return path
+    return write_text_atomic(path, report_html(solution))

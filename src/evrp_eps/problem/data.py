@@ -47,6 +47,11 @@ inf), and 1e9 already makes a km of driving worth nothing beside downtime."""
 MIN_DIST_SCALE_KM = 1e-3
 """Smallest distance scale L accepted (km), for the same reason."""
 
+MIN_WAIT_H = 1 / 60
+"""Shortest wait action accepted (h): one minute. An EV that waits makes one
+decision per wait, so the decisions of an episode (and the memory its record
+takes) grow as T / t_wait: a wait of a microsecond over 30 days asked for 515 GiB."""
+
 
 @dataclass(frozen=True)
 class Params:
@@ -104,6 +109,10 @@ class Params:
                 raise InvalidInstanceError(
                     f"params: field '{name}' = {getattr(self, name)!r} must be > 0"
                 )
+        if self.t_wait_h < MIN_WAIT_H:
+            raise InvalidInstanceError(
+                f"params: field 't_wait_h' = {self.t_wait_h!r} must be at least "
+                f"{MIN_WAIT_H:.6g} h (one minute)")
         if self.horizon_h > MAX_HORIZON_H:
             raise InvalidInstanceError(
                 f"params: field 'horizon_h' = {self.horizon_h!r} must be at most "
@@ -381,6 +390,12 @@ class ProblemData:
             if len(set(ids)) != n:
                 dup = next(i for i in ids if ids.count(i) > 1)
                 raise InvalidInstanceError(f"instance: field '{name}' repeats id {dup!r}")
+        shared = sorted(set(self.bs_ids) & set(self.cs_ids))
+        if shared:
+            # plans, routes and state files name nodes by id: one id, one node
+            raise InvalidInstanceError(
+                f"instance: id {shared[0]!r} names both a base station and a charge station; "
+                "ids must be unique across base and charge stations")
         if n_cs == 0:
             raise InvalidInstanceError("instance: no charge station (need at least one fast CS)")
         if n_ev == 0:

@@ -354,11 +354,26 @@ def loads(text: str) -> ProblemData:
     return from_dict(d)
 
 
+def write_text_atomic(path: PathLike, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` all at once: into a temporary file beside
+    it, then renamed over it, so that a full disk or an interruption leaves the
+    old file (or none), never a cut-off one. Errors name the path."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, path)
+    except BaseException as exc:
+        tmp.unlink(missing_ok=True)
+        if isinstance(exc, OSError):
+            raise OSError(exc.errno, f"cannot write {path}: {exc.strerror or exc}") from None
+        raise
+    return path
+
+
 def save_json(data: ProblemData, path: PathLike) -> Path:
     """Write an instance as JSON (UTF-8); returns the path."""
-    path = Path(path)
-    path.write_text(dumps(data), encoding="utf-8")
-    return path
+    return write_text_atomic(path, dumps(data))
 
 
 def load_json(path: PathLike) -> ProblemData:

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from evrp_eps.problem.data import ProblemData
+from evrp_eps.problem.data import MIN_WAIT_H, ProblemData
 from evrp_eps.problem.state import ACTIVITIES
 from evrp_eps.simulation import kernels as K
 
@@ -84,7 +84,8 @@ def pack_instances(instances: Sequence[ProblemData]) -> K.Inst:
         out = np.full((d.n_cs, cmax), np.inf)
         for j in range(d.n_cs):
             busy = () if d.start is None else d.start.cs_busy_until_h[j]
-            times = sorted([-np.inf] * max(0, int(d.cs_chargers[j]) - len(busy)) + list(busy))
+            free = min(cmax, max(0, int(d.cs_chargers[j]) - len(busy)))  # (a billion: no list)
+            times = sorted([-np.inf] * free + list(busy))
             out[j, :min(cmax, len(times))] = times[:cmax]
         return out
 
@@ -176,11 +177,13 @@ def step_cap(data: ProblemData) -> int:
 
     Every decision occupies its EV for at least the shortest of a wait, a BS
     visit's prepare + clean-up and a CS visit's prepare + clean-up, so an EV
-    decides at most ``T / that + 1`` times before T. With zero-length cycles
-    allowed by the parameters there is no such bound and a fixed cap is used.
+    decides at most ``T / that + 1`` times before T. With cycles shorter than
+    a minute allowed by the parameters (preparation and clean-up times of 0)
+    there is no such bound that fits in memory, and a fixed cap is used:
+    10,000 decisions per EV, or one a minute if that is more.
     """
     p = data.params
     cycle = min(p.t_wait_h, p.t_pre_bs_h + p.t_cln_bs_h, p.t_pre_cs_h + p.t_cln_cs_h)
-    if cycle <= 0:
-        return 10_000 * data.n_ev
+    if cycle < MIN_WAIT_H:
+        return data.n_ev * max(10_000, math.floor(p.horizon_h / MIN_WAIT_H) + 2)
     return data.n_ev * (math.floor(p.horizon_h / cycle) + 2)

@@ -25,7 +25,7 @@ import math
 import os
 from pathlib import Path
 
-from evrp_eps.problem.io import from_dict, short_repr, to_dict
+from evrp_eps.problem.io import from_dict, short_repr, to_dict, write_text_atomic
 from evrp_eps.problem.state_io import state_from_dict, state_to_dict
 from evrp_eps.solvers.base import STATS_KINDS, Result, Stats
 from evrp_eps.solvers.replay import replay
@@ -77,9 +77,7 @@ def result_json(result: Result) -> str:
 
 def save_result(result: Result, path: PathLike) -> Path:
     """Write :func:`result_json` to ``path``; returns the path."""
-    path = Path(path)
-    path.write_text(result_json(result), encoding="utf-8")
-    return path
+    return write_text_atomic(path, result_json(result))
 
 
 def _field(raw: dict, where: str, key: str, kind, default):
