@@ -283,7 +283,10 @@ def test_batch_mismatches(tmp_path):
 def test_bad_batch_files(tmp_path):
     text = tmp_path / "t.npz"
     text.write_text("hello")
-    rejects(lambda: load_batch(text), "not an evrp-eps batch file")
+    # (numpy's own message suggested loading pickles)
+    message = rejects(lambda: load_batch(text), "not an evrp-eps batch file",
+                      "not an .npz archive")
+    assert "pickle" not in message
     npy = tmp_path / "a.npy"
     np.save(npy, np.zeros(3))
     rejects(lambda: load_batch_arrays(npy), "not an evrp-eps batch file")
@@ -329,6 +332,12 @@ def test_integers_too_large_for_a_float_are_named(good):
 def test_json_nested_too_deeply_is_one_line():
     # regression: 100,000 nested lists raised RecursionError
     rejects(lambda: loads('{"a": ' + "[" * 100_000 + "]" * 100_000 + "}"), "nested too deeply")
+
+
+def test_regression_an_integer_of_5000_digits_is_one_line_without_python_advice():
+    message = rejects(lambda: loads('{"a": ' + "9" * 5000 + "}"),
+                      "not valid JSON for an instance: it holds an integer of thousands")
+    assert "set_int_max_str_digits" not in message
 
 
 def test_huge_coordinates_are_refused_before_any_distance(good, recwarn):

@@ -351,6 +351,11 @@ def loads(text: str) -> ProblemData:
         raise InvalidInstanceError(f"not valid JSON: {exc}") from None
     except RecursionError:
         raise InvalidInstanceError("not valid JSON for an instance: nested too deeply") from None
+    except InvalidInstanceError:
+        raise
+    except ValueError:  # an integer of more digits than Python converts (4300)
+        raise InvalidInstanceError("not valid JSON for an instance: it holds an integer of "
+                                   "thousands of digits") from None
     return from_dict(d)
 
 
@@ -489,6 +494,8 @@ def load_batch_arrays(path: PathLike, distances: bool = False) -> dict[str, np.n
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(path)
+    if path.is_file() and not zipfile.is_zipfile(path):  # (numpy would speak of pickles)
+        raise InvalidInstanceError(f"{path}: not an evrp-eps batch file (not an .npz archive)")
     try:
         npz = np.load(path, allow_pickle=False)
         if not isinstance(npz, np.lib.npyio.NpzFile):  # a plain .npy array
