@@ -89,7 +89,9 @@ def test_matrices_from_osrm_valhalla_and_hours(planar, tmp_path):
     ("cs", "id,x,y,rate_kw,chargers\nhub,0,0,50,1.5\nslow,5,5,3,1",
      ("column 'chargers' = '1.5' must be a whole number in [1, 1000000]",)),
     ("bs", "id,x,y,capacity_kwh,consumption_kw\na,900,0,11.7,1.5",
-     ("base_stations[0] (id 'a'): out of reach of every fast CS for every EV",)),
+     ("bs.csv: row 2 (id 'a'): out of reach of every fast CS for every EV",)),
+    ("bs", "id,x,y,capacity_kwh,consumption_kw,x\na,1,0,11.7,1.5,2",
+     ("bs.csv: the header names 'x' twice (columns 2 and 6)",)),
 ])
 def test_bad_files_are_one_line_errors_naming_file_row_and_column(planar, tmp_path, file,
                                                                    text, fragments):
@@ -104,7 +106,8 @@ def test_bad_matrices_are_refused(planar, tmp_path):
     missing = write(tmp_path / "m.csv", "km,a,b,hub\na,0,1,1\nb,1,0,1\nhub,1,1,0")
     rejects(lambda: import_csv(*planar, missing), "no row and column for 'slow'")
     negative = write(tmp_path / "n.json", json.dumps({"distances": [[0, -5, 1, 1]] + [[1] * 4] * 3}))
-    rejects(lambda: import_csv(*planar, negative), "from 'a' to 'b' is -0.005")
+    rejects(lambda: import_csv(*planar, negative),
+            "n.json: distances[0][1] (from 'a' to 'b') = -5 must be >= 0")
 
 
 def test_cli_import_warns_about_an_ev_that_cannot_serve_a_bs(planar, tmp_path, capsys):
@@ -134,3 +137,206 @@ def test_names_are_read_kept_in_files_and_shown(tmp_path):
         data.bs_names, data.cs_names, data.ev_names)
     sheet = ev_sheet(solve(data, Saving()), 0)
     assert sheet.startswith("EV van-1 (Van 1 (Leaf))") and "start at Central depot" in sheet
+
+
+# ------------------------------------------------------------ regression tests
+IDS = ["a", "b", "hub", "slow"]
+BASE = np.array([[0, 14, 10, 7], [14, 0, 10, 7], [10, 10, 0, 7], [7, 7, 7, 0]], float)
+
+
+def osrm(tmp_path, cells, key="distances", name="osrm.json"):
+    return write(tmp_path / name, json.dumps({"code": "Ok", key: cells}))
+
+
+def csv_matrix(tmp_path, corner="km", cells=BASE, rows=IDS, columns=IDS, name="m.csv"):
+    index = {ident: a for a, ident in enumerate(IDS)}
+    lines = [",".join([corner, *columns])] + [
+        ",".join([r, *(repr(float(cells[index[r], index[c]])) for c in columns)]) for r in rows]
+    return write(tmp_path / name, "\n".join(lines))
+
+
+def test_a_huge_integer_in_an_osrm_matrix_is_a_clear_error(planar, tmp_path, capsys):
+    cells = (BASE * 1000).astype(int).tolist()
+    cells[0][1] = 10**400
+    path = osrm(tmp_path, cells)
+    rejects(lambda: import_csv(*planar, path),
+            "osrm.json: distances[0][1] (from 'a' to 'b') = an integer of 401 digits is too large")
+    bs, cs, evs = planar
+    assert main(["import", "--base-stations", str(bs), "--charge-stations", str(cs), "--evs",
+                 str(evs), "--distances", str(path), "-o", str(tmp_path / "i.json")]) == 2
+    assert "osrm.json: distances[0][1]" in capsys.readouterr().err
+    longer = write(tmp_path / "long.json", '{"distances": [[' + "1" * 5000 + "]]}")
+    rejects(lambda: import_csv(*planar, longer), "long.json: holds an integer too long")
+    hours = BASE.copy()
+    hours[0, 1] = 1e308  # a finite number of hours, too many km
+    rejects(lambda: read_matrix(csv_matrix(tmp_path, "h", hours), IDS, 41.0),
+            "m.csv: row 2, column 'b' = '1e+308' (from 'a' to 'b') is too large")
+
+
+def test_a_duplicated_row_of_the_road_matrix_is_refused(planar, tmp_path):
+    path = csv_matrix(tmp_path, rows=[*IDS, "b"])
+    rejects(lambda: import_csv(*planar, path), "m.csv: row 6: id 'b' repeats row 3")
+
+
+def test_a_duplicated_column_of_the_road_matrix_is_refused(planar, tmp_path):
+    path = csv_matrix(tmp_path, columns=[*IDS, "hub"])
+    rejects(lambda: import_csv(*planar, path), "m.csv: the header names 'hub' twice (columns 4 and 6)")
+    missing = csv_matrix(tmp_path, columns=IDS[:3])
+    rejects(lambda: import_csv(*planar, missing), "m.csv: no column for 'slow'")
+
+
+@pytest.mark.parametrize("corner, km_per_unit", [
+    ("km", 1.0), ("", 1.0), ("KM", 1.0), ("kilometres", 1.0), ("mi", 1.609344),
+    ("miles", 1.609344), ("h", 41.0), ("hours", 41.0), ("min", 41.0 / 60), ("Minutes", 41.0 / 60)])
+def test_the_corner_cell_of_a_csv_matrix_gives_its_unit(planar, tmp_path, corner, km_per_unit):
+    km = read_matrix(csv_matrix(tmp_path, corner, BASE), IDS, 41.0)
+    assert np.allclose(km, BASE * km_per_unit, rtol=1e-15, atol=0)
+    if corner == "mi":  # exactly 1.609344 km a mile
+        assert km[0, 1] == 14 * 1.609344
+    path = csv_matrix(tmp_path, corner, BASE / km_per_unit)
+    assert np.allclose(import_csv(*planar, path).distance_km, BASE, rtol=1e-12, atol=0)
+
+
+@pytest.mark.parametrize("corner", ["min.", "miles (US survey)", "m", "id", "metres"])
+def test_an_unknown_unit_in_the_corner_cell_is_refused(planar, tmp_path, corner):
+    path = csv_matrix(tmp_path, corner)
+    rejects(lambda: import_csv(*planar, path),
+            f"m.csv: row 1, column 1 (the top-left cell, which gives the unit of the cells) = "
+            f"{corner!r} is not a unit", "accepted: empty or km", "mi, mile, miles",
+            "h, hour, hours", "min, minute, minutes")
+
+
+def test_valhalla_miles_are_converted_and_unknown_units_refused(planar, tmp_path):
+    def valhalla(units):
+        doc = {"sources_to_targets": [[{"distance": v, "time": 1} for v in row]
+                                      for row in BASE.tolist()]}
+        if units is not None:
+            doc["units"] = units
+        return write(tmp_path / "v.json", json.dumps(doc))
+    for units, factor in ((None, 1.0), ("kilometers", 1.0), ("miles", 1.609344), ("mi", 1.609344)):
+        assert np.array_equal(read_matrix(valhalla(units), IDS, 41.0), BASE * factor)
+    for units in ("feet", 3, True):
+        rejects(lambda units=units: read_matrix(valhalla(units), IDS, 41.0),
+                f"v.json: field 'units' = {units!r} is not a unit",
+                "accepted: kilometers, km, miles, mi")
+
+
+def test_an_osrm_unreachable_pair_says_no_route_exists(planar, tmp_path):
+    for key in ("distances", "durations"):
+        cells = BASE.tolist()
+        cells[2][1] = None
+        rejects(lambda cells=cells, key=key: import_csv(*planar, osrm(tmp_path, cells, key)),
+                f"osrm.json: {key}[2][1] (from 'hub' to 'b') is null: no route exists from "
+                "'hub' to 'b'")
+    cells = [[{"distance": v} for v in row] for row in BASE.tolist()]
+    cells[0][3]["distance"] = None
+    path = write(tmp_path / "v.json", json.dumps({"sources_to_targets": cells}))
+    rejects(lambda: import_csv(*planar, path), "v.json: sources_to_targets[0][3].distance "
+            "(from 'a' to 'slow') is null: no route exists from 'a' to 'slow'")
+
+
+@pytest.mark.parametrize("value", [True, False, "6010", [1]])
+def test_json_booleans_and_number_strings_are_refused_in_matrices(planar, tmp_path, value):
+    cells = (BASE * 1000).tolist()
+    cells[0][1] = value
+    rejects(lambda: import_csv(*planar, osrm(tmp_path, cells)),
+            f"osrm.json: distances[0][1] (from 'a' to 'b') = {value!r} must be a JSON number")
+    cells = [[{"distance": v} for v in row] for row in BASE.tolist()]
+    cells[1][0]["distance"] = value
+    path = write(tmp_path / "v.json", json.dumps({"sources_to_targets": cells}))
+    rejects(lambda: import_csv(*planar, path), "v.json: sources_to_targets[1][0].distance "
+            f"(from 'b' to 'a') = {value!r} must be a JSON number")
+
+
+def test_a_non_zero_diagonal_is_refused_in_csv_and_json_matrices(planar, tmp_path):
+    cells = BASE.copy()
+    cells[1, 1] = 3
+    rejects(lambda: import_csv(*planar, csv_matrix(tmp_path, cells=cells)),
+            "m.csv: row 3, column 'b' = '3.0' (from 'b' to 'b') must be 0")
+    rejects(lambda: import_csv(*planar, osrm(tmp_path, (cells * 1000).tolist())),
+            "osrm.json: distances[1][1] (from 'b' to 'b') = 3000.0 must be 0")
+
+
+BS_HEAD = "id,x,y,capacity_kwh,consumption_kw,initial_kwh\n"
+EV_HEAD = "id,start,capacity_kwh,consumption_kwh_per_km,discharge_kw,initial_kwh\n"
+
+
+@pytest.mark.parametrize("file, text, fragment", [
+    ("bs", BS_HEAD + "a,10,0,11.7,1.5,\nb,0,10,-35.1,3.9,",
+     "bs.csv: row 3 (id 'b'), column 'capacity_kwh' = -35.1 must be > 0"),
+    ("bs", BS_HEAD + "a,10,0,11.7,0,",
+     "bs.csv: row 2 (id 'a'), column 'consumption_kw' = 0.0 must be > 0"),
+    ("bs", BS_HEAD + "a,10,0,11.7,1.5,\nb,0,10,35.1,3.9,30", ("bs.csv: row 3 (id 'b'), column "
+     "'initial_kwh' = 30.0 exceeds the fill ceiling gamma*capacity_kwh (gamma = 0.8)")),
+    ("bs", BS_HEAD + "a,10,0,11.7,1.5,-1",
+     "bs.csv: row 2 (id 'a'), column 'initial_kwh' = -1.0 must be >= 0"),
+    ("cs", "id,x,y,rate_kw\nhub,0,0,50\nslow,5,5,0",
+     "cs.csv: row 3 (id 'slow'), column 'rate_kw' = 0.0 must be > 0"),
+    ("cs", "id,x,y,rate_kw\nhub,-2e6,0,50", ("cs.csv: row 2 (id 'hub'), column 'x' = -2000000.0 "
+     "must lie within +-1e+06 km")),
+    ("evs", EV_HEAD + "van,hub,60,0.161,10,70",
+     "evs.csv: row 2 (id 'van'), column 'initial_kwh' = 70.0 exceeds the EV's capacity_kwh"),
+    ("evs", EV_HEAD + "van,hub,60,0.161,10,-1",
+     "evs.csv: row 2 (id 'van'), column 'initial_kwh' = -1.0 must be >= 0"),
+    ("evs", EV_HEAD + "van,hub,0,0.161,10,",
+     "evs.csv: row 2 (id 'van'), column 'capacity_kwh' = 0.0 must be > 0"),
+    ("evs", EV_HEAD + "van,hub,60,-0.161,10,",
+     "evs.csv: row 2 (id 'van'), column 'consumption_kwh_per_km' = -0.161 must be >= 0"),
+    ("evs", EV_HEAD + "van,hub,60,0.161,10,\nold,hub,60,0.161,3.9,", ("evs.csv: row 3 (id "
+     "'old'), column 'discharge_kw' = 3.9 must exceed the consumption_kw 3.9 of bs.csv row 3 "
+     "(id 'b')")),
+])
+def test_range_errors_name_the_csv_file_row_column_and_value(planar, file, text, fragment):
+    write(dict(zip(("bs", "cs", "evs"), planar))[file], text)
+    rejects(lambda: import_csv(*planar), fragment)
+
+
+def test_a_latitude_out_of_range_names_the_csv_file_row_column_and_value(tmp_path):
+    bs = write(tmp_path / "bs.csv", (EX / "base_stations.csv").read_text().replace(
+        "river-east,35.031", "river-east,95"))
+    rejects(lambda: import_csv(bs, EX / "charge_stations.csv", EX / "evs.csv"),
+            "bs.csv: row 3 (id 'river-east'), column 'lat' = 95.0 is out of range")
+
+
+def test_the_model_s_reach_errors_name_the_file_and_row(planar):
+    _, cs, evs = planar
+    write(cs, "id,x,y,rate_kw\nhub,0,0,50\nfar,500,0,3")  # a slow CS, far from the fast one
+    write(evs, "id,start,capacity_kwh,consumption_kwh_per_km,discharge_kw,initial_kwh\n"
+               "van,hub,60,0.161,10,\nbike,far,60,0.161,10,")
+    rejects(lambda: import_csv(*planar), "evs.csv: row 3 (id 'bike'), column 'initial_kwh' "
+            "(the default: the cell is empty) = 48.0 cannot reach a fast CS from its start 'far'")
+
+
+def test_a_bs_and_a_cs_with_the_same_id_are_refused(planar):
+    bs = planar[0]
+    write(bs, "id,x,y,capacity_kwh,consumption_kw\na,10,0,11.7,1.5\nslow,0,10,35.1,3.9")
+    rejects(lambda: import_csv(*planar), "bs.csv: row 3: id 'slow' is also the id of cs.csv row 3")
+
+
+def test_a_row_with_fewer_cells_than_the_header_is_refused(planar):
+    bs = planar[0]
+    write(bs, "id,x,y,capacity_kwh,consumption_kw,initial_kwh\na,10,0,11.7,1.5,\nb,0,10,35.1,3.9")
+    rejects(lambda: import_csv(*planar), "bs.csv: row 3 has fewer cells than the 6 columns "
+            "of the header (5 cells; no cell for column 'initial_kwh'")
+    write(bs, "id,x,y,capacity_kwh,consumption_kw,initial_kwh\na,10,0,11.7,1.5,\nb,0,10,35.1,3.9,")
+    assert import_csv(*planar).bs_initial_kwh.tolist() == [0.8 * 11.7, 0.8 * 35.1]  # empty: default
+
+
+def test_underscores_in_numbers_are_refused(planar):
+    bs = planar[0]
+    write(bs, "id,x,y,capacity_kwh,consumption_kw\na,10,0,1_1.7,1.5\nb,0,10,35.1,3.9")
+    rejects(lambda: import_csv(*planar), "bs.csv: row 2, column 'capacity_kwh' = '1_1.7' is not "
+            "a number (write digits without '_' separators)")
+
+
+def test_a_semicolon_separated_file_gets_a_hint(planar):
+    cs = planar[1]
+    write(cs, "id;x;y;rate_kw\nhub;0;0;50")
+    rejects(lambda: import_csv(*planar), "cs.csv: the header 'id;x;y;rate_kw' seems to separate "
+            "fields with ';'; fields must be separated by commas")
+
+
+def test_row_numbers_are_lines_of_the_file_counting_the_header_and_blank_lines(planar):
+    bs = planar[0]
+    write(bs, "id,x,y,capacity_kwh,consumption_kw\na,10,0,11.7,1.5\n\n,,,,\nb,0,10,35.1,oops")
+    rejects(lambda: import_csv(*planar), "bs.csv: row 5, column 'consumption_kw' = 'oops'")

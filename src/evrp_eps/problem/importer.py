@@ -12,7 +12,9 @@ the columns.
   ``consumption_kwh_per_km``, ``discharge_kw``, optional ``initial_kwh`` (default:
   the charge ceiling).
 
-Every problem is one line naming the file, row, column and value.
+Every problem is one line naming the file, row, column and value. Rows are
+numbered as a spreadsheet shows them: the line number in the file, the header
+being row 1.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import csv
 import json
 import math
 import os
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -28,7 +31,11 @@ from typing import Literal
 import numpy as np
 
 from evrp_eps.problem.builder import Builder
-from evrp_eps.problem.data import InvalidInstanceError, Params, ProblemData
+from evrp_eps.problem.data import (
+    InvalidInstanceError,
+    Params,
+    ProblemData,
+)
 from evrp_eps.problem.io import short_repr, unknown_field_message
 
 PathLike = str | os.PathLike
@@ -36,42 +43,102 @@ PathLike = str | os.PathLike
 MAX_CHARGERS = 10**6
 """Most chargers a CS row may give (far beyond any site; keeps the count an int64)."""
 
+KM_PER_MILE = 1.609344
+"""The international mile, exactly."""
+
 _POSITION = {"planar": ("x", "y"), "latlon": ("lat", "lon")}
 _BS = (("capacity_kwh", "consumption_kw"), ("initial_kwh", "name"))
 _CS = (("rate_kw",), ("chargers", "name"))
 _EV = (("start", "capacity_kwh", "consumption_kwh_per_km", "discharge_kw"),
        ("initial_kwh", "name"))
 
+_DECIMAL = re.compile(r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?", re.ASCII)
+"""A number as a CSV cell may write it: digits, an optional decimal point and exponent."""
+
+# The top-left cell of a CSV road matrix: its unit (km per unit; None: hours x speed).
+_CSV_UNITS: dict[str, tuple[str, float]] = {
+    **dict.fromkeys(("", "km", "kilometres", "kilometers"), ("km", 1.0)),
+    **dict.fromkeys(("mi", "mile", "miles"), ("mi", KM_PER_MILE)),
+    **dict.fromkeys(("h", "hour", "hours"), ("h", 1.0)),
+    **dict.fromkeys(("min", "minute", "minutes"), ("min", 1.0 / 60.0)),
+}
+_CSV_UNITS_ACCEPTED = ("empty or km, kilometres, kilometers (km); mi, mile, miles; "
+                       "h, hour, hours; min, minute, minutes")
+_VALHALLA_UNITS = {"kilometers": 1.0, "km": 1.0, "miles": KM_PER_MILE, "mi": KM_PER_MILE}
+
 
 @dataclass(frozen=True)
 class Table:
-    """One CSV file: its path and its rows (column -> text)."""
+    """One CSV file: its path, its rows (column -> text) and, for each row, the row
+    number a spreadsheet shows (the line in the file; the header is row 1)."""
 
     path: Path
     rows: list[dict[str, str]]
     columns: tuple[str, ...]
+    lines: tuple[int, ...] = ()
+
+    def line(self, n: int) -> int:
+        """The row number (as a spreadsheet shows it) of ``rows[n]``."""
+        return self.lines[n] if n < len(self.lines) else n + 2
 
 
 def read_table(path: PathLike) -> Table:
-    """Read a CSV file with a header row; surrounding spaces are dropped."""
+    """Read a comma-separated file with a header row; surrounding spaces are dropped,
+    blank lines skipped. Every row must have as many cells as the header (an empty
+    cell is a value: the column's default where it has one)."""
     path = Path(path)
+    columns: tuple[str, ...] = ()
+    rows: list[dict[str, str]] = []
+    lines: list[int] = []
     try:
         with path.open(newline="", encoding="utf-8-sig") as f:
-            reader = csv.DictReader(f)
-            columns = tuple((c or "").strip() for c in (reader.fieldnames or ()))
-            rows = []
-            for n, row in enumerate(reader):
-                if None in row:  # more cells than header columns
-                    raise InvalidInstanceError(f"{path}: row {n + 2} has more cells than the "
-                                               f"{len(columns)} columns of the header")
-                rows.append({(k or "").strip(): (v or "").strip() for k, v in row.items()})
+            reader = csv.reader(f)
+            while True:
+                start = reader.line_num + 1  # the line this record starts on
+                try:
+                    cells = next(reader)
+                except StopIteration:
+                    break
+                cells = [c.strip() for c in cells]
+                if not any(cells):  # a blank line, or one of empty cells only
+                    continue
+                if not columns:
+                    columns = _header(path, cells)
+                    continue
+                if len(cells) > len(columns):
+                    raise InvalidInstanceError(
+                        f"{path}: row {start} has more cells than the {len(columns)} columns "
+                        f"of the header ({len(cells)} cells)")
+                if len(cells) < len(columns):
+                    raise InvalidInstanceError(
+                        f"{path}: row {start} has fewer cells than the {len(columns)} columns "
+                        f"of the header ({len(cells)} cells; no cell for column "
+                        f"{columns[len(cells)]!r}; leave a cell empty, as in 'a,,b', to "
+                        "take an optional column's default)")
+                rows.append(dict(zip(columns, cells)))
+                lines.append(start)
     except UnicodeDecodeError:
         raise InvalidInstanceError(f"{path}: not a UTF-8 text file") from None
     except csv.Error as exc:
         raise InvalidInstanceError(f"{path}: not a CSV file ({exc})") from None
-    if not columns or not any(columns):
+    if not columns:
         raise InvalidInstanceError(f"{path}: no header row")
-    return Table(path, rows, columns)
+    return Table(path, rows, columns, tuple(lines))
+
+
+def _header(path: Path, cells: list[str]) -> tuple[str, ...]:
+    for sep, name in ((";", "';'"), ("\t", "tabs")):
+        if any(sep in c for c in cells):
+            raise InvalidInstanceError(
+                f"{path}: the header {short_repr(','.join(cells))} seems to separate fields "
+                f"with {name}; fields must be separated by commas (,)")
+    seen: dict[str, int] = {}
+    for a, c in enumerate(cells):
+        if c in seen:
+            raise InvalidInstanceError(f"{path}: the header names {c!r} twice (columns "
+                                       f"{seen[c] + 1} and {a + 1})")
+        seen[c] = a
+    return tuple(cells)
 
 
 def _coordinates(tables: list[Table]) -> Literal["planar", "latlon"]:
@@ -100,23 +167,38 @@ def _check_columns(t: Table, required: tuple[str, ...], optional: tuple[str, ...
 _REQUIRED = object()
 
 
+def _cell(t: Table, n: int, column: str) -> str:
+    return f"{t.path}: row {t.line(n)}, column {column!r} = {short_repr(t.rows[n][column])}"
+
+
 def _number(t: Table, n: int, column: str, default=_REQUIRED):
     """The number in row ``n`` (0-based, after the header), column ``column``;
     ``default`` where the cell is empty or the column absent (required if not given)."""
     text = t.rows[n].get(column, "")
     if text == "":
         if default is _REQUIRED:
-            raise InvalidInstanceError(f"{t.path}: row {n + 2}, column {column!r} is empty")
+            raise InvalidInstanceError(f"{t.path}: row {t.line(n)}, column {column!r} is empty")
         return default
-    try:
+    if _DECIMAL.fullmatch(text):
         value = float(text)
-    except ValueError:
-        raise InvalidInstanceError(f"{t.path}: row {n + 2}, column {column!r} = "
-                                   f"{short_repr(text)} is not a number") from None
+    elif "_" in text:
+        raise InvalidInstanceError(f"{_cell(t, n, column)} is not a number (write digits "
+                                   "without '_' separators)")
+    else:
+        try:
+            value = float(text)  # only 'nan', 'inf', ... get past here
+        except ValueError:
+            value = None
+        if value is None or math.isfinite(value):
+            raise InvalidInstanceError(f"{_cell(t, n, column)} is not a number")
     if not math.isfinite(value):
-        raise InvalidInstanceError(f"{t.path}: row {n + 2}, column {column!r} = "
-                                   f"{short_repr(text)} must be finite")
+        raise InvalidInstanceError(f"{_cell(t, n, column)} must be finite")
     return value
+
+
+def _require(t: Table, n: int, column: str, ok: bool, what: str) -> None:
+    if not ok:
+        raise InvalidInstanceError(f"{_cell(t, n, column)} {what}")
 
 
 def _ids(t: Table) -> list[str]:
@@ -124,10 +206,10 @@ def _ids(t: Table) -> list[str]:
     for n, row in enumerate(t.rows):
         ident = row.get("id", "")
         if not ident:
-            raise InvalidInstanceError(f"{t.path}: row {n + 2}, column 'id' is empty")
+            raise InvalidInstanceError(f"{t.path}: row {t.line(n)}, column 'id' is empty")
         if ident in seen:
-            raise InvalidInstanceError(f"{t.path}: row {n + 2}: id {ident!r} repeats row "
-                                       f"{seen[ident] + 2}")
+            raise InvalidInstanceError(f"{t.path}: row {t.line(n)}: id {ident!r} repeats row "
+                                       f"{t.line(seen[ident])}")
         seen[ident] = n
     return list(seen)
 
@@ -137,7 +219,10 @@ def import_csv(base_stations: PathLike, charge_stations: PathLike, evs: PathLike
                name: str = "") -> ProblemData:
     """An instance from the three CSV files and, optionally, a road matrix
     (:func:`read_matrix`). Without a matrix, distances are straight lines (planar)
-    or great circles (lat/lon)."""
+    or great circles (lat/lon).
+
+    Every problem names the file, the row (as a spreadsheet numbers it), the column
+    and the value: the instance's own checks are reported in those terms."""
     bs_t, cs_t, ev_t = (read_table(p) for p in (base_stations, charge_stations, evs))
     coords = _coordinates([bs_t, cs_t])
     pos = _POSITION[coords]
@@ -148,108 +233,203 @@ def import_csv(base_stations: PathLike, charge_stations: PathLike, evs: PathLike
     cs_ids = _ids(cs_t)
     for n, ident in enumerate(cs_ids):
         chargers = _number(cs_t, n, "chargers", 1.0)
-        if chargers != int(chargers) or not 1 <= chargers <= MAX_CHARGERS:
-            raise InvalidInstanceError(f"{cs_t.path}: row {n + 2}, column 'chargers' = "
-                                       f"{cs_t.rows[n]['chargers']!r} must be a whole number in "
-                                       f"[1, {MAX_CHARGERS}]")
+        _require(cs_t, n, "chargers", chargers == int(chargers) and 1 <= chargers <= MAX_CHARGERS,
+                 f"must be a whole number in [1, {MAX_CHARGERS}]")
         b.add_charge_station(_number(cs_t, n, pos[0]), _number(cs_t, n, pos[1]),
                              rate_kw=_number(cs_t, n, "rate_kw"), chargers=int(chargers),
                              id=ident, name=cs_t.rows[n].get("name", ""))
-    for n, ident in enumerate(_ids(bs_t)):
+    bs_ids = _ids(bs_t)
+    for n, ident in enumerate(bs_ids):  # routes, matrices and state files name nodes by id
+        if ident in cs_ids:
+            raise InvalidInstanceError(
+                f"{bs_t.path}: row {bs_t.line(n)}: id {ident!r} is also the id of "
+                f"{cs_t.path.name} row {cs_t.line(cs_ids.index(ident))}; ids must be unique "
+                "across the base and charge stations")
         b.add_base_station(_number(bs_t, n, pos[0]), _number(bs_t, n, pos[1]),
                            capacity_kwh=_number(bs_t, n, "capacity_kwh"),
                            consumption_kw=_number(bs_t, n, "consumption_kw"),
                            initial_kwh=_number(bs_t, n, "initial_kwh", None), id=ident,
                            name=bs_t.rows[n].get("name", ""))
-    for n, ident in enumerate(_ids(ev_t)):
+    ev_ids = _ids(ev_t)
+    for n, ident in enumerate(ev_ids):
         start = ev_t.rows[n].get("start", "")
-        if start not in cs_ids:
-            raise InvalidInstanceError(f"{ev_t.path}: row {n + 2}, column 'start' = "
-                                       f"{short_repr(start)} is not an id of {cs_t.path.name}")
+        _require(ev_t, n, "start", start in cs_ids, f"is not an id of {cs_t.path.name}")
         b.add_ev(cs_ids.index(start), capacity_kwh=_number(ev_t, n, "capacity_kwh"),
                  consumption_kwh_per_km=_number(ev_t, n, "consumption_kwh_per_km"),
                  discharge_kw=_number(ev_t, n, "discharge_kw"),
                  initial_kwh=_number(ev_t, n, "initial_kwh", None), id=ident,
                  name=ev_t.rows[n].get("name", ""))
-    data = b.build()
     if distances is not None:
-        km = read_matrix(distances, [*data.bs_ids, *data.cs_ids], params.speed_kmh)
-        data = data.replace(distance_km=km)
-    return data
+        b.set_distance_matrix(read_matrix(distances, [*bs_ids, *cs_ids], params.speed_kmh))
+    try:
+        return b.build()
+    except InvalidInstanceError as exc:
+        tables = {"base_stations": bs_t, "charge_stations": cs_t, "evs": ev_t}
+        raise InvalidInstanceError(_in_files(str(exc), tables)) from None
+
+
+_ENTITY = re.compile(r"(base_stations|charge_stations|evs)\[(\d+)\] \(id ('(?:[^'\\]|\\.)*'|"
+                     r"\"(?:[^\"\\]|\\.)*\")\)(?:: field '(\w+)' = )?")
+
+
+def _in_files(message: str, tables: dict[str, Table]) -> str:
+    """The model's message about an entity (``evs[2] (id 'x'): field 'f' = v ...``,
+    0-based indices) with the file and row of each entity instead, and the file
+    first. A message of another form is returned as it is."""
+    first = _ENTITY.match(message)
+    if first is None or int(first[2]) >= len(tables[first[1]].rows):
+        return message
+
+    def where(m: re.Match, lead: bool) -> str:
+        t, n = tables[m[1]], int(m[2])
+        if int(m[2]) >= len(t.rows):
+            return m[0]
+        text = f"{t.path if lead else t.path.name}{':' if lead else ''} row {t.line(n)} (id {m[3]})"
+        if m[4]:
+            default = " (the default: the cell is empty)" if t.rows[n].get(m[4], "") == "" else ""
+            text += f", column {m[4]!r}{default} = "
+        return text
+
+    rest = _ENTITY.sub(lambda m: where(m, False), message[first.end():])
+    return where(first, True) + rest
 
 
 def read_matrix(path: PathLike, ids: list[str], speed_kmh: float) -> np.ndarray:
     """A road matrix (km) over the nodes ``ids`` (BSs then CSs) from ``path``:
 
     * a CSV with a header row of ids and a first column of ids (any order; every id
-      of the instance present), cells in km; a header cell ``h`` or ``hours`` in the
-      corner reads the cells as driving hours instead (km = hours x speed);
+      of the instance present once); the top-left cell gives the unit of the cells:
+      empty or ``km`` (kilometres), ``mi`` (international miles), ``h`` (hours) or
+      ``min`` (minutes), see ``_CSV_UNITS`` for the spellings;
     * OSRM table-service JSON (``{"distances": [[m]]}`` in metres, or only
       ``"durations"`` in seconds), rows and columns in the order of ``ids``;
-    * Valhalla matrix JSON (``{"sources_to_targets": [[{"distance": km, "time": s}]]}``),
-      in the order of ``ids``.
+    * Valhalla matrix JSON (``{"sources_to_targets": [[{"distance": d, "time": s}]]}``,
+      ``d`` in the response's ``"units"``: kilometers, the default, or miles), in the
+      order of ``ids``.
 
     Durations become km at ``speed_kmh``, so that the simulator's travel times are
-    the routing engine's.
+    the routing engine's. Every entry must be a number >= 0 (in JSON a number, not a
+    string or boolean), and 0 from a site to itself.
     """
     path = Path(path)
     n = len(ids)
     if path.suffix.lower() == ".json":
-        try:
-            raw = json.loads(path.read_text(encoding="utf-8"))
-        except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as exc:
-            raise InvalidInstanceError(f"{path}: not a JSON file ({exc})") from None
-        if isinstance(raw, dict) and "distances" in raw and raw["distances"] is not None:
-            km = _square(path, raw["distances"], n, "distances") / 1000.0
-        elif isinstance(raw, dict) and raw.get("durations") is not None:
-            km = _square(path, raw["durations"], n, "durations") / 3600.0 * speed_kmh
-        elif isinstance(raw, dict) and "sources_to_targets" in raw:
-            rows = raw["sources_to_targets"]
-            try:
-                cells = [[c.get("distance") for c in row] for row in rows]
-            except (TypeError, AttributeError):
-                raise InvalidInstanceError(f"{path}: sources_to_targets must be rows of "
-                                           "objects with a 'distance'") from None
-            km = _square(path, cells, n, "sources_to_targets")
-        else:
-            raise InvalidInstanceError(f"{path}: expected OSRM ('distances' or 'durations') "
-                                       "or Valhalla ('sources_to_targets') table JSON")
-    else:
-        t = read_table(path)
-        corner = t.columns[0].lower()
-        factor = speed_kmh if corner in ("h", "hours") else 1.0
-        header = list(t.columns[1:])
-        index = {ident: a for a, ident in enumerate(ids)}
-        for ident in (*header, *(r[t.columns[0]] for r in t.rows)):
-            if ident not in index:
-                raise InvalidInstanceError(f"{path}: id {ident!r} is not a BS or CS of the "
-                                           "instance")
-        missing = [i for i in ids if i not in header or
-                   i not in {r[t.columns[0]] for r in t.rows}]
-        if missing:
-            raise InvalidInstanceError(f"{path}: no row and column for {missing[0]!r}")
-        km = np.zeros((n, n))
-        for r, row in enumerate(t.rows):
-            a = index[row[t.columns[0]]]
-            for c in header:
-                km[a, index[c]] = _number(t, r, c) * factor
-    if not np.all(np.isfinite(km)) or np.any(km < 0):
-        a, c = np.argwhere(~(np.isfinite(km) & (km >= 0)))[0]
-        raise InvalidInstanceError(f"{path}: the entry from {ids[a]!r} to {ids[c]!r} is "
-                                   f"{float(km[a, c])!r}; it must be a finite number >= 0")
-    np.fill_diagonal(km, 0.0)
+        return _json_matrix(path, ids, speed_kmh)
+    t = read_table(path)
+    corner = t.columns[0]
+    if corner.lower() not in _CSV_UNITS:
+        raise InvalidInstanceError(
+            f"{path}: row 1, column 1 (the top-left cell, which gives the unit of the cells) "
+            f"= {short_repr(corner)} is not a unit this importer reads (accepted: "
+            f"{_CSV_UNITS_ACCEPTED})")
+    unit, factor = _CSV_UNITS[corner.lower()]
+    if unit in ("h", "min"):
+        factor *= speed_kmh
+    header = list(t.columns[1:])
+    index = {ident: a for a, ident in enumerate(ids)}
+    for c in header:
+        if c not in index:
+            raise InvalidInstanceError(f"{path}: row 1: column id {c!r} is not a BS or CS of "
+                                       "the instance")
+    row_of: dict[str, int] = {}
+    for r, row in enumerate(t.rows):
+        ident = row[corner]
+        if ident not in index:
+            raise InvalidInstanceError(f"{path}: row {t.line(r)}: id {ident!r} is not a BS or "
+                                       "CS of the instance")
+        if ident in row_of:
+            raise InvalidInstanceError(f"{path}: row {t.line(r)}: id {ident!r} repeats row "
+                                       f"{t.line(row_of[ident])}")
+        row_of[ident] = r
+    for i in ids:
+        lacks = [w for w, there in (("row", i in row_of), ("column", i in header)) if not there]
+        if lacks:
+            raise InvalidInstanceError(f"{path}: no {' and '.join(lacks)} for {i!r}")
+    km = np.zeros((n, n))
+    for r, row in enumerate(t.rows):
+        a = index[row[corner]]
+        for c in header:
+            v = _number(t, r, c)
+            where = f"{_cell(t, r, c)} (from {row[corner]!r} to {c!r})"
+            km[a, index[c]] = _entry(where, v, factor, a == index[c])
     return km
 
 
-def _square(path: Path, rows, n: int, key: str) -> np.ndarray:
+def _entry(where: str, value: float, factor: float, diagonal: bool) -> float:
+    """One matrix entry in km (``value`` x ``factor``), checked; ``where`` names it."""
+    if value < 0:
+        raise InvalidInstanceError(f"{where} must be >= 0")
+    if diagonal and value != 0:
+        raise InvalidInstanceError(f"{where} must be 0: it is the distance from a site to "
+                                   "itself")
+    km = value * factor
+    if not math.isfinite(km):
+        raise InvalidInstanceError(f"{where} is too large")
+    return km
+
+
+def _json_matrix(path: Path, ids: list[str], speed_kmh: float) -> np.ndarray:
+    try:
+        raw = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as exc:
+        raise InvalidInstanceError(f"{path}: not a JSON file ({exc})") from None
+    except ValueError:  # an integer too long for Python to read
+        raise InvalidInstanceError(f"{path}: holds an integer too long to read as a "
+                                   "number") from None
+    if isinstance(raw, dict) and "distances" in raw and raw["distances"] is not None:
+        return _square(path, raw["distances"], ids, "distances", 1 / 1000)
+    if isinstance(raw, dict) and raw.get("durations") is not None:
+        return _square(path, raw["durations"], ids, "durations", speed_kmh / 3600)
+    if isinstance(raw, dict) and "sources_to_targets" in raw:
+        units = raw.get("units", "kilometers")
+        if not isinstance(units, str) or units.lower() not in _VALHALLA_UNITS:
+            raise InvalidInstanceError(
+                f"{path}: field 'units' = {short_repr(units)} is not a unit this importer reads "
+                f"(accepted: {', '.join(_VALHALLA_UNITS)}; absent: kilometers)")
+        rows = raw["sources_to_targets"]
+        cells = rows
+        if isinstance(rows, list) and all(isinstance(r, list) for r in rows):
+            cells = [[_valhalla_distance(path, c, a, b, ids) for b, c in enumerate(r)]
+                     for a, r in enumerate(rows)]
+        return _square(path, cells, ids, "sources_to_targets", _VALHALLA_UNITS[units.lower()],
+                       suffix=".distance")
+    raise InvalidInstanceError(f"{path}: expected OSRM ('distances' or 'durations') "
+                               "or Valhalla ('sources_to_targets') table JSON")
+
+
+def _valhalla_distance(path: Path, cell, a: int, b: int, ids: list[str]):
+    if not isinstance(cell, dict) or "distance" not in cell:
+        pair = (f" (from {ids[a]!r} to {ids[b]!r})" if a < len(ids) and b < len(ids) else "")
+        raise InvalidInstanceError(f"{path}: sources_to_targets[{a}][{b}]{pair} must be an "
+                                   "object with a 'distance'")
+    return cell["distance"]
+
+
+def _square(path: Path, rows, ids: list[str], key: str, factor: float,
+            suffix: str = "") -> np.ndarray:
+    n = len(ids)
     if not isinstance(rows, list) or len(rows) != n or any(
             not isinstance(r, list) or len(r) != n for r in rows):
         raise InvalidInstanceError(f"{path}: {key} must be a {n} x {n} matrix (the instance's "
                                    "BSs then CSs, in file order)")
-    try:
-        return np.array([[math.nan if v is None else float(v) for v in r] for r in rows])
-    except (TypeError, ValueError):
-        raise InvalidInstanceError(f"{path}: {key} holds a value that is not a number") from None
+    km = np.zeros((n, n))
+    for a, row in enumerate(rows):
+        for c, v in enumerate(row):
+            pair = f"from {ids[a]!r} to {ids[c]!r}"
+            where = f"{path}: {key}[{a}][{c}]{suffix} ({pair})"
+            if v is None:
+                raise InvalidInstanceError(f"{where} is null: no route exists {pair}")
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise InvalidInstanceError(f"{where} = {short_repr(v)} must be a JSON number")
+            try:
+                value = float(v)
+            except OverflowError:
+                raise InvalidInstanceError(
+                    f"{where} = an integer of {len(str(abs(v)))} digits is too large") from None
+            if not math.isfinite(value):
+                raise InvalidInstanceError(f"{where} = {value!r} must be finite")
+            km[a, c] = _entry(f"{where} = {short_repr(v)}", value, factor, a == c)
+    return km
 
 
-__all__ = ["Table", "import_csv", "read_matrix", "read_table"]
+__all__ = ["KM_PER_MILE", "Table", "import_csv", "read_matrix", "read_table"]
