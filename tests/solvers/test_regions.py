@@ -10,7 +10,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from evrp_eps.problem.generators import generate
-from evrp_eps.solvers import MaxIterations, Saving, Search, replay, solve
+from evrp_eps.solvers import MaxIterations, MaxRuntime, Saving, Search, replay, solve
 from evrp_eps.solvers.cp_tsn.decompose import bs_workload_h
 from evrp_eps.solvers.regions import region_instance, split_regions
 
@@ -103,3 +103,20 @@ def test_regions_not_reached_before_an_interrupt_keep_savings_plan(syn12, monkey
     result = solve(syn12, Search(regions=3, iterations=2, pilot_passes=1), seed=0)
     assert result.stats.regions_searched == 1 and result.stats.stopped_by == "interrupt"
     assert result.metrics.obj == pytest.approx(replay(syn12, result.plan).metrics.obj, abs=1e-9)
+
+
+def test_a_regional_search_honours_its_time_limit(syn12, monkeypatch):
+    import itertools
+
+    Search(regions=3).warm_up(syn12)  # real compiling: before the fake clock
+    # a fake clock that moves 0.05 s at every reading: the limit is reached after a
+    # fixed number of readings, whatever the machine's speed
+    ticks = itertools.count()
+    monkeypatch.setattr("evrp_eps.solvers.stop.time.perf_counter", lambda: 0.05 * next(ticks))
+    r = solve(syn12, Search(regions=3, iterations=10**6, batch=4), stop=MaxRuntime(6.0), seed=0)
+    assert r.stats.stopped_by == "stop" and r.stats.regions_searched == 3
+    assert r.stats.iterations < 300
+    assert r.metrics.obj == pytest.approx(replay(syn12, r.plan).metrics.obj, abs=1e-9)
+    again = solve(syn12, Search(regions=3, iterations=10**6, batch=4), stop=MaxRuntime(6.0),
+                  seed=0)
+    assert again.plan == r.plan  # (the same readings: the same plan)

@@ -528,23 +528,27 @@ class Search(Solver):
         seeds = np.random.SeedSequence([seed, 0x2E610]).generate_state(len(regions),
                                                                         dtype=np.uint64)
         seeds = [int(x >> np.uint64(2)) for x in seeds]
-        # a time limit is shared evenly, less the time to score the joined plan
-        deadline = time.time() + progress.time_left_s() - 2 * episode_s
+        # a time limit is shared evenly, less the time to score the joined plan; worker
+        # processes read the wall clock, this process the solve's own clock
+        left_s = progress.time_left_s() - 2 * episode_s
         plans: list = [None] * len(regions)
         bar = tqdm(total=len(regions), desc=f"search {data.name or ''} regions".strip(),
                    unit="region", disable=not show, leave=False)
         with _compile_timer() as compiling:
             if self.workers > 1:
                 with _WorkerPool.lease(self.workers) as pool:
+                    deadline = time.time() + left_s
                     futures = {pool.submit(_region_search, one, sub, stop, s, deadline,
-                                           len(regions), self.workers, r): r
+                                           time.time, len(regions), self.workers, r): r
                                for r, ((sub, _), s) in enumerate(zip(subs, seeds))}
                     for future in as_completed(futures):
                         plans[futures[future]] = future.result()
                         bar.update(1)
             else:
+                deadline = time.perf_counter() + left_s
                 for r, ((sub, _), s) in enumerate(zip(subs, seeds)):
-                    plans[r] = _region_search(one, sub, stop, s, deadline, len(regions), 1, r)
+                    plans[r] = _region_search(one, sub, stop, s, deadline, time.perf_counter,
+                                              len(regions), 1, r)
                     bar.update(1)
         bar.close()
         joined: list[list[int]] = [[] for _ in range(data.n_ev)]
@@ -1037,14 +1041,14 @@ def _played(data: ProblemData, plan: list[list[int]] | None) -> BatchSimulator:
 
 
 def _region_search(solver: "Search", sub: ProblemData, stop, seed: int, deadline: float,
-                   n_regions: int, at_once: int, index: int):
+                   clock, n_regions: int, at_once: int, index: int):
     """One region's search (in this process or a worker's): its (plan, statistics),
     or None if no time is left for it. Under a time limit each region gets an even
-    share of what is left before ``deadline`` (``time.time()``), ``at_once`` regions
-    running side by side; the rest of the criterion applies to each region anew."""
+    share of what is left before ``deadline`` (read on ``clock``), ``at_once``
+    regions running side by side; the rest of the criterion applies to each region anew."""
     if interrupt_requested():
         return None
-    left = deadline - time.time()
+    left = deadline - clock()
     if math.isfinite(left):
         if left <= 0:
             return None
