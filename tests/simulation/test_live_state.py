@@ -16,7 +16,8 @@ from evrp_eps.cli.main import main
 from evrp_eps.problem import Builder, Params
 from evrp_eps.problem.generators import generate
 from evrp_eps.problem.state import EVStatus, InvalidStateError, LiveState
-from evrp_eps.problem.state_io import load_state, save_state, state_from_dict, state_to_dict
+from evrp_eps.problem.state_io import (edit_state, load_state, save_state, state_from_dict,
+                                       state_to_dict)
 from evrp_eps.simulation.simulator import BatchSimulator
 from evrp_eps.solvers import Random, Saving, Search, load_result, replay, save_result, solve
 from evrp_eps.solvers import MaxIterations, state_at
@@ -243,3 +244,121 @@ def test_cli_writes_a_state_and_replans_from_it(tmp_path, capsys):
     assert main(["state", str(sol), "--at", "12", "-o", str(state)]) == 2
     assert "must lie in [0, T = 12) h" in capsys.readouterr().err
     assert not math.isnan(raw["time_h"])
+
+
+# ------------------------------------------- states the rules cannot play out
+# one_bs(): ev0/ev1 have 60 kWh, mu = 0.1 (floor 6 kWh), 10 kW discharge, 0.161 kWh/km;
+# bs0 is 10 km from cs0, the only (fast) CS: r(bs0) = 10 km, C_ev*r = 1.61 kWh, so
+# Lim = max(6, 1.61) = 6 kWh; bs0's fill ceiling is 0.8 * 11.7 = 9.36 kWh, and it rises
+# at 10 - 1.5 = 8.5 kW while an EV discharges into it.
+def ev_state(ev0: EVStatus, bs_kwh: float = 2.0, time_h: float = 1.0) -> LiveState:
+    return LiveState(time_h=time_h, evs=(ev0, EVStatus("ready", 1, 40.0)),
+                     bs_battery_kwh=(bs_kwh,), cs_busy_until_h=((),))
+
+
+def test_a_working_ev_without_the_energy_for_its_work_is_refused():
+    """Regression: an EV working at a BS until until_h with too little battery for it
+    was accepted; solvers then failed (search with a traceback) or played its
+    battery below 0. The work needs D_ev * (until_h - time_h) and Lim left."""
+    data = one_bs()
+    with pytest.raises(InvalidStateError) as info:
+        data.with_start(ev_state(EVStatus("working", 0, 8.0, until_h=1.5)))
+    assert str(info.value) == (
+        "state: EV 'ev0': working at 'bs0' until 1.5 h needs 11.000 kWh (discharge_kw 10 x "
+        "0.500 h, and the discharge limit Lim = 6.000 kWh left), it has battery_kwh = 8 (it "
+        "reaches Lim at 1.200 h)")
+    with pytest.raises(InvalidStateError) as info:  # it would play its battery below 0
+        data.with_start(ev_state(EVStatus("working", 0, 0.0, until_h=5.8)))
+    assert str(info.value).endswith(
+        "needs 54.000 kWh (discharge_kw 10 x 4.800 h, and the discharge limit Lim = 6.000 kWh "
+        "left), it has battery_kwh = 0 (it is at Lim or below already)")
+    # through a state file, as the CLI reads it
+    raw = state_to_dict(data.with_start(ev_state(EVStatus("working", 0, 11.0, until_h=1.5))))
+    raw["evs"][0]["battery_kwh"] = 10.9
+    with pytest.raises(InvalidStateError, match="it has battery_kwh = 10.9"):
+        state_from_dict(data, raw)
+    # exactly enough: the EV ends its work at Lim, and goes on
+    r = replay(data.with_start(ev_state(EVStatus("working", 0, 11.0, until_h=1.5))), [[1], []])
+    assert r.record.actions(0)[0].ev_kwh_end == pytest.approx(6.0 - 1.61)  # drove to cs0
+
+
+def test_a_ready_ev_that_cannot_reach_a_fast_cs_is_refused():
+    """Regression: an EV ready at a BS with less than C_ev*r(node) crashed every
+    solver (no node left to it)."""
+    data = one_bs()
+    with pytest.raises(InvalidStateError) as info:
+        data.with_start(ev_state(EVStatus("ready", 0, 0.0)))
+    assert str(info.value) == ("state: EV 'ev0': ready at 'bs0' needs 1.610 kWh to reach the "
+                               "nearest fast CS 'cs0' (10.000 km), it has battery_kwh = 0")
+    with pytest.raises(InvalidStateError, match="cleaning at 'bs0' needs 1.610 kWh"):
+        data.with_start(ev_state(EVStatus("cleaning", 0, 1.0, until_h=1.2)))
+    with pytest.raises(InvalidStateError, match="preparing at 'bs0' needs 1.610 kWh"):
+        data.with_start(ev_state(EVStatus("preparing", 0, 1.6, until_h=1.2)))
+    with pytest.raises(InvalidStateError) as info:  # arrives, but cannot leave again
+        data.with_start(ev_state(EVStatus("driving", 0, 14.0, until_h=3.0)))
+    assert str(info.value) == (
+        "state: EV 'ev0': driving to 'bs0' until 3 h needs 14.812 kWh, 13.202 for the rest of "
+        "the trip and 1.610 to go on to the nearest fast CS 'cs0' (10.000 km), it has 14")
+    # exactly enough: it drives to cs0 and arrives empty
+    r = replay(data.with_start(ev_state(EVStatus("ready", 0, 1.61))), [[1], []])
+    assert r.record.actions(0)[0].ev_kwh_end == pytest.approx(0.0)
+    # an EV out of service (ready until T) never decides again: any battery will do
+    data.with_start(ev_state(EVStatus("ready", 0, 0.0, until_h=6.0)))
+
+
+def test_a_bs_filled_past_its_capacity_is_refused():
+    """Regression: an EV whose work would fill a BS past its capacity was accepted;
+    the plan filled it past its capacity, and taking a later state of that plan was
+    then refused. The work is played as given, so it must fit in the BS."""
+    data = one_bs()
+    with pytest.raises(InvalidStateError) as info:
+        data.with_start(ev_state(EVStatus("working", 0, 30.0, until_h=1.5), bs_kwh=9.0))
+    assert str(info.value) == (
+        "state: EV 'ev0': working at 'bs0' until 1.5 h fills it to 13.250 kWh, above its "
+        "capacity_kwh = 11.7 (from battery_kwh = 9 at 8.5 kW, it is full at 1.318 h)")
+    with pytest.raises(InvalidStateError, match="fills it to 20.100 kWh, above its capacity"):
+        data.with_start(ev_state(EVStatus("working", 0, 30.0, until_h=2.0), bs_kwh=11.6))
+    # up to the capacity (above the fill ceiling 9.36, e.g. under a revised consumption):
+    # played as given, and every later state of the plan is accepted
+    full = 1.0 + 2.7 / 8.5
+    r = replay(data.with_start(ev_state(EVStatus("working", 0, 30.0, until_h=full), bs_kwh=9.0)),
+               [[], []])
+    assert state_at(r, full).start.bs_battery_kwh[0] == pytest.approx(11.7)
+    later = state_at(r, full + 0.5)
+    assert later.start.bs_battery_kwh[0] == pytest.approx(11.7 - 1.5 * 0.5)
+    # a state's BS battery may lie anywhere in [0, capacity]
+    data.with_start(ev_state(EVStatus("ready", 1, 30.0), bs_kwh=11.7))
+    with pytest.raises(InvalidStateError, match=r"battery_kwh = 11.8 must lie in \[0, capacity"):
+        data.with_start(ev_state(EVStatus("ready", 1, 30.0), bs_kwh=11.8))
+
+
+def test_an_ev_out_of_service_on_its_way_to_a_bs_does_not_hold_it():
+    """Regression: --out-of-service on an EV driving to a BS made it ready at that
+    BS until T: it held the BS for the rest of the blackout. It stops at the CS
+    nearest the BS instead, with the battery and km it has now."""
+    data = one_bs()
+    cut = data.with_start(ev_state(EVStatus("driving", 0, 30.0, until_h=1.2, dist_km=2.0)))
+    out = edit_state(cut, ["ev0"])
+    assert out.start.evs[0] == EVStatus("ready", 1, 30.0, until_h=6.0, dist_km=2.0)
+    assert out.start.note == ("ev0 broke down on its way to bs0 (arrival was due at 1.2 h): "
+                              "put out of service at cs0, the CS nearest it, so that it holds "
+                              "no BS")
+    r = replay(out, [[], [0]])  # ev1 may serve bs0 now
+    assert [a.kind for a in r.record.actions(1)][:2] == ["move", "prepare"]
+    assert r.metrics.dist_km == pytest.approx((2.0 + 10.0 + 10.0) / 2)  # ev1 back to cs0
+    # an EV at a BS stays there, holding it
+    at_bs = data.with_start(ev_state(EVStatus("cleaning", 0, 30.0, until_h=1.2)))
+    assert edit_state(at_bs, ["ev0"]).start.evs[0] == EVStatus("ready", 0, 30.0, until_h=6.0)
+
+
+def test_cli_out_of_service_on_the_road_frees_the_bs(tmp_path, capsys):
+    sol, state = tmp_path / "plan.json", tmp_path / "state.json"
+    assert main(["solve", "example", "--solver", "saving", "-o", str(sol), "--no-progress"]) == 0
+    assert main(["state", str(sol), "--at", "3", "-o", str(state)]) == 0
+    ev4 = json.loads(state.read_text())["evs"][4]
+    assert (ev4["activity"], ev4["node"]) == ("driving", "bs32")
+    assert main(["state", str(sol), "--at", "3", "--out-of-service", "ev4", "-o", str(state)]) == 0
+    raw = json.loads(state.read_text())
+    assert raw["evs"][4] == {**ev4, "activity": "ready", "node": "cs1", "until_h": 12.0}
+    assert "ev4 broke down on its way to bs32" in raw["note"]
+    assert all(e["node"] != "bs32" for e in raw["evs"])

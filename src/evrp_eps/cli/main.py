@@ -351,7 +351,10 @@ def build_parser() -> argparse.ArgumentParser:
     ls.add_argument("--at", type=float, required=True, metavar="H",
                     help="time on the plan's clock (h)")
     ls.add_argument("--out-of-service", action="append", default=[], metavar="EV",
-                    help="this EV stops where it is until the horizon (e.g. a breakdown); "
+                    help="this EV is out of service until the horizon (e.g. a breakdown): "
+                         "it stays at the BS or CS it is at (at a BS it keeps the BS "
+                         "occupied); on the road it stops at the CS it was driving to, or, on "
+                         "its way to a BS, at the CS nearest that BS (so that it holds no BS); "
                          "repeatable")
     ls.add_argument("--bs-battery", action="append", default=[], metavar="BS=KWH",
                     help="a measured BS battery (kWh; 0 = down); repeatable")

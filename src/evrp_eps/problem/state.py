@@ -37,6 +37,8 @@ import math
 import numbers
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from evrp_eps.problem.tolerance import TOL
 
 ACTIVITIES = ("ready", "driving", "queueing", "preparing", "working", "cleaning")
@@ -86,7 +88,11 @@ class LiveState:
     def check(self, data) -> None:
         """Raise :class:`InvalidStateError` if this state does not fit ``data`` (a
         :class:`~evrp_eps.problem.data.ProblemData`): sizes, times, nodes, batteries,
-        one EV per BS, no more EVs at a CS's chargers than it has."""
+        one EV per BS, no more EVs at a CS's chargers than it has; then that the rules
+        can play every EV's activity out: a driving EV has the energy for the rest of
+        its trip, an EV working at a BS the energy for its work down to its discharge
+        limit Lim and no work past the BS's capacity, and an EV that decides again
+        before T can reach a fast CS from the node where it decides."""
         t0, horizon = self.time_h, data.horizon_h
         if isinstance(t0, bool) or not isinstance(t0, numbers.Real) or not 0 <= t0 < horizon:
             raise InvalidStateError(f"state: time_h = {t0!r} must lie in [0, T = {horizon:g}) h")
@@ -98,6 +104,9 @@ class LiveState:
             if got != want:
                 raise InvalidStateError(f"state: {got} {name} given, the instance has {want}")
         for i, b in enumerate(self.bs_battery_kwh):
+            # up to capacity, not to the fill ceiling gamma*Q_bs that bounds an instance's
+            # initial_kwh: a measured battery, or a discharge in progress under a revised
+            # consumption, can be above the ceiling (the rules start no discharge there)
             cap = float(data.bs_capacity_kwh[i])
             if not (math.isfinite(b) and 0 <= b <= cap + TOL):
                 raise InvalidStateError(f"state: base station {data.bs_ids[i]!r}: battery_kwh = "
@@ -124,6 +133,8 @@ class LiveState:
                 raise InvalidStateError(
                     f"state: charge station {data.cs_ids[j]!r} has {int(data.cs_chargers[j])} "
                     f"charger(s), but {used} are in use at {t0:g} h")
+        for k, ev in enumerate(self.evs):
+            self._check_energy(data, k, ev)
 
     def _check_ev(self, data, k: int, ev: EVStatus) -> None:
         where = f"state: EV {data.ev_ids[k]!r}"
@@ -153,12 +164,87 @@ class LiveState:
             raise InvalidStateError(f"{where}: queueing needs since_h <= time_h = {t0:g} "
                                     f"(got {ev.since_h!r})")
         if ev.activity == "driving":
-            left_kwh = (float(data.ev_consumption_kwh_per_km[k]) * data.params.speed_kmh
-                        * (ev.until_h - t0))
+            left_kwh = _trip_left_kwh(data, k, ev, t0)
             if left_kwh > ev.battery_kwh + TOL:
                 raise InvalidStateError(
                     f"{where}: driving to {place!r} until {ev.until_h:g} h needs {left_kwh:.3f} "
                     f"kWh more, it has {ev.battery_kwh:g}")
+
+    def _check_energy(self, data, k: int, ev: EVStatus) -> None:
+        """The rules can play ``ev``'s activity out (after :meth:`_check_ev` and the
+        one-EV-per-BS check): the energy for its work, and for going on."""
+        where = f"state: EV {data.ev_ids[k]!r}"
+        place = data.node_id(ev.node)
+        cons = float(data.ev_consumption_kwh_per_km[k])
+        left_kwh = _trip_left_kwh(data, k, ev, self.time_h) if ev.activity == "driving" else 0.0
+        at_bs = ev.node < data.n_bs
+        r_km = float(data.dist_to_fast_cs_km[ev.node])
+        if ev.activity == "working" and at_bs:
+            self._check_discharge(data, k, ev, r_km)
+        # An EV that decides again before T must then reach a fast CS from where it
+        # stands (visitability), or no node is left to it: a ready or cleaning EV from
+        # its node, a preparing EV from its BS (its discharge never takes it below
+        # C_ev*r(i)), a driving EV from the BS it arrives at, with what the trip left
+        # it. An EV working at a BS ends at Lim >= C_ev*r(i) (_check_discharge); one
+        # that charges at a CS ends charged, and can always wait there. An EV busy to
+        # T (one out of service: ready until T) never decides again.
+        decides = not (math.isfinite(ev.until_h) and ev.until_h >= data.horizon_h)
+        if decides and (ev.activity in ("ready", "cleaning")
+                        or (at_bs and ev.activity in ("preparing", "driving"))):
+            need = cons * r_km
+            if need + left_kwh > ev.battery_kwh + TOL:
+                fast = f"the nearest fast CS {_nearest_fast_cs(data, ev.node)!r} ({r_km:.3f} km)"
+                if ev.activity == "driving":
+                    raise InvalidStateError(
+                        f"{where}: driving to {place!r} until {ev.until_h:g} h needs "
+                        f"{left_kwh + need:.3f} kWh, {left_kwh:.3f} for the rest of the trip "
+                        f"and {need:.3f} to go on to {fast}, it has {ev.battery_kwh:g}")
+                raise InvalidStateError(
+                    f"{where}: {ev.activity} at {place!r} needs {need:.3f} kWh to reach {fast}, "
+                    f"it has battery_kwh = {ev.battery_kwh:g}")
+
+    def _check_discharge(self, data, k: int, ev: EVStatus, r_km: float) -> None:
+        """An EV ``working`` at BS i until ``until_h``: the simulator plays the work as
+        given, for all of h = ``until_h - time_h`` hours: the EV loses D_ev*h, the BS
+        gains (D_ev - C_bs)*h. By the rules a discharge stops when the EV reaches its
+        limit Lim = max(mu*Q_ev, C_ev*r(i)), so the EV must have D_ev*h + Lim; and the
+        BS cannot take more than its capacity. (It may end above its fill ceiling
+        gamma*Q_bs: ``until_h`` says when the discharge ends, and a revised consumption
+        changes what the BS gains by then; no new discharge starts above the ceiling.)"""
+        where = f"state: EV {data.ev_ids[k]!r}"
+        place, i, t0 = data.node_id(ev.node), ev.node, self.time_h
+        hours = max(0.0, ev.until_h - t0)
+        rate = float(data.ev_discharge_kw[k])
+        lim = max(float(data.params.mu) * float(data.ev_capacity_kwh[k]),
+                  float(data.ev_consumption_kwh_per_km[k]) * r_km)
+        need = rate * hours + lim
+        if need > ev.battery_kwh + TOL:
+            when = (f"it reaches Lim at {t0 + (ev.battery_kwh - lim) / rate:.3f} h"
+                    if ev.battery_kwh > lim else "it is at Lim or below already")
+            raise InvalidStateError(
+                f"{where}: working at {place!r} until {ev.until_h:g} h needs {need:.3f} kWh "
+                f"(discharge_kw {rate:g} x {hours:.3f} h, and the discharge limit Lim = "
+                f"{lim:.3f} kWh left), it has battery_kwh = {ev.battery_kwh:g} ({when})")
+        net = rate - float(data.bs_consumption_kw[i])
+        b = float(self.bs_battery_kwh[i])
+        cap = float(data.bs_capacity_kwh[i])
+        end = b + net * hours
+        if end > cap + TOL:
+            raise InvalidStateError(
+                f"{where}: working at {place!r} until {ev.until_h:g} h fills it to {end:.3f} "
+                f"kWh, above its capacity_kwh = {cap:g} (from battery_kwh = {b:g} at {net:g} "
+                f"kW, it is full at {t0 + max(0.0, cap - b) / net:.3f} h)")
+
+
+def _trip_left_kwh(data, k: int, ev: EVStatus, t0: float) -> float:
+    """kWh the rest of a driving EV's trip costs: ``C_ev * V * (until_h - t0)``."""
+    return float(data.ev_consumption_kwh_per_km[k]) * data.params.speed_kmh * (ev.until_h - t0)
+
+
+def _nearest_fast_cs(data, node: int) -> str:
+    """The id of the fast CS nearest ``node`` (ties: the first)."""
+    fast = np.flatnonzero(data.cs_is_fast)
+    return data.cs_ids[int(fast[np.argmin(data.distance_km[node, data.n_bs + fast])])]
 
 
 def forecast_bs_kwh(data, time_h: float) -> tuple[float, ...]:

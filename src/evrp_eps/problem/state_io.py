@@ -145,18 +145,32 @@ def state_from_dict(data: ProblemData, raw: Any) -> ProblemData:
 def edit_state(data: ProblemData, out_of_service: Sequence[str] = (),
                bs_battery_kwh: Mapping[str, float] | None = None) -> ProblemData:
     """``data`` (started from a live state) with the EVs ``out_of_service`` (ids)
-    stopped where they are (at their node, or the node they were heading to) until
-    the horizon, and the BS batteries ``bs_battery_kwh`` (id -> kWh) as measured."""
+    stopped until the horizon (``ready`` until T, with the battery and the km driven
+    they have now), and the BS batteries ``bs_battery_kwh`` (id -> kWh) as measured.
+
+    An EV stops at its node: the BS or CS it is at (an EV at a BS keeps it occupied),
+    or the CS it is driving to. One that breaks down on its way to a BS has not
+    reached it and must not hold it, and a state has no place for an EV on the road:
+    it is put at the CS nearest that BS (an EV ready at a CS holds no charger), and
+    the state's ``note`` says so. Either way the rest of its trip is not driven: no
+    km and no energy for it."""
     s = data.start
     if s is None:
         raise InvalidStateError("state: this instance starts at t = 0; take a state first")
     evs = list(s.evs)
+    notes = [s.note] if s.note else []
     for ident in out_of_service:
         if ident not in data.ev_ids:
             raise InvalidStateError(f"state: no EV {ident!r} in the instance")
         k = data.ev_ids.index(ident)
         e = evs[k]
-        evs[k] = EVStatus("ready", e.node, e.battery_kwh, until_h=data.horizon_h,
+        node = e.node
+        if e.activity == "driving" and node < data.n_bs:
+            node = data.n_bs + int(np.argmin(data.distance_km[node, data.n_bs:]))
+            notes.append(f"{ident} broke down on its way to {data.node_id(e.node)} "
+                         f"(arrival was due at {e.until_h:g} h): put out of service at "
+                         f"{data.node_id(node)}, the CS nearest it, so that it holds no BS")
+        evs[k] = EVStatus("ready", node, e.battery_kwh, until_h=data.horizon_h,
                           dist_km=e.dist_km)
     battery = list(s.bs_battery_kwh)
     for ident, kwh in (bs_battery_kwh or {}).items():
@@ -164,7 +178,8 @@ def edit_state(data: ProblemData, out_of_service: Sequence[str] = (),
             raise InvalidStateError(f"state: no base station {ident!r} in the instance")
         battery[data.bs_ids.index(ident)] = _number(f"state: base station {ident!r}",
                                                     "battery_kwh", kwh)
-    return data.with_start(dataclasses.replace(s, evs=tuple(evs), bs_battery_kwh=tuple(battery)))
+    return data.with_start(dataclasses.replace(s, evs=tuple(evs), bs_battery_kwh=tuple(battery),
+                                               note="; ".join(notes)))
 
 
 def state_to_dict(data: ProblemData) -> dict:
