@@ -228,6 +228,18 @@ def test_solutions_planned_from_a_state_round_trip(tmp_path):
         data.start
 
 
+def test_regression_nan_and_huge_integers_in_a_state_file_are_named_with_the_file(tmp_path):
+    data = generate("syn-ev6", 1, seed=0)[0]
+    path = save_state(state_at(solve(data, Saving()), 3.0), tmp_path / "state.json")
+    text = path.read_text()
+    for bad, fragment in (("NaN", "NaN is not a number in JSON"),
+                          ("9" * 5000, "an integer of thousands of digits")):
+        path.write_text(text.replace('"time_h": 3.0', f'"time_h": {bad}', 1))
+        with pytest.raises(InvalidStateError) as info:
+            load_state(path, data)
+        assert str(info.value).startswith(f"{path}: ") and fragment in str(info.value)
+
+
 def test_cli_writes_a_state_and_replans_from_it(tmp_path, capsys):
     sol, state = tmp_path / "plan.json", tmp_path / "state.json"
     assert main(["solve", "example", "--solver", "saving", "-o", str(sol), "--no-progress"]) == 0

@@ -28,7 +28,8 @@ from typing import Any
 import numpy as np
 
 from evrp_eps.problem.data import InvalidInstanceError, ProblemData
-from evrp_eps.problem.io import _number_problem, short_repr, unknown_field_message
+from evrp_eps.problem.io import (_number_problem, short_repr, unknown_field_message,
+                                 write_text_atomic)
 from evrp_eps.problem.state import (ACTIVITIES, EVStatus, InvalidStateError, LiveState,
                                     forecast_bs_kwh)
 
@@ -227,6 +228,11 @@ def load_state(path: str | os.PathLike, data: ProblemData) -> ProblemData:
         raise InvalidStateError(f"{path}: not a state file: JSON nested too deeply") from None
     except UnicodeDecodeError:
         raise InvalidStateError(f"{path}: not a text file") from None
+    except InvalidStateError as exc:  # (NaN or Infinity in the file)
+        raise InvalidStateError(f"{path}: {exc}") from None
+    except ValueError:  # an integer of more digits than Python converts (4300)
+        raise InvalidStateError(f"{path}: not a state file: it holds an integer of "
+                                "thousands of digits") from None
     try:
         return state_from_dict(data, raw)
     except InvalidStateError as exc:
@@ -235,9 +241,7 @@ def load_state(path: str | os.PathLike, data: ProblemData) -> ProblemData:
 
 def save_state(data: ProblemData, path: str | os.PathLike) -> Path:
     """Write ``data.start`` as a state file; returns the path."""
-    path = Path(path)
-    path.write_text(json.dumps(state_to_dict(data), indent=1) + "\n", encoding="utf-8")
-    return path
+    return write_text_atomic(path, json.dumps(state_to_dict(data), indent=1) + "\n")
 
 
 __all__ = ["STATE_SCHEMA", "STATE_VERSION", "edit_state", "load_state", "save_state", "state_from_dict",

@@ -134,11 +134,12 @@ def complete(sim: BatchSimulator, seeds: np.ndarray, amp: np.ndarray, plans=None
 
 
 DEFAULT_ITERATIONS = 1000
+"""Neighbourhood batches of ``Search()`` when no stopping criterion is given."""
 REGION_EVS = 6
-"""EVs per region where ``Search.regions`` is automatic."""
+"""EVs per region where ``Search.regions`` is automatic (8, 17 and 25 regions of a
+1,000-BS, 100-EV instance gave 26.80, 26.70 and 26.71 at 60 s)."""
 REGIONS_FROM_BS = 200
 """BSs from which ``Search.regions`` splits an instance automatically."""
-"""Neighbourhood batches of ``Search()`` when no stopping criterion is given."""
 UNBOUNDED = 2**62
 """No limit of the search's own: the stopping criterion decides."""
 
