@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 import pytest
@@ -10,7 +12,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from evrp_eps.problem.generators import generate
-from evrp_eps.solvers import MaxIterations, MaxRuntime, Saving, Search, replay, solve
+from evrp_eps.solvers import MaxIterations, MaxRuntime, Saving, Search, replay, solve, state_at
 from evrp_eps.solvers.cp_tsn.decompose import bs_workload_h
 from evrp_eps.solvers.regions import region_instance, split_regions
 
@@ -56,16 +58,32 @@ def test_a_bad_region_count_is_named(syn12):
         Search(regions=0)
 
 
-def test_the_region_count_is_automatic_from_200_bss_and_off_on_a_live_state(syn12):
+def test_the_region_count_is_automatic_from_200_bss(syn12):
     assert Search().region_count(syn12) == 1  # 50 BSs: the whole instance
     assert Search(regions=3).region_count(syn12) == 3
     big = generate("syn-bs200-ev24", 1, seed=0)[0]
     assert Search().region_count(big) == 4  # 24 EVs / 6
     assert Search(regions=1).region_count(big) == 1
-    plan = solve(syn12, Saving())
-    from evrp_eps.solvers.replay import state_at
 
-    assert Search(regions=3).region_count(state_at(plan, 2.0)) == 1
+
+def test_a_live_state_is_split_with_each_ev_in_the_region_of_the_bs_it_holds(syn12):
+    live = state_at(solve(syn12, Saving()), 2.0)
+    evs = live.start.evs
+    assert any(ev.node < live.n_bs for ev in evs)  # some EVs are at or bound for a BS
+    regions = split_regions(live, 3, seed=1)
+    assert sorted(k for r in regions for k in r.evs) == list(range(live.n_ev))
+    for r in regions:
+        sub, nodes = region_instance(live, r)  # its state is validated against it
+        for k, ev in zip(r.evs, sub.start.evs):
+            assert nodes[ev.node] == evs[k].node
+            assert (evs[k].node >= live.n_bs) or (evs[k].node in r.bs_nodes)
+            assert dataclasses.replace(ev, node=evs[k].node) == evs[k]
+        assert sub.start.bs_battery_kwh == tuple(live.start.bs_battery_kwh[i] for i in r.bs_nodes)
+        assert sub.start.time_h == 2.0
+    result = solve(live, Search(regions=3, iterations=3, pilot_passes=1), seed=0)
+    assert result.stats.regions == 3
+    assert result.metrics.obj == pytest.approx(replay(live, result.plan).metrics.obj, abs=1e-9)
+    assert result.metrics.obj <= solve(live, Saving()).metrics.obj + 1e-9
 
 
 def test_a_regional_search_repeats_replays_and_never_loses_to_saving(syn12):

@@ -14,13 +14,17 @@ How the instance is split (:func:`split_regions`): the BSs by k-means on their
 positions, one cluster per region; the EVs among the regions in proportion to
 each region's workload (:func:`~evrp_eps.solvers.cp_tsn.decompose.bs_workload_h`,
 EV-hours; at least one EV each), each EV to a region by a minimum-cost assignment
-on the mean km from its start CS to the region's BSs. A region's instance keeps
-its BSs, its EVs (at their start CSs) and the fast CSs nearest to each of its BSs,
-plus the :data:`EXTRA_CS` fast CSs nearest to the region as a whole.
+on the mean km from its node (its start CS, or where a live state has it) to the
+region's BSs. In a live state, an EV at or on its way to a BS holds it, and goes
+to that BS's region. A region's instance keeps its BSs, its EVs (with their part
+of a live state), the CSs they are at and started from, the fast CSs nearest to
+each of those and to each BS, and the :data:`EXTRA_CS` fast CSs nearest to the
+region as a whole.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,6 +33,7 @@ from scipy.optimize import linear_sum_assignment
 
 from evrp_eps.problem.data import ProblemData
 from evrp_eps.problem.layout import node_positions
+from evrp_eps.problem.state import LiveState
 from evrp_eps.solvers.cp_tsn.decompose import bs_workload_h
 
 EXTRA_CS = 2
@@ -48,52 +53,93 @@ class Region:
 def split_regions(data: ProblemData, n_regions: int, seed: int = 0) -> list[Region]:
     """At most ``n_regions`` regions covering every BS and every EV (see the module doc).
 
-    Fewer come back where k-means leaves a cluster empty. The same ``seed`` gives
-    the same regions."""
+    Fewer come back where k-means leaves a cluster empty, or where EVs that hold a
+    BS of a region (a live state) leave another without one (its BSs then join the
+    nearest region). The same ``seed`` gives the same regions."""
     if isinstance(n_regions, bool) or not isinstance(n_regions, int) or n_regions < 1:
         raise ValueError(f"regions: n_regions = {n_regions!r} must be an integer >= 1")
     n_bs, n_ev = data.n_bs, data.n_ev
+    ev_nodes = _ev_nodes(data)
     k = min(n_regions, n_bs, n_ev)
     if k <= 1:
-        fast = n_bs + np.flatnonzero(data.cs_is_fast)
-        starts = n_bs + data.ev_start_cs
-        return [Region(evs=tuple(range(n_ev)), bs_nodes=tuple(range(n_bs)),
-                       cs_nodes=tuple(sorted({int(j) for j in fast} | {int(s) for s in starts})))]
+        return [_region(data, np.arange(n_bs), list(range(n_ev)), ev_nodes)]
     points = node_positions(data)[:n_bs]
     rng = np.random.default_rng(np.random.SeedSequence([seed, 0x4E61]))
     _, labels = kmeans2(points, k, minit="++", seed=rng)
     clusters = [np.flatnonzero(labels == c) for c in range(k)]
     clusters = [c for c in clusters if len(c)]
     k = len(clusters)
-    seats = _seats(np.array([bs_workload_h(data)[c].sum() for c in clusters]), n_ev)
-    dist = data.distance_km
-    starts = n_bs + data.ev_start_cs
-    cost = np.array([[dist[s, members].mean() for members in clusters] for s in starts])
-    seat_region = np.repeat(np.arange(k), seats)
-    ev_of, seat_of = linear_sum_assignment(cost[:, seat_region])
-    fast = n_bs + np.flatnonzero(data.cs_is_fast)
-    regions = []
+    region_of_bs = np.empty(n_bs, dtype=np.int64)
     for c, members in enumerate(clusters):
-        evs = sorted(int(e) for e, s in zip(ev_of, seat_of) if seat_region[s] == c)
-        cs = {int(fast[np.argmin(dist[i, fast])]) for i in members}
+        region_of_bs[members] = c
+    # an EV at (or driving to) a BS holds it: it goes to that BS's region
+    held = [int(region_of_bs[node]) if node < n_bs else -1 for node in ev_nodes]
+    forced = np.bincount([c for c in held if c >= 0], minlength=k)
+    free = _seats(np.array([bs_workload_h(data)[c].sum() for c in clusters]), n_ev, forced)
+    dist = data.distance_km
+    loose = [e for e in range(n_ev) if held[e] < 0]
+    members_of = [[e for e in range(n_ev) if held[e] == c] for c in range(k)]
+    if loose:
+        cost = np.array([[dist[ev_nodes[e], members].mean() for members in clusters]
+                         for e in loose])
+        seat_region = np.repeat(np.arange(k), free)
+        rows, cols = linear_sum_assignment(cost[:, seat_region])
+        for r, s in zip(rows, cols):
+            members_of[int(seat_region[s])].append(loose[r])
+    # (a region left without an EV hands its BSs to the nearest region with one)
+    staffed = [c for c in range(k) if members_of[c]]
+    centre = np.array([points[members].mean(axis=0) for members in clusters])
+    bs_of = {c: list(clusters[c]) for c in staffed}
+    for c in range(k):
+        if not members_of[c]:
+            near = min(staffed, key=lambda s: float(((centre[s] - centre[c]) ** 2).sum()))
+            bs_of[near].extend(clusters[c])
+    return [_region(data, np.sort(np.array(bs_of[c], dtype=np.int64)), sorted(members_of[c]),
+                    ev_nodes) for c in staffed]
+
+
+def _ev_nodes(data: ProblemData) -> list[int]:
+    """The node each EV is at (or on its way to): its start CS, or its node in a live state."""
+    if data.start is None:
+        return [int(data.n_bs + j) for j in data.ev_start_cs]
+    return [int(ev.node) for ev in data.start.evs]
+
+
+def _region(data: ProblemData, members: np.ndarray, evs: list[int],
+            ev_nodes: list[int]) -> Region:
+    """The region of BSs ``members`` and EVs ``evs``: with the CSs the EVs are at and
+    started from, the fast CSs nearest to each of those and to each BS, and the
+    :data:`EXTRA_CS` fast CSs nearest the region."""
+    dist = data.distance_km
+    fast = data.n_bs + np.flatnonzero(data.cs_is_fast)
+    starts = [int(data.n_bs + data.ev_start_cs[e]) for e in evs]  # (in a live state too:
+    # an instance's EVs have a start CS, from which a fast CS must be in reach)
+    at = [ev_nodes[e] for e in evs]
+    places = [*(int(i) for i in members), *at, *starts]
+    cs = {int(fast[np.argmin(dist[n, fast])]) for n in places}
+    if len(members):
         by_mean = fast[np.argsort(dist[np.ix_(members, fast)].mean(axis=0), kind="stable")]
         cs.update(int(j) for j in by_mean[:EXTRA_CS])
-        cs.update(int(starts[e]) for e in evs)
-        regions.append(Region(evs=tuple(evs), bs_nodes=tuple(int(i) for i in members),
-                              cs_nodes=tuple(sorted(cs))))
-    return regions
+    cs.update(n for n in at + starts if n >= data.n_bs)
+    return Region(evs=tuple(evs), bs_nodes=tuple(int(i) for i in members),
+                  cs_nodes=tuple(sorted(cs)))
 
 
-def _seats(load_h: np.ndarray, n_ev: int) -> np.ndarray:
-    """EVs per region: one each, the rest in proportion to ``load_h`` (largest remainders)."""
+def _seats(load_h: np.ndarray, n_ev: int, forced: np.ndarray) -> np.ndarray:
+    """Free EVs per region: every region gets ``1 + share * (n_ev - k)`` EVs as near as
+    whole numbers allow (``share`` its part of ``load_h``), counting the ``forced`` EVs
+    it has already; each region has at least one EV where there are enough."""
     k = len(load_h)
     share = load_h / load_h.sum() if load_h.sum() > 0 else np.full(k, 1.0 / k)
-    quota = share * (n_ev - k)
-    seats = 1 + np.floor(quota).astype(np.int64)
-    rest = n_ev - int(seats.sum())
-    order = np.argsort(-(quota - np.floor(quota)), kind="stable")
-    seats[order[:rest]] += 1
-    return seats
+    target = 1 + share * (n_ev - k)
+    seats = forced.astype(np.int64).copy()
+    empty = np.flatnonzero(seats == 0)
+    left = n_ev - int(seats.sum())
+    first = empty[np.argsort(-target[empty], kind="stable")][:left]
+    seats[first] += 1
+    for _ in range(n_ev - int(seats.sum())):
+        seats[int(np.argmax(target - seats))] += 1  # the region furthest below its share
+    return seats - forced
 
 
 def region_instance(data: ProblemData, region: Region) -> tuple[ProblemData, np.ndarray]:
@@ -121,5 +167,22 @@ def region_instance(data: ProblemData, region: Region) -> tuple[ProblemData, np.
         bs_ids=pick(data.bs_ids, bs), cs_ids=pick(data.cs_ids, cs), ev_ids=pick(data.ev_ids, evs),
         bs_names=pick(data.bs_names, bs), cs_names=pick(data.cs_names, cs),
         ev_names=pick(data.ev_names, evs),
-        name=f"{data.name}/region{min(region.evs)}" if data.name else "")
+        name=f"{data.name}/region{min(region.evs)}" if data.name else "", start=None)
+    if data.start is not None:
+        sub = sub.with_start(_region_state(data.start, bs, cs, evs, nodes))
     return sub, nodes
+
+
+def _region_state(state: LiveState, bs: np.ndarray, cs: np.ndarray, evs: np.ndarray,
+                  nodes: np.ndarray) -> LiveState:
+    """The part of a live state a region's instance starts from: its EVs (at their
+    nodes, renumbered), BSs and CSs. The downtime before the state's time is left
+    out: the joined plan is scored on the whole instance, which counts it."""
+    local = {int(n): m for m, n in enumerate(nodes)}
+    busy = state.cs_busy_until_h
+    return dataclasses.replace(
+        state, evs=tuple(dataclasses.replace(state.evs[k], node=local[state.evs[k].node])
+                         for k in evs),
+        bs_battery_kwh=tuple(state.bs_battery_kwh[i] for i in bs),
+        cs_busy_until_h=tuple(busy[j] for j in cs) if busy else (), down_bs_h=0.0,
+        note="")

@@ -446,8 +446,6 @@ class Search(Solver):
 
     def region_count(self, data: ProblemData) -> int:
         """Regions ``data`` is searched in (1: the whole instance; see ``regions``)."""
-        if data.start is not None:
-            return 1  # (a live state is not split: re-plans search the whole instance)
         n = self.regions
         if n is None:
             n = max(1, round(data.n_ev / REGION_EVS)) if data.n_bs >= REGIONS_FROM_BS else 1
