@@ -137,7 +137,7 @@ DEFAULT_ITERATIONS = 1000
 """Neighbourhood batches of ``Search()`` when no stopping criterion is given."""
 REGION_EVS = 6
 """EVs per region where ``Search.regions`` is automatic (8, 17 and 25 regions of a
-1,000-BS, 100-EV instance gave 26.80, 26.70 and 26.71 at 60 s)."""
+1,000-BS, 100-EV instance gave 26.74, 26.71 and 26.73 at 60 s)."""
 REGIONS_FROM_BS = 200
 """BSs from which ``Search.regions`` splits an instance automatically."""
 UNBOUNDED = 2**62
