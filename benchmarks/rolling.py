@@ -5,8 +5,9 @@
 On the first ``--n`` seed-0 Syn-ev6 T=12 instances, the world differs from the
 forecast the plans are made on: every BS's true consumption is its forecast times
 a factor drawn uniformly in [0.8, 1.2], and one EV (drawn at random) breaks down
-at a random half hour between 2 h and 10 h: from then on it stays where it is
-(at its node, or at the node it was heading to) for the rest of the horizon.
+at a random half hour between 2 h and 10 h: from then on it stays where it is for
+the rest of the horizon (at its node; on its way to a BS, at the CS nearest that BS,
+as ``evrp-eps state --out-of-service`` puts it).
 Three ways to run the fleet, each with the same solver:
 
 * **static**: one plan, made at t = 0 on the forecast, followed to the end (after
@@ -29,7 +30,6 @@ Prints a table, writes ``results/rolling.{json,md}`` and a figure
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import statistics
 import sys
 import time
@@ -42,7 +42,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import RESULTS, hardware, write_results  # noqa: E402
 
 from evrp_eps.problem.generators import generate  # noqa: E402
-from evrp_eps.problem.state import EVStatus  # noqa: E402
+from evrp_eps.problem.state_io import edit_state  # noqa: E402
 from evrp_eps.solvers import Saving, Search, parse_solver, replay, solve, state_at  # noqa: E402
 
 SOLVERS = {"saving": lambda: Saving(), "rl": lambda: parse_solver("rl"),
@@ -59,13 +59,10 @@ def scenario(data, n: int):
 
 
 def broken(data, ev: int):
-    """``data`` (started from a live state) with EV ``ev`` out of service to T."""
-    s = data.start
-    e = s.evs[ev]
-    evs = list(s.evs)
-    evs[ev] = EVStatus("ready", e.node, e.battery_kwh, until_h=data.horizon_h,
-                       dist_km=e.dist_km)
-    return data.with_start(dataclasses.replace(s, evs=tuple(evs)))
+    """``data`` (started from a live state) with EV ``ev`` out of service to T, as
+    ``evrp-eps state --out-of-service`` puts it (on its way to a BS: at the CS nearest
+    that BS, so that it holds no BS)."""
+    return edit_state(data, [data.ev_ids[ev]])
 
 
 def plan_left(plan, record, decided: int) -> list[list[int]]:
