@@ -477,3 +477,9 @@ def test_regression_a_failed_write_keeps_the_old_file_whole(tmp_path, monkeypatc
     monkeypatch.undo()
     assert path.read_text() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["sol.json"]  # no temporary left
+
+
+def test_regression_a_folder_given_as_markdown_output_is_refused_before_solving(capsys, tmp_path):
+    # it ran every solver, printed the table, then failed with "Is a directory"
+    fails(capsys, "evaluate", "syn-ev6:1", "--solvers", "greedy", "--markdown", tmp_path,
+          fragments=(f"--markdown {tmp_path}: is a folder",))

@@ -115,3 +115,12 @@ def test_a_live_start_state_is_refused():
     live = state_at(solve(two_bs(6.0), Saving()), 1.0)
     with pytest.raises(ValueError, match="bounds plans from t = 0 only"):
         lower_bound(live)
+
+
+def test_regression_an_instance_without_base_stations_has_a_zero_bound():
+    # the objective divided by the number of BSs: ZeroDivisionError
+    data = late_bs()
+    empty = data.replace(bs_pos=[], bs_capacity_kwh=[], bs_consumption_kw=[],
+                         bs_initial_kwh=[], bs_ids=(), bs_names=())
+    bound = lower_bound(empty)
+    assert bound.obj == 0.0 and bound.optimal

@@ -44,8 +44,10 @@ def test_missing_and_unexpected_tensors_are_named(tmp_path, policy):
 def test_not_a_checkpoint(tmp_path):
     junk = tmp_path / "junk.pt"
     junk.write_bytes(b"not torch")
-    with pytest.raises(CheckpointError, match="not a readable torch file"):
+    with pytest.raises(CheckpointError, match="not an evrp-eps policy checkpoint") as info:
         load_policy(junk)
+    # (torch's own message advised weights_only=False, which can run code from the file)
+    assert "weights_only" not in str(info.value) and "http" not in str(info.value)
     other = tmp_path / "other.pt"
     torch.save({"weights": 1}, other)
     with pytest.raises(CheckpointError, match="not an evrp-eps policy"):

@@ -58,3 +58,22 @@ def test_gif_has_every_frame(sol, tmp_path):
 def test_bad_output_name(sol, tmp_path):
     with pytest.raises(ValueError, match="must end in .gif or .mp4"):
         animate(sol, tmp_path / "plan.avi")
+
+
+def test_regression_an_interrupted_animation_leaves_the_old_file(sol, tmp_path, monkeypatch):
+    # matplotlib wrote the frames made so far to the target: a cut-off GIF
+    import matplotlib.animation
+
+    target = tmp_path / "plan.gif"
+    target.write_bytes(b"the old animation")
+
+    def interrupted(self, path, *args, **kwargs):
+        with open(path, "wb") as f:
+            f.write(b"GIF89a cut off")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(matplotlib.animation.Animation, "save", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        animate(sol, target, frames=3)
+    assert target.read_bytes() == b"the old animation"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["plan.gif"]

@@ -90,3 +90,15 @@ def test_a_stop_must_be_a_criterion(data):
     with pytest.raises(TypeError, match="not a stopping criterion"):
         solve(data, Random(samples=5), stop=5)
     assert solve(data, Greedy(), stop=MaxIterations(1)).metrics == solve(data, Greedy()).metrics
+
+
+def test_regression_a_seed_the_solvers_cannot_take_is_named():
+    # numpy said "expected non-negative integer", naming no seed; 1.5 was taken silently
+    from helpers import two_bs
+
+    for seed, kind, match in ((-1, ValueError, r"seed = -1 must lie in \[0, 4294967295\]"),
+                              (2**32, ValueError, "seed = 4294967296 must lie"),
+                              (1.5, TypeError, "seed = 1.5 must be an integer"),
+                              (True, TypeError, "seed = True must be an integer")):
+        with pytest.raises(kind, match=match):
+            solve(two_bs(), "greedy", seed=seed)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import json
 import warnings
 
@@ -424,6 +426,15 @@ def test_the_time_limit_is_the_time_part_of_the_criterion():
     assert CPTSN().time_limit_s(MaxRuntime(5)) == 5
     assert CPTSN().time_limit_s(MaxIterations(3)) == 1800
     assert CPTSN().time_limit_s(MaxIterations(3) | MaxRuntime(7)) == 7
+
+
+def test_regression_a_summary_of_stats_read_back_without_a_bound_is_one_line():
+    # a solution file stores nan and -inf as null: the report's summary raised TypeError
+    stats = solve_cp(three_bs(4.0, 2), 1.0, 20).stats
+    read_back = dataclasses.replace(stats, cp_bound=None, cp_objective=None, model_obj=None,
+                                    returned="saving")
+    text = read_back.summary()
+    assert "objective none, bound none" in text and "replayed to obj none" in text
 
 
 def test_stats_round_trip_through_their_dict():

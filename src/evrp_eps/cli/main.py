@@ -43,7 +43,7 @@ from evrp_eps.simulation import StepCapError
 from evrp_eps.solvers import (ALIASES, MaxRuntime, Solver, load_result, parse_solver,
                               parse_value, save_result, solve, solver_class, solver_names,
                               state_at)
-from evrp_eps.solvers.base import option_names
+from evrp_eps.solvers.base import MAX_SEED, option_names
 from evrp_eps.solvers.cp_tsn import NoSolutionError, TimeLimitWarning
 from evrp_eps.solvers.stop import interrupt_requested, stop_on_interrupt
 
@@ -75,10 +75,6 @@ def _positive_int(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"{value} must be >= 1")
     return value
-
-
-MAX_SEED = 2**32 - 1
-"""Largest seed every solver takes (CP-SAT's limit)."""
 
 
 def _seed(text: str) -> int:
@@ -591,9 +587,12 @@ def _save_summary_plot(solution, out_dir: str) -> str:
 
 def cmd_evaluate(args) -> int:
     solvers = configure_solvers(args.solvers, args)  # fail before loading or generating
-    for out in (args.markdown, args.csv, args.per_instance):
+    for flag, out in (("--markdown", args.markdown), ("--csv", args.csv),
+                      ("--per-instance", args.per_instance)):
         if out and not os.path.isdir(os.path.dirname(os.path.abspath(out))):
             raise FileNotFoundError(f"no such directory for output {out!r}")
+        if out and os.path.isdir(out):
+            raise CliError(f"{flag} {out}: is a folder; give a file name")
     refuse_overwriting_inputs([("--markdown", args.markdown), ("--csv", args.csv),
                                ("--per-instance", args.per_instance)],
                               [("DATASET", args.dataset)])

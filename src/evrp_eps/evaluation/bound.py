@@ -117,6 +117,9 @@ def lower_bound(data: ProblemData, *, step_h: float = 0.25, integer_visits: bool
     """
     _check_options(data, step_h, time_limit_s, node_limit)
     t_start = time.perf_counter()
+    if data.n_bs == 0:  # nothing can go down, and no plan drives less than 0 km
+        return LowerBound(obj=0.0, relaxed_obj=0.0, relaxed_down=0.0, optimal=True,
+                          time_s=time.perf_counter() - t_start)
     solver, optimal, down = _solve(data, step_h, integer_visits, travel_flow, time_limit_s,
                                    node_limit)
     value = solver.Objective().Value()

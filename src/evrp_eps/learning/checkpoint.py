@@ -92,7 +92,10 @@ def read_checkpoint(path: str | Path) -> dict:
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises many kinds here
-        raise CheckpointError(f"checkpoint {str(path)!r} is not a readable torch file: {exc}") from None
+        # (torch's own message advises weights_only=False, which can run code from the
+        # file: only the kind of error is passed on)
+        raise CheckpointError(f"checkpoint {str(path)!r} is not an evrp-eps policy checkpoint "
+                              f"(torch could not read it: {type(exc).__name__})") from None
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         raise CheckpointError(f"checkpoint {str(path)!r} is not an evrp-eps policy "
                               f"(format {payload.get('format') if isinstance(payload, dict) else None!r})")

@@ -125,6 +125,13 @@ def animate(solution: Result, path: str | os.PathLike, frames: int = 120, fps: i
         return [dots, bs_dots, clock, *bars]
 
     anim = animation.FuncAnimation(fig, draw, frames=frames, blit=False)
-    anim.save(path, writer=writer, dpi=dpi)
-    plt.close(fig)
+    # written beside the target and renamed over it once whole: an interruption
+    # (matplotlib writes out the frames made so far) leaves no cut-off file there
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
+    try:
+        anim.save(tmp, writer=writer, dpi=dpi)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+        plt.close(fig)
     return path

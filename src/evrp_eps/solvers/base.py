@@ -191,6 +191,10 @@ def timed(fn):
     return out, time.perf_counter() - start
 
 
+MAX_SEED = 2**32 - 1
+"""Largest seed every solver takes (CP-SAT's limit)."""
+
+
 # ------------------------------------------------------------------- solvers
 class Solver:
     """Base of every solver. Subclasses are frozen dataclasses of typed parameters
@@ -430,6 +434,10 @@ def solve_batch(instances: Sequence[ProblemData], solver: Solver | str,
     solver = parse_solver(solver)
     if stop is not None and not isinstance(stop, StoppingCriterion):
         raise TypeError(f"stop = {stop!r} is not a stopping criterion")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise TypeError(f"seed = {seed!r} must be an integer")
+    if not 0 <= seed <= MAX_SEED:
+        raise ValueError(f"seed = {seed!r} must lie in [0, {MAX_SEED}]")
     instances = list(instances)
     out: list[Result | None] = [None] * len(instances)
     for idx in same_size_groups(instances):

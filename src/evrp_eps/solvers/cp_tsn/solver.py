@@ -75,12 +75,16 @@ class CPStats(Stats):
 
     def summary(self) -> str:
         n = len(self.subproblems)
-        text = (f"cp model  {self.status}: objective {self.cp_objective:.4g}, bound "
-                f"{self.cp_bound:.4g} (on the {self.resolution_h:g} h grid, {n} "
+
+        def number(x) -> str:  # (a solution file stores nan and -inf as null)
+            return "none" if x is None or not math.isfinite(x) else f"{x:.4g}"
+
+        text = (f"cp model  {self.status}: objective {number(self.cp_objective)}, bound "
+                f"{number(self.cp_bound)} (on the {self.resolution_h:g} h grid, {n} "
                 f"sub-problem{'s' if n != 1 else ''}); {self.replay_skipped} plan node(s) "
                 "skipped in the replay")
         if self.returned != "cp-tsn":
-            text += (f"; the models' plan replayed to obj {self.model_obj:.4g}, so the "
+            text += (f"; the models' plan replayed to obj {number(self.model_obj)}, so the "
                      f"{self.returned} plan, which scores better, is returned")
         return text
 
