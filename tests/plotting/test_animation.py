@@ -60,6 +60,7 @@ def test_bad_output_name(sol, tmp_path):
         animate(sol, tmp_path / "plan.avi")
 
 
+@pytest.mark.filterwarnings("ignore:Animation was deleted without rendering")  # (save is faked)
 def test_regression_an_interrupted_animation_leaves_the_old_file(sol, tmp_path, monkeypatch):
     # matplotlib wrote the frames made so far to the target: a cut-off GIF
     import matplotlib.animation
