@@ -60,7 +60,6 @@ def test_bad_output_name(sol, tmp_path):
         animate(sol, tmp_path / "plan.avi")
 
 
-@pytest.mark.filterwarnings("ignore:Animation was deleted without rendering")  # (save is faked)
 def test_regression_an_interrupted_animation_leaves_the_old_file(sol, tmp_path, monkeypatch):
     # matplotlib wrote the frames made so far to the target: a cut-off GIF
     import matplotlib.animation
@@ -69,6 +68,7 @@ def test_regression_an_interrupted_animation_leaves_the_old_file(sol, tmp_path, 
     target.write_bytes(b"the old animation")
 
     def interrupted(self, path, *args, **kwargs):
+        self._draw_was_started = True  # (else matplotlib warns that nothing was drawn)
         with open(path, "wb") as f:
             f.write(b"GIF89a cut off")
         raise KeyboardInterrupt
