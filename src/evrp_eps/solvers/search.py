@@ -63,9 +63,8 @@ from evrp_eps.simulation.lookahead import ev_visit_context
 from evrp_eps.simulation.simulator import BatchSimulator
 from evrp_eps.solvers.base import (Result, Solver, Stats, register, results_from_simulator)
 from evrp_eps.solvers.replay import replay
-from evrp_eps.solvers.rules import nearest_visitable_cs, saving_choice, saving_score
 from evrp_eps.solvers.regions import region_instance, split_regions
-from evrp_eps.solvers.rules import Saving
+from evrp_eps.solvers.rules import Saving, nearest_visitable_cs, saving_choice, saving_score
 from evrp_eps.solvers.stop import (MaxRuntime, Progress, StoppingCriterion, interrupt_requested,
                                    listen_for_request, release_request, share_request)
 
