@@ -12,6 +12,7 @@ The public API in one namespace::
 ``ee.RL`` (the learned policy) is loaded on first use, because it imports torch.
 """
 
+from evrp_eps import _openmp  # noqa: F401  (first: before numba or torch load OpenMP)
 from evrp_eps.problem import Builder, InvalidInstanceError, Params, ProblemData
 from evrp_eps.problem.generators import generate
 from evrp_eps.problem.io import load_batch, save_batch

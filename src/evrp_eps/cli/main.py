@@ -621,6 +621,9 @@ def cmd_evaluate(args) -> int:
 
 
 def cmd_train(args) -> int:
+    from evrp_eps import _openmp
+
+    _openmp.prefer_spinning()  # before torch loads OpenMP: training owns the machine
     from evrp_eps.learning.config import TrainConfig
     from evrp_eps.learning.train import train
 
