@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import io
 import json
 import signal
+import sys
 
 from helpers import late_bs, two_bs
 
@@ -147,6 +149,9 @@ def test_output_paths_are_refused_before_solving(capsys, tmp_path, monkeypatch):
     fails(capsys, "solve", "example", "-o", tmp_path, fragments=["-o", "is a folder"])
     fails(capsys, "solve", "example", "-o", tmp_path / "nowhere" / "s.json",
           fragments=["nowhere", "does not exist"])
+    fails(capsys, "solve", "example", "-o", f"{tmp_path / 'new'}/",
+          fragments=["-o", "names a folder"])
+    assert not (tmp_path / "new").exists()
     fails(capsys, "solve", "example", "--animate", tmp_path / "a.avi",
           fragments=["--animate", ".gif or .mp4"])
     fails(capsys, "solve", "example", "--animate", tmp_path / "nowhere" / "a.gif",
@@ -197,6 +202,33 @@ def test_a_ctrl_c_during_a_one_plan_solve_aborts(capsys, monkeypatch):
     monkeypatch.setattr(cli, "solve", pressed_at_once)
     rc, _, err = run(capsys, "solve", "example", "--solver", "greedy", "--no-progress")
     assert rc == 130 and err.strip() == "evrp-eps: interrupted"
+
+
+class ClosedPipe(io.StringIO):
+    """stdout of 'evrp-eps ... | head -1' once head has exited."""
+
+    def write(self, text):
+        raise BrokenPipeError(32, "Broken pipe")
+
+
+def test_solve_into_a_closed_pipe_still_writes_its_files(monkeypatch, tmp_path):
+    monkeypatch.setattr(sys, "stdout", ClosedPipe())
+    out, schedules = tmp_path / "s.json", tmp_path / "schedules"
+    rc = main(["solve", "example", "--solver", "greedy", "-o", str(out), "--schedule",
+               str(schedules)])
+    assert rc == 0
+    assert load_result(out).metrics == solve(load_json(example_path()), "greedy").metrics
+    assert len(list(schedules.iterdir())) > 0
+
+
+def test_evaluate_into_a_closed_pipe_still_writes_its_tables(monkeypatch, tmp_path):
+    monkeypatch.setattr(sys, "stdout", ClosedPipe())
+    summary = tmp_path / "t.csv"
+    rc = main(["evaluate", "syn-ev6:2", "--solvers", "greedy", "--no-progress", "--csv",
+               str(summary)])
+    assert rc == 0
+    header, row = summary.read_text().splitlines()
+    assert row.startswith("greedy,")
 
 
 # ------------------------------------------------------------------ evaluate

@@ -425,9 +425,14 @@ def cmd_generate(args) -> int:
 
 
 def refuse_overwriting_inputs(outputs, inputs) -> None:
-    """Refuse an output path that names one of the command's input files: writing
-    it would replace that input. Both are (flag, path) pairs; None paths are skipped."""
+    """Refuse an output file path that names one of the command's input files
+    (writing it would replace that input) or, ending in a path separator, a
+    folder (the file would be written under the folder's name). Both are
+    (flag, path) pairs; None paths are skipped."""
     for out_flag, out in outputs:
+        if out and str(out).endswith(("/", os.sep)):
+            raise CliError(f"{out_flag} {out}: names a folder (it ends in a path "
+                           "separator); give a file name")
         for in_flag, source in inputs:
             if out and source and os.path.isfile(out) and os.path.isfile(source) \
                     and os.path.samefile(out, source):
@@ -477,17 +482,27 @@ def cmd_solve(args) -> int:
     if interrupted:
         print(f"{PROG}: warning: interrupted: this is the best plan found before the "
               "interruption", file=sys.stderr)
-    print(format_solution(result))
+    _echo(format_solution(result))
     if args.output:
-        print(f"wrote solution to {save_result(result, args.output)}")
+        _echo(f"wrote solution to {save_result(result, args.output)}")
     if args.schedule:
         paths = write_schedules(result, args.schedule)
-        print(f"wrote {len(paths)} schedule files to {args.schedule}")
+        _echo(f"wrote {len(paths)} schedule files to {args.schedule}")
     if args.plot:
-        print(f"wrote plots to {_save_summary_plot(result, args.plot)}")
+        _echo(f"wrote plots to {_save_summary_plot(result, args.plot)}")
     if args.animate:
-        print(f"wrote animation to {animate(result, args.animate)}")
+        _echo(f"wrote animation to {animate(result, args.animate)}")
     return 0
+
+
+def _echo(text: str) -> None:
+    """Print a line of a command's report. Once stdout is a closed pipe
+    ('evrp-eps solve ... | head -1'), the lines are dropped, not the files the
+    command goes on to write."""
+    try:
+        print(text, flush=True)
+    except BrokenPipeError:
+        _silence_stdout()
 
 
 def _notice_interrupt() -> None:
@@ -609,7 +624,7 @@ def cmd_evaluate(args) -> int:
         print(f"\n{PROG}: interrupted: the table and files hold the instances solved "
               "before the interruption", file=sys.stderr, flush=True)
     text = f"{table.caption()}\n\n{table.to_markdown()}"
-    print(text, end="")
+    _echo(text.removesuffix("\n"))
     if args.markdown:
         with open(args.markdown, "w", encoding="utf-8") as fh:
             fh.write(text)
