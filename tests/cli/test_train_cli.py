@@ -41,6 +41,19 @@ def test_train_writes_checkpoints_log_and_best_policy(capsys, tmp_path):
     assert len((tmp_path / "run" / "log.csv").read_text().splitlines()) == 4
 
 
+def test_resume_takes_the_options_the_run_was_started_with(capsys, tmp_path):
+    """Regression: --resume checked the defaults of the options not given again
+    (imitation_epochs = 8 > epochs = 3) before reading the stored ones."""
+    assert run(capsys, "train", "-o", tmp_path, *TINY)[0] == 0
+    rc, _, err = run(capsys, "train", "-o", tmp_path, "--resume", "--epochs", "3",
+                     "--device", "cpu", "--no-progress")
+    assert rc == 0, err
+    assert len((tmp_path / "log.csv").read_text().splitlines()) == 1 + 3
+    rc, _, err = run(capsys, "train", "-o", tmp_path, "--resume", "--lr", "0.5",
+                     "--device", "cpu", "--no-progress")
+    assert rc == 2 and "lr (stored 0.0001, now 0.5)" in err
+
+
 def test_train_refuses_to_overwrite_a_run(capsys, tmp_path):
     assert run(capsys, "train", "-o", tmp_path, *TINY)[0] == 0
     rc, _, err = run(capsys, "train", "-o", tmp_path, *TINY)

@@ -205,37 +205,40 @@ def _train_parser(sub) -> None:
                     "torchrun it trains with DDP. See docs/rl.md.")
     t.add_argument("-o", "--out", required=True, metavar="DIR", help="run directory")
     t.add_argument("--resume", action="store_true",
-                   help="continue the run in DIR from its last.pt (same options; --epochs may grow)")
-    t.add_argument("--config", default=d.policy, choices=["fast", "paper"],
+                   help="continue the run in DIR from its last.pt, with the options it was started "
+                        "with (options given again must match them; --epochs may grow)")
+    t.add_argument("--config", default=None, choices=["fast", "paper"],
                    help=f"policy configuration (default {d.policy})")
-    t.add_argument("--presets", default=",".join(d.presets), metavar="P1,P2",
+    t.add_argument("--presets", default=None, metavar="P1,P2",
                    help=f"generator presets cycled over batches (default {','.join(d.presets)})")
-    t.add_argument("--horizons", type=_float_list, default=d.horizons_h, metavar="T1,T2",
+    t.add_argument("--horizons", type=_float_list, default=None, metavar="T1,T2",
                    help="horizons in hours cycled over batches (default 12)")
     t.add_argument("--dataset", default=None, metavar="DATASET",
                    help="train on these instances instead of generating them")
-    t.add_argument("--epochs", type=_positive_int, default=d.epochs)
-    t.add_argument("--batches-per-epoch", type=_positive_int, default=d.batches_per_epoch)
-    t.add_argument("--batch-size", type=_positive_int, default=d.batch_size,
+    t.add_argument("--epochs", type=_positive_int, default=None,
+                   help=f"epochs in all, imitation included (default {d.epochs})")
+    t.add_argument("--batches-per-epoch", type=_positive_int, default=None,
+                   help=f"batches per epoch (default {d.batches_per_epoch})")
+    t.add_argument("--batch-size", type=_positive_int, default=None,
                    help=f"instances per batch, all ranks together (default {d.batch_size})")
-    t.add_argument("--imitation-epochs", type=int, default=d.imitation_epochs,
+    t.add_argument("--imitation-epochs", type=int, default=None,
                    help=f"first epochs spent imitating the Saving rule (default {d.imitation_epochs})")
-    t.add_argument("--baseline", default=d.baseline, choices=["rollout", "shared"],
+    t.add_argument("--baseline", default=None, choices=["rollout", "shared"],
                    help=f"REINFORCE baseline (default {d.baseline})")
-    t.add_argument("--samples-per-instance", type=_positive_int, default=d.samples_per_instance,
+    t.add_argument("--samples-per-instance", type=_positive_int, default=None,
                    help=f"sampled episodes per instance in REINFORCE (default {d.samples_per_instance})")
-    t.add_argument("--lr", type=float, default=d.lr, help=f"REINFORCE learning rate (default {d.lr})")
-    t.add_argument("--imitation-lr", type=float, default=d.imitation_lr,
+    t.add_argument("--lr", type=float, default=None, help=f"REINFORCE learning rate (default {d.lr})")
+    t.add_argument("--imitation-lr", type=float, default=None,
                    help=f"imitation learning rate (default {d.imitation_lr})")
-    t.add_argument("--grad-clip", type=float, default=d.grad_clip,
+    t.add_argument("--grad-clip", type=float, default=None,
                    help=f"gradient norm clip (default {d.grad_clip})")
-    t.add_argument("--seed", type=_seed, default=d.seed, help=f"training seed (default {d.seed})")
-    t.add_argument("--valid-size", type=_positive_int, default=d.valid_size,
+    t.add_argument("--seed", type=_seed, default=None, help=f"training seed (default {d.seed})")
+    t.add_argument("--valid-size", type=_positive_int, default=None,
                    help=f"validation instances per preset (default {d.valid_size})")
     t.add_argument("--teacher", default=None, metavar="DIR",
                    help="imitate the plans in this folder of teacher chunk files "
                         "(benchmarks/expert_iteration.py writes them) instead of the Saving rule")
-    t.add_argument("--teacher-weight", type=float, default=d.teacher_weight,
+    t.add_argument("--teacher-weight", type=float, default=None,
                    help="REINFORCE epochs with --teacher: add this times the imitation loss "
                         f"of a teacher batch (default {d.teacher_weight:g})")
     t.add_argument("--init-policy", default=None, metavar="CHECKPOINT",
@@ -640,22 +643,28 @@ def cmd_train(args) -> int:
 
     _openmp.prefer_spinning()  # before torch loads OpenMP: training owns the machine
     from evrp_eps.learning.config import TrainConfig
-    from evrp_eps.learning.train import train
+    from evrp_eps.learning.train import stored_train_config, train
 
     if args.threads:
         import torch
         torch.set_num_threads(args.threads)
-    presets = tuple(p.strip() for p in args.presets.split(",") if p.strip())
-    for p in presets:
-        parse_preset(p)
-    config = TrainConfig(
-        presets=presets, horizons_h=args.horizons, dataset=args.dataset, epochs=args.epochs,
-        batches_per_epoch=args.batches_per_epoch, batch_size=args.batch_size,
-        imitation_epochs=args.imitation_epochs, baseline=args.baseline,
-        samples_per_instance=args.samples_per_instance, lr=args.lr,
-        imitation_lr=args.imitation_lr, grad_clip=args.grad_clip, seed=args.seed,
-        valid_size=args.valid_size, policy=args.config, teacher=args.teacher,
-        teacher_weight=args.teacher_weight, init_policy=args.init_policy)
+    given = {"presets": args.presets, "horizons_h": args.horizons, "dataset": args.dataset,
+             "epochs": args.epochs, "batches_per_epoch": args.batches_per_epoch,
+             "batch_size": args.batch_size, "imitation_epochs": args.imitation_epochs,
+             "baseline": args.baseline, "samples_per_instance": args.samples_per_instance,
+             "lr": args.lr, "imitation_lr": args.imitation_lr, "grad_clip": args.grad_clip,
+             "seed": args.seed, "valid_size": args.valid_size, "policy": args.config,
+             "teacher": args.teacher, "teacher_weight": args.teacher_weight,
+             "init_policy": args.init_policy}
+    given = {k: v for k, v in given.items() if v is not None}
+    if "presets" in given:
+        given["presets"] = tuple(p.strip() for p in given["presets"].split(",") if p.strip())
+        for p in given["presets"]:
+            parse_preset(p)
+    # a resumed run keeps the options it was started with; those given again are
+    # checked against them when it resumes
+    base = stored_train_config(args.out) if args.resume else TrainConfig()
+    config = dataclasses.replace(base, **given)
     if not args.resume and os.path.exists(os.path.join(args.out, "last.pt")):
         raise CliError(f"{args.out!r} already holds a run (last.pt); pass --resume to continue "
                        "it or choose another --out")

@@ -252,9 +252,7 @@ class Trainer:
     def resume(self) -> None:
         """Continue from ``out_dir/last.pt`` (same config; ``epochs`` may grow)."""
         path = self.out_dir / "last.pt"
-        state = read_checkpoint(path)
-        if "train_config" not in state:
-            raise CheckpointError(f"{str(path)!r} is a policy file, not a training checkpoint")
+        state = _training_checkpoint(path)
         stored = TrainConfig.from_dict(state["train_config"])
         mine = self.config.to_dict()
         theirs = stored.to_dict()
@@ -332,6 +330,18 @@ class Trainer:
                            f"(best {self.best_valid:.3f} @ {self.best_epoch}), "
                            f"train obj {last['train_obj']:.3f}, {seconds:.0f} s")
         return TrainResult(self.out_dir, self.best_epoch, self.best_valid, self.log)
+
+
+def _training_checkpoint(path: Path) -> dict:
+    state = read_checkpoint(path)
+    if "train_config" not in state:
+        raise CheckpointError(f"{str(path)!r} is a policy file, not a training checkpoint")
+    return state
+
+
+def stored_train_config(out_dir: str | Path) -> TrainConfig:
+    """The config of the run in ``out_dir`` (from its ``last.pt``), to resume it."""
+    return TrainConfig.from_dict(_training_checkpoint(Path(out_dir) / "last.pt")["train_config"])
 
 
 def train(config: TrainConfig, out_dir: str | Path, device: str = "auto", resume: bool = False,
