@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import json
 import math
 
@@ -274,3 +275,34 @@ def test_an_interrupt_while_jobs_run_keeps_what_they_finished(instances, monkeyp
     assert [(r.solver, r.instances) for r in t.rows] == [("greedy", 3), ("random:20", 2)]
     assert [m.index for m in t.instances_of("random:20")] == [1, 2]
     assert ended == [True]  # the jobs in progress are ended at once
+
+
+def test_job_processes_start_before_any_solver_is_timed(monkeypatch):
+    """Regression: the job processes' start-up (seconds on 2 cores) was counted as
+    the first per-instance solver's time."""
+    module = importlib.import_module("evrp_eps.evaluation.evaluate")  # (not the function)
+    clock = [0.0]
+
+    class Clock:
+        @staticmethod
+        def perf_counter():
+            clock[0] += 0.001
+            return clock[0]
+
+    class SlowStartingPool:  # solves here, but takes 100 s to start
+        def __init__(self, jobs, solvers):
+            clock[0] += 100.0
+
+        def solve(self, instances, solver, stop, seed):
+            for i, d in enumerate(instances):
+                yield i, solve(d, solver, stop, seed)
+
+        def end(self, now=True):
+            pass
+
+    monkeypatch.setattr(module, "time", Clock)
+    monkeypatch.setattr(module, "_JobPool", SlowStartingPool)
+    table = evaluate(generate("syn-ev6", 2, seed=0), [Random(samples=2), Greedy()],
+                     jobs=2, progress=False, warmup=False)
+    assert [r.label for r in table.rows] == ["random:2", "greedy"]
+    assert all(r.time_s < 1.0 for r in table.rows)

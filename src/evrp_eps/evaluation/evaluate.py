@@ -14,6 +14,7 @@ from __future__ import annotations
 import csv
 import functools
 import os
+import queue
 import signal
 import threading
 import time
@@ -190,7 +191,8 @@ def evaluate(instances: Sequence[ProblemData], solvers: Sequence[Solver | str],
     the instances. A solver whose ``solves_together()`` is true plays
     same-sized instances as one batch; the others are given one instance at a
     time. A row's ``time_s`` is the total wall-clock time of its solver over the
-    dataset, after a :func:`warm_up` (unless ``warmup`` is false).
+    dataset, after a :func:`warm_up` (unless ``warmup`` is false) and, with
+    ``jobs > 1``, after the job processes have started and warmed up.
 
     ``jobs > 1`` solves that many instances at once, each in a process of its
     own with its share of the threads, for the solvers that take one instance
@@ -236,7 +238,12 @@ def evaluate(instances: Sequence[ProblemData], solvers: Sequence[Solver | str],
                                horizon_h=next(iter(horizons)) if len(horizons) == 1 else None,
                                chargers=chargers, interrupted=interrupted)
 
-    pool: _JobPool | None = None  # started by the first solver that uses it
+    pool: _JobPool | None = None
+    pooled = [s for s in parsed if not s.solves_together()]
+    if jobs > 1 and len(instances) > 1 and pooled:
+        # started and warmed up before any solver's clock runs: its start-up
+        # (seconds on 2 cores) is nobody's solving time
+        pool = _JobPool(jobs, pooled)
     for solver in parsed:
         label = solver.label
         mine: list[InstanceMetrics] = []
@@ -247,7 +254,6 @@ def evaluate(instances: Sequence[ProblemData], solvers: Sequence[Solver | str],
                 results = solve_batch(instances, solver, stop, seed, progress)
                 mine = [_row(label, i, d, r) for i, (d, r) in enumerate(zip(instances, results))]
             elif jobs > 1 and len(instances) > 1:
-                pool = pool or _JobPool(jobs, [s for s in parsed if not s.solves_together()])
                 with tqdm(total=len(instances), desc=label, unit="instance",
                           disable=not progress) as bar:
                     for i, result in pool.solve(instances, solver, stop, seed):
@@ -281,7 +287,7 @@ def evaluate(instances: Sequence[ProblemData], solvers: Sequence[Solver | str],
     return table()
 
 
-def _job_init(threads: int, solvers: Sequence[Solver]) -> None:
+def _job_init(threads: int, solvers: Sequence[Solver], ready) -> None:
     """Initialise an evaluation job's process: its share of the threads, no
     Ctrl-C of its own (the evaluating process ends the jobs), and the solvers'
     kernels loaded before any instance is timed."""
@@ -294,11 +300,16 @@ def _job_init(threads: int, solvers: Sequence[Solver]) -> None:
     os.environ["OMP_NUM_THREADS"] = str(threads)  # torch's threads, where a solver loads it
     numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
     warm_up(solvers)
+    ready.put(os.getpid())
 
 
 def _solve_job(task):
     index, data, solver, stop, seed = task
     return index, solve(data, solver, stop, seed)
+
+
+JOB_START_TIMEOUT_S = 900.0
+"""Seconds a job process may take to start and load (or compile) the kernels."""
 
 
 class _JobPool:
@@ -311,7 +322,18 @@ class _JobPool:
 
         threads = max(1, numba.get_num_threads() // jobs)  # this process's share each
         context = multiprocessing.get_context("spawn")  # (fork and numba's threads do not mix)
-        self._pool = context.Pool(jobs, initializer=_job_init, initargs=(threads, list(solvers)))
+        ready = context.Queue()
+        self._pool = context.Pool(jobs, initializer=_job_init,
+                                  initargs=(threads, list(solvers), ready))
+        try:  # every job started and warmed up
+            for _ in range(jobs):
+                ready.get(timeout=JOB_START_TIMEOUT_S)
+        except BaseException as exc:
+            self.end()
+            if isinstance(exc, queue.Empty):
+                raise RuntimeError(f"evaluate: the {jobs} job processes did not start within "
+                                   f"{JOB_START_TIMEOUT_S:g} s") from None
+            raise
 
     def solve(self, instances: Sequence[ProblemData], solver: Solver,
               stop: StoppingCriterion | None, seed: int):
