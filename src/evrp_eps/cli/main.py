@@ -384,7 +384,9 @@ def build_parser() -> argparse.ArgumentParser:
                                     "is valid at any time limit; a longer one may raise it.")
     bd.add_argument("solution", metavar="SOLUTION.json")
     bd.add_argument("--time-limit", type=_positive_float, default=60.0, metavar="SECONDS",
-                    help="wall-clock limit of the relaxation's solver (default 60)")
+                    help="wall-clock limit of each solve of the relaxation (default 60); "
+                         "building the model comes on top (seconds on 50 BSs, about a "
+                         "minute on 200)")
     bd.add_argument("--step", type=_positive_float, default=0.25, metavar="H",
                     help="time grid of the relaxation in hours (default 0.25)")
     bd.add_argument("--node-limit", type=_positive_int, default=None, metavar="N",
