@@ -333,6 +333,9 @@ def test_a_fine_grid_returns_soon_after_its_time_limit():
     assert time.perf_counter() - tic < 30
     assert result.stats.returned == "saving" and result.stats.status == "no plan"
     assert result.plan == solve(data, Saving()).plan and result.solver == "cp-tsn:0.02"
+    # regression: the summary spoke of "0 sub-problems" and a replayed obj of none
+    assert result.stats.summary() == ("cp model  no plan on the 0.02 h grid (the time limit "
+                                      "ended first); the saving plan is returned")
 
 
 def test_a_step_longer_than_half_the_horizon_is_an_error(capsys):

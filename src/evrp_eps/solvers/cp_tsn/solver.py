@@ -79,6 +79,10 @@ class CPStats(Stats):
         def number(x) -> str:  # (a solution file stores nan and -inf as null)
             return "none" if x is None or not math.isfinite(x) else f"{x:.4g}"
 
+        if self.status == "no plan":  # no sub-problem solved: nothing of the models to tell
+            why = "the time limit ended first" if self.time_limit_hit else "a model is infeasible"
+            return (f"cp model  no plan on the {self.resolution_h:g} h grid ({why}); the "
+                    f"{self.returned} plan is returned")
         text = (f"cp model  {self.status}: objective {number(self.cp_objective)}, bound "
                 f"{number(self.cp_bound)} (on the {self.resolution_h:g} h grid, {n} "
                 f"sub-problem{'s' if n != 1 else ''}); {self.replay_skipped} plan node(s) "
