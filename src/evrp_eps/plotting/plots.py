@@ -12,6 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from evrp_eps.plotting.fonts import Labeller
 from evrp_eps.problem.layout import node_positions
 from evrp_eps.solvers.base import Result
 
@@ -124,6 +125,7 @@ def plot_routes(solution: Result, ax=None, labels: bool | None = None):
     cos(latitude) of a degree of latitude)."""
     ax = _axes(ax)
     d = solution.data
+    names, legend_fonts = Labeller(), []
     xy, xlabel, ylabel = node_xy(d)
     bs, cs = xy[: d.n_bs], xy[d.n_bs:]
     if d.n_bs:
@@ -147,11 +149,14 @@ def plot_routes(solution: Result, ax=None, labels: bool | None = None):
             (x0, y0), (x1, y1) = xy[a.from_node], xy[a.node]
             ax.annotate("", xy=(x1, y1), xytext=(x0, y0), zorder=3,
                         arrowprops=dict(arrowstyle="->", color=ev_colour(k), lw=1.0))
-        ax.plot([], [], color=ev_colour(k), label=d.ev_label(k))  # legend entry
+        text, font = names.label(d.ev_label(k), d.ev_ids[k], f"EV {k}")
+        legend_fonts += [f for f in font.get("fontfamily", []) if f not in legend_fonts]
+        ax.plot([], [], color=ev_colour(k), label=text)  # legend entry
     if labels or (labels is None and d.n_nodes <= LABEL_NODES_UP_TO):
         for n in range(d.n_nodes):
-            ax.annotate(d.node_label(n), xy[n], xytext=(3, 3), textcoords="offset points",
-                        fontsize="x-small", zorder=4)
+            text, font = names.label(d.node_label(n), d.node_id(n), _node_index_label(d, n))
+            ax.annotate(text, xy[n], xytext=(3, 3), textcoords="offset points",
+                        fontsize="x-small", zorder=4, **font)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     if d.coordinates == "latlon":
@@ -160,8 +165,14 @@ def plot_routes(solution: Result, ax=None, labels: bool | None = None):
     else:
         ax.set_aspect("equal", adjustable="datalim")
     if d.n_ev <= 12:
-        ax.legend(fontsize="x-small", ncol=2, loc="best")
+        prop = {"size": "x-small"} | ({"family": legend_fonts} if legend_fonts else {})
+        ax.legend(prop=prop, ncol=2, loc="best")
+    names.warn()
     return ax
+
+
+def _node_index_label(d, n: int) -> str:
+    return f"BS {n}" if n < d.n_bs else f"CS {n - d.n_bs}"
 
 
 def plot_summary(solutions: Sequence[Result] | Result, fig=None):
