@@ -71,3 +71,23 @@ def test_with_a_start_time_sheets_and_tables_show_the_wall_clock():
     from evrp_eps.evaluation.html_report import report_html
     page = report_html(sol)
     assert "2026-12-16 23:00 UTC+09:00" in page and "<td>00:30 +1d</td>" in page
+
+
+def test_regression_ev_ids_with_path_separators_make_safe_distinct_sheet_names(tmp_path):
+    """An id such as 'a/b' made solve --schedule fail after solving (no folder
+    'ev-a'); ids that differ only by case, or in characters a file name cannot
+    hold, must not overwrite each other's sheets."""
+    b = Builder(Params(horizon_h=6))
+    cs = b.add_charge_station(0, 0, rate_kw=50, id="depot")
+    b.add_base_station(10, 0, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=9.0, id="bs")
+    ids = ["../up", "a/b", "a_b", "A_B", "van 1", "車1", "..."]
+    for ev_id in ids:
+        b.add_ev(cs, id=ev_id)
+    data = b.build()
+    paths = write_schedules(replay(data, [[] for _ in ids]), tmp_path / "out")
+    names = [p.name for p in paths[2:]]
+    assert names == ["ev-_up.txt", "ev-a_b.txt", "ev-a_b-2.txt", "ev-A_B-3.txt", "ev-van_1.txt",
+                     "ev-車1.txt", "ev-6.txt"]
+    assert all(p.parent == tmp_path / "out" for p in paths)
+    heads = [p.read_text(encoding="utf-8").splitlines()[0] for p in paths[2:]]
+    assert heads == [f"EV {ev_id}  (plan, replay)" for ev_id in ids]

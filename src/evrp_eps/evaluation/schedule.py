@@ -93,7 +93,8 @@ def ev_sheet(solution: Result, ev: int) -> str:
 
 
 def write_schedules(solution: Result, out_dir: str | os.PathLike) -> list[Path]:
-    """Write schedule.csv, schedule.json and ev-<id>.txt per EV into ``out_dir``."""
+    """Write schedule.csv, schedule.json and ev-<id>.txt per EV into ``out_dir``
+    (see :func:`sheet_file_name`)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     rows = schedule_rows(solution)
@@ -104,8 +105,22 @@ def write_schedules(solution: Result, out_dir: str | os.PathLike) -> list[Path]:
         w.writerows(rows)
     paths[1].write_text(json.dumps({"instance": solution.data.name, "solver": solution.solver,
                                     "rows": rows}, indent=1) + "\n", encoding="utf-8")
+    taken: set[str] = set()
     for k, ev_id in enumerate(solution.data.ev_ids):
-        p = out / f"ev-{ev_id}.txt"
+        p = out / sheet_file_name(ev_id, k, taken)
         p.write_text(ev_sheet(solution, k), encoding="utf-8")
         paths.append(p)
     return paths
+
+
+def sheet_file_name(ev_id: str, k: int, taken: set[str]) -> str:
+    """``ev-<id>.txt`` for EV ``k``, the id's characters that a file name cannot hold
+    on every system (path separators, ':', '*', ...) replaced by '_', and made
+    unique among the names ``taken`` (case-insensitively: some systems ignore case),
+    which it joins."""
+    stem = "".join(c if c.isalnum() or c in "-_.+@" else "_" for c in ev_id).strip(".")
+    name = f"ev-{stem or k}.txt"
+    if name.lower() in taken:
+        name = f"ev-{stem or k}-{k}.txt"
+    taken.add(name.lower())
+    return name
