@@ -31,7 +31,7 @@ def test_the_dispatch_walk_through_runs_as_written(tmp_path, monkeypatch, capsys
     assert "planned from the live state at 07:00" in out
     state = json.loads(Path("state.json").read_text())
     truck = next(e for e in state["evs"] if e["id"] == "truck-1")
-    assert truck["activity"] == "ready" and truck["until_h"] == 12.0
+    assert truck["activity"] == "ready" and truck["out_of_service"] is True
     assert {"id": "harbour", "battery_kwh": 3.0} in state["base_stations"]
     sheet = Path("schedules-3h/ev-truck-1.txt").read_text()
     assert "at 07:00: out of service at" in sheet

@@ -351,7 +351,7 @@ def test_an_ev_out_of_service_on_its_way_to_a_bs_does_not_hold_it():
     data = one_bs()
     cut = data.with_start(ev_state(EVStatus("driving", 0, 30.0, until_h=1.2, dist_km=2.0)))
     out = edit_state(cut, ["ev0"])
-    assert out.start.evs[0] == EVStatus("ready", 1, 30.0, until_h=6.0, dist_km=2.0)
+    assert out.start.evs[0] == EVStatus("ready", 1, 30.0, dist_km=2.0, out_of_service=True)
     assert out.start.note == ("ev0 broke down on its way to bs0 (arrival was due at 1.2 h): "
                               "put out of service at cs0, the CS nearest it, so that it holds "
                               "no BS")
@@ -360,7 +360,8 @@ def test_an_ev_out_of_service_on_its_way_to_a_bs_does_not_hold_it():
     assert r.metrics.dist_km == pytest.approx((2.0 + 10.0 + 10.0) / 2)  # ev1 back to cs0
     # an EV at a BS stays there, holding it
     at_bs = data.with_start(ev_state(EVStatus("cleaning", 0, 30.0, until_h=1.2)))
-    assert edit_state(at_bs, ["ev0"]).start.evs[0] == EVStatus("ready", 0, 30.0, until_h=6.0)
+    assert edit_state(at_bs, ["ev0"]).start.evs[0] == EVStatus("ready", 0, 30.0,
+                                                               out_of_service=True)
 
 
 def test_cli_out_of_service_on_the_road_frees_the_bs(tmp_path, capsys):
@@ -371,6 +372,37 @@ def test_cli_out_of_service_on_the_road_frees_the_bs(tmp_path, capsys):
     assert (ev4["activity"], ev4["node"]) == ("driving", "bs32")
     assert main(["state", str(sol), "--at", "3", "--out-of-service", "ev4", "-o", str(state)]) == 0
     raw = json.loads(state.read_text())
-    assert raw["evs"][4] == {**ev4, "activity": "ready", "node": "cs1", "until_h": 12.0}
+    del ev4["until_h"]
+    assert raw["evs"][4] == {**ev4, "activity": "ready", "node": "cs1", "out_of_service": True}
     assert "ev4 broke down on its way to bs32" in raw["note"]
     assert all(e["node"] != "bs32" for e in raw["evs"])
+
+
+def test_regression_out_of_service_lasts_whatever_the_horizon_of_the_replan():
+    """An EV put out of service was stored as ready until the state's T: re-planned
+    with a longer --horizon, it came back into service at the old T."""
+    data = one_bs(horizon_h=6.0)
+    out = edit_state(data.with_start(ev_state(EVStatus("ready", 1, 30.0))), ["ev0"])
+    reread = state_from_dict(data.with_horizon(24.0), state_to_dict(out))
+    assert reread.start.evs[0].out_of_service
+    r = solve(reread, Saving())
+    assert len(r.plan[0]) == 0 and r.metrics.dist_km == pytest.approx(
+        sum(a.distance_km for a in r.record.actions(1)) / 2)
+    assert len(r.plan[1]) > 0  # the other EV works on to 24 h
+    # a state taken later from that plan keeps it out of service
+    later = state_from_dict(reread, state_to_dict(reread.with_start(state_at(r, 12.0).start)))
+    assert later.start.evs[0].out_of_service
+
+
+@pytest.mark.parametrize("change, match", [
+    (lambda ev: {**ev, "out_of_service": "yes"}, "out_of_service = 'yes' must be true or false"),
+    (lambda ev: {**ev, "out_of_service": True, "until_h": 6.0}, "has no until_h"),
+])
+def test_bad_out_of_service_entries_are_named(change, match):
+    data = one_bs()
+    raw = state_to_dict(data.with_start(ev_state(EVStatus("ready", 1, 30.0))))
+    raw["evs"][0] = change(raw["evs"][0])
+    with pytest.raises(InvalidStateError, match=match):
+        state_from_dict(data, raw)
+    with pytest.raises(InvalidStateError, match="out of service while cleaning"):
+        data.with_start(ev_state(EVStatus("cleaning", 0, 30.0, until_h=1.5, out_of_service=True)))

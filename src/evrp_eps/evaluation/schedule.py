@@ -61,8 +61,8 @@ def ev_sheet(solution: Result, ev: int) -> str:
                  f"{d.ev_initial_kwh[ev]:.1f} kWh")
     else:  # planned from a live state: say what the EV is doing then
         e = d.start.evs[ev]
-        doing = ("out of service" if e.activity == "ready" and e.until_h >= d.horizon_h
-                 else e.activity)
+        doing = ("out of service" if e.out_of_service or (
+            e.activity == "ready" and e.until_h >= d.horizon_h) else e.activity)
         until = ("" if e.activity in ("ready", "queueing") or doing != e.activity
                  else f" until {clock_text(d.start_time, e.until_h)}")
         where = (f"at {clock_text(d.start_time, d.start.time_h)}: {doing} at "

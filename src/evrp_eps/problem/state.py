@@ -67,6 +67,14 @@ class EVStatus:
     """Queueing: arrival time at the CS (h)."""
     dist_km: float = 0.0
     """km driven so far (counted in the plan's distance)."""
+    out_of_service: bool = False
+    """Broken down (activity 'ready'): it stays at ``node`` to the end of the
+    horizon, whatever the horizon of the instance it is played in (``until_h`` is
+    not used)."""
+
+    def ready_until_h(self, horizon_h: float) -> float:
+        """When the activity ends as the simulator plays it (NaN: now)."""
+        return horizon_h if self.out_of_service else self.until_h
 
 
 @dataclass(frozen=True)
@@ -160,6 +168,12 @@ class LiveState:
                                     f"(got {ev.until_h!r})")
         if ev.activity == "ready" and not (math.isnan(ev.until_h) or math.isfinite(ev.until_h)):
             raise InvalidStateError(f"{where}: until_h = {ev.until_h!r} must be a time")
+        if not isinstance(ev.out_of_service, (bool, np.bool_)):
+            raise InvalidStateError(f"{where}: out_of_service = {ev.out_of_service!r} must be "
+                                    "true or false")
+        if ev.out_of_service and ev.activity != "ready":
+            raise InvalidStateError(f"{where}: out of service while {ev.activity}; an EV out "
+                                    "of service is 'ready' where it stopped")
         if ev.activity == "queueing" and not (math.isfinite(ev.since_h) and ev.since_h <= t0):
             raise InvalidStateError(f"{where}: queueing needs since_h <= time_h = {t0:g} "
                                     f"(got {ev.since_h!r})")
@@ -188,7 +202,8 @@ class LiveState:
         # it. An EV working at a BS ends at Lim >= C_ev*r(i) (_check_discharge); one
         # that charges at a CS ends charged, and can always wait there. An EV busy to
         # T (one out of service: ready until T) never decides again.
-        decides = not (math.isfinite(ev.until_h) and ev.until_h >= data.horizon_h)
+        until = ev.ready_until_h(data.horizon_h)
+        decides = not (math.isfinite(until) and until >= data.horizon_h)
         if decides and (ev.activity in ("ready", "cleaning")
                         or (at_bs and ev.activity in ("preparing", "driving"))):
             need = cons * r_km

@@ -38,7 +38,8 @@ STATE_VERSION = 1
 
 _TOP = ("schema", "version", "time_h", "down_bs_h", "evs", "base_stations", "charge_stations",
         "note")
-_EV = ("id", "activity", "node", "battery_kwh", "until_h", "since_h", "dist_km")
+_EV = ("id", "activity", "node", "battery_kwh", "until_h", "since_h", "dist_km",
+       "out_of_service")
 _BS = ("id", "battery_kwh", "consumption_kw")
 _CS = ("id", "busy_until_h")
 
@@ -109,8 +110,15 @@ def state_from_dict(data: ProblemData, raw: Any) -> ProblemData:
         if not isinstance(obj["node"], str) or obj["node"] not in nodes:
             raise InvalidStateError(f"{where}: node {short_repr(obj['node'])} is not a BS or CS "
                                     "id of the instance")
+        out_of_service = obj.get("out_of_service", False)
+        if not isinstance(out_of_service, bool):
+            raise InvalidStateError(f"{where}: out_of_service = {short_repr(out_of_service)} "
+                                    "must be true or false")
+        if out_of_service and "until_h" in obj:
+            raise InvalidStateError(f"{where}: an EV out of service has no until_h (it stays "
+                                    "to the end of the horizon)")
         evs.append(EVStatus(
-            activity=obj["activity"], node=nodes[obj["node"]],
+            out_of_service=out_of_service, activity=obj["activity"], node=nodes[obj["node"]],
             battery_kwh=_number(where, "battery_kwh", obj["battery_kwh"]),
             until_h=_number(where, "until_h", obj.get("until_h"), math.nan),
             since_h=_number(where, "since_h", obj.get("since_h"), math.nan),
@@ -146,8 +154,9 @@ def state_from_dict(data: ProblemData, raw: Any) -> ProblemData:
 def edit_state(data: ProblemData, out_of_service: Sequence[str] = (),
                bs_battery_kwh: Mapping[str, float] | None = None) -> ProblemData:
     """``data`` (started from a live state) with the EVs ``out_of_service`` (ids)
-    stopped until the horizon (``ready`` until T, with the battery and the km driven
-    they have now), and the BS batteries ``bs_battery_kwh`` (id -> kWh) as measured.
+    stopped to the end of the horizon (``ready`` and ``out_of_service``, with the
+    battery and the km driven they have now, whatever horizon the state is later
+    played with), and the BS batteries ``bs_battery_kwh`` (id -> kWh) as measured.
 
     An EV stops at its node: the BS or CS it is at (an EV at a BS keeps it occupied),
     or the CS it is driving to. One that breaks down on its way to a BS has not
@@ -171,8 +180,7 @@ def edit_state(data: ProblemData, out_of_service: Sequence[str] = (),
             notes.append(f"{ident} broke down on its way to {data.node_id(e.node)} "
                          f"(arrival was due at {e.until_h:g} h): put out of service at "
                          f"{data.node_id(node)}, the CS nearest it, so that it holds no BS")
-        evs[k] = EVStatus("ready", node, e.battery_kwh, until_h=data.horizon_h,
-                          dist_km=e.dist_km)
+        evs[k] = EVStatus("ready", node, e.battery_kwh, dist_km=e.dist_km, out_of_service=True)
     battery = list(s.bs_battery_kwh)
     for ident, kwh in (bs_battery_kwh or {}).items():
         if ident not in data.bs_ids:
@@ -192,7 +200,9 @@ def state_to_dict(data: ProblemData) -> dict:
     def ev(k: int, e: EVStatus) -> dict:
         out: dict[str, Any] = {"id": data.ev_ids[k], "activity": e.activity,
                                "node": data.node_id(e.node), "battery_kwh": e.battery_kwh}
-        if not math.isnan(e.until_h):
+        if e.out_of_service:
+            out["out_of_service"] = True
+        elif not math.isnan(e.until_h):
             out["until_h"] = e.until_h
         if not math.isnan(e.since_h):
             out["since_h"] = e.since_h

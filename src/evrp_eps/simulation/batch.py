@@ -70,8 +70,8 @@ def pack_instances(instances: Sequence[ProblemData]) -> K.Inst:
             out[:, K.S_KWH] = d.ev_initial_kwh
             return out
         for k, ev in enumerate(d.start.evs):
-            out[k] = (ACTIVITIES.index(ev.activity), ev.node, ev.battery_kwh, ev.until_h,
-                      ev.since_h, ev.dist_km)
+            out[k] = (ACTIVITIES.index(ev.activity), ev.node, ev.battery_kwh,
+                      ev.ready_until_h(d.horizon_h), ev.since_h, ev.dist_km)
         return out
 
     def s0_bs(d: ProblemData) -> np.ndarray:

@@ -244,6 +244,8 @@ class BatchSimulator:
                 # when the state is played
                 dist -= km_before_horizon(speed * (t_arr - t0), speed, horizon - t0)
                 ev = EVStatus("driving", node, b, until_h=t_arr, dist_km=max(0.0, dist))
+            elif data.start is not None and data.start.evs[k].out_of_service:
+                ev = EVStatus("ready", node, b, dist_km=dist, out_of_service=True)
             elif kind in (K.KIND_START, K.KIND_WAIT) or t0 >= t_ready:
                 ev = EVStatus("ready", node, b, until_h=t_ready, dist_km=dist)
             elif t0 < st.ev_t_prep[e, k]:
