@@ -167,6 +167,23 @@ def test_a_first_ctrl_c_stops_sampling_between_chunks(syn):
     assert replay(syn, r.plan).metrics == r.metrics
 
 
+@pytest.mark.parametrize("stop", [MaxRuntime(1e-9), MaxRuntime(1e-9) | MaxIterations(5)])
+def test_regression_sampling_draws_one_episode_when_the_criterion_is_met_at_once(syn, stop):
+    """random crashed in the compiled replay of no plan (its best was None) when a
+    time limit was spent before the first chunk."""
+    r = solve(syn, Random(samples=10), stop=stop, seed=0)
+    assert r.stats.samples == 1
+    assert r.metrics == solve(syn, Random(samples=1), seed=0).metrics
+
+
+def test_a_ctrl_c_before_sampling_starts_still_gives_a_plan(syn):
+    with stop_on_interrupt():
+        signal.raise_signal(signal.SIGINT)
+        r = solve(syn, Random(samples=10), seed=0)
+    assert r.stats.samples == 1 and r.stats.stopped_by == "interrupt"
+    assert replay(syn, r.plan).metrics == r.metrics
+
+
 def test_a_second_ctrl_c_aborts():
     with pytest.raises(KeyboardInterrupt):
         with stop_on_interrupt():

@@ -162,13 +162,17 @@ def best_of_samples(samples: int, chunk_size: int, stop: StoppingCriterion | Non
     that chunk's own seeded stream, a shorter chunk drawing the first episodes of
     the full one (so an iteration limit gives what fewer samples give), and
     returns ``(obj (n,), pick)``, where ``pick(i)`` is what to keep of episode
-    ``i``. The criterion is checked between chunks (see :meth:`Progress.next_chunk`).
+    ``i``. The criterion is checked between chunks (see :meth:`Progress.next_chunk`);
+    one episode is drawn whatever it says, so that there is a plan to return (a
+    time limit already spent, an iteration limit of 0, a Ctrl-C before the start).
     Returns ``(pick of the best, statistics, progress)``.
     """
     progress = Progress(stop)
     best, chunk = None, 0
     while progress.iterations < samples:
         n = progress.next_chunk(min(chunk_size, samples - progress.iterations))
+        if n == 0 and best is None:
+            n = 1
         if n == 0:
             break
         obj, pick = draw(chunk, n)
