@@ -271,6 +271,10 @@ def test_evaluate_errors(capsys, tmp_path):
     fails(capsys, "evaluate", tmp_path, fragments=["no .json instance"])
     fails(capsys, "evaluate", "syn-ev6:2", "--solvers", "greedy", "greed", fragments=["twice"])
     fails(capsys, "evaluate", "syn-ev6:2", "--chargers", "0", fragments=["'chargers' = 0"])
+    # regression: two outputs to one file, one of them lost without a word
+    fails(capsys, "evaluate", "syn-ev6:2", "--markdown", tmp_path / "m.md", "--csv",
+          tmp_path / "m.md", fragments=["--csv", "also given as --markdown"])
+    assert not (tmp_path / "m.md").exists()
 
 
 def test_every_option_reaches_its_solver(capsys, monkeypatch):

@@ -381,3 +381,23 @@ def test_a_name_must_be_a_string(good):
     good["base_stations"][0]["name"] = 5
     rejects(lambda: from_dict(good), "base_stations[0] (id 'bs0'): field 'name' = 5 must be a "
                                      "string")
+
+
+def test_regression_a_failed_batch_write_leaves_the_old_file(tmp_path, monkeypatch):
+    """save_batch wrote straight to the target: a full disk replaced a good batch by a
+    cut-off one, which then read as "field 'bs_pos' is missing"."""
+    from evrp_eps.problem import io
+
+    path = tmp_path / "b.npz"
+    io.save_batch(generate("syn-ev6", 2, seed=0), path)
+    before = path.read_bytes()
+
+    def full_disk(fh, **arrays):
+        fh.write(b"PK\x03\x04 half a zip")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(io.np, "savez_compressed", full_disk)
+    with pytest.raises(OSError, match="cannot write .*b.npz: No space left on device"):
+        io.save_batch(generate("syn-ev6", 3, seed=1), path)
+    assert path.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["b.npz"]  # no temporary file left

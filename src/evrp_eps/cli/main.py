@@ -37,7 +37,7 @@ from evrp_eps.problem.datasets import (apply_overrides, generate_dataset, load_d
                                        load_instance, output_kind, write_dataset)
 from evrp_eps.problem.generators import PRESET_PATTERNS, PRESETS, parse_preset
 from evrp_eps.problem.importer import import_csv
-from evrp_eps.problem.io import save_json
+from evrp_eps.problem.io import atomic_file, save_json, write_text_atomic
 from evrp_eps.problem.state_io import edit_state, load_state, save_state
 from evrp_eps.simulation import StepCapError
 from evrp_eps.solvers import (ALIASES, MaxRuntime, Solver, load_result, parse_solver,
@@ -600,7 +600,8 @@ def _save_summary_plot(solution, out_dir: str) -> str:
     os.makedirs(out_dir, exist_ok=True)
     path = os.path.join(out_dir, "summary.png")
     fig = plot_summary(solution)
-    fig.savefig(path, dpi=110)
+    with atomic_file(path, binary=True) as fh:
+        fig.savefig(fh, format="png", dpi=110)
     plt.close(fig)
     return path
 
@@ -613,6 +614,13 @@ def cmd_evaluate(args) -> int:
             raise FileNotFoundError(f"no such directory for output {out!r}")
         if out and os.path.isdir(out):
             raise CliError(f"{flag} {out}: is a folder; give a file name")
+    outputs = [(f, p) for f, p in (("--markdown", args.markdown), ("--csv", args.csv),
+                                    ("--per-instance", args.per_instance)) if p]
+    for i, (flag, path) in enumerate(outputs):
+        for other, path2 in outputs[:i]:
+            if os.path.abspath(path) == os.path.abspath(path2):
+                raise CliError(f"{flag} {path}: also given as {other}; each output needs a "
+                               "file of its own")
     refuse_overwriting_inputs([("--markdown", args.markdown), ("--csv", args.csv),
                                ("--per-instance", args.per_instance)],
                               [("DATASET", args.dataset)])
@@ -631,8 +639,7 @@ def cmd_evaluate(args) -> int:
     text = f"{table.caption()}\n\n{table.to_markdown()}"
     _echo(text.removesuffix("\n"))
     if args.markdown:
-        with open(args.markdown, "w", encoding="utf-8") as fh:
-            fh.write(text)
+        write_text_atomic(args.markdown, text)
     if args.csv:
         table.to_csv(args.csv)
     if args.per_instance:

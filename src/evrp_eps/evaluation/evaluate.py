@@ -29,6 +29,7 @@ from evrp_eps.evaluation.metrics import (InstanceMetrics, SolverSummary, format_
 from evrp_eps.problem.builder import Builder
 from evrp_eps.problem.data import Params, ProblemData
 from evrp_eps.problem.datasets import apply_overrides
+from evrp_eps.problem.io import atomic_file
 from evrp_eps.solvers import (Metrics, Noop, Solver, StoppingCriterion, parse_solver, solve,
                               solve_batch)
 
@@ -119,7 +120,7 @@ class EvaluationTable:
 
 def _write_csv(path: PathLike, fields: Sequence[str], rows: list[dict]) -> Path:
     path = Path(path)
-    with open(path, "w", newline="", encoding="utf-8") as fh:
+    with atomic_file(path, newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(fields), extrasaction="ignore")
         writer.writeheader()
         for row in rows:  # str(float) is repr: shortest text that reads back exactly

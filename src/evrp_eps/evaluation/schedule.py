@@ -15,6 +15,7 @@ import os
 from pathlib import Path
 
 from evrp_eps.problem.clock import clock_text, date_text, day_of, start_text
+from evrp_eps.problem.io import atomic_file, write_text_atomic
 from evrp_eps.solvers.base import Result
 
 SCHEDULE_FIELDS = ("ev", "step", "action", "node", "node_name", "node_kind", "from_node",
@@ -99,16 +100,17 @@ def write_schedules(solution: Result, out_dir: str | os.PathLike) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     rows = schedule_rows(solution)
     paths = [out / "schedule.csv", out / "schedule.json"]
-    with open(paths[0], "w", newline="", encoding="utf-8") as fh:
+    with atomic_file(paths[0], newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=SCHEDULE_FIELDS)
         w.writeheader()
         w.writerows(rows)
-    paths[1].write_text(json.dumps({"instance": solution.data.name, "solver": solution.solver,
-                                    "rows": rows}, indent=1) + "\n", encoding="utf-8")
+    write_text_atomic(paths[1], json.dumps({"instance": solution.data.name,
+                                            "solver": solution.solver, "rows": rows},
+                                           indent=1) + "\n")
     taken: set[str] = set()
     for k, ev_id in enumerate(solution.data.ev_ids):
         p = out / sheet_file_name(ev_id, k, taken)
-        p.write_text(ev_sheet(solution, k), encoding="utf-8")
+        write_text_atomic(p, ev_sheet(solution, k))
         paths.append(p)
     return paths
 

@@ -21,6 +21,7 @@ Range rules (negative capacities, unreachable stations, ...) are those of
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import difflib
 import json
@@ -359,21 +360,31 @@ def loads(text: str) -> ProblemData:
     return from_dict(d)
 
 
-def write_text_atomic(path: PathLike, text: str) -> Path:
-    """Write ``text`` (UTF-8) to ``path`` all at once: into a temporary file beside
-    it, then renamed over it, so that a full disk or an interruption leaves the
-    old file (or none), never a cut-off one. Errors name the path."""
+@contextlib.contextmanager
+def atomic_file(path: PathLike, binary: bool = False, newline: str | None = None):
+    """A file to write ``path`` through, all at once: a temporary file beside it
+    (text: UTF-8), renamed over it when the block ends without an error, so that
+    a full disk or an interruption leaves the old file (or none), never a cut-off
+    one. Errors name the path."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
-        tmp.write_text(text, encoding="utf-8")
+        with (open(tmp, "wb") if binary else
+              open(tmp, "w", encoding="utf-8", newline=newline)) as fh:
+            yield fh
         os.replace(tmp, path)
     except BaseException as exc:
         tmp.unlink(missing_ok=True)
         if isinstance(exc, OSError):
             raise OSError(exc.errno, f"cannot write {path}: {exc.strerror or exc}") from None
         raise
-    return path
+
+
+def write_text_atomic(path: PathLike, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` all at once (see :func:`atomic_file`)."""
+    with atomic_file(path) as fh:
+        fh.write(text)
+    return Path(path)
 
 
 def save_json(data: ProblemData, path: PathLike) -> Path:
@@ -461,7 +472,7 @@ def save_batch(instances: Sequence[ProblemData], path: PathLike) -> Path:
     if first.coordinates == "matrix" or not all(_derived_distances(i) for i in instances):
         arrays["distance_km"] = np.stack([inst.distance_km for inst in instances])
     path = Path(path)
-    with open(path, "wb") as fh:
+    with atomic_file(path, binary=True) as fh:
         np.savez_compressed(fh, **arrays)
     return path
 
