@@ -69,6 +69,12 @@ def test_version_1_files_are_read_without_their_statistics(sampled):
     ({"seed": "x"}, "seed = 'x' must be an integer"),
     ({"solver": 5}, "solver = 5 must be a string"),
     ({"stats": 5}, "stats must be an object"),
+    # regressions: an OverflowError / TypeError traceback, or a format error naming nothing
+    ({"plan_nodes": [[10**30]]}, r"plan_nodes\[0\]\[0\] = 1000000000000000000000000000000 must"),
+    ({"stats": {"kind": []}}, r"stats kind = \[\] must be a string"),
+    ({"stats": {"kind": "sampling", "samples": 40, "best_sample": 1, "best_found_s": "abc",
+                "stopped_by": "samples"}}, "'best_found_s' = 'abc' must be a float"),
+    ({"seed": -5}, r"seed = -5 must lie in \[0, 4294967295\]"),
 ])
 def test_bad_files_name_the_field(sampled, change, match):
     raw = {**result_to_dict(sampled), **change}
@@ -84,3 +90,23 @@ def test_null_optional_fields_read_as_absent(sampled):
     old = {**raw, "version": 1, "time_s": None, "info": 5}
     del old["runtime_s"], old["stats"]
     assert result_from_dict(old).plan == sampled.plan  # version 1's info is not read
+
+
+def test_regression_a_binary_file_is_named(tmp_path):
+    path = tmp_path / "g.npz"
+    path.write_bytes(b"PK\x03\x04\xff\xfe\xc3\x28")
+    with pytest.raises(ValueError, match="g.npz: not a solution file: not a text file"):
+        load_result(path)
+
+
+def test_regression_nan_statistics_written_as_null_read_back_and_summarise(tmp_path):
+    """A search in regions has no pilot obj (NaN, written null): it read back as
+    None, which the summary could not format."""
+    from evrp_eps.solvers import Search
+
+    data = load_json(example_path())
+    r = solve(data, Search(iterations=5, regions=2), seed=0)
+    assert r.stats.pilot_obj != r.stats.pilot_obj  # NaN
+    again = load_result(save_result(r, tmp_path / "s.json"))
+    assert again.stats.pilot_obj != again.stats.pilot_obj
+    assert again.stats.summary() == r.stats.summary()

@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import functools
+import math
 import importlib
 import time
 import types
@@ -77,8 +78,29 @@ class Stats:
     @classmethod
     def from_dict(cls, raw: dict) -> "Stats":
         """The inverse of :meth:`to_dict` (fields of the subclass only)."""
-        names = {f.name for f in fields(cls)}
-        return cls(**{k: v for k, v in raw.items() if k in names})
+        return cls(**cls.checked_fields(raw))
+
+    @classmethod
+    def checked_fields(cls, raw: dict) -> dict:
+        """The fields of ``raw`` that ``cls`` has, those of a plain type (int, float,
+        str, bool) checked; a float written as null (a solution file's NaN or
+        infinity) reads as NaN. Raises ValueError naming a field of the wrong type."""
+        out = {}
+        for f in fields(cls):
+            if f.name not in raw:
+                continue
+            value, kind = raw[f.name], f.type if isinstance(f.type, str) else f.type.__name__
+            if kind == "float" and value is None:
+                value = math.nan
+            ok = {"int": lambda v: isinstance(v, int) and not isinstance(v, bool),
+                  "float": lambda v: isinstance(v, (int, float)) and not isinstance(v, bool),
+                  "str": lambda v: isinstance(v, str),
+                  "bool": lambda v: isinstance(v, bool)}.get(kind, lambda v: True)(value)
+            if not ok:
+                raise ValueError(f"stats field {f.name!r} = {value!r:.40} must be "
+                                 f"{'an' if kind == 'int' else 'a'} {kind}")
+            out[f.name] = value
+        return out
 
     def summary(self) -> str:
         """One line for the solve summary; empty if there is nothing to say."""

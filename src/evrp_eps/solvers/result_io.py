@@ -27,7 +27,7 @@ from pathlib import Path
 
 from evrp_eps.problem.io import from_dict, short_repr, to_dict, write_text_atomic
 from evrp_eps.problem.state_io import state_from_dict, state_to_dict
-from evrp_eps.solvers.base import STATS_KINDS, Result, Stats
+from evrp_eps.solvers.base import MAX_SEED, STATS_KINDS, Result, Stats
 from evrp_eps.solvers.replay import replay
 
 SCHEMA = "evrp-eps/solution"
@@ -96,9 +96,9 @@ def _plan_nodes(raw, where: str) -> list[list[int]]:
         raise ValueError(f"{where}: plan_nodes must be a list of node-index lists, one per EV")
     for k, seq in enumerate(raw):
         for pos, n in enumerate(seq):
-            if isinstance(n, bool) or not isinstance(n, int):
-                raise ValueError(f"{where}: plan_nodes[{k}][{pos}] = {n!r} must be an integer "
-                                 "node index")
+            if isinstance(n, bool) or not isinstance(n, int) or not 0 <= n < 2**31:
+                raise ValueError(f"{where}: plan_nodes[{k}][{pos}] = {short_repr(n)} must be "
+                                 "an integer node index of the instance")
     return raw
 
 
@@ -124,13 +124,16 @@ def _check_plan_ids(ids, plan: list[list[int]], data, where: str) -> None:
 def _stats(raw, where: str) -> Stats:
     if not isinstance(raw, dict):
         raise ValueError(f"{where}: stats must be an object with a 'kind'")
-    cls = STATS_KINDS.get(raw.get("kind", "none"))
+    kind = raw.get("kind", "none")
+    if not isinstance(kind, str):
+        raise ValueError(f"{where}: stats kind = {short_repr(kind)} must be a string")
+    cls = STATS_KINDS.get(kind)
     if cls is None:
         return Stats()  # a solver this installation does not know: keep the plan
     try:
         return cls.from_dict(raw)
-    except TypeError as exc:
-        raise ValueError(f"{where}: stats of kind {raw.get('kind')!r} do not fit ({exc})") from None
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{where}: stats of kind {kind!r} do not fit ({exc})") from None
 
 
 def result_from_dict(raw: dict, where: str = "solution") -> Result:
@@ -152,6 +155,8 @@ def result_from_dict(raw: dict, where: str = "solution") -> Result:
     plan = _plan_nodes(raw["plan_nodes"], where)
     solver = _field(raw, where, "solver", str, "replay")
     seed = _field(raw, where, "seed", int, 0)
+    if not 0 <= seed <= MAX_SEED:
+        raise ValueError(f"{where}: seed = {short_repr(seed)} must lie in [0, {MAX_SEED}]")
     time_key = "runtime_s" if version == VERSION else "time_s"
     try:
         runtime = float(_field(raw, where, time_key, (int, float), 0.0))
@@ -175,6 +180,8 @@ def load_result(path: PathLike) -> Result:
         raise ValueError(f"{path}: not a JSON file ({exc})") from None
     except RecursionError:
         raise ValueError(f"{path}: not a solution file: JSON nested too deeply") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"{path}: not a solution file: not a text file") from None
     return result_from_dict(raw, str(path))
 
 

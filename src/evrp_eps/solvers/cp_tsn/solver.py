@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import ClassVar, Literal
 
 from tqdm.auto import tqdm
@@ -66,8 +66,7 @@ class CPStats(Stats):
 
     @classmethod
     def from_dict(cls, raw: dict) -> "CPStats":
-        names = {f.name for f in fields(cls)}
-        values = {k: v for k, v in raw.items() if k in names}
+        values = cls.checked_fields(raw)
         values["subproblems"] = tuple(
             SubproblemStats(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in s.items()})
             for s in raw.get("subproblems", ()))
