@@ -240,3 +240,46 @@ def test_construction_copies_inputs(tiny):
 
 def test_tiny_is_deep_copyable(tiny):
     assert copy.deepcopy(tiny).name == tiny.name
+
+
+# regressions: values the API took that the file reader refuses (written, never read
+# back), or silently changed
+@pytest.mark.parametrize("change, fragments", [
+    (dict(bs_ids=(5, "bs1")), ["'bs_ids' holds id 5", "non-empty strings"]),
+    (dict(ev_ids=("",)), ["'ev_ids' holds id ''"]),
+    (dict(cs_ids="ab"), ["'cs_ids' = 'ab' must be a sequence of ids"]),
+    (dict(name=5), ["field 'name' = 5 must be a string"]),
+    (dict(cs_chargers=[1, 2**62]), ["'chargers' = 4611686018427387904 must be <= "
+                                    "9007199254740992"]),
+])
+def test_ids_names_and_chargers_a_file_could_not_hold_are_refused(tiny, change, fragments):
+    rejects(lambda: tiny.replace(**change), *fragments)
+
+
+@pytest.mark.parametrize("add, fragments", [
+    (lambda b, cs: b.add_charge_station(1, 1, rate_kw=50, chargers=1.5),
+     ["builder: charge station 1: chargers = 1.5 must be a whole number"]),
+    (lambda b, cs: b.add_charge_station(1, 1, rate_kw=50, chargers=True),
+     ["chargers = True must be a whole number"]),
+    (lambda b, cs: b.add_ev(start_cs=True), ["builder: EV 1: start_cs = True must be a whole"]),
+    (lambda b, cs: b.add_ev(cs, capacity_kwh=True), ["capacity_kwh = True must be a number"]),
+    (lambda b, cs: b.add_base_station(0, "5", capacity_kwh=10, consumption_kw=1),
+     ["builder: base station 1: y = '5' must be a number"]),
+])
+def test_the_builder_refuses_values_it_used_to_truncate_or_take_as_numbers(add, fragments):
+    b = Builder()
+    cs = b.add_charge_station(0, 0, rate_kw=50)
+    b.add_base_station(5, 0, capacity_kwh=11.7, consumption_kw=1.5)
+    b.add_ev(cs)
+    rejects(lambda: add(b, cs), *fragments)
+
+
+def test_numpy_numbers_are_numbers_for_params_and_the_builder(tiny):
+    assert tiny.with_horizon(np.int64(24)).horizon_h == 24.0
+    assert Params(horizon_h=np.float32(5)).horizon_h == 5.0
+    b = Builder()
+    cs = b.add_charge_station(np.float64(0), 0, rate_kw=np.int64(50), chargers=np.int32(2))
+    b.add_base_station(5, 0, capacity_kwh=np.float32(11.7), consumption_kw=1.5)
+    b.add_ev(np.int64(cs))
+    data = b.build()
+    assert data.cs_chargers.tolist() == [2] and data.cs_rate_kw.tolist() == [50.0]

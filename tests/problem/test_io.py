@@ -169,6 +169,9 @@ def test_positions_follow_coordinates_kind(good):
     rejects(lambda: from_dict({**good, "coordinates": "matrix"}),
             "base_stations[0] (id 'bs0'): unknown field 'x'")
     rejects(lambda: from_dict({**good, "coordinates": "polar"}), "field 'coordinates' = 'polar'")
+    # regression: a list or an object gave "unhashable type" tracebacks
+    rejects(lambda: from_dict({**good, "coordinates": []}), "field 'coordinates' = []")
+    rejects(lambda: from_dict({**good, "coordinates": {}}), "field 'coordinates' = {}")
 
 
 def test_unknown_start_id(good):

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import numbers
+
 import numpy as np
 
-from evrp_eps.problem.data import CoordinateKind, Params, ProblemData
+from evrp_eps.problem.data import CoordinateKind, InvalidInstanceError, Params, ProblemData
 
 # Per-EV defaults: Nissan Leaf e+ (the paper's EV).
 EV_CAPACITY_KWH = 60.0
@@ -39,8 +41,12 @@ class Builder:
         ``name`` is what maps and schedules show (default: the id).
 
         ``initial_kwh`` defaults to the fill ceiling ``gamma * capacity_kwh``."""
+        where = f"builder: base station {len(self._bs)}"
+        x, y, capacity_kwh, consumption_kw = (_real(where, f, v) for f, v in (
+            ("x", x), ("y", y), ("capacity_kwh", capacity_kwh), ("consumption_kw", consumption_kw)))
         if initial_kwh is None:
             initial_kwh = self.params.gamma * capacity_kwh
+        initial_kwh = _real(where, "initial_kwh", initial_kwh)
         self._bs.append((x, y, capacity_kwh, consumption_kw, initial_kwh, id or f"bs{len(self._bs)}",
                          name))
         return len(self._bs) - 1
@@ -48,6 +54,9 @@ class Builder:
     def add_charge_station(self, x: float, y: float, *, rate_kw: float, chargers: int = 1,
                            id: str | None = None, name: str = "") -> int:
         """Add a CS; returns its CS index (not its node index)."""
+        where = f"builder: charge station {len(self._cs)}"
+        x, y, rate_kw = (_real(where, f, v) for f, v in (("x", x), ("y", y), ("rate_kw", rate_kw)))
+        chargers = _whole(where, "chargers", chargers)
         self._cs.append((x, y, rate_kw, chargers, id or f"cs{len(self._cs)}", name))
         return len(self._cs) - 1
 
@@ -57,8 +66,14 @@ class Builder:
                id: str | None = None, name: str = "") -> int:
         """Add an EV at CS index ``start_cs``; ``initial_kwh`` defaults to
         ``beta * capacity_kwh``. Returns its EV index."""
+        where = f"builder: EV {len(self._ev)}"
+        start_cs = _whole(where, "start_cs", start_cs)
+        capacity_kwh, consumption_kwh_per_km, discharge_kw = (_real(where, f, v) for f, v in (
+            ("capacity_kwh", capacity_kwh), ("consumption_kwh_per_km", consumption_kwh_per_km),
+            ("discharge_kw", discharge_kw)))
         if initial_kwh is None:
             initial_kwh = self.params.beta * capacity_kwh
+        initial_kwh = _real(where, "initial_kwh", initial_kwh)
         self._ev.append((start_cs, capacity_kwh, consumption_kwh_per_km, discharge_kw,
                          initial_kwh, id or f"ev{len(self._ev)}", name))
         return len(self._ev) - 1
@@ -82,3 +97,17 @@ class Builder:
             bs_ids=tuple(bs[5]), cs_ids=tuple(cs[4]), ev_ids=tuple(ev[5]), name=self.name,
             bs_names=tuple(bs[6]), cs_names=tuple(cs[5]), ev_names=tuple(ev[6]),
         )
+
+
+def _real(where: str, field: str, value) -> float:
+    """``value`` as a float, if it is a number (a bool is not: True is no capacity)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise InvalidInstanceError(f"{where}: {field} = {value!r} must be a number")
+    return float(value)
+
+
+def _whole(where: str, field: str, value) -> int:
+    """``value`` as an int, if it is a whole number (1.5 chargers is not 1)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
+        raise InvalidInstanceError(f"{where}: {field} = {value!r} must be a whole number")
+    return int(value)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -39,6 +40,10 @@ layout, and small enough that no distance overflows."""
 MAX_HORIZON_H = 720.0
 """Longest planning horizon accepted (h): 30 days. Episodes grow with T, and a
 plan with constant consumptions over a longer blackout says little."""
+
+MAX_CS_CHARGERS = 2**53
+"""Most chargers per CS: the largest whole number a JSON reader holds exactly (a
+count past it could be written but not read back)."""
 
 MAX_ALPHA = 1e9
 """Largest downtime weight accepted: keeps obj finite (a weight of 1e308 made it
@@ -87,7 +92,7 @@ class Params:
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
+            if isinstance(value, bool) or not isinstance(value, numbers.Real):
                 raise InvalidInstanceError(
                     f"params: field '{f.name}' = {value!r} must be a number"
                 )
@@ -247,6 +252,10 @@ class ProblemData:
                 )
             set_(name, _readonly(arr))
         n_bs, n_cs, n_ev = len(self.bs_capacity_kwh), len(self.cs_rate_kw), len(self.ev_capacity_kwh)
+        for name in ("bs_ids", "cs_ids", "ev_ids"):
+            if isinstance(getattr(self, name), str):  # (tuple() would split it into letters)
+                raise InvalidInstanceError(f"instance: field '{name}' = {getattr(self, name)!r} "
+                                           "must be a sequence of ids, one per entity")
         set_("bs_ids", tuple(self.bs_ids) or tuple(f"bs{i}" for i in range(n_bs)))
         set_("cs_ids", tuple(self.cs_ids) or tuple(f"cs{j}" for j in range(n_cs)))
         set_("ev_ids", tuple(self.ev_ids) or tuple(f"ev{k}" for k in range(n_ev)))
@@ -381,8 +390,15 @@ class ProblemData:
             if len(names) != n or not all(isinstance(x, str) for x in names):
                 raise InvalidInstanceError(f"instance: field '{name}' must hold {n} strings")
             object.__setattr__(self, name, names)
+        if not isinstance(self.name, str):
+            raise InvalidInstanceError(f"instance: field 'name' = {self.name!r} must be a string")
         for name, ids, n in (("bs_ids", self.bs_ids, n_bs), ("cs_ids", self.cs_ids, n_cs),
                              ("ev_ids", self.ev_ids, n_ev)):
+            # (files name every entity by its id: ids the reader takes, and no other)
+            bad = [i for i in ids if not isinstance(i, str) or not i]
+            if bad:
+                raise InvalidInstanceError(f"instance: field '{name}' holds id {bad[0]!r}; "
+                                           "ids must be non-empty strings")
             if len(ids) != n:
                 raise InvalidInstanceError(
                     f"instance: field '{name}' has {len(ids)} ids for {n} entities"
@@ -447,6 +463,8 @@ class ProblemData:
               f"exceeds the fill ceiling gamma*capacity_kwh (gamma = {p.gamma})")
         check("charge_stations", self.cs_ids, self.cs_rate_kw, "rate_kw", pos, "must be > 0")
         check("charge_stations", self.cs_ids, self.cs_chargers, "chargers", lambda a: a >= 1, "must be >= 1")
+        check("charge_stations", self.cs_ids, self.cs_chargers, "chargers",
+              lambda a: a <= MAX_CS_CHARGERS, f"must be <= {MAX_CS_CHARGERS} (2**53)")
         check("evs", self.ev_ids, self.ev_capacity_kwh, "capacity_kwh", pos, "must be > 0")
         check("evs", self.ev_ids, self.ev_consumption_kwh_per_km, "consumption_kwh_per_km", nonneg, "must be >= 0")
         check("evs", self.ev_ids, self.ev_discharge_kw, "discharge_kw", pos, "must be > 0")

@@ -232,10 +232,10 @@ def from_dict(d: dict) -> ProblemData:
         raise InvalidInstanceError(f"instance: field 'start_time' = {short_repr(start_time)} "
                                    "must be a string (ISO 8601 with a zone)")
     coordinates = d.get("coordinates", "planar")
-    if coordinates not in _POS_KEYS:
+    if not isinstance(coordinates, str) or coordinates not in _POS_KEYS:
         raise InvalidInstanceError(
-            f"instance: field 'coordinates' = {coordinates!r} must be 'planar', 'latlon' or 'matrix'"
-        )
+            f"instance: field 'coordinates' = {short_repr(coordinates)} must be 'planar', "
+            "'latlon' or 'matrix'")
     params = _params_from_mapping(d.get("params", {}))
     pos_keys = _POS_KEYS[coordinates]
 
