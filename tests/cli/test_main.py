@@ -204,6 +204,15 @@ def test_a_ctrl_c_during_a_one_plan_solve_aborts(capsys, monkeypatch):
     assert rc == 130 and err.strip() == "evrp-eps: interrupted"
 
 
+def test_running_out_of_memory_is_a_one_line_error(capsys, monkeypatch):
+    def huge(*args, **kwargs):
+        raise MemoryError("Unable to allocate 1.46 TiB for an array")
+
+    monkeypatch.setattr(cli, "generate_dataset", huge)
+    fails(capsys, "generate", "syn-bs99999999999-ev1", "-o", "z.json",
+          fragments=["out of memory (Unable to allocate 1.46 TiB", "too large for this machine"])
+
+
 class ClosedPipe(io.StringIO):
     """stdout of 'evrp-eps ... | head -1' once head has exited."""
 

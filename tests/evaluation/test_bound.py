@@ -83,6 +83,8 @@ def test_moves_from_far_nodes_taken_together_only_loosen_the_bound(seed, monkeyp
     ({"step_h": 3.0}, r"step_h = 3.0 h must be at most the horizon \(2 h\)"),
     ({"time_limit_s": -1}, r"time_limit_s = -1 must be a finite number > 0"),
     ({"node_limit": 0}, r"node_limit = 0 must be >= 1"),
+    # regression: an 89 GiB MemoryError traceback
+    ({"step_h": 1e-9}, r"makes 2e\+09 grid periods over 2 h, more than 2000"),
 ])
 def test_bad_options_are_named(options, match):
     with pytest.raises(ValueError, match=match):

@@ -789,6 +789,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (CliError, InvalidInstanceError, ValueError, OSError, StepCapError) as exc:
         print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
+    except MemoryError as exc:  # e.g. a pattern of a hundred billion BSs
+        print(f"{PROG}: error: out of memory ({_one_line(exc)}): the instance, or a model "
+              "of it, is too large for this machine", file=sys.stderr)
+        return EXIT_USAGE
 
 
 if __name__ == "__main__":

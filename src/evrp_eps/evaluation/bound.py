@@ -77,6 +77,12 @@ class LowerBound:
     """Wall-clock seconds of building and solving the model."""
 
 
+MAX_PERIODS = 2000
+"""Most grid periods of the relaxation (a 0.25 h grid has 48 on a 12 h horizon):
+the model has a few variables per BS and period, and a finer grid than this runs
+out of memory or time long before it tightens the bound."""
+
+
 def _check_options(data: ProblemData, step_h: float, time_limit_s: float,
                    node_limit: int | None) -> None:
     for name, value in (("step_h", step_h), ("time_limit_s", time_limit_s)):
@@ -92,6 +98,11 @@ def _check_options(data: ProblemData, step_h: float, time_limit_s: float,
     if step_h > data.horizon_h:
         raise ValueError(f"lower_bound: step_h = {step_h!r} h must be at most the horizon "
                          f"({data.horizon_h:g} h)")
+    if data.horizon_h / step_h > MAX_PERIODS:
+        raise ValueError(f"lower_bound: step_h = {step_h!r} h makes "
+                         f"{data.horizon_h / step_h:.3g} grid periods over {data.horizon_h:g} h, "
+                         f"more than {MAX_PERIODS} (models of millions of variables): choose "
+                         f"a step of at least {data.horizon_h / MAX_PERIODS:.3g} h")
     if data.start is not None:
         raise ValueError("lower_bound: bounds plans from t = 0 only, with every EV at its start "
                          "CS; this instance starts from a live state")
