@@ -36,3 +36,6 @@ def test_instances_keep_their_start_time(tiny):
     rejects(lambda: from_dict({**raw, "start_time": "04:00 tomorrow"}),
             "instance: field 'start_time' = '04:00 tomorrow' is not an ISO 8601 time")
     rejects(lambda: from_dict({**raw, "start_time": 4}), "field 'start_time' = 4 must be a string")
+    # regression: the report's wall clock overflowed (OverflowError traceback)
+    late = d.replace(start_time="9999-12-28T00:00Z")
+    rejects(lambda: late.with_horizon(48.0), "the horizon of 48 h from then passes the year 9999")

@@ -10,6 +10,7 @@ CS indices (``0 .. n_cs-1``), not node indices.
 from __future__ import annotations
 
 import dataclasses
+import datetime
 import math
 import numbers
 from dataclasses import dataclass, field
@@ -540,9 +541,15 @@ class ProblemData:
                 )
         if self.start_time:
             try:
-                parse_start_time(self.start_time)
+                when = parse_start_time(self.start_time)
             except ValueError as exc:
                 raise InvalidInstanceError(f"instance: field 'start_time' = {exc}") from None
+            try:  # schedules and reports show every time to T on the wall clock
+                when + datetime.timedelta(hours=self.params.horizon_h + 24)
+            except OverflowError:
+                raise InvalidInstanceError(
+                    f"instance: field 'start_time' = {self.start_time!r}: the horizon of "
+                    f"{self.params.horizon_h:g} h from then passes the year 9999") from None
         if self.start is not None:
             if not isinstance(self.start, LiveState):
                 raise InvalidInstanceError(
