@@ -37,5 +37,5 @@ def test_instances_keep_their_start_time(tiny):
             "instance: field 'start_time' = '04:00 tomorrow' is not an ISO 8601 time")
     rejects(lambda: from_dict({**raw, "start_time": 4}), "field 'start_time' = 4 must be a string")
     # regression: the report's wall clock overflowed (OverflowError traceback)
-    late = d.replace(start_time="9999-12-28T00:00Z")
+    late = d.replace(start_time="9999-12-30T00:00Z")  # (valid for 12 h)
     rejects(lambda: late.with_horizon(48.0), "the horizon of 48 h from then passes the year 9999")
