@@ -277,6 +277,11 @@ def test_an_interrupt_while_jobs_run_keeps_what_they_finished(instances, monkeyp
     assert ended == [True]  # the jobs in progress are ended at once
 
 
+def test_regression_one_solver_string_is_not_read_letter_by_letter(instances):
+    with pytest.raises(TypeError, match=r"solvers = 'greedy' must be a list .* \['greedy'\]"):
+        evaluate(instances, "greedy", progress=False)
+
+
 def test_job_processes_start_before_any_solver_is_timed(monkeypatch):
     """Regression: the job processes' start-up (seconds on 2 cores) was counted as
     the first per-instance solver's time."""

@@ -143,6 +143,13 @@ def test_overrides():
         generate("syn-ev6", 1, colour="red")
 
 
+@pytest.mark.parametrize("seed", [-1, 1.5, True, "7"])
+def test_regression_a_bad_seed_is_named(seed):
+    """numpy's own message ("SeedSequence expects int...") did not name the seed."""
+    with pytest.raises(ValueError, match=f"generate: seed = {seed!r} must be an integer >= 0"):
+        generate("syn-ev6", 1, seed=seed)
+
+
 def test_unknown_presets():
     for bad in ("syn-ev7", "syn-bs-0", "real-ev6", "syn-th-x", ""):
         with pytest.raises(ValueError, match="valid presets: syn-ev6"):

@@ -255,6 +255,13 @@ def test_replay_rejects_a_forbidden_node_naming_it():
         replay(data, [[4], []])
 
 
+@pytest.mark.parametrize("node", [0.9, True, "0"])
+def test_regression_replay_refuses_nodes_that_are_not_integers(node):
+    """0.9 played node 0 and True node 1: int() truncated them."""
+    with pytest.raises(PlanError, match=f"plan step 0 of EV 0: node {node!r} must be an integer"):
+        replay(mask_instance(), [[node], []])
+
+
 def test_actions_with_zero_clean_up_keep_the_evs_own_order():
     # regression: with t_cln_bs_h = 0 a clean-up [t, t] and the next move from t
     # start at the same instant; sorting by start time put the move first, so the

@@ -212,6 +212,9 @@ def evaluate(instances: Sequence[ProblemData], solvers: Sequence[Solver | str],
         raise ValueError("no instance to evaluate")
     if not solvers:
         raise ValueError("no solver to evaluate")
+    if isinstance(solvers, (str, Solver)):  # (a string would be read letter by letter)
+        raise TypeError(f"evaluate: solvers = {solvers!r} must be a list of solvers or "
+                        f"solver strings, e.g. [{solvers!r}]")
     parsed: list[Solver] = []
     for given in solvers:
         solver = parse_solver(given)  # ValueError for unknown solvers / bad options

@@ -21,6 +21,7 @@ evaluation sets.
 from __future__ import annotations
 
 import dataclasses
+import numbers
 import re
 from dataclasses import dataclass
 
@@ -170,6 +171,10 @@ def _annulus(rng: np.random.Generator, n: int, r_in: float, r_out: float) -> np.
 def generate_instance(preset: str, seed: int = 0, index: int = 0,
                       horizon_h: float | None = None, **overrides) -> ProblemData:
     """Instance ``index`` of ``preset`` for ``seed`` (see :func:`generate`)."""
+    for name, value in (("seed", seed), ("index", index)):
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral) \
+                or value < 0:
+            raise ValueError(f"generate: {name} = {value!r} must be an integer >= 0")
     spec = parse_preset(preset)
     unknown = sorted(set(overrides) - set(OVERRIDES))
     if unknown:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Sequence
 from typing import Literal
 
@@ -132,7 +133,7 @@ def replay(data: ProblemData, plan: Sequence[Sequence[int]], solver: str = "repl
     """
     if then not in ("wait", "greedy") or (then == "greedy" and not skip_forbidden):
         raise ValueError(f"replay: then = {then!r} must be 'wait', or 'greedy' with skip_forbidden")
-    plan = [[int(n) for n in seq] for seq in plan]
+    plan = [[_node_index(n, k, pos) for pos, n in enumerate(seq)] for k, seq in enumerate(plan)]
     ctx = plan_context(data, [plan])
     rollouts = plan_rollouts
     if skip_forbidden:
@@ -147,6 +148,14 @@ def replay(data: ProblemData, plan: Sequence[Sequence[int]], solver: str = "repl
                         f"is not visitable at t = {sim.state.t_now[0]:.6g} h")
     stats = ReplayStats(skipped=int(ctx[3][0])) if skip_forbidden else ReplayStats()
     return results_from_simulator(sim, metrics, solver, seed, seconds, stats)[0]
+
+
+def _node_index(n, k: int, pos: int) -> int:
+    """A plan's node as an int (numpy integers too); a float or a bool is refused, not
+    truncated (0.9 is no node, True is not node 1)."""
+    if isinstance(n, (bool, np.bool_)) or not isinstance(n, numbers.Integral):
+        raise PlanError(f"plan step {pos} of EV {k}: node {n!r} must be an integer node index")
+    return int(n)
 
 
 __all__ = ["PlanError", "plan_context", "replay", "state_at"]
