@@ -501,18 +501,28 @@ def test_regression_an_output_that_names_an_input_is_refused_and_the_input_kept(
 
 
 def test_regression_a_failed_write_keeps_the_old_file_whole(tmp_path, monkeypatch):
-    from pathlib import Path
+    import evrp_eps.problem.io as io_module
 
     path = tmp_path / "sol.json"
     save_json(two_bs(), path)
     before = path.read_text()
 
-    def full_disk(self, text, encoding=None):
-        with open(self, "w", encoding=encoding) as f:
-            f.write(text[:10])
-        raise OSError(28, "No space left on device")
+    class FullDisk:  # a file that takes ten characters, then reports a full disk
+        def __init__(self, f):
+            self.f = f
 
-    monkeypatch.setattr(Path, "write_text", full_disk)
+        def write(self, text):
+            self.f.write(text[:10])
+            raise OSError(28, "No space left on device")
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self.f.close()
+
+    monkeypatch.setattr(io_module, "open", lambda *a, **k: FullDisk(open(*a, **k)),
+                        raising=False)
     try:
         save_json(late_bs(), path)
     except OSError as exc:
