@@ -7,7 +7,8 @@ import json
 
 import pytest
 
-from evrp_eps.evaluation.schedule import ev_sheet, schedule_rows, write_schedules
+from evrp_eps.evaluation.schedule import (ev_sheet, schedule_rows, sheet_file_name,
+                                          write_schedules)
 from evrp_eps.problem import Builder, Params
 from evrp_eps.solvers import replay
 
@@ -80,14 +81,18 @@ def test_regression_ev_ids_with_path_separators_make_safe_distinct_sheet_names(t
     b = Builder(Params(horizon_h=6))
     cs = b.add_charge_station(0, 0, rate_kw=50, id="depot")
     b.add_base_station(10, 0, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=9.0, id="bs")
-    ids = ["../up", "a/b", "a_b", "A_B", "van 1", "車1", "..."]
+    ids = ["../up", "a/b", "a_b-2", "a_b", "A_B", "van 1", "車1", "..."]
     for ev_id in ids:
         b.add_ev(cs, id=ev_id)
     data = b.build()
     paths = write_schedules(replay(data, [[] for _ in ids]), tmp_path / "out")
     names = [p.name for p in paths[2:]]
-    assert names == ["ev-_up.txt", "ev-a_b.txt", "ev-a_b-2.txt", "ev-A_B-3.txt", "ev-van_1.txt",
-                     "ev-車1.txt", "ev-6.txt"]
+    assert names == ["ev-_up.txt", "ev-a_b.txt", "ev-a_b-2.txt", "ev-a_b-3.txt", "ev-A_B-4.txt",
+                     "ev-van_1.txt", "ev-車1.txt", "ev-7.txt"]
+    assert len({n.lower() for n in names}) == len(ids)
+    taken: set[str] = set()
+    assert [sheet_file_name(i, k, taken) for k, i in enumerate(["a_b", "a_b-2", "a/b"])] == [
+        "ev-a_b.txt", "ev-a_b-2.txt", "ev-a_b-2-2.txt"]  # (the second try taken too)
     assert all(p.parent == tmp_path / "out" for p in paths)
     heads = [p.read_text(encoding="utf-8").splitlines()[0] for p in paths[2:]]
     assert heads == [f"EV {ev_id}  (plan, replay)" for ev_id in ids]

@@ -121,8 +121,8 @@ def sheet_file_name(ev_id: str, k: int, taken: set[str]) -> str:
     unique among the names ``taken`` (case-insensitively: some systems ignore case),
     which it joins."""
     stem = "".join(c if c.isalnum() or c in "-_.+@" else "_" for c in ev_id).strip(".")
-    name = f"ev-{stem or k}.txt"
-    if name.lower() in taken:
-        name = f"ev-{stem or k}-{k}.txt"
+    name, suffix = f"ev-{stem or k}.txt", k
+    while name.lower() in taken:
+        name, suffix = f"ev-{stem or k}-{suffix}.txt", f"{suffix}-{k}"
     taken.add(name.lower())
     return name
