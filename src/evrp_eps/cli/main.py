@@ -608,22 +608,18 @@ def _save_summary_plot(solution, out_dir: str) -> str:
 
 def cmd_evaluate(args) -> int:
     solvers = configure_solvers(args.solvers, args)  # fail before loading or generating
-    for flag, out in (("--markdown", args.markdown), ("--csv", args.csv),
-                      ("--per-instance", args.per_instance)):
-        if out and not os.path.isdir(os.path.dirname(os.path.abspath(out))):
+    outputs = [(flag, out) for flag, out in (("--markdown", args.markdown), ("--csv", args.csv),
+                                            ("--per-instance", args.per_instance)) if out]
+    for i, (flag, out) in enumerate(outputs):
+        if not os.path.isdir(os.path.dirname(os.path.abspath(out))):
             raise FileNotFoundError(f"no such directory for output {out!r}")
-        if out and os.path.isdir(out):
+        if os.path.isdir(out):
             raise CliError(f"{flag} {out}: is a folder; give a file name")
-    outputs = [(f, p) for f, p in (("--markdown", args.markdown), ("--csv", args.csv),
-                                    ("--per-instance", args.per_instance)) if p]
-    for i, (flag, path) in enumerate(outputs):
-        for other, path2 in outputs[:i]:
-            if os.path.abspath(path) == os.path.abspath(path2):
-                raise CliError(f"{flag} {path}: also given as {other}; each output needs a "
+        for other, earlier in outputs[:i]:
+            if os.path.abspath(out) == os.path.abspath(earlier):
+                raise CliError(f"{flag} {out}: also given as {other}; each output needs a "
                                "file of its own")
-    refuse_overwriting_inputs([("--markdown", args.markdown), ("--csv", args.csv),
-                               ("--per-instance", args.per_instance)],
-                              [("DATASET", args.dataset)])
+    refuse_overwriting_inputs(outputs, [("DATASET", args.dataset)])
     progress = not args.no_progress
     instances = load_dataset(args.dataset, progress=progress)
     try:

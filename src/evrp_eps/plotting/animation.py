@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from evrp_eps.plotting.plots import ev_colour, node_xy, plot_routes
+from evrp_eps.problem.io import atomic_path
 from evrp_eps.solvers.base import Result
 
 
@@ -127,11 +128,9 @@ def animate(solution: Result, path: str | os.PathLike, frames: int = 120, fps: i
     anim = animation.FuncAnimation(fig, draw, frames=frames, blit=False)
     # written beside the target and renamed over it once whole: an interruption
     # (matplotlib writes out the frames made so far) leaves no cut-off file there
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
     try:
-        anim.save(tmp, writer=writer, dpi=dpi)
-        os.replace(tmp, path)
+        with atomic_path(path) as tmp:
+            anim.save(tmp, writer=writer, dpi=dpi)
     finally:
-        tmp.unlink(missing_ok=True)
         plt.close(fig)
     return path

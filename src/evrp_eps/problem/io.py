@@ -361,23 +361,30 @@ def loads(text: str) -> ProblemData:
 
 
 @contextlib.contextmanager
-def atomic_file(path: PathLike, binary: bool = False, newline: str | None = None):
-    """A file to write ``path`` through, all at once: a temporary file beside it
-    (text: UTF-8), renamed over it when the block ends without an error, so that
-    a full disk or an interruption leaves the old file (or none), never a cut-off
-    one. Errors name the path."""
+def atomic_path(path: PathLike):
+    """A temporary path beside ``path`` (with its suffix, for writers that go by it)
+    to write ``path`` through, all at once: renamed over ``path`` when the block ends
+    without an error, so that a full disk or an interruption leaves the old file (or
+    none), never a cut-off one. Errors name the path."""
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
     try:
-        with (open(tmp, "wb") if binary else
-              open(tmp, "w", encoding="utf-8", newline=newline)) as fh:
-            yield fh
+        yield tmp
         os.replace(tmp, path)
     except BaseException as exc:
         tmp.unlink(missing_ok=True)
         if isinstance(exc, OSError):
             raise OSError(exc.errno, f"cannot write {path}: {exc.strerror or exc}") from None
         raise
+
+
+@contextlib.contextmanager
+def atomic_file(path: PathLike, binary: bool = False, newline: str | None = None):
+    """An open file (text: UTF-8) to write ``path`` through, all at once (see
+    :func:`atomic_path`)."""
+    with atomic_path(path) as tmp, (open(tmp, "wb") if binary else
+                                    open(tmp, "w", encoding="utf-8", newline=newline)) as fh:
+        yield fh
 
 
 def write_text_atomic(path: PathLike, text: str) -> Path:
