@@ -394,6 +394,24 @@ def test_regression_out_of_service_lasts_whatever_the_horizon_of_the_replan():
     assert later.start.evs[0].out_of_service
 
 
+def test_regression_a_revised_consumption_lasts_into_later_states():
+    """A state taken from a plan made under a revised BS consumption left the
+    revision out: the next re-plan from it, with the instance file, drained the BS
+    at the instance's consumption again, and looked better than it was."""
+    data = one_bs(horizon_h=6.0)
+    raw = {"schema": "evrp-eps/state", "version": 1, "time_h": 1.0,
+           "evs": [{"id": "ev0", "activity": "ready", "node": "cs0", "battery_kwh": 30},
+                   {"id": "ev1", "activity": "ready", "node": "cs0", "battery_kwh": 30}],
+           "base_stations": [{"id": "bs0", "consumption_kw": 2.5}]}
+    revised = state_from_dict(data, raw)
+    later = state_at(solve(revised, Saving()), 2.0)
+    written = state_to_dict(later)
+    assert written["base_stations"][0]["consumption_kw"] == 2.5
+    replanned = state_from_dict(data, json.loads(json.dumps(written)))  # the instance's 1.5
+    assert replanned.bs_consumption_kw[0] == 2.5
+    assert replanned.start == later.start
+
+
 @pytest.mark.parametrize("change, match", [
     (lambda ev: {**ev, "out_of_service": "yes"}, "out_of_service = 'yes' must be true or false"),
     (lambda ev: {**ev, "out_of_service": True, "until_h": 6.0}, "has no until_h"),

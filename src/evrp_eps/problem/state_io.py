@@ -213,7 +213,10 @@ def state_to_dict(data: ProblemData) -> dict:
         "schema": STATE_SCHEMA, "version": STATE_VERSION, "time_h": s.time_h,
         "down_bs_h": s.down_bs_h,
         "evs": [ev(k, e) for k, e in enumerate(s.evs)],
-        "base_stations": [{"id": data.bs_ids[i], "battery_kwh": b}
+        # every BS's consumption too: a revision the state was made under (the
+        # instance's, here) lasts into every re-plan from this file
+        "base_stations": [{"id": data.bs_ids[i], "battery_kwh": b,
+                           "consumption_kw": float(data.bs_consumption_kw[i])}
                           for i, b in enumerate(s.bs_battery_kwh)],
         "charge_stations": [{"id": data.cs_ids[j], "busy_until_h": list(t)}
                             for j, t in enumerate(s.cs_busy_until_h) if t],
