@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import pytest  # noqa: E402
 
-from evrp_eps.plotting import plot_routes  # noqa: E402
+from evrp_eps.plotting import plot_routes, plot_summary  # noqa: E402
 from evrp_eps.plotting.fonts import MissingGlyphWarning, _default_font, font_for  # noqa: E402
 from evrp_eps.problem import Builder, Params  # noqa: E402
 from evrp_eps.solvers import solve  # noqa: E402
@@ -66,3 +66,20 @@ def test_a_character_the_default_font_lacks_is_drawn_with_a_font_that_has_it():
     labels, _, caught = draw(network(f"a{ONLY_A_FALLBACK_HAS}"))
     assert labels[0] == f"a{ONLY_A_FALLBACK_HAS}"
     assert caught == []
+
+
+def test_regression_dollar_signs_in_names_are_drawn_as_written():
+    """Between two '$' matplotlib reads a formula: a site named 'Lot $5_$10' made
+    every map, summary figure and report fail with a parser error."""
+    labels, legend, caught = draw(network("Lot $5_$10", ev_name="$van$"))
+    assert labels[0] == r"Lot \$5_\$10" and legend[-1] == r"\$van\$"
+    fig, ax = plt.subplots()
+    text = ax.text(0, 0, labels[0])
+    assert text._preprocess_math(text.get_text()) == ("Lot $5_$10", False)  # no formula
+    plt.close(fig)
+    assert caught == []
+    result = network("Lot $5_$10", ev_name="$van$")
+    result = solve(result.data.replace(name="$1 _ $2", ev_ids=("$ev_a$",)), "greedy")
+    fig = plot_summary(result)
+    fig.canvas.draw()  # (where the parser failed)
+    plt.close(fig)

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from evrp_eps.plotting.fonts import literal
 from evrp_eps.plotting.plots import ev_colour, node_xy, plot_routes
 from evrp_eps.problem.io import atomic_path
 from evrp_eps.solvers.base import Result
@@ -107,13 +108,14 @@ def animate(solution: Result, path: str | os.PathLike, frames: int = 120, fps: i
     bars = ax_bat.barh(range(d.n_ev), 100 * ev_batteries(solution, times[0]) / cap,
                        color=[ev_colour(k) for k in range(d.n_ev)])
     ax_bat.set_xlim(0, 100)
-    ax_bat.set_yticks(range(d.n_ev), d.ev_ids)
+    ax_bat.set_yticks(range(d.n_ev), [literal(i) for i in d.ev_ids])
     ax_bat.invert_yaxis()
     ax_bat.set_xlabel("battery (% of its capacity)")
     xy, _, _ = node_xy(d)
     bs_dots = ax_map.scatter(xy[: d.n_bs, 0], xy[: d.n_bs, 1], s=25, zorder=4,
                              c=np.zeros(d.n_bs), cmap="RdYlGn", vmin=0, vmax=1)
     clock = fig.suptitle("")
+    title = literal(f"{d.name or 'plan'} ({solution.solver})")
 
     def draw(i):
         t = times[i]
@@ -122,7 +124,7 @@ def animate(solution: Result, path: str | os.PathLike, frames: int = 120, fps: i
         for bar, e, c in zip(bars, ev_batteries(solution, t), cap):
             bar.set_width(100 * e / c)
         h, m = divmod(int(round(t * 60)), 60)
-        clock.set_text(f"{d.name or 'plan'} ({solution.solver})   t = {h:d}:{m:02d}")
+        clock.set_text(f"{title}   t = {h:d}:{m:02d}")
         return [dots, bs_dots, clock, *bars]
 
     anim = animation.FuncAnimation(fig, draw, frames=frames, blit=False)

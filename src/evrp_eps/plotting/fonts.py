@@ -68,6 +68,13 @@ def font_for(text: str) -> tuple[list[str] | None, str]:
     return None, "".join(sorted(missing))
 
 
+def literal(text: str) -> str:
+    """``text`` as matplotlib should draw it: as written. (Between two ``$``
+    matplotlib reads a formula, and a name such as ``Lot $5_$10`` would fail to
+    draw.)"""
+    return text.replace("$", r"\$")
+
+
 @dataclass
 class Labeller:
     """Chooses each label of one figure, and warns once for the names it could not
@@ -85,9 +92,9 @@ class Labeller:
             if not missing:
                 if text != name and not self.example:
                     self.example = name
-                return text, ({"fontfamily": families} if families else {})
+                return literal(text), ({"fontfamily": families} if families else {})
             self.lacking += missing
-        return fallbacks[-1] if fallbacks else name, {}
+        return literal(fallbacks[-1] if fallbacks else name), {}
 
     def warn(self) -> None:
         if self.example:

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from evrp_eps.plotting.fonts import Labeller
+from evrp_eps.plotting.fonts import Labeller, literal
 from evrp_eps.problem.layout import node_positions
 from evrp_eps.solvers.base import Result
 
@@ -44,7 +44,7 @@ def plot_down_count(solutions: Sequence[Result] | Result, ax=None, labels=None):
             t, count = t[:-1], count[:-1]
         t = np.append(t, sol.data.horizon_h)
         count = np.append(count, count[-1])
-        ax.step(t, count, where="post", label=f"{label} (down {sol.metrics.down:.3g})")
+        ax.step(t, count, where="post", label=f"{literal(label)} (down {sol.metrics.down:.3g})")
     ax.set_xlabel("time (h)")
     ax.set_ylabel("BSs down")
     ax.set_xlim(0, max(s.data.horizon_h for s in solutions))
@@ -85,7 +85,7 @@ def plot_ev_batteries(solution: Result, ax=None):
     d = solution.data
     for k in range(d.n_ev):
         t, v = solution.record.ev_trajectory(k)
-        ax.plot(t, v, lw=1.0, label=d.ev_ids[k], color=ev_colour(k))
+        ax.plot(t, v, lw=1.0, label=literal(d.ev_ids[k]), color=ev_colour(k))
     ax.set_xlabel("time (h)")
     ax.set_ylabel("EV battery (kWh)")
     ax.set_xlim(0, d.horizon_h)
@@ -189,8 +189,9 @@ def plot_summary(solutions: Sequence[Result] | Result, fig=None):
     grid = fig.add_gridspec(4, n)
     plot_down_count(solutions, ax=fig.add_subplot(grid[0, :]))
     for c, sol in enumerate(solutions):
-        plot_bs_batteries(sol, ax=fig.add_subplot(grid[1, c])).set_title(sol.solver)
+        plot_bs_batteries(sol, ax=fig.add_subplot(grid[1, c])).set_title(literal(sol.solver))
         plot_ev_batteries(sol, ax=fig.add_subplot(grid[2, c]))
         plot_routes(sol, ax=fig.add_subplot(grid[3, c]))
-    fig.suptitle(f"{solutions[0].data.name or 'instance'}: T = {solutions[0].data.horizon_h:g} h")
+    name = literal(solutions[0].data.name or "instance")
+    fig.suptitle(f"{name}: T = {solutions[0].data.horizon_h:g} h")
     return fig
