@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import dataclasses
+import os
 
 import json
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -444,3 +446,35 @@ def test_stats_round_trip_through_their_dict():
     data = three_bs(4.0, 2)
     stats = solve_cp(data, 1.0, 20).stats
     assert isinstance(stats, CPStats) and CPStats.from_dict(stats.to_dict()) == stats
+
+
+def test_regression_ctrl_c_after_and_during_a_cp_tsn_solve_is_a_keyboard_interrupt():
+    """CP-SAT caught SIGINT itself: a Ctrl-C during a solve in a thread (jobs=2)
+    aborted the process (std::bad_function_call), and after any solve a Ctrl-C
+    killed it instead of raising KeyboardInterrupt, so `evaluate` lost its table."""
+    import subprocess
+    import sys
+
+    script = """
+import os, signal, threading, time
+import evrp_eps as ee
+from helpers import three_bs
+data = three_bs(6.0, 2)
+ee.solve(data, ee.CPTSN(resolution_h=1.0, jobs=2, workers=1))
+try:
+    os.kill(os.getpid(), signal.SIGINT)
+    time.sleep(5)
+except KeyboardInterrupt:
+    print("after: KeyboardInterrupt")
+big = ee.generate("syn-ev12", 1, seed=0)[0]
+threading.Timer(1.0, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
+try:
+    ee.solve(big, ee.CPTSN(jobs=2, workers=1, deterministic_time=5.0))
+except KeyboardInterrupt:
+    print("during: KeyboardInterrupt")
+"""
+    tests = str(Path(__file__).resolve().parents[1])
+    run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         timeout=300, cwd=tests, env={**os.environ, "PYTHONPATH": tests})
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert run.stdout.split("\n")[:2] == ["after: KeyboardInterrupt", "during: KeyboardInterrupt"]

@@ -27,7 +27,7 @@ from scipy.optimize import linear_sum_assignment
 from evrp_eps.problem.data import ProblemData
 from evrp_eps.problem.layout import node_positions
 from evrp_eps.problem.tolerance import TOL
-from evrp_eps.solvers.cp_tsn.model import SubProblem
+from evrp_eps.solvers.cp_tsn.model import SubProblem, cp_solver
 
 
 def balanced_labels(points: np.ndarray, n_clusters: int, seed: int = 0) -> np.ndarray:
@@ -143,7 +143,7 @@ def _capacitated_assignment(cost: np.ndarray, load: np.ndarray, low: int, high: 
         for i in range(n):
             for c in range(k):
                 m.add_hint(x[i][c], int(hint[i]) == c)
-    solver = cp_model.CpSolver()
+    solver = cp_solver()
     # one worker and a deterministic limit: the same labels on every machine
     solver.parameters.num_workers = 1
     solver.parameters.max_deterministic_time = ASSIGNMENT_LIMIT

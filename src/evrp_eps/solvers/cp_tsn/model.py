@@ -70,6 +70,16 @@ km_before_horizon = rules.km_before_horizon.py_func
 ORIGIN, BS, CS = "origin", "bs", "cs"
 
 
+
+def cp_solver() -> cp_model.CpSolver:
+    """A CP-SAT solver that leaves Ctrl-C to Python. (CP-SAT catches SIGINT itself
+    by default: a Ctrl-C during a solve in a thread aborted the whole process, and
+    after a solve a Ctrl-C killed it instead of raising KeyboardInterrupt.) A
+    Ctrl-C now takes effect, as Python's, once the model in progress returns."""
+    solver = cp_model.CpSolver()
+    solver.parameters.catch_sigint_signal = False
+    return solver
+
 @dataclass(frozen=True)
 class SubProblem:
     """The EVs, BSs and CSs of one independent CP-TSN model (node indices)."""
@@ -415,7 +425,7 @@ class TSNModel:
 
     def _run(self, time_limit_s: float, workers: int, seed: int, fix_hint: bool,
              deterministic_time: float | None):
-        solver = cp_model.CpSolver()
+        solver = cp_solver()
         solver.parameters.max_time_in_seconds = max(0.0, float(time_limit_s))
         if deterministic_time is not None:
             solver.parameters.max_deterministic_time = float(deterministic_time)
