@@ -32,7 +32,8 @@ def test_the_dispatch_walk_through_runs_as_written(tmp_path, monkeypatch, capsys
     state = json.loads(Path("state.json").read_text())
     truck = next(e for e in state["evs"] if e["id"] == "truck-1")
     assert truck["activity"] == "ready" and truck["out_of_service"] is True
-    assert {"id": "harbour", "battery_kwh": 3.0} in state["base_stations"]
+    harbour = next(b for b in state["base_stations"] if b["id"] == "harbour")
+    assert harbour["battery_kwh"] == 3.0 and harbour["consumption_kw"] > 0
     sheet = Path("schedules-3h/ev-truck-1.txt").read_text()
     assert "at 07:00: out of service at" in sheet
     for name in ("plan.html", "replan.html", "schedules/ev-van-1.txt"):

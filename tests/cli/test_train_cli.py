@@ -54,6 +54,25 @@ def test_resume_takes_the_options_the_run_was_started_with(capsys, tmp_path):
     assert rc == 2 and "lr (stored 0.0001, now 0.5)" in err
 
 
+def test_regression_resume_takes_the_threads_and_device_the_run_trained_with(capsys, tmp_path):
+    """--resume left --threads (and --device) to their defaults: a run started on
+    one thread resumed on torch's default, and its weights came out different."""
+    from evrp_eps.learning.train import stored_run_settings
+
+    before = torch.get_num_threads()
+    try:
+        assert run(capsys, "train", "-o", tmp_path, *TINY, "--threads", "1")[0] == 0
+        assert stored_run_settings(tmp_path) == {"device": "cpu", "threads": 1}
+        torch.set_num_threads(2)
+        rc, _, err = run(capsys, "train", "-o", tmp_path, "--resume", "--epochs", "3",
+                         "--no-progress")
+        assert rc == 0, err
+        assert torch.get_num_threads() == 1
+        assert stored_run_settings(tmp_path) == {"device": "cpu", "threads": 1}
+    finally:
+        torch.set_num_threads(before)
+
+
 def test_train_refuses_to_overwrite_a_run(capsys, tmp_path):
     assert run(capsys, "train", "-o", tmp_path, *TINY)[0] == 0
     rc, _, err = run(capsys, "train", "-o", tmp_path, *TINY)

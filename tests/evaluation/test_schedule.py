@@ -10,7 +10,7 @@ import pytest
 from evrp_eps.evaluation.schedule import (ev_sheet, schedule_rows, sheet_file_name,
                                           write_schedules)
 from evrp_eps.problem import Builder, Params
-from evrp_eps.solvers import replay
+from evrp_eps.solvers import replay, state_at
 
 
 def one_ev_one_bs():
@@ -96,3 +96,25 @@ def test_regression_ev_ids_with_path_separators_make_safe_distinct_sheet_names(t
     assert all(p.parent == tmp_path / "out" for p in paths)
     heads = [p.read_text(encoding="utf-8").splitlines()[0] for p in paths[2:]]
     assert heads == [f"EV {ev_id}  (plan, replay)" for ev_id in ids]
+
+
+def test_regression_a_replanned_sheet_lists_the_visit_in_progress():
+    """Re-planned at 0:30, while ev0 drives to bs0: the sheet jumped from "driving
+    at bs0 until 1:00" to the next decision, with no drive, discharge or clean-up
+    between, and the battery fell from 44.1 to 36.0 kWh unexplained."""
+    data = one_ev_one_bs()
+    cut = state_at(replay(data, [[0, 1]]), 0.5)
+    sol = replay(cut, [[1]])
+    rows = schedule_rows(sol)
+    tau = 6.61 / 8.5  # (as from t = 0: the BS holds 2.75 kWh at 1.5 h)
+    assert [(r["action"], r["start_h"], r["end_h"]) for r in rows[:4]] == [
+        ("move", 0.5, 1.0), ("prepare", 1.0, 1.5), ("discharge", 1.5, pytest.approx(1.5 + tau)),
+        ("clean-up", pytest.approx(1.5 + tau), pytest.approx(2.0 + tau))]
+    assert rows[4]["action"] == "move" and rows[4]["step"] == 5
+    assert rows[0]["distance_km"] == pytest.approx(20.5)  # the half of the trip left
+    assert rows[2]["delivered_kwh"] == pytest.approx(10 * tau)
+    assert sum(r["distance_km"] for r in rows) == pytest.approx(sol.metrics.dist_km - 20.5)
+    sheet = ev_sheet(sol, 0)
+    assert "at 0:30: driving to bs0 until 1:00" in sheet
+    assert "0:30-1:00  drive to bs0 (20.5 km)" in sheet
+    assert "1:30-2:17  give 7.8 kWh to bs0" in sheet

@@ -123,6 +123,15 @@ def test_every_epoch_leaves_a_checkpoint_and_the_best_policy(tmp_path):
     assert result.best_valid_obj == min(r["valid_obj"] for r in result.log)
 
 
+def test_regression_a_new_run_refuses_a_folder_that_holds_one(tmp_path):
+    # train() overwrote the run's log and checkpoints without a word
+    train(tiny_config(epochs=1), tmp_path, device="cpu", progress=False)
+    log = (tmp_path / "log.csv").read_text()
+    with pytest.raises(FileExistsError, match="already holds a run .* resume it"):
+        train(tiny_config(epochs=1, lr=0.01), tmp_path, device="cpu", progress=False)
+    assert (tmp_path / "log.csv").read_text() == log
+
+
 def test_resume_refuses_a_different_config(tmp_path):
     train(tiny_config(epochs=1), tmp_path, device="cpu", progress=False)
     with pytest.raises(CheckpointError, match="lr"):

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 
 from evrp_eps.data import example_path
 from evrp_eps.problem import Builder, Params
+from evrp_eps.problem.data import InvalidInstanceError
 from evrp_eps.problem.generators import generate, generate_instance
 from evrp_eps.problem.io import (
     BATCH_FORMAT, SCHEMA, batch_distances_km, dumps, from_dict, load_batch, load_batch_arrays,
@@ -404,3 +405,25 @@ def test_regression_a_failed_batch_write_leaves_the_old_file(tmp_path, monkeypat
         io.save_batch(generate("syn-ev6", 3, seed=1), path)
     assert path.read_bytes() == before
     assert [p.name for p in tmp_path.iterdir()] == ["b.npz"]  # no temporary file left
+
+
+def test_regression_an_instance_with_a_live_state_is_not_written_without_it(tmp_path):
+    """ee.write dropped the live state without a word: the file read back planned
+    from t = 0 (a Noop plan scored 11.76 instead of 7.51)."""
+    from evrp_eps.problem.state_io import load_state, save_state
+    from evrp_eps.solvers import solve, state_at
+
+    data = generate("syn-ev6", 1, seed=2, horizon_h=6.0)[0]
+    live = state_at(solve(data, "saving"), 2.0)
+    with pytest.raises(InvalidInstanceError, match="starts from a live state, which an "
+                       "instance file does not hold: write the state with save_state"):
+        save_json(live, tmp_path / "s.json")
+    assert not (tmp_path / "s.json").exists()
+    with pytest.raises(InvalidInstanceError, match="batch: instance 0 .* starts from a live "
+                       "state, which a batch file does not hold"):
+        save_batch([live], tmp_path / "s.npz")
+    # what the message says to do keeps both
+    save_json(live.with_start(None), tmp_path / "i.json")
+    save_state(live, tmp_path / "state.json")
+    again = load_state(tmp_path / "state.json", load_json(tmp_path / "i.json"))
+    assert again.start == live.start

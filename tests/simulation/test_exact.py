@@ -280,3 +280,18 @@ def test_actions_with_zero_clean_up_keep_the_evs_own_order():
         assert before.ev_kwh_end == pytest.approx(after.ev_kwh_start)
     ts, _ = sol.record.ev_trajectory(0)
     assert np.all(np.diff(ts) >= 0)
+
+
+@pytest.mark.parametrize("call, error, match", [
+    (lambda r: r.ev_trajectory(-1), IndexError, "ev = -1 is not an index of this instance's 1 EVs"),
+    (lambda r: r.bs_trajectory(1), IndexError, "bs = 1 is not an index of this instance's 1 BSs"),
+    (lambda r: r.actions(ev=5), IndexError, r"ev = 5 is not an index .* \(0 to 0\)"),
+    (lambda r: r.actions(ev=0.0), TypeError, "ev = 0.0 must be an integer index"),
+])
+def test_regression_record_indices_outside_the_instance_are_refused(call, error, match):
+    # ev_trajectory(-1) drew the last EV's curve from its start only (flat), and
+    # actions(ev=5) of a one-EV instance returned [] without a word
+    sol = replay(one_ev_one_bs(), [[0, 1]])
+    with pytest.raises(error, match=match):
+        call(sol.record)
+    assert sol.record.actions(ev=np.int64(0)) == sol.record.actions(0)

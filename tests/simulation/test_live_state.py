@@ -125,9 +125,22 @@ def test_an_ev_discharging_at_the_cut_finishes_its_work_then_goes_on():
     assert r.metrics.dist_km == pytest.approx((10.0 + 10.0) / 2)
     assert r.metrics.down == pytest.approx((0.5 + 1 / 3) / 6.0)
     assert r.metrics.obj == pytest.approx(10.0 / 100 + 100 * (0.5 + 1 / 3) / 6.0)
-    ev0 = [a for a in r.record.actions(0)]
-    assert ev0[0].kind == "move" and ev0[0].start_h == pytest.approx(2.0)  # after clean-up
-    assert ev0[0].ev_kwh_end == pytest.approx(30.0 - 10.0 * 0.5 - 0.161 * 10)
+    # regression: the record (so schedules, reports and curves) left out the work
+    # in progress at the cut, and drew the BS draining while ev0 discharged into it
+    ev0 = r.record.actions(0)
+    assert [(a.kind, a.start_h, a.end_h) for a in ev0[:3]] == [
+        ("discharge", 1.0, 1.5), ("clean-up", 1.5, 2.0),
+        ("move", 2.0, pytest.approx(2.0 + 10 / 41))]
+    assert (ev0[0].ev_kwh_start, ev0[0].ev_kwh_end) == (30.0, 25.0)
+    assert (ev0[0].bs_kwh_start, ev0[0].bs_kwh_end) == (2.0, 6.25)
+    assert ev0[2].ev_kwh_end == pytest.approx(30.0 - 10.0 * 0.5 - 0.161 * 10)
+    assert r.plan[0][0] == 1  # (its first decision, to cs0: the work in progress is none)
+    t, kwh = r.record.bs_trajectory(0)
+    assert list(t[:3]) == [1.0, 1.5, pytest.approx(1.5 + 6.25 / 1.5)] and list(kwh[:3]) == [
+        2.0, 6.25, 0.0]
+    assert r.record.bs_down_hours()[0] == pytest.approx(1 / 3)
+    t, kwh = r.record.ev_trajectory(0)
+    assert list(t[:3]) == [1.0, 1.5, 2.0] and list(kwh[:3]) == [30.0, 25.0, 25.0]
 
 
 def test_queue_order_is_first_come_first_served_after_other_vehicles():
@@ -141,10 +154,14 @@ def test_queue_order_is_first_come_first_served_after_other_vehicles():
         bs_battery_kwh=(9.0,), cs_busy_until_h=((2.0,),))
     r = replay(data.with_start(state), [[], []])
     free = 2.0 + 1 / 6 + 28 / 50 + 1 / 6
-    first_ev0 = r.record.actions(0)[0]
-    first_ev1 = r.record.actions(1)[0]
-    assert first_ev1.kind == "wait" and first_ev1.start_h == pytest.approx(free)
-    assert first_ev0.start_h == pytest.approx(free + 1 / 6 + (48 - 30) / 50 + 1 / 6)
+    ev0, ev1 = r.record.actions(0), r.record.actions(1)
+    # the queues in progress at 1 h are in the record too, each from 1 h on
+    visit = ["queue", "prepare", "charge", "clean-up", "wait"]
+    assert [a.kind for a in ev1[:5]] == visit and [a.kind for a in ev0[:5]] == visit
+    assert (ev1[0].start_h, ev1[0].end_h) == (1.0, 2.0)
+    assert ev1[2].ev_kwh_end == pytest.approx(48.0) and ev1[4].start_h == pytest.approx(free)
+    assert (ev0[0].start_h, ev0[0].end_h) == (1.0, pytest.approx(free))
+    assert ev0[4].start_h == pytest.approx(free + 1 / 6 + (48 - 30) / 50 + 1 / 6)
 
 
 def test_outside_vehicles_stay_on_their_chargers_in_a_later_state():
@@ -291,7 +308,9 @@ def test_a_working_ev_without_the_energy_for_its_work_is_refused():
         state_from_dict(data, raw)
     # exactly enough: the EV ends its work at Lim, and goes on
     r = replay(data.with_start(ev_state(EVStatus("working", 0, 11.0, until_h=1.5))), [[1], []])
-    assert r.record.actions(0)[0].ev_kwh_end == pytest.approx(6.0 - 1.61)  # drove to cs0
+    work, _, move = r.record.actions(0)[:3]
+    assert (work.kind, work.ev_kwh_end) == ("discharge", pytest.approx(6.0))
+    assert (move.kind, move.ev_kwh_end) == ("move", pytest.approx(6.0 - 1.61))  # to cs0
 
 
 def test_a_ready_ev_that_cannot_reach_a_fast_cs_is_refused():

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import re
 
 import pytest
 
@@ -65,6 +66,14 @@ def test_solver_strings_are_read_in_one_place():
         parse_solver("random:5", samples=6)
 
 
+@pytest.mark.parametrize("solver", [None, Saving, 3])
+def test_regression_a_solver_that_is_no_solver_nor_name_is_refused(data, solver):
+    # None read as the string "none", an alias of the no-EV baseline: solve(data, None)
+    # quietly planned no EV moves
+    with pytest.raises(TypeError, match=re.escape(f"solver = {solver!r} must be a Solver or")):
+        solve(data, solver)
+
+
 def test_labels():
     assert Random().label == "random:12800" and CPTSN().label == "cp-tsn:0.5"
     assert CPTSN(resolution_h=1.0).label == "cp-tsn:1" and Greedy().label == "greedy"
@@ -102,3 +111,38 @@ def test_regression_a_seed_the_solvers_cannot_take_is_named():
                               (True, TypeError, "seed = True must be an integer")):
         with pytest.raises(kind, match=match):
             solve(two_bs(), "greedy", seed=seed)
+
+
+@pytest.mark.parametrize("name, aliases, match", [
+    ("greedy", (), "the solver name 'greedy' is taken by Greedy"),
+    ("greed", (), "the solver name 'greed' is taken by Greedy"),  # an alias of it
+    ("mine", ("rand",), "the solver name 'rand' is taken by Random"),
+    ("rl", (), "the solver name 'rl' is taken by "),  # (RL, or its plug-in not yet imported)
+    ("my:solver", (), "solver name 'my:solver' must be a lower-case string without ':'"),
+    ("Mine", (), "solver name 'Mine' must be a lower-case string"),
+])
+def test_regression_a_solver_name_that_strings_cannot_reach_or_that_is_taken_is_refused(
+        name, aliases, match):
+    # a plug-in named "greedy" silently replaced the built-in Greedy everywhere;
+    # "greed" (an alias) and "my:solver" (read as NAME:VALUE) could never be reached
+    from evrp_eps.solvers import SOLVERS, register
+
+    before = dict(SOLVERS)
+    with pytest.raises(ValueError, match=re.escape(match)):
+        register(type("Mine", (Greedy,), {"name": name, "aliases": aliases}))
+    assert SOLVERS == before and parse_solver("greedy") == Greedy()
+
+
+def test_the_same_solver_class_registered_again_replaces_itself():
+    # (a module or notebook cell run twice defines the class again)
+    from evrp_eps.solvers import SOLVERS, register
+
+    def define():
+        return register(type("Twice", (Greedy,), {"name": "twice-test", "aliases": (),
+                                                  "__module__": __name__}))
+    try:
+        define()
+        second = define()
+        assert SOLVERS["twice-test"] is second
+    finally:
+        SOLVERS.pop("twice-test", None)

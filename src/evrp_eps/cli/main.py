@@ -244,9 +244,10 @@ def _train_parser(sub) -> None:
     t.add_argument("--init-policy", default=None, metavar="CHECKPOINT",
                    help="start from these weights instead of random ones: a checkpoint, or a "
                         "bundled policy by name (expert, fast)")
-    t.add_argument("--device", default="auto", help="auto, cpu or cuda (default auto)")
+    t.add_argument("--device", default=None,
+                   help="auto, cpu or cuda (default auto; with --resume, the run's)")
     t.add_argument("--threads", type=_positive_int, default=None,
-                   help="torch CPU threads (default: torch's choice)")
+                   help="torch CPU threads (default: torch's choice; with --resume, the run's)")
     t.add_argument("--no-progress", action="store_true", help="no progress bars")
     t.set_defaults(run=cmd_train)
 
@@ -648,11 +649,15 @@ def cmd_train(args) -> int:
 
     _openmp.prefer_spinning()  # before torch loads OpenMP: training owns the machine
     from evrp_eps.learning.config import TrainConfig
-    from evrp_eps.learning.train import stored_train_config, train
+    from evrp_eps.learning.train import stored_run_settings, stored_train_config, train
 
-    if args.threads:
+    # a resumed run takes the threads and device it ran with (they change the sums)
+    settings = stored_run_settings(args.out) if args.resume else {}
+    threads = args.threads or settings.get("threads")
+    device = args.device or settings.get("device") or "auto"
+    if threads:
         import torch
-        torch.set_num_threads(args.threads)
+        torch.set_num_threads(threads)
     given = {"presets": args.presets, "horizons_h": args.horizons, "dataset": args.dataset,
              "epochs": args.epochs, "batches_per_epoch": args.batches_per_epoch,
              "batch_size": args.batch_size, "imitation_epochs": args.imitation_epochs,
@@ -670,10 +675,7 @@ def cmd_train(args) -> int:
     # checked against them when it resumes
     base = stored_train_config(args.out) if args.resume else TrainConfig()
     config = dataclasses.replace(base, **given)
-    if not args.resume and os.path.exists(os.path.join(args.out, "last.pt")):
-        raise CliError(f"{args.out!r} already holds a run (last.pt); pass --resume to continue "
-                       "it or choose another --out")
-    result = train(config, args.out, device=args.device, resume=args.resume,
+    result = train(config, args.out, device=device, resume=args.resume,
                    progress=not args.no_progress, verbose=True)
     if int(os.environ.get("RANK", "0")) == 0:
         print(f"best epoch {result.best_epoch}: validation obj {result.best_valid_obj:.4f}; "

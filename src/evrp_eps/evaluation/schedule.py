@@ -66,7 +66,8 @@ def ev_sheet(solution: Result, ev: int) -> str:
             e.activity == "ready" and e.until_h >= d.horizon_h) else e.activity)
         until = ("" if e.activity in ("ready", "queueing") or doing != e.activity
                  else f" until {clock_text(d.start_time, e.until_h)}")
-        where = (f"at {clock_text(d.start_time, d.start.time_h)}: {doing} at "
+        where = (f"at {clock_text(d.start_time, d.start.time_h)}: {doing} "
+                 f"{'to' if doing == 'driving' else 'at'} "
                  f"{d.node_label(e.node)}{until}, "
                  f"{e.battery_kwh:.1f} kWh")
     title = d.ev_ids[ev] + (f" ({d.ev_names[ev]})" if d.ev_names[ev] else "")

@@ -229,6 +229,9 @@ class Trainer:
         return {
             **policy_payload(self.policy, trained_epochs=self.epoch),
             "train_config": self.config.to_dict(),
+            # (not part of the config, but they change the float sums: a resumed run
+            # takes them too, so it repeats the uninterrupted run's steps exactly)
+            "run_settings": {"device": self.device.type, "threads": torch.get_num_threads()},
             "epoch": self.epoch,
             "optimizer": self.optimizer.state_dict(),
             "baseline": self.baseline.state_dict() if self.baseline is not None else None,
@@ -344,10 +347,20 @@ def stored_train_config(out_dir: str | Path) -> TrainConfig:
     return TrainConfig.from_dict(_training_checkpoint(Path(out_dir) / "last.pt")["train_config"])
 
 
+def stored_run_settings(out_dir: str | Path) -> dict:
+    """The device type and torch CPU threads the run in ``out_dir`` trained with
+    (``{}`` for runs saved before they were stored)."""
+    return dict(_training_checkpoint(Path(out_dir) / "last.pt").get("run_settings") or {})
+
+
 def train(config: TrainConfig, out_dir: str | Path, device: str = "auto", resume: bool = False,
           progress: bool = True, train_instances=None, verbose: bool = False) -> TrainResult:
     """Train (or resume) a node selector; see :class:`Trainer`. ``progress``
-    shows a bar per epoch, ``verbose`` prints one line per epoch."""
+    shows a bar per epoch, ``verbose`` prints one line per epoch. A new run refuses
+    an ``out_dir`` that holds one already (its checkpoints and log would be lost)."""
+    if not resume and (Path(out_dir) / "last.pt").exists():
+        raise FileExistsError(f"{str(out_dir)!r} already holds a run (last.pt): resume it "
+                              "(--resume, resume=True) or choose another output folder")
     trainer = Trainer(config, out_dir, device, progress, train_instances, verbose)
     if resume:
         trainer.resume()

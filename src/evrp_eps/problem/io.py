@@ -395,8 +395,18 @@ def write_text_atomic(path: PathLike, text: str) -> Path:
 
 
 def save_json(data: ProblemData, path: PathLike) -> Path:
-    """Write an instance as JSON (UTF-8); returns the path."""
+    """Write an instance as JSON (UTF-8); returns the path. An instance file holds no
+    live state: an instance that starts from one is refused (write the state with
+    ``evrp_eps.problem.state_io.save_state``, and ``data.with_start(None)`` here)."""
+    if data.start is not None:
+        raise InvalidInstanceError(LIVE_STATE_NOT_HELD.format(
+            what=f"instance {data.name or 'unnamed'}", file="an instance file"))
     return write_text_atomic(path, dumps(data))
+
+
+LIVE_STATE_NOT_HELD = (
+    "{what} starts from a live state, which {file} does not hold: write the state with "
+    "save_state (evrp_eps.problem.state_io) and the instance with data.with_start(None)")
 
 
 def load_json(path: PathLike) -> ProblemData:
@@ -437,9 +447,11 @@ def save_batch(instances: Sequence[ProblemData], path: PathLike) -> Path:
         raise InvalidInstanceError("batch: no instance to save")
     for b, inst in enumerate(instances):
         named = any(inst.bs_names + inst.cs_names + inst.ev_names)
-        if inst.start is not None or inst.start_time or named:
-            what = ("starts from a live state" if inst.start is not None else
-                    "has a start time" if inst.start_time else "has names")
+        if inst.start is not None:
+            raise InvalidInstanceError(LIVE_STATE_NOT_HELD.format(
+                what=f"batch: instance {b} ({inst.name or 'unnamed'})", file="a batch file"))
+        if inst.start_time or named:
+            what = "has a start time" if inst.start_time else "has names"
             raise InvalidInstanceError(f"batch: instance {b} ({inst.name or 'unnamed'}) {what}, "
                                        "which a batch file does not hold; save it as JSON")
     first = instances[0]

@@ -103,7 +103,11 @@ class LiveState:
         before T can reach a fast CS from the node where it decides."""
         t0, horizon = self.time_h, data.horizon_h
         if isinstance(t0, bool) or not isinstance(t0, numbers.Real) or not 0 <= t0 < horizon:
-            raise InvalidStateError(f"state: time_h = {t0!r} must lie in [0, T = {horizon:g}) h")
+            later = (" (a state at or after the instance's horizon: plan to a later one, "
+                     "e.g. with solve --horizon)" if isinstance(t0, numbers.Real)
+                     and not isinstance(t0, bool) and t0 >= horizon else "")
+            raise InvalidStateError(f"state: time_h = {t0!r} must lie in [0, T = {horizon:g}) "
+                                    f"h{later}")
         if not (math.isfinite(self.down_bs_h) and self.down_bs_h >= 0):
             raise InvalidStateError(f"state: down_bs_h = {self.down_bs_h!r} must be >= 0")
         for name, got, want in (("evs", len(self.evs), data.n_ev),

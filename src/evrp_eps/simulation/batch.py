@@ -169,6 +169,7 @@ def new_state(inst: K.Inst, episode_instance: np.ndarray, record_rows: int = 0) 
         bs_holder=i(n_bs), bs_pre_t=f(n_bs), bs_pre_b=f(n_bs), bs_ws=f(n_bs),
         bs_b_ws=f(n_bs), bs_we=f(n_bs), bs_b_we=f(n_bs), cs_free=f(n_cs, cmax),
         rec=np.zeros((n_ep, record_rows, K.N_REC)), rec_n=i(),
+        live=np.full((n_ep, n_ev if record_rows else 0, K.N_REC), -1.0),
     )
 
 

@@ -124,6 +124,8 @@ class State(NamedTuple):
     cs_free: np.ndarray  # (E, NC, CMAX) h at which each charger is free
     rec: np.ndarray  # (E, R, N_REC) visit records; R = 0 disables recording
     rec_n: np.ndarray  # (E,) rows used in rec
+    live: np.ndarray  # (E, K or 0, N_REC) each EV's visit in progress at a live start, in
+    # the columns of rec (R_EV = -1: none; K = 0 disables it, with rec)
 
 
 @njit(cache=True)
@@ -164,6 +166,7 @@ def copy_episode(src, i, dst, j):
     dst.cs_free[j] = src.cs_free[i]
     dst.rec[j] = src.rec[i]
     dst.rec_n[j] = src.rec_n[i]
+    dst.live[j] = src.live[i]
 
 
 # --------------------------------------------------------------- primitives
@@ -236,6 +239,49 @@ def reset_episode(inst, st, e):
                                    else np.inf)
     for k in range(inst.ev_cap.shape[1]):
         _start_activity(inst, st, e, k, t0)
+        if st.live.shape[1] > 0:
+            _record_live(inst, st, e, k, t0)
+
+
+@njit(cache=True)
+def _record_live(inst, st, e, k, t0):
+    """Record EV ``k``'s visit in progress at the live start ``t0`` (as the
+    simulator carries it on, see _start_activity) in ``st.live``, so that the
+    record shows what the EV does from t0 on; a ready EV has none. Phases the
+    visit had finished before t0 get the time t0 (zero length)."""
+    ii = st.inst[e]
+    row = st.live[e, k]
+    act = int(inst.s0_ev[ii, k, S_ACT])
+    if act == A_READY:
+        row[R_EV] = -1
+        return
+    node = st.ev_node[e, k]
+    row[R_EV] = k
+    row[R_KIND] = st.ev_kind[e, k]
+    row[R_FROM] = node
+    row[R_TO] = node
+    row[R_TDEP] = t0
+    row[R_TARR] = max(t0, st.ev_t_arr[e, k])
+    row[R_TPREP] = st.ev_t_prep[e, k]
+    row[R_TWS] = st.ev_t_ws[e, k]
+    row[R_TWE] = st.ev_t_we[e, k]
+    row[R_TREADY] = st.ev_t_ready[e, k]
+    row[R_EDEP] = inst.s0_ev[ii, k, S_KWH]
+    row[R_EARR] = st.ev_e_arr[e, k]
+    row[R_EEND] = st.ev_e_end[e, k]
+    if node < inst.bs_cap.shape[1]:
+        row[R_BWS] = st.bs_b_ws[e, node]
+        row[R_BWE] = st.bs_b_we[e, node]
+    else:
+        row[R_BWS] = np.nan
+        row[R_BWE] = np.nan
+    row[R_DIST] = 0.0
+    if act == A_DRIVING:
+        speed = inst.prm[ii, P_V]
+        km_left = speed * max(0.0, st.ev_t_arr[e, k] - t0)
+        row[R_DIST] = km_before_horizon(km_left, speed, inst.prm[ii, P_T] - t0)
+    if st.ev_pending[e, k]:  # its charger (so its times) is settled later: _serve_arrival
+        st.ev_rec[e, k] = -2 - k
 
 
 @njit(cache=True)
@@ -361,6 +407,11 @@ def _serve_arrival(inst, st, e, k):
         st.rec[e, r, R_TWS] = ws
         st.rec[e, r, R_TWE] = we
         st.rec[e, r, R_TREADY] = ready
+    elif r == -2 - k:  # the visit it had in progress at a live start
+        st.live[e, k, R_TPREP] = start
+        st.live[e, k, R_TWS] = ws
+        st.live[e, k, R_TWE] = we
+        st.live[e, k, R_TREADY] = ready
 
 
 @njit(cache=True)

@@ -55,12 +55,27 @@ def _cut(t0, t1, v0, v1, horizon):
     return t0, horizon, v0, v0 + f * (v1 - v0)
 
 
-class EpisodeRecord:
-    """The visits of one finished episode of ``data``."""
+def _checked_index(kind: str, value, count: int) -> int:
+    """``value`` as an index of one of ``count`` EVs or BSs (a negative one would
+    silently count from the end)."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"{kind} = {value!r} must be an integer index")
+    if not 0 <= value < count:
+        raise IndexError(f"{kind} = {value} is not an index of this instance's {count} "
+                         f"{kind.upper()}s (0 to {count - 1})")
+    return int(value)
 
-    def __init__(self, data: ProblemData, rows: np.ndarray):
+
+class EpisodeRecord:
+    """The visits of one finished episode of ``data``: one row per decision
+    (``rows``), and, for an episode planned from a live state, one per visit an
+    EV had in progress then (``live``: what it still does of it from the state's
+    time on; no decision, so not part of the plan)."""
+
+    def __init__(self, data: ProblemData, rows: np.ndarray, live: np.ndarray | None = None):
         self.data = data
         self.rows = rows
+        self.live = np.zeros((0, K.N_REC)) if live is None else live
         self.horizon_h = data.params.horizon_h
 
     def __len__(self) -> int:
@@ -76,9 +91,13 @@ class EpisodeRecord:
     def actions(self, ev: int | None = None) -> list[Action]:
         """Timed actions (all EVs, or one), sorted by EV, then in the order the EV
         did them (so by time), cut at T."""
+        if ev is not None:
+            ev = _checked_index("ev", ev, self.data.n_ev)
         horizon = self.horizon_h
+        t_start = self._start()[0]
         out: list[tuple[int, int, int, Action]] = []
-        for r, row in enumerate(self.rows):
+        # (the visits in progress at a live start come first: index -1)
+        for r, row in [(-1, row) for row in self.live] + list(enumerate(self.rows)):
             k = int(row[K.R_EV])
             if ev is not None and k != ev:
                 continue
@@ -101,6 +120,10 @@ class EpisodeRecord:
                 pieces.append((work, dst, dst, t_ws, t_we, e_arr, e_end))
                 pieces.append(("clean-up", dst, dst, t_we, t_ready, e_end, e_end))
             for piece, (name, node, frm, t0, t1, v0, v1) in enumerate(pieces):
+                if r < 0:  # a visit in progress: only what is left of it from the start
+                    if t1 <= t_start:
+                        continue
+                    t0 = max(t0, t_start)  # (a queue begun before; moves start then)
                 cut = _cut(t0, t1, v0, v1, horizon)
                 if cut is None:
                     continue
@@ -123,8 +146,7 @@ class EpisodeRecord:
 
     def _start(self) -> tuple[float, np.ndarray, np.ndarray]:
         """(t0 h, BS kWh, EV kWh) where the episode starts: t = 0 with the initial
-        batteries, or the live state it was planned from. (The visits a live state
-        has in progress are not records: curves draw them as idle.)"""
+        batteries, or the live state it was planned from."""
         s = self.data.start
         if s is None:
             return 0.0, self.data.bs_initial_kwh, self.data.ev_initial_kwh
@@ -134,6 +156,7 @@ class EpisodeRecord:
     def ev_trajectory(self, ev: int) -> tuple[np.ndarray, np.ndarray]:
         """Breakpoints (t h, battery kWh) of EV ``ev``'s battery over [t0, T] (t0 = 0
         unless planned from a live state)."""
+        ev = _checked_index("ev", ev, self.data.n_ev)
         t0, _, ev_kwh = self._start()
         ts = [t0]
         vs = [float(ev_kwh[ev])]
@@ -151,11 +174,12 @@ class EpisodeRecord:
     def bs_trajectory(self, bs: int) -> tuple[np.ndarray, np.ndarray]:
         """Breakpoints (t h, battery kWh) of BS ``bs``'s battery over [t0, T],
         including the instants where it reaches 0 (goes down)."""
+        bs = _checked_index("bs", bs, self.data.n_bs)
         horizon = self.horizon_h
         cons = float(self.data.bs_consumption_kw[bs])
         windows = sorted(
             (row[K.R_TWS], row[K.R_BWS], row[K.R_TWE], row[K.R_BWE])
-            for row in self.rows
+            for row in (*self.live, *self.rows)
             if int(row[K.R_KIND]) == K.KIND_BS and int(row[K.R_TO]) == bs
         )
         t_start, bs_kwh, _ = self._start()

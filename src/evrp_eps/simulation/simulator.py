@@ -196,12 +196,14 @@ class BatchSimulator:
         if record is None:
             child.state = K.State(*(np.ascontiguousarray(a[parents]) for a in self.state))
         else:
-            skip = ("rec", "rec_n", "ev_rec")
+            skip = ("rec", "rec_n", "ev_rec", "live")
             fields = {name: np.ascontiguousarray(getattr(self.state, name)[parents])
                       for name in K.State._fields if name not in skip}
             rows = self.step_cap if record else 0
             fields["rec"] = np.zeros((parents.size, rows, self.state.rec.shape[2]))
             fields["rec_n"] = np.zeros(parents.size, dtype=self.state.rec_n.dtype)
+            fields["live"] = np.full((parents.size, self.state.ev_node.shape[1] if record else 0,
+                                      K.N_REC), -1.0)
             # no visit of the new record is open yet (a pending charger time has no row)
             fields["ev_rec"] = np.full(self.state.ev_rec[parents].shape, -1,
                                        dtype=self.state.ev_rec.dtype)
@@ -304,4 +306,5 @@ class BatchSimulator:
             raise ValueError(f"episode {episode} has not finished")
         data = self.instances[int(self.state.inst[episode])]
         rows = self.state.rec[episode, : self.state.rec_n[episode]].copy()
-        return EpisodeRecord(data, rows)
+        live = self.state.live[episode]
+        return EpisodeRecord(data, rows, live[live[:, K.R_EV] >= 0].copy())

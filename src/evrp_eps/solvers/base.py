@@ -356,6 +356,29 @@ def unknown_option(cls: type[Solver], name: str) -> UnknownOptionError:
                               f"its options: {listing}")
 
 
+def _check_names(cls: type[Solver]) -> None:
+    """A solver's name and aliases are what solver strings (``NAME:VALUE``, read in
+    lower case) can reach, and no other solver's: a plug-in named ``greedy`` would
+    replace the built-in one everywhere. The same class registered again (a module
+    or a notebook cell run twice) replaces itself."""
+    for label in (cls.name, *cls.aliases):
+        if not isinstance(label, str) or not label or label != label.strip().lower() \
+                or ":" in label:
+            raise ValueError(f"register: {cls.__name__}: solver name {label!r} must be a "
+                             "lower-case string without ':' or surrounding spaces (solver "
+                             "strings are read as NAME:VALUE, in lower case)")
+        owner = SOLVERS.get(ALIASES.get(label, label))
+        if owner is None and label in PLUGINS and PLUGINS[label] != cls.__module__:
+            owner_text = f"the plug-in in {PLUGINS[label]}"
+        elif owner is not None and (owner.__module__, owner.__qualname__) != (
+                cls.__module__, cls.__qualname__):
+            owner_text = f"{owner.__qualname__} ({owner.__module__})"
+        else:
+            continue
+        raise ValueError(f"register: {cls.__name__}: the solver name {label!r} is taken by "
+                         f"{owner_text}; choose another name")
+
+
 def register(cls: type[Solver]) -> type[Solver]:
     """Class decorator: make ``cls`` a frozen keyword-only dataclass (unless it
     already is one), reject unknown parameters by name, and register it."""
@@ -363,6 +386,7 @@ def register(cls: type[Solver]) -> type[Solver]:
         raise TypeError(f"register: {cls!r} is not a Solver subclass")
     if not cls.name:
         raise ValueError(f"register: {cls.__name__} has no name")
+    _check_names(cls)
     if "__dataclass_fields__" not in cls.__dict__:
         cls = dataclass(frozen=True, kw_only=True)(cls)
     init = cls.__init__
@@ -439,7 +463,10 @@ def parse_solver(text: str | Solver, **options) -> Solver:
     A :class:`Solver` passes through (with ``options`` applied)."""
     if isinstance(text, Solver):
         return dataclasses.replace(text, **options) if options else text
-    name, colon, value = str(text).strip().partition(":")
+    if not isinstance(text, str):  # (str(None) is "none", an alias of the no-EV baseline)
+        raise TypeError(f"solver = {text!r} must be a Solver or a solver name such as "
+                        "'saving' or 'search'")
+    name, colon, value = text.strip().partition(":")
     cls = solver_class(name)
     if colon:
         if cls.shorthand is None:
