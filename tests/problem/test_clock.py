@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 from helpers import rejects
 
-from evrp_eps.problem.clock import clock_text, duration_text, parse_start_time
+from evrp_eps.problem.clock import clock_text, duration_text, parse_start_time, start_text
 from evrp_eps.problem.io import from_dict, to_dict
 
 
@@ -26,6 +28,26 @@ def test_wall_clock_times_count_days_past_the_start():
 def test_a_start_time_needs_a_zone(text, match):
     with pytest.raises(ValueError, match=match):
         parse_start_time(text)
+
+
+def test_regression_the_seconds_of_a_start_time_count():
+    # 04:00:59 plus a 9 min 17 s drive is 04:10:16: the sheets said 04:09 (the
+    # start's seconds were dropped before adding)
+    assert clock_text("2026-12-16T04:00:59+09:00", (9 * 60 + 17) / 3600) == "04:10"
+    assert clock_text("2026-12-16T04:00:29+09:00", 0.0) == "04:00"
+    assert start_text("2026-12-16T04:00:59+09:00") == "2026-12-16 04:00:59 UTC+09:00"
+    assert start_text("2026-12-16T04:00+09:00") == "2026-12-16 04:00 UTC+09:00"
+
+
+@pytest.mark.parametrize("text, hint", [
+    ("2026-12-16", "2026-12-16T00:00+09:00 or 2026-12-16T00:00Z"),
+    ("2026-12-16T04:00", "2026-12-16T04:00+09:00 or 2026-12-16T04:00Z")])
+def test_regression_the_hint_for_a_missing_zone_is_a_valid_time(text, hint):
+    # for a bare date it suggested 2026-12-16+09:00, itself refused
+    with pytest.raises(ValueError, match=re.escape(hint)) as info:
+        parse_start_time(text)
+    for suggestion in str(info.value).split("e.g. ")[1].split(" or "):
+        assert parse_start_time(suggestion).tzinfo is not None
 
 
 def test_instances_keep_their_start_time(tiny):

@@ -124,6 +124,15 @@ def test_cli_import_warns_about_an_ev_that_cannot_serve_a_bs(planar, tmp_path, c
     assert main(["solve", str(out), "--solver", "saving", "--no-progress"]) == 0
 
 
+def test_regression_cli_import_refuses_an_npz_output(planar, tmp_path, capsys):
+    # it wrote JSON into x.npz, which solve then failed to read as a batch
+    bs, cs, evs = planar
+    assert main(["import", "--base-stations", str(bs), "--charge-stations", str(cs),
+                 "--evs", str(evs), "-o", str(tmp_path / "x.npz")]) == 2
+    assert "import writes one instance as JSON" in capsys.readouterr().err
+    assert not (tmp_path / "x.npz").exists()
+
+
 def test_names_are_read_kept_in_files_and_shown(tmp_path):
     from evrp_eps.evaluation.schedule import ev_sheet
     from evrp_eps.problem.io import load_json, save_json

@@ -176,7 +176,14 @@ def test_outside_vehicles_stay_on_their_chargers_in_a_later_state():
 
 # ------------------------------------------------------------------ bad states
 @pytest.mark.parametrize("change, match", [
-    (lambda s: {**s, "time_h": 6.0}, r"time_h = 6.0 must lie in \[0, T = 6\)"),
+    (lambda s: {**s, "time_h": 6.0}, r"time_h = 6.0 must lie in \[0, T = 6\) h \(a state at or "
+     r"after the instance's horizon: plan to a later one"),
+    # regression: "field 'time_h' = None must be a number", "(got nan)"
+    (lambda s: {k: v for k, v in s.items() if k != "time_h"},
+     "field 'time_h' is missing or null"),
+    (lambda s: {**s, "evs": [{"id": "ev0", "activity": "driving", "node": "bs0",
+                              "battery_kwh": 30}, s["evs"][1]]},
+     r"driving needs until_h >= time_h = 1 \(when it ends; none given\)"),
     (lambda s: {**s, "evs": s["evs"][:1]}, "EV 'ev1' is missing"),
     (lambda s: {**s, "evs": [{**s["evs"][0], "activity": "flying"}, s["evs"][1]]},
      "activity = 'flying'"),
@@ -273,6 +280,10 @@ def test_cli_writes_a_state_and_replans_from_it(tmp_path, capsys):
     assert main(["state", str(sol), "--at", "12", "-o", str(state)]) == 2
     assert "must lie in [0, T = 12) h" in capsys.readouterr().err
     assert not math.isnan(raw["time_h"])
+    # regression: a BS measured twice kept the last reading without a word
+    assert main(["state", str(sol), "--at", "3", "-o", str(state), "--bs-battery", "bs3=3",
+                 "--bs-battery", "bs3=5"]) == 2
+    assert "--bs-battery 'bs3=5': 'bs3' is given twice (also = 3)" in capsys.readouterr().err
 
 
 # ------------------------------------------- states the rules cannot play out

@@ -517,6 +517,9 @@ def _notice_interrupt() -> None:
 
 
 def cmd_import(args) -> int:
+    if str(args.output).lower().endswith(".npz"):  # (the file would hold JSON)
+        raise CliError(f"-o {args.output!r}: import writes one instance as JSON; give a "
+                       "name ending in .json")
     refuse_overwriting_inputs([("-o", args.output)], [
         ("--base-stations", args.base_stations), ("--charge-stations", args.charge_stations),
         ("--evs", args.evs), ("--distances", args.distances)])
@@ -543,9 +546,13 @@ def cmd_state(args) -> int:
     for item in args.bs_battery:
         ident, _, value = item.partition("=")
         try:
-            measured[ident.strip()] = float(value)
+            kwh = float(value)
         except ValueError:  # also no '=' at all: the value is then empty
             raise CliError(f"--bs-battery {item!r}: expected BS=KWH, e.g. bs3=2.5") from None
+        if ident.strip() in measured:  # (which of two readings would be meant?)
+            raise CliError(f"--bs-battery {item!r}: {ident.strip()!r} is given twice "
+                           f"(also = {measured[ident.strip()]:g})")
+        measured[ident.strip()] = kwh
     data = edit_state(state_at(load_result(args.solution), args.at), args.out_of_service,
                       measured)
     path = save_state(data, args.output)

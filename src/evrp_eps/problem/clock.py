@@ -14,7 +14,8 @@ def parse_start_time(text: str) -> datetime:
         raise ValueError(f"{text!r} is not an ISO 8601 time, e.g. "
                          "2026-12-16T04:00+09:00") from None
     if when.tzinfo is None:
-        raise ValueError(f"{text!r} has no zone; add one, e.g. {text}+09:00 or {text}Z")
+        full = text if "T" in text or " " in text.strip() else f"{text}T00:00"
+        raise ValueError(f"{text!r} has no zone; add one, e.g. {full}+09:00 or {full}Z")
     return when
 
 
@@ -51,14 +52,16 @@ def date_text(start_time: str, hours: float) -> str:
 
 def _at(start_time: str, hours: float) -> datetime:
     """The wall-clock time ``hours`` after the start, to the nearest minute (as
-    :func:`duration_text` rounds)."""
-    return parse_start_time(start_time) + timedelta(minutes=round(hours * 60))
+    :func:`duration_text` rounds; a start with seconds counts them)."""
+    when = parse_start_time(start_time) + timedelta(hours=hours)
+    return (when + timedelta(seconds=30)).replace(second=0, microsecond=0)
 
 
 def start_text(start_time: str) -> str:
     """The start time for a reader, e.g. '2026-12-16 04:00 UTC+09:00'."""
     start = parse_start_time(start_time)
-    return start.strftime("%Y-%m-%d %H:%M ") + (start.tzname() or "")
+    seconds = ":%S" if start.second or start.microsecond else ""
+    return start.strftime(f"%Y-%m-%d %H:%M{seconds} ") + (start.tzname() or "")
 
 
 __all__ = ["clock_text", "date_text", "day_of", "duration_text", "parse_start_time",

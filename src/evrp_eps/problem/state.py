@@ -168,8 +168,9 @@ class LiveState:
             raise InvalidStateError(f"{where}: dist_km = {ev.dist_km!r} must be >= 0")
         timed = ev.activity in ("driving", "preparing", "working", "cleaning")
         if timed and not (math.isfinite(ev.until_h) and ev.until_h >= t0 - TOL):
+            got = "none given" if math.isnan(ev.until_h) else f"got {ev.until_h!r}"
             raise InvalidStateError(f"{where}: {ev.activity} needs until_h >= time_h = {t0:g} "
-                                    f"(got {ev.until_h!r})")
+                                    f"(when it ends; {got})")
         if ev.activity == "ready" and not (math.isnan(ev.until_h) or math.isfinite(ev.until_h)):
             raise InvalidStateError(f"{where}: until_h = {ev.until_h!r} must be a time")
         if not isinstance(ev.out_of_service, (bool, np.bool_)):

@@ -47,6 +47,8 @@ _CS = ("id", "busy_until_h")
 def _number(where: str, name: str, v: Any, default: float | None = None) -> float:
     if v is None and default is not None:
         return default
+    if v is None:
+        raise InvalidStateError(f"{where}: field {name!r} is missing or null (a number is needed)")
     problem = _number_problem(v)
     if problem is None and not math.isfinite(float(v)):
         problem = "must be finite"
