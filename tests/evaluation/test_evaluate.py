@@ -195,6 +195,19 @@ def test_warm_up_runs_on_a_tiny_instance_whatever_comes_next(monkeypatch):
     assert sizes and set(sizes) == {E.warm_up_instance().n_bs} == {3}
 
 
+def test_regression_warm_up_takes_solver_strings_as_evaluate_does(monkeypatch):
+    # warm_up(["search"]) raised AttributeError: 'str' object has no attribute 'warm_up'
+    import sys
+
+    E = sys.modules["evrp_eps.evaluation.evaluate"]
+    warmed = []
+    monkeypatch.setattr(Greedy, "warm_up", lambda self, data: warmed.append(self))
+    E.warm_up(["greedy"])
+    assert warmed == [Greedy()]
+    with pytest.raises(TypeError, match="must be a list of solvers"):
+        E.warm_up("greedy")
+
+
 def _interrupt_random_at(monkeypatch, victim: str) -> None:
     """Random raises KeyboardInterrupt (a Ctrl-C) when it reaches instance ``victim``."""
     real = Random.solve_batch

@@ -92,6 +92,10 @@ def test_bad_options_are_named(policy_file):
         RL(polcy=policy_file)
     with pytest.raises(FileNotFoundError, match="no-such.pt"):
         RL(policy="no-such.pt")
+    # regression: accepted when built, refused only when it solved
+    with pytest.raises(ValueError, match="device = 'tpu' must be 'auto', 'cpu' or 'cuda"):
+        RL(device="tpu")
+    assert RL(device="cuda:1").device == "cuda:1"  # (whether it is there: when it solves)
 
 
 def test_the_shipped_policy_solves_the_example():

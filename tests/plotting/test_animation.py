@@ -55,6 +55,21 @@ def test_gif_has_every_frame(sol, tmp_path):
         assert im.n_frames == 6
 
 
+@pytest.mark.parametrize("options, error, match", [
+    ({"fps": 0}, ValueError, "fps = 0 must be >= 1"),  # regression: ZeroDivisionError
+    ({"fps": -2}, ValueError, "fps = -2 must be >= 1"),  # regression: OverflowError
+    ({"frames": 2.5}, TypeError, "frames = 2.5 must be an integer"),  # and a figure left open
+    ({"dpi": 0}, ValueError, "dpi = 0 must be >= 1"),
+])
+def test_regression_bad_animation_options_are_named(sol, tmp_path, options, error, match):
+    import matplotlib.pyplot as plt
+
+    open_before = plt.get_fignums()
+    with pytest.raises(error, match=match):
+        animate(sol, tmp_path / "plan.gif", **options)
+    assert plt.get_fignums() == open_before and not (tmp_path / "plan.gif").exists()
+
+
 def test_bad_output_name(sol, tmp_path):
     with pytest.raises(ValueError, match="must end in .gif or .mp4"):
         animate(sol, tmp_path / "plan.avi")

@@ -42,6 +42,15 @@ def test_down_count_area_is_the_simulators_down(sols):
         assert t[0] == 0 and t[-1] == sol.data.horizon_h
 
 
+def test_regression_down_count_needs_one_label_per_solution(sols):
+    # labels=["a"] for two solutions drew one curve; [] raised "max() arg is an empty sequence"
+    with pytest.raises(ValueError, match="1 labels for 2 solutions"):
+        plot_down_count(sols, labels=["a"])
+    with pytest.raises(ValueError, match="no solution to draw"):
+        plot_down_count([])
+    assert len(plot_down_count(sols, labels=["a", "b"]).get_lines()) == 2
+
+
 def test_bs_batteries_one_line_per_bs_coloured_by_capacity(sols):
     sol = sols[1]
     ax = plot_bs_batteries(sol)

@@ -295,3 +295,19 @@ def test_regression_record_indices_outside_the_instance_are_refused(call, error,
     with pytest.raises(error, match=match):
         call(sol.record)
     assert sol.record.actions(ev=np.int64(0)) == sol.record.actions(0)
+
+
+def test_regression_the_simulator_refuses_actions_that_are_not_one_node_index_per_episode():
+    # step([2.9]) sent the EV to node 2, a (2, 2) array passed for 4 episodes, and
+    # episode_instance=[0.9] meant instance 0
+    data = one_ev_one_bs()
+    sim = BatchSimulator(data, episode_instance=np.zeros(4, dtype=int))
+    with pytest.raises(TypeError, match="nodes must be integer node indices, got dtype float64"):
+        sim.step(np.full(4, 0.9))
+    with pytest.raises(TypeError, match="got dtype bool"):
+        sim.step(np.ones(4, dtype=bool))
+    with pytest.raises(ValueError, match=r"shape \(2, 2\) for 4 episodes"):
+        sim.step(np.zeros((2, 2), dtype=int))
+    sim.step([0, 0, 1, 1])  # (a list of ints is fine)
+    with pytest.raises(TypeError, match="episode_instance must hold integer instance indices"):
+        BatchSimulator(data, episode_instance=np.array([0.9, 0.1]))

@@ -163,15 +163,19 @@ def warm_up_instance() -> ProblemData:
     return b.build()
 
 
-def warm_up(solvers: Sequence[Solver] = ()) -> None:
-    """Load (or compile) the simulator kernels and what ``solvers`` need (rl loads
-    its policy), so that the first solver timed is not charged for it. Runs on
+def warm_up(solvers: Sequence[Solver | str] = ()) -> None:
+    """Load (or compile) the simulator kernels and what ``solvers`` (solvers or
+    solver strings, as ``evaluate`` takes them) need (rl loads its policy), so that
+    the first solver timed is not charged for it. Runs on
     :func:`warm_up_instance`, whatever the size of the instances to come.
 
     Only the simulator itself (by a w/o-EVs episode) and what each solver's own
     ``warm_up`` names: on a fresh install, also compiling Greed and Rand made the
     first ``evrp-eps solve example --solver rl`` take 128 s instead of 82 s
     (``benchmarks/compile_time.py --what cli``, 2 cores)."""
+    if isinstance(solvers, (str, Solver)):
+        raise TypeError(f"warm_up: solvers = {solvers!r} must be a list of solvers")
+    solvers = [parse_solver(s) for s in solvers]
     tiny = warm_up_instance()
     solve(tiny, Noop())
     for solver in solvers:

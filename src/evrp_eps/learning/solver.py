@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import functools
+import re
 from collections.abc import Sequence
 from pathlib import Path
 from typing import ClassVar
@@ -125,6 +126,9 @@ class RL(Solver):
             raise ValueError(f"rl: samples = {self.samples} must be >= 0 (0 = greedy)")
         if self.threads is not None and self.threads < 1:
             raise ValueError(f"rl: threads = {self.threads} must be >= 1")
+        if not (self.device in ("auto", "cpu") or re.fullmatch(r"cuda(:\d+)?", self.device)):
+            # (whether CUDA is there is checked when it solves: a plan may be made elsewhere)
+            raise ValueError(f"rl: device = {self.device!r} must be 'auto', 'cpu' or 'cuda[:N]'")
         if self.policy is not None and not resolve_policy(self.policy).is_file():
             raise FileNotFoundError(f"no such policy checkpoint: {self.policy!r} (bundled "
                                     f"policies by name: {', '.join(POLICIES)})")

@@ -88,8 +88,11 @@ def animate(solution: Result, path: str | os.PathLike, frames: int = 120, fps: i
         path = check_animation_path(path)
     except ValueError as exc:
         raise ValueError(f"animate: {exc}") from None
-    if frames < 2:
-        raise ValueError(f"animate: frames = {frames} must be >= 2")
+    for name, value, least in (("frames", frames, 2), ("fps", fps, 1), ("dpi", dpi, 1)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+            raise TypeError(f"animate: {name} = {value!r} must be an integer")
+        if value < least:
+            raise ValueError(f"animate: {name} = {value} must be >= {least}")
     if path.suffix.lower() == ".gif":
         writer = animation.PillowWriter(fps=fps)
     else:

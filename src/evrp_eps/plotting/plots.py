@@ -37,7 +37,12 @@ def plot_down_count(solutions: Sequence[Result] | Result, ax=None, labels=None):
     ax = _axes(ax)
     if isinstance(solutions, Result):
         solutions = [solutions]
-    labels = labels or [s.solver for s in solutions]
+    if not solutions:
+        raise ValueError("plot_down_count: no solution to draw")
+    labels = [s.solver for s in solutions] if labels is None else list(labels)
+    if len(labels) != len(solutions):  # (zip would drop the curves without a label)
+        raise ValueError(f"plot_down_count: {len(labels)} labels for {len(solutions)} "
+                         "solutions")
     for sol, label in zip(solutions, labels):
         t, count = sol.record.down_count()
         if t[-1] >= sol.data.horizon_h:  # the count "after" T is not part of [0, T]

@@ -148,6 +148,9 @@ def new_state(inst: K.Inst, episode_instance: np.ndarray, record_rows: int = 0) 
     ``episode_instance[e]`` is the instance (index into ``inst``) episode ``e``
     plays; ``record_rows`` > 0 keeps that many visit records per episode.
     """
+    if np.asarray(episode_instance).dtype.kind not in "iu":  # (0.9 would mean instance 0)
+        raise TypeError(f"episode_instance must hold integer instance indices, got dtype "
+                        f"{np.asarray(episode_instance).dtype}")
     ep_inst = np.ascontiguousarray(episode_instance, dtype=np.int64)
     n_inst = inst.bs_cap.shape[0]
     if ep_inst.ndim != 1 or ep_inst.size == 0:

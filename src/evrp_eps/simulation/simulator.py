@@ -164,9 +164,13 @@ class BatchSimulator:
         unchanged) if a node is not visitable, and :class:`StepCapError` if an
         episode exceeds the step cap.
         """
-        actions = np.ascontiguousarray(nodes, dtype=np.int64).reshape(-1)
-        if actions.shape[0] != self.n_episodes:
-            raise ValueError(f"step got {actions.shape[0]} actions for {self.n_episodes} episodes")
+        given = np.asarray(nodes)
+        if given.dtype.kind not in "iu":  # (2.9 would play node 2, True node 1)
+            raise TypeError(f"step: nodes must be integer node indices, got dtype {given.dtype}")
+        if given.shape != (self.n_episodes,):
+            raise ValueError(f"step got actions of shape {given.shape} for {self.n_episodes} "
+                             f"episodes: one node per episode, shape ({self.n_episodes},)")
+        actions = np.ascontiguousarray(given, dtype=np.int64)
         bad = np.zeros(self.n_episodes, dtype=np.bool_)
         _step_all(self.inst, self.state, actions, bad)
         if bad.any():

@@ -415,7 +415,8 @@ class Search(Solver):
     the whole instance (kept only where they beat Saving's plan). None: automatic,
     one region per :data:`REGION_EVS` EVs on instances of at least
     :data:`REGIONS_FROM_BS` BSs, else the whole instance; 1: always the whole
-    instance. The stopping criterion applies to each region (a time limit is
+    instance; K: K regions, at most one per EV and per BS (``stats.regions`` says
+    how many). The stopping criterion applies to each region (a time limit is
     shared among them); with ``workers > 1`` that many regions are searched at once."""
 
     def validate(self) -> None:
