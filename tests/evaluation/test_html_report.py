@@ -21,3 +21,22 @@ def test_report_is_self_contained_with_metrics_and_schedules(tmp_path, capsys):
     # nothing to fetch: no external source, link or script
     assert not re.search(r"(src|href)=['\"]?(https?:|//)", text)
     assert "<script" not in text
+
+
+def test_regression_the_report_names_the_evs_and_says_what_each_is_doing_at_a_re_plan():
+    # headings gave ids only, and an EV out of service had an empty table, unexplained
+    from evrp_eps.evaluation.html_report import report_html
+    from evrp_eps.problem import Builder, Params
+    from evrp_eps.problem.state_io import edit_state
+    from evrp_eps.solvers import solve, state_at
+
+    b = Builder(Params(horizon_h=6.0))
+    cs = b.add_charge_station(0, 0, rate_kw=50, name="Depot")
+    b.add_base_station(10, 0, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=3.0)
+    b.add_ev(cs, name="Van <1>")
+    b.add_ev(cs, id="truck")
+    data = b.build()
+    live = edit_state(state_at(solve(data, "saving"), 0.1), ["truck"])
+    text = report_html(solve(live, "saving"))
+    assert "<h3>EV ev0 (Van &lt;1&gt;)</h3>" in text and "<h3>EV truck</h3>" in text
+    assert "<p>at 0:06: out of service at Depot, " in text

@@ -12,7 +12,7 @@ import io
 import os
 from pathlib import Path
 
-from evrp_eps.evaluation.schedule import schedule_rows
+from evrp_eps.evaluation.schedule import ev_situation, ev_title, schedule_rows
 from evrp_eps.plotting import plot_bs_batteries, plot_down_count, plot_ev_batteries, plot_routes
 from evrp_eps.problem.clock import clock_text, start_text
 from evrp_eps.problem.io import write_text_atomic
@@ -79,7 +79,7 @@ def report_html(solution: Result) -> str:
             f"<th>start ({when})</th><th>end ({when})</th><th>battery (kWh)</th>"
             "<th>delivered (kWh)</th><th>charged (kWh)</th><th>distance (km)</th></tr>")
     sched = []
-    for ev_id in d.ev_ids:
+    for k, ev_id in enumerate(d.ev_ids):
         body = "".join(
             f"<tr class=action><td class=l>{e(r['ev'])}</td><td>{r['step']}</td>"
             f"<td class=l>{e(r['action'])}</td><td class=l>{e(r['node_name'])} "
@@ -89,7 +89,8 @@ def report_html(solution: Result) -> str:
             f"<td>{r['delivered_kwh']:.1f}</td><td>{r['charged_kwh']:.1f}</td>"
             f"<td>{r['distance_km']:.1f}</td></tr>"
             for r in rows if r["ev"] == ev_id)
-        sched.append(f"<h3>EV {e(ev_id)}</h3><table>{head}{body}</table>")
+        sched.append(f"<h3>EV {e(ev_title(d, k))}</h3><p>{e(ev_situation(solution, k))}</p>"
+                     f"<table>{head}{body}</table>")
     return ("<!DOCTYPE html><html lang=en><head><meta charset=utf-8>"
             f"<title>evrp-eps: {e(d.name or 'plan')} ({e(solution.solver)})</title>"
             f"<style>{_STYLE}</style></head><body>"

@@ -54,8 +54,14 @@ def schedule_rows(solution: Result) -> list[dict]:
     return rows
 
 
-def ev_sheet(solution: Result, ev: int) -> str:
-    """A plain-text sheet for one EV's driver (40 columns)."""
+def ev_title(data, ev: int) -> str:
+    """The EV's id, with its name where it has one: 'van-1 (Van 1 (Leaf))'."""
+    return data.ev_ids[ev] + (f" ({data.ev_names[ev]})" if data.ev_names[ev] else "")
+
+
+def ev_situation(solution: Result, ev: int) -> str:
+    """Where the EV's plan starts: its start CS and battery, or, for a plan made from
+    a live state, what it is doing then ('at 07:00: out of service at West Park')."""
     d = solution.data
     if d.start is None:
         where = (f"start at {d.node_label(d.n_bs + int(d.ev_start_cs[ev]))}, "
@@ -70,8 +76,14 @@ def ev_sheet(solution: Result, ev: int) -> str:
                  f"{'to' if doing == 'driving' else 'at'} "
                  f"{d.node_label(e.node)}{until}, "
                  f"{e.battery_kwh:.1f} kWh")
-    title = d.ev_ids[ev] + (f" ({d.ev_names[ev]})" if d.ev_names[ev] else "")
-    lines = [f"EV {title}  ({d.name or 'plan'}, {solution.solver})", where,
+    return where
+
+
+def ev_sheet(solution: Result, ev: int) -> str:
+    """A plain-text sheet for one EV's driver (40 columns)."""
+    d = solution.data
+    lines = [f"EV {ev_title(d, ev)}  ({d.name or 'plan'}, {solution.solver})",
+             ev_situation(solution, ev),
              *([f"times: wall clock, the plan starts {start_text(d.start_time)}"]
                if d.start_time else ["times: h:mm from the start of the plan"]), ""]
     day = 0  # calendar days past the start's (a line marks each new day)
