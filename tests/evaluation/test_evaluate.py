@@ -100,6 +100,19 @@ def test_bad_solvers_fail_before_running(instances):
         evaluate(instances, [])
 
 
+def test_variants_that_share_a_label_are_compared_under_labels_of_their_own(instances):
+    # two variants of one solver could not share a table (both labelled 'random')
+    variants = [Search(iterations=2, batch=4), Search(iterations=2, batch=8)]
+    label = variants[0].label
+    with pytest.raises(ValueError, match=f"two solvers are labelled '{label}'.*give labels"):
+        evaluate(instances, variants, progress=False, warmup=False)
+    t = evaluate(instances, variants, progress=False, warmup=False, labels=["b4", "b8"])
+    assert [r.label for r in t.rows] == ["b4", "b8"]
+    assert t.row("b8").instances == len(instances)
+    with pytest.raises(ValueError, match="labels = \\['x'\\] must be 2 non-empty strings"):
+        evaluate(instances, variants, progress=False, labels=["x"])
+
+
 def test_the_criterion_and_each_solvers_options_reach_it(instances, monkeypatch):
     seen = {}
     real = Random.solve_batch

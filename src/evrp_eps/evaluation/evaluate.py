@@ -185,7 +185,8 @@ def warm_up(solvers: Sequence[Solver | str] = ()) -> None:
 def evaluate(instances: Sequence[ProblemData], solvers: Sequence[Solver | str],
              stop: StoppingCriterion | None = None, seed: int = 0, progress: bool = True,
              chargers: int | None = None, horizon_h: float | None = None, dataset: str = "",
-             warmup: bool = True, jobs: int = 1) -> EvaluationTable:
+             warmup: bool = True, jobs: int = 1,
+             labels: Sequence[str] | None = None) -> EvaluationTable:
     """Run every solver on every instance and tabulate the metrics.
 
     ``solvers`` are :class:`~evrp_eps.solvers.Solver` objects or solver strings
@@ -206,6 +207,10 @@ def evaluate(instances: Sequence[ProblemData], solvers: Sequence[Solver | str],
     ``jobs`` where no time limit applies (each instance gets the same seed);
     under a time limit, jobs beyond the machine's cores leave each less time.
 
+    ``labels`` names the rows, one per solver (default: each solver's ``label``,
+    such as ``'random:12800'``); two variants that share a label, such as two RL
+    checkpoints, need labels of their own.
+
     A Ctrl-C (or SIGTERM in the command line) raises :class:`EvaluationInterrupted`,
     whose ``table`` holds every instance solved before it.
     """
@@ -219,16 +224,22 @@ def evaluate(instances: Sequence[ProblemData], solvers: Sequence[Solver | str],
     if isinstance(solvers, (str, Solver)):  # (a string would be read letter by letter)
         raise TypeError(f"evaluate: solvers = {solvers!r} must be a list of solvers or "
                         f"solver strings, e.g. [{solvers!r}]")
-    parsed: list[Solver] = []
-    for given in solvers:
-        solver = parse_solver(given)  # ValueError for unknown solvers / bad options
-        for other in parsed:
-            if other == solver:
+    parsed = [parse_solver(given) for given in solvers]  # ValueError for unknown ones
+    if labels is None:
+        names = [solver.label for solver in parsed]
+    else:
+        names = list(labels) if not isinstance(labels, str) else [labels]
+        if len(names) != len(parsed) or not all(isinstance(n, str) and n for n in names):
+            raise ValueError(f"evaluate: labels = {labels!r} must be {len(parsed)} non-empty "
+                             "strings, one per solver")
+    for n, solver in enumerate(parsed):
+        for m in range(n):
+            if parsed[m] == solver:
                 raise ValueError(f"solver {solver.label!r} is listed twice")
-            if other.label == solver.label:
-                raise ValueError(f"two solvers are labelled {solver.label!r} ({other!r} and "
-                                 f"{solver!r}); a table needs one label per row")
-        parsed.append(solver)
+            if names[m] == names[n]:
+                raise ValueError(f"two solvers are labelled {names[n]!r} ({parsed[m]!r} and "
+                                 f"{solver!r}); a table needs one label per row: give "
+                                 "labels=[...]")
     for solver in parsed:
         if jobs > 1 and getattr(solver, "workers", 1) > 1:  # (processes of processes)
             raise ValueError(f"evaluate: jobs = {jobs} and {solver.label} with workers = "
@@ -252,8 +263,7 @@ def evaluate(instances: Sequence[ProblemData], solvers: Sequence[Solver | str],
         # started and warmed up before any solver's clock runs: its start-up
         # (seconds on 2 cores) is nobody's solving time
         pool = _JobPool(jobs, pooled)
-    for solver in parsed:
-        label = solver.label
+    for solver, label in zip(parsed, names):
         mine: list[InstanceMetrics] = []
         start = time.perf_counter()
         done_s = 0.0  # seconds up to the last instance solved
