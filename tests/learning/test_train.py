@@ -211,3 +211,14 @@ def test_ddp_two_cpu_ranks_keep_identical_parameters(tmp_path):
         assert torch.equal(r0[name], r1[name]), name
         assert torch.equal(r0[name], start[name]), name  # rank 0 wrote last.pt
     assert any(not torch.equal(r0[n], fresh[n]) for n in r0), "training changed nothing"
+
+
+def test_regression_a_dataset_of_mixed_sizes_is_refused_before_the_run_folder_is_made(tmp_path):
+    # it failed at the first batch, leaving an empty run folder behind
+    from evrp_eps.problem.generators import generate
+
+    mixed = generate("syn-bs-8", 1, seed=0, horizon_h=6.0) + generate("syn-ev6", 1, seed=0)
+    with pytest.raises(ValueError, match=r"a batch holds instances of one size .* these have 2"):
+        Trainer(tiny_config(epochs=1), tmp_path / "run", device="cpu", progress=False,
+                train_instances=mixed)
+    assert not (tmp_path / "run").exists()

@@ -210,11 +210,14 @@ def _train_parser(sub) -> None:
     t.add_argument("--config", default=None, choices=["fast", "paper"],
                    help=f"policy configuration (default {d.policy})")
     t.add_argument("--presets", default=None, metavar="P1,P2",
-                   help=f"generator presets cycled over batches (default {','.join(d.presets)})")
+                   help=f"generator presets cycled over batches (default {','.join(d.presets)}); "
+                        "with --dataset, the validation instances'")
     t.add_argument("--horizons", type=_float_list, default=None, metavar="T1,T2",
-                   help="horizons in hours cycled over batches (default 12)")
+                   help="horizons in hours cycled over batches (default 12); the first is the "
+                        "validation instances'")
     t.add_argument("--dataset", default=None, metavar="DATASET",
-                   help="train on these instances instead of generating them")
+                   help="train on these instances (of one size, each with its own horizon) "
+                        "instead of generating them")
     t.add_argument("--epochs", type=_positive_int, default=None,
                    help=f"epochs in all, imitation included (default {d.epochs})")
     t.add_argument("--batches-per-epoch", type=_positive_int, default=None,

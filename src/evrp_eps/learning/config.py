@@ -98,9 +98,11 @@ class TrainConfig:
     """Everything that defines a training run (stored in its checkpoints)."""
 
     presets: tuple[str, ...] = ("syn-ev12", "syn-ev6")
-    """Generators cycled over batches (ignored with ``dataset``)."""
+    """Generators cycled over batches; with ``dataset``, they make the validation
+    instances only."""
     horizons_h: tuple[float, ...] = (12.0,)
-    """Horizons cycled over batches (h)."""
+    """Horizons cycled over batches (h); the first is the validation instances'.
+    With ``dataset``, the training instances keep their own horizons."""
     dataset: str | None = None
     """Training instances from a file (``evrp-eps generate`` output) instead."""
     epochs: int = 24

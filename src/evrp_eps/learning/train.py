@@ -117,6 +117,12 @@ class Trainer:
         self.train_instances = list(train_instances) if train_instances is not None else None
         if self.train_instances is None and config.dataset:
             self.train_instances = load_dataset(config.dataset)
+        if self.train_instances:
+            sizes = {(d.n_bs, d.n_cs, d.n_ev) for d in self.train_instances}
+            if len(sizes) > 1:  # (found here, before the run's folder is made)
+                raise ValueError(f"training instances {config.dataset or ''}: a batch holds "
+                                 f"instances of one size (n_bs, n_cs, n_ev), these have "
+                                 f"{len(sizes)}: {', '.join(map(str, sorted(sizes)))}")
         torch.manual_seed(_seed(config.seed, 0xC0FFEE))
         self.policy = NodeSelector(config.policy_config()).to(self.device)
         if config.init_policy:
