@@ -331,6 +331,17 @@ def test_a_row_with_fewer_cells_than_the_header_is_refused(planar):
     assert import_csv(*planar).bs_initial_kwh.tolist() == [0.8 * 11.7, 0.8 * 35.1]  # empty: default
 
 
+def test_regression_trailing_commas_of_a_spreadsheet_are_empty_columns_not_fields(planar):
+    # a header ending in ',' (as spreadsheets write it) gave "unknown field ''"
+    bs = planar[0]
+    write(bs, "id,x,y,capacity_kwh,consumption_kw,\na,10,0,11.7,1.5,\nb,0,10,35.1,3.9,,")
+    assert import_csv(*planar).bs_ids == ("a", "b")
+    write(bs, "id,x,,capacity_kwh,consumption_kw\na,10,0,11.7,1.5\nb,0,10,35.1,3.9")
+    rejects(lambda: import_csv(*planar), "bs.csv: column 3 of the header has no name")
+    write(bs, "id,x,y,capacity_kwh,consumption_kw,\na,10,0,11.7,1.5,7")  # (a value there)
+    rejects(lambda: import_csv(*planar), "bs.csv: row 2 has more cells than the 5 columns")
+
+
 def test_underscores_in_numbers_are_refused(planar):
     bs = planar[0]
     write(bs, "id,x,y,capacity_kwh,consumption_kw\na,10,0,1_1.7,1.5\nb,0,10,35.1,3.9")

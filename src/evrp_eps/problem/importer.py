@@ -105,6 +105,8 @@ def read_table(path: PathLike) -> Table:
                 if not columns:
                     columns = _header(path, cells)
                     continue
+                if len(cells) > len(columns) and not any(cells[len(columns):]):
+                    cells = cells[:len(columns)]  # (empty cells past the last column)
                 if len(cells) > len(columns):
                     raise InvalidInstanceError(
                         f"{path}: row {start} has more cells than the {len(columns)} columns "
@@ -132,8 +134,12 @@ def _header(path: Path, cells: list[str]) -> tuple[str, ...]:
             raise InvalidInstanceError(
                 f"{path}: the header {short_repr(','.join(cells))} seems to separate fields "
                 f"with {name}; fields must be separated by commas (,)")
+    while cells and not cells[-1]:  # a trailing comma, as spreadsheets may write
+        cells = cells[:-1]
     seen: dict[str, int] = {}
     for a, c in enumerate(cells):
+        if not c and a:  # (a matrix's corner cell may be empty)
+            raise InvalidInstanceError(f"{path}: column {a + 1} of the header has no name")
         if c in seen:
             raise InvalidInstanceError(f"{path}: the header names {c!r} twice (columns "
                                        f"{seen[c] + 1} and {a + 1})")
