@@ -243,6 +243,28 @@ def reset_episode(inst, st, e):
             _record_live(inst, st, e, k, t0)
 
 
+@njit(cache=True, inline="always")
+def _write_visit(row, st, e, k, frm, to, t_dep, t_arr, e_dep, b_ws, b_we, km):
+    """Write EV ``k``'s current visit (its times and energies from the state's
+    visit arrays) into the record row ``row`` (columns R_*)."""
+    row[R_EV] = k
+    row[R_KIND] = st.ev_kind[e, k]
+    row[R_FROM] = frm
+    row[R_TO] = to
+    row[R_TDEP] = t_dep
+    row[R_TARR] = t_arr
+    row[R_TPREP] = st.ev_t_prep[e, k]
+    row[R_TWS] = st.ev_t_ws[e, k]
+    row[R_TWE] = st.ev_t_we[e, k]
+    row[R_TREADY] = st.ev_t_ready[e, k]
+    row[R_EDEP] = e_dep
+    row[R_EARR] = st.ev_e_arr[e, k]
+    row[R_EEND] = st.ev_e_end[e, k]
+    row[R_BWS] = b_ws
+    row[R_BWE] = b_we
+    row[R_DIST] = km
+
+
 @njit(cache=True)
 def _record_live(inst, st, e, k, t0):
     """Record EV ``k``'s visit in progress at the live start ``t0`` (as the
@@ -256,30 +278,15 @@ def _record_live(inst, st, e, k, t0):
         row[R_EV] = -1
         return
     node = st.ev_node[e, k]
-    row[R_EV] = k
-    row[R_KIND] = st.ev_kind[e, k]
-    row[R_FROM] = node
-    row[R_TO] = node
-    row[R_TDEP] = t0
-    row[R_TARR] = max(t0, st.ev_t_arr[e, k])
-    row[R_TPREP] = st.ev_t_prep[e, k]
-    row[R_TWS] = st.ev_t_ws[e, k]
-    row[R_TWE] = st.ev_t_we[e, k]
-    row[R_TREADY] = st.ev_t_ready[e, k]
-    row[R_EDEP] = inst.s0_ev[ii, k, S_KWH]
-    row[R_EARR] = st.ev_e_arr[e, k]
-    row[R_EEND] = st.ev_e_end[e, k]
-    if node < inst.bs_cap.shape[1]:
-        row[R_BWS] = st.bs_b_ws[e, node]
-        row[R_BWE] = st.bs_b_we[e, node]
-    else:
-        row[R_BWS] = np.nan
-        row[R_BWE] = np.nan
-    row[R_DIST] = 0.0
+    at_bs = node < inst.bs_cap.shape[1]
+    km = 0.0
     if act == A_DRIVING:
         speed = inst.prm[ii, P_V]
         km_left = speed * max(0.0, st.ev_t_arr[e, k] - t0)
-        row[R_DIST] = km_before_horizon(km_left, speed, inst.prm[ii, P_T] - t0)
+        km = km_before_horizon(km_left, speed, inst.prm[ii, P_T] - t0)
+    _write_visit(row, st, e, k, node, node, t0, max(t0, st.ev_t_arr[e, k]),
+                 inst.s0_ev[ii, k, S_KWH], st.bs_b_ws[e, node] if at_bs else np.nan,
+                 st.bs_b_we[e, node] if at_bs else np.nan, km)
     if st.ev_pending[e, k]:  # its charger (so its times) is settled later: _serve_arrival
         st.ev_rec[e, k] = -2 - k
 
@@ -625,23 +632,8 @@ def apply_action(inst, st, e, node):
 
     r = st.rec_n[e]
     if r < st.rec.shape[1]:
-        row = st.rec[e, r]
-        row[R_EV] = k
-        row[R_KIND] = st.ev_kind[e, k]
-        row[R_FROM] = here
-        row[R_TO] = node
-        row[R_TDEP] = t
-        row[R_TARR] = st.ev_t_arr[e, k]
-        row[R_TPREP] = st.ev_t_prep[e, k]
-        row[R_TWS] = st.ev_t_ws[e, k]
-        row[R_TWE] = st.ev_t_we[e, k]
-        row[R_TREADY] = st.ev_t_ready[e, k]
-        row[R_EDEP] = energy
-        row[R_EARR] = st.ev_e_arr[e, k]
-        row[R_EEND] = st.ev_e_end[e, k]
-        row[R_BWS] = b_ws
-        row[R_BWE] = b_we
-        row[R_DIST] = km_before_horizon(d, speed, horizon - t)
+        _write_visit(st.rec[e, r], st, e, k, here, node, t, st.ev_t_arr[e, k], energy, b_ws,
+                     b_we, km_before_horizon(d, speed, horizon - t))
         st.ev_rec[e, k] = r
         st.rec_n[e] = r + 1
     else:
