@@ -101,6 +101,20 @@ def test_worker_processes_are_kept_for_the_next_solve_until_released(syn):
     assert fresh.plan == first.plan
 
 
+def test_regression_starting_the_worker_processes_counts_as_warm_up_time(syn):
+    """The first workers=2 solve spent its time limit starting the processes (4.3 s
+    for a 3 s limit, no iteration) without the WarmUpWarning a first compile gets:
+    their start-up is now part of compile_s, which the warning reads."""
+    Search.release_workers()
+    first = solve(syn, Search(iterations=2, batch=2, workers=2), seed=0)
+    again = solve(syn, Search(iterations=2, batch=2, workers=2), seed=0)
+    # (spawning two Python processes that import the package takes most of a second)
+    assert first.stats.compile_s > again.stats.compile_s
+    slow = dataclasses.replace(first, runtime_s=first.stats.compile_s * 1.5,
+                               stats=dataclasses.replace(first.stats, stopped_by="stop"))
+    assert "starting the worker processes" in search.warm_up_message(slow, MaxRuntime(1.0))
+
+
 def test_regression_an_interrupted_solve_ends_its_worker_pool(syn, monkeypatch):
     """A Ctrl-C outside stop_on_interrupt (or any error) while the trajectories run:
     the kept workers are told to stop and the pool is not kept half-busy."""

@@ -330,7 +330,8 @@ class SearchStats(Stats):
     (see ``Search.repilot_after``)."""
     compile_s: float = 0.0
     """Seconds of the solve spent compiling the simulator's kernels or loading them
-    from the disk cache (their first use in a process; 0 once they are loaded)."""
+    from the disk cache (their first use in a process; 0 once they are loaded), and,
+    with ``workers > 1``, starting the worker processes (the first such solve)."""
     regions: int = 1
     """Regions the instance was searched in (1: the whole instance; see
     ``Search.regions``); the counts above are then summed over the regions."""
@@ -497,6 +498,7 @@ class Search(Solver):
                     begun = one._construct(data, progress, bar)
                 bar.close()
                 begun.compile_s = compiling.seconds
+                constructed_s = time.time() - start
                 futures = [pool.submit(_trajectory, one, data, stop, s, start, begun)
                            for s in seeds]
                 _wait_with_bar(futures, show, f"search {data.name or ''}".strip(), stop,
@@ -504,7 +506,11 @@ class Search(Solver):
                                time.time() - start)
                 plans = [f.result() for f in futures]
                 w = min(range(len(plans)), key=lambda i: (plans[i][1], i))
-                plan, obj, stats = plans[w]
+                plan, obj, stats, picked_up_s = plans[w]
+                # a worker picks its trajectory up late only while it starts (spawning
+                # a process and importing there: seconds, in the first such solve)
+                stats = dataclasses.replace(stats, compile_s=stats.compile_s + max(
+                    0.0, picked_up_s - constructed_s))
                 result = replay(data, plan, self.label, seed)
                 if abs(result.metrics.obj - obj) > TOL:
                     raise RuntimeError(f"search: trajectory {w} replayed to obj "
@@ -935,9 +941,10 @@ def warm_up_message(result: Result, stop: StoppingCriterion | None) -> str | Non
     plan = ("the Saving rule's plan" if result.metrics.obj >= st.saving_obj - TOL else
             "the best plan the time left found")
     return (f"search: {st.compile_s:.0f} s of the {result.runtime_s:.0f} s solve went to "
-            "compiling the kernels (their first use in this process; it cannot be cut short "
-            f"by the time limit), so it returns {plan}. Call "
-            "evrp_eps.evaluation.warm_up([Search()]) once before timed solves, or run "
+            "compiling the kernels or starting the worker processes (their first use in this "
+            f"process; it cannot be cut short by the time limit), so it returns {plan}. Call "
+            "evrp_eps.evaluation.warm_up([Search(...)]) with the solver to come once before "
+            "timed solves, or run "
             "'evrp-eps warm-up' once after installing (the compiled kernels are cached on "
             "disk for later processes)")
 
@@ -1068,7 +1075,8 @@ def _trajectory(solver: "Search", data: ProblemData, stop, seed: int, start: flo
     if stop is not None:
         stop = stop.after(offset_s)
     result = solver._solve_one(data, stop, seed, False, begun, offset_s)
-    return [[int(n) for n in seq] for seq in result.plan], result.metrics.obj, result.stats
+    return ([[int(n) for n in seq] for seq in result.plan], result.metrics.obj, result.stats,
+            offset_s)
 
 
 def _wait_with_bar(futures, show: bool, desc: str, stop, postfix: str,
