@@ -400,7 +400,15 @@ def test_cli_out_of_service_on_the_road_frees_the_bs(tmp_path, capsys):
     assert main(["state", str(sol), "--at", "3", "-o", str(state)]) == 0
     ev4 = json.loads(state.read_text())["evs"][4]
     assert (ev4["activity"], ev4["node"]) == ("driving", "bs32")
+    capsys.readouterr()
     assert main(["state", str(sol), "--at", "3", "--out-of-service", "ev4", "-o", str(state)]) == 0
+    # regression: the summary counted it as "ready", the routes did not mark it
+    assert "1 out of service" in capsys.readouterr().out
+    assert main(["solve", "example", "--solver", "saving", "--state", str(state),
+                 "--no-progress"]) == 0
+    ev4_line = next(line for line in capsys.readouterr().out.splitlines()
+                    if line.startswith("  ev4 "))
+    assert ev4_line.endswith("(out of service)")
     raw = json.loads(state.read_text())
     del ev4["until_h"]
     assert raw["evs"][4] == {**ev4, "activity": "ready", "node": "cs1", "out_of_service": True}

@@ -67,6 +67,8 @@ def format_solution(solution: Result) -> str:
     ]
     for k, ev_id in enumerate(d.ev_ids):
         route = " > ".join(route_tokens(solution, k))
+        if d.start is not None and d.start.evs[k].out_of_service:
+            route += "  (out of service)"
         lines.append(f"  {ev_id:<{width}}  {km[k]:6.1f} km  {route}")
     return "\n".join(lines)
 
