@@ -303,7 +303,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     e = sub.add_parser("evaluate", help="run solvers over a dataset, print a table",
                        description="Run solvers over a dataset and print mean dist, down, obj "
-                                   "and total time per solver (the paper's Table 3).")
+                                   "and total time per solver, one row each.")
     e.add_argument("dataset", metavar="DATASET",
                    help="a .npz batch, a directory of .json, a .json file, 'example', or "
                         "PRESET:N[:SEED] generated on the fly (e.g. syn-ev12:100:0)")
@@ -366,7 +366,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     pl = sub.add_parser("plot", help="draw a saved solution (down count, batteries, routes)",
                         description="Replay a solution file written by 'solve -o' and draw it: "
-                                    "DIR/summary.png (the paper's Figure 5 layout).")
+                                    "DIR/summary.png (BSs down over time, BS and EV "
+                                    "batteries, the route network).")
     pl.add_argument("solution", metavar="SOLUTION.json")
     pl.add_argument("-o", "--output", metavar="DIR", default="plots",
                     help="directory for the figures (default ./plots)")
