@@ -101,7 +101,7 @@ def test_bad_solvers_fail_before_running(instances):
 
 
 def test_variants_that_share_a_label_are_compared_under_labels_of_their_own(instances):
-    # two variants of one solver could not share a table (both labelled 'random')
+    # two variants of one solver could not share a table (both labelled 'search:2')
     variants = [Search(iterations=2, batch=4), Search(iterations=2, batch=8)]
     label = variants[0].label
     with pytest.raises(ValueError, match=f"two solvers are labelled '{label}'.*give labels"):

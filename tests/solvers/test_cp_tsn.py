@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
-import os
-
 import json
+import os
 import warnings
 from pathlib import Path
 
@@ -466,8 +465,17 @@ try:
     time.sleep(5)
 except KeyboardInterrupt:
     print("after: KeyboardInterrupt")
+# the Ctrl-C comes 0.2 s into the first search of a model (after its hinted plan),
+# whatever the machine's speed: within CP-SAT's solve, in a job thread
+from evrp_eps.solvers.cp_tsn.model import TSNModel
+real_run, fired = TSNModel._run, []
+def run(self, time_limit_s, workers, seed, fix_hint, deterministic_time):
+    if not fix_hint and not fired:
+        fired.append(True)
+        threading.Timer(0.2, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
+    return real_run(self, time_limit_s, workers, seed, fix_hint, deterministic_time)
+TSNModel._run = run
 big = ee.generate("syn-ev12", 1, seed=0)[0]
-threading.Timer(1.0, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
 try:
     ee.solve(big, ee.CPTSN(jobs=2, workers=1, deterministic_time=5.0))
 except KeyboardInterrupt:

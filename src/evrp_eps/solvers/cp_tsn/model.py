@@ -70,7 +70,6 @@ km_before_horizon = rules.km_before_horizon.py_func
 ORIGIN, BS, CS = "origin", "bs", "cs"
 
 
-
 def cp_solver() -> cp_model.CpSolver:
     """A CP-SAT solver that leaves Ctrl-C to Python. (CP-SAT catches SIGINT itself
     by default: a Ctrl-C during a solve in a thread aborted the whole process, and
@@ -79,6 +78,7 @@ def cp_solver() -> cp_model.CpSolver:
     solver = cp_model.CpSolver()
     solver.parameters.catch_sigint_signal = False
     return solver
+
 
 @dataclass(frozen=True)
 class SubProblem:
