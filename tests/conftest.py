@@ -3,11 +3,21 @@
 from __future__ import annotations
 
 import dataclasses
+import signal
 
 import numpy as np
 import pytest
 
 from evrp_eps.problem import Builder, ProblemData
+
+
+def pytest_configure(config):
+    """Ctrl-C as an interactive shell gives it. A program started in the background
+    by a script (``cmd &``, ``nohup``) inherits SIGINT ignored, and so would every
+    subprocess a test starts: the tests of what a Ctrl-C does would then see nothing
+    happen (and a CP-TSN one run its whole solve). Tests of the ignored case set it
+    themselves."""
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def _tiny_builder() -> Builder:

@@ -194,6 +194,17 @@ def test_a_ctrl_c_during_an_anytime_solve_keeps_the_best_plan(capsys, monkeypatc
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
+def test_a_ctrl_c_before_a_cp_tsn_solve_returns_the_fallback_plan(capsys, monkeypatch):
+    def pressed_at_once(*args, **kwargs):
+        signal.raise_signal(signal.SIGINT)
+        return solve(*args, **kwargs)
+
+    monkeypatch.setattr(cli, "solve", pressed_at_once)
+    rc, text, err = run(capsys, "solve", "example", "--solver", "cp-tsn", "--no-progress")
+    assert rc == 0 and "interrupted: this is the best plan found before the interruption" in err
+    assert "no plan on the 0.5 h grid (a Ctrl-C came first); the saving plan is returned" in text
+
+
 def test_a_ctrl_c_during_a_one_plan_solve_aborts(capsys, monkeypatch):
     def pressed_at_once(*args, **kwargs):
         signal.raise_signal(signal.SIGINT)

@@ -486,3 +486,36 @@ except KeyboardInterrupt:
                          timeout=300, cwd=tests, env={**os.environ, "PYTHONPATH": tests})
     assert run.returncode == 0, run.stderr[-2000:]
     assert run.stdout.split("\n")[:2] == ["after: KeyboardInterrupt", "during: KeyboardInterrupt"]
+
+
+def test_a_first_ctrl_c_stops_the_models_with_their_best_plans(monkeypatch):
+    """Inside stop_on_interrupt (as `evrp-eps solve` runs it), a first Ctrl-C stops the
+    models in progress at their best plans and starts no more: the solve returns a plan
+    that replays to its metrics, however long its own limits (here 30 minutes)."""
+    import signal
+
+    from evrp_eps.solvers.replay import replay
+    from evrp_eps.solvers.stop import stop_on_interrupt
+
+    real_run, fired = TSNModel._run, []
+
+    def run(self, time_limit_s, workers, seed, fix_hint, deterministic_time):
+        if not fix_hint and not fired:  # as the first model's search starts
+            fired.append(True)
+            signal.raise_signal(signal.SIGINT)
+        return real_run(self, time_limit_s, workers, seed, fix_hint, deterministic_time)
+
+    monkeypatch.setattr(TSNModel, "_run", run)
+    data = generate("syn-ev12", 1, seed=0)[0]
+    notices = []
+    with stop_on_interrupt(lambda: notices.append(1)):
+        r = solve(data, CPTSN(jobs=2, workers=1), stop=MaxRuntime(1800))
+    assert notices == [1] and fired
+    s = r.stats
+    assert s.interrupted and not s.time_limit_hit and s.status == "feasible (interrupted)"
+    # the first model keeps its plan; those not started leave their EVs to Saving
+    statuses = [p.status for p in s.subproblems]
+    assert "feasible" in statuses and "interrupted" in statuses
+    assert "not solved follow the fallback rule's plan" in s.summary()
+    assert replay(data, r.plan).metrics == r.metrics
+    assert r.metrics.obj <= solve(data, Saving()).metrics.obj + 1e-12

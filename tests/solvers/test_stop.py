@@ -210,6 +210,6 @@ def test_a_ctrl_c_reaches_the_search_trajectories_in_worker_processes(syn):
 def test_which_solvers_stop_early_on_a_ctrl_c():
     from evrp_eps.solvers import CPTSN, Exhaustive, Greedy, Noop
     assert Random().stops_on_interrupt() and Search().stops_on_interrupt()
-    # one plan built, or CP-SAT models that run to their own limits
-    assert not any(s.stops_on_interrupt() for s in (Noop(), Greedy(), Saving(), Exhaustive(),
-                                                    CPTSN()))
+    assert CPTSN().stops_on_interrupt()  # its models stop at their best plans
+    # one plan built
+    assert not any(s.stops_on_interrupt() for s in (Noop(), Greedy(), Saving(), Exhaustive()))

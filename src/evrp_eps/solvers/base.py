@@ -245,8 +245,7 @@ class Solver:
     def stops_on_interrupt(self) -> bool:
         """Whether a first Ctrl-C inside :func:`~evrp_eps.solvers.stop.stop_on_interrupt`
         ends this solver's work early with its best plan so far (it checks its
-        criterion as it goes). False for solvers that build one plan, and for
-        CP-TSN, whose models run to their own limits."""
+        criterion as it goes). False for solvers that build one plan."""
         return False
 
     def solves_together(self) -> bool:

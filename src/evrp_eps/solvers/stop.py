@@ -240,9 +240,9 @@ def interrupt_requested() -> bool:
 def stop_on_interrupt(notice: Callable[[], None] | None = None) -> Iterator[None]:
     """Within this block, the first Ctrl-C (SIGINT) does not abort: every solve that
     checks a criterion (sampling, search) stops at its next check and returns the
-    best plan found so far, and ``notice()`` is called (to tell the user); a
-    second Ctrl-C raises :class:`KeyboardInterrupt` as usual. Solvers that build
-    one plan, and CP-TSN's models, finish their work first. Outside the main
+    best plan found so far (CP-TSN: its models stop at their best plans), and
+    ``notice()`` is called (to tell the user); a second Ctrl-C raises
+    :class:`KeyboardInterrupt` as usual. Solvers that build one plan finish it. Outside the main
     thread (where signals cannot be caught) the block changes nothing."""
     if threading.current_thread() is not threading.main_thread():
         yield

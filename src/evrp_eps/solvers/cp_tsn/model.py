@@ -44,6 +44,7 @@ previous one ends.
 from __future__ import annotations
 
 import math
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -74,7 +75,8 @@ def cp_solver() -> cp_model.CpSolver:
     """A CP-SAT solver that leaves Ctrl-C to Python. (CP-SAT catches SIGINT itself
     by default: a Ctrl-C during a solve in a thread aborted the whole process, and
     after a solve a Ctrl-C killed it instead of raising KeyboardInterrupt.) A
-    Ctrl-C now takes effect, as Python's, once the model in progress returns."""
+    Ctrl-C now takes effect, as Python's: the solve stops the models in progress
+    (:meth:`TSNModel.stop`)."""
     solver = cp_model.CpSolver()
     solver.parameters.catch_sigint_signal = False
     return solver
@@ -97,8 +99,8 @@ class SubResult:
     sub: SubProblem
     status: str
     """'optimal', 'feasible' (a limit stopped the search), 'infeasible', 'unknown'
-    (no solution found in time) or 'unbuilt' (the time limit ended while the model
-    was being built)."""
+    (no solution found in time), 'unbuilt' (the time limit ended while the model
+    was being built) or 'interrupted' (a Ctrl-C came before it was solved)."""
     objective: float | None
     """The model's objective (its share of obj, on the grid), None without a solution."""
     bound: float | None
@@ -139,6 +141,9 @@ class TSNModel:
         self.data, self.sub, self.grid, self.sc = data, sub, grid, scaling
         self.deadline = deadline
         self.m = cp_model.CpModel()
+        self._lock = threading.Lock()
+        self._stopped = False
+        self._solver: cp_model.CpSolver | None = None  # the solve in progress
         self._bsb: dict[int, list] = {}
         self._bsr: dict[int, list] = {}
         self._build()
@@ -423,6 +428,17 @@ class TSNModel:
         return SubResult(self.sub, status, best.objective_value * scale, bound * scale,
                          {k: self._plan(best, k) for k in self.sub.evs}, routes, wall, n_vars)
 
+    def stop(self) -> None:
+        """From another thread (a Ctrl-C): end the search in progress with its best
+        plan so far, and skip the searches to come. The hinted plan is still
+        completed (milliseconds), so a model stopped this way keeps a plan where it
+        has a hint. (A search that has not yet started in CP-SAT may miss the call:
+        the caller repeats it until the solve returns.)"""
+        with self._lock:
+            self._stopped = True
+            if self._solver is not None:
+                self._solver.stop_search()
+
     def _run(self, time_limit_s: float, workers: int, seed: int, fix_hint: bool,
              deterministic_time: float | None):
         solver = cp_solver()
@@ -432,7 +448,18 @@ class TSNModel:
         solver.parameters.num_workers = max(1, int(workers))
         solver.parameters.random_seed = int(seed)
         solver.parameters.fix_variables_to_their_hinted_value = fix_hint
-        code = solver.solve(self.m)
+        if fix_hint:
+            code = solver.solve(self.m)
+        else:
+            with self._lock:
+                if self._stopped:
+                    return solver, "unknown"
+                self._solver = solver
+            try:
+                code = solver.solve(self.m)
+            finally:
+                with self._lock:
+                    self._solver = None
         return solver, {cp_model.OPTIMAL: "optimal", cp_model.FEASIBLE: "feasible",
                         cp_model.INFEASIBLE: "infeasible"}.get(code, "unknown")
 

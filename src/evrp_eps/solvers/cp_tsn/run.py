@@ -16,7 +16,7 @@ import os
 import threading
 import time
 import warnings
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, wait
 
 from tqdm.auto import tqdm
 
@@ -33,6 +33,7 @@ from evrp_eps.problem.tolerance import TOL
 from evrp_eps.solvers.base import solve
 from evrp_eps.solvers.replay import replay
 from evrp_eps.solvers.rules import Greedy, Saving
+from evrp_eps.solvers.stop import interrupt_requested
 
 FALLBACKS = {"saving": Saving, "greedy": Greedy}
 
@@ -54,6 +55,11 @@ def solve_subproblems(data: ProblemData, subs: list[SubProblem], grid: TimeGrid,
     ones do not need goes to later ones. ``hints[n]`` (route keys, see
     :meth:`TSNModel.hint`) warm-starts sub-problem ``n``. ``deterministic_time``
     is CP-SAT's work limit per sub-problem (see :attr:`CPTSN.deterministic_time`).
+
+    The models run in threads (CP-SAT releases the GIL) while this thread watches
+    for a Ctrl-C: a first one inside :func:`~evrp_eps.solvers.stop.stop_on_interrupt`
+    stops the models in progress at their best plans and leaves the others
+    'interrupted'; a :class:`KeyboardInterrupt` does the same, then propagates.
     """
     deadline = time.perf_counter() + time_limit_s
     order = sorted(range(len(subs)), key=lambda n: -len(subs[n].bs_nodes) * len(subs[n].evs))
@@ -63,8 +69,21 @@ def solve_subproblems(data: ProblemData, subs: list[SubProblem], grid: TimeGrid,
     bar = tqdm(total=len(subs), desc=desc, unit="sub-problem",
                disable=not progress or len(subs) < 2)
 
+    halt = threading.Event()  # a Ctrl-C: no model starts, those running stop
+    models: list[TSNModel] = []  # built, so stoppable
+
+    def stop_models() -> None:
+        halt.set()
+        with lock:
+            for model in models:
+                model.stop()
+
     def run(n: int) -> None:
         tic = time.perf_counter()
+        if halt.is_set() or interrupt_requested():
+            results[n] = SubResult(subs[n], "interrupted", None, None)
+            bar.update()
+            return
         try:
             model = TSNModel(data, subs[n], grid, scaling, deadline)
         except BuildTimeout:
@@ -77,21 +96,34 @@ def solve_subproblems(data: ProblemData, subs: list[SubProblem], grid: TimeGrid,
         with lock:  # jobs start in threads
             waiting = len(subs) - started[0]
             started[0] += 1
+            models.append(model)
+            if halt.is_set():
+                model.stop()
         left = max(0.0, deadline - time.perf_counter())
         share = left if waiting <= jobs else left * jobs / waiting
         results[n] = model.solve(share, workers=workers, seed=seed,
                                  deterministic_time=deterministic_time)
         bar.update()
 
+    pool = ThreadPoolExecutor(max_workers=max(1, min(jobs, len(subs))))
+    futures = [pool.submit(run, n) for n in order]
     try:
-        if jobs <= 1 or len(subs) == 1:
-            for n in order:
-                run(n)
-        else:
-            with ThreadPoolExecutor(max_workers=jobs) as pool:  # CP-SAT releases the GIL
-                for f in [pool.submit(run, n) for n in order]:
-                    f.result()
+        pending = set(futures)
+        while pending:
+            _, pending = wait(pending, timeout=0.05)
+            if halt.is_set() or interrupt_requested():
+                stop_models()  # again each time: a search about to start may miss one call
+        for f in futures:
+            f.result()
+    except BaseException:  # KeyboardInterrupt, or a failed model: end the others soon
+        pool.shutdown(wait=False, cancel_futures=True)
+        pending = {f for f in futures if not f.done()}
+        while pending:
+            stop_models()
+            _, pending = wait(pending, timeout=0.05)
+        raise
     finally:
+        pool.shutdown(wait=True)
         bar.close()
     return results  # type: ignore[return-value]
 
@@ -117,7 +149,8 @@ def merge_rounds(data: ProblemData, results: list[SubResult], grid: TimeGrid, ro
     objective is no worse.
     """
     for r in range(rounds):
-        if len(results) < 2 or any(not x.has_solution for x in results):
+        if len(results) < 2 or any(not x.has_solution for x in results) \
+                or interrupt_requested():
             break
         groups = pair_up(data, [x.sub for x in results], seed)
         subs = [merge_subs([results[n].sub for n in g]) for g in groups]
@@ -164,11 +197,17 @@ def solve_instance(data: ProblemData, params: CPTSN, time_limit: float, seed: in
     if rounds:
         results = merge_rounds(data, results, grid, rounds, start + time_limit, n_jobs,
                                n_workers, seed, scaling, progress, p.deterministic_time)
+    # a first Ctrl-C (inside stop_on_interrupt) stopped the models: their best plans
+    interrupted = interrupt_requested()
     failed = [r for r in results if not r.has_solution]
-    if failed:
+    # after a Ctrl-C the models that had a plan keep it, and the EVs of the others
+    # follow the fallback rule's plan (the better of the two plans is returned)
+    patched = interrupted and fallback is not None and len(failed) < len(results)
+    if failed and not patched:
         r = failed[0]
         why = {"infeasible": "the model is infeasible",
-               "unbuilt": "the time limit ended while its model was being built"}.get(
+               "unbuilt": "the time limit ended while its model was being built",
+               "interrupted": "a Ctrl-C came before its model was solved"}.get(
                    r.status, f"none was found in {r.wall_s:.1f} s")
         message = (f"cp-tsn: no solution for instance {data.name or '(unnamed)'}: the "
                    f"sub-problem of {_describe(data, r.sub)} at {p.resolution_h:g} h "
@@ -177,27 +216,35 @@ def solve_instance(data: ProblemData, params: CPTSN, time_limit: float, seed: in
         if fallback is None:
             raise NoSolutionError(f"{message}. Raise the time limit, use a coarser resolution "
                                   "or keep the decomposition.")
-        warnings.warn(f"{message}; returning the {p.fallback} plan", TimeLimitWarning,
-                      stacklevel=3)
+        if not interrupted:  # (the interruption is the user's own doing)
+            warnings.warn(f"{message}; returning the {p.fallback} plan", TimeLimitWarning,
+                          stacklevel=3)
         stats = CPStats(
             resolution_h=p.resolution_h, time_limit_s=time_limit, decomposed=p.decompose,
             balance=p.balance if p.decompose else None, status="no plan",
-            time_limit_hit=r.status in ("unknown", "unbuilt"), cp_objective=float("nan"),
-            cp_bound=float("nan"), replay_skipped=0, returned=p.fallback)
+            time_limit_hit=r.status in ("unknown", "unbuilt") and not interrupted,
+            cp_objective=float("nan"), cp_bound=float("nan"), replay_skipped=0,
+            returned=p.fallback, interrupted=interrupted)
         return dataclasses.replace(fallback, solver=p.label,
                                    runtime_s=time.perf_counter() - start, stats=stats)
     plan: list[list[int]] = [[] for _ in range(data.n_ev)]
     for r in results:
         for k, seq in r.plans.items():
             plan[k] = seq
-    limit_hit = any(r.status == "feasible" for r in results)
+        if not r.has_solution:
+            for k in r.sub.evs:
+                plan[k] = list(fallback.plan[k])
+    stopped = any(r.status == "feasible" for r in results)  # before optimality
+    limit_hit = stopped and not interrupted
     replayed = replay(data, plan, solver=p.label, seed=seed, skip_forbidden=True, then=p.then)
     stats = CPStats(
         resolution_h=p.resolution_h, time_limit_s=time_limit, decomposed=p.decompose,
         balance=p.balance if p.decompose else None,
-        status="feasible (time limit)" if limit_hit else "optimal", time_limit_hit=limit_hit,
-        cp_objective=sum(r.objective for r in results),
-        cp_bound=sum(r.bound for r in results),
+        status=("optimal" if not stopped else "feasible (interrupted)" if interrupted
+                else "feasible (time limit)"),
+        time_limit_hit=limit_hit, interrupted=interrupted,
+        cp_objective=float("nan") if failed else sum(r.objective for r in results),
+        cp_bound=float("nan") if failed else sum(r.bound for r in results),
         replay_skipped=replayed.stats.skipped,
         subproblems=tuple(SubproblemStats(
             evs=tuple(data.ev_ids[k] for k in r.sub.evs),

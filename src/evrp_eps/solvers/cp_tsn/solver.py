@@ -48,7 +48,9 @@ class CPStats(Stats):
     balance: str | None
     """Cluster balance ('count' or 'load'); None without decomposition."""
     status: str
-    """'optimal' (every sub-problem proven optimal) or 'feasible (time limit)'."""
+    """'optimal' (every sub-problem proven optimal), 'feasible (time limit)',
+    'feasible (interrupted)' (a first Ctrl-C stopped the models) or 'no plan'
+    (some sub-problem has none: the fallback rule's plan is returned)."""
     time_limit_hit: bool
     cp_objective: float
     """Sum of the models' objectives (obj on the grid)."""
@@ -63,6 +65,9 @@ class CPStats(Stats):
     model_obj: float = float("nan")
     """obj of the grid models' plan replayed in the simulator (the result's obj
     unless the fallback's plan was better)."""
+    interrupted: bool = False
+    """A first Ctrl-C stopped the models at their best plans so far (see
+    :func:`~evrp_eps.solvers.stop.stop_on_interrupt`)."""
 
     @classmethod
     def from_dict(cls, raw: dict) -> "CPStats":
@@ -79,13 +84,18 @@ class CPStats(Stats):
             return "none" if x is None or not math.isfinite(x) else f"{x:.4g}"
 
         if self.status == "no plan":  # no sub-problem solved: nothing of the models to tell
-            why = "the time limit ended first" if self.time_limit_hit else "a model is infeasible"
+            why = ("a Ctrl-C came first" if self.interrupted else "the time limit ended first"
+                   if self.time_limit_hit else "a model is infeasible")
             return (f"cp model  no plan on the {self.resolution_h:g} h grid ({why}); the "
                     f"{self.returned} plan is returned")
         text = (f"cp model  {self.status}: objective {number(self.cp_objective)}, bound "
                 f"{number(self.cp_bound)} (on the {self.resolution_h:g} h grid, {n} "
                 f"sub-problem{'s' if n != 1 else ''}); {self.replay_skipped} plan node(s) "
                 "skipped in the replay")
+        unsolved = sum(s.status not in ("optimal", "feasible") for s in self.subproblems)
+        if unsolved:  # (after a Ctrl-C)
+            text += (f"; the EVs of {unsolved} sub-problem{'s' if unsolved != 1 else ''} "
+                     "not solved follow the fallback rule's plan")
         if self.returned != "cp-tsn":
             text += (f"; the models' plan replayed to obj {number(self.model_obj)}, so the "
                      f"{self.returned} plan, which scores better, is returned")
@@ -173,6 +183,9 @@ class CPTSN(Solver):
             rules[self.fallback]().warm_up(data)
         replay(data, [[] for _ in range(data.n_ev)], solver=self.label, skip_forbidden=True,
                then=self.then)
+
+    def stops_on_interrupt(self) -> bool:
+        return True  # the models in progress stop at their best plans
 
     def time_limit_s(self, stop: StoppingCriterion | None) -> float:
         """Seconds per instance that ``stop`` allows (its time part), else the default."""
