@@ -212,13 +212,15 @@ def test_one_ev_one_bs_model_keeps_the_bs_up():
 def test_syn_instance_beats_greedy_and_replays_cleanly():
     """Regression: this test gave CP-SAT 20 s of wall clock and failed on a busy
     machine. A work limit with one CP-SAT thread per sub-problem makes the plan
-    the same however fast the machine is (the time limit is never reached)."""
+    the same however fast the machine is (the time limit is never reached).
+    With Greed as the fallback rule, the models' plan, better, is the one kept."""
     data = generate("syn-ev6", 1, seed=0)[0]
-    solver = CPTSN(resolution_h=1.0, workers=1, deterministic_time=2.0, fallback="none")
+    solver = CPTSN(resolution_h=1.0, workers=1, deterministic_time=1.0, fallback="greedy")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TimeLimitWarning)
         cp = solve(data, solver, stop=MaxRuntime(600))
     assert cp.metrics.obj < solve(data, Greedy()).metrics.obj
+    assert cp.stats.returned == "cp-tsn" and cp.stats.model_obj == cp.metrics.obj
     assert cp.stats.replay_skipped == 0
     assert len(cp.stats.subproblems) == data.n_ev
     assert cp.stats.cp_bound <= cp.stats.cp_objective + 1e-9
@@ -381,15 +383,6 @@ def test_a_model_stopped_at_its_hint_returns_the_fallback_plan(rule, solver):
     assert result.plan == solve(data, solver()).plan
     assert result.metrics == solve(data, solver()).metrics
     assert f"so the {rule} plan, which scores better, is returned" in result.stats.summary()
-
-
-def test_the_models_plan_is_kept_where_it_beats_the_fallback():
-    data = generate("syn-ev6", 1, seed=0)[0]
-    result = solve(data, CPTSN(resolution_h=1.0, workers=1, deterministic_time=2.0,
-                               fallback="greedy"), stop=MaxRuntime(600))
-    assert result.metrics.obj < solve(data, Greedy()).metrics.obj
-    assert result.stats.returned == "cp-tsn"
-    assert result.stats.model_obj == result.metrics.obj
 
 
 def test_cli_solve_prints_the_model_line(capsys):
