@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from evrp_eps.evaluation import bound as bound_module
 from evrp_eps.evaluation.bound import lower_bound
 from evrp_eps.problem import Builder, Params
+from evrp_eps.problem.generators import generate
 from evrp_eps.solvers import Exhaustive, Saving, Search, solve, state_at
 
 
@@ -126,3 +127,36 @@ def test_regression_an_instance_without_base_stations_has_a_zero_bound():
                          bs_initial_kwh=[], bs_ids=(), bs_names=())
     bound = lower_bound(empty)
     assert bound.obj == 0.0 and bound.optimal
+
+
+def test_regression_a_ctrl_c_during_scip_is_a_keyboard_interrupt():
+    """SCIP caught the Ctrl-C itself, stopped and returned as if done: a script got
+    "the relaxation was not solved" (or the bound of a half-solved model) instead of
+    a KeyboardInterrupt. (In a script of its own: a test process handles signals
+    otherwise.)"""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = """
+import signal, threading
+from ortools.linear_solver import pywraplp
+import evrp_eps as ee
+from evrp_eps.evaluation.bound import lower_bound
+real_solve = pywraplp.Solver.Solve
+def solve_then_press(self, *args):  # 0.2 s into SCIP's solve (minutes on this one)
+    threading.Timer(0.2, signal.raise_signal, (signal.SIGINT,)).start()
+    return real_solve(self, *args)
+pywraplp.Solver.Solve = solve_then_press
+try:
+    lower_bound(ee.generate("syn-ev6", 1, seed=0)[0], time_limit_s=600)
+except KeyboardInterrupt:
+    print("KeyboardInterrupt", [t.name for t in threading.enumerate()])
+"""
+    tests = str(Path(__file__).resolve().parents[1])
+    run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         timeout=300, env={**os.environ, "PYTHONPATH": tests})
+    assert run.returncode == 0, run.stderr[-2000:]
+    # the solve's thread ended before the interrupt went on
+    assert run.stdout.strip() == "KeyboardInterrupt ['MainThread']"

@@ -37,6 +37,13 @@ def test_only_sampling_stops_early_on_a_ctrl_c():
     assert RL(samples=5).stops_on_interrupt() and not RL().stops_on_interrupt()  # greedy: one plan
 
 
+def test_regression_a_policy_given_as_a_path_is_taken_as_its_text(policy_file):
+    from pathlib import Path
+    assert RL(policy=Path(policy_file)) == RL(policy=policy_file)
+    with pytest.raises(FileNotFoundError, match="no such policy checkpoint"):
+        RL(policy=Path(policy_file).with_name("missing.pt"))
+
+
 def test_greedy_solutions_replay_to_the_same_metrics(policy_file):
     instances = small_instances(3)
     sols = solve_batch(instances, RL(policy=policy_file))

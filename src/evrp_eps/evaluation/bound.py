@@ -53,6 +53,7 @@ optimality (then ``optimal`` is False and a longer limit may raise it).
 from __future__ import annotations
 
 import math
+import threading
 import time
 from dataclasses import dataclass
 
@@ -269,12 +270,13 @@ def _solve(data: ProblemData, step_h: float, integer_visits: bool, travel_flow: 
         hinted = [v for row in visits for v in row] + sessions + charge_h
         solver.SetHint(hinted, [0.0] * len(hinted))
         # presolve would tighten bounds along the battery chains for many rounds
-        scip = "presolving/maxrounds = 3\n"
+        # (and leave Ctrl-C to Python: SCIP would stop at it and return as if done)
+        scip = "presolving/maxrounds = 3\nmisc/catchctrlc = FALSE\n"
         if node_limit is not None:
             scip += f"limits/nodes = {node_limit}\n"
         if not solver.SetSolverSpecificParametersAsString(scip):
             raise RuntimeError(f"lower_bound: SCIP refused its parameters {scip!r}")
-    status = solver.Solve()
+    status = _solve_interruptibly(solver)
     # (the plan with no visits is feasible, so a failure is the time limit's); a
     # linear model is a bound only when solved: SCIP's proven bound holds at any stop
     solved = (pywraplp.Solver.OPTIMAL, pywraplp.Solver.FEASIBLE) if integer_visits else (
@@ -283,6 +285,30 @@ def _solve(data: ProblemData, step_h: float, integer_visits: bool, travel_flow: 
         raise RuntimeError(f"lower_bound: the relaxation was not solved within "
                            f"time_limit_s = {time_limit_s:g} s (status {status}); try a longer one")
     return solver, status == pywraplp.Solver.OPTIMAL, down
+
+
+def _solve_interruptibly(solver):
+    """``solver.Solve()`` in a thread of its own, so that a Ctrl-C reaches Python at
+    once (the solver holds the thread that calls it until it is done): the solve is
+    interrupted and the KeyboardInterrupt goes on."""
+    box: list = []
+    done = threading.Event()  # (a Thread.join cut short by Ctrl-C may not join again)
+
+    def run() -> None:
+        try:
+            box.append(solver.Solve())
+        finally:
+            done.set()
+
+    threading.Thread(target=run, daemon=True).start()
+    try:
+        while not done.wait(0.05):
+            pass
+    except BaseException:
+        solver.InterruptSolve()
+        done.wait()
+        raise
+    return box[0]
 
 
 FLOW_SOURCES = 100

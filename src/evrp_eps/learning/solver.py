@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import functools
+import os
 import re
 from collections.abc import Sequence
 from pathlib import Path
@@ -114,6 +115,11 @@ class RL(Solver):
     decision of a few small episodes gains nothing from more threads, and threads
     that wait for each other are many times slower on a busy machine), else as the
     process has them."""
+
+    def __post_init__(self) -> None:
+        if isinstance(self.policy, os.PathLike):  # a Path is as good as its text
+            object.__setattr__(self, "policy", os.fspath(self.policy))
+        super().__post_init__()
 
     def stops_on_interrupt(self) -> bool:
         return self.samples > 0  # (greedy decoding builds one plan)
