@@ -12,7 +12,6 @@ from hypothesis import strategies as st
 from evrp_eps.evaluation import bound as bound_module
 from evrp_eps.evaluation.bound import lower_bound
 from evrp_eps.problem import Builder, Params
-from evrp_eps.problem.generators import generate
 from evrp_eps.solvers import Exhaustive, Saving, Search, solve, state_at
 
 
