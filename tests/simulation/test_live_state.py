@@ -210,9 +210,22 @@ def test_outside_vehicles_stay_on_their_chargers_in_a_later_state():
      "consumption_kw"),
     (lambda s: {**s, "time_h": float("nan")}, "time_h"),
     (lambda s: {**s, "version": 2}, "version 2 is not supported"),
+    # regression: a state given with another instance was played on it (ids alike)
+    (lambda s: {**s, "instance": "syn-ev6/seed0/3"},
+     "it was taken on instance 'syn-ev6/seed0/3', not on 'one-bs'; re-plan with the "
+     "instance it came from"),
+    (lambda s: {**s, "instance": 3}, "instance = 3 must be the name"),
+    # regression: these were accepted, and the note dropped
+    (lambda s: {**s, "note": 5}, "note = 5 must be a string"),
+    (lambda s: {**s, "evs": [{**s["evs"][0], "since_h": 0.5}, s["evs"][1]]},
+     "since_h = 0.5 is for an EV that is queueing"),
+    (lambda s: {**s, "charge_stations": [{"id": "cs0", "busy_until_h": [-3]}]},
+     r"busy_until_h = \[-3.0\] must hold finite times >= 0 h"),
+    (lambda s: {**s, "evs": [{**s["evs"][0], "activity": "queueing"}, s["evs"][1]]},
+     r"queueing needs since_h <= time_h = 1 \(when it arrived; none given\)"),
 ])
 def test_bad_states_are_one_line_errors_naming_the_field(change, match):
-    data = one_bs()
+    data = one_bs().replace(name="one-bs")
     good = {"schema": "evrp-eps/state", "version": 1, "time_h": 1.0,
             "evs": [{"id": "ev0", "activity": "ready", "node": "cs0", "battery_kwh": 30},
                     {"id": "ev1", "activity": "ready", "node": "cs0", "battery_kwh": 30}]}
@@ -220,6 +233,19 @@ def test_bad_states_are_one_line_errors_naming_the_field(change, match):
     with pytest.raises(InvalidStateError, match=match) as info:
         state_from_dict(data, change(good))
     assert "\n" not in str(info.value)
+
+
+def test_a_state_file_names_its_instance_and_is_read_back_with_it_only(tmp_path):
+    data = one_bs().replace(name="one-bs")
+    state = state_at(replay(data, [[1] * 20, [1] * 20]), 3.0)
+    path = save_state(state, tmp_path / "state.json")
+    assert json.loads(path.read_text())["instance"] == data.name
+    assert load_state(path, data).start == state.start
+    with pytest.raises(InvalidStateError, match="taken on instance 'one-bs', not on 'other'"):
+        load_state(path, data.replace(name="other"))
+    # a state without the field (written by hand) goes with any instance; so does an
+    # unnamed instance
+    assert load_state(path, data.replace(name="")).start == state.start
 
 
 def test_a_missing_bs_drains_as_forecast_and_a_revised_consumption_applies():

@@ -137,9 +137,9 @@ class LiveState:
                 at_chargers[ev.node - data.n_bs] += 1
         for j, busy in enumerate(self.cs_busy_until_h):
             if any(isinstance(t, bool) or not isinstance(t, numbers.Real) or not math.isfinite(t)
-                   for t in busy):
+                   or t < 0 for t in busy):
                 raise InvalidStateError(f"state: charge station {data.cs_ids[j]!r}: busy_until_h "
-                                        f"= {list(busy)!r} must hold finite times")
+                                        f"= {list(busy)!r} must hold finite times >= 0 h")
             used = at_chargers[j] + sum(t > t0 for t in busy)
             if used > data.cs_chargers[j]:
                 raise InvalidStateError(
@@ -180,8 +180,12 @@ class LiveState:
             raise InvalidStateError(f"{where}: out of service while {ev.activity}; an EV out "
                                     "of service is 'ready' where it stopped")
         if ev.activity == "queueing" and not (math.isfinite(ev.since_h) and ev.since_h <= t0):
+            got = "none given" if math.isnan(ev.since_h) else f"got {ev.since_h!r}"
             raise InvalidStateError(f"{where}: queueing needs since_h <= time_h = {t0:g} "
-                                    f"(got {ev.since_h!r})")
+                                    f"(when it arrived; {got})")
+        if ev.activity != "queueing" and not math.isnan(ev.since_h):
+            raise InvalidStateError(f"{where}: since_h = {ev.since_h!r} is for an EV that is "
+                                    f"queueing (when it arrived), not one {ev.activity}")
         if ev.activity == "driving":
             left_kwh = _trip_left_kwh(data, k, ev, t0)
             if left_kwh > ev.battery_kwh + TOL:

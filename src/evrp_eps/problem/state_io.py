@@ -36,8 +36,8 @@ from evrp_eps.problem.state import (ACTIVITIES, EVStatus, InvalidStateError, Liv
 STATE_SCHEMA = "evrp-eps/state"
 STATE_VERSION = 1
 
-_TOP = ("schema", "version", "time_h", "down_bs_h", "evs", "base_stations", "charge_stations",
-        "note")
+_TOP = ("schema", "version", "instance", "time_h", "down_bs_h", "evs", "base_stations",
+        "charge_stations", "note")
 _EV = ("id", "activity", "node", "battery_kwh", "until_h", "since_h", "dist_km",
        "out_of_service")
 _BS = ("id", "battery_kwh", "consumption_kw")
@@ -93,6 +93,13 @@ def state_from_dict(data: ProblemData, raw: Any) -> ProblemData:
     for name in raw:
         if name not in _TOP:
             raise InvalidStateError(unknown_field_message("state", name, _TOP))
+    taken_on = raw.get("instance")
+    if taken_on is not None and not isinstance(taken_on, str):
+        raise InvalidStateError(f"state: instance = {short_repr(taken_on)} must be the name "
+                                "(a string) of the instance the state was taken on")
+    if taken_on and data.name and taken_on != data.name:
+        raise InvalidStateError(f"state: it was taken on instance {taken_on!r}, not on "
+                                f"{data.name!r}; re-plan with the instance it came from")
     t0 = _number("state", "time_h", raw.get("time_h"))
     nodes = {ident: n for n, ident in enumerate((*data.bs_ids, *data.cs_ids))}
     evs_raw = _objects(raw, "evs", _EV, data.ev_ids)
@@ -141,10 +148,12 @@ def state_from_dict(data: ProblemData, raw: Any) -> ProblemData:
             raise InvalidStateError(f"{where}: busy_until_h must be a list of times (h)")
         busy[j] = tuple(_number(where, "busy_until_h", t) for t in times)
     note = raw.get("note", "")
+    if not isinstance(note, str):
+        raise InvalidStateError(f"state: note = {short_repr(note)} must be a string")
     state = LiveState(time_h=t0, evs=tuple(evs), bs_battery_kwh=tuple(battery),
                       cs_busy_until_h=tuple(busy),
                       down_bs_h=_number("state", "down_bs_h", raw.get("down_bs_h"), 0.0),
-                      note=note if isinstance(note, str) else "")
+                      note=note)
     try:
         revised = data.replace(bs_consumption_kw=consumption) if not np.array_equal(
             consumption, data.bs_consumption_kw) else data
@@ -212,8 +221,9 @@ def state_to_dict(data: ProblemData) -> dict:
         return out
 
     d: dict[str, Any] = {
-        "schema": STATE_SCHEMA, "version": STATE_VERSION, "time_h": s.time_h,
-        "down_bs_h": s.down_bs_h,
+        "schema": STATE_SCHEMA, "version": STATE_VERSION,
+        **({"instance": data.name} if data.name else {}),  # (checked when read back)
+        "time_h": s.time_h, "down_bs_h": s.down_bs_h,
         "evs": [ev(k, e) for k, e in enumerate(s.evs)],
         # every BS's consumption too: a revision the state was made under (the
         # instance's, here) lasts into every re-plan from this file
