@@ -60,6 +60,19 @@ def test_generate_dir_round_trip(capsys, tmp_path, assert_same):
         assert_same(load_json(out / name), data)
 
 
+def test_regression_generate_into_a_folder_with_other_instances_is_refused(capsys, tmp_path):
+    """Five instances, then two of another seed to the same folder: the folder read
+    back was a silent mix of both seeds."""
+    out = tmp_path / "insts"
+    assert run(capsys, "generate", "syn-ev6", "-n", "5", "-o", out)[0] == 0
+    fails(capsys, "generate", "syn-ev6", "-n", "2", "--seed", "9", "-o", out,
+          fragments=["holds 3 other .json files (syn-ev6-0002.json, ...)", "new or empty folder"])
+    assert len(list(out.iterdir())) == 5
+    # the same files again (a regeneration) are replaced
+    assert run(capsys, "generate", "syn-ev6", "-n", "5", "--seed", "9", "-o", out)[0] == 0
+    assert load_json(out / "syn-ev6-0004.json").name == "syn-ev6/seed9/4"
+
+
 def test_generate_npz_round_trip(capsys, tmp_path, assert_same):
     out = tmp_path / "b.npz"
     rc, _, _ = run(capsys, "generate", "syn-ev12s", "-n", "4", "--seed", "9", "-o", out)
@@ -258,7 +271,7 @@ def test_evaluate_generated_prints_table(capsys, tmp_path):
                       "--no-progress", "--markdown", md, "--csv", summary, "--per-instance", per)
     assert rc == 0
     lines = text.splitlines()
-    assert lines[0] == "syn-ev6:3: 3 instances, T = 12 h, seed 0"
+    assert lines[0] == "syn-ev6:3: 3 instances, T = 12 h, solver seed 0"
     assert "| solver | dist | down | obj | time |" in lines
     rows = [line for line in lines if line.startswith("| ") and "solver" not in line]
     assert [r.split("|")[1].strip() for r in rows] == ["w/o EVs", "greedy", "random:50"]
@@ -440,7 +453,7 @@ def test_a_ctrl_c_during_evaluate_keeps_the_instances_solved(capsys, monkeypatch
                        "saving", "--no-progress", "--csv", summary, "--per-instance", rows)
     assert rc == 130
     assert "interrupted: the table and files hold the instances solved" in err
-    assert "syn-ev6:3: 3 instances, T = 12 h, seed 0, interrupted" in out
+    assert "syn-ev6:3: 3 instances, T = 12 h, solver seed 0, interrupted" in out
     assert "| random:5 (2 of 3 instances) |" in out and "saving" not in out
     assert [(r.solver, r.instances) for r in read_csv(summary)] == [("greedy", 3), ("random:5", 2)]
     assert len(read_per_instance_csv(rows)) == 5

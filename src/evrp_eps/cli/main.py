@@ -422,7 +422,7 @@ def build_parser() -> argparse.ArgumentParser:
 # ---------------------------------------------------------------- subcommands
 def cmd_generate(args) -> int:
     name = parse_preset(args.preset).name
-    output_kind(args.output, args.n)  # fail before generating anything
+    output_kind(args.output, args.n, name)  # fail before generating anything
     instances = generate_dataset(name, args.n, args.seed, horizon_h=args.horizon,
                                  chargers=args.chargers, progress=not args.no_progress)
     paths = write_dataset(instances, args.output, name)

@@ -76,12 +76,12 @@ class EvaluationTable:
 
     # ------------------------------------------------------------ rendering
     def caption(self) -> str:
-        """One line: dataset, instance count, T, chargers, seed."""
+        """One line: dataset, instance count, T, chargers, solver seed."""
         horizon = "T varies" if self.horizon_h is None else f"T = {self.horizon_h:g} h"
         parts = [f"{self.n_instances} instance{'s' if self.n_instances != 1 else ''}", horizon]
         if self.chargers is not None:
             parts.append(f"{self.chargers} charger{'s' if self.chargers != 1 else ''} per CS")
-        parts.append(f"seed {self.seed}")
+        parts.append(f"solver seed {self.seed}")  # (not the seed the instances were made with)
         if self.interrupted:
             parts.append("interrupted")
         return f"{self.dataset or 'dataset'}: {', '.join(parts)}"

@@ -128,10 +128,12 @@ def apply_overrides(instances: Sequence[ProblemData], horizon_h: float | None = 
     return out
 
 
-def output_kind(out: PathLike, n: int) -> str:
+def output_kind(out: PathLike, n: int, stem: str | None = None) -> str:
     """What :func:`write_dataset` will write for ``n`` instances to ``out``:
     ``'json'``, ``'npz'`` or ``'dir'``; ValueError if it cannot (call it
-    before generating, to fail early)."""
+    before generating, to fail early). With ``stem``, also if a folder ``out``
+    holds .json files that writing would not replace: a folder is read back as a
+    dataset of all its .json files, so they would join the new instances."""
     out = Path(out)
     suffix = out.suffix.lower()
     if suffix == ".json":
@@ -143,6 +145,16 @@ def output_kind(out: PathLike, n: int) -> str:
         return "npz"
     if out.exists() and not out.is_dir():
         raise ValueError(f"output {str(out)!r} is a file; give a directory, a .json or a .npz")
+    if stem is not None and out.is_dir():
+        written = {f"{stem}-{i:04d}.json" for i in range(n)}
+        others = sorted(p.name for p in out.iterdir()
+                        if p.suffix.lower() == ".json" and p.name not in written)
+        if others:
+            raise ValueError(
+                f"output folder {str(out)!r} holds {len(others)} other .json file"
+                f"{'s' if len(others) != 1 else ''} ({others[0]}{', ...' if len(others) > 1 else ''})"
+                " that would be read with the new instances as one dataset; give a new or "
+                "empty folder, or remove them")
     return "dir"
 
 
@@ -156,7 +168,7 @@ def write_dataset(instances: Sequence[ProblemData], out: PathLike, stem: str) ->
     instances = list(instances)
     if not instances:
         raise ValueError("no instance to write")
-    kind = output_kind(out, len(instances))
+    kind = output_kind(out, len(instances), stem)
     out = Path(out)
     if kind == "json":
         return [save_json(instances[0], out)]
