@@ -10,8 +10,8 @@ from evrp_eps.solvers import Result
 
 def route_tokens(solution: Result, ev: int) -> list[str]:
     """Node ids EV ``ev`` visits, from its start CS on (or from where the live state
-    it was planned from has it); a run of the same node (waits at a CS) is written
-    once with a count, e.g. ``'cs3 (x4)'``."""
+    it was planned from has it); the waits at a CS (choosing the CS the EV stands
+    at) follow it as a count, e.g. ``'cs3 (+3 waits)'``: cs3, then three waits there."""
     d = solution.data
     first = d.n_bs + int(d.ev_start_cs[ev]) if d.start is None else d.start.evs[ev].node
     nodes = [first, *solution.plan[ev]]
@@ -22,14 +22,17 @@ def route_tokens(solution: Result, ev: int) -> list[str]:
         while j + 1 < len(nodes) and nodes[j + 1] == nodes[i]:
             j += 1
         name = d.node_id(nodes[i])
-        out.append(name if j == i else f"{name} (x{j - i + 1})")
+        waits = j - i
+        out.append(name if not waits else f"{name} (+{waits} wait{'s' if waits != 1 else ''})")
         i = j + 1
     return out
 
 
 def ev_distances_km(solution: Result) -> list[float]:
-    """Km each EV drove before T (their mean is ``metrics.dist_km``)."""
-    km = [0.0] * solution.data.n_ev
+    """Km each EV drove before T, from t = 0: in a plan from a live state, the km
+    driven before the state's time included (their mean is ``metrics.dist_km``)."""
+    d = solution.data
+    km = [0.0] * d.n_ev if d.start is None else [e.dist_km for e in d.start.evs]
     for a in solution.record.actions():
         if a.kind == "move":
             km[a.ev] += a.distance_km
@@ -61,9 +64,10 @@ def format_solution(solution: Result) -> str:
         f"{m.dist_km / d.params.dist_scale_km:.4g} + {_down_term(d, m.down):.4g})",
         f"time      {format_duration(solution.runtime_s)}",
         *([solution.stats.summary()] if solution.stats.summary() else []),
-        "routes (node ids, from the start CS; (xN) = N times in a row, i.e. waits):"
+        "routes (km driven, node ids from the start CS; (+N waits): N waits there):"
         if d.start is None else
-        "routes (node ids, from where each EV is at the state's time; (xN) = N waits):",
+        "routes (km driven since t = 0, node ids from where each EV is at the state's time; "
+        "(+N waits): N waits there):",
     ]
     for k, ev_id in enumerate(d.ev_ids):
         route = " > ".join(route_tokens(solution, k))
