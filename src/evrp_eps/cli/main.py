@@ -96,9 +96,9 @@ def _overrides(p: argparse.ArgumentParser) -> None:
 
 def _solver_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--time-limit", type=_positive_float, metavar="SECONDS", default=None,
-                   help="stop each solver that can go on (random, rl:S, cp-tsn) after SECONDS "
-                        "per instance (default: random and rl:S draw all their samples, "
-                        "cp-tsn stops at 1800 s)")
+                   help="stop each solver that can go on (random, rl:S, search, cp-tsn) after "
+                        "SECONDS per instance (default: random and rl:S draw all their "
+                        "samples, search runs 1000 iterations, cp-tsn stops at 1800 s)")
     p.add_argument("-O", "--option", action="append", default=[], metavar="KEY=VALUE",
                    help="set a solver option by name (repeatable), e.g. -O samples=500, "
                         "-O merge=1; 'evrp-eps solvers' lists each solver's options")
@@ -113,7 +113,7 @@ def _solver_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-decompose", dest="decompose", action="store_false", default=None,
                    help="cp-tsn: one model for the whole instance (small instances only)")
     p.add_argument("--balance", choices=("count", "load"), default=None,
-                   help="cp-tsn: clusters of equal BS counts (the paper, default) or of equal "
+                   help="cp-tsn: clusters of equal BS counts (default) or of equal "
                         "estimated workload (EV-hours; better where BSs differ in drain)")
 
 
@@ -256,8 +256,8 @@ def _train_parser(sub) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog=PROG, description="EV routing for emergency power supply "
-                     "(Kikuta et al. 2024): generate instances, solve, evaluate.")
+    parser = _Parser(prog=PROG, description="EV routing for emergency power supply: "
+                     "generate instances, solve, evaluate.")
     parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
@@ -384,8 +384,8 @@ def build_parser() -> argparse.ArgumentParser:
     bd = sub.add_parser("bound", help="how far a saved plan can at most be from the best plan",
                         description="Replay a solution file written by 'solve -o', compute a "
                                     "proven lower bound on the obj of every plan of its "
-                                    "instance (a time-indexed relaxation; see the solvers "
-                                    "guide) and print how far above it the plan is. The bound "
+                                    "instance (a time-indexed relaxation; see "
+                                    "docs/solvers.md) and print how far above it the plan is. The bound "
                                     "is valid at any time limit; a longer one may raise it.")
     bd.add_argument("solution", metavar="SOLUTION.json")
     bd.add_argument("--time-limit", type=_positive_float, default=60.0, metavar="SECONDS",
@@ -720,7 +720,7 @@ def cmd_solvers(args) -> int:
         if options:
             print(f"{'':<{width}}    options: {', '.join(options)}")
         if cls.uses_stop:
-            print(f"{'':<{width}}    stops at --time-limit")
+            print(f"{'':<{width}}    stops at --time-limit{cls.stop_note}")
     return 0
 
 

@@ -101,6 +101,7 @@ class RL(Solver):
     shorthand: ClassVar[str] = "samples"
     shorthand_default_hidden: ClassVar[bool] = True
     uses_stop: ClassVar[bool] = True
+    stop_note: ClassVar[str] = " (rl:S; greedy rl builds one plan)"
 
     samples: int = 0
     """Sampled episodes per instance; 0 decodes greedily."""

@@ -234,6 +234,8 @@ class Solver:
     aliases: ClassVar[tuple[str, ...]] = ()
     uses_stop: ClassVar[bool] = False
     """Whether the solver honours a stopping criterion (sampling, search, CP)."""
+    stop_note: ClassVar[str] = ""
+    """Said after "stops at --time-limit" in ``evrp-eps solvers`` (e.g. which forms)."""
 
     def __post_init__(self) -> None:
         check_types(self)

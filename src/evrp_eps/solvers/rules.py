@@ -234,8 +234,8 @@ class Saving(RuleSolver):
 
     name: ClassVar[str] = "saving"
     description: ClassVar[str] = ("Saving: the BS whose visit saves the most downtime per "
-                                  "EV-hour, else the nearest CS (not in the paper; the RL warm "
-                                  "start imitates it)")
+                                  "EV-hour, else the nearest CS (the RL warm start imitates "
+                                  "it)")
     rollouts = staticmethod(saving_rollouts)
 
 
