@@ -304,6 +304,9 @@ def test_random_instances_replay_and_never_lose_to_saving(seed):
     ({"candidates": 1}, "candidates = 1"), ({"candidates": -2}, "candidates = -2"),
     ({"pilot_depth": 3}, "pilot_depth = 3"), ({"pilot_depth": 0}, "pilot_depth = 0"),
     ({"nested_tries": 0}, "nested_tries = 0"), ({"repilot_after": -1}, "repilot_after = -1"),
+    # regression: accepted, and the search did worse without a word
+    ({"noise": float("inf")}, "noise = inf must be finite"),
+    ({"threshold": float("inf")}, "threshold = inf must be finite"),
 ])
 def test_bad_options_are_named(options, match):
     with pytest.raises(ValueError, match=match):

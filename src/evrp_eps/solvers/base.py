@@ -319,6 +319,8 @@ def _check_value(owner: str, name: str, tp, value):
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise TypeError(f"{owner}: {name} = {value!r} must be a number")
+        if not math.isfinite(value):  # (no option means "no limit" by infinity: None does)
+            raise ValueError(f"{owner}: {name} = {value!r} must be finite")
         return float(value)
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
