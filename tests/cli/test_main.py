@@ -341,6 +341,11 @@ def test_options_are_never_dropped(capsys):
           fragments=["samples = 'many' must be an integer"])
     fails(capsys, "solve", "example", "--sampels", "3", fragments=["--sampels"])
     fails(capsys, "evaluate", "syn-ev6:2", "--time-limt", "3", fragments=["--time-limt"])
+    # regression: the -O value silently won over the flag (or the later -O over the first)
+    fails(capsys, "solve", "example", "--solver", "rl", "--policy", "fast", "-O", "policy=expert",
+          fragments=["--policy and -O policy both set the option 'policy'; give one"])
+    fails(capsys, "solve", "example", "--solver", "search", "-O", "batch=2", "-O", "batch=4",
+          fragments=["-O batch and -O batch both set"])
 
 
 # --------------------------------------------------------------- listings etc.

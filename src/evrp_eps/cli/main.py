@@ -138,6 +138,11 @@ def configure_solvers(texts: Sequence[str], args) -> list[Solver]:
         if not eq or not key.strip():
             raise CliError(f"-O {item!r}: expected KEY=VALUE")
         given.append((key.strip(), f"-O {key.strip()}", text.strip()))
+    flags: dict[str, str] = {}
+    for opt, flag, _ in given:
+        if opt in flags:  # (one would silently win over the other)
+            raise CliError(f"{flags[opt]} and {flag} both set the option {opt!r}; give one")
+        flags[opt] = flag
     if args.policy is not None and not resolve_policy(args.policy).is_file():
         raise FileNotFoundError(f"no such policy checkpoint: {args.policy!r} (bundled policies "
                                 f"by name: {', '.join(POLICIES)})")
