@@ -133,9 +133,13 @@ def test_regression_a_new_run_refuses_a_folder_that_holds_one(tmp_path):
 
 
 def test_resume_refuses_a_different_config(tmp_path):
-    train(tiny_config(epochs=1), tmp_path, device="cpu", progress=False)
+    train(tiny_config(epochs=2), tmp_path, device="cpu", progress=False)
     with pytest.raises(CheckpointError, match="lr"):
-        train(tiny_config(epochs=2, lr=0.5), tmp_path, device="cpu", progress=False, resume=True)
+        train(tiny_config(epochs=3, lr=0.5), tmp_path, device="cpu", progress=False, resume=True)
+    # regression: fewer epochs than done did nothing, and said nothing
+    with pytest.raises(CheckpointError, match="it has trained 2 epochs already, more than "
+                                              "epochs = 1"):
+        train(tiny_config(epochs=1), tmp_path, device="cpu", progress=False, resume=True)
 
 
 @pytest.mark.parametrize("bad, field", [

@@ -270,6 +270,11 @@ class Trainer:
             raise CheckpointError(
                 f"cannot resume {str(path)!r}: its config differs in "
                 + ", ".join(f"{k} (stored {theirs.get(k)!r}, now {mine[k]!r})" for k in differ))
+        if int(state["epoch"]) > self.config.epochs:
+            raise CheckpointError(
+                f"cannot resume {str(path)!r}: it has trained {int(state['epoch'])} epochs "
+                f"already, more than epochs = {self.config.epochs}; ask for more epochs to "
+                "train on (its best policy is best.pt)")
         load_state_checked(self.policy, state["state_dict"], str(path))
         self.optimizer.load_state_dict(state["optimizer"])
         self.epoch = int(state["epoch"])
