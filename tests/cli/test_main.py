@@ -385,6 +385,12 @@ def test_bound_prints_how_far_a_saved_plan_can_be_from_the_best(capsys, tmp_path
     assert "plan   obj 25.2050 " in text  # 0.205 + 100 * 0.5 / 2: proven optimal by the bound
     assert "bound  obj >= 25.2050 (0.25 h grid, solved to optimality" in text
     assert "the plan is at most 0.0 % above the best plan" in text
+    # regression: "stopped at its time or node limit", though only a node limit gives
+    # the same bound on every machine
+    save_result(solve(generate("syn-ev6", 1, seed=0)[0].with_horizon(6.0), "saving"), sol)
+    rc, text, _ = run(capsys, "bound", sol, "--step", "0.5", "--time-limit", "600",
+                      "--node-limit", "1")
+    assert rc == 0 and "bound  obj >= 0.3596 (0.5 h grid, stopped at its node limit" in text
 
 
 def test_bound_errors_are_one_line(capsys, tmp_path):
@@ -392,7 +398,9 @@ def test_bound_errors_are_one_line(capsys, tmp_path):
     sol, later = tmp_path / "sol.json", tmp_path / "later.json"
     save_result(solve(two_bs(6.0), "saving"), sol)
     fails(capsys, "bound", sol, "--step", "0", fragments=["--step", "must be > 0"])
-    fails(capsys, "bound", sol, "--step", "7", fragments=["step_h = 7.0 h must be at most"])
+    fails(capsys, "bound", sol, "--step", "7", fragments=["bound: step_h = 7.0 h must be at most"])
+    # regression: the plan line came first, then the error
+    assert run(capsys, "bound", sol, "--step", "7")[1] == ""
     fails(capsys, "bound", sol, "--node-limit", "0", fragments=["--node-limit"])
     save_result(solve(state_at(load_result(sol), 1.0), "saving"), later)  # planned from 1 h
     fails(capsys, "bound", later, fragments=["bounds plans from t = 0 only"])

@@ -28,6 +28,7 @@ from evrp_eps import __version__
 from evrp_eps.data import POLICIES, resolve_policy
 from evrp_eps.evaluation import (EvaluationInterrupted, evaluate, format_duration,
                                   format_solution, lower_bound, warm_up)
+from evrp_eps.evaluation.bound import check_options as check_bound_options
 from evrp_eps.evaluation.html_report import write_report
 from evrp_eps.evaluation.schedule import write_schedules
 from evrp_eps.plotting import animate, plot_summary
@@ -590,20 +591,24 @@ def cmd_report(args) -> int:
 def cmd_bound(args) -> int:
     solution = load_result(args.solution)
     m = solution.metrics
-    print(f"plan   obj {m.obj:.4f} (dist {m.dist_km:.0f} km/EV, down {m.down:.3g})")
-    try:
+    try:  # options and instance checked before anything is printed
+        check_bound_options(solution.data, args.step, args.time_limit, args.node_limit)
+        print(f"plan   obj {m.obj:.4f} (dist {m.dist_km:.0f} km/EV, down {m.down:.3g})",
+              flush=True)
         bound = lower_bound(solution.data, step_h=args.step, time_limit_s=args.time_limit,
                             node_limit=args.node_limit)
-    except RuntimeError as exc:  # (the relaxation's solver stopped without a bound)
-        raise CliError(str(exc)) from None
-    how = "solved to optimality" if bound.optimal else "stopped at its time or node limit"
+    except (ValueError, RuntimeError) as exc:  # (RuntimeError: stopped without a bound)
+        raise CliError(str(exc).replace("lower_bound: ", "bound: ", 1)) from None
+    how = ("solved to optimality" if bound.optimal else f"stopped at its {bound.stopped_by}"
+           + ("" if bound.linear_solved else "; the linear model was not solved in time"))
     print(f"bound  obj >= {bound.obj:.4f} ({args.step:g} h grid, {how}, "
           f"{format_duration(bound.time_s)})")
     if bound.obj > 0:
         gap = max(0.0, m.obj / bound.obj - 1)  # (the solvers' tolerances: never below 0)
         print(f"the plan is at most {100 * gap:.1f} % above the best plan")
     elif m.obj > 0:
-        print("the bound is 0: it says nothing about this plan")
+        print("the bound is 0: it says nothing about this plan"
+              + ("" if bound.optimal else "; a longer --time-limit may raise it"))
     else:
         print("the plan is optimal (obj 0)")
     return 0

@@ -76,6 +76,12 @@ class LowerBound:
     """Whether the relaxation was solved to optimality (else ``obj`` is its proven bound)."""
     time_s: float
     """Wall-clock seconds of building and solving the model."""
+    stopped_by: str = ""
+    """What stopped SCIP before optimality: 'node limit' or 'time limit' ('' when
+    ``optimal``). Only a node limit gives the same bound on every machine."""
+    linear_solved: bool = True
+    """Whether the linear model, the floor of a bound that SCIP stopped early, was
+    solved within the time limit (False: the bound is SCIP's alone)."""
 
 
 MAX_PERIODS = 2000
@@ -84,8 +90,10 @@ the model has a few variables per BS and period, and a finer grid than this runs
 out of memory or time long before it tightens the bound."""
 
 
-def _check_options(data: ProblemData, step_h: float, time_limit_s: float,
-                   node_limit: int | None) -> None:
+def check_options(data: ProblemData, step_h: float = 0.25, time_limit_s: float = 60.0,
+                  node_limit: int | None = None) -> None:
+    """Raise the error :func:`lower_bound` would raise for these options (TypeError
+    or ValueError naming the option), before any model is built."""
     for name, value in (("step_h", step_h), ("time_limit_s", time_limit_s)):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise TypeError(f"lower_bound: {name} = {value!r} must be a number")
@@ -127,7 +135,7 @@ def lower_bound(data: ProblemData, *, step_h: float = 0.25, integer_visits: bool
     machine, however fast (SCIP runs on one thread, deterministically); a time
     limit alone gives a faster machine a bound at least as high, not the same one.
     """
-    _check_options(data, step_h, time_limit_s, node_limit)
+    check_options(data, step_h, time_limit_s, node_limit)
     t_start = time.perf_counter()
     if data.n_bs == 0:  # nothing can go down, and no plan drives less than 0 km
         return LowerBound(obj=0.0, relaxed_obj=0.0, relaxed_down=0.0, optimal=True,
@@ -137,17 +145,21 @@ def lower_bound(data: ProblemData, *, step_h: float = 0.25, integer_visits: bool
     value = solver.Objective().Value()
     proven = value if optimal or not integer_visits else solver.Objective().BestBound()
     relaxed_down = sum(v.solution_value() for row in down for v in row) / data.horizon_h
+    stopped_by, linear_solved = "", True
     if integer_visits and not optimal:
+        stopped_by = ("node limit" if node_limit is not None and solver.nodes() >= node_limit
+                      else "time limit")
         # stopped early: SCIP's proven bound, but never below the linear model's
         # (which SCIP may not have reached at a short limit)
         try:
             linear, _, _ = _solve(data, step_h, False, travel_flow, time_limit_s, None)
             proven = max(proven, linear.Objective().Value())
         except RuntimeError:  # not solved in time: SCIP's bound stands
-            pass
+            linear_solved = False
     return LowerBound(obj=max(0.0, min(proven, value)), relaxed_obj=value,
                       relaxed_down=relaxed_down, optimal=optimal,
-                      time_s=time.perf_counter() - t_start)
+                      time_s=time.perf_counter() - t_start, stopped_by=stopped_by,
+                      linear_solved=linear_solved)
 
 
 def _solve(data: ProblemData, step_h: float, integer_visits: bool, travel_flow: bool,
