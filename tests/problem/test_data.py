@@ -158,6 +158,16 @@ def test_regression_a_wait_shorter_than_a_minute_is_refused():
     assert Params(t_wait_h=1 / 60).t_wait_h == 1 / 60
 
 
+def test_regression_a_visit_of_no_time_is_refused():
+    """With no preparation and clean-up at BSs, Greed shuttled between two BSs at one
+    place in ever shorter discharges (a step-cap error); at CSs, a full EV's visit of
+    0 h put it in a tie the vehicle selector broke against the EV order."""
+    rejects(lambda: Params(t_pre_bs_h=0.0, t_cln_bs_h=0.0),
+            "params: fields 't_pre_bs_h' + 't_cln_bs_h' = 0.0 h must be at least")
+    rejects(lambda: Params(t_pre_cs_h=0.0, t_cln_cs_h=0.0), "'t_pre_cs_h' + 't_cln_cs_h'")
+    assert Params(t_pre_bs_h=0.0, t_cln_bs_h=1 / 60).t_cln_bs_h == 1 / 60  # one alone may be 0
+
+
 def test_bad_params():
     rejects(lambda: Params(mu=0.9), "params: field 'mu' = 0.9")
     rejects(lambda: Params(horizon_h=0), "params: field 'horizon_h' = 0.0 must be > 0")

@@ -147,6 +147,16 @@ class Params:
                 raise InvalidInstanceError(
                     f"params: field '{name}' = {getattr(self, name)!r} must be >= 0"
                 )
+        # a visit of no time at all (a full EV at a CS, or two BSs at one place) would
+        # let decisions follow each other at one instant without end, and put them
+        # in ties the vehicle selector cannot order by time
+        for site, pre, cln in (("bs", self.t_pre_bs_h, self.t_cln_bs_h),
+                               ("cs", self.t_pre_cs_h, self.t_cln_cs_h)):
+            if pre + cln < MIN_WAIT_H:
+                raise InvalidInstanceError(
+                    f"params: fields 't_pre_{site}_h' + 't_cln_{site}_h' = {pre + cln!r} h "
+                    f"must be at least {MIN_WAIT_H:.6g} h (one minute): every visit takes "
+                    "some time")
 
     def to_dict(self) -> dict[str, float]:
         return dataclasses.asdict(self)
