@@ -87,7 +87,7 @@ def test_matrices_from_osrm_valhalla_and_hours(planar, tmp_path):
     ("evs", "id,start,capacity_kwh,consumption_kwh_per_km,discharge_kw\nvan,depot,60,0.161,10",
      ("evs.csv: row 2, column 'start' = 'depot' is not an id of cs.csv",)),
     ("cs", "id,x,y,rate_kw,chargers\nhub,0,0,50,1.5\nslow,5,5,3,1",
-     ("column 'chargers' = '1.5' must be a whole number in [1, 1000000]",)),
+     ("column 'chargers' = '1.5' must be a whole number in [1, 9007199254740992]",)),
     ("bs", "id,x,y,capacity_kwh,consumption_kw\na,900,0,11.7,1.5",
      ("bs.csv: row 2 (id 'a'): out of reach of every fast CS for every EV",)),
     ("bs", "id,x,y,capacity_kwh,consumption_kw,x\na,1,0,11.7,1.5,2",

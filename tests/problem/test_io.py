@@ -327,7 +327,15 @@ def test_integers_too_large_for_a_float_are_named(good):
             "is too large (an integer of 401 digits)")
     cs = copy.deepcopy(good)
     cs["charge_stations"][0]["chargers"] = 10**20
-    rejects(lambda: loads(json.dumps(cs)), "field 'chargers'", "an integer of at most")
+    rejects(lambda: loads(json.dumps(cs)), "field 'chargers'", "a whole number of at most")
+    # regression: 2.0 was "must be an integer", though numbers may be written as decimals
+    cs["charge_stations"][0]["chargers"] = 2.0
+    assert loads(json.dumps(cs)).cs_chargers[0] == 2
+    cs["charge_stations"][0]["chargers"] = 2.5
+    rejects(lambda: loads(json.dumps(cs)), "field 'chargers' = 2.5 must be a whole number")
+    # regression: no CS at all was "field 'start' = ... is not a charge station id"
+    cs["charge_stations"] = []
+    rejects(lambda: loads(json.dumps(cs)), "charge_stations: none given")
     ev = copy.deepcopy(good)
     ev["evs"][0]["start"] = 10**30
     rejects(lambda: loads(json.dumps(ev)), "evs[0] (id 'ev0'): field 'start'")

@@ -32,6 +32,7 @@ import numpy as np
 
 from evrp_eps.problem.builder import Builder
 from evrp_eps.problem.data import (
+    MAX_CS_CHARGERS,
     InvalidInstanceError,
     Params,
     ProblemData,
@@ -40,8 +41,8 @@ from evrp_eps.problem.io import short_repr, unknown_field_message
 
 PathLike = str | os.PathLike
 
-MAX_CHARGERS = 10**6
-"""Most chargers a CS row may give (far beyond any site; keeps the count an int64)."""
+MAX_CHARGERS = MAX_CS_CHARGERS
+"""Most chargers a CS row may give: what an instance holds, whatever its source."""
 
 KM_PER_MILE = 1.609344
 """The international mile, exactly."""

@@ -257,13 +257,18 @@ def from_dict(d: dict) -> ProblemData:
     chargers = []
     for j, obj in enumerate(cs):
         c = obj.get("chargers", 1)
+        if isinstance(c, float) and c.is_integer():  # numbers may be written as decimals
+            c = int(c)
         if not _is_int(c) or abs(int(c)) > MAX_INT:
             shown = short_repr(c)
             raise InvalidInstanceError(
                 f"charge_stations[{j}] (id {cs_ids[j]!r}): field 'chargers' = {shown} must be "
-                f"an integer of at most {MAX_INT}"
+                f"a whole number of at most {MAX_INT}"
             )
         chargers.append(int(c))
+    if not cs:
+        raise InvalidInstanceError("charge_stations: none given; every EV starts at one, so "
+                                   "an instance needs at least one")
     cs_index = {ident: j for j, ident in enumerate(cs_ids)}
     starts = []
     for k, obj in enumerate(evs):
