@@ -299,6 +299,22 @@ def test_bad_batch_files(tmp_path):
     rejects(lambda: load_batch_arrays(other), "field 'format' = 'something'")
     np.savez(other, format=np.array(BATCH_FORMAT), version=np.array(1))
     rejects(lambda: load_batch_arrays(other), "is missing")
+    # regressions: "version = array(2)"; extra keys taken; NaN "must be > 0"; a short
+    # field left another named
+    good = tmp_path / "g.npz"
+    save_batch(generate("syn-ev6", 2), good)
+    arrays = dict(np.load(good))
+    np.savez(other, **{**arrays, "version": np.array(2)})
+    rejects(lambda: load_batch_arrays(other), "field 'version' = 2 is not supported")
+    np.savez(other, **{**arrays, "bs_capacity": arrays["bs_capacity_kwh"]})
+    rejects(lambda: load_batch_arrays(other), "unknown field 'bs_capacity'",
+            "did you mean 'bs_capacity_kwh'")
+    nan = arrays["bs_capacity_kwh"].copy()
+    nan[0, 0] = np.nan
+    np.savez(other, **{**arrays, "bs_capacity_kwh": nan})
+    rejects(lambda: load_batch(other), "field 'capacity_kwh' = nan must be finite")
+    np.savez(other, **{**arrays, "bs_capacity_kwh": arrays["bs_capacity_kwh"][:, :10]})
+    rejects(lambda: load_batch(other), "'bs_capacity_kwh' gives 10 entries")
     with pytest.raises(FileNotFoundError):
         load_batch(tmp_path / "none.npz")
 

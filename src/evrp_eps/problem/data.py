@@ -390,12 +390,15 @@ class ProblemData:
             "ev_start_cs": (n_ev,), "ev_consumption_kwh_per_km": (n_ev,),
             "ev_discharge_kw": (n_ev,), "ev_initial_kwh": (n_ev,),
         }
+        # (the counts come from these: a field out of step with them is the one named)
+        counts = {"bs": ("bs_capacity_kwh", n_bs), "cs": ("cs_rate_kw", n_cs),
+                  "ev": ("ev_capacity_kwh", n_ev)}
         for name, shape in expected.items():
             if getattr(self, name).shape != shape:
+                source, n = counts[name.split("_")[0]]
                 raise InvalidInstanceError(
                     f"instance: field '{name}' has shape {getattr(self, name).shape}, "
-                    f"expected {shape}"
-                )
+                    f"expected {shape}: '{source}' gives {n} entries")
         for name, n in (("bs_names", n_bs), ("cs_names", n_cs), ("ev_names", n_ev)):
             names = tuple(getattr(self, name)) or ("",) * n
             if len(names) != n or not all(isinstance(x, str) for x in names):
@@ -459,8 +462,11 @@ class ProblemData:
             bad = np.flatnonzero(~ok(arr))
             if bad.size:
                 i = int(bad[0])
+                value = arr[i].item()
+                if isinstance(value, float) and not math.isfinite(value):
+                    what = "must be finite"  # (NaN is not "below 0")
                 raise InvalidInstanceError(
-                    f"{kind}[{i}] (id {ids[i]!r}): field '{fname}' = {arr[i].item()!r} {what}"
+                    f"{kind}[{i}] (id {ids[i]!r}): field '{fname}' = {value!r} {what}"
                 )
 
         pos = lambda a: np.isfinite(a) & (a > 0)  # noqa: E731

@@ -545,9 +545,14 @@ def load_batch_arrays(path: PathLike, distances: bool = False) -> dict[str, np.n
     version = arrays.get("version")
     if version is None or version.shape != () or version.dtype.kind not in "iu" \
             or int(version) != BATCH_VERSION:
+        shown = None if version is None else short_repr(version.tolist())
         raise InvalidInstanceError(
-            f"{path}: field 'version' = {version!r} is not supported (supported: {BATCH_VERSION})"
+            f"{path}: field 'version' = {shown} is not supported (supported: {BATCH_VERSION})"
         )
+    known = (*_BATCH_META, *_BATCH_FLOAT, *_BATCH_INT, *_BATCH_IDS, "distance_km")
+    for key in arrays:
+        if key not in known:  # (as an instance file refuses unknown fields)
+            raise InvalidInstanceError(unknown_field_message(str(path), key, known))
     for key in (*_BATCH_META, *_BATCH_FLOAT, *_BATCH_INT, *_BATCH_IDS):
         if key not in arrays:
             raise InvalidInstanceError(f"{path}: field {key!r} is missing")
