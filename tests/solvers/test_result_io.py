@@ -75,6 +75,9 @@ def test_version_1_files_are_read_without_their_statistics(sampled):
     ({"stats": {"kind": "sampling", "samples": 40, "best_sample": 1, "best_found_s": "abc",
                 "stopped_by": "samples"}}, "'best_found_s' = 'abc' must be a float"),
     ({"seed": -5}, r"seed = -5 must lie in \[0, 4294967295\]"),
+    # regression: errors of the plan and instance held did not say they came from the file
+    ({"plan_nodes": [[999]]}, r"^solution: plan_nodes: "),
+    ({"instance_data": {"schema": "evrp-eps/instance"}}, r"^solution: instance_data: "),
 ])
 def test_bad_files_name_the_field(sampled, change, match):
     raw = {**result_to_dict(sampled), **change}

@@ -19,6 +19,7 @@ statistics are not kept.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
@@ -136,6 +137,16 @@ def _stats(raw, where: str) -> Stats:
         raise ValueError(f"{where}: stats of kind {kind!r} do not fit ({exc})") from None
 
 
+@contextlib.contextmanager
+def _named(where: str, part: str):
+    """Errors of the instance, state or plan that a solution file holds name the file
+    and the part (they speak of fields and steps of that part only)."""
+    try:
+        yield
+    except ValueError as exc:
+        raise type(exc)(f"{where}: {part}: {exc}") from None
+
+
 def result_from_dict(raw: dict, where: str = "solution") -> Result:
     """Rebuild a Result from :func:`result_to_dict`'s content by replaying its plan."""
     if not isinstance(raw, dict) or raw.get("schema") != SCHEMA:
@@ -147,9 +158,11 @@ def result_from_dict(raw: dict, where: str = "solution") -> Result:
     if "instance_data" not in raw:
         raise ValueError(f"{where}: the solution file has no 'instance_data' (written by an "
                          "older evrp-eps); solve the instance again with -o")
-    data = from_dict(raw["instance_data"])
+    with _named(where, "instance_data"):
+        data = from_dict(raw["instance_data"])
     if raw.get("state") is not None:
-        data = state_from_dict(data, raw["state"])
+        with _named(where, "state"):
+            data = state_from_dict(data, raw["state"])
     if raw.get("plan_nodes") is None:
         raise ValueError(f"{where}: the solution file has no 'plan_nodes'")
     plan = _plan_nodes(raw["plan_nodes"], where)
@@ -166,7 +179,8 @@ def result_from_dict(raw: dict, where: str = "solution") -> Result:
         raise ValueError(f"{where}: {time_key} = {short_repr(raw[time_key])} must be a finite "
                          "number of seconds >= 0")
     stats = _stats(raw.get("stats", {"kind": "none"}), where) if version == VERSION else Stats()
-    replayed = replay(data, plan, solver=solver, seed=seed)  # checks every node and EV
+    with _named(where, "plan_nodes"):
+        replayed = replay(data, plan, solver=solver, seed=seed)  # checks every node and EV
     _check_plan_ids(raw.get("plan"), plan, data, where)
     return dataclasses.replace(replayed, runtime_s=runtime, stats=stats)
 
