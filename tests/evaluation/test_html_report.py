@@ -21,6 +21,12 @@ def test_report_is_self_contained_with_metrics_and_schedules(tmp_path, capsys):
     # nothing to fetch: no external source, link or script
     assert not re.search(r"(src|href)=['\"]?(https?:|//)", text)
     assert "<script" not in text
+    # the time as the command line writes it (it was "0.00103 s")
+    assert re.search(r"<th class=l>time</th><td>[0-9.]+(ms|s)</td>", text)
+    # regression: -o r.pdf wrote an HTML page under that name
+    assert main(["report", str(sol_path), "-o", str(tmp_path / "r.pdf")]) == 2
+    assert "the report is an HTML page" in capsys.readouterr().err
+    assert not (tmp_path / "r.pdf").exists()
 
 
 def test_regression_the_report_names_the_evs_and_says_what_each_is_doing_at_a_re_plan():

@@ -209,7 +209,8 @@ def _train_parser(sub) -> None:
                     "with a baseline. Writes OUT/last.pt (resumable), OUT/best.pt (the policy "
                     "of the best validation epoch) and OUT/log.csv after every epoch. Under "
                     "torchrun it trains with DDP. See docs/rl.md.")
-    t.add_argument("-o", "--out", required=True, metavar="DIR", help="run directory")
+    t.add_argument("-o", "--output", "--out", dest="out", required=True, metavar="DIR",
+                   help="run directory")
     t.add_argument("--resume", action="store_true",
                    help="continue the run in DIR from its last.pt, with the options it was started "
                         "with (options given again must match them; --epochs may grow)")
@@ -337,9 +338,12 @@ def build_parser() -> argparse.ArgumentParser:
                                     "docs/import.md), with straight-line or great-circle "
                                     "distances, or a road matrix (CSV, or OSRM / Valhalla "
                                     "table JSON).")
-    im.add_argument("--base-stations", required=True, metavar="BS.csv")
-    im.add_argument("--charge-stations", required=True, metavar="CS.csv")
-    im.add_argument("--evs", required=True, metavar="EVS.csv")
+    im.add_argument("--base-stations", required=True, metavar="BS.csv",
+                    help="the base stations: id, position, battery capacity and consumption")
+    im.add_argument("--charge-stations", required=True, metavar="CS.csv",
+                    help="the charge stations: id, position, charge rate, chargers")
+    im.add_argument("--evs", required=True, metavar="EVS.csv",
+                    help="the fleet: id, start charge station, battery and rates")
     im.add_argument("--distances", default=None, metavar="MATRIX.csv|.json",
                     help="road distances (km) or durations; default: from the positions")
     im.add_argument("--horizon", type=float, default=None, metavar="T",
@@ -348,7 +352,8 @@ def build_parser() -> argparse.ArgumentParser:
     im.add_argument("--start-time", default="", metavar="ISO",
                     help="wall-clock time of the plan's start, ISO 8601 with a zone (e.g. "
                          "2026-12-16T04:00+09:00): schedules and reports then show clock times")
-    im.add_argument("-o", "--output", required=True, metavar="INSTANCE.json")
+    im.add_argument("-o", "--output", required=True, metavar="INSTANCE.json",
+                    help="the instance file to write")
     im.set_defaults(run=cmd_import)
 
     ls = sub.add_parser("state", help="write the live state a saved solution reaches at a time",
@@ -384,7 +389,8 @@ def build_parser() -> argparse.ArgumentParser:
                                     "HTML file with its metrics, figures, map and driver "
                                     "schedules; it opens offline in any browser.")
     rp.add_argument("solution", metavar="SOLUTION.json")
-    rp.add_argument("-o", "--output", metavar="REPORT.html", default="report.html")
+    rp.add_argument("-o", "--output", metavar="REPORT.html", default="report.html",
+                    help="the HTML file to write (default report.html)")
     rp.set_defaults(run=cmd_report)
 
     bd = sub.add_parser("bound", help="how far a saved plan can at most be from the best plan",
@@ -584,6 +590,8 @@ def cmd_plot(args) -> int:
 
 def cmd_report(args) -> int:
     refuse_overwriting_inputs([("-o", args.output)], [("SOLUTION", args.solution)])
+    if Path(args.output).suffix.lower() not in (".html", ".htm"):
+        raise CliError(f"-o {args.output}: the report is an HTML page; give a .html file name")
     print(f"wrote report to {write_report(load_result(args.solution), args.output)}")
     return 0
 

@@ -12,6 +12,7 @@ import io
 import os
 from pathlib import Path
 
+from evrp_eps.evaluation.metrics import format_duration
 from evrp_eps.evaluation.schedule import ev_situation, ev_title, schedule_rows
 from evrp_eps.plotting import plot_bs_batteries, plot_down_count, plot_ev_batteries, plot_routes
 from evrp_eps.problem.clock import clock_text, start_text
@@ -69,7 +70,7 @@ def report_html(solution: Result) -> str:
                + f"<tr><th class=l>dist</th><td id=dist>{m.dist_km:.4g} km per EV</td></tr>"
                f"<tr><th class=l>down</th><td id=down>{m.down:.4g} BS down on average</td></tr>"
                f"<tr><th class=l>obj</th><td id=obj>{m.obj:.4g}</td></tr>"
-               f"<tr><th class=l>time</th><td>{solution.runtime_s:.3g} s</td></tr>"
+               f"<tr><th class=l>time</th><td>{format_duration(solution.runtime_s)}</td></tr>"
                + (f"<tr><th class=l>solver says</th><td class=l id=stats>"
                   f"{e(' '.join(solution.stats.summary().split()))}</td></tr>"
                   if solution.stats.summary() else "")
