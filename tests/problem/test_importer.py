@@ -360,3 +360,21 @@ def test_row_numbers_are_lines_of_the_file_counting_the_header_and_blank_lines(p
     bs = planar[0]
     write(bs, "id,x,y,capacity_kwh,consumption_kw\na,10,0,11.7,1.5\n\n,,,,\nb,0,10,35.1,oops")
     rejects(lambda: import_csv(*planar), "bs.csv: row 5, column 'consumption_kw' = 'oops'")
+
+
+def test_regression_an_osrm_error_answer_and_a_reordered_valhalla_cell_are_refused(tmp_path):
+    """An OSRM answer with code "NoRoute" (and its matrix) was read as a matrix; a
+    Valhalla cell whose own from/to index disagreed with its place went to that place."""
+    bad = write(tmp_path / "osrm.json", json.dumps({"code": "NoRoute", "message": "Impossible",
+                                                     "distances": (BASE * 1000).tolist()}))
+    rejects(lambda: read_matrix(bad, IDS, 41.0),
+            "osrm.json: the routing service answered code 'NoRoute' ('Impossible'), not 'Ok'")
+    cells = [[{"distance": v, "from_index": a, "to_index": b} for b, v in enumerate(row)]
+             for a, row in enumerate(BASE.tolist())]
+    good = write(tmp_path / "v.json", json.dumps({"sources_to_targets": cells}))
+    assert np.array_equal(read_matrix(good, IDS, 41.0), BASE)
+    cells[1][0], cells[1][2] = cells[1][2], cells[1][0]
+    swapped = write(tmp_path / "v.json", json.dumps({"sources_to_targets": cells}))
+    rejects(lambda: read_matrix(swapped, IDS, 41.0),
+            "v.json: sources_to_targets[1][0] (from 'b' to 'a'): to_index = 2 is not its "
+            "place in the matrix (0)")

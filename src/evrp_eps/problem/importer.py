@@ -383,6 +383,12 @@ def _json_matrix(path: Path, ids: list[str], speed_kmh: float) -> np.ndarray:
     except ValueError:  # an integer too long for Python to read
         raise InvalidInstanceError(f"{path}: holds an integer too long to read as a "
                                    "number") from None
+    code = raw.get("code") if isinstance(raw, dict) else None
+    if code is not None and code != "Ok":  # (OSRM's status of the request)
+        message = raw.get("message")
+        raise InvalidInstanceError(
+            f"{path}: the routing service answered code {short_repr(code)}"
+            + (f" ({short_repr(message)})" if message else "") + ", not 'Ok': no matrix")
     if isinstance(raw, dict) and "distances" in raw and raw["distances"] is not None:
         return _square(path, raw["distances"], ids, "distances", 1 / 1000)
     if isinstance(raw, dict) and raw.get("durations") is not None:
@@ -405,10 +411,17 @@ def _json_matrix(path: Path, ids: list[str], speed_kmh: float) -> np.ndarray:
 
 
 def _valhalla_distance(path: Path, cell, a: int, b: int, ids: list[str]):
+    pair = (f" (from {ids[a]!r} to {ids[b]!r})" if a < len(ids) and b < len(ids) else "")
     if not isinstance(cell, dict) or "distance" not in cell:
-        pair = (f" (from {ids[a]!r} to {ids[b]!r})" if a < len(ids) and b < len(ids) else "")
         raise InvalidInstanceError(f"{path}: sources_to_targets[{a}][{b}]{pair} must be an "
                                    "object with a 'distance'")
+    for key, want in (("from_index", a), ("to_index", b)):
+        # (a cell's own indices, where given, must be its place: else rows or cells
+        # were reordered and distances would go to the wrong pairs)
+        if key in cell and cell[key] != want:
+            raise InvalidInstanceError(
+                f"{path}: sources_to_targets[{a}][{b}]{pair}: {key} = "
+                f"{short_repr(cell[key])} is not its place in the matrix ({want})")
     return cell["distance"]
 
 
