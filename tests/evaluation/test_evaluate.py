@@ -5,6 +5,8 @@ from __future__ import annotations
 import importlib
 import json
 import math
+import os
+import warnings
 
 import numpy as np
 import pytest
@@ -337,3 +339,12 @@ def test_job_processes_start_before_any_solver_is_timed(monkeypatch):
                      jobs=2, progress=False, warmup=False)
     assert [r.label for r in table.rows] == ["random:2", "greedy"]
     assert all(r.time_s < 1.0 for r in table.rows)
+
+
+def test_more_jobs_than_cores_under_a_time_limit_warn(instances, monkeypatch):
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    with pytest.warns(UserWarning, match="jobs = 3 on a machine of 2 cores"):
+        evaluate(instances[:1], ["greedy"], jobs=3, stop=MaxRuntime(5), progress=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # without a time limit the plans are the same
+        evaluate(instances[:1], ["greedy"], jobs=3, progress=False)

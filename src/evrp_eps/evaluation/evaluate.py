@@ -13,11 +13,13 @@ from __future__ import annotations
 
 import csv
 import functools
+import math
 import os
 import queue
 import signal
 import threading
 import time
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -216,6 +218,11 @@ def evaluate(instances: Sequence[ProblemData], solvers: Sequence[Solver | str],
     """
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"evaluate: jobs = {jobs!r} must be an integer >= 1")
+    cores = os.cpu_count() or 1
+    if jobs > cores and stop is not None and math.isfinite(stop.time_left_s(0.0)):
+        warnings.warn(f"evaluate: jobs = {jobs} on a machine of {cores} cores: under a time "
+                      "limit each instance gets less of the machine than alone, and worse "
+                      f"plans; at most {cores} jobs", stacklevel=2)
     instances = list(instances)
     if not instances:
         raise ValueError("no instance to evaluate")
