@@ -88,11 +88,12 @@ def _seed(text: str) -> int:
     return value
 
 
-def _overrides(p: argparse.ArgumentParser) -> None:
+def _overrides(p: argparse.ArgumentParser, source: str = "the instance's") -> None:
+    """--horizon and --chargers; ``source`` says whose values they replace."""
     p.add_argument("--horizon", type=float, metavar="T", default=None,
-                   help="planning horizon T in hours (default: the instance's / preset's)")
+                   help=f"planning horizon T in hours (default: {source})")
     p.add_argument("--chargers", type=int, metavar="C", default=None,
-                   help="give every charge station C chargers (default: the instance's)")
+                   help=f"give every charge station C chargers (default: {source})")
 
 
 def _solver_options(p: argparse.ArgumentParser) -> None:
@@ -275,7 +276,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("-n", type=_positive_int, default=1, metavar="N",
                    help="number of instances (default 1)")
     g.add_argument("--seed", type=_seed, default=0, help="generation seed (default 0)")
-    _overrides(g)
+    _overrides(g, "the preset's")
     g.add_argument("-o", "--output", required=True, metavar="OUT",
                    help="a .json file (N = 1), a .npz batch, or a directory "
                         "(written as PRESET-0000.json, ...)")
@@ -317,7 +318,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--solvers", nargs="+", default=["noop", "greedy"], metavar="SOLVER",
                    help=f"solvers to run, in order; {_solver_help()} (default: noop greedy)")
     e.add_argument("--seed", type=_seed, default=0, help="solver seed (default 0)")
-    _overrides(e)
+    _overrides(e, "each instance's")
     _solver_options(e)
     e.add_argument("--jobs", type=_positive_int, default=1, metavar="N",
                    help="solve N instances at once, each in a process of its own, for the "
