@@ -7,6 +7,7 @@ import json
 import signal
 import sys
 
+import pytest
 from helpers import late_bs, two_bs
 
 from evrp_eps import __version__
@@ -191,13 +192,18 @@ def test_keyboard_interrupt_exits_130(capsys, monkeypatch):
     assert rc == 130 and err.strip() == "evrp-eps: interrupted"
 
 
-def test_a_ctrl_c_during_an_anytime_solve_keeps_the_best_plan(capsys, monkeypatch, tmp_path):
-    """The search stops on a first Ctrl-C; its plan is printed and written as usual."""
+@pytest.fixture
+def ctrl_c_as_the_solve_starts(monkeypatch):
     def pressed_at_once(*args, **kwargs):
         signal.raise_signal(signal.SIGINT)
         return solve(*args, **kwargs)
 
     monkeypatch.setattr(cli, "solve", pressed_at_once)
+
+
+def test_a_ctrl_c_during_an_anytime_solve_keeps_the_best_plan(capsys, ctrl_c_as_the_solve_starts,
+                                                               tmp_path):
+    """The search stops on a first Ctrl-C; its plan is printed and written as usual."""
     out = tmp_path / "sol.json"
     rc, text, err = run(capsys, "solve", "example", "--solver", "search", "--no-progress",
                         "-o", out)
@@ -207,23 +213,14 @@ def test_a_ctrl_c_during_an_anytime_solve_keeps_the_best_plan(capsys, monkeypatc
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
-def test_a_ctrl_c_before_a_cp_tsn_solve_returns_the_fallback_plan(capsys, monkeypatch):
-    def pressed_at_once(*args, **kwargs):
-        signal.raise_signal(signal.SIGINT)
-        return solve(*args, **kwargs)
-
-    monkeypatch.setattr(cli, "solve", pressed_at_once)
+def test_a_ctrl_c_before_a_cp_tsn_solve_returns_the_fallback_plan(capsys,
+                                                                   ctrl_c_as_the_solve_starts):
     rc, text, err = run(capsys, "solve", "example", "--solver", "cp-tsn", "--no-progress")
     assert rc == 0 and "interrupted: this is the best plan found before the interruption" in err
     assert "no plan on the 0.5 h grid (a Ctrl-C came first); the saving plan is returned" in text
 
 
-def test_a_ctrl_c_during_a_one_plan_solve_aborts(capsys, monkeypatch):
-    def pressed_at_once(*args, **kwargs):
-        signal.raise_signal(signal.SIGINT)
-        return solve(*args, **kwargs)
-
-    monkeypatch.setattr(cli, "solve", pressed_at_once)
+def test_a_ctrl_c_during_a_one_plan_solve_aborts(capsys, ctrl_c_as_the_solve_starts):
     rc, _, err = run(capsys, "solve", "example", "--solver", "greedy", "--no-progress")
     assert rc == 130 and err.strip() == "evrp-eps: interrupted"
 
