@@ -83,6 +83,16 @@ def test_routes_one_arrow_per_move_and_every_node(sols):
     assert len(plot_routes(sols[0]).texts) == 0  # w/o EVs: nobody moves
 
 
+def test_regression_the_map_legend_lies_below_the_map(sols):
+    """Inside the map, it covered stations and their names (a dispatcher's Harbour BS)."""
+    fig, ax = plt.subplots(layout="constrained")
+    plot_routes(sols[0], ax=ax)
+    fig.canvas.draw()
+    legend, frame = ax.get_legend().get_window_extent(), ax.get_window_extent()
+    assert legend.y1 <= frame.y0 and fig.bbox.y0 <= legend.y0
+    plt.close(fig)
+
+
 def test_routes_on_latlon_use_longitude_as_x():
     b = Builder(coordinates="latlon", name="tokyo")
     b.add_charge_station(35.68, 139.76, rate_kw=50)  # (lat, lon) degrees

@@ -98,7 +98,7 @@ def animate(solution: Result, path: str | os.PathLike, frames: int = 120, fps: i
     else:
         writer = animation.FFMpegWriter(fps=fps)
     d = solution.data
-    fig, (ax_map, ax_bat) = plt.subplots(1, 2, figsize=(10, 5),
+    fig, (ax_map, ax_bat) = plt.subplots(1, 2, figsize=(10, 5), layout="constrained",
                                          gridspec_kw={"width_ratios": [3, 1]})
     plot_routes(solution, ax=ax_map)
     for arrow in ax_map.texts:  # keep the routes faint: the EVs move over them

@@ -171,7 +171,9 @@ def plot_routes(solution: Result, ax=None, labels: bool | None = None):
         ax.set_aspect("equal", adjustable="datalim")
     if d.n_ev <= 12:
         prop = {"size": "x-small"} | ({"family": legend_fonts} if legend_fonts else {})
-        ax.legend(prop=prop, ncol=2, loc="best")
+        # below the map, not on it: inside, it covered stations and their names
+        ax.legend(prop=prop, ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.12),
+                  frameon=False)
     names.warn()
     return ax
 
