@@ -164,6 +164,7 @@ def plot_routes(solution: Result, ax=None, labels: bool | None = None):
                         fontsize="x-small", zorder=4, **font)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
+    ax.locator_params(axis="x", nbins=5)  # (degrees of longitude ran into each other)
     if d.coordinates == "latlon":
         mean_lat = float(np.mean(np.vstack([d.bs_pos, d.cs_pos])[:, 0]))
         ax.set_aspect(1.0 / max(np.cos(np.radians(mean_lat)), 1e-3), adjustable="datalim")
