@@ -336,7 +336,8 @@ def test_options_are_never_dropped(capsys):
           fragments=["KEY=VALUE"])
     fails(capsys, "solve", "example", "--solver", "random", "-O", "samples=many",
           fragments=["samples = 'many' must be an integer"])
-    fails(capsys, "solve", "example", "--sampels", "3", fragments=["--sampels"])
+    fails(capsys, "solve", "example", "--sampels", "3",
+          fragments=["--sampels", "see 'evrp-eps solve --help'"])  # (the command's help)
     fails(capsys, "evaluate", "syn-ev6:2", "--time-limt", "3", fragments=["--time-limt"])
     # regression: the -O value silently won over the flag (or the later -O over the first)
     fails(capsys, "solve", "example", "--solver", "rl", "--policy", "fast", "-O", "policy=expert",

@@ -799,7 +799,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"{PROG}: warning: {message}", file=sys.stderr)
 
     try:
-        args = build_parser().parse_args(argv)
+        parser = build_parser()
+        args, extra = parser.parse_known_args(argv)
+        if extra:  # (named with the command's own help, not the program's)
+            raise CliError(f"unrecognized arguments: {' '.join(extra)} (see "
+                           f"'{PROG} {args.command} --help')")
         with warnings.catch_warnings(), _terminate_as_interrupt():
             warnings.simplefilter("always", TimeLimitWarning)
             warnings.showwarning = show_warning
