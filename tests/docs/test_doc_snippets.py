@@ -4,8 +4,8 @@ The blocks of one page run in order, as a reader would run them, in one
 namespace and a scratch folder, where ``ee`` is the package, ``data`` (which
 most blocks take as given) is a small instance, also saved as ``instance.json``,
 and ``runs/mine/best.pt`` is a copy of the shipped policy. Only the blocks' time
-limits and sample counts are cut to what a test can afford; the code is the
-docs'. The "adding a solver" example has tests of its own (test_solvers_doc.py).
+limits and sample counts are cut to what a test can afford (and a CP-TSN solve
+with no limit is given one); the code is the docs'. The "adding a solver" example has tests of its own (test_solvers_doc.py).
 """
 
 from __future__ import annotations
@@ -26,6 +26,8 @@ DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 
 # (pattern, replacement): long limits and sample counts made short
 SHORTER = [(r"MaxRuntime\(\d+(\.\d+)?\)", "MaxRuntime(0.5)"),
+           # (no limit: CP-TSN's 30 minutes; a whole-instance model at 0.1 h ran 17 s)
+           (r"decompose=False\)\)", "decompose=False), stop=ee.MaxRuntime(0.5))"),
            (r"time_limit_s=\d+", "time_limit_s=5"),
            (r"samples=12800", "samples=64"),
            (r"samples=1280", "samples=32")]
