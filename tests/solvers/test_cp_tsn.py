@@ -512,3 +512,17 @@ def test_a_first_ctrl_c_stops_the_models_with_their_best_plans(monkeypatch):
     assert "not solved follow the fallback rule's plan" in s.summary()
     assert replay(data, r.plan).metrics == r.metrics
     assert r.metrics.obj <= solve(data, Saving()).metrics.obj + 1e-12
+
+
+def test_a_ctrl_c_during_a_model_build_stops_the_build():
+    """A SIGTERM or Ctrl-C while a large model was being built waited for the build."""
+    import threading
+
+    from evrp_eps.solvers.cp_tsn.model import BuildInterrupted
+
+    data = three_bs(6.0, 2)
+    halt = threading.Event()
+    TSNModel(data, whole_problem(data)[0], TimeGrid(0.5, 6.0), halt=halt)
+    halt.set()
+    with pytest.raises(BuildInterrupted):
+        TSNModel(data, whole_problem(data)[0], TimeGrid(0.5, 6.0), halt=halt)

@@ -128,18 +128,24 @@ class BuildTimeout(Exception):
     """Building a model passed its deadline (the time limit covers building too)."""
 
 
+class BuildInterrupted(BuildTimeout):
+    """A Ctrl-C came while the model was being built (see :meth:`TSNModel.stop`)."""
+
+
 class TSNModel:
     """The CP-SAT model of one sub-problem; :meth:`solve` returns a :class:`SubResult`.
 
     ``deadline`` (a :func:`time.perf_counter` reading) bounds the building: on a
     fine grid it can take longer than the time limit, which covers it, so past the
-    deadline the constructor raises :class:`BuildTimeout`.
+    deadline the constructor raises :class:`BuildTimeout`; once ``halt`` (an
+    event: a Ctrl-C) is set, :class:`BuildInterrupted`.
     """
 
     def __init__(self, data: ProblemData, sub: SubProblem, grid: TimeGrid,
-                 scaling: Scaling = Scaling(), deadline: float = math.inf):
+                 scaling: Scaling = Scaling(), deadline: float = math.inf,
+                 halt: threading.Event | None = None):
         self.data, self.sub, self.grid, self.sc = data, sub, grid, scaling
-        self.deadline = deadline
+        self.deadline, self.halt = deadline, halt
         self.m = cp_model.CpModel()
         self._lock = threading.Lock()
         self._stopped = False
@@ -368,6 +374,8 @@ class TSNModel:
                   for k in sub.evs for s in range(S))
 
     def _check_deadline(self) -> None:
+        if self.halt is not None and self.halt.is_set():
+            raise BuildInterrupted
         if time.perf_counter() > self.deadline:
             raise BuildTimeout
 

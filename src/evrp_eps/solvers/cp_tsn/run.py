@@ -27,7 +27,8 @@ from evrp_eps.solvers.cp_tsn.decompose import decompose as split
 from evrp_eps.solvers.cp_tsn.decompose import merge as merge_subs
 from evrp_eps.solvers.cp_tsn.errors import NoSolutionError, TimeLimitWarning
 from evrp_eps.solvers.cp_tsn.grid import Scaling, TimeGrid
-from evrp_eps.solvers.cp_tsn.model import BuildTimeout, SubProblem, SubResult, TSNModel
+from evrp_eps.solvers.cp_tsn.model import (BuildInterrupted, BuildTimeout, SubProblem,
+                                           SubResult, TSNModel)
 from evrp_eps.solvers.cp_tsn.solver import CPStats, CPTSN, SubproblemStats
 from evrp_eps.problem.tolerance import TOL
 from evrp_eps.solvers.base import solve
@@ -85,9 +86,10 @@ def solve_subproblems(data: ProblemData, subs: list[SubProblem], grid: TimeGrid,
             bar.update()
             return
         try:
-            model = TSNModel(data, subs[n], grid, scaling, deadline)
-        except BuildTimeout:
-            results[n] = SubResult(subs[n], "unbuilt", None, None,
+            model = TSNModel(data, subs[n], grid, scaling, deadline, halt)
+        except BuildTimeout as exc:  # (or a Ctrl-C during the build)
+            status = "interrupted" if isinstance(exc, BuildInterrupted) else "unbuilt"
+            results[n] = SubResult(subs[n], status, None, None,
                                    wall_s=time.perf_counter() - tic)
             bar.update()
             return
