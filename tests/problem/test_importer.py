@@ -122,6 +122,9 @@ def test_cli_import_warns_about_an_ev_that_cannot_serve_a_bs(planar, tmp_path, c
     assert err == ["evrp-eps: warning: EV 'bike' cannot serve base station 'far' (out of its "
                    "range from every fast CS); other EVs can"]
     assert main(["solve", str(out), "--solver", "saving", "--no-progress"]) == 0
+    # unnamed, the instance is named after its file: state files are checked against it
+    from evrp_eps.problem.io import load_json
+    assert load_json(out).name == "inst"
 
 
 def test_regression_cli_import_refuses_an_npz_output(planar, tmp_path, capsys):

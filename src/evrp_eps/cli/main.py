@@ -349,7 +349,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="road distances (km) or durations; default: from the positions")
     im.add_argument("--horizon", type=float, default=None, metavar="T",
                     help="planning horizon in hours (default 12)")
-    im.add_argument("--name", default="", help="instance name")
+    im.add_argument("--name", default=None,
+                    help="instance name (default: the output file's name, e.g. city for "
+                         "city.json; state files are checked against it)")
     im.add_argument("--start-time", default="", metavar="ISO",
                     help="wall-clock time of the plan's start, ISO 8601 with a zone (e.g. "
                          "2026-12-16T04:00+09:00): schedules and reports then show clock times")
@@ -542,7 +544,8 @@ def cmd_import(args) -> int:
         ("--evs", args.evs), ("--distances", args.distances)])
     params = Params() if args.horizon is None else Params(horizon_h=args.horizon)
     data = import_csv(args.base_stations, args.charge_stations, args.evs, args.distances,
-                      params=params, name=args.name)
+                      params=params,
+                      name=Path(args.output).stem if args.name is None else args.name)
     if args.start_time:
         data = data.replace(start_time=args.start_time)
     for i, k in data.out_of_reach():
