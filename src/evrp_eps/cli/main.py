@@ -400,8 +400,9 @@ def build_parser() -> argparse.ArgumentParser:
                         description="Replay a solution file written by 'solve -o', compute a "
                                     "proven lower bound on the obj of every plan of its "
                                     "instance (a time-indexed relaxation; see "
-                                    "docs/solvers.md) and print how far above it the plan is. The bound "
-                                    "is valid at any time limit; a longer one may raise it.")
+                                    "docs/solvers.md) and print how far above it the plan "
+                                    "is. The bound is valid at any time limit; a longer one "
+                                    "may raise it.")
     bd.add_argument("solution", metavar="SOLUTION.json")
     bd.add_argument("--time-limit", type=_positive_float, default=60.0, metavar="SECONDS",
                     help="wall-clock limit of each solve of the relaxation (default 60); "
