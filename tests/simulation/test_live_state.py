@@ -248,6 +248,23 @@ def test_a_state_file_names_its_instance_and_is_read_back_with_it_only(tmp_path)
     assert load_state(path, data.replace(name="")).start == state.start
 
 
+def test_a_replan_to_a_shorter_horizon_than_the_states_plan_is_warned_of(tmp_path):
+    """A state taken from a plan made with --horizon 24, re-planned without it, ended at
+    the instance's 12 h without a word; a longer horizon (the blackout goes on) is fine."""
+    import warnings
+
+    data = one_bs(horizon_h=6.0)
+    path = save_state(state_at(replay(data, [[1] * 20, [1] * 20]), 3.0), tmp_path / "s.json")
+    assert json.loads(path.read_text())["horizon_h"] == 6.0
+    with pytest.warns(UserWarning, match=r"taken from a plan to T = 6 h, and this instance "
+                                         r"ends at T = 4 h; .*solve --horizon 6"):
+        load_state(path, data.with_horizon(4.0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        load_state(path, data.with_horizon(12.0))
+        load_state(path, data)
+
+
 def test_a_missing_bs_drains_as_forecast_and_a_revised_consumption_applies():
     data = one_bs()
     raw = {"schema": "evrp-eps/state", "version": 1, "time_h": 2.0,

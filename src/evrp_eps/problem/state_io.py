@@ -21,6 +21,7 @@ import dataclasses
 import json
 import math
 import os
+import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -36,8 +37,8 @@ from evrp_eps.problem.state import (ACTIVITIES, EVStatus, InvalidStateError, Liv
 STATE_SCHEMA = "evrp-eps/state"
 STATE_VERSION = 1
 
-_TOP = ("schema", "version", "instance", "time_h", "down_bs_h", "evs", "base_stations",
-        "charge_stations", "note")
+_TOP = ("schema", "version", "instance", "horizon_h", "time_h", "down_bs_h", "evs",
+        "base_stations", "charge_stations", "note")
 _EV = ("id", "activity", "node", "battery_kwh", "until_h", "since_h", "dist_km",
        "out_of_service")
 _BS = ("id", "battery_kwh", "consumption_kw")
@@ -101,6 +102,13 @@ def state_from_dict(data: ProblemData, raw: Any) -> ProblemData:
         raise InvalidStateError(f"state: it was taken on instance {taken_on!r}, not on "
                                 f"{data.name!r}; re-plan with the instance it came from")
     t0 = _number("state", "time_h", raw.get("time_h"))
+    if raw.get("horizon_h") is not None:
+        planned_to = _number("state", "horizon_h", raw["horizon_h"])
+        if planned_to > data.horizon_h + 1e-9:  # (longer is the blackout going on)
+            warnings.warn(f"state: it was taken from a plan to T = {planned_to:g} h, and this "
+                          f"instance ends at T = {data.horizon_h:g} h; to plan as far, give "
+                          f"the horizon (solve --horizon {planned_to:g}, or "
+                          "ProblemData.with_horizon)", stacklevel=2)
     nodes = {ident: n for n, ident in enumerate((*data.bs_ids, *data.cs_ids))}
     evs_raw = _objects(raw, "evs", _EV, data.ev_ids)
     missing = [data.ev_ids[k] for k in range(data.n_ev) if k not in evs_raw]
@@ -223,6 +231,7 @@ def state_to_dict(data: ProblemData) -> dict:
     d: dict[str, Any] = {
         "schema": STATE_SCHEMA, "version": STATE_VERSION,
         **({"instance": data.name} if data.name else {}),  # (checked when read back)
+        "horizon_h": data.horizon_h,  # (the plan's: a re-plan to a shorter one is warned of)
         "time_h": s.time_h, "down_bs_h": s.down_bs_h,
         "evs": [ev(k, e) for k, e in enumerate(s.evs)],
         # every BS's consumption too: a revision the state was made under (the
