@@ -484,11 +484,14 @@ except KeyboardInterrupt:
 def test_a_first_ctrl_c_stops_the_models_with_their_best_plans(monkeypatch):
     """Inside stop_on_interrupt (as `evrp-eps solve` runs it), a first Ctrl-C stops the
     models in progress at their best plans and starts no more: the solve returns a plan
-    that replays to its metrics, however long its own limits (here 30 minutes)."""
+    that replays to its metrics, however long its own limits (here 30 minutes).
+    (One job, and the first search waits until the press is handled: what runs and
+    what does not is the same however fast the machine is.)"""
     import signal
+    import time
 
     from evrp_eps.solvers.replay import replay
-    from evrp_eps.solvers.stop import stop_on_interrupt
+    from evrp_eps.solvers.stop import interrupt_requested, stop_on_interrupt
 
     real_run, fired = TSNModel._run, []
 
@@ -496,19 +499,21 @@ def test_a_first_ctrl_c_stops_the_models_with_their_best_plans(monkeypatch):
         if not fix_hint and not fired:  # as the first model's search starts
             fired.append(True)
             signal.raise_signal(signal.SIGINT)
+            while not interrupt_requested():  # (handled by the watching main thread)
+                time.sleep(0.01)
         return real_run(self, time_limit_s, workers, seed, fix_hint, deterministic_time)
 
     monkeypatch.setattr(TSNModel, "_run", run)
     data = generate("syn-ev12", 1, seed=0)[0]
     notices = []
     with stop_on_interrupt(lambda: notices.append(1)):
-        r = solve(data, CPTSN(jobs=2, workers=1), stop=MaxRuntime(1800))
+        r = solve(data, CPTSN(jobs=1, workers=1), stop=MaxRuntime(1800))
     assert notices == [1] and fired
     s = r.stats
     assert s.interrupted and not s.time_limit_hit and s.status == "feasible (interrupted)"
     # the first model keeps its plan; those not started leave their EVs to Saving
     statuses = [p.status for p in s.subproblems]
-    assert "feasible" in statuses and "interrupted" in statuses
+    assert sorted(statuses) == ["feasible"] + ["interrupted"] * (len(statuses) - 1)
     assert "not solved follow the fallback rule's plan" in s.summary()
     assert replay(data, r.plan).metrics == r.metrics
     assert r.metrics.obj <= solve(data, Saving()).metrics.obj + 1e-12
