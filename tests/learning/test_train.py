@@ -158,6 +158,8 @@ def test_resume_refuses_a_different_config(tmp_path):
     ({"horizons_h": (1e6,)}, "horizon 1000000.0 h must be at most 720 h"),
     ({"horizons_h": (-1.0,)}, "'horizons_h' = -1.0"),
     ({"dataset": 5}, "'dataset' = 5"),
+    ({"dataset": "set.npz", "horizons_h": (12.0, 24.0)}, "'horizons_h' = (12.0, 24.0) gives "
+                                                          "several horizons, but with 'dataset'"),
     ({"teacher": 5}, "'teacher' = 5 must be a path"),
     ({"init_policy": 1.5}, "'init_policy' = 1.5 must be a path"),
     ({"teacher_weight": -1.0}, "'teacher_weight' = -1.0 must be a finite number >= 0"),

@@ -92,6 +92,14 @@ def test_matrices_from_osrm_valhalla_and_hours(planar, tmp_path):
      ("bs.csv: row 2 (id 'a'): out of reach of every fast CS for every EV",)),
     ("bs", "id,x,y,capacity_kwh,consumption_kw,x\na,1,0,11.7,1.5,2",
      ("bs.csv: the header names 'x' twice (columns 2 and 6)",)),
+    # regression: a comment line or a quote never closed gave a message about cell counts
+    ("bs", "# north depot\nid,x,y,capacity_kwh,consumption_kw\na,1,0,11.7,1.5",
+     ("bs.csv: line 1 '# north depot' begins with '#': comment lines are not read",)),
+    ("bs", "id,x,y,capacity_kwh,consumption_kw\n# the towers\na,1,0,11.7,1.5",
+     ("row 2 has fewer cells than the 5 columns of the header (1 cell;",
+      "it begins with '#': comment lines are not read")),
+    ("bs", 'id,x,y,capacity_kwh,consumption_kw\na,"1,0,11.7,1.5\nb,2,0,11.7,1.5\n',
+     ('bs.csv: a quote (") in row 2 opens a cell that runs on to line 3',)),
 ])
 def test_bad_files_are_one_line_errors_naming_file_row_and_column(planar, tmp_path, file,
                                                                    text, fragments):

@@ -282,6 +282,44 @@ def test_actions_with_zero_clean_up_keep_the_evs_own_order():
     assert np.all(np.diff(ts) >= 0)
 
 
+def _two_evs_ready_at_one_hour(horizon_h):
+    """EV 0 charges at a CS 0 km away (0.5 + 0 + 0.5 h: ready at exactly 1.0 h);
+    EV 1 waits ten times 0.1 h, which sums to 0.9999999999999999 h."""
+    b = Builder(Params(horizon_h=horizon_h, t_wait_h=0.1, t_pre_cs_h=0.5, t_cln_cs_h=0.5))
+    here = b.add_charge_station(0, 0, rate_kw=50)
+    b.add_charge_station(0, 0, rate_kw=50)  # node 2, at the same place
+    b.add_base_station(41, 0, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=5.0)
+    b.add_ev(here)
+    b.add_ev(here)
+    return b.build()
+
+
+def test_regression_ready_times_equal_but_for_float_noise_tie_by_ev_index():
+    # regression: ready times were compared exactly, so EV 1 (ready at
+    # 0.9999999999999999 h) decided before EV 0 (ready at 1.0 h): the last digit
+    # of a sum, not the EV index, broke the tie
+    sim = BatchSimulator(_two_evs_ready_at_one_hour(2.0))
+    plans = {0: [2] + [1] * 10, 1: [1] * 30}
+    decisions = []
+    while not sim.all_done:
+        k, t = int(sim.selected_ev[0]), float(sim.time_h[0])
+        decisions.append((k, t))
+        sim.step(np.array([plans[k].pop(0)]))
+    assert decisions[:2] == [(0, 0.0), (1, 0.0)]
+    assert decisions[10] == (1, pytest.approx(0.9))
+    assert decisions[11:13] == [(0, 1.0), (1, 1.0)]  # by index; the clock never goes back
+    times = [t for _, t in decisions]
+    assert times == sorted(times)
+
+
+def test_regression_no_decision_within_float_noise_of_the_horizon():
+    # regression: with T = 1 h, EV 1 took an 11th decision at 0.9999999999999999 h
+    sol = replay(_two_evs_ready_at_one_hour(1.0), [[2], [1] * 30])
+    waits = sol.record.actions(1)
+    assert len(waits) == 10
+    assert waits[-1].end_h == pytest.approx(1.0)
+
+
 @pytest.mark.parametrize("call, error, match", [
     (lambda r: r.ev_trajectory(-1), IndexError, "ev = -1 is not an index of this instance's 1 EVs"),
     (lambda r: r.bs_trajectory(1), IndexError, "bs = 1 is not an index of this instance's 1 BSs"),

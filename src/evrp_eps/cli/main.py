@@ -222,7 +222,7 @@ def _train_parser(sub) -> None:
                         "with --dataset, the validation instances'")
     t.add_argument("--horizons", type=_float_list, default=None, metavar="T1,T2",
                    help="horizons in hours cycled over batches (default 12); the first is the "
-                        "validation instances'")
+                        "validation instances'; with --dataset, one: the validation instances'")
     t.add_argument("--dataset", default=None, metavar="DATASET",
                    help="train on these instances (of one size, each with its own horizon) "
                         "instead of generating them")

@@ -170,6 +170,11 @@ class TrainConfig:
         if self.dataset is not None and not isinstance(self.dataset, str):
             raise ValueError(f"{where}: field 'dataset' = {short_repr(self.dataset)} must be a "
                              "path")
+        if self.dataset is not None and len(self.horizons_h) > 1:
+            # (the training instances keep their own horizons: the rest would be dropped)
+            raise ValueError(f"{where}: field 'horizons_h' = {short_repr(self.horizons_h)} "
+                             "gives several horizons, but with 'dataset' only the validation "
+                             "instances take one: give one")
         for name in ("teacher", "init_policy"):
             if getattr(self, name) is not None and not isinstance(getattr(self, name), str):
                 raise ValueError(f"{where}: field {name!r} = {short_repr(getattr(self, name))} "

@@ -103,21 +103,34 @@ def read_table(path: PathLike) -> Table:
                 cells = [c.strip() for c in cells]
                 if not any(cells):  # a blank line, or one of empty cells only
                     continue
+                if any("\n" in c or "\r" in c for c in cells):
+                    # a quote that is never closed takes in the lines after it
+                    raise InvalidInstanceError(
+                        f"{path}: a quote (\") in row {start} opens a cell that runs on to "
+                        f"line {reader.line_num}: close the quote, or remove it")
+                comment = cells[0].startswith("#")
                 if not columns:
+                    if comment:
+                        raise InvalidInstanceError(
+                            f"{path}: line {start} {short_repr(','.join(cells))} begins with "
+                            "'#': comment lines are not read; remove it (the header row "
+                            "comes first)")
                     columns = _header(path, cells)
                     continue
                 if len(cells) > len(columns) and not any(cells[len(columns):]):
                     cells = cells[:len(columns)]  # (empty cells past the last column)
+                hint = ("; it begins with '#': comment lines are not read, remove it"
+                        if comment else "")
                 if len(cells) > len(columns):
                     raise InvalidInstanceError(
                         f"{path}: row {start} has more cells than the {len(columns)} columns "
-                        f"of the header ({len(cells)} cells)")
+                        f"of the header ({_cells(len(cells))}{hint})")
                 if len(cells) < len(columns):
                     raise InvalidInstanceError(
                         f"{path}: row {start} has fewer cells than the {len(columns)} columns "
-                        f"of the header ({len(cells)} cells; no cell for column "
+                        f"of the header ({_cells(len(cells))}; no cell for column "
                         f"{columns[len(cells)]!r}; leave a cell empty, as in 'a,,b', to "
-                        "take an optional column's default)")
+                        f"take an optional column's default{hint})")
                 rows.append(dict(zip(columns, cells)))
                 lines.append(start)
     except UnicodeDecodeError:
@@ -127,6 +140,10 @@ def read_table(path: PathLike) -> Table:
     if not columns:
         raise InvalidInstanceError(f"{path}: no header row")
     return Table(path, rows, columns, tuple(lines))
+
+
+def _cells(n: int) -> str:
+    return f"{n} cell" + "s" * (n != 1)
 
 
 def _header(path: Path, cells: list[str]) -> tuple[str, ...]:

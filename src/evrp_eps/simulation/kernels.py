@@ -36,7 +36,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from evrp_eps.problem.tolerance import TOL  # noqa: F401  (re-exported)
+from evrp_eps.problem.tolerance import TOL
 from evrp_eps.simulation.rules import (bs_ceiling_kwh, bs_kwh_after_discharge, charge_hours,
                                        charged_kwh, discharge_hours, discharge_limit_kwh,
                                        drain, ev_floor_kwh, ev_full_kwh,
@@ -447,6 +447,13 @@ def advance(inst, st, e):
     An arrival at the very time ``t`` of a decision waits for it: the EV
     deciding at ``t`` may itself arrive at ``t`` (a 0 km move), and all the
     arrivals at ``t`` must then be served together, by EV index.
+
+    Times within ``TOL`` of each other are the same time. Ready times are sums
+    of durations, and sums that are equal in exact arithmetic may differ in the
+    last digit (0.1 + 0.7 + 0.1 + 0.1 is 0.9999999999999999): without the
+    tolerance, that digit, not the EV index, would break a tie, and a decision
+    would be taken "before" T = 1. The clock never goes back: an EV picked by
+    its index over one ready a hair earlier decides at the later of the two.
     """
     horizon = inst.prm[st.inst[e], P_T]
     n_ev = st.ev_node.shape[1]
@@ -457,20 +464,20 @@ def advance(inst, st, e):
         td = np.inf
         for k in range(n_ev):
             if st.ev_pending[e, k]:
-                if st.ev_t_arr[e, k] < ta:
+                if st.ev_t_arr[e, k] < ta - TOL:
                     ta = st.ev_t_arr[e, k]
                     ka = k
-            elif st.ev_t_ready[e, k] < td:
+            elif st.ev_t_ready[e, k] < td - TOL:
                 td = st.ev_t_ready[e, k]
                 kd = k
-        if ka >= 0 and ta < td and ta < horizon:
+        if ka >= 0 and ta < td - TOL and ta < horizon - TOL:
             _serve_arrival(inst, st, e, ka)
             continue
-        if kd < 0 or td >= horizon:
+        if kd < 0 or td >= horizon - TOL:
             finalize(inst, st, e)
             return
         st.sel[e] = kd
-        st.t_now[e] = td
+        st.t_now[e] = max(td, st.t_now[e])
         return
 
 
