@@ -33,6 +33,12 @@ def test_rl_shorthand_is_the_sample_count():
     assert parse_solver("rl") == RL() and RL().label == "rl" and RL(samples=5).label == "rl:5"
 
 
+def test_regression_the_default_policy_is_named_not_none():
+    # regression: `evrp-eps solvers` listed policy=None for rl, which meant 'expert'
+    assert RL().policy == "expert"
+    assert RL(policy=None) == RL() == parse_solver("rl", policy=None)
+
+
 def test_only_sampling_stops_early_on_a_ctrl_c():
     assert RL(samples=5).stops_on_interrupt() and not RL().stops_on_interrupt()  # greedy: one plan
 

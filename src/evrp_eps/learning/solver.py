@@ -25,7 +25,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from evrp_eps.data import POLICIES, resolve_policy
+from evrp_eps.data import POLICIES, POLICY, resolve_policy
 from evrp_eps.learning.checkpoint import load_policy
 from evrp_eps.learning.decoding import play
 from evrp_eps.learning.device import resolve_device
@@ -90,6 +90,10 @@ def cpu_threads(n: int | None):
         numba.set_num_threads(old_numba)
 
 
+DEFAULT_POLICY = next(name for name, file in POLICIES.items() if file == POLICY)
+"""The bundled policy ``rl`` uses unless told otherwise ('expert')."""
+
+
 @register
 class RL(Solver):
     """The learned node selector: greedy decoding (``samples=0``) or the best of
@@ -105,9 +109,9 @@ class RL(Solver):
 
     samples: int = 0
     """Sampled episodes per instance; 0 decodes greedily."""
-    policy: str | None = None
-    """Policy checkpoint (.pt), or a bundled one by name ('expert', 'fast'); None:
-    the default bundled policy ('expert')."""
+    policy: str = DEFAULT_POLICY
+    """Policy checkpoint (.pt), or a bundled one by name ('expert', the default, or
+    'fast'); None is taken as the default."""
     device: str = "cpu"
     """Torch device: 'cpu', 'cuda[:N]' or 'auto'."""
     threads: int | None = None
@@ -120,6 +124,8 @@ class RL(Solver):
     def __post_init__(self) -> None:
         if isinstance(self.policy, os.PathLike):  # a Path is as good as its text
             object.__setattr__(self, "policy", os.fspath(self.policy))
+        elif self.policy is None:  # (so that RL(policy=None) == RL())
+            object.__setattr__(self, "policy", DEFAULT_POLICY)
         super().__post_init__()
 
     def stops_on_interrupt(self) -> bool:
@@ -136,7 +142,7 @@ class RL(Solver):
         if not (self.device in ("auto", "cpu") or re.fullmatch(r"cuda(:\d+)?", self.device)):
             # (whether CUDA is there is checked when it solves: a plan may be made elsewhere)
             raise ValueError(f"rl: device = {self.device!r} must be 'auto', 'cpu' or 'cuda[:N]'")
-        if self.policy is not None and not resolve_policy(self.policy).is_file():
+        if not resolve_policy(self.policy).is_file():
             raise FileNotFoundError(f"no such policy checkpoint: {self.policy!r} (bundled "
                                     f"policies by name: {', '.join(POLICIES)})")
 
