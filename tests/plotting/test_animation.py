@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -11,7 +13,7 @@ import pytest  # noqa: E402
 from PIL import Image  # noqa: E402
 
 from evrp_eps.plotting.animation import (animate, bs_batteries, ev_batteries,  # noqa: E402
-                                         ev_positions, frame_times)
+                                         ev_positions, frame_clock, frame_times)
 from evrp_eps.problem import Builder, Params  # noqa: E402
 from evrp_eps.solvers import replay, state_at  # noqa: E402
 
@@ -47,6 +49,14 @@ def test_a_plan_from_a_live_state_is_drawn_from_the_states_time(sol):
     later = replay(state_at(sol, 2.0), [[1]])  # discharging at the BS at 2 h
     assert frame_times(later, 5)[0] == 2.0
     np.testing.assert_allclose(ev_positions(later, 2.0), [[41, 0]])
+
+
+def test_regression_frames_show_the_wall_clock_of_an_instance_with_a_start_time(sol):
+    # regression: frames showed only the plan's clock (t = h:mm), while schedules and
+    # reports of the same plan give wall-clock times
+    assert frame_clock(sol, 1.5) == "t = 1:30"
+    timed = replay(dataclasses.replace(sol.data, start_time="2026-12-16T22:30+09:00"), sol.plan)
+    assert frame_clock(timed, 1.5) == "00:00 +1d (t = 1:30)"
 
 
 def test_gif_has_every_frame(sol, tmp_path):

@@ -16,6 +16,7 @@ import numpy as np
 
 from evrp_eps.plotting.fonts import literal
 from evrp_eps.plotting.plots import ev_colour, node_xy, plot_routes
+from evrp_eps.problem.clock import clock_text, duration_text
 from evrp_eps.problem.io import atomic_path
 from evrp_eps.solvers.base import Result
 
@@ -49,6 +50,14 @@ def bs_batteries(solution: Result, t_h: float) -> np.ndarray:
     """(n_bs,) battery (kWh) of every BS at ``t_h``, from the exact trajectories."""
     d = solution.data
     return np.array([np.interp(t_h, *solution.record.bs_trajectory(i)) for i in range(d.n_bs)])
+
+
+def frame_clock(solution: Result, t_h: float) -> str:
+    """The clock a frame shows at ``t_h`` h on the plan's clock: ``t = h:mm``, after
+    the wall-clock time when the instance has a start time (as schedules write it)."""
+    since = f"t = {duration_text(t_h)}"
+    start = solution.data.start_time
+    return f"{clock_text(start, t_h)} ({since})" if start else since
 
 
 def frame_times(solution: Result, frames: int) -> np.ndarray:
@@ -126,8 +135,7 @@ def animate(solution: Result, path: str | os.PathLike, frames: int = 120, fps: i
         bs_dots.set_array((bs_batteries(solution, t) > 0).astype(float))  # red: down
         for bar, e, c in zip(bars, ev_batteries(solution, t), cap):
             bar.set_width(100 * e / c)
-        h, m = divmod(int(round(t * 60)), 60)
-        clock.set_text(f"{title}   t = {h:d}:{m:02d}")
+        clock.set_text(f"{title}   {frame_clock(solution, t)}")
         return [dots, bs_dots, clock, *bars]
 
     anim = animation.FuncAnimation(fig, draw, frames=frames, blit=False)
