@@ -117,7 +117,7 @@ def main(argv=None) -> int:
         solvers = ["noop", "greedy", "saving", "rl", sampled]
         if not args.skip_random:
             solvers.insert(2, "random:12800")
-        table = evaluate(instances, configured(solvers), seed=0,
+        table = evaluate(instances, configured(solvers), seed=0, labels=solvers,
                          dataset=f"{preset} T={horizon}", progress=True)
         cell = {s: row_dict(table, s) for s in solvers}
         if args.skip_random:
@@ -129,8 +129,8 @@ def main(argv=None) -> int:
     if not args.skip_generalisation:
         for preset in GENERALISATION:
             instances = generate(preset, args.n, seed=0)
-            table = evaluate(instances, configured(GEN_SOLVERS), seed=0, dataset=preset,
-                             progress=False)
+            table = evaluate(instances, configured(GEN_SOLVERS), seed=0, labels=GEN_SOLVERS,
+                             dataset=preset, progress=False)
             gen_rows[preset] = {s: row_dict(table, s) for s in GEN_SOLVERS}
             r = gen_rows[preset]
             print(f"{preset}: " + ", ".join(f"{s} {r[s]['obj']:.2f}" for s in GEN_SOLVERS)

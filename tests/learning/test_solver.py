@@ -39,6 +39,13 @@ def test_regression_the_default_policy_is_named_not_none():
     assert RL(policy=None) == RL() == parse_solver("rl", policy=None)
 
 
+def test_regression_a_policy_other_than_the_default_is_named_in_the_label(policy_file):
+    # regression: every policy was labelled "rl", so two in one table shared a label
+    assert RL(policy="expert").label == "rl" and RL(samples=8, policy="expert").label == "rl:8"
+    assert RL(policy="fast").label == "rl[fast]"
+    assert RL(samples=1280, policy=policy_file).label == "rl:1280[p]"
+
+
 def test_only_sampling_stops_early_on_a_ctrl_c():
     assert RL(samples=5).stops_on_interrupt() and not RL().stops_on_interrupt()  # greedy: one plan
 
@@ -56,7 +63,7 @@ def test_greedy_solutions_replay_to_the_same_metrics(policy_file):
     for data, sol in zip(instances, sols):
         again = replay(data, sol.plan)
         assert again.metrics == sol.metrics
-        assert sol.solver == "rl"
+        assert sol.solver == "rl[p]"  # the checkpoint's name: the default policy's rows say "rl"
 
 
 def test_sampling_keeps_the_best_and_is_seeded(policy_file):

@@ -128,6 +128,16 @@ class RL(Solver):
             object.__setattr__(self, "policy", DEFAULT_POLICY)
         super().__post_init__()
 
+    @property
+    def label(self) -> str:
+        """``rl`` or ``rl:S``, then the policy in brackets where it is not the default:
+        ``rl[fast]``, ``rl:1280[my-run]`` (a checkpoint's file name without ``.pt``)."""
+        if self.policy == DEFAULT_POLICY:
+            return super().label
+        name = (self.policy if self.policy in POLICIES and not os.path.exists(self.policy)
+                else Path(self.policy).stem)
+        return f"{super().label}[{name}]"
+
     def stops_on_interrupt(self) -> bool:
         return self.samples > 0  # (greedy decoding builds one plan)
 
