@@ -42,8 +42,10 @@ def test_invariants_under_random_visitable_actions(inst_seed, play_seed):
     for e in range(sim.n_episodes):
         rec = sim.record(e)
         rows = rec.rows
-        # decisions are taken in time order and each EV's visits chain
-        assert np.all(np.diff(rows[:, 4]) >= -TOL)
+        # decisions are taken in time order (the clock never goes back, not even by
+        # float noise), none within the time tolerance of T, and each EV's visits chain
+        assert np.all(np.diff(rows[:, K.R_TDEP]) >= 0)
+        assert np.all(rows[:, K.R_TDEP] < horizon - K.TOL)
         for k in range(data.n_ev):
             mine = rec.actions(k)
             for a, b in zip(mine, mine[1:]):
