@@ -115,7 +115,7 @@ def test_solve_with_a_given_policy_and_sampling(capsys, tmp_path):
     rc, text, err = run(capsys, "solve", inst, "--solver", "rl:8", "--policy", policy, "-o", out)
     assert rc == 0, err
     sol = json.loads(out.read_text())
-    assert sol["solver"] == "rl:8" and sol["stats"]["samples"] == 8
+    assert sol["solver"] == "rl:8[p]" and sol["stats"]["samples"] == 8  # the policy named
 
 
 def test_missing_policy_file_is_one_line(capsys, tmp_path):
