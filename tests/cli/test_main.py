@@ -344,6 +344,9 @@ def test_options_are_never_dropped(capsys):
           fragments=["--policy and -O policy both set the option 'policy'; give one"])
     fails(capsys, "solve", "example", "--solver", "search", "-O", "batch=2", "-O", "batch=4",
           fragments=["-O batch and -O batch both set"])
+    # regression: -O samples=10 silently replaced the 50 of random:50
+    fails(capsys, "evaluate", "syn-ev6:2", "--solvers", "saving", "random:50", "-O", "samples=10",
+          fragments=["random:50 and -O samples both set the option 'samples'; give one"])
 
 
 # --------------------------------------------------------------- listings etc.

@@ -115,6 +115,18 @@ def test_log_prob_gradients_match_a_recomputation(policy, instances):
         torch.testing.assert_close(grads[n], p.grad, rtol=1e-4, atol=1e-5, msg=n)
 
 
+def test_regression_playing_an_env_played_already_is_refused(policy, instances):
+    # regression: it returned the earlier metrics, no actions and a log-prob of 0
+    env = EVRPEnv(instances)
+    with torch.no_grad():
+        first = play(policy, env, "greedy")
+        with pytest.raises(ValueError, match=r"play: the env has taken \d+ decisions already; "
+                                             r"play it from its reset state \(env.reset\(\)\)"):
+            play(policy, env, "greedy")
+        env.reset()
+        np.testing.assert_array_equal(play(policy, env, "greedy").actions, first.actions)
+
+
 def test_greedy_decoding_is_deterministic_and_takes_the_argmax(policy, instances):
     with torch.no_grad():
         a = play(policy, EVRPEnv(instances), "greedy")

@@ -175,6 +175,17 @@ def test_bad_train_config_names_the_field(bad, field):
     assert "\n" not in str(info.value)
 
 
+def test_regression_lists_and_a_dict_of_overrides_are_taken_as_tuples():
+    # regression: a dict of overrides was stored as is and written to checkpoints as
+    # lists of letters (from_dict then failed); a list of presets was refused
+    config = tiny_config(presets=["syn-bs-8"], policy_overrides={"embed_dim": 8, "n_heads": 2})
+    assert config.presets == ("syn-bs-8",)
+    assert config.policy_overrides == (("embed_dim", 8), ("n_heads", 2))
+    assert TrainConfig.from_dict(config.to_dict()) == config
+    with pytest.raises(ValueError, match="'policy_overrides' = 'embed_dim' must be a dict"):
+        tiny_config(policy_overrides="embed_dim")
+
+
 def test_a_stored_train_config_with_an_unknown_field_is_refused():
     stored = {**tiny_config().to_dict(), "learning_rate": 0.1}
     with pytest.raises(ValueError, match="unknown field 'learning_rate'"):

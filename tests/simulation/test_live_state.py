@@ -79,6 +79,23 @@ def test_every_activity_is_met_by_the_cuts():
     assert seen == {"ready", "driving", "queueing", "preparing", "working", "cleaning"}
 
 
+@pytest.mark.parametrize("at, match", [
+    (0.0, r"live_state at 0 h: the episode's last decision was at [\d.]+ h"),
+    (-5.0, r"live_state at -5 h: the episode's last decision"),
+    (math.nan, "live_state: at_h = nan must be a finite time in hours"),
+])
+def test_regression_a_live_state_before_the_last_decision_is_refused(at, match):
+    # regression: a state at 0 h was made of the EVs' current visits, later ones
+    # (an EV "already driving" at 0 h, BS batteries of the wrong time)
+    data = generate("syn-ev6", 1, seed=0)[0]
+    sim = BatchSimulator(data)
+    sim.play_until(solve(data, Saving()).record, 5.0)
+    with pytest.raises(ValueError, match=match):
+        sim.live_state(0, at_h=at)
+    last = float(sim.state.ev_t_dep[0].max())
+    assert 0 < last < 5.0 and sim.live_state(0, at_h=last).time_h == last  # (at it: fine)
+
+
 def test_state_at_a_decision_of_a_syn_instance_replays_exactly():
     data = generate("syn-ev12", 1, seed=0)[0]
     full = solve(data, Saving())

@@ -162,6 +162,8 @@ def configure_solvers(texts: Sequence[str], args) -> list[Solver]:
             raise CliError(f"{flag}: no solver has an option {opt!r}{hint}")
         for i in takers:
             cls = type(solvers[i])
+            if opt == cls.shorthand and ":" in str(texts[i]):  # (random:50 -O samples=10)
+                raise CliError(f"{texts[i]} and {flag} both set the option {opt!r}; give one")
             typed = parse_value(cls, opt, value) if isinstance(value, str) and \
                 flag.startswith("-O") else value
             solvers[i] = dataclasses.replace(solvers[i], **{opt: typed})

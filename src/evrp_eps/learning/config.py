@@ -137,6 +137,20 @@ class TrainConfig:
 
     def __post_init__(self):
         where = "train config"
+        # lists (and a dict of overrides) are as good as the tuples the fields hold:
+        # stored as given, a dict's keys were written to checkpoints letter by letter
+        for name in ("presets", "horizons_h"):
+            if isinstance(getattr(self, name), list):
+                object.__setattr__(self, name, tuple(getattr(self, name)))
+        overrides = self.policy_overrides
+        if isinstance(overrides, dict):
+            object.__setattr__(self, "policy_overrides", tuple(overrides.items()))
+        elif isinstance(overrides, (list, tuple)) and all(
+                isinstance(kv, (list, tuple)) and len(kv) == 2 for kv in overrides):
+            object.__setattr__(self, "policy_overrides", tuple(tuple(kv) for kv in overrides))
+        else:
+            raise ValueError(f"{where}: field 'policy_overrides' = {short_repr(overrides)} "
+                             "must be a dict of policy config fields, or (name, value) pairs")
         for name in ("epochs", "batches_per_epoch", "batch_size", "samples_per_instance",
                      "valid_size"):
             _check_int(where, name, getattr(self, name), 1)

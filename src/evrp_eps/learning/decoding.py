@@ -61,6 +61,10 @@ def play(policy, env: EVRPEnv, decode: str = "greedy", generator: torch.Generato
     """
     if decode not in DECODES:
         raise ValueError(f"decode = {decode!r} must be one of {DECODES}")
+    taken = int(env.sim.state.n_steps.sum())
+    if taken:  # (it would return the earlier metrics and no actions)
+        raise ValueError(f"play: the env has taken {taken} decisions already; play it from "
+                         "its reset state (env.reset())")
     device = next(policy.parameters()).device
     n_bs = env.n_bs
     ep_inst = torch.from_numpy(env.episode_instance).to(device)

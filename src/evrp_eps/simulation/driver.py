@@ -40,8 +40,11 @@ from evrp_eps.problem.data import ProblemData
 from evrp_eps.simulation import kernels as K
 from evrp_eps.simulation.simulator import BatchSimulator, StepCapError, metrics_all
 
-# Rollout status per episode.
-STATUS_OK, STATUS_STEP_CAP, STATUS_ABORTED = 0, 1, 2
+# Rollout status per episode. A chooser that returns a node outside its mask
+# stops the episode with status STATUS_FORBIDDEN + that node (capped), so that
+# the error can name it; the node is not played.
+STATUS_OK, STATUS_STEP_CAP, STATUS_ABORTED, STATUS_FORBIDDEN = 0, 1, 2, 16
+_NODE_CAP = 2**40  # (a larger returned node is reported as this one)
 NO_CONTEXT = (np.zeros(0),)
 """The context of choosers that need none."""
 
@@ -51,7 +54,8 @@ def play_episode(inst, st, e, choose, ctx, step_cap, mask):
     """Reset episode ``e`` and play it to its horizon with ``choose``; returns STATUS_*.
 
     ``mask`` (n_nodes,) bool is scratch space. A failed episode (step cap
-    reached, or the chooser returned -1) stops where it failed.
+    reached, the chooser returned -1, or a node its mask forbids) stops where it
+    failed, before the failing decision.
     """
     K.reset_episode(inst, st, e)
     K.advance(inst, st, e)
@@ -69,6 +73,10 @@ def continue_episode(inst, st, e, choose, ctx, step_cap, mask):
         node = choose(inst, st, e, mask, count, ctx)
         if node < 0:
             return STATUS_ABORTED
+        # the rules are the simulator's, whatever the chooser: a node the mask
+        # forbids (or past the last node) is refused, never played
+        if node >= mask.shape[0] or not mask[node]:
+            return STATUS_FORBIDDEN + min(node, _NODE_CAP)
         K.apply_action(inst, st, e, node)
         K.advance(inst, st, e)
     return STATUS_OK
@@ -89,18 +97,36 @@ def simulate(instances: Sequence[ProblemData] | ProblemData, rollouts: Callable,
     status = np.zeros(sim.n_episodes, dtype=np.int64)
     masks = np.empty((sim.n_episodes, sim.n_nodes), dtype=np.bool_)
     rollouts(sim.inst, sim.state, ctx, sim.step_cap, status, masks)
-    check_status(status, sim.step_cap)
+    check_status(status, sim.step_cap, sim)
     metrics = np.empty((sim.n_episodes, 3))
     metrics_all(sim.inst, sim.state, metrics)
     return sim, metrics, status
 
 
-def check_status(status: np.ndarray, step_cap: int) -> None:
-    """Raise :class:`StepCapError` if an episode reached the step cap."""
+class ForbiddenNodeError(ValueError):
+    """A compiled chooser returned a node that the visitable mask forbids."""
+
+
+def check_status(status: np.ndarray, step_cap: int, sim: BatchSimulator | None = None) -> None:
+    """Raise :class:`StepCapError` if an episode reached the step cap, and
+    :class:`ForbiddenNodeError` if a chooser returned a node its mask forbids
+    (``sim``, the simulator that played them, names the EV and time)."""
     if (status == STATUS_STEP_CAP).any():
         e = int(np.flatnonzero(status == STATUS_STEP_CAP)[0])
         raise StepCapError(f"episode {e} reached the step cap of {step_cap} decisions")
+    if (status >= STATUS_FORBIDDEN).any():
+        e = int(np.flatnonzero(status >= STATUS_FORBIDDEN)[0])
+        node = int(status[e]) - STATUS_FORBIDDEN
+        where = ""
+        if sim is not None:
+            k, t = int(sim.state.sel[e]), float(sim.state.t_now[e])
+            n_nodes = sim.n_nodes
+            where = (f" EV {k} at t = {t:.6g} h:" if node < n_nodes else
+                     f" EV {k} at t = {t:.6g} h: there are {n_nodes} nodes, and")
+        raise ForbiddenNodeError(
+            f"episode {e}:{where} the chooser returned node {node}, which is not visitable "
+            "(a chooser picks among the nodes its mask allows, True meaning allowed)")
 
 
-__all__ = ["NO_CONTEXT", "STATUS_ABORTED", "STATUS_OK", "STATUS_STEP_CAP", "check_status",
-           "continue_episode", "play_episode", "simulate"]
+__all__ = ["NO_CONTEXT", "STATUS_ABORTED", "STATUS_FORBIDDEN", "STATUS_OK", "STATUS_STEP_CAP",
+           "ForbiddenNodeError", "check_status", "continue_episode", "play_episode", "simulate"]

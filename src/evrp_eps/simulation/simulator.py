@@ -234,9 +234,18 @@ class BatchSimulator:
             raise ValueError(f"episode {e} has finished: it has no live state")
         data = self.instances[int(st.inst[e])]
         t0 = float(st.t_now[e]) if at_h is None else float(at_h)
+        if not np.isfinite(t0):
+            raise ValueError(f"live_state: at_h = {at_h!r} must be a finite time in hours")
         if t0 > st.t_now[e]:
             raise ValueError(f"live_state at {t0:g} h: the episode's next decision comes "
                              f"first, at {float(st.t_now[e]):g} h")
+        # each EV's current visit began at a decision (or at the start): the latest
+        # of them is the last decision, and what came before it is no longer known
+        last = float(st.ev_t_dep[e].max())
+        if t0 < last:
+            raise ValueError(f"live_state at {t0:g} h: the episode's last decision was at "
+                             f"{last:g} h; a live state lies between it and the next decision "
+                             f"({float(st.t_now[e]):g} h)")
         horizon, speed = data.horizon_h, data.params.speed_kmh
         bs_now = [float(K.bs_battery_at(self.inst, st, e, i, t0)) for i in range(data.n_bs)]
         ev_now = [float(K.ev_battery_at(st, e, k, t0)) for k in range(data.n_ev)]

@@ -18,7 +18,7 @@ from numba import njit, prange
 from evrp_eps.problem.data import ProblemData
 from evrp_eps.problem.tolerance import TIE_TOL
 from evrp_eps.simulation import kernels as K
-from evrp_eps.simulation.driver import NO_CONTEXT, play_episode, simulate
+from evrp_eps.simulation.driver import NO_CONTEXT, STATUS_ABORTED, play_episode, simulate
 from evrp_eps.simulation.lookahead import estimate_visit, ev_visit_context
 from evrp_eps.solvers.base import Result, Solver, register, results_from_simulator, timed
 from evrp_eps.solvers.stop import StoppingCriterion
@@ -199,8 +199,15 @@ class RuleSolver(Solver):
 
     def solve_batch(self, instances: Sequence[ProblemData], stop: StoppingCriterion | None,
                     seed: int, progress: bool) -> list[Result]:
-        (sim, metrics, _), seconds = timed(
+        (sim, metrics, status), seconds = timed(
             lambda: simulate(instances, type(self).rollouts, record=True))
+        if (status == STATUS_ABORTED).any():
+            e = int(np.flatnonzero(status == STATUS_ABORTED)[0])
+            raise RuntimeError(
+                f"{self.label}: its chooser ended episode {e} (instance "
+                f"{instances[e].name or e!r}) by returning -1 for EV {int(sim.state.sel[e])} "
+                f"at t = {float(sim.state.t_now[e]):.6g} h; a rule solver's chooser returns "
+                "a visitable node at every decision")
         return results_from_simulator(sim, metrics, self.label, seed, seconds)
 
     def warm_up(self, data: ProblemData) -> None:

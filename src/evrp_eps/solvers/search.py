@@ -128,7 +128,7 @@ def complete(sim: BatchSimulator, seeds: np.ndarray, amp: np.ndarray, plans=None
     else:
         ctx = ctx + tuple(np.ascontiguousarray(a, dtype=np.int64) for a in plans)
         plan_then_saving_continue(sim.inst, sim.state, ctx, sim.step_cap, status, masks)
-    check_status(status, sim.step_cap)
+    check_status(status, sim.step_cap, sim)
     return sim.metrics()[:, 2]
 
 
