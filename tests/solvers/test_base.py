@@ -146,3 +146,22 @@ def test_the_same_solver_class_registered_again_replaces_itself():
         assert SOLVERS["twice-test"] is second
     finally:
         SOLVERS.pop("twice-test", None)
+
+
+def test_regression_a_stats_kind_that_is_taken_or_missing_is_refused():
+    # regression: a Stats subclass without a kind replaced the "none" kind, and one
+    # naming "sampling" replaced SamplingStats, which solution files are read with
+    from evrp_eps.solvers.base import STATS_KINDS, SamplingStats, Stats
+
+    with pytest.raises(TypeError, match="the Stats kind 'sampling' is taken by "
+                                        "evrp_eps.solvers.base.SamplingStats"):
+        type("MyStats", (Stats,), {"kind": "sampling", "__module__": __name__})
+    with pytest.raises(TypeError, match="NoKind: a Stats subclass names its own kind"):
+        type("NoKind", (Stats,), {"__module__": __name__})
+    assert STATS_KINDS["sampling"] is SamplingStats and STATS_KINDS["none"] is Stats
+    try:  # (a module run twice defines its class again: that is fine)
+        for _ in range(2):
+            again = type("Twice", (Stats,), {"kind": "twice-test", "__module__": __name__})
+        assert STATS_KINDS["twice-test"] is again
+    finally:
+        STATS_KINDS.pop("twice-test", None)

@@ -85,6 +85,14 @@ def test_bad_files_name_the_field(sampled, change, match):
         result_from_dict(raw)
 
 
+def test_regression_stats_of_an_unknown_kind_are_dropped_with_a_warning(sampled):
+    # regression: dropped without a word (a plug-in solver's file read without its module)
+    raw = {**result_to_dict(sampled), "stats": {"kind": "my-plugin", "tries": 3}}
+    with pytest.warns(UserWarning, match="stats of kind 'my-plugin' are not known here"):
+        again = result_from_dict(raw)
+    assert again.plan == sampled.plan and type(again.stats).kind == "none"
+
+
 def test_null_optional_fields_read_as_absent(sampled):
     """Regression: a null seed or time gave a TypeError; they mean 'not recorded'."""
     raw = {**result_to_dict(sampled), "seed": None, "runtime_s": None}

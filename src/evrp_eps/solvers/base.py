@@ -70,6 +70,15 @@ class Stats:
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
+        # the kind is the key solution files store the stats under: one class each
+        if "kind" not in cls.__dict__:
+            raise TypeError(f"{cls.__name__}: a Stats subclass names its own kind "
+                            "(kind: ClassVar[str] = '...'), under which solution files store it")
+        old = STATS_KINDS.get(cls.kind)
+        if old is not None and (old.__module__, old.__qualname__) != (cls.__module__,
+                                                                     cls.__qualname__):
+            raise TypeError(f"{cls.__name__}: the Stats kind {cls.kind!r} is taken by "
+                            f"{old.__module__}.{old.__qualname__}")
         STATS_KINDS[cls.kind] = cls
 
     def to_dict(self) -> dict:

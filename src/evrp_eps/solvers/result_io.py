@@ -24,6 +24,7 @@ import dataclasses
 import json
 import math
 import os
+import warnings
 from pathlib import Path
 
 from evrp_eps.problem.io import from_dict, short_repr, to_dict, write_text_atomic
@@ -129,8 +130,11 @@ def _stats(raw, where: str) -> Stats:
     if not isinstance(kind, str):
         raise ValueError(f"{where}: stats kind = {short_repr(kind)} must be a string")
     cls = STATS_KINDS.get(kind)
-    if cls is None:
-        return Stats()  # a solver this installation does not know: keep the plan
+    if cls is None:  # a solver this process does not know: keep the plan, say what is lost
+        warnings.warn(f"{where}: stats of kind {kind!r} are not known here (a plug-in "
+                      "solver's? import its module first); the plan is read, its stats "
+                      "are not", stacklevel=3)
+        return Stats()
     try:
         return cls.from_dict(raw)
     except (TypeError, ValueError) as exc:
