@@ -316,7 +316,7 @@ def test_every_option_reaches_its_solver(capsys, monkeypatch):
 
     monkeypatch.setattr(CPTSN, "solve_batch", spy)
     monkeypatch.setattr(Random, "solve_batch", spy)
-    rc, text, _ = run(capsys, "evaluate", "syn-ev6:2:0", "--solvers", "cp-tsn", "random:9",
+    rc, text, _ = run(capsys, "evaluate", "syn-ev6:2:0", "--solvers", "cp-tsn", "random",
                       "--time-limit", "5", "--balance", "load", "--no-decompose",
                       "-O", "merge=2", "-O", "samples=4", "--no-progress")
     assert rc == 0
