@@ -60,3 +60,18 @@ def test_copy_episode_copies_every_field_of_the_state(played):
         np.testing.assert_array_equal(getattr(dst.state, name)[2],
                                       getattr(src.state, name)[1], err_msg=name)
     assert dst.state.t_now[0] < dst.state.t_now[2]
+
+
+@pytest.mark.parametrize("parents, error, match", [
+    (np.array([0.7]), ValueError, "fork: parents must be a 1-d array of episode indices, got "
+                                  r"shape \(1,\) of float64"),
+    (np.array([-1]), IndexError, r"fork: parent -1 is not an episode \(0 to 1\)"),
+    (np.array([0, 2]), IndexError, r"fork: parent 2 is not an episode"),
+    (np.zeros((1, 1), dtype=int), ValueError, "1-d array"),
+])
+def test_regression_fork_refuses_parents_that_are_not_episodes(parents, error, match):
+    # regression: 0.7 was truncated to episode 0 and -1 taken as the last episode
+    sim = BatchSimulator(generate("syn-ev6", 1, seed=0)[0], np.zeros(2, dtype=np.int64))
+    with pytest.raises(error, match=match):
+        sim.fork(parents)
+    assert sim.fork(np.array([1, 1, 0])).n_episodes == 3

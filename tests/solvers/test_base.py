@@ -66,6 +66,16 @@ def test_solver_strings_are_read_in_one_place():
         parse_solver("random:5", samples=6)
 
 
+def test_regression_solve_and_solve_batch_name_a_wrong_kind_of_instance(data):
+    # regression: solve([data], ...) failed with "'list' object has no attribute 'n_bs'"
+    with pytest.raises(TypeError, match="solve takes one instance .* not a list; for several"):
+        solve([data], "greedy")
+    with pytest.raises(TypeError, match="solve_batch takes a list of instances; for one"):
+        solve_batch(data, "greedy")
+    with pytest.raises(TypeError, match="instance 1 is a str, not a ProblemData"):
+        solve_batch([data, "x.json"], "greedy")
+
+
 @pytest.mark.parametrize("solver", [None, Saving, 3])
 def test_regression_a_solver_that_is_no_solver_nor_name_is_refused(data, solver):
     # None read as the string "none", an alias of the no-EV baseline: solve(data, None)
@@ -165,3 +175,20 @@ def test_regression_a_stats_kind_that_is_taken_or_missing_is_refused():
         assert STATS_KINDS["twice-test"] is again
     finally:
         STATS_KINDS.pop("twice-test", None)
+
+
+def test_regression_register_refuses_an_annotated_name_and_a_mutable_dataclass():
+    # regression: `name: str = "x"` made the name an option, so Annot(name="greedy")
+    # labelled its results "greedy"; a plain @dataclass stayed mutable
+    from evrp_eps.solvers import SOLVERS, Solver, register
+
+    annotated = type("Annot", (Greedy,), {"__annotations__": {"name": str}, "name": "annot-t",
+                                          "aliases": (),
+                                          "__module__": __name__})
+    with pytest.raises(TypeError, match="Annot: 'name' is a class attribute, not an option"):
+        register(annotated)
+    mutable = dataclasses.dataclass(type("Loose", (Solver,), {"name": "loose-t",
+                                                             "__module__": __name__}))
+    with pytest.raises(TypeError, match="Loose is a dataclass that is not frozen"):
+        register(mutable)
+    assert "annot-t" not in SOLVERS and "loose-t" not in SOLVERS

@@ -194,7 +194,15 @@ class BatchSimulator:
         ``record``: None keeps this simulator's visit records (copied); False
         drops them, so forks are cheaper to make and play; True starts empty
         records that log only the visits decided from now on."""
-        parents = np.ascontiguousarray(parents, dtype=np.int64)
+        given = np.asarray(parents)
+        if given.ndim != 1 or (given.size and given.dtype.kind not in "iu"):
+            raise ValueError(f"fork: parents must be a 1-d array of episode indices, got "
+                             f"shape {given.shape} of {given.dtype}")
+        parents = np.ascontiguousarray(given, dtype=np.int64)
+        if parents.size and (parents.min() < 0 or parents.max() >= self.n_episodes):
+            bad = int(parents[(parents < 0) | (parents >= self.n_episodes)][0])
+            raise IndexError(f"fork: parent {bad} is not an episode (0 to "
+                             f"{self.n_episodes - 1})")
         child = object.__new__(BatchSimulator)
         child.instances, child.inst, child.step_cap = self.instances, self.inst, self.step_cap
         if record is None:

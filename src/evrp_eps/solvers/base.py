@@ -401,6 +401,14 @@ def register(cls: type[Solver]) -> type[Solver]:
     _check_names(cls)
     if "__dataclass_fields__" not in cls.__dict__:
         cls = dataclass(frozen=True, kw_only=True)(cls)
+    if not cls.__dataclass_params__.frozen:  # (solvers are values: options never change)
+        raise TypeError(f"register: {cls.__name__} is a dataclass that is not frozen; "
+                        "leave @dataclass out (register makes it one) or give frozen=True")
+    fields = {f.name for f in dataclasses.fields(cls)}  # (ClassVars are not fields)
+    for attr in ("name", "aliases", "description", "shorthand"):
+        if attr in fields:  # annotated, it would become an option (and get past the names)
+            raise TypeError(f"register: {cls.__name__}: {attr!r} is a class attribute, not "
+                            f"an option: write it without a type, or as ClassVar")
     init = cls.__init__
     valid = set(option_names(cls))
 
@@ -503,7 +511,12 @@ def solve_batch(instances: Sequence[ProblemData], solver: Solver | str,
         raise TypeError(f"seed = {seed!r} must be an integer")
     if not 0 <= seed <= MAX_SEED:
         raise ValueError(f"seed = {seed!r} must lie in [0, {MAX_SEED}]")
+    if isinstance(instances, ProblemData):  # (one instance: solve() is for that)
+        raise TypeError("solve_batch takes a list of instances; for one, use solve(data, ...)")
     instances = list(instances)
+    for n, data in enumerate(instances):
+        if not isinstance(data, ProblemData):
+            raise TypeError(f"instance {n} is a {type(data).__name__}, not a ProblemData")
     out: list[Result | None] = [None] * len(instances)
     for idx in same_size_groups(instances):
         group = solver.solve_batch([instances[i] for i in idx], stop, int(seed), progress)
@@ -515,6 +528,9 @@ def solve_batch(instances: Sequence[ProblemData], solver: Solver | str,
 def solve(data: ProblemData, solver: Solver | str, stop: StoppingCriterion | None = None,
           seed: int = 0, progress: bool = False) -> Result:
     """Solve one instance; ``solver`` is a :class:`Solver` (or a solver string)."""
+    if not isinstance(data, ProblemData):
+        raise TypeError(f"solve takes one instance (a ProblemData), not a "
+                        f"{type(data).__name__}; for several, use solve_batch")
     return solve_batch([data], solver, stop, seed, progress)[0]
 
 
