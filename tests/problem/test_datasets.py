@@ -64,8 +64,11 @@ def test_load_dataset_specs(tmp_path, assert_same):
         load_dataset("syn-ev6")
     with pytest.raises(FileNotFoundError, match="no .json instance"):
         load_dataset(tmp_path)
-    with pytest.raises(ValueError, match="not a batch"):
+    with pytest.raises(ValueError, match="this is a .npz batch of instances, which 'evrp-eps "
+                                         "evaluate' runs"):
         load_instance(tmp_path / "x.npz")
+    with pytest.raises(ValueError, match="this is a folder of instances"):
+        load_instance(tmp_path)
     with pytest.raises(FileNotFoundError):
         load_instance(tmp_path / "x.json")
 

@@ -73,8 +73,9 @@ def load_instance(spec: PathLike) -> ProblemData:
         return load_json(example_path())
     path = Path(spec)
     if path.suffix.lower() == ".npz" or path.is_dir():
-        raise ValueError(f"{path}: expected one instance (a .json file or {EXAMPLE!r}), "
-                         "not a batch; evaluate batches")
+        kind = "a folder" if path.is_dir() else "a .npz batch"
+        raise ValueError(f"{path}: expected one instance (a .json file or {EXAMPLE!r}); "
+                         f"this is {kind} of instances, which 'evrp-eps evaluate' runs")
     return load_json(path)  # FileNotFoundError if missing
 
 
