@@ -384,6 +384,17 @@ def test_a_working_ev_without_the_energy_for_its_work_is_refused():
     assert (move.kind, move.ev_kwh_end) == ("move", pytest.approx(6.0 - 1.61))  # to cs0
 
 
+def test_regression_an_ev_preparing_at_a_cs_is_not_recorded_driving_there():
+    # regression: its record began with a drive to the CS it stood at (0 km, from the
+    # state's time to the end of its preparation), on sheets, CSVs and reports
+    data = one_bs()
+    r = replay(data.with_start(ev_state(EVStatus("preparing", 1, 30.0, until_h=1.1))), [[], []])
+    first, second = r.record.actions(0)[:2]
+    assert (first.kind, first.node, first.start_h, first.end_h) == ("prepare", 1, 1.0, 1.1)
+    assert (second.kind, second.start_h) == ("charge", 1.1)
+    assert second.ev_kwh_end == pytest.approx(48.0)
+
+
 def test_a_ready_ev_that_cannot_reach_a_fast_cs_is_refused():
     """Regression: an EV ready at a BS with less than C_ev*r(node) crashed every
     solver (no node left to it)."""

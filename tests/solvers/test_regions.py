@@ -41,6 +41,29 @@ def test_regions_cover_every_bs_and_every_ev_exactly_once(seed, n_regions):
     assert split_regions(data, n_regions, seed=seed) == regions
 
 
+def test_regression_a_bs_that_its_regions_evs_cannot_reach_moves_to_one_that_can():
+    # regression: with a small EV alone in a region, the region's instance was
+    # invalid ("out of reach ... for every EV") and the search failed, although the
+    # whole instance is valid (the large EV serves every BS)
+    from evrp_eps.problem import Builder, Params
+    b = Builder(Params(horizon_h=8))
+    b.add_charge_station(0, 0, rate_kw=50)
+    b.add_charge_station(40, 0, rate_kw=50)
+    for i in range(3):
+        b.add_base_station(1 + i, 1, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=2)
+        b.add_base_station(40 + 0.3 * i, 20, capacity_kwh=11.7, consumption_kw=1.5,
+                           initial_kwh=2)
+    b.add_ev(start_cs=0)
+    b.add_ev(start_cs=1, capacity_kwh=5, initial_kwh=4)  # reaches no BS: 20 km out and back
+    data = b.build()
+    regions = split_regions(data, 2)
+    assert [r.bs_nodes for r in regions if 1 in r.evs] == [()]
+    for r in regions:
+        region_instance(data, r)  # (each a valid instance)
+    result = solve(data, Search(regions=2), stop=MaxIterations(5))
+    assert result.stats.regions == 2 and replay(data, result.plan).metrics == result.metrics
+
+
 def test_evs_go_to_regions_in_proportion_to_their_workload(syn12):
     regions = split_regions(syn12, 3, seed=0)
     load = bs_workload_h(syn12)

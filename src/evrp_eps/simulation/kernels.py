@@ -370,6 +370,8 @@ def _start_activity(inst, st, e, k, t0):
         t_arr = inst.s0_ev[ii, k, S_SINCE]
     elif node < n_bs:  # preparing at a BS: arrived t_pre before its work starts
         t_arr = until - inst.prm[ii, P_TPRE_BS]
+    else:  # preparing at a CS: the same (not at `until`, which recorded a drive to it)
+        t_arr = until - inst.prm[ii, P_TPRE_CS]
     st.ev_t_arr[e, k] = t_arr
     st.ev_e_arr[e, k] = e_arr
     if node < n_bs:

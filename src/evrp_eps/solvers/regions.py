@@ -94,6 +94,18 @@ def split_regions(data: ProblemData, n_regions: int, seed: int = 0) -> list[Regi
         if not members_of[c]:
             near = min(staffed, key=lambda s: float(((centre[s] - centre[c]) ** 2).sum()))
             bs_of[near].extend(clusters[c])
+    # (a BS that none of its region's EVs can reach goes to the nearest region with
+    # one that can: a region is an instance of its own, and one whose EVs could never
+    # serve a BS of it is not valid; in the whole instance some EV can serve each)
+    can_serve = np.ones((n_bs, n_ev), dtype=bool)
+    for i, ev in data.out_of_reach():
+        can_serve[i, ev] = False
+    for c in staffed:
+        for i in [i for i in bs_of[c] if not can_serve[i, members_of[c]].any()]:
+            able = [s for s in staffed if can_serve[i, members_of[s]].any()]
+            near = min(able, key=lambda s: float(((centre[s] - points[i]) ** 2).sum()))
+            bs_of[c].remove(i)
+            bs_of[near].append(i)
     return [_region(data, np.sort(np.array(bs_of[c], dtype=np.int64)), sorted(members_of[c]),
                     ev_nodes) for c in staffed]
 
