@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import time
 import warnings
 from pathlib import Path
 
@@ -21,9 +22,9 @@ from evrp_eps.problem.io import save_json
 from evrp_eps.solvers import (CPTSN, Exhaustive, Greedy, MaxIterations, MaxRuntime, Noop,
                               Saving, parse_solver, solve)
 from evrp_eps.solvers.cp_tsn import CPStats, NoSolutionError, TimeLimitWarning
-from evrp_eps.solvers.cp_tsn.decompose import (LOAD_TOLERANCE, bs_workload_h, decompose,
-                                                load_balanced_labels, merge, pair_up,
-                                                whole_problem)
+from evrp_eps.solvers.cp_tsn.decompose import (LOAD_TOLERANCE, balanced_labels, bs_workload_h,
+                                                decompose, load_balanced_labels, merge,
+                                                pair_up, whole_problem)
 from evrp_eps.solvers.cp_tsn.grid import Scaling, TimeGrid
 from evrp_eps.solvers.cp_tsn.model import SubProblem, TSNModel
 
@@ -142,6 +143,16 @@ def test_load_balanced_labels_split_by_load_not_count():
     assert labels[0] != labels[1] and len(set(labels[1:])) == 1
 
 
+def test_regression_load_balancing_stops_at_the_deadline():
+    # regression: under a time limit of 2 s, load balancing 1000 BSs ran for minutes
+    # before any model was built; past its deadline it keeps the labels it has
+    points = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [3.0, 0.0]])
+    loads = np.array([3.0, 1.0, 1.0, 1.0])
+    late = load_balanced_labels(points, loads, 2, deadline=time.perf_counter() - 1)
+    np.testing.assert_array_equal(late, balanced_labels(points, 2))  # the count-balanced ones
+    assert not np.array_equal(late, load_balanced_labels(points, loads, 2))
+
+
 @settings(max_examples=15, deadline=None)
 @given(n=st.integers(2, 30), k=st.integers(1, 8), seed=st.integers(0, 2**16))
 def test_load_balanced_labels_make_k_nonempty_clusters_reproducibly(n, k, seed):
@@ -206,6 +217,10 @@ def test_one_ev_one_bs_model_keeps_the_bs_up():
     assert res.plans[0].count(0) == 2  # two visits to the BS
     sol = solve_cp(data, 1.0, 10)
     assert sol.metrics.down == 0.0 and sol.metrics.dist_km == pytest.approx(164.0)
+    # regression: seeds from 2**31 up, which every solver takes, failed in CP-SAT
+    model = TSNModel(data, SubProblem((0,), (0,), (1,)), TimeGrid(1.0, 12.0))
+    big = model.solve(10, seed=2**32 - 1)
+    assert big.status == "optimal" and big.plans == res.plans
 
 
 # --------------------------------------------------------------------------- edge cases

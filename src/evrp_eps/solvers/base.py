@@ -227,7 +227,8 @@ def timed(fn):
 
 
 MAX_SEED = 2**32 - 1
-"""Largest seed every solver takes (CP-SAT's limit)."""
+"""Largest seed every solver takes (numpy's seeds are 32-bit; CP-TSN folds seeds from
+2**31 up onto CP-SAT's signed 32-bit seed, so ``s`` and ``s + 2**31`` seed it alike)."""
 
 
 # ------------------------------------------------------------------- solvers

@@ -20,6 +20,8 @@ plans together, resolves what they would share in reality (a charger queue).
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from ortools.sat.python import cp_model
 from scipy.optimize import linear_sum_assignment
@@ -79,7 +81,7 @@ def bs_workload_h(data: ProblemData) -> np.ndarray:
 
 def load_balanced_labels(points: np.ndarray, loads: np.ndarray, n_clusters: int,
                          seed: int = 0, tolerance: float = LOAD_TOLERANCE,
-                         iterations: int = 10) -> np.ndarray:
+                         iterations: int = 10, deadline: float | None = None) -> np.ndarray:
     """(n,) k-means labels whose clusters carry equal ``loads`` (within ``tolerance``).
 
     Lloyd's iterations from the count-balanced labels: each assignment step is a
@@ -88,7 +90,9 @@ def load_balanced_labels(points: np.ndarray, loads: np.ndarray, n_clusters: int,
     point each; warm-started with the current labels), then the centroids move,
     until the clusters stop getting tighter. A tolerance for which no assignment is
     found (one point heavier than the cap, or none within
-    :data:`ASSIGNMENT_LIMIT`) is doubled until one is.
+    :data:`ASSIGNMENT_LIMIT`) is doubled until one is. Past ``deadline`` (a
+    ``time.perf_counter()`` time) no further assignment starts: the tightest labels
+    found by then are returned, at first the count-balanced ones.
     """
     labels = balanced_labels(points, n_clusters, seed)
     n = len(points)
@@ -104,8 +108,13 @@ def load_balanced_labels(points: np.ndarray, loads: np.ndarray, n_clusters: int,
         return sum(float(((unit[lab == c] - unit[lab == c].mean(axis=0)) ** 2).sum())
                    for c in range(n_clusters))
 
+    def late() -> bool:
+        return deadline is not None and time.perf_counter() >= deadline
+
     best, best_spread = None, np.inf
     for _ in range(iterations):
+        if late():
+            break
         centres = np.array([unit[labels == c].mean(axis=0) for c in range(n_clusters)])
         cost = np.round(((unit[:, None, :] - centres[None]) ** 2).sum(axis=2) * 1e6)
         new = None
@@ -115,12 +124,14 @@ def load_balanced_labels(points: np.ndarray, loads: np.ndarray, n_clusters: int,
                                           int(np.ceil(mean * (1 + tol))),
                                           hint=labels if best is not None else None)
             if new is None:
+                if late():
+                    return labels if best is None else best
                 tol *= 2
         s = spread(new)
         if s >= best_spread * (1 - 1e-3):
             break  # no tighter: converged (or cycling)
         best, best_spread, labels = new, s, new
-    return best
+    return labels if best is None else best
 
 
 def _capacitated_assignment(cost: np.ndarray, load: np.ndarray, low: int, high: int,
@@ -154,21 +165,24 @@ def _capacitated_assignment(cost: np.ndarray, load: np.ndarray, low: int, high: 
 
 
 def cluster_base_stations(data: ProblemData, n_clusters: int, seed: int = 0,
-                          balance: str = "count") -> np.ndarray:
+                          balance: str = "count", deadline: float | None = None) -> np.ndarray:
     """(n_bs,) cluster label of each BS: clusters of sizes floor/ceil(n_bs / n_clusters)
-    (``balance="count"``) or of equal workload (``"load"``, :func:`bs_workload_h`)."""
+    (``balance="count"``) or of equal workload (``"load"``, :func:`bs_workload_h`,
+    as far as ``deadline`` allows)."""
     check_balance(balance)
     if not 1 <= n_clusters <= data.n_bs:
         raise ValueError(f"cp-tsn: cannot split {data.n_bs} base stations into {n_clusters} "
                          "clusters")
     points = node_positions(data)[: data.n_bs]
     if balance == "load":
-        return load_balanced_labels(points, bs_workload_h(data), n_clusters, seed)
+        return load_balanced_labels(points, bs_workload_h(data), n_clusters, seed,
+                                    deadline=deadline)
     return balanced_labels(points, n_clusters, seed)
 
 
 def decompose(data: ProblemData, seed: int = 0, extra_cs: int = 1,
-              evs_per_cluster: int = 1, balance: str = "count") -> list[SubProblem]:
+              evs_per_cluster: int = 1, balance: str = "count",
+              deadline: float | None = None) -> list[SubProblem]:
     """One sub-problem per cluster of BSs (see the module docstring).
 
     ``evs_per_cluster`` EVs share each cluster (the paper: 1), so that
@@ -182,7 +196,7 @@ def decompose(data: ProblemData, seed: int = 0, extra_cs: int = 1,
     if n_bs == 0:
         return []
     n_clusters = min(-(-data.n_ev // evs_per_cluster), n_bs)
-    labels = cluster_base_stations(data, n_clusters, seed, balance)
+    labels = cluster_base_stations(data, n_clusters, seed, balance, deadline)
     clusters = [np.flatnonzero(labels == c) for c in range(n_clusters)]
     dist = data.distance_km
     starts = n_bs + data.ev_start_cs

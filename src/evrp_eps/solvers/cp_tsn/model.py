@@ -454,7 +454,8 @@ class TSNModel:
         if deterministic_time is not None:
             solver.parameters.max_deterministic_time = float(deterministic_time)
         solver.parameters.num_workers = max(1, int(workers))
-        solver.parameters.random_seed = int(seed)
+        # CP-SAT's seed is a signed 32-bit number: larger solve seeds fold onto it
+        solver.parameters.random_seed = int(seed) % 2**31
         solver.parameters.fix_variables_to_their_hinted_value = fix_hint
         if fix_hint:
             code = solver.solve(self.m)

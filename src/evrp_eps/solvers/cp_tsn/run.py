@@ -185,8 +185,8 @@ def solve_instance(data: ProblemData, params: CPTSN, time_limit: float, seed: in
                 else None)
     cpus = os.cpu_count() or 1
     grid = TimeGrid(p.resolution_h, data.horizon_h, p.rounding)
-    subs = (split(data, seed, p.extra_cs, p.evs_per_cluster, p.balance) if p.decompose
-            else whole_problem(data))
+    subs = (split(data, seed, p.extra_cs, p.evs_per_cluster, p.balance,
+                  deadline=start + time_limit) if p.decompose else whole_problem(data))
     n_jobs = max(1, min(p.jobs or cpus, len(subs) or 1))
     n_workers = max(1, p.workers or cpus // n_jobs)
     rounds = p.merge if p.decompose and len(subs) > 1 else 0
