@@ -98,6 +98,32 @@ def test_regression_ev_ids_with_path_separators_make_safe_distinct_sheet_names(t
     assert heads == [f"EV {ev_id}  (plan, replay)" for ev_id in ids]
 
 
+def test_regression_a_long_ev_id_makes_a_sheet_name_a_file_system_takes(tmp_path):
+    # regression: a 96-character Japanese id (288 bytes) failed with "File name too long"
+    b = Builder(Params(horizon_h=6.0))
+    cs = b.add_charge_station(0, 0, rate_kw=50)
+    b.add_base_station(10, 0, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=5.0)
+    long_id = "車" * 96
+    b.add_ev(cs, id=long_id)
+    b.add_ev(cs, id=long_id + "2")  # (the same first 120 bytes)
+    paths = write_schedules(replay(b.build(), [[], []]), tmp_path / "out")
+    names = [p.name for p in paths[2:]]
+    assert names == ["ev-" + "車" * 40 + ".txt", "ev-" + "車" * 40 + "-1.txt"]
+    assert paths[2].read_text(encoding="utf-8").startswith(f"EV {long_id}  ")
+
+
+def test_regression_a_full_ev_charges_0_kwh_not_minus_0():
+    b = Builder(Params(horizon_h=2.0))
+    cs = b.add_charge_station(0, 0, rate_kw=50)
+    b.add_charge_station(0, 0, rate_kw=50)
+    b.add_base_station(10, 0, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=5.0)
+    b.add_ev(cs)
+    sol = replay(b.build(), [[2]])  # a full EV to the other CS, 0 km away
+    row = next(r for r in schedule_rows(sol) if r["action"] == "charge")
+    assert str(row["charged_kwh"]) == "0.0"  # (it was -0.0)
+    assert "charge 0.0 kWh" in ev_sheet(sol, 0)
+
+
 def test_regression_a_replanned_sheet_lists_the_visit_in_progress():
     """Re-planned at 0:30, while ev0 drives to bs0: the sheet jumped from "driving
     at bs0 until 1:00" to the next decision, with no drive, discharge or clean-up

@@ -48,7 +48,7 @@ def schedule_rows(solution: Result) -> list[dict]:
             "start_h": a.start_h, "end_h": a.end_h,
             "battery_start_kwh": a.ev_kwh_start, "battery_end_kwh": a.ev_kwh_end,
             "delivered_kwh": used if a.kind == "discharge" else 0.0,
-            "charged_kwh": -used if a.kind == "charge" else 0.0,
+            "charged_kwh": a.ev_kwh_end - a.ev_kwh_start if a.kind == "charge" else 0.0,
             "distance_km": a.distance_km,
         })
     return rows
@@ -128,12 +128,19 @@ def write_schedules(solution: Result, out_dir: str | os.PathLike) -> list[Path]:
     return paths
 
 
+SHEET_STEM_BYTES = 120
+"""The most bytes of an EV's id that its sheet's file name keeps."""
+
+
 def sheet_file_name(ev_id: str, k: int, taken: set[str]) -> str:
     """``ev-<id>.txt`` for EV ``k``, the id's characters that a file name cannot hold
     on every system (path separators, ':', '*', ...) replaced by '_', and made
     unique among the names ``taken`` (case-insensitively: some systems ignore case),
-    which it joins."""
+    which it joins. A long id is cut to its first ``SHEET_STEM_BYTES`` bytes (UTF-8):
+    file names hold 255 bytes at most, the temporary one written first some more."""
     stem = "".join(c if c.isalnum() or c in "-_.+@" else "_" for c in ev_id).strip(".")
+    while len(stem.encode("utf-8")) > SHEET_STEM_BYTES:
+        stem = stem[:-1]
     name, suffix = f"ev-{stem or k}.txt", k
     while name.lower() in taken:
         name, suffix = f"ev-{stem or k}-{suffix}.txt", f"{suffix}-{k}"
