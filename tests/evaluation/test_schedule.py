@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from evrp_eps.evaluation.schedule import (ev_sheet, schedule_rows, sheet_file_name,
+from evrp_eps.evaluation.schedule import (ev_sheet, ev_situation, schedule_rows, sheet_file_name,
                                           write_schedules)
 from evrp_eps.problem import Builder, Params
 from evrp_eps.solvers import replay, state_at
@@ -110,6 +110,23 @@ def test_regression_a_long_ev_id_makes_a_sheet_name_a_file_system_takes(tmp_path
     names = [p.name for p in paths[2:]]
     assert names == ["ev-" + "車" * 40 + ".txt", "ev-" + "車" * 40 + "-1.txt"]
     assert paths[2].read_text(encoding="utf-8").startswith(f"EV {long_id}  ")
+
+
+def test_regression_an_ev_waiting_is_said_to_wait_and_not_to_be_out_of_service():
+    # regression: "ready until" a time at or after T read "out of service" (the flag
+    # says that), and a wait in progress read "ready", with no time to leave
+    from evrp_eps.problem.state import EVStatus, LiveState
+    b = Builder(Params(horizon_h=6.0))
+    cs = b.add_charge_station(0, 0, rate_kw=50)
+    b.add_base_station(10, 0, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=5.0)
+    b.add_ev(cs)
+    b.add_ev(cs)
+    data = b.build()
+    evs = (EVStatus("ready", 1, 48.0, until_h=1.5), EVStatus("ready", 1, 48.0, until_h=6.0))
+    sol = replay(data.with_start(LiveState(time_h=1.0, evs=evs, bs_battery_kwh=(3.5,),
+                                           cs_busy_until_h=((),))), [[], []])
+    assert ev_situation(sol, 0) == "at 1:00: waiting at cs0 until 1:30, 48.0 kWh"
+    assert ev_situation(sol, 1) == "at 1:00: waiting at cs0 to the end of the plan, 48.0 kWh"
 
 
 def test_regression_a_full_ev_charges_0_kwh_not_minus_0():

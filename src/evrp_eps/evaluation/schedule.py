@@ -68,10 +68,18 @@ def ev_situation(solution: Result, ev: int) -> str:
                  f"{d.ev_initial_kwh[ev]:.1f} kWh")
     else:  # planned from a live state: say what the EV is doing then
         e = d.start.evs[ev]
-        doing = ("out of service" if e.out_of_service or (
-            e.activity == "ready" and e.until_h >= d.horizon_h) else e.activity)
-        until = ("" if e.activity in ("ready", "queueing") or doing != e.activity
-                 else f" until {clock_text(d.start_time, e.until_h)}")
+        # a ready EV with a time to leave is waiting (it may also be waiting to the end:
+        # only the flag says an EV is out of service)
+        waits = (e.activity == "ready" and not e.out_of_service
+                 and e.until_h > d.start.time_h)  # (NaN: no time given, ready now)
+        doing = ("out of service" if e.out_of_service else "waiting" if waits
+                 else e.activity)
+        if e.out_of_service or (e.activity in ("ready", "queueing") and not waits):
+            until = ""
+        elif waits and e.until_h >= d.horizon_h:
+            until = " to the end of the plan"
+        else:
+            until = f" until {clock_text(d.start_time, e.until_h)}"
         where = (f"at {clock_text(d.start_time, d.start.time_h)}: {doing} "
                  f"{'to' if doing == 'driving' else 'at'} "
                  f"{d.node_label(e.node)}{until}, "
