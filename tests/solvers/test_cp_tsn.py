@@ -339,6 +339,32 @@ def test_the_time_limit_covers_building_the_models(monkeypatch):
     assert clock.readings < 30
 
 
+def test_regression_sub_problems_solved_in_time_keep_their_plans(monkeypatch):
+    # regression: one sub-problem whose model the time limit left unbuilt threw away
+    # every other's plan, and the fallback rule's plan was returned for all EVs
+    from evrp_eps.solvers.cp_tsn import run
+    from evrp_eps.solvers.cp_tsn.model import SubResult
+
+    solve_all = run.solve_subproblems
+
+    def first_unbuilt(data, subs, *args, **kwargs):
+        results = solve_all(data, subs, *args, **kwargs)
+        return [SubResult(results[0].sub, "unbuilt", None, None)] + results[1:]
+
+    monkeypatch.setattr(run, "solve_subproblems", first_unbuilt)
+    data = generate("syn-ev6", 1, seed=0)[0]
+    with pytest.warns(TimeLimitWarning, match=r"1 of 6 sub-problems have no plan \(the first, "
+                                              r"of .*: the time limit ended while its model "
+                                              r"was being built\); their EVs follow the "
+                                              r"saving plan"):
+        cp = solve(data, CPTSN(resolution_h=1.0, workers=1, deterministic_time=0.5),
+                   stop=MaxRuntime(600))
+    assert cp.stats.status == "feasible (time limit)" and cp.stats.time_limit_hit
+    assert len(cp.stats.subproblems) == 6 and cp.stats.subproblems[0].status == "unbuilt"
+    assert [s.status != "unbuilt" for s in cp.stats.subproblems] == [False] + [True] * 5
+    assert cp.metrics.obj <= solve(data, Saving()).metrics.obj + 1e-9
+
+
 def test_a_fine_grid_returns_soon_after_its_time_limit():
     """Generous margin: building these models takes minutes (0.02 h steps); the
     limit of 1 s must stop it within a few checks."""

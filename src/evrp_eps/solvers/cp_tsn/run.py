@@ -202,9 +202,10 @@ def solve_instance(data: ProblemData, params: CPTSN, time_limit: float, seed: in
     # a first Ctrl-C (inside stop_on_interrupt) stopped the models: their best plans
     interrupted = interrupt_requested()
     failed = [r for r in results if not r.has_solution]
-    # after a Ctrl-C the models that had a plan keep it, and the EVs of the others
-    # follow the fallback rule's plan (the better of the two plans is returned)
-    patched = interrupted and fallback is not None and len(failed) < len(results)
+    # the models that have a plan keep it, and the EVs of the others (stopped by a
+    # Ctrl-C or the time limit before a plan, or infeasible) follow the fallback
+    # rule's plan; the better of that joined plan and the fallback's is returned
+    patched = fallback is not None and len(failed) < len(results)
     if failed and not patched:
         r = failed[0]
         why = {"infeasible": "the model is infeasible",
@@ -236,8 +237,18 @@ def solve_instance(data: ProblemData, params: CPTSN, time_limit: float, seed: in
         if not r.has_solution:
             for k in r.sub.evs:
                 plan[k] = list(fallback.plan[k])
-    stopped = any(r.status == "feasible" for r in results)  # before optimality
+    # stopped before optimality: a model with a plan, or one without one in time
+    stopped = any(r.status in ("feasible", "unknown", "unbuilt", "interrupted")
+                  for r in results)
     limit_hit = stopped and not interrupted
+    if failed and not interrupted:
+        r = failed[0]
+        why = {"infeasible": "its model is infeasible",
+               "unbuilt": "the time limit ended while its model was being built"}.get(
+                   r.status, f"none was found in {r.wall_s:.1f} s")
+        warnings.warn(f"cp-tsn: {len(failed)} of {len(results)} sub-problems have no plan "
+                      f"(the first, of {_describe(data, r.sub)}: {why}); their EVs follow "
+                      f"the {p.fallback} plan", TimeLimitWarning, stacklevel=3)
     replayed = replay(data, plan, solver=p.label, seed=seed, skip_forbidden=True, then=p.then)
     stats = CPStats(
         resolution_h=p.resolution_h, time_limit_s=time_limit, decomposed=p.decompose,
@@ -254,8 +265,8 @@ def solve_instance(data: ProblemData, params: CPTSN, time_limit: float, seed: in
             cs=tuple(data.node_id(j) for j in r.sub.cs_nodes),
             status=r.status, objective=r.objective, bound=r.bound, wall_s=r.wall_s,
             variables=r.n_variables) for r in results))
-    if limit_hit:
-        n = sum(r.status == "feasible" for r in results)
+    n = sum(r.status == "feasible" for r in results)
+    if limit_hit and n:
         limit = f"time limit ({time_limit:g} s)"
         if p.deterministic_time is not None:
             limit += f" or work limit ({p.deterministic_time:g} per sub-problem)"
