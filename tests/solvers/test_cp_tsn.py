@@ -241,6 +241,13 @@ def test_syn_instance_beats_greedy_and_replays_cleanly():
     assert cp.stats.cp_bound <= cp.stats.cp_objective + 1e-9
 
 
+def test_regression_merge_time_goes_to_the_rounds_that_can_run():
+    # regression: merge=10 on 4 sub-problems split the time left ten ways, though
+    # two rounds pair them up into one, and returned after a fifth of its limit
+    from evrp_eps.solvers.cp_tsn.run import _rounds_possible
+    assert [_rounds_possible(n) for n in (1, 2, 3, 4, 6, 7, 12, 24)] == [0, 1, 1, 2, 2, 2, 3, 4]
+
+
 def test_merge_round_solves_pairs_warm_started():
     data = generate("syn-ev6", 1, seed=0)[0].with_horizon(4.0)
     single = solve_cp(data, 1.0, 60)

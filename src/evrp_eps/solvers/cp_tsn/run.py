@@ -139,6 +139,15 @@ def _combined(sub: SubProblem, parts: list[SubResult]) -> SubResult:
                      sum(r.wall_s for r in parts), sum(r.n_variables for r in parts))
 
 
+def _rounds_possible(n: int) -> int:
+    """Merge rounds that ``n`` sub-problems allow: each pairs them up (groups of 2 or
+    3; from fewer than 4, one group) until one is left."""
+    count = 0
+    while n >= 2:
+        n, count = (1 if n < 4 else n // 2), count + 1
+    return count
+
+
 def merge_rounds(data: ProblemData, results: list[SubResult], grid: TimeGrid, rounds: int,
                  deadline: float, jobs: int, workers: int, seed: int, scaling: Scaling,
                  progress: bool, deterministic_time: float | None = None) -> list[SubResult]:
@@ -157,7 +166,9 @@ def merge_rounds(data: ProblemData, results: list[SubResult], grid: TimeGrid, ro
         groups = pair_up(data, [x.sub for x in results], seed)
         subs = [merge_subs([results[n].sub for n in g]) for g in groups]
         hints = [frozenset().union(*(results[n].routes for n in g)) for g in groups]
-        left = max(0.0, deadline - time.perf_counter()) / (rounds - r)
+        # the time left goes to the rounds that can still run, not to all asked for
+        left = max(0.0, deadline - time.perf_counter()) / min(rounds - r,
+                                                              _rounds_possible(len(results)))
         merged = solve_subproblems(data, subs, grid, left, jobs, workers, seed, scaling,
                                    progress, hints, desc=f"cp-tsn merge {r + 1}",
                                    deterministic_time=deterministic_time)
