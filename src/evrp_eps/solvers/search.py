@@ -313,11 +313,13 @@ class SearchStats(Stats):
     """Episodes completed and scored (pilot and neighbourhood together, with the
     replays that record a chosen one)."""
     best_found_s: float
-    """Seconds into the solve at which the returned plan was found."""
+    """Seconds into the solve at which the returned plan was found (by regions: when
+    the joined plan was scored, 0 where Saving's plan of the whole instance is kept)."""
     saving_obj: float
     """obj of the Saving rule's plan (where the search starts)."""
     pilot_obj: float
-    """obj after the pilot passes (NaN with ``pilot_passes = 0``)."""
+    """obj after the pilot passes (NaN with ``pilot_passes = 0``, and by regions: each
+    region's pilot scores only its own part of the instance)."""
     accepted: int
     """Neighbours that became the incumbent."""
     improvements: dict
