@@ -96,6 +96,27 @@ def test_regression_a_live_state_before_the_last_decision_is_refused(at, match):
     assert 0 < last < 5.0 and sim.live_state(0, at_h=last).time_h == last  # (at it: fine)
 
 
+def test_a_state_taken_from_a_plan_carries_the_rest_of_it(tmp_path):
+    data = generate("syn-ev6", 1, seed=0)[0]
+    full = solve(data, Saving())
+    cut = state_at(full, 4.5)
+    assert len(cut.start.plan) == data.n_ev and any(cut.start.plan)
+    kept = replay(cut, cut.start.plan)  # keeping the plan: the same blackout as the plan
+    assert_same_metrics(full.metrics, kept.metrics)
+    # through a state file (node ids), and an EV put out of service has no plan left
+    path = tmp_path / "s.json"
+    save_state(cut, path)
+    raw = json.loads(path.read_text())
+    assert raw["evs"][0]["plan"] == [cut.node_id(n) for n in cut.start.plan[0]]
+    assert load_state(path, data).start.plan == cut.start.plan
+    stopped = edit_state(cut, [data.ev_ids[0]])
+    assert stopped.start.plan[0] == () and stopped.start.plan[1:] == cut.start.plan[1:]
+    raw["evs"][1]["plan"] = ["bs0", "nowhere"]
+    with pytest.raises(InvalidStateError, match=r"EV 'ev1': plan must be a list of BS and CS "
+                                                r"ids; 'nowhere' is not one"):
+        state_from_dict(data, raw)
+
+
 def test_state_at_a_decision_of_a_syn_instance_replays_exactly():
     data = generate("syn-ev12", 1, seed=0)[0]
     full = solve(data, Saving())
@@ -481,7 +502,7 @@ def test_cli_out_of_service_on_the_road_frees_the_bs(tmp_path, capsys):
                     if line.startswith("  ev4 "))
     assert ev4_line.endswith("(out of service)")
     raw = json.loads(state.read_text())
-    del ev4["until_h"]
+    del ev4["until_h"], ev4["plan"]  # (out of service: it goes nowhere now)
     assert raw["evs"][4] == {**ev4, "activity": "ready", "node": "cs1", "out_of_service": True}
     assert "ev4 broke down on its way to bs32" in raw["note"]
     assert all(e["node"] != "bs32" for e in raw["evs"])

@@ -150,6 +150,23 @@ def test_regression_a_kept_worker_that_died_is_replaced(syn):
     assert search._WorkerPool._kept is not kept and again.plan == first.plan
 
 
+def test_regression_a_replan_is_never_worse_than_keeping_the_plan(syn):
+    # regression: the search started from Saving's plan only, so re-planning from a
+    # state of its own plan lost to keeping that plan on 4 of 6 Syn-ev6 instances;
+    # the state carries the rest of the plan now, and the search starts from it
+    from evrp_eps.solvers import state_at
+    plan = solve(syn, Search(iterations=300), seed=0)
+    cut = state_at(plan, 3.0)
+    kept = replay(cut, cut.start.plan).metrics.obj
+    assert kept == pytest.approx(plan.metrics.obj, abs=1e-9)
+    saving = solve(cut, Saving()).metrics.obj
+    assert kept < saving - 1e-6  # (so the test can fail)
+    start_only = solve(cut, Search(pilot_passes=0, iterations=0))
+    assert start_only.metrics.obj == pytest.approx(kept, abs=1e-9)
+    for solver in (Search(iterations=30), Search(regions=2, iterations=30)):
+        assert solve(cut, solver).metrics.obj <= kept + 1e-9
+
+
 def test_the_plan_replays_to_what_it_reports_and_beats_saving(syn):
     r = solve(syn, Search(iterations=5, batch=8), seed=1)
     assert replay(syn, r.plan).metrics == r.metrics

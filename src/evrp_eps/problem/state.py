@@ -92,6 +92,12 @@ class LiveState:
     down_bs_h: float = 0.0
     """BS-hours spent down before ``time_h`` (counted in the plan's downtime)."""
     note: str = field(default="", compare=False)
+    plan: tuple[tuple[int, ...], ...] = field(default=(), compare=False)
+    """The rest of the plan the fleet follows, if known: per EV, the nodes it is to go
+    to next (its node sequence from ``time_h`` on; empty: none known). It changes
+    nothing the simulator plays; the search starts from it where it beats the Saving
+    rule, so that a re-plan is never worse than keeping the plan. A state taken from
+    a plan (``state_at``, ``evrp-eps state``) carries it."""
 
     def check(self, data) -> None:
         """Raise :class:`InvalidStateError` if this state does not fit ``data`` (a
@@ -115,6 +121,16 @@ class LiveState:
                                 ("charge_stations", len(self.cs_busy_until_h), data.n_cs)):
             if got != want:
                 raise InvalidStateError(f"state: {got} {name} given, the instance has {want}")
+        if self.plan:
+            if len(self.plan) != data.n_ev:
+                raise InvalidStateError(f"state: plan gives {len(self.plan)} EVs' sequences, "
+                                        f"the instance has {data.n_ev} EVs")
+            for k, seq in enumerate(self.plan):
+                for node in seq:
+                    if isinstance(node, bool) or not isinstance(node, numbers.Integral) \
+                            or not 0 <= node < data.n_nodes:
+                        raise InvalidStateError(f"state: EV {data.ev_ids[k]!r}: plan node "
+                                                f"{node!r} is not a node of the instance")
         for i, b in enumerate(self.bs_battery_kwh):
             # up to capacity, not to the fill ceiling gamma*Q_bs that bounds an instance's
             # initial_kwh: a measured battery, or a discharge in progress under a revised

@@ -40,7 +40,7 @@ STATE_VERSION = 1
 _TOP = ("schema", "version", "instance", "horizon_h", "time_h", "down_bs_h", "evs",
         "base_stations", "charge_stations", "note")
 _EV = ("id", "activity", "node", "battery_kwh", "until_h", "since_h", "dist_km",
-       "out_of_service")
+       "out_of_service", "plan")
 _BS = ("id", "battery_kwh", "consumption_kw")
 _CS = ("id", "busy_until_h")
 
@@ -115,9 +115,17 @@ def state_from_dict(data: ProblemData, raw: Any) -> ProblemData:
     if missing:
         raise InvalidStateError(f"state: EV {missing[0]!r} is missing (every EV must be given)")
     evs = []
+    plan: list[tuple[int, ...]] = []
     for k in range(data.n_ev):
         obj = evs_raw[k]
         where = f"state: EV {data.ev_ids[k]!r}"
+        seq = obj.get("plan", [])
+        if not isinstance(seq, list) or not all(isinstance(n, str) and n in nodes for n in seq):
+            bad = seq if not isinstance(seq, list) else next(
+                n for n in seq if not (isinstance(n, str) and n in nodes))
+            raise InvalidStateError(f"{where}: plan must be a list of BS and CS ids; "
+                                    f"{short_repr(bad)} is not one")
+        plan.append(tuple(nodes[n] for n in seq))
         for name in ("activity", "node", "battery_kwh"):
             if name not in obj:
                 raise InvalidStateError(f"{where}: field {name!r} is missing")
@@ -161,7 +169,7 @@ def state_from_dict(data: ProblemData, raw: Any) -> ProblemData:
     state = LiveState(time_h=t0, evs=tuple(evs), bs_battery_kwh=tuple(battery),
                       cs_busy_until_h=tuple(busy),
                       down_bs_h=_number("state", "down_bs_h", raw.get("down_bs_h"), 0.0),
-                      note=note)
+                      note=note, plan=tuple(plan) if any(plan) else ())
     try:
         revised = data.replace(bs_consumption_kw=consumption) if not np.array_equal(
             consumption, data.bs_consumption_kw) else data
@@ -187,6 +195,7 @@ def edit_state(data: ProblemData, out_of_service: Sequence[str] = (),
     if s is None:
         raise InvalidStateError("state: this instance starts at t = 0; take a state first")
     evs = list(s.evs)
+    plan = [list(seq) for seq in s.plan]
     notes = [s.note] if s.note else []
     for ident in out_of_service:
         if ident not in data.ev_ids:
@@ -200,6 +209,8 @@ def edit_state(data: ProblemData, out_of_service: Sequence[str] = (),
                          f"(arrival was due at {e.until_h:g} h): put out of service at "
                          f"{data.node_id(node)}, the CS nearest it, so that it holds no BS")
         evs[k] = EVStatus("ready", node, e.battery_kwh, dist_km=e.dist_km, out_of_service=True)
+        if plan:
+            plan[k] = []  # (it goes nowhere now)
     battery = list(s.bs_battery_kwh)
     for ident, kwh in (bs_battery_kwh or {}).items():
         if ident not in data.bs_ids:
@@ -207,7 +218,8 @@ def edit_state(data: ProblemData, out_of_service: Sequence[str] = (),
         battery[data.bs_ids.index(ident)] = _number(f"state: base station {ident!r}",
                                                     "battery_kwh", kwh)
     return data.with_start(dataclasses.replace(s, evs=tuple(evs), bs_battery_kwh=tuple(battery),
-                                               note="; ".join(notes)))
+                                               note="; ".join(notes),
+                                               plan=tuple(tuple(q) for q in plan)))
 
 
 def state_to_dict(data: ProblemData) -> dict:
@@ -226,6 +238,8 @@ def state_to_dict(data: ProblemData) -> dict:
         if not math.isnan(e.since_h):
             out["since_h"] = e.since_h
         out["dist_km"] = e.dist_km
+        if s.plan and s.plan[k]:  # (the rest of the plan it follows: a re-plan starts there)
+            out["plan"] = [data.node_id(n) for n in s.plan[k]]
         return out
 
     d: dict[str, Any] = {

@@ -197,4 +197,4 @@ def _region_state(state: LiveState, bs: np.ndarray, cs: np.ndarray, evs: np.ndar
                          for k in evs),
         bs_battery_kwh=tuple(state.bs_battery_kwh[i] for i in bs),
         cs_busy_until_h=tuple(busy[j] for j in cs) if busy else (), down_bs_h=0.0,
-        note="")
+        note="", plan=())  # (the plan followed is compared on the whole instance)

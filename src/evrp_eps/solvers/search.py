@@ -579,6 +579,10 @@ class Search(Solver):
         saving_obj = float(saving.metrics()[0, 2])
         better = joined_obj < saving_obj - TOL
         sim = played if better else saving
+        kept = _kept_plan(data)  # (a re-plan: never worse than the plan the fleet follows)
+        if kept is not None and float(kept.metrics()[0, 2]) < float(sim.metrics()[0, 2]) - TOL:
+            totals["evaluations"] += 1
+            sim, better = kept, True
         ended = {found[1].stopped_by for found in plans if found is not None}
         stopped_by = ("interrupt" if interrupt_requested() else
                       "iterations" if ended == {"iterations"} and searched == len(regions)
@@ -637,6 +641,13 @@ class Search(Solver):
         progress.improve(saving_obj, 0)
         evaluations = 1
         best_obj = saving_obj
+        kept = _kept_plan(data)
+        if kept is not None:  # a re-plan starts from the plan the fleet follows, if better
+            evaluations += 1
+            kept_obj = float(kept.metrics()[0, 2])
+            if kept_obj < best_obj - TOL:
+                best, best_obj = decisions_of(kept, 0), kept_obj
+                progress.improve(kept_obj, 0)
         for _ in range(self.pilot_passes):
             found, obj, evals = self._pilot(data, progress, pace, best, best_obj, bar)
             evaluations += evals
@@ -1033,6 +1044,14 @@ class _WorkerPool:
                     cls._kept = None
             if mine:
                 cls._lock.release()
+
+
+def _kept_plan(data: ProblemData) -> BatchSimulator | None:
+    """The episode of the plan that ``data``'s live state says the fleet follows (then
+    Saving, see :func:`_played`), or None where it gives none."""
+    if data.start is None or not any(data.start.plan):
+        return None
+    return _played(data, [list(seq) for seq in data.start.plan])
 
 
 def _played(data: ProblemData, plan: list[list[int]] | None) -> BatchSimulator:
