@@ -10,7 +10,7 @@ import pytest
 from evrp_eps.evaluation.schedule import (ev_sheet, ev_situation, schedule_rows, sheet_file_name,
                                           write_schedules)
 from evrp_eps.problem import Builder, Params
-from evrp_eps.solvers import replay, state_at
+from evrp_eps.solvers import replay, solve, state_at
 
 
 def one_ev_one_bs():
@@ -47,6 +47,19 @@ def test_files_and_the_phone_sheet(tmp_path):
     # the EV gives D_ev * tau = 10 * 6.61 / 8.5 = 7.78 kWh (the BS keeps 6.61 of it)
     assert "1:30-2:17  give 7.8 kWh to bs0" in sheet
     assert max(len(line) for line in sheet.splitlines()) <= 48
+
+
+def test_regression_waits_in_a_row_are_one_line_of_the_sheet():
+    # regression: the no-EV plan with 2-minute waits gave 720 wait lines per EV at
+    # T = 24 h; the CSV keeps one row per wait (the record's), the sheet one line
+    b = Builder(Params(horizon_h=24.0, t_wait_h=2 / 60))
+    cs = b.add_charge_station(0, 0, rate_kw=50, name="Depot")
+    b.add_base_station(10, 0, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=5.0)
+    b.add_ev(cs)
+    sol = solve(b.build(), "noop")
+    assert sum(r["action"] == "wait" for r in schedule_rows(sol)) == 720
+    body = [line for line in ev_sheet(sol, 0).splitlines() if "wait" in line]
+    assert body == ["0:00-24:00  wait at Depot"]
 
 
 def test_cli_solve_schedule(tmp_path, capsys):

@@ -95,9 +95,17 @@ def ev_sheet(solution: Result, ev: int) -> str:
              *([f"times: wall clock, the plan starts {start_text(d.start_time)}"]
                if d.start_time else ["times: h:mm from the start of the plan"]), ""]
     day = 0  # calendar days past the start's (a line marks each new day)
+    mine: list[dict] = []
     for r in schedule_rows(solution):
         if r["ev"] != d.ev_ids[ev]:
             continue
+        last = mine[-1] if mine else None
+        if last and r["action"] == last["action"] == "wait" and r["node"] == last["node"]:
+            # one line for waits in a row (short waits over a long horizon made hundreds)
+            mine[-1] = {**last, "end_h": r["end_h"], "battery_end_kwh": r["battery_end_kwh"]}
+        else:
+            mine.append(r)
+    for r in mine:
         at = r["node_name"]
         what = {"move": f"drive to {at} ({r['distance_km']:.1f} km)",
                 "discharge": f"give {r['delivered_kwh']:.1f} kWh to {at}",
