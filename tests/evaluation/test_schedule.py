@@ -168,6 +168,8 @@ def test_regression_a_replanned_sheet_lists_the_visit_in_progress():
         ("clean-up", pytest.approx(1.5 + tau), pytest.approx(2.0 + tau))]
     assert rows[4]["action"] == "move" and rows[4]["step"] == 5
     assert rows[0]["distance_km"] == pytest.approx(20.5)  # the half of the trip left
+    # (the state gives no origin for the trip under way: it was named as bs0 itself)
+    assert (rows[0]["from_node"], rows[4]["from_node"]) == ("", "bs0")
     assert rows[2]["delivered_kwh"] == pytest.approx(10 * tau)
     assert sum(r["distance_km"] for r in rows) == pytest.approx(sol.metrics.dist_km - 20.5)
     sheet = ev_sheet(sol, 0)

@@ -43,7 +43,9 @@ def schedule_rows(solution: Result) -> list[dict]:
             "ev": d.ev_ids[a.ev], "step": step[a.ev], "action": a.kind,
             "node": d.node_id(a.node), "node_name": d.node_label(a.node),
             "node_kind": _kind(d, a.node),
-            "from_node": d.node_id(a.from_node),
+            # (a drive under way at a live state's time: the state gives no origin)
+            "from_node": "" if a.kind == "move" and a.from_node == a.node
+            else d.node_id(a.from_node),
             "start": clock_text(d.start_time, a.start_h), "end": clock_text(d.start_time, a.end_h),
             "start_h": a.start_h, "end_h": a.end_h,
             "battery_start_kwh": a.ev_kwh_start, "battery_end_kwh": a.ev_kwh_end,
