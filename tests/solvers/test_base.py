@@ -192,3 +192,14 @@ def test_regression_register_refuses_an_annotated_name_and_a_mutable_dataclass()
     with pytest.raises(TypeError, match="Loose is a dataclass that is not frozen"):
         register(mutable)
     assert "annot-t" not in SOLVERS and "loose-t" not in SOLVERS
+
+
+def test_regression_a_rule_solver_without_rollouts_is_refused_when_registered():
+    # regression: it registered, and failed only when solving, with an AttributeError
+    from evrp_eps.solvers import SOLVERS, register
+    from evrp_eps.solvers.rules import RuleSolver
+
+    bare = type("NoRule", (RuleSolver,), {"name": "no-rule-t", "__module__": __name__})
+    with pytest.raises(TypeError, match="NoRule has no rollouts: a RuleSolver sets rollouts"):
+        register(bare)
+    assert "no-rule-t" not in SOLVERS

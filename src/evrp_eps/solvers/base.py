@@ -254,6 +254,11 @@ class Solver:
     def validate(self) -> None:
         """Check parameter values (ranges); raise ValueError naming the field."""
 
+    @classmethod
+    def check_class(cls) -> None:
+        """Check, when the class is registered, what a subclass must define; raise
+        TypeError naming it (a rule solver's compiled ``rollouts``, say)."""
+
     def stops_on_interrupt(self) -> bool:
         """Whether a first Ctrl-C inside :func:`~evrp_eps.solvers.stop.stop_on_interrupt`
         ends this solver's work early with its best plan so far (it checks its
@@ -405,6 +410,7 @@ def register(cls: type[Solver]) -> type[Solver]:
     if not cls.__dataclass_params__.frozen:  # (solvers are values: options never change)
         raise TypeError(f"register: {cls.__name__} is a dataclass that is not frozen; "
                         "leave @dataclass out (register makes it one) or give frozen=True")
+    cls.check_class()
     fields = {f.name for f in dataclasses.fields(cls)}  # (ClassVars are not fields)
     for attr in ("name", "aliases", "description", "shorthand"):
         if attr in fields:  # annotated, it would become an option (and get past the names)

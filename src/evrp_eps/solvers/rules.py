@@ -194,6 +194,12 @@ class RuleSolver(Solver):
 
     rollouts: ClassVar[Callable]
 
+    @classmethod
+    def check_class(cls) -> None:
+        if not callable(getattr(cls, "rollouts", None)):
+            raise TypeError(f"register: {cls.__name__} has no rollouts: a RuleSolver sets "
+                            "rollouts = staticmethod(its compiled entry point)")
+
     def solves_together(self) -> bool:
         return True  # one batched rollout over all the instances
 
