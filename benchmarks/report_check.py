@@ -7,7 +7,7 @@ Solves the bundled example, writes benchmarks/results/report-example.html, has
 Chromium (``--no-proxy-server`` pointed at a dead proxy, so any fetch fails)
 render it to a DOM dump and a screenshot (benchmarks/results/report-example.png),
 and checks that the rendered page shows the metrics and one schedule row per
-EV action. Exits non-zero when a check fails.
+EV action (waits in a row at one place joined, as the report writes them). Exits non-zero when a check fails.
 """
 
 from __future__ import annotations
@@ -25,6 +25,7 @@ from _common import RESULTS  # noqa: E402
 
 from evrp_eps.data import example_path  # noqa: E402
 from evrp_eps.evaluation.html_report import write_report  # noqa: E402
+from evrp_eps.evaluation.schedule import ev_rows  # noqa: E402
 from evrp_eps.problem.io import load_json  # noqa: E402
 from evrp_eps.solvers import parse_solver, solve  # noqa: E402
 
@@ -58,8 +59,8 @@ def main() -> None:
     checks = {
         "obj shown": re.search(r"<td id=\"obj\">([^<]*)</td>", dom) is not None
         and f"{sol.metrics.obj:.4g}" in re.search(r"<td id=\"obj\">([^<]*)</td>", dom).group(1),
-        "one schedule row per action": dom.count('<tr class="action">')
-        == len(sol.record.actions()),
+        "one schedule row per action (waits in a row joined)": dom.count('<tr class="action">')
+        == sum(len(ev_rows(sol, k)) for k in range(sol.data.n_ev)),
         "figures rendered": dom.count("data:image/png;base64,") == 4,
         "screenshot written": png.exists() and png.stat().st_size > 10_000,
     }

@@ -1,4 +1,5 @@
-"""The HTML report: self-contained, the metrics, one schedule row per action."""
+"""The HTML report: self-contained, the metrics, one schedule row per action (waits in a
+row joined)."""
 
 from __future__ import annotations
 
@@ -15,7 +16,11 @@ def test_report_is_self_contained_with_metrics_and_schedules(tmp_path, capsys):
     text = out.read_text()
     sol = load_result(sol_path)
     assert f"{sol.metrics.obj:.4g}" in re.search(r"<td id=obj>([^<]*)</td>", text).group(1)
-    assert text.count("<tr class=action>") == len(sol.record.actions())
+    # one row per action, waits in a row at one place joined (as in the driver sheets)
+    acts = sol.record.actions()
+    joined = sum(1 for a, b in zip(acts, acts[1:]) if a.ev == b.ev and a.kind == b.kind
+                 == "wait" and a.node == b.node)
+    assert text.count("<tr class=action>") == len(acts) - joined
     assert text.count("<h3>EV ") == sol.data.n_ev
     assert text.count("data:image/png;base64,") == 4
     # nothing to fetch: no external source, link or script
@@ -46,3 +51,18 @@ def test_regression_the_report_names_the_evs_and_says_what_each_is_doing_at_a_re
     text = report_html(solve(live, "saving"))
     assert "<h3>EV ev0 (Van &lt;1&gt;)</h3>" in text and "<h3>EV truck</h3>" in text
     assert "<p>at 0:06: out of service at Depot, " in text
+
+
+def test_regression_waits_in_a_row_are_one_row_with_the_range_of_steps():
+    # regression: 2-minute waits over 24 h gave 720 rows per EV
+    from evrp_eps.evaluation.html_report import report_html
+    from evrp_eps.problem import Builder, Params
+    from evrp_eps.solvers import solve
+
+    b = Builder(Params(horizon_h=24.0, t_wait_h=2 / 60))
+    cs = b.add_charge_station(0, 0, rate_kw=50, name="Depot")
+    b.add_base_station(10, 0, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=5.0)
+    b.add_ev(cs)
+    text = report_html(solve(b.build(), "noop"))
+    assert text.count("<tr class=action>") == 1
+    assert "<td>1-720</td><td class=l>wait</td>" in text and "<td>24:00</td>" in text

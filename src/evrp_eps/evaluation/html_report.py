@@ -13,7 +13,7 @@ import os
 from pathlib import Path
 
 from evrp_eps.evaluation.metrics import format_duration
-from evrp_eps.evaluation.schedule import ev_situation, ev_title, schedule_rows
+from evrp_eps.evaluation.schedule import ev_rows, ev_situation, ev_title, schedule_rows
 from evrp_eps.plotting import plot_bs_batteries, plot_down_count, plot_ev_batteries, plot_routes
 from evrp_eps.problem.clock import clock_text, start_text
 from evrp_eps.problem.io import write_text_atomic
@@ -89,7 +89,7 @@ def report_html(solution: Result) -> str:
             f"<td>{r['battery_start_kwh']:.1f} &rarr; {r['battery_end_kwh']:.1f}</td>"
             f"<td>{r['delivered_kwh']:.1f}</td><td>{r['charged_kwh']:.1f}</td>"
             f"<td>{r['distance_km']:.1f}</td></tr>"
-            for r in rows if r["ev"] == ev_id)
+            for r in ev_rows(solution, k, rows))
         sched.append(f"<h3>EV {e(ev_title(d, k))}</h3><p>{e(ev_situation(solution, k))}</p>"
                      f"<table>{head}{body}</table>")
     return ("<!DOCTYPE html><html lang=en><head><meta charset=utf-8>"

@@ -61,6 +61,25 @@ def ev_title(data, ev: int) -> str:
     return data.ev_ids[ev] + (f" ({data.ev_names[ev]})" if data.ev_names[ev] else "")
 
 
+def ev_rows(solution: Result, ev: int, rows: list[dict] | None = None) -> list[dict]:
+    """EV ``ev``'s rows of :func:`schedule_rows` (or of ``rows``) for people to read:
+    waits in a row at one place joined into one (short waits over a long horizon
+    make hundreds), its ``step`` then the range, e.g. ``'3-30'``."""
+    d = solution.data
+    out: list[dict] = []
+    for r in schedule_rows(solution) if rows is None else rows:
+        if r["ev"] != d.ev_ids[ev]:
+            continue
+        last = out[-1] if out else None
+        if last and r["action"] == last["action"] == "wait" and r["node"] == last["node"]:
+            first = str(last["step"]).split("-")[0]
+            out[-1] = {**last, "step": f"{first}-{r['step']}", "end": r["end"],
+                       "end_h": r["end_h"], "battery_end_kwh": r["battery_end_kwh"]}
+        else:
+            out.append(r)
+    return out
+
+
 def ev_situation(solution: Result, ev: int) -> str:
     """Where the EV's plan starts: its start CS and battery, or, for a plan made from
     a live state, what it is doing then ('at 07:00: out of service at West Park')."""
@@ -97,17 +116,7 @@ def ev_sheet(solution: Result, ev: int) -> str:
              *([f"times: wall clock, the plan starts {start_text(d.start_time)}"]
                if d.start_time else ["times: h:mm from the start of the plan"]), ""]
     day = 0  # calendar days past the start's (a line marks each new day)
-    mine: list[dict] = []
-    for r in schedule_rows(solution):
-        if r["ev"] != d.ev_ids[ev]:
-            continue
-        last = mine[-1] if mine else None
-        if last and r["action"] == last["action"] == "wait" and r["node"] == last["node"]:
-            # one line for waits in a row (short waits over a long horizon made hundreds)
-            mine[-1] = {**last, "end_h": r["end_h"], "battery_end_kwh": r["battery_end_kwh"]}
-        else:
-            mine.append(r)
-    for r in mine:
+    for r in ev_rows(solution, ev):
         at = r["node_name"]
         what = {"move": f"drive to {at} ({r['distance_km']:.1f} km)",
                 "discharge": f"give {r['delivered_kwh']:.1f} kWh to {at}",
