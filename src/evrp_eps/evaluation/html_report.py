@@ -80,7 +80,7 @@ def report_html(solution: Result) -> str:
             f"<th>start ({when})</th><th>end ({when})</th><th>battery (kWh)</th>"
             "<th>delivered (kWh)</th><th>charged (kWh)</th><th>distance (km)</th></tr>")
     sched = []
-    for k, ev_id in enumerate(d.ev_ids):
+    for k in range(d.n_ev):
         body = "".join(
             f"<tr class=action><td class=l>{e(r['ev'])}</td><td>{r['step']}</td>"
             f"<td class=l>{e(r['action'])}</td><td class=l>{e(r['node_name'])} "

@@ -134,9 +134,7 @@ class RL(Solver):
         ``rl[fast]``, ``rl:1280[my-run]`` (a checkpoint's file name without ``.pt``)."""
         if self.policy == DEFAULT_POLICY:
             return super().label
-        name = (self.policy if self.policy in POLICIES and not os.path.exists(self.policy)
-                else Path(self.policy).stem)
-        return f"{super().label}[{name}]"
+        return f"{super().label}[{Path(self.policy).stem}]"  # (a bundled name is its own stem)
 
     def stops_on_interrupt(self) -> bool:
         return self.samples > 0  # (greedy decoding builds one plan)

@@ -580,9 +580,10 @@ class Search(Solver):
         better = joined_obj < saving_obj - TOL
         sim = played if better else saving
         kept = _kept_plan(data)  # (a re-plan: never worse than the plan the fleet follows)
-        if kept is not None and float(kept.metrics()[0, 2]) < float(sim.metrics()[0, 2]) - TOL:
+        if kept is not None:
             totals["evaluations"] += 1
-            sim, better = kept, True
+            if float(kept.metrics()[0, 2]) < float(sim.metrics()[0, 2]) - TOL:
+                sim, better = kept, True
         ended = {found[1].stopped_by for found in plans if found is not None}
         stopped_by = ("interrupt" if interrupt_requested() else
                       "iterations" if ended == {"iterations"} and searched == len(regions)

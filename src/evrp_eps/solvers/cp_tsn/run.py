@@ -139,6 +139,14 @@ def _combined(sub: SubProblem, parts: list[SubResult]) -> SubResult:
                      sum(r.wall_s for r in parts), sum(r.n_variables for r in parts))
 
 
+def _why_no_plan(r: SubResult) -> str:
+    """Why sub-problem result ``r`` has no plan, for messages."""
+    return {"infeasible": "the model is infeasible",
+            "unbuilt": "the time limit ended while its model was being built",
+            "interrupted": "a Ctrl-C came before its model was solved"}.get(
+                r.status, f"none was found in {r.wall_s:.1f} s")
+
+
 def _rounds_possible(n: int) -> int:
     """Merge rounds that ``n`` sub-problems allow: each pairs them up (groups of 2 or
     3; from fewer than 4, one group) until one is left."""
@@ -219,13 +227,9 @@ def solve_instance(data: ProblemData, params: CPTSN, time_limit: float, seed: in
     patched = fallback is not None and len(failed) < len(results)
     if failed and not patched:
         r = failed[0]
-        why = {"infeasible": "the model is infeasible",
-               "unbuilt": "the time limit ended while its model was being built",
-               "interrupted": "a Ctrl-C came before its model was solved"}.get(
-                   r.status, f"none was found in {r.wall_s:.1f} s")
         message = (f"cp-tsn: no solution for instance {data.name or '(unnamed)'}: the "
                    f"sub-problem of {_describe(data, r.sub)} at {p.resolution_h:g} h "
-                   f"resolution has no plan ({why}; time limit {time_limit:g} s for the whole "
+                   f"resolution has no plan ({_why_no_plan(r)}; time limit {time_limit:g} s for the whole "
                    "instance)")
         if fallback is None:
             raise NoSolutionError(f"{message}. Raise the time limit, use a coarser resolution "
@@ -254,12 +258,9 @@ def solve_instance(data: ProblemData, params: CPTSN, time_limit: float, seed: in
     limit_hit = stopped and not interrupted
     if failed and not interrupted:
         r = failed[0]
-        why = {"infeasible": "its model is infeasible",
-               "unbuilt": "the time limit ended while its model was being built"}.get(
-                   r.status, f"none was found in {r.wall_s:.1f} s")
         warnings.warn(f"cp-tsn: {len(failed)} of {len(results)} sub-problems have no plan "
-                      f"(the first, of {_describe(data, r.sub)}: {why}); their EVs follow "
-                      f"the {p.fallback} plan", TimeLimitWarning, stacklevel=3)
+                      f"(the first, of {_describe(data, r.sub)}: {_why_no_plan(r)}); their "
+                      f"EVs follow the {p.fallback} plan", TimeLimitWarning, stacklevel=3)
     replayed = replay(data, plan, solver=p.label, seed=seed, skip_forbidden=True, then=p.then)
     stats = CPStats(
         resolution_h=p.resolution_h, time_limit_s=time_limit, decomposed=p.decompose,
