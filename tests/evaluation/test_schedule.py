@@ -8,7 +8,7 @@ import json
 import pytest
 
 from evrp_eps.evaluation.schedule import (ev_sheet, ev_situation, schedule_rows, sheet_file_name,
-                                          write_schedules)
+                                          spreadsheet_safe, write_schedules)
 from evrp_eps.problem import Builder, Params
 from evrp_eps.solvers import replay, solve, state_at
 
@@ -39,7 +39,7 @@ def test_files_and_the_phone_sheet(tmp_path):
     sol = replay(one_ev_one_bs(), [[0, 1]])
     paths = write_schedules(sol, tmp_path / "s")
     assert [p.name for p in paths] == ["schedule.csv", "schedule.json", "ev-ev0.txt"]
-    with open(paths[0], newline="") as fh:
+    with open(paths[0], newline="", encoding="utf-8-sig") as fh:
         assert len(list(csv.DictReader(fh))) == len(schedule_rows(sol))
     assert len(json.loads(paths[1].read_text())["rows"]) == len(schedule_rows(sol))
     sheet = ev_sheet(sol, 0)
@@ -47,6 +47,34 @@ def test_files_and_the_phone_sheet(tmp_path):
     # the EV gives D_ev * tau = 10 * 6.61 / 8.5 = 7.78 kWh (the BS keeps 6.61 of it)
     assert "1:30-2:17  give 7.8 kWh to bs0" in sheet
     assert max(len(line) for line in sheet.splitlines()) <= 48
+
+
+def test_regression_csv_opens_in_spreadsheets_without_garbled_names_or_live_formulas(tmp_path):
+    # regression: the CSV had no byte-order mark (Excel read Japanese names as its code
+    # page) and an imported id such as '=HYPERLINK(...)' went in raw, a live formula
+    b = Builder(Params(horizon_h=12.0))
+    cs = b.add_charge_station(0, 0, rate_kw=50, id="-cs", name="本社")
+    b.add_base_station(41, 0, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=5.0,
+                       id="@bs", name="=1+1")
+    b.add_ev(cs, id='=HYPERLINK("http://x","y")', name="+81 van")
+    sol = replay(b.build(), [[0, 1]])
+    paths = write_schedules(sol, tmp_path / "s")
+    raw = paths[0].read_bytes()
+    assert raw.startswith(b"\xef\xbb\xbf")  # UTF-8 byte-order mark
+    with open(paths[0], newline="", encoding="utf-8-sig") as fh:
+        rows = list(csv.DictReader(fh))
+    assert rows[0]["ev"] == "'=HYPERLINK(\"http://x\",\"y\")"
+    assert (rows[0]["node"], rows[0]["node_name"], rows[0]["from_node"]) == ("'@bs", "'=1+1", "'-cs")
+    assert rows[6]["node_name"] == "本社"
+    assert rows[0]["start_h"] == "0.0"  # numbers are not touched
+    # the JSON keeps ids and names as they are
+    json_row = json.loads(paths[1].read_text(encoding="utf-8"))["rows"][0]
+    assert (json_row["ev"], json_row["node_name"]) == ('=HYPERLINK("http://x","y")', "=1+1")
+
+
+def test_spreadsheet_safe_leaves_ordinary_text_alone():
+    assert [spreadsheet_safe(t) for t in ("bs-1", "", "a=b", "'x", "-", "\tx")] == [
+        "bs-1", "", "a=b", "'x", "'-", "'\tx"]
 
 
 def test_regression_waits_in_a_row_are_one_line_of_the_sheet():

@@ -25,6 +25,22 @@ SCHEDULE_FIELDS = ("ev", "step", "action", "node", "node_name", "node_kind", "fr
                    "distance_km")
 
 
+CSV_TEXT_FIELDS = ("ev", "node", "node_name", "from_node")
+"""Columns of schedule.csv that hold ids and names, as the user gave them."""
+
+FORMULA_STARTS = ("=", "+", "-", "@", "\t", "\r")
+"""What a spreadsheet takes a cell to be a formula by, when a text cell starts with it."""
+
+
+def spreadsheet_safe(text: str) -> str:
+    """``text`` as a spreadsheet shows it and never runs it: one that starts like a
+    formula (``=``, ``+``, ``-``, ``@``, a tab or a carriage return) gets a leading
+    apostrophe, which spreadsheets read as "this cell is text". An id such as
+    ``=HYPERLINK(...)`` in an imported file would otherwise be a live formula in
+    the dispatcher's sheet."""
+    return "'" + text if text.startswith(FORMULA_STARTS) else text
+
+
 def _kind(data, node: int) -> str:
     if node < data.n_bs:
         return "BS"
@@ -135,15 +151,19 @@ def ev_sheet(solution: Result, ev: int) -> str:
 
 def write_schedules(solution: Result, out_dir: str | os.PathLike) -> list[Path]:
     """Write schedule.csv, schedule.json and ev-<id>.txt per EV into ``out_dir``
-    (see :func:`sheet_file_name`)."""
+    (see :func:`sheet_file_name`). The CSV is for spreadsheets: UTF-8 with a
+    byte-order mark, ids and names made :func:`spreadsheet_safe`; the JSON keeps
+    them as they are."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     rows = schedule_rows(solution)
     paths = [out / "schedule.csv", out / "schedule.json"]
-    with atomic_file(paths[0], newline="") as fh:
+    # with a byte-order mark, so that spreadsheets read the names as UTF-8 (without
+    # one, Excel takes them as the system's code page and garbles CJK names)
+    with atomic_file(paths[0], newline="", encoding="utf-8-sig") as fh:
         w = csv.DictWriter(fh, fieldnames=SCHEDULE_FIELDS)
         w.writeheader()
-        w.writerows(rows)
+        w.writerows({**r, **{f: spreadsheet_safe(r[f]) for f in CSV_TEXT_FIELDS}} for r in rows)
     write_text_atomic(paths[1], json.dumps({"instance": solution.data.name,
                                             "solver": solution.solver, "rows": rows},
                                            indent=1) + "\n")

@@ -384,11 +384,12 @@ def atomic_path(path: PathLike):
 
 
 @contextlib.contextmanager
-def atomic_file(path: PathLike, binary: bool = False, newline: str | None = None):
-    """An open file (text: UTF-8) to write ``path`` through, all at once (see
-    :func:`atomic_path`)."""
+def atomic_file(path: PathLike, binary: bool = False, newline: str | None = None,
+                encoding: str = "utf-8"):
+    """An open file (text: UTF-8 unless ``encoding`` says otherwise) to write ``path``
+    through, all at once (see :func:`atomic_path`)."""
     with atomic_path(path) as tmp, (open(tmp, "wb") if binary else
-                                    open(tmp, "w", encoding="utf-8", newline=newline)) as fh:
+                                    open(tmp, "w", encoding=encoding, newline=newline)) as fh:
         yield fh
 
 
