@@ -34,6 +34,18 @@ def test_positions_follow_the_moves(sol):
     np.testing.assert_allclose(ev_positions(sol, 1.2), [[41, 0]])  # preparing at the BS
 
 
+def test_regression_a_move_under_way_at_the_horizon_keeps_its_speed():
+    # regression: a move cut at T was drawn over its cut span, so the EV reached its
+    # destination at T: 41 km in 1 h, T = 0.5 h, at 0.25 h it was drawn at 20.5 km
+    b = Builder(Params(horizon_h=0.5))
+    cs = b.add_charge_station(0, 0, rate_kw=50)
+    b.add_base_station(41, 0, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=5.0)
+    b.add_ev(cs)
+    short = replay(b.build(), [[0]])
+    np.testing.assert_allclose(ev_positions(short, 0.25), [[41 * 0.25, 0]])
+    np.testing.assert_allclose(ev_positions(short, 0.5), [[41 * 0.5, 0]])  # there at T
+
+
 def test_batteries_follow_the_trajectory(sol):
     assert ev_batteries(sol, 0.0)[0] == pytest.approx(48.0)
     assert ev_batteries(sol, 0.5)[0] == pytest.approx(48.0 - 0.161 * 41 / 2)

@@ -1,8 +1,8 @@
 """An animation of a plan: EVs moving over the map with battery gauges and the clock.
 
 Positions and batteries come from the recorded actions: an EV on a move is
-interpolated linearly between its two nodes over the move's exact start and
-end, and stands at its node otherwise; its battery is the record's
+interpolated linearly between its two nodes, by the share of the trip's time
+(km / speed) gone since the move's exact start, and stands at its node otherwise; its battery is the record's
 piecewise-linear trajectory. GIF via Pillow (always there with matplotlib); MP4
 when an ffmpeg writer is available.
 """
@@ -32,8 +32,13 @@ def ev_positions(solution: Result, t_h: float) -> np.ndarray:
         for a in solution.record.actions(k):
             if a.start_h > t_h:
                 break
-            if a.kind == "move" and a.end_h > a.start_h and t_h < a.end_h:
-                f = (t_h - a.start_h) / (a.end_h - a.start_h)
+            if a.kind == "move" and a.from_node != a.node and (t_h < a.end_h
+                                                               or a.end_h >= d.horizon_h):
+                # the share of the whole trip (a move under way at T is cut there: its
+                # action ends at T with the EV part of the way, where it stays)
+                trip_h = d.distance_km[a.from_node, a.node] / d.params.speed_kmh
+                gone_h = min(t_h, a.end_h) - a.start_h
+                f = min(1.0, gone_h / trip_h) if trip_h > 0 else 1.0
                 out[k] = xy[a.from_node] + f * (xy[a.node] - xy[a.from_node])
             else:
                 out[k] = xy[a.node]
