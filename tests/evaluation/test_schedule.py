@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 
 import pytest
@@ -170,6 +171,18 @@ def test_regression_an_ev_waiting_is_said_to_wait_and_not_to_be_out_of_service()
     assert ev_situation(sol, 1) == "at 1:00: waiting at cs0 to the end of the plan, 48.0 kWh"
 
 
+def test_a_drive_under_way_from_a_state_that_does_not_say_where_it_came_from():
+    data = one_ev_one_bs()
+    cut = state_at(replay(data, [[0, 1]]), 0.5)
+    state = cut.start
+    anon = cut.with_start(dataclasses.replace(
+        state, evs=(dataclasses.replace(state.evs[0], from_node=-1),)))
+    sol = replay(anon, [[1]])
+    row = schedule_rows(sol)[0]
+    assert (row["action"], row["node"], row["from_node"]) == ("move", "bs0", "")
+    assert "at 0:30: driving to bs0 until 1:00" in ev_sheet(sol, 0)
+
+
 def test_regression_a_full_ev_charges_0_kwh_not_minus_0():
     b = Builder(Params(horizon_h=2.0))
     cs = b.add_charge_station(0, 0, rate_kw=50)
@@ -196,11 +209,11 @@ def test_regression_a_replanned_sheet_lists_the_visit_in_progress():
         ("clean-up", pytest.approx(1.5 + tau), pytest.approx(2.0 + tau))]
     assert rows[4]["action"] == "move" and rows[4]["step"] == 5
     assert rows[0]["distance_km"] == pytest.approx(20.5)  # the half of the trip left
-    # (the state gives no origin for the trip under way: it was named as bs0 itself)
-    assert (rows[0]["from_node"], rows[4]["from_node"]) == ("", "bs0")
+    # (the state says where the trip under way came from)
+    assert (rows[0]["from_node"], rows[4]["from_node"]) == ("cs0", "bs0")
     assert rows[2]["delivered_kwh"] == pytest.approx(10 * tau)
     assert sum(r["distance_km"] for r in rows) == pytest.approx(sol.metrics.dist_km - 20.5)
     sheet = ev_sheet(sol, 0)
-    assert "at 0:30: driving to bs0 until 1:00" in sheet
+    assert "at 0:30: driving from cs0 to bs0 until 1:00" in sheet
     assert "0:30-1:00  drive to bs0 (20.5 km)" in sheet
     assert "1:30-2:17  give 7.8 kWh to bs0" in sheet

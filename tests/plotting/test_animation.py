@@ -63,6 +63,18 @@ def test_a_plan_from_a_live_state_is_drawn_from_the_states_time(sol):
     np.testing.assert_allclose(ev_positions(later, 2.0), [[41, 0]])
 
 
+def test_a_drive_under_way_at_a_live_start_is_drawn_on_its_way(sol):
+    # regression: drawn at its destination from the state's time on, the state giving
+    # no origin; now the state says it left cs0, 41 km west, at 0 h
+    later = replay(state_at(sol, 0.5), [[1]])
+    np.testing.assert_allclose(ev_positions(later, 0.5), [[41 * 0.5, 0]])
+    np.testing.assert_allclose(ev_positions(later, 0.75), [[41 * 0.75, 0]])
+    state = later.data.start
+    anon = later.data.with_start(dataclasses.replace(
+        state, evs=(dataclasses.replace(state.evs[0], from_node=-1),)))
+    np.testing.assert_allclose(ev_positions(replay(anon, [[1]]), 0.75), [[41, 0]])
+
+
 def test_regression_frames_show_the_wall_clock_of_an_instance_with_a_start_time(sol):
     # regression: frames showed only the plan's clock (t = h:mm), while schedules and
     # reports of the same plan give wall-clock times

@@ -117,6 +117,24 @@ def test_a_state_taken_from_a_plan_carries_the_rest_of_it(tmp_path):
         state_from_dict(data, raw)
 
 
+def test_a_state_says_where_a_drive_under_way_came_from(tmp_path):
+    data = one_bs()
+    full = replay(data, [[0, 1], []])  # ev0: cs0 -> bs0 (10 km, 0.244 h), then back
+    cut = state_at(full, 0.1)
+    ev0 = cut.start.evs[0]
+    assert (ev0.activity, ev0.node, ev0.from_node) == ("driving", 0, 1)  # from cs0 (node 1)
+    assert cut.start.evs[1].from_node == -1  # (ready at cs0)
+    raw = state_to_dict(cut)
+    assert raw["evs"][0]["from"] == "cs0" and "from" not in raw["evs"][1]
+    assert state_from_dict(data, raw).start == cut.start
+    # a state taken from the plan made from it, on the same drive, still knows
+    again = state_at(replay(cut, cut.start.plan), 0.2)
+    assert again.start.evs[0].from_node == 1
+    # a state written without it is read as not known
+    del raw["evs"][0]["from"]
+    assert state_from_dict(data, raw).start.evs[0].from_node == -1
+
+
 def test_state_at_a_decision_of_a_syn_instance_replays_exactly():
     data = generate("syn-ev12", 1, seed=0)[0]
     full = solve(data, Saving())
@@ -238,6 +256,19 @@ def test_outside_vehicles_stay_on_their_chargers_in_a_later_state():
     (lambda s: {**s, "evs": [{"id": "ev0", "activity": "driving", "node": "bs0",
                               "battery_kwh": 1, "until_h": 3.0}, s["evs"][1]]},
      "needs 13.202 kWh more, it has 1"),
+    # where a driving EV came from (optional): a node, not its destination, far enough
+    (lambda s: {**s, "evs": [{**s["evs"][0], "from": "bs0"}, s["evs"][1]]},
+     "from_node is for an EV that is driving \\(the node it left\\), not one ready"),
+    (lambda s: {**s, "evs": [{"id": "ev0", "activity": "driving", "node": "bs0",
+                              "from": "cs9", "battery_kwh": 30, "until_h": 1.2}, s["evs"][1]]},
+     "EV 'ev0': from 'cs9' is not a BS or CS id of the instance"),
+    (lambda s: {**s, "evs": [{"id": "ev0", "activity": "driving", "node": "bs0",
+                              "from": "bs0", "battery_kwh": 30, "until_h": 1.2}, s["evs"][1]]},
+     "driving from 'bs0' to itself"),
+    (lambda s: {**s, "evs": [{"id": "ev0", "activity": "driving", "node": "bs0",
+                              "from": "cs0", "battery_kwh": 30, "until_h": 1.5}, s["evs"][1]]},
+     "driving from 'cs0' to 'bs0' \\(10 km\\) until 1.5 h leaves 20.5 km to drive, more "
+     "than the whole trip"),
     (lambda s: {**s, "charge_stations": [{"id": "cs0", "busy_until_h": [3.0]}],
                 "evs": [{"id": "ev0", "activity": "working", "node": "cs0",
                          "battery_kwh": 30, "until_h": 2.0}, s["evs"][1]]},
@@ -502,7 +533,7 @@ def test_cli_out_of_service_on_the_road_frees_the_bs(tmp_path, capsys):
                     if line.startswith("  ev4 "))
     assert ev4_line.endswith("(out of service)")
     raw = json.loads(state.read_text())
-    del ev4["until_h"], ev4["plan"]  # (out of service: it goes nowhere now)
+    del ev4["until_h"], ev4["plan"], ev4["from"]  # (out of service: it goes nowhere now)
     assert raw["evs"][4] == {**ev4, "activity": "ready", "node": "cs1", "out_of_service": True}
     assert "ev4 broke down on its way to bs32" in raw["note"]
     assert all(e["node"] != "bs32" for e in raw["evs"])

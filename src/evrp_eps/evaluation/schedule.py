@@ -59,7 +59,7 @@ def schedule_rows(solution: Result) -> list[dict]:
             "ev": d.ev_ids[a.ev], "step": step[a.ev], "action": a.kind,
             "node": d.node_id(a.node), "node_name": d.node_label(a.node),
             "node_kind": _kind(d, a.node),
-            # (a drive under way at a live state's time: the state gives no origin)
+            # (a drive under way at a live state's time whose state gives no origin)
             "from_node": "" if a.kind == "move" and a.from_node == a.node
             else d.node_id(a.from_node),
             "start": clock_text(d.start_time, a.start_h), "end": clock_text(d.start_time, a.end_h),
@@ -117,8 +117,9 @@ def ev_situation(solution: Result, ev: int) -> str:
             until = " to the end of the plan"
         else:
             until = f" until {clock_text(d.start_time, e.until_h)}"
+        origin = f"from {d.node_label(e.from_node)} " if e.from_node >= 0 else ""
         where = (f"at {clock_text(d.start_time, d.start.time_h)}: {doing} "
-                 f"{'to' if doing == 'driving' else 'at'} "
+                 f"{origin + 'to' if doing == 'driving' else 'at'} "
                  f"{d.node_label(e.node)}{until}, "
                  f"{e.battery_kwh:.1f} kWh")
     return where

@@ -2,7 +2,9 @@
 
 Positions and batteries come from the recorded actions: an EV on a move is
 interpolated linearly between its two nodes, by the share of the trip's time
-(km / speed) gone since the move's exact start, and stands at its node otherwise; its battery is the record's
+(km / speed) gone since the move's exact start (a drive under way at a live
+start is drawn from where the state says it left, or at its destination where the
+state does not say), and stands at its node otherwise; its battery is the record's
 piecewise-linear trajectory. GIF via Pillow (always there with matplotlib); MP4
 when an ffmpeg writer is available.
 """
@@ -29,7 +31,7 @@ def ev_positions(solution: Result, t_h: float) -> np.ndarray:
              else np.array([e.node for e in d.start.evs], dtype=np.int64))
     out = xy[first].astype(float).copy()
     for k in range(d.n_ev):
-        for a in solution.record.actions(k):
+        for n, a in enumerate(solution.record.actions(k)):
             if a.start_h > t_h:
                 break
             if a.kind == "move" and a.from_node != a.node and (t_h < a.end_h
@@ -38,7 +40,11 @@ def ev_positions(solution: Result, t_h: float) -> np.ndarray:
                 # action ends at T with the EV part of the way, where it stays)
                 trip_h = d.distance_km[a.from_node, a.node] / d.params.speed_kmh
                 gone_h = min(t_h, a.end_h) - a.start_h
-                f = min(1.0, gone_h / trip_h) if trip_h > 0 else 1.0
+                live = d.start.evs[k] if d.start is not None else None
+                if n == 0 and live is not None and live.activity == "driving":
+                    # a drive under way at a live start: part of it is behind the EV
+                    gone_h += trip_h - (live.until_h - d.start.time_h)
+                f = min(1.0, max(0.0, gone_h / trip_h)) if trip_h > 0 else 1.0
                 out[k] = xy[a.from_node] + f * (xy[a.node] - xy[a.from_node])
             else:
                 out[k] = xy[a.node]

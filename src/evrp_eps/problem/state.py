@@ -16,7 +16,8 @@ An EV's activity is one of :data:`ACTIVITIES`:
     ``until_h`` (now if omitted; later for an EV that waits);
 ``driving``
     on its way to ``node``, arriving at ``until_h``; ``battery_kwh`` is its
-    battery now, and the rest of the trip costs ``C_ev * V * (until_h - now)``;
+    battery now, and the rest of the trip costs ``C_ev * V * (until_h - now)``
+    (``from_node``, where known, is the node it left);
 ``queueing``
     arrived at CS ``node`` at ``since_h`` and waiting for a charger (first come,
     first served);
@@ -71,6 +72,9 @@ class EVStatus:
     """Broken down (activity 'ready'): it stays at ``node`` to the end of the
     horizon, whatever the horizon of the instance it is played in (``until_h`` is
     not used)."""
+    from_node: int = -1
+    """Driving: the node it left, where known (-1: not known). It changes nothing the
+    simulator plays; schedules, maps and animations show the drive from it."""
 
     def ready_until_h(self, horizon_h: float) -> float:
         """When the activity ends as the simulator plays it (NaN: now)."""
@@ -202,12 +206,34 @@ class LiveState:
         if ev.activity != "queueing" and not math.isnan(ev.since_h):
             raise InvalidStateError(f"{where}: since_h = {ev.since_h!r} is for an EV that is "
                                     f"queueing (when it arrived), not one {ev.activity}")
+        if ev.from_node != -1:
+            self._check_origin(data, where, ev)
         if ev.activity == "driving":
             left_kwh = _trip_left_kwh(data, k, ev, t0)
             if left_kwh > ev.battery_kwh + TOL:
                 raise InvalidStateError(
                     f"{where}: driving to {place!r} until {ev.until_h:g} h needs {left_kwh:.3f} "
                     f"kWh more, it has {ev.battery_kwh:g}")
+
+    def _check_origin(self, data, where: str, ev: EVStatus) -> None:
+        """A driving EV's ``from_node``: a node other than its destination, at least as
+        far from it as the rest of the trip (``V * (until_h - time_h)`` km)."""
+        frm = ev.from_node
+        if ev.activity != "driving":
+            raise InvalidStateError(f"{where}: from_node is for an EV that is driving (the "
+                                    f"node it left), not one {ev.activity}")
+        if isinstance(frm, bool) or not isinstance(frm, numbers.Integral) or not (
+                0 <= frm < data.n_nodes):
+            raise InvalidStateError(f"{where}: from_node {frm!r} is not in the instance")
+        if frm == ev.node:
+            raise InvalidStateError(f"{where}: driving from {data.node_id(frm)!r} to itself")
+        trip_km = float(data.distance_km[frm, ev.node])
+        left_km = data.params.speed_kmh * (ev.until_h - self.time_h)
+        if left_km > trip_km + 1e-6:
+            raise InvalidStateError(
+                f"{where}: driving from {data.node_id(frm)!r} to {data.node_id(ev.node)!r} "
+                f"({trip_km:g} km) until {ev.until_h:g} h leaves {left_km:g} km to drive, "
+                "more than the whole trip")
 
     def _check_energy(self, data, k: int, ev: EVStatus) -> None:
         """The rules can play ``ev``'s activity out (after :meth:`_check_ev` and the

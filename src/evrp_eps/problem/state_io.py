@@ -5,7 +5,7 @@ A state file says, for one instance, what is happening at one moment (see
 by their ids in the instance::
 
     {"schema": "evrp-eps/state", "version": 1, "time_h": 3.5,
-     "evs": [{"id": "ev0", "activity": "driving", "node": "bs3",
+     "evs": [{"id": "ev0", "activity": "driving", "node": "bs3", "from": "cs0",
               "battery_kwh": 30.2, "until_h": 4.1}, ...],
      "base_stations": [{"id": "bs3", "battery_kwh": 4.0, "consumption_kw": 2.2}],
      "charge_stations": [{"id": "cs1", "busy_until_h": [4.0]}]}
@@ -39,7 +39,7 @@ STATE_VERSION = 1
 
 _TOP = ("schema", "version", "instance", "horizon_h", "time_h", "down_bs_h", "evs",
         "base_stations", "charge_stations", "note")
-_EV = ("id", "activity", "node", "battery_kwh", "until_h", "since_h", "dist_km",
+_EV = ("id", "activity", "node", "from", "battery_kwh", "until_h", "since_h", "dist_km",
        "out_of_service", "plan")
 _BS = ("id", "battery_kwh", "consumption_kw")
 _CS = ("id", "busy_until_h")
@@ -142,8 +142,13 @@ def state_from_dict(data: ProblemData, raw: Any) -> ProblemData:
         if out_of_service and "until_h" in obj:
             raise InvalidStateError(f"{where}: an EV out of service has no until_h (it stays "
                                     "to the end of the horizon)")
+        origin = obj.get("from")
+        if origin is not None and not (isinstance(origin, str) and origin in nodes):
+            raise InvalidStateError(f"{where}: from {short_repr(origin)} is not a BS or CS id "
+                                    "of the instance")
         evs.append(EVStatus(
             out_of_service=out_of_service, activity=obj["activity"], node=nodes[obj["node"]],
+            from_node=-1 if origin is None else nodes[origin],
             battery_kwh=_number(where, "battery_kwh", obj["battery_kwh"]),
             until_h=_number(where, "until_h", obj.get("until_h"), math.nan),
             since_h=_number(where, "since_h", obj.get("since_h"), math.nan),
@@ -231,6 +236,8 @@ def state_to_dict(data: ProblemData) -> dict:
     def ev(k: int, e: EVStatus) -> dict:
         out: dict[str, Any] = {"id": data.ev_ids[k], "activity": e.activity,
                                "node": data.node_id(e.node), "battery_kwh": e.battery_kwh}
+        if e.from_node >= 0:
+            out["from"] = data.node_id(e.from_node)
         if e.out_of_service:
             out["out_of_service"] = True
         elif not math.isnan(e.until_h):

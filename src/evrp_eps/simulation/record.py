@@ -30,7 +30,8 @@ class Action:
     node: int
     """Node where it happens (the destination, for a move)."""
     from_node: int
-    """Node the EV came from (equals ``node`` except for moves)."""
+    """Node the EV came from (equals ``node`` except for moves; for a drive under way
+    at a live start, unless the state gives where it came from)."""
     start_h: float
     end_h: float
     ev_kwh_start: float
@@ -103,6 +104,8 @@ class EpisodeRecord:
                 continue
             kind = int(row[K.R_KIND])
             src, dst = int(row[K.R_FROM]), int(row[K.R_TO])
+            if r < 0 and self.data.start.evs[k].from_node >= 0:  # a drive under way
+                src = self.data.start.evs[k].from_node  # (from where the state says)
             t_dep, t_arr, t_prep = row[K.R_TDEP], row[K.R_TARR], row[K.R_TPREP]
             t_ws, t_we, t_ready = row[K.R_TWS], row[K.R_TWE], row[K.R_TREADY]
             e_dep, e_arr, e_end = row[K.R_EDEP], row[K.R_EARR], row[K.R_EEND]

@@ -266,7 +266,8 @@ class BatchSimulator:
                 # the km still ahead were counted at departure: they come back
                 # when the state is played
                 dist -= km_before_horizon(speed * (t_arr - t0), speed, horizon - t0)
-                ev = EVStatus("driving", node, b, until_h=t_arr, dist_km=max(0.0, dist))
+                ev = EVStatus("driving", node, b, until_h=t_arr, dist_km=max(0.0, dist),
+                              from_node=self._origin(data, e, k))
             elif data.start is not None and data.start.evs[k].out_of_service:
                 ev = EVStatus("ready", node, b, dist_km=dist, out_of_service=True)
             elif kind in (K.KIND_START, K.KIND_WAIT) or t0 >= t_ready:
@@ -298,6 +299,17 @@ class BatchSimulator:
         return LiveState(time_h=t0, evs=tuple(evs),
                          bs_battery_kwh=tuple(bs_now), cs_busy_until_h=busy,
                          down_bs_h=max(0.0, down))
+
+    def _origin(self, data, e: int, k: int) -> int:
+        """The node EV ``k`` of episode ``e`` left on the drive it is on (-1: not
+        known). A drive already under way at a live start departed, for the
+        simulator, from its destination; its origin is the start state's."""
+        frm = int(self.state.ev_from[e, k])
+        if frm != int(self.state.ev_node[e, k]):
+            return frm
+        if data.start is not None and self.state.ev_t_dep[e, k] <= data.start.time_h:
+            return data.start.evs[k].from_node
+        return -1
 
     def play_until(self, record: EpisodeRecord, time_h: float) -> None:
         """Take, in this one-episode simulator, the decisions of ``record`` (an

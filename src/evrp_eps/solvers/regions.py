@@ -193,7 +193,8 @@ def _region_state(state: LiveState, bs: np.ndarray, cs: np.ndarray, evs: np.ndar
     local = {int(n): m for m, n in enumerate(nodes)}
     busy = state.cs_busy_until_h
     return dataclasses.replace(
-        state, evs=tuple(dataclasses.replace(state.evs[k], node=local[state.evs[k].node])
+        state, evs=tuple(dataclasses.replace(state.evs[k], node=local[state.evs[k].node],
+                                             from_node=local.get(state.evs[k].from_node, -1))
                          for k in evs),
         bs_battery_kwh=tuple(state.bs_battery_kwh[i] for i in bs),
         cs_busy_until_h=tuple(busy[j] for j in cs) if busy else (), down_bs_h=0.0,
