@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import pytest  # noqa: E402
 
-from evrp_eps.plotting import plot_routes, plot_summary  # noqa: E402
+from evrp_eps.plotting import plot_ev_batteries, plot_routes, plot_summary  # noqa: E402
 from evrp_eps.plotting.fonts import MissingGlyphWarning, _default_font, font_for  # noqa: E402
 from evrp_eps.problem import Builder, Params  # noqa: E402
 from evrp_eps.solvers import solve  # noqa: E402
@@ -56,6 +56,24 @@ def test_a_name_no_font_draws_is_labelled_by_id_with_one_warning():
     assert legend[-1] == "ev0"
     assert [w.category for w in caught] == [MissingGlyphWarning]
     assert "no installed font" in str(caught[0].message)
+
+
+def test_regression_ev_ids_no_font_draws_are_named_by_index_on_the_battery_figure():
+    # regression: the EV-battery legend drew such ids as boxes, with matplotlib's own
+    # warning per character ("Glyph 36554 missing from font(s) DejaVu Sans")
+    b = Builder(Params(horizon_h=6))
+    cs = b.add_charge_station(0, 0, rate_kw=50)
+    b.add_base_station(10, 0, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=9.0)
+    b.add_ev(cs, id=f"van {NO_FONT_HAS}")
+    b.add_ev(cs, id="truck")
+    result = solve(b.build(), "greedy")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        ax = plot_ev_batteries(result)
+        ax.figure.canvas.draw()
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["EV 0", "truck"]
+    assert [w.category for w in caught] == [MissingGlyphWarning]
+    plt.close(ax.figure)
 
 
 def test_a_character_the_default_font_lacks_is_drawn_with_a_font_that_has_it():

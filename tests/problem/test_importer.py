@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import warnings
 
 import numpy as np
 import pytest
@@ -10,7 +11,7 @@ from helpers import rejects
 
 from evrp_eps.cli.main import main
 from evrp_eps.data import dispatch_example_dir
-from evrp_eps.problem.importer import import_csv, read_matrix
+from evrp_eps.problem.importer import ImportCheckWarning, import_csv, read_matrix
 
 EX = dispatch_example_dir()
 
@@ -73,8 +74,10 @@ def test_matrices_from_osrm_valhalla_and_hours(planar, tmp_path):
 
 @pytest.mark.parametrize("file, text, fragments", [
     ("bs", "id,x,y,capacity_kwh\na,1,0,11.7", ("bs.csv: column 'consumption_kw' is missing",)),
-    ("bs", "id,x,y,capacity_kwh,consumption_kw,initial_kWh\na,1,0,11.7,1.5,3",
-     ("unknown field 'initial_kWh'; did you mean 'initial_kwh'",)),
+    ("bs", "id,x,y,capacity_kwh,consumption_kw,initial_kw\na,1,0,11.7,1.5,3",
+     ("unknown field 'initial_kw'; did you mean 'initial_kwh'",)),
+    ("bs", "id,x,y,capacity_kwh,consumption_kw,ID\na,1,0,11.7,1.5,3",
+     ("bs.csv: the header names 'id' twice, ignoring case (columns 1 and 6: 'id' and 'ID')",)),
     ("bs", "id,x,y,capacity_kwh,consumption_kw\na,1,0,lots,1.5",
      ("bs.csv: row 2, column 'capacity_kwh' = 'lots' is not a number",)),
     ("bs", "id,x,y,capacity_kwh,consumption_kw\na,1,0,11.7,1.5\na,2,0,11.7,1.5",
@@ -96,16 +99,58 @@ def test_matrices_from_osrm_valhalla_and_hours(planar, tmp_path):
     ("bs", "# north depot\nid,x,y,capacity_kwh,consumption_kw\na,1,0,11.7,1.5",
      ("bs.csv: line 1 '# north depot' begins with '#': comment lines are not read",)),
     ("bs", "id,x,y,capacity_kwh,consumption_kw\n# the towers\na,1,0,11.7,1.5",
-     ("row 2 has fewer cells than the 5 columns of the header (1 cell;",
-      "it begins with '#': comment lines are not read")),
+     ("bs.csv: line 2 '# the towers' begins with '#': comment lines are not read",)),
+    # regression: a site "commented out" with '#' was imported as a site named '#harbour'
+    ("bs", "id,x,y,capacity_kwh,consumption_kw\na,1,0,11.7,1.5\n#harbour,2,0,11.7,1.5",
+     ("bs.csv: line 3 '#harbour,2,0,11.7,1.5' begins with '#': comment lines are not read; "
+      "remove it (to leave a site or EV out, delete its row)",)),
     ("bs", 'id,x,y,capacity_kwh,consumption_kw\na,"1,0,11.7,1.5\nb,2,0,11.7,1.5\n',
-     ('bs.csv: a quote (") in row 2 opens a cell that runs on to line 3',)),
+     ('bs.csv: a quote (") in row 2 opens a cell that is never closed (it runs on to the end '
+      'of the file)',)),
+    # regression: a closed quote around a line break (Alt+Enter in Excel) was called unclosed
+    ("bs", 'id,x,y,capacity_kwh,consumption_kw,name\na,1,0,11.7,1.5,"Old Town\n(rear)"\n',
+     ("bs.csv: row 2, column 'name' holds a line break (the row runs on to line 3); keep each "
+      "cell on one line",)),
+    # regression: the quotes of '"North" Hill' were silently dropped
+    ("bs", 'id,x,y,capacity_kwh,consumption_kw,name\na,1,0,11.7,1.5,"North" Hill\n',
+     ("bs.csv: row 2: a quoted cell goes on after its closing quote",)),
+    ("bs", "id,x,y,capacity_kwh,consumption_kw\na,1,0,1,060,1.5",
+     ("row 2 has more cells than the 5 columns of the header (6 cells; a number written "
+      "with a comma, as in 1,060 or 35,1, splits its cell",)),
 ])
 def test_bad_files_are_one_line_errors_naming_file_row_and_column(planar, tmp_path, file,
                                                                    text, fragments):
     paths = dict(zip(("bs", "cs", "evs"), planar))
     write(paths[file], text)
     rejects(lambda: import_csv(*planar), *fragments)
+
+
+def test_column_names_are_read_ignoring_case(planar, tmp_path):
+    bs, cs, evs = planar
+    write(bs, "ID,X,Y,Capacity_kWh,Consumption_kW\na,10,0,11.7,1.5")
+    data = import_csv(bs, cs, evs)
+    assert data.bs_ids == ("a",) and data.bs_capacity_kwh[0] == 11.7
+
+
+@pytest.mark.parametrize("encoding, fragment", [
+    ("shift_jis", "not a UTF-8 text file (line 2 holds byte 0x96, as Shift-JIS or "
+                  "Windows-1252 text would); save it again as UTF-8 text"),
+    ("utf-16", "UTF-16 text ('Unicode text'), not UTF-8; save it again as UTF-8 text (in "
+               "Excel: Save As, 'CSV UTF-8 (Comma delimited)')"),
+])
+def test_regression_other_encodings_say_how_to_save_the_file(planar, encoding, fragment):
+    # regression: Japanese Excel's default CSV got "not a UTF-8 text file", no line, no fix
+    bs, cs, evs = planar
+    bs.write_bytes("id,x,y,capacity_kwh,consumption_kw,name\na,10,0,11.7,1.5,本社\n"
+                   .encode(encoding))
+    rejects(lambda: import_csv(bs, cs, evs), fragment)
+
+
+def test_a_byte_order_mark_and_windows_line_ends_are_read(planar):
+    bs, cs, evs = planar
+    bs.write_bytes("id,x,y,capacity_kwh,consumption_kw,name\r\na,10,0,11.7,1.5,本社\r\n"
+                   .encode("utf-8-sig"))
+    assert import_csv(bs, cs, evs).bs_names == ("本社",)
 
 
 def test_bad_matrices_are_refused(planar, tmp_path):
@@ -311,11 +356,61 @@ def test_range_errors_name_the_csv_file_row_column_and_value(planar, file, text,
     rejects(lambda: import_csv(*planar), fragment)
 
 
+def test_regression_positions_are_range_checked_with_a_road_matrix_too(tmp_path):
+    # regression: with a matrix, a lat/lon swapped was stored (lat 135.72) and the map
+    # squashed every other site into a corner
+    bs = write(tmp_path / "bs.csv", (EX / "base_stations.csv").read_text().replace(
+        "river-east,35.031,135.790", "river-east,135.790,35.031"))
+    rejects(lambda: import_csv(bs, EX / "charge_stations.csv", EX / "evs.csv",
+                               EX / "road_km.csv"),
+            "bs.csv: row 3 (id 'river-east'), column 'lat' = 135.79 is out of range "
+            "(latitudes lie in [-90, 90] degrees, longitudes in [-180, 180])")
+
+
+def test_a_road_matrix_at_odds_with_the_positions_is_warned_of(planar, tmp_path):
+    cells = BASE.copy()
+    cells[0, 1] = 14000  # metres typed into a km matrix
+    cells[2, 3] = cells[3, 2] = 0  # two sites 7 km apart, 0 km by road
+    with pytest.warns(ImportCheckWarning) as caught:
+        import_csv(*planar, csv_matrix(tmp_path, cells=cells))
+    assert [str(w.message) for w in caught] == [
+        "m.csv: 2 road distances are shorter than the straight line between the sites' "
+        "positions (the largest gap: from 'hub' to 'slow', 0 km by road, 7.07 km in a "
+        "straight line); check the matrix's units and the sites' positions",
+        "m.csv: 1 road distance is more than 5 times the straight line between the sites' "
+        "positions (the largest gap: from 'a' to 'b', 14000 km by road, 14.1 km in a "
+        "straight line); metres written as km? check the matrix's units and the sites' "
+        "positions"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the bundled example's roads: 1.27-1.43 x the line
+        import_csv(EX / "base_stations.csv", EX / "charge_stations.csv", EX / "evs.csv",
+                   EX / "road_km.csv")
+
+
+def test_regression_an_ev_that_can_serve_no_bs_is_named_once_with_its_units(planar):
+    # regression: Wh/km for kWh/km gave one warning per BS on the command line, none
+    # in Python, and the EV waited at its depot all blackout
+    bs, cs, evs = planar
+    write(evs, "id,start,capacity_kwh,consumption_kwh_per_km,discharge_kw\n"
+               "van,hub,60,0.161,10\nwh,hub,60,161,10")
+    with pytest.warns(ImportCheckWarning) as caught:
+        import_csv(bs, cs, evs)
+    assert [str(w.message) for w in caught] == [
+        "EV 'wh' (evs.csv row 3) can serve no base station: each is out of its range from "
+        "every fast CS (capacity_kwh = 60, consumption_kwh_per_km = 161); check the units"]
+
+
+def test_params_must_be_params(planar):
+    with pytest.raises(TypeError, match="params = None must be a Params"):
+        import_csv(*planar, params=None)
+
+
 def test_a_latitude_out_of_range_names_the_csv_file_row_column_and_value(tmp_path):
     bs = write(tmp_path / "bs.csv", (EX / "base_stations.csv").read_text().replace(
         "river-east,35.031", "river-east,95"))
     rejects(lambda: import_csv(bs, EX / "charge_stations.csv", EX / "evs.csv"),
-            "bs.csv: row 3 (id 'river-east'), column 'lat' = 95.0 is out of range")
+            "bs.csv: row 3 (id 'river-east'), column 'lat' = 95.0 is out of range (latitudes "
+            "lie in [-90, 90] degrees")
 
 
 def test_the_model_s_reach_errors_name_the_file_and_row(planar):

@@ -573,6 +573,30 @@ def test_regression_a_revised_consumption_lasts_into_later_states():
     assert replanned.start == later.start
 
 
+def test_edits_name_a_wrong_id_with_the_one_meant():
+    b = Builder(Params(horizon_h=6.0))
+    cs = b.add_charge_station(0, 0, rate_kw=50, id="depot")
+    b.add_base_station(10, 0, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=9.0,
+                       id="harbour", name="Harbour Tower")
+    b.add_ev(cs, id="van-1", name="Van 1 (Leaf)")
+    data = b.build()
+    cut = state_at(replay(data, [[0, 1]]), 0.1)
+    with pytest.raises(InvalidStateError, match=r"no EV 'Van 1 \(Leaf\)' in the instance; "
+                                                r"'Van 1 \(Leaf\)' is the name of EV 'van-1': "
+                                                "give its id"):
+        edit_state(cut, ["Van 1 (Leaf)"])
+    with pytest.raises(InvalidStateError, match="no base station 'Harbour' in the instance "
+                                                r"\(did you mean 'harbour'\?\)"):
+        edit_state(cut, bs_battery_kwh={"Harbour": 3.0})
+    with pytest.raises(InvalidStateError, match="no EV 'x' in the instance \\(its EV ids: "
+                                                "'van-1'\\)"):
+        edit_state(cut, ["x"])
+    # regression: a string was read letter by letter ("no EV 'v' in the instance")
+    with pytest.raises(TypeError, match=r"out_of_service = 'van-1' must be a list of EV ids, "
+                                        r"e.g. \['van-1'\]"):
+        edit_state(cut, "van-1")
+
+
 @pytest.mark.parametrize("change, match", [
     (lambda ev: {**ev, "out_of_service": "yes"}, "out_of_service = 'yes' must be true or false"),
     (lambda ev: {**ev, "out_of_service": True, "until_h": 6.0}, "has no until_h"),

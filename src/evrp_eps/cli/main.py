@@ -551,10 +551,6 @@ def cmd_import(args) -> int:
                       name=Path(args.output).stem if args.name is None else args.name)
     if args.start_time:
         data = data.replace(start_time=args.start_time)
-    for i, k in data.out_of_reach():
-        print(f"{PROG}: warning: EV {data.ev_ids[k]!r} cannot serve base station "
-              f"{data.bs_ids[i]!r} (out of its range from every fast CS); other EVs can",
-              file=sys.stderr)
     save_json(data, args.output)
     roads = "road matrix" if args.distances else f"{data.coordinates} distances"
     print(f"instance {data.name or '(unnamed)'}: {data.n_bs} BS, {data.n_cs} CS, "
@@ -571,7 +567,9 @@ def cmd_state(args) -> int:
         try:
             kwh = float(value)
         except ValueError:  # also no '=' at all: the value is then empty
-            raise CliError(f"--bs-battery {item!r}: expected BS=KWH, e.g. bs3=2.5") from None
+            comma = " (a decimal point, not a comma)" if "," in value else ""
+            raise CliError(f"--bs-battery {item!r}: expected BS=KWH, e.g. bs3=2.5"
+                           f"{comma}") from None
         if ident.strip() in measured:  # (which of two readings would be meant?)
             raise CliError(f"--bs-battery {item!r}: {ident.strip()!r} is given twice "
                            f"(also = {measured[ident.strip()]:g})")

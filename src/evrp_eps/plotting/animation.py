@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from evrp_eps.plotting.fonts import literal
+from evrp_eps.plotting.fonts import Labeller, literal
 from evrp_eps.plotting.plots import ev_colour, node_xy, plot_routes
 from evrp_eps.problem.clock import clock_text, duration_text
 from evrp_eps.problem.io import atomic_path
@@ -131,7 +131,13 @@ def animate(solution: Result, path: str | os.PathLike, frames: int = 120, fps: i
     bars = ax_bat.barh(range(d.n_ev), 100 * ev_batteries(solution, times[0]) / cap,
                        color=[ev_colour(k) for k in range(d.n_ev)])
     ax_bat.set_xlim(0, 100)
-    ax_bat.set_yticks(range(d.n_ev), [literal(i) for i in d.ev_ids])
+    names = Labeller()
+    ticks = [names.label(ev_id, f"EV {k}") for k, ev_id in enumerate(d.ev_ids)]
+    ax_bat.set_yticks(range(d.n_ev), [text for text, _ in ticks])
+    for tick, (_, font) in zip(ax_bat.get_yticklabels(), ticks):
+        if font:  # (a font that has the id's characters)
+            tick.set_fontfamily(font["fontfamily"])
+    names.warn()
     ax_bat.invert_yaxis()
     ax_bat.set_xlabel("battery (% of its capacity)")
     xy, _, _ = node_xy(d)

@@ -88,14 +88,19 @@ def plot_ev_batteries(solution: Result, ax=None):
     """Every EV's battery (kWh) over time, one line per EV."""
     ax = _axes(ax)
     d = solution.data
+    names, legend_fonts = Labeller(), []
     for k in range(d.n_ev):
         t, v = solution.record.ev_trajectory(k)
-        ax.plot(t, v, lw=1.0, label=literal(d.ev_ids[k]), color=ev_colour(k))
+        text, font = names.label(d.ev_ids[k], f"EV {k}")
+        legend_fonts += [f for f in font.get("fontfamily", []) if f not in legend_fonts]
+        ax.plot(t, v, lw=1.0, label=text, color=ev_colour(k))
     ax.set_xlabel("time (h)")
     ax.set_ylabel("EV battery (kWh)")
     ax.set_xlim(0, d.horizon_h)
     if d.n_ev <= 12:
-        ax.legend(fontsize="x-small", ncol=2)
+        prop = {"size": "x-small"} | ({"family": legend_fonts} if legend_fonts else {})
+        ax.legend(prop=prop, ncol=2)
+    names.warn()
     return ax
 
 

@@ -280,6 +280,8 @@ class ProblemData:
             self._check_positions()
             dist = distance_matrix_km(np.vstack([self.bs_pos, self.cs_pos]), self.coordinates)
         else:
+            if self.coordinates != "matrix":  # (positions still place the sites on maps)
+                self._check_positions()
             try:
                 dist = np.asarray(self.distance_km, dtype=np.float64)
             except (TypeError, ValueError) as exc:
@@ -446,7 +448,8 @@ class ProblemData:
             v = float(pos[i, c])
             what = ("must be finite" if not math.isfinite(v) else
                     f"must lie within +-{MAX_PLANAR_KM:g} km" if self.coordinates == "planar"
-                    else "is out of range")
+                    else "is out of range (latitudes lie in [-90, 90] degrees, longitudes in "
+                    "[-180, 180])")
             raise InvalidInstanceError(
                 f"{kind}[{i}] (id {ids[i]!r}): field '{names[c]}' = {v!r} {what}"
             )

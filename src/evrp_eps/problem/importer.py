@@ -20,10 +20,12 @@ being row 1.
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 import os
 import re
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -37,6 +39,7 @@ from evrp_eps.problem.data import (
     Params,
     ProblemData,
 )
+from evrp_eps.problem.distances import distance_matrix_km
 from evrp_eps.problem.io import short_repr, unknown_field_message
 
 PathLike = str | os.PathLike
@@ -91,55 +94,86 @@ def read_table(path: PathLike) -> Table:
     columns: tuple[str, ...] = ()
     rows: list[dict[str, str]] = []
     lines: list[int] = []
-    try:
-        with path.open(newline="", encoding="utf-8-sig") as f:
-            reader = csv.reader(f)
-            while True:
-                start = reader.line_num + 1  # the line this record starts on
-                try:
-                    cells = next(reader)
-                except StopIteration:
-                    break
-                cells = [c.strip() for c in cells]
-                if not any(cells):  # a blank line, or one of empty cells only
-                    continue
-                if any("\n" in c or "\r" in c for c in cells):
-                    # a quote that is never closed takes in the lines after it
-                    raise InvalidInstanceError(
-                        f"{path}: a quote (\") in row {start} opens a cell that runs on to "
-                        f"line {reader.line_num}: close the quote, or remove it")
-                comment = cells[0].startswith("#")
-                if not columns:
-                    if comment:
-                        raise InvalidInstanceError(
-                            f"{path}: line {start} {short_repr(','.join(cells))} begins with "
-                            "'#': comment lines are not read; remove it (the header row "
-                            "comes first)")
-                    columns = _header(path, cells)
-                    continue
-                if len(cells) > len(columns) and not any(cells[len(columns):]):
-                    cells = cells[:len(columns)]  # (empty cells past the last column)
-                hint = ("; it begins with '#': comment lines are not read, remove it"
-                        if comment else "")
-                if len(cells) > len(columns):
-                    raise InvalidInstanceError(
-                        f"{path}: row {start} has more cells than the {len(columns)} columns "
-                        f"of the header ({_cells(len(cells))}{hint})")
-                if len(cells) < len(columns):
-                    raise InvalidInstanceError(
-                        f"{path}: row {start} has fewer cells than the {len(columns)} columns "
-                        f"of the header ({_cells(len(cells))}; no cell for column "
-                        f"{columns[len(cells)]!r}; leave a cell empty, as in 'a,,b', to "
-                        f"take an optional column's default{hint})")
-                rows.append(dict(zip(columns, cells)))
-                lines.append(start)
-    except UnicodeDecodeError:
-        raise InvalidInstanceError(f"{path}: not a UTF-8 text file") from None
-    except csv.Error as exc:
-        raise InvalidInstanceError(f"{path}: not a CSV file ({exc})") from None
+    text = _utf8_text(path)
+    # strict: a quote never closed, or text after a closing quote, is an error, not
+    # a cell that silently takes in the rest of the file or drops the quotes
+    reader = csv.reader(io.StringIO(text, newline=""), strict=True)
+    while True:
+        start = reader.line_num + 1  # the line this record starts on
+        try:
+            cells = next(reader)
+        except StopIteration:
+            break
+        except csv.Error as exc:
+            if "unexpected end of data" in str(exc):
+                raise InvalidInstanceError(
+                    f"{path}: a quote (\") in row {start} opens a cell that is never "
+                    "closed (it runs on to the end of the file): close the quote, or "
+                    "remove it") from None
+            if "expected after" in str(exc):
+                raise InvalidInstanceError(
+                    f"{path}: row {reader.line_num}: a quoted cell goes on after its closing "
+                    f"quote (as in '\"North\" Hill'); quote the whole cell and double the "
+                    f"quotes inside it ('\"\"\"North\"\" Hill\"'), or remove them") from None
+            raise InvalidInstanceError(f"{path}: not a CSV file ({exc})") from None
+        cells = [c.strip() for c in cells]
+        if not any(cells):  # a blank line, or one of empty cells only
+            continue
+        broken = next((n for n, c in enumerate(cells) if "\n" in c or "\r" in c), None)
+        if broken is not None:  # (a spreadsheet cell with a line break in it)
+            column = (f"column {columns[broken]!r}" if broken < len(columns)
+                      else f"cell {broken + 1}")
+            raise InvalidInstanceError(
+                f"{path}: row {start}, {column} holds a line break (the row runs on to line "
+                f"{reader.line_num}); keep each cell on one line")
+        comment = cells[0].startswith("#")
+        if comment:  # (a site "commented out" would otherwise be read as one)
+            what = "the header row comes first" if not columns else \
+                "to leave a site or EV out, delete its row"
+            raise InvalidInstanceError(
+                f"{path}: line {start} {short_repr(','.join(cells))} begins with '#': comment "
+                f"lines are not read; remove it ({what})")
+        if not columns:
+            columns = _header(path, cells)
+            continue
+        if len(cells) > len(columns) and not any(cells[len(columns):]):
+            cells = cells[:len(columns)]  # (empty cells past the last column)
+        if len(cells) > len(columns):
+            raise InvalidInstanceError(
+                f"{path}: row {start} has more cells than the {len(columns)} columns "
+                f"of the header ({_cells(len(cells))}; a number written with a comma, "
+                "as in 1,060 or 35,1, splits its cell: write 1060 or 35.1)")
+        if len(cells) < len(columns):
+            raise InvalidInstanceError(
+                f"{path}: row {start} has fewer cells than the {len(columns)} columns "
+                f"of the header ({_cells(len(cells))}; no cell for column "
+                f"{columns[len(cells)]!r}; leave a cell empty, as in 'a,,b', to "
+                f"take an optional column's default)")
+        rows.append(dict(zip(columns, cells)))
+        lines.append(start)
     if not columns:
         raise InvalidInstanceError(f"{path}: no header row")
     return Table(path, rows, columns, tuple(lines))
+
+
+_RESAVE = ("save it again as UTF-8 text (in Excel: Save As, 'CSV UTF-8 (Comma "
+           "delimited)')")
+
+
+def _utf8_text(path: Path) -> str:
+    """The file's text (UTF-8, with or without a byte-order mark); other encodings are
+    refused with the line of the first byte that is not UTF-8."""
+    raw = path.read_bytes()
+    if raw.startswith((b"\xff\xfe", b"\xfe\xff")):
+        raise InvalidInstanceError(f"{path}: UTF-16 text ('Unicode text'), not UTF-8; "
+                                   f"{_RESAVE}")
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = raw[:exc.start].count(b"\n") + 1
+        raise InvalidInstanceError(
+            f"{path}: not a UTF-8 text file (line {line} holds byte 0x{raw[exc.start]:02x}, "
+            f"as Shift-JIS or Windows-1252 text would); {_RESAVE}") from None
 
 
 def _cells(n: int) -> str:
@@ -176,6 +210,24 @@ def _coordinates(tables: list[Table]) -> Literal["planar", "latlon"]:
             f"{tables[0].path}: the site files need position columns x, y (km) or lat, lon "
             f"(degrees), the same in both files (found: {sorted(kinds) or 'none'})")
     return kinds.pop()
+
+
+def _lower_case_columns(t: Table) -> Table:
+    """``t`` with its column names in lower case: a site or EV file's columns are read
+    ignoring case (``ID``, ``Lat``: a spreadsheet's capitals change no meaning)."""
+    columns = tuple(c.lower() for c in t.columns)
+    if columns == t.columns:
+        return t
+    first: dict[str, int] = {}
+    for a, c in enumerate(columns):
+        if c in first:
+            raise InvalidInstanceError(
+                f"{t.path}: the header names {c!r} twice, ignoring case (columns "
+                f"{first[c] + 1} and {a + 1}: {t.columns[first[c]]!r} and {t.columns[a]!r})")
+        first[c] = a
+    rename = dict(zip(t.columns, columns))
+    rows = [{rename[k]: v for k, v in row.items()} for row in t.rows]
+    return Table(t.path, rows, columns, t.lines)
 
 
 def _check_columns(t: Table, required: tuple[str, ...], optional: tuple[str, ...]) -> None:
@@ -247,7 +299,11 @@ def import_csv(base_stations: PathLike, charge_stations: PathLike, evs: PathLike
 
     Every problem names the file, the row (as a spreadsheet numbers it), the column
     and the value: the instance's own checks are reported in those terms."""
-    bs_t, cs_t, ev_t = (read_table(p) for p in (base_stations, charge_stations, evs))
+    if not isinstance(params, Params):
+        raise TypeError(f"import_csv: params = {params!r} must be a Params (e.g. Params(), "
+                        "or Params(horizon_h=24))")
+    bs_t, cs_t, ev_t = (_lower_case_columns(read_table(p))
+                        for p in (base_stations, charge_stations, evs))
     coords = _coordinates([bs_t, cs_t])
     pos = _POSITION[coords]
     _check_columns(bs_t, (*pos, *_BS[0]), _BS[1])
@@ -286,10 +342,87 @@ def import_csv(base_stations: PathLike, charge_stations: PathLike, evs: PathLike
     if distances is not None:
         b.set_distance_matrix(read_matrix(distances, [*bs_ids, *cs_ids], params.speed_kmh))
     try:
-        return b.build()
+        data = b.build()
     except InvalidInstanceError as exc:
         tables = {"base_stations": bs_t, "charge_stations": cs_t, "evs": ev_t}
         raise InvalidInstanceError(_in_files(str(exc), tables)) from None
+    for message in reach_warnings(data, ev_t) + (
+            [] if distances is None else matrix_warnings(data, Path(distances))):
+        warnings.warn(message, ImportCheckWarning, stacklevel=2)
+    return data
+
+
+class ImportCheckWarning(UserWarning):
+    """An imported instance that is valid, but probably not what its files meant
+    (units, positions): the message says what to check."""
+
+
+def _listed(names: list[str], most: int = 5) -> str:
+    shown = ", ".join(repr(n) for n in names[:most])
+    return shown + (f" and {len(names) - most} more" if len(names) > most else "")
+
+
+def reach_warnings(data: ProblemData, evs: Table | None = None) -> list[str]:
+    """One message per EV that cannot serve some base stations (out of its range from
+    every fast CS; other EVs serve them, or the instance would be refused). An EV that
+    can serve none is named as such, with its figures: its units are the likely
+    mistake (Wh/km for kWh/km)."""
+    missed: dict[int, list[str]] = {}
+    for i, k in data.out_of_reach():
+        missed.setdefault(k, []).append(data.bs_ids[i])
+    out = []
+    for k, names in sorted(missed.items()):
+        where = f" ({evs.path.name} row {evs.line(k)})" if evs is not None else ""
+        if len(names) == data.n_bs:
+            out.append(f"EV {data.ev_ids[k]!r}{where} can serve no base station: each is out "
+                       "of its range from every fast CS (capacity_kwh = "
+                       f"{data.ev_capacity_kwh[k]:g}, consumption_kwh_per_km = "
+                       f"{data.ev_consumption_kwh_per_km[k]:g}); check the units")
+        else:
+            what = "base station" + "s" * (len(names) > 1)
+            out.append(f"EV {data.ev_ids[k]!r} cannot serve {what} {_listed(names)} (out of "
+                       "its range from every fast CS); other EVs can")
+    return out
+
+
+ROAD_SHORTER_SHARE = 0.8
+"""A road distance below this share of the straight line (less ``ROAD_SLACK_KM``)
+between two sites' positions is warned of: no road is shorter than the straight line,
+so the matrix or a position is likely wrong."""
+ROAD_LONGER_FACTOR = 5.0
+"""A road distance above this many straight lines (plus ``ROAD_SLACK_KM``) is warned of
+(metres written into a km matrix, a wrong position)."""
+ROAD_SLACK_KM = 1.0
+"""km of leeway for positions given to about a few hundred metres."""
+
+
+def matrix_warnings(data: ProblemData, path: Path) -> list[str]:
+    """Messages about a road matrix that disagrees with the sites' positions: roads
+    shorter than the straight line, or many times longer."""
+    if data.coordinates == "matrix":
+        return []
+    straight = distance_matrix_km(np.vstack([data.bs_pos, data.cs_pos]), data.coordinates)
+    road = np.asarray(data.distance_km)
+    off = ~np.eye(len(road), dtype=bool)
+    ids = (*data.bs_ids, *data.cs_ids)
+    out = []
+    for name, bad, how in (
+            ("shorter than the straight line between", off & (
+                road < ROAD_SHORTER_SHARE * straight - ROAD_SLACK_KM),
+             "check the matrix's units and the sites' positions"),
+            (f"more than {ROAD_LONGER_FACTOR:g} times the straight line between", off & (
+                road > ROAD_LONGER_FACTOR * straight + ROAD_SLACK_KM),
+             "metres written as km? check the matrix's units and the sites' positions")):
+        if not bad.any():
+            continue
+        gap = np.where(bad, np.abs(road - straight), -1.0)
+        a, b = np.unravel_index(int(np.argmax(gap)), gap.shape)
+        count = int(bad.sum())
+        out.append(f"{path.name}: {count} road distance{'s' * (count > 1)} "
+                   f"{'are' if count > 1 else 'is'} {name} the sites' positions (the "
+                   f"largest gap: from {ids[a]!r} to {ids[b]!r}, {road[a, b]:g} km by road, "
+                   f"{straight[a, b]:.3g} km in a straight line); {how}")
+    return out
 
 
 _ENTITY = re.compile(r"(base_stations|charge_stations|evs)\[(\d+)\] \(id ('(?:[^'\\]|\\.)*'|"

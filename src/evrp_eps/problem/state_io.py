@@ -18,6 +18,7 @@ used by other vehicles. ``consumption_kw`` revises a BS's consumption from now o
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import json
 import math
 import os
@@ -202,9 +203,12 @@ def edit_state(data: ProblemData, out_of_service: Sequence[str] = (),
     evs = list(s.evs)
     plan = [list(seq) for seq in s.plan]
     notes = [s.note] if s.note else []
+    if isinstance(out_of_service, str):  # (it would be read letter by letter)
+        raise TypeError(f"edit_state: out_of_service = {out_of_service!r} must be a list of "
+                        f"EV ids, e.g. [{out_of_service!r}]")
     for ident in out_of_service:
         if ident not in data.ev_ids:
-            raise InvalidStateError(f"state: no EV {ident!r} in the instance")
+            raise InvalidStateError(_no_such("EV", ident, data.ev_ids, data.ev_names))
         k = data.ev_ids.index(ident)
         e = evs[k]
         node = e.node
@@ -219,12 +223,29 @@ def edit_state(data: ProblemData, out_of_service: Sequence[str] = (),
     battery = list(s.bs_battery_kwh)
     for ident, kwh in (bs_battery_kwh or {}).items():
         if ident not in data.bs_ids:
-            raise InvalidStateError(f"state: no base station {ident!r} in the instance")
+            raise InvalidStateError(_no_such("base station", ident, data.bs_ids,
+                                             data.bs_names))
         battery[data.bs_ids.index(ident)] = _number(f"state: base station {ident!r}",
                                                     "battery_kwh", kwh)
     return data.with_start(dataclasses.replace(s, evs=tuple(evs), bs_battery_kwh=tuple(battery),
                                                note="; ".join(notes),
                                                plan=tuple(tuple(q) for q in plan)))
+
+
+def _no_such(kind: str, ident: str, ids: Sequence[str], names: Sequence[str]) -> str:
+    """'no EV 'Van 1' in the instance', with the id meant where ``ident`` is a name of
+    one, or close to an id."""
+    message = f"state: no {kind} {ident!r} in the instance"
+    named = [i for i, name in zip(ids, names) if name and name.strip().lower()
+             == str(ident).strip().lower()]
+    if named:
+        return f"{message}; {ident!r} is the name of {kind} {named[0]!r}: give its id"
+    close = difflib.get_close_matches(str(ident), list(ids), n=1, cutoff=0.6) or [
+        i for i in ids if i.lower() == str(ident).lower()]
+    if close:
+        return f"{message} (did you mean {close[0]!r}?)"
+    shown = ", ".join(repr(i) for i in ids[:8]) + (", ..." if len(ids) > 8 else "")
+    return f"{message} (its {kind} ids: {shown})"
 
 
 def state_to_dict(data: ProblemData) -> dict:
