@@ -153,6 +153,21 @@ def test_a_byte_order_mark_and_windows_line_ends_are_read(planar):
     assert import_csv(bs, cs, evs).bs_names == ("本社",)
 
 
+def test_matrix_cells_are_named_by_their_two_sites(planar, tmp_path):
+    lines = ["km,a,b,hub,slow", "a,0,14,10,7", "b,,0,10,7", "hub,10,n/a,0,7", "slow,7,7,7,0"]
+    path = write(tmp_path / "m.csv", "\n".join(lines))
+    rejects(lambda: import_csv(*planar, path),
+            "m.csv: row 3, column 'a' is empty (from 'b' to 'a'); every cell of the square is "
+            "needed, both ways (a matrix of one triangle is not read)")
+    lines[2] = "b,14,0,10,7"
+    write(path, "\n".join(lines))
+    rejects(lambda: import_csv(*planar, path),
+            "m.csv: row 4, column 'b' = 'n/a' is not a number (from 'hub' to 'b')")
+    write(path, "\n".join(["km,A,b,hub,slow", *lines[1:]]))
+    rejects(lambda: import_csv(*planar, path), "m.csv: row 1: column id 'A' is not a BS or CS "
+            "of the instance (did you mean 'a'? ids are compared exactly)")
+
+
 def test_bad_matrices_are_refused(planar, tmp_path):
     wrong = write(tmp_path / "m.json", json.dumps({"distances": [[0, 1], [1, 0]]}))
     rejects(lambda: import_csv(*planar, wrong), "distances must be a 4 x 4 matrix")

@@ -20,6 +20,7 @@ being row 1.
 from __future__ import annotations
 
 import csv
+import difflib
 import io
 import json
 import math
@@ -487,13 +488,13 @@ def read_matrix(path: PathLike, ids: list[str], speed_kmh: float) -> np.ndarray:
     for c in header:
         if c not in index:
             raise InvalidInstanceError(f"{path}: row 1: column id {c!r} is not a BS or CS of "
-                                       "the instance")
+                                       f"the instance{_did_you_mean(c, ids)}")
     row_of: dict[str, int] = {}
     for r, row in enumerate(t.rows):
         ident = row[corner]
         if ident not in index:
             raise InvalidInstanceError(f"{path}: row {t.line(r)}: id {ident!r} is not a BS or "
-                                       "CS of the instance")
+                                       f"CS of the instance{_did_you_mean(ident, ids)}")
         if ident in row_of:
             raise InvalidInstanceError(f"{path}: row {t.line(r)}: id {ident!r} repeats row "
                                        f"{t.line(row_of[ident])}")
@@ -506,10 +507,24 @@ def read_matrix(path: PathLike, ids: list[str], speed_kmh: float) -> np.ndarray:
     for r, row in enumerate(t.rows):
         a = index[row[corner]]
         for c in header:
-            v = _number(t, r, c)
-            where = f"{_cell(t, r, c)} (from {row[corner]!r} to {c!r})"
+            pair = f"(from {row[corner]!r} to {c!r})"
+            try:
+                v = _number(t, r, c)
+            except InvalidInstanceError as exc:  # (name the two sites, as below)
+                square = ("; every cell of the square is needed, both ways (a matrix of one "
+                          "triangle is not read)" if not row[c] else "")
+                raise InvalidInstanceError(f"{exc} {pair}{square}") from None
+            where = f"{_cell(t, r, c)} {pair}"
             km[a, index[c]] = _entry(where, v, factor, a == index[c])
     return km
+
+
+def _did_you_mean(ident: str, ids: list[str]) -> str:
+    """' (did you mean 'north-hill'?)' for an id close to one of ``ids`` (ids are
+    compared exactly: case counts), else ''."""
+    close = [i for i in ids if i.lower() == ident.lower()] or difflib.get_close_matches(
+        ident, ids, n=1)
+    return f" (did you mean {close[0]!r}? ids are compared exactly)" if close else ""
 
 
 def _entry(where: str, value: float, factor: float, diagonal: bool) -> float:
