@@ -113,7 +113,7 @@ def read_table(path: PathLike) -> Table:
                     "remove it") from None
             if "expected after" in str(exc):
                 raise InvalidInstanceError(
-                    f"{path}: row {reader.line_num}: a quoted cell goes on after its closing "
+                    f"{path}: row {start}: a quoted cell goes on after its closing "
                     f"quote (as in '\"North\" Hill'); quote the whole cell and double the "
                     f"quotes inside it ('\"\"\"North\"\" Hill\"'), or remove them") from None
             raise InvalidInstanceError(f"{path}: not a CSV file ({exc})") from None
