@@ -276,6 +276,20 @@ def test_jobs_solve_instances_in_processes_of_their_own_with_the_same_results(in
         evaluate(instances, [Search(workers=2)], jobs=2)
 
 
+def test_regression_jobs_with_cp_tsn_and_its_default_workers():
+    # regression: TypeError ('>' between None and int): cp-tsn's workers (CP-SAT threads)
+    # default to None, and the check for processes of processes compared them with 1
+    from evrp_eps.problem import Builder, Params
+
+    b = Builder(Params(horizon_h=4.0))
+    cs = b.add_charge_station(0, 0, rate_kw=50)
+    b.add_base_station(10, 0, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=2.0)
+    b.add_ev(cs)
+    tiny = [b.build().replace(name=f"tiny{i}") for i in range(2)]
+    t = evaluate(tiny, [CPTSN(resolution_h=1.0)], stop=MaxRuntime(20), progress=False, jobs=2)
+    assert [(r.solver, r.instances) for r in t.rows] == [("cp-tsn:1", 2)]
+
+
 def test_an_interrupt_while_jobs_run_keeps_what_they_finished(instances, monkeypatch):
     import importlib
 

@@ -14,6 +14,7 @@ import pytest  # noqa: E402
 
 from evrp_eps.plotting import (plot_bs_batteries, plot_down_count, plot_ev_batteries,  # noqa: E402
                                plot_routes, plot_summary)
+from evrp_eps.plotting.plots import ROUTE_GID, node_xy  # noqa: E402
 from evrp_eps.problem import Builder  # noqa: E402
 from evrp_eps.problem.generators import generate  # noqa: E402
 from evrp_eps.solvers import solve  # noqa: E402
@@ -77,10 +78,16 @@ def test_routes_one_arrow_per_move_and_every_node(sols):
     d = sol.data
     ax = plot_routes(sol)
     moves = [a for a in sol.record.actions() if a.kind == "move" and a.node != a.from_node]
-    assert len(ax.texts) == len(moves) > 0  # annotate() arrows
-    points = sum(len(c.get_offsets()) for c in ax.collections)
+    routes = [c for c in ax.collections if c.get_gid() == ROUTE_GID]  # a quiver per EV
+    assert sum(q.N for q in routes) == len(moves) > 0
+    ev0 = [(a.from_node, a.node) for a in sol.record.actions(0)
+           if a.kind == "move" and a.node != a.from_node]
+    xy = node_xy(d)[0]
+    np.testing.assert_allclose(routes[0].U, [xy[b, 0] - xy[a, 0] for a, b in ev0])
+    points = sum(len(c.get_offsets()) for c in ax.collections if c.get_gid() != ROUTE_GID)
     assert points == d.n_bs + d.n_cs
-    assert len(plot_routes(sols[0]).texts) == 0  # w/o EVs: nobody moves
+    w_o_evs = plot_routes(sols[0])  # nobody moves
+    assert not [c for c in w_o_evs.collections if c.get_gid() == ROUTE_GID]
 
 
 def test_regression_the_map_legend_lies_below_the_map(sols):
@@ -104,7 +111,8 @@ def test_routes_on_latlon_use_longitude_as_x():
     assert data.coordinates == "latlon"
     ax = plot_routes(solve(data, "greedy"))
     assert (ax.get_xlabel(), ax.get_ylabel()) == ("longitude", "latitude")
-    drawn = np.vstack([c.get_offsets() for c in ax.collections if len(c.get_offsets())])
+    drawn = np.vstack([c.get_offsets() for c in ax.collections
+                       if len(c.get_offsets()) and c.get_gid() != ROUTE_GID])
     lon_lat = np.vstack([data.bs_pos, data.cs_pos])[:, ::-1]
     assert sorted(map(tuple, drawn.tolist())) == sorted(map(tuple, lon_lat.tolist()))
     # the local aspect: a degree of longitude is cos(latitude) of a degree of latitude

@@ -38,6 +38,20 @@ def test_round_trip_replays_to_the_same_result(sampled, tmp_path):
     assert again.solver == sampled.solver and again.runtime_s == sampled.runtime_s
 
 
+def test_regression_a_road_matrix_is_written_one_row_per_line(tmp_path):
+    # regression: indented, each of its numbers took a line (5 million for 2,300 sites)
+    data = load_json(example_path())
+    roads = data.replace(distance_km=data.distance_km * 1.3, name='road "km"')
+    result = solve(roads, "saving")
+    text = result_json(result)
+    assert len(text.splitlines()) < len(result_json(solve(data, "saving")).splitlines()) + \
+        roads.n_nodes + 10
+    again = load_result(save_result(result, tmp_path / "s.json"))
+    assert (again.data.distance_km == roads.distance_km).all()
+    assert again.metrics == result.metrics and again.data.name == 'road "km"'
+    assert json.loads(text)["instance_data"]["distance_km"][1] == roads.distance_km[1].tolist()
+
+
 def test_cp_statistics_round_trip(tmp_path):
     data = load_json(example_path()).with_horizon(2.0)
     cp = solve(data, CPTSN(resolution_h=1.0), stop=MaxRuntime(20))

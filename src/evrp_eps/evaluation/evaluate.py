@@ -32,8 +32,8 @@ from evrp_eps.problem.builder import Builder
 from evrp_eps.problem.data import Params, ProblemData
 from evrp_eps.problem.datasets import apply_overrides
 from evrp_eps.problem.io import atomic_file
-from evrp_eps.solvers import (Metrics, Noop, Solver, StoppingCriterion, parse_solver, solve,
-                              solve_batch)
+from evrp_eps.solvers import (Metrics, Noop, Search, Solver, StoppingCriterion, parse_solver,
+                              solve, solve_batch)
 
 PathLike = str | os.PathLike
 
@@ -248,7 +248,9 @@ def evaluate(instances: Sequence[ProblemData], solvers: Sequence[Solver | str],
                                  f"{solver!r}); a table needs one label per row: give "
                                  "labels=[...]")
     for solver in parsed:
-        if jobs > 1 and getattr(solver, "workers", 1) > 1:  # (processes of processes)
+        # (processes of processes: the search's workers are processes; cp-tsn's are
+        # CP-SAT threads, None for its default)
+        if jobs > 1 and isinstance(solver, Search) and solver.workers > 1:
             raise ValueError(f"evaluate: jobs = {jobs} and {solver.label} with workers = "
                              f"{solver.workers} both start processes; use one or the other")
     instances = apply_overrides(instances, horizon_h=horizon_h, chargers=chargers)

@@ -13,7 +13,8 @@ import os
 from pathlib import Path
 
 from evrp_eps.evaluation.metrics import format_duration
-from evrp_eps.evaluation.schedule import ev_rows, ev_situation, ev_title, schedule_rows
+from evrp_eps.evaluation.schedule import (ev_rows, ev_situation, ev_title, rows_by_ev,
+                                          schedule_rows)
 from evrp_eps.plotting import plot_bs_batteries, plot_down_count, plot_ev_batteries, plot_routes
 from evrp_eps.problem.clock import clock_text, start_text
 from evrp_eps.problem.io import write_text_atomic
@@ -80,7 +81,7 @@ def report_html(solution: Result) -> str:
             f"<th>start ({when})</th><th>end ({when})</th><th>battery (kWh)</th>"
             "<th>delivered (kWh)</th><th>charged (kWh)</th><th>distance (km)</th></tr>")
     sched = []
-    for k in range(d.n_ev):
+    for k, own in enumerate(rows_by_ev(solution, rows)):
         body = "".join(
             f"<tr class=action><td class=l>{e(r['ev'])}</td><td>{r['step']}</td>"
             f"<td class=l>{e(r['action'])}</td><td class=l>{e(r['node_name'])} "
@@ -89,7 +90,7 @@ def report_html(solution: Result) -> str:
             f"<td>{r['battery_start_kwh']:.1f} &rarr; {r['battery_end_kwh']:.1f}</td>"
             f"<td>{r['delivered_kwh']:.1f}</td><td>{r['charged_kwh']:.1f}</td>"
             f"<td>{r['distance_km']:.1f}</td></tr>"
-            for r in ev_rows(solution, k, rows))
+            for r in ev_rows(solution, k, own))
         sched.append(f"<h3>EV {e(ev_title(d, k))}</h3><p>{e(ev_situation(solution, k))}</p>"
                      f"<table>{head}{body}</table>")
     return ("<!DOCTYPE html><html lang=en><head><meta charset=utf-8>"

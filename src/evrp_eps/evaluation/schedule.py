@@ -125,15 +125,27 @@ def ev_situation(solution: Result, ev: int) -> str:
     return where
 
 
-def ev_sheet(solution: Result, ev: int) -> str:
-    """A plain-text sheet for one EV's driver (40 columns)."""
+def rows_by_ev(solution: Result, rows: list[dict] | None = None) -> list[list[dict]]:
+    """The rows of :func:`schedule_rows` (or ``rows``), one list per EV, in EV order:
+    made in one pass, for writers that go through every EV (filtering all rows for
+    each EV grew with the square of the fleet)."""
+    index = {ev_id: k for k, ev_id in enumerate(solution.data.ev_ids)}
+    out: list[list[dict]] = [[] for _ in index]
+    for r in schedule_rows(solution) if rows is None else rows:
+        out[index[r["ev"]]].append(r)
+    return out
+
+
+def ev_sheet(solution: Result, ev: int, rows: list[dict] | None = None) -> str:
+    """A plain-text sheet for one EV's driver (40 columns), from ``rows`` (of
+    :func:`schedule_rows`; made if not given)."""
     d = solution.data
     lines = [f"EV {ev_title(d, ev)}  ({d.name or 'plan'}, {solution.solver})",
              ev_situation(solution, ev),
              *([f"times: wall clock, the plan starts {start_text(d.start_time)}"]
                if d.start_time else ["times: h:mm from the start of the plan"]), ""]
     day = 0  # calendar days past the start's (a line marks each new day)
-    for r in ev_rows(solution, ev):
+    for r in ev_rows(solution, ev, rows):
         at = r["node_name"]
         what = {"move": f"drive to {at} ({r['distance_km']:.1f} km)",
                 "discharge": f"give {r['delivered_kwh']:.1f} kWh to {at}",
@@ -169,9 +181,9 @@ def write_schedules(solution: Result, out_dir: str | os.PathLike) -> list[Path]:
                                             "solver": solution.solver, "rows": rows},
                                            indent=1) + "\n")
     taken: set[str] = set()
-    for k, ev_id in enumerate(solution.data.ev_ids):
+    for k, (ev_id, own) in enumerate(zip(solution.data.ev_ids, rows_by_ev(solution, rows))):
         p = out / sheet_file_name(ev_id, k, taken)
-        write_text_atomic(p, ev_sheet(solution, k))
+        write_text_atomic(p, ev_sheet(solution, k, own))
         paths.append(p)
     return paths
 

@@ -17,10 +17,14 @@ from pathlib import Path
 import numpy as np
 
 from evrp_eps.plotting.fonts import Labeller, literal
-from evrp_eps.plotting.plots import ev_colour, node_xy, plot_routes
+from evrp_eps.plotting.plots import ROUTE_GID, ev_colour, node_xy, plot_routes
 from evrp_eps.problem.clock import clock_text, duration_text
 from evrp_eps.problem.io import atomic_path
 from evrp_eps.solvers.base import Result
+
+
+GAUGE_LABELS_UP_TO = 40
+"""The battery gauges are labelled by EV id up to this many EVs."""
 
 
 def ev_positions(solution: Result, t_h: float) -> np.ndarray:
@@ -121,8 +125,9 @@ def animate(solution: Result, path: str | os.PathLike, frames: int = 120, fps: i
     fig, (ax_map, ax_bat) = plt.subplots(1, 2, figsize=(10, 5), layout="constrained",
                                          gridspec_kw={"width_ratios": [3, 1]})
     plot_routes(solution, ax=ax_map)
-    for arrow in ax_map.texts:  # keep the routes faint: the EVs move over them
-        arrow.set_alpha(0.25)
+    for routes in ax_map.collections:  # keep the routes faint: the EVs move over them
+        if routes.get_gid() == ROUTE_GID:
+            routes.set_alpha(0.25)
     times = frame_times(solution, frames)
     dots = ax_map.scatter(*ev_positions(solution, 0.0).T, s=70, zorder=5,
                           c=[ev_colour(k) for k in range(d.n_ev)], edgecolors="k")
@@ -131,13 +136,17 @@ def animate(solution: Result, path: str | os.PathLike, frames: int = 120, fps: i
     bars = ax_bat.barh(range(d.n_ev), 100 * ev_batteries(solution, times[0]) / cap,
                        color=[ev_colour(k) for k in range(d.n_ev)])
     ax_bat.set_xlim(0, 100)
-    names = Labeller()
-    ticks = [names.label(ev_id, f"EV {k}") for k, ev_id in enumerate(d.ev_ids)]
-    ax_bat.set_yticks(range(d.n_ev), [text for text, _ in ticks])
-    for tick, (_, font) in zip(ax_bat.get_yticklabels(), ticks):
-        if font:  # (a font that has the id's characters)
-            tick.set_fontfamily(font["fontfamily"])
-    names.warn()
+    if d.n_ev <= GAUGE_LABELS_UP_TO:
+        names = Labeller()
+        ticks = [names.label(ev_id, f"EV {k}") for k, ev_id in enumerate(d.ev_ids)]
+        ax_bat.set_yticks(range(d.n_ev), [text for text, _ in ticks])
+        for tick, (_, font) in zip(ax_bat.get_yticklabels(), ticks):
+            if font:  # (a font that has the id's characters)
+                tick.set_fontfamily(font["fontfamily"])
+        names.warn()
+    else:  # (more ids than fit: they would run into each other)
+        ax_bat.set_yticks([])
+        ax_bat.set_ylabel(f"{d.n_ev} EVs, in the fleet's order")
     ax_bat.invert_yaxis()
     ax_bat.set_xlabel("battery (% of its capacity)")
     xy, _, _ = node_xy(d)
@@ -155,6 +164,11 @@ def animate(solution: Result, path: str | os.PathLike, frames: int = 120, fps: i
         clock.set_text(f"{title}   {frame_clock(solution, t)}")
         return [dots, bs_dots, clock, *bars]
 
+    draw(0)
+    # the layout once, with the longest clock text: re-running the constrained
+    # layout for every frame measured every label again (most of a frame's time)
+    fig.canvas.draw()
+    fig.set_layout_engine("none")
     anim = animation.FuncAnimation(fig, draw, frames=frames, blit=False)
     # written beside the target and renamed over it once whole: an interruption
     # (matplotlib writes out the frames made so far) leaves no cut-off file there

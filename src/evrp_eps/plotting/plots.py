@@ -79,8 +79,9 @@ def plot_bs_batteries(solution: Result, ax=None, cmap: str = "viridis"):
     if d.n_bs:
         handles, names = ax.get_legend_handles_labels()
         order = np.argsort([float(n.split()[0]) for n in names])[::-1]
+        # (placed, not "best": that tests every line, seconds with thousands of BSs)
         ax.legend([handles[i] for i in order], [names[i] for i in order], title="capacity",
-                  fontsize="small")
+                  fontsize="small", loc="upper right")
     return ax
 
 
@@ -125,6 +126,10 @@ LABEL_NODES_UP_TO = 30
 """plot_routes names the stations by id on maps of at most this many nodes."""
 
 
+ROUTE_GID = "routes"
+"""The ``gid`` of the arrows :func:`plot_routes` draws (one quiver per EV)."""
+
+
 def plot_routes(solution: Result, ax=None, labels: bool | None = None):
     """The route network: BSs sized by capacity and coloured by their state at the
     horizon (down or up), CSs marked fast or slow, one colour per EV with arrows in
@@ -153,12 +158,16 @@ def plot_routes(solution: Result, ax=None, labels: bool | None = None):
         ax.scatter(cs[~fast, 0], cs[~fast, 1], s=45, facecolors="none", edgecolors="k",
                    marker="v", label="slow CS", zorder=2)
     for k in range(d.n_ev):
-        for a in solution.record.actions(k):
-            if a.kind != "move" or a.node == a.from_node:
-                continue
-            (x0, y0), (x1, y1) = xy[a.from_node], xy[a.node]
-            ax.annotate("", xy=(x1, y1), xytext=(x0, y0), zorder=3,
-                        arrowprops=dict(arrowstyle="->", color=ev_colour(k), lw=1.0))
+        moves = np.array([(a.from_node, a.node) for a in solution.record.actions(k)
+                          if a.kind == "move" and a.node != a.from_node], dtype=np.int64)
+        if len(moves):
+            # one artist per EV (an arrow per move: annotate() arrows took most of a
+            # report's time on thousands of moves)
+            start, end = xy[moves[:, 0]], xy[moves[:, 1]]
+            ax.quiver(start[:, 0], start[:, 1], *(end - start).T, angles="xy",
+                      scale_units="xy", scale=1, color=ev_colour(k), width=0.004,
+                      headwidth=4, headlength=6, headaxislength=5.5, zorder=3,
+                      gid=ROUTE_GID)
         text, font = names.label(d.ev_label(k), d.ev_ids[k], f"EV {k}")
         legend_fonts += [f for f in font.get("fontfamily", []) if f not in legend_fonts]
         ax.plot([], [], color=ev_colour(k), label=text)  # legend entry

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
+import functools
 import math
 import numbers
 from dataclasses import dataclass, field
@@ -317,13 +318,15 @@ class ProblemData:
         """(n_cs,) bool: CS rate >= ``min_fast_rate_kw``."""
         return self.cs_rate_kw >= self.params.min_fast_rate_kw
 
-    @property
+    @functools.cached_property
     def dist_to_fast_cs_km(self) -> np.ndarray:
-        """(n_nodes,) r(n): distance from each node to its nearest fast CS (km)."""
+        """(n_nodes,) r(n): distance from each node to its nearest fast CS (km). Made
+        once per instance (read-only): checking a live state asks for it once per EV,
+        and a minimum over the whole matrix each time took seconds on large ones."""
         fast_nodes = self.n_bs + np.flatnonzero(self.cs_is_fast)
         if fast_nodes.size == 0:
-            return np.full(self.n_nodes, np.inf)
-        return self.distance_km[:, fast_nodes].min(axis=1)
+            return _readonly(np.full(self.n_nodes, np.inf))
+        return _readonly(self.distance_km[:, fast_nodes].min(axis=1))
 
     def node_id(self, node: int) -> str:
         """Readable id of a node index (BS ids first, then CS ids)."""

@@ -294,7 +294,12 @@ def from_dict(d: dict) -> ProblemData:
             raise InvalidInstanceError(
                 "instance: field 'distance_km' must be a list of rows (lists of numbers)"
             )
-        for a, row in enumerate(rows):
+        # (the common case in one pass over the types: a call per entry took seconds
+        # on the millions of entries of a large road matrix)
+        types = {type(v) for row in rows for v in row}
+        plain = types <= {float} or (types <= {int, float} and max(
+            (abs(v) for row in rows for v in row if type(v) is int), default=0) <= MAX_INT)
+        for a, row in enumerate(() if plain else rows):
             for b, v in enumerate(row):
                 problem = _number_problem(v)
                 if problem:

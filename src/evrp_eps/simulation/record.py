@@ -10,6 +10,7 @@ the simulator's own :func:`kernels.drain`.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -93,15 +94,36 @@ class EpisodeRecord:
         """Timed actions (all EVs, or one), sorted by EV, then in the order the EV
         did them (so by time), cut at T."""
         if ev is not None:
-            ev = _checked_index("ev", ev, self.data.n_ev)
+            return list(self._actions_by_ev[_checked_index("ev", ev, self.data.n_ev)])
+        return [a for group in self._actions_by_ev for a in group]
+
+    @functools.cached_property
+    def _actions_by_ev(self) -> tuple[tuple[Action, ...], ...]:
+        """Every EV's actions, made once: figures, sheets and animations ask for each
+        EV's (and each frame's), and making them from all rows every time grew with
+        the square of the fleet (minutes for 500 EVs)."""
+        groups: list[list[Action]] = [[] for _ in range(self.data.n_ev)]
+        for a in self._all_actions():
+            groups[a.ev].append(a)
+        return tuple(tuple(g) for g in groups)
+
+    @functools.cached_property
+    def _bs_windows(self) -> tuple[list[tuple[float, float, float, float]], ...]:
+        """Per BS, its discharge windows (start h, kWh then, end h, kWh then), by time."""
+        windows: list[list] = [[] for _ in range(self.data.n_bs)]
+        for row in (*self.live, *self.rows):
+            if int(row[K.R_KIND]) == K.KIND_BS:
+                windows[int(row[K.R_TO])].append(
+                    (row[K.R_TWS], row[K.R_BWS], row[K.R_TWE], row[K.R_BWE]))
+        return tuple(sorted(w) for w in windows)
+
+    def _all_actions(self) -> list[Action]:
         horizon = self.horizon_h
         t_start = self._start()[0]
         out: list[tuple[int, int, int, Action]] = []
         # (the visits in progress at a live start come first: index -1)
         for r, row in [(-1, row) for row in self.live] + list(enumerate(self.rows)):
             k = int(row[K.R_EV])
-            if ev is not None and k != ev:
-                continue
             kind = int(row[K.R_KIND])
             src, dst = int(row[K.R_FROM]), int(row[K.R_TO])
             if r < 0 and self.data.start.evs[k].from_node >= 0:  # a drive under way
@@ -180,11 +202,7 @@ class EpisodeRecord:
         bs = _checked_index("bs", bs, self.data.n_bs)
         horizon = self.horizon_h
         cons = float(self.data.bs_consumption_kw[bs])
-        windows = sorted(
-            (row[K.R_TWS], row[K.R_BWS], row[K.R_TWE], row[K.R_BWE])
-            for row in (*self.live, *self.rows)
-            if int(row[K.R_KIND]) == K.KIND_BS and int(row[K.R_TO]) == bs
-        )
+        windows = self._bs_windows[bs]
         t_start, bs_kwh, _ = self._start()
         ts = [t_start]
         vs = [float(bs_kwh[bs])]

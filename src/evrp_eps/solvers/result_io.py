@@ -71,10 +71,25 @@ def _finite_or_none(obj):
     return obj
 
 
+_MATRIX_MARK = "\0distance_km\0"
+
+
 def result_json(result: Result) -> str:
     """:func:`result_to_dict` as strict JSON text (NaN / infinity, e.g. the BS
-    battery of a non-discharge action, written as ``null``)."""
-    return json.dumps(_finite_or_none(result_to_dict(result)), indent=1, allow_nan=False) + "\n"
+    battery of a non-discharge action, written as ``null``). A road matrix is written
+    one row per line: indented, each number took a line of its own (63 MB and 5
+    million lines for 2,300 sites)."""
+    raw = result_to_dict(result)
+    rows = raw["instance_data"].pop("distance_km", None)  # (finite: checked on load)
+    d = _finite_or_none(raw)
+    if rows is None:
+        return json.dumps(d, indent=1, allow_nan=False) + "\n"
+    d["instance_data"]["distance_km"] = _MATRIX_MARK
+    text = json.dumps(d, indent=1, allow_nan=False)
+    # (the key and its quoted mark occur once: a quote inside a string is escaped)
+    mark = f'"distance_km": {json.dumps(_MATRIX_MARK)}'
+    matrix = "[" + ",".join("\n  " + json.dumps(r, allow_nan=False) for r in rows) + "\n ]"
+    return text.replace(mark, f'"distance_km": {matrix}', 1) + "\n"
 
 
 def save_result(result: Result, path: PathLike) -> Path:
