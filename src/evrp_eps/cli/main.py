@@ -519,7 +519,8 @@ def cmd_solve(args) -> int:
     if args.plot:
         _echo(f"wrote plots to {_save_summary_plot(result, args.plot)}")
     if args.animate:
-        _echo(f"wrote animation to {animate(result, args.animate)}")
+        path = animate(result, args.animate, progress=not args.no_progress)
+        _echo(f"wrote animation to {path}")
     return 0
 
 

@@ -15,6 +15,7 @@ import os
 from pathlib import Path
 
 import numpy as np
+from tqdm.auto import tqdm
 
 from evrp_eps.plotting.fonts import Labeller, literal
 from evrp_eps.plotting.plots import ROUTE_GID, ev_colour, node_xy, plot_routes
@@ -100,8 +101,10 @@ def check_animation_path(path: str | os.PathLike) -> Path:
 
 
 def animate(solution: Result, path: str | os.PathLike, frames: int = 120, fps: int = 12,
-            dpi: int = 80) -> Path:
-    """Write the animation to ``path`` (``.gif``, or ``.mp4`` with ffmpeg); returns it."""
+            dpi: int = 80, progress: bool = False) -> Path:
+    """Write the animation to ``path`` (``.gif``, or ``.mp4`` with ffmpeg); returns it.
+    ``progress`` shows a bar of the frames drawn (on stderr): a large plan takes a
+    second or more per frame."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -172,9 +175,13 @@ def animate(solution: Result, path: str | os.PathLike, frames: int = 120, fps: i
     anim = animation.FuncAnimation(fig, draw, frames=frames, blit=False)
     # written beside the target and renamed over it once whole: an interruption
     # (matplotlib writes out the frames made so far) leaves no cut-off file there
+    bar = tqdm(total=frames, desc="animation", unit="frame", disable=not progress,
+               leave=False)
     try:
         with atomic_path(path) as tmp:
-            anim.save(tmp, writer=writer, dpi=dpi)
+            anim.save(tmp, writer=writer, dpi=dpi,
+                      progress_callback=lambda *_: bar.update(1))
     finally:
+        bar.close()
         plt.close(fig)
     return path
