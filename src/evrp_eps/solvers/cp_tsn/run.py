@@ -147,6 +147,16 @@ def _why_no_plan(r: SubResult) -> str:
                 r.status, f"none was found in {r.wall_s:.1f} s")
 
 
+def _split_share(split_s: float, time_limit: float) -> str:
+    """'; the fallback plan and the split ... took 22.1 s of the 30 s' where those took
+    a fifth of the limit or more (the k-means split of 2,000 BSs takes about 20 s on 2
+    cores), else ''."""
+    if split_s < 0.2 * time_limit:
+        return ""
+    return (f"; the fallback plan and the split into sub-problems took {split_s:.1f} s of "
+            f"the {time_limit:g} s")
+
+
 def _rounds_possible(n: int) -> int:
     """Merge rounds that ``n`` sub-problems allow: each pairs them up (groups of 2 or
     3; from fewer than 4, one group) until one is left."""
@@ -210,7 +220,8 @@ def solve_instance(data: ProblemData, params: CPTSN, time_limit: float, seed: in
     n_workers = max(1, p.workers or cpus // n_jobs)
     rounds = p.merge if p.decompose and len(subs) > 1 else 0
     # the limit covers the whole solve, the split above included
-    left = max(0.0, time_limit - (time.perf_counter() - start))
+    split_s = time.perf_counter() - start
+    left = max(0.0, time_limit - split_s)
     first = left * (1 - p.merge_share) if rounds else left
     scaling = Scaling()
     results = solve_subproblems(data, subs, grid, first, n_jobs, n_workers, seed, scaling,
@@ -230,7 +241,7 @@ def solve_instance(data: ProblemData, params: CPTSN, time_limit: float, seed: in
         message = (f"cp-tsn: no solution for instance {data.name or '(unnamed)'}: the "
                    f"sub-problem of {_describe(data, r.sub)} at {p.resolution_h:g} h "
                    f"resolution has no plan ({_why_no_plan(r)}; time limit {time_limit:g} s for the whole "
-                   "instance)")
+                   f"instance){_split_share(split_s, time_limit)}")
         if fallback is None:
             raise NoSolutionError(f"{message}. Raise the time limit, use a coarser resolution "
                                   "or keep the decomposition.")
@@ -260,7 +271,8 @@ def solve_instance(data: ProblemData, params: CPTSN, time_limit: float, seed: in
         r = failed[0]
         warnings.warn(f"cp-tsn: {len(failed)} of {len(results)} sub-problems have no plan "
                       f"(the first, of {_describe(data, r.sub)}: {_why_no_plan(r)}); their "
-                      f"EVs follow the {p.fallback} plan", TimeLimitWarning, stacklevel=3)
+                      f"EVs follow the {p.fallback} plan{_split_share(split_s, time_limit)}",
+                      TimeLimitWarning, stacklevel=3)
     replayed = replay(data, plan, solver=p.label, seed=seed, skip_forbidden=True, then=p.then)
     stats = CPStats(
         resolution_h=p.resolution_h, time_limit_s=time_limit, decomposed=p.decompose,
