@@ -579,3 +579,13 @@ def test_a_ctrl_c_during_a_model_build_stops_the_build():
     halt.set()
     with pytest.raises(BuildInterrupted):
         TSNModel(data, whole_problem(data)[0], TimeGrid(0.5, 6.0), halt=halt)
+
+
+def test_no_plan_warnings_say_what_the_split_took_of_the_limit():
+    # regression: on 2,000 BSs the split took all of a 30 s limit, and the warning
+    # spoke only of the model's 0.1 s
+    from evrp_eps.solvers.cp_tsn.run import _split_share
+
+    assert _split_share(1.0, 30.0) == ""  # (under a fifth: not worth a word)
+    assert _split_share(22.14, 30.0) == ("; the fallback plan and the split into "
+                                         "sub-problems took 22.1 s of the 30 s")
