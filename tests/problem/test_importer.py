@@ -103,7 +103,7 @@ def test_matrices_from_osrm_valhalla_and_hours(planar, tmp_path):
     # regression: a site "commented out" with '#' was imported as a site named '#harbour'
     ("bs", "id,x,y,capacity_kwh,consumption_kw\na,1,0,11.7,1.5\n#harbour,2,0,11.7,1.5",
      ("bs.csv: line 3 '#harbour,2,0,11.7,1.5' begins with '#': comment lines are not read; "
-      "remove it (to leave a site or EV out, delete its row)",)),
+      "remove it (a row is left out by deleting it; an id that starts with '#' is quoted)",)),
     ("bs", 'id,x,y,capacity_kwh,consumption_kw\na,"1,0,11.7,1.5\nb,2,0,11.7,1.5\n',
      ('bs.csv: a quote (") in row 2 opens a cell that is never closed (it runs on to the end '
       'of the file)',)),
@@ -144,6 +144,24 @@ def test_regression_other_encodings_say_how_to_save_the_file(planar, encoding, f
     bs.write_bytes("id,x,y,capacity_kwh,consumption_kw,name\na,10,0,11.7,1.5,本社\n"
                    .encode(encoding))
     rejects(lambda: import_csv(bs, cs, evs), fragment)
+
+
+def test_regression_a_bad_byte_after_a_byte_order_mark_is_placed_right(planar):
+    # regression: the mark shifted the offset by 3 bytes (line 2, byte 0x2c reported)
+    bs, cs, evs = planar
+    bs.write_bytes(b"\xef\xbb\xbfid,x,y,capacity_kwh,consumption_kw\na,10,0,11.7,1.5\n"
+                   b"\xe9b,0,10,35.1,3.9\n")
+    rejects(lambda: import_csv(bs, cs, evs), "line 3 holds byte 0xe9")
+
+
+def test_spaces_after_a_closing_quote_and_quoted_ids_starting_with_hash_are_read(planar):
+    # regression (of strict quoting): '"Old" ,' was refused; '"#12"' was a comment line
+    bs, cs, evs = planar
+    write(bs, 'id,x,y,capacity_kwh,consumption_kw,name\n"#12",10,0,11.7,1.5,"Old Town" \n'
+              '  "b" , 0,10, 35.1,3.9, "say ""hi"", then, left"')
+    data = import_csv(bs, cs, evs)
+    assert data.bs_ids == ("#12", "b")
+    assert data.bs_names == ("Old Town", 'say "hi", then, left')
 
 
 def test_a_byte_order_mark_and_windows_line_ends_are_read(planar):

@@ -109,6 +109,27 @@ def test_a_live_state_is_split_with_each_ev_in_the_region_of_the_bs_it_holds(syn
     assert result.metrics.obj <= solve(live, Saving()).metrics.obj + 1e-9
 
 
+def test_a_driving_evs_origin_is_renumbered_in_its_region_or_dropped():
+    data = generate("syn-ev12", 1, seed=0)[0]
+    seen = set()
+    for at in (2.0, 3.0):
+        live = state_at(solve(data, Saving()), at)
+        evs = live.start.evs
+        for r in split_regions(live, 3, seed=1):
+            sub, nodes = region_instance(live, r)
+            for k, ev in zip(r.evs, sub.start.evs):
+                origin = evs[k].from_node
+                if origin < 0:
+                    assert ev.from_node == -1
+                elif origin in nodes:  # renumbered
+                    assert nodes[ev.from_node] == origin
+                    seen.add("kept")
+                else:  # outside the region: not known there
+                    assert ev.from_node == -1
+                    seen.add("dropped")
+    assert seen == {"kept", "dropped"}  # (both cases met)
+
+
 def test_a_regional_search_repeats_replays_and_never_loses_to_saving(syn12):
     solver = Search(regions=3, iterations=4, pilot_passes=1)
     a = solve(syn12, solver, seed=2)

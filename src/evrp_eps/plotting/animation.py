@@ -168,7 +168,7 @@ def animate(solution: Result, path: str | os.PathLike, frames: int = 120, fps: i
         return [dots, bs_dots, clock, *bars]
 
     draw(0)
-    # the layout once, with the longest clock text: re-running the constrained
+    # the layout once, from the first frame: re-running the constrained
     # layout for every frame measured every label again (most of a frame's time)
     fig.canvas.draw()
     fig.set_layout_engine("none")

@@ -100,6 +100,6 @@ class Labeller:
         if self.example:
             chars = "".join(sorted(set(self.lacking)))[:10]
             warnings.warn(f"names such as {self.example!r} use characters that no installed "
-                          f"font has ({chars}): the figure labels them by id; install a font "
+                          f"font has ({chars}): the figure labels them by id or number; install a font "
                           "that has them (for Japanese or Chinese names, e.g. Noto Sans CJK) "
                           "to see the names", MissingGlyphWarning, stacklevel=3)

@@ -96,9 +96,12 @@ def read_table(path: PathLike) -> Table:
     rows: list[dict[str, str]] = []
     lines: list[int] = []
     text = _utf8_text(path)
+    raw_lines = _LINE_BREAK.split(text)  # (as the reader counts lines)
     # strict: a quote never closed, or text after a closing quote, is an error, not
-    # a cell that silently takes in the rest of the file or drops the quotes
-    reader = csv.reader(io.StringIO(text, newline=""), strict=True)
+    # a cell that silently takes in the rest of the file or drops the quotes; spaces
+    # around a quoted cell are dropped first, as around any cell
+    reader = csv.reader(io.StringIO(_SPACES_AFTER_QUOTE.sub('"', text), newline=""),
+                        strict=True, skipinitialspace=True)
     while True:
         start = reader.line_num + 1  # the line this record starts on
         try:
@@ -127,10 +130,10 @@ def read_table(path: PathLike) -> Table:
             raise InvalidInstanceError(
                 f"{path}: row {start}, {column} holds a line break (the row runs on to line "
                 f"{reader.line_num}); keep each cell on one line")
-        comment = cells[0].startswith("#")
-        if comment:  # (a site "commented out" would otherwise be read as one)
+        if raw_lines[start - 1].lstrip().startswith("#"):  # (a quoted "#12" is an id)
+            # (a site "commented out" would otherwise be read as one)
             what = "the header row comes first" if not columns else \
-                "to leave a site or EV out, delete its row"
+                "a row is left out by deleting it; an id that starts with '#' is quoted"
             raise InvalidInstanceError(
                 f"{path}: line {start} {short_repr(','.join(cells))} begins with '#': comment "
                 f"lines are not read; remove it ({what})")
@@ -161,6 +164,11 @@ _RESAVE = ("save it again as UTF-8 text (in Excel: Save As, 'CSV UTF-8 (Comma "
            "delimited)')")
 
 
+_LINE_BREAK = re.compile(r"\r\n|\r|\n")
+_SPACES_AFTER_QUOTE = re.compile(r'(?<!")"[ \t]+(?=,|\r|\n|$)')
+"""A closing quote, then spaces before the cell's end (not a doubled quote)."""
+
+
 def _utf8_text(path: Path) -> str:
     """The file's text (UTF-8, with or without a byte-order mark); other encodings are
     refused with the line of the first byte that is not UTF-8."""
@@ -168,8 +176,9 @@ def _utf8_text(path: Path) -> str:
     if raw.startswith((b"\xff\xfe", b"\xfe\xff")):
         raise InvalidInstanceError(f"{path}: UTF-16 text ('Unicode text'), not UTF-8; "
                                    f"{_RESAVE}")
+    raw = raw.removeprefix(b"\xef\xbb\xbf")  # (the byte-order mark: offsets count after it)
     try:
-        return raw.decode("utf-8-sig")
+        return raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         line = raw[:exc.start].count(b"\n") + 1
         raise InvalidInstanceError(

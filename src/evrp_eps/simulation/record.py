@@ -72,7 +72,8 @@ class EpisodeRecord:
     """The visits of one finished episode of ``data``: one row per decision
     (``rows``), and, for an episode planned from a live state, one per visit an
     EV had in progress then (``live``: what it still does of it from the state's
-    time on; no decision, so not part of the plan)."""
+    time on; no decision, so not part of the plan). A record is read, never changed:
+    its actions and trajectories are made from the rows once."""
 
     def __init__(self, data: ProblemData, rows: np.ndarray, live: np.ndarray | None = None):
         self.data = data
