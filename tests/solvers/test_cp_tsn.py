@@ -29,11 +29,13 @@ from evrp_eps.solvers.cp_tsn.grid import Scaling, TimeGrid
 from evrp_eps.solvers.cp_tsn.model import SubProblem, TSNModel
 
 
-def solve_cp(data, resolution_h: float, time_limit: float, **params):
-    """CP-TSN at ``resolution_h`` within ``time_limit`` seconds; the grid models'
-    own plan (no fallback rule) unless ``params`` says otherwise."""
+def solve_cp(data, resolution_h: float, time_limit: float | None, **params):
+    """CP-TSN at ``resolution_h`` within ``time_limit`` seconds (None: CP-TSN's own 30
+    minutes, for tests whose result must not depend on the machine's speed); the grid
+    models' own plan (no fallback rule) unless ``params`` says otherwise."""
     params = {"fallback": "none", **params}
-    return solve(data, CPTSN(resolution_h=resolution_h, **params), stop=MaxRuntime(time_limit))
+    stop = None if time_limit is None else MaxRuntime(time_limit)
+    return solve(data, CPTSN(resolution_h=resolution_h, **params), stop=stop)
 
 
 # ------------------------------------------------------------------ grid and scaling
@@ -185,11 +187,13 @@ def test_load_balance_evens_out_what_count_balance_left_to_one_ev():
 def test_one_ev_fine_grid_matches_exhaustive_search():
     data = three_bs(4.0, 1)
     best = solve(data, Exhaustive())
-    cp = solve_cp(data, 0.1, 60, decompose=False)
+    # (no time limit: a proof of optimality must not depend on the machine's speed; in
+    # a fresh clone under load 60 s stopped it)
+    cp = solve_cp(data, 0.1, None, decompose=False)
     assert cp.stats.status == "optimal"
     assert cp.metrics.obj == pytest.approx(best.metrics.obj, abs=1e-9)
     # the model's own objective errs on the pessimistic side, less on a finer grid
-    coarse = solve_cp(data, 0.5, 60, decompose=False)
+    coarse = solve_cp(data, 0.5, None, decompose=False)
     assert best.metrics.obj <= cp.stats.cp_objective < coarse.stats.cp_objective
 
 
@@ -197,11 +201,11 @@ def test_two_evs_whole_problem_matches_exhaustive_search():
     data = three_bs(3.0, 2)
     best = solve(data, Exhaustive())
     assert best.stats.sequences > 1000  # a real search, not a forced plan
-    cp = solve_cp(data, 0.25, 60, decompose=False)
+    cp = solve_cp(data, 0.25, None, decompose=False)
     assert cp.stats.status == "optimal"
     assert cp.metrics.obj == pytest.approx(best.metrics.obj, abs=1e-9)
     # 0.5 h: within the documented 1 % of the optimum on this instance
-    coarse = solve_cp(data, 0.5, 60, decompose=False)
+    coarse = solve_cp(data, 0.5, None, decompose=False)
     assert best.metrics.obj - 1e-9 <= coarse.metrics.obj <= 1.01 * best.metrics.obj
 
 
@@ -212,14 +216,15 @@ def test_one_ev_one_bs_model_keeps_the_bs_up():
     b.add_base_station(41, 0, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=5.0)
     b.add_ev(cs)
     data = b.build()
-    res = TSNModel(data, SubProblem((0,), (0,), (1,)), TimeGrid(1.0, 12.0)).solve(10)
+    # (time limits far above what it needs: the result must not depend on the speed)
+    res = TSNModel(data, SubProblem((0,), (0,), (1,)), TimeGrid(1.0, 12.0)).solve(600)
     assert res.status == "optimal"
     assert res.plans[0].count(0) == 2  # two visits to the BS
-    sol = solve_cp(data, 1.0, 10)
+    sol = solve_cp(data, 1.0, None)
     assert sol.metrics.down == 0.0 and sol.metrics.dist_km == pytest.approx(164.0)
     # regression: seeds from 2**31 up, which every solver takes, failed in CP-SAT
     model = TSNModel(data, SubProblem((0,), (0,), (1,)), TimeGrid(1.0, 12.0))
-    big = model.solve(10, seed=2**32 - 1)
+    big = model.solve(600, seed=2**32 - 1)
     assert big.status == "optimal" and big.plans == res.plans
 
 
@@ -250,8 +255,8 @@ def test_regression_merge_time_goes_to_the_rounds_that_can_run():
 
 def test_merge_round_solves_pairs_warm_started():
     data = generate("syn-ev6", 1, seed=0)[0].with_horizon(4.0)
-    single = solve_cp(data, 1.0, 60)
-    merged = solve_cp(data, 1.0, 60, merge=1)
+    single = solve_cp(data, 1.0, None)
+    merged = solve_cp(data, 1.0, None, merge=1)
     assert [len(s.evs) for s in single.stats.subproblems] == [1] * 6
     assert [len(s.evs) for s in merged.stats.subproblems] == [2, 2, 2]
     assert single.stats.status == merged.stats.status == "optimal"
