@@ -20,13 +20,13 @@ being row 1.
 from __future__ import annotations
 
 import csv
-import difflib
 import io
 import json
 import math
 import os
 import re
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -41,7 +41,7 @@ from evrp_eps.problem.data import (
     ProblemData,
 )
 from evrp_eps.problem.distances import distance_matrix_km
-from evrp_eps.problem.io import short_repr, unknown_field_message
+from evrp_eps.problem.io import closest_id, short_repr, unknown_field_message
 
 PathLike = str | os.PathLike
 
@@ -516,36 +516,38 @@ def read_matrix(path: PathLike, ids: list[str], speed_kmh: float) -> np.ndarray:
     for r, row in enumerate(t.rows):
         a = index[row[corner]]
         for c in header:
-            pair = f"(from {row[corner]!r} to {c!r})"
             try:
                 v = _number(t, r, c)
             except InvalidInstanceError as exc:  # (name the two sites, as below)
                 square = ("; every cell of the square is needed, both ways (a matrix of one "
                           "triangle is not read)" if not row[c] else "")
-                raise InvalidInstanceError(f"{exc} {pair}{square}") from None
-            where = f"{_cell(t, r, c)} {pair}"
-            km[a, index[c]] = _entry(where, v, factor, a == index[c])
+                raise InvalidInstanceError(f"{exc} (from {row[corner]!r} to {c!r})"
+                                           f"{square}") from None
+            # (the message only if the entry is wrong: made for each of millions of
+            # entries, it took most of a large matrix's import)
+            km[a, index[c]] = _entry(lambda r=r, c=c: f"{_cell(t, r, c)} (from "
+                                     f"{t.rows[r][corner]!r} to {c!r})",
+                                     v, factor, a == index[c])
     return km
 
 
 def _did_you_mean(ident: str, ids: list[str]) -> str:
     """' (did you mean 'north-hill'?)' for an id close to one of ``ids`` (ids are
     compared exactly: case counts), else ''."""
-    close = [i for i in ids if i.lower() == ident.lower()] or difflib.get_close_matches(
-        ident, ids, n=1)
-    return f" (did you mean {close[0]!r}? ids are compared exactly)" if close else ""
+    close = closest_id(ident, ids)
+    return f" (did you mean {close!r}? ids are compared exactly)" if close else ""
 
 
-def _entry(where: str, value: float, factor: float, diagonal: bool) -> float:
-    """One matrix entry in km (``value`` x ``factor``), checked; ``where`` names it."""
+def _entry(where: Callable[[], str], value: float, factor: float, diagonal: bool) -> float:
+    """One matrix entry in km (``value`` x ``factor``), checked; ``where()`` names it."""
     if value < 0:
-        raise InvalidInstanceError(f"{where} must be >= 0")
+        raise InvalidInstanceError(f"{where()} must be >= 0")
     if diagonal and value != 0:
-        raise InvalidInstanceError(f"{where} must be 0: it is the distance from a site to "
+        raise InvalidInstanceError(f"{where()} must be 0: it is the distance from a site to "
                                    "itself")
     km = value * factor
     if not math.isfinite(km):
-        raise InvalidInstanceError(f"{where} is too large")
+        raise InvalidInstanceError(f"{where()} is too large")
     return km
 
 
@@ -607,22 +609,29 @@ def _square(path: Path, rows, ids: list[str], key: str, factor: float,
         raise InvalidInstanceError(f"{path}: {key} must be a {n} x {n} matrix (the instance's "
                                    "BSs then CSs, in file order)")
     km = np.zeros((n, n))
+    def pair(a: int, c: int) -> str:
+        return f"from {ids[a]!r} to {ids[c]!r}"
+
+    def where(a: int, c: int) -> str:  # (made only for a wrong entry: millions are fine)
+        return f"{path}: {key}[{a}][{c}]{suffix} ({pair(a, c)})"
+
     for a, row in enumerate(rows):
         for c, v in enumerate(row):
-            pair = f"from {ids[a]!r} to {ids[c]!r}"
-            where = f"{path}: {key}[{a}][{c}]{suffix} ({pair})"
             if v is None:
-                raise InvalidInstanceError(f"{where} is null: no route exists {pair}")
+                raise InvalidInstanceError(f"{where(a, c)} is null: no route exists "
+                                           f"{pair(a, c)}")
             if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise InvalidInstanceError(f"{where} = {short_repr(v)} must be a JSON number")
+                raise InvalidInstanceError(f"{where(a, c)} = {short_repr(v)} must be a JSON "
+                                           "number")
             try:
                 value = float(v)
             except OverflowError:
-                raise InvalidInstanceError(
-                    f"{where} = an integer of {len(str(abs(v)))} digits is too large") from None
+                raise InvalidInstanceError(f"{where(a, c)} = an integer of {len(str(abs(v)))} "
+                                           "digits is too large") from None
             if not math.isfinite(value):
-                raise InvalidInstanceError(f"{where} = {value!r} must be finite")
-            km[a, c] = _entry(f"{where} = {short_repr(v)}", value, factor, a == c)
+                raise InvalidInstanceError(f"{where(a, c)} = {value!r} must be finite")
+            km[a, c] = _entry(lambda a=a, c=c, v=v: f"{where(a, c)} = {short_repr(v)}", value,
+                              factor, a == c)
     return km
 
 

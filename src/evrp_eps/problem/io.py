@@ -90,6 +90,17 @@ def unknown_field_message(where: str, name: Any, allowed: Sequence[str], extra: 
     return f"{where}: unknown field {name!r}{hint} (allowed: {', '.join(allowed)}{extra})"
 
 
+def closest_id(ident: Any, ids: Sequence[str]) -> str | None:
+    """The id of ``ids`` that ``ident`` most likely meant: one equal but for case, else
+    a close spelling (None if none is close). Ids are compared exactly elsewhere."""
+    text = str(ident)
+    same = [i for i in ids if i.lower() == text.lower()]
+    if same:
+        return same[0]
+    close = difflib.get_close_matches(text, list(ids), n=1, cutoff=0.6)
+    return close[0] if close else None
+
+
 def _check_keys(where: str, obj: dict, allowed: Sequence[str]) -> None:
     unknown = [k for k in obj if k not in allowed]
     if unknown:

@@ -18,7 +18,6 @@ used by other vehicles. ``consumption_kw`` revises a BS's consumption from now o
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import json
 import math
 import os
@@ -30,8 +29,8 @@ from typing import Any
 import numpy as np
 
 from evrp_eps.problem.data import InvalidInstanceError, ProblemData
-from evrp_eps.problem.io import (_number_problem, short_repr, unknown_field_message,
-                                 write_text_atomic)
+from evrp_eps.problem.io import (_number_problem, closest_id, short_repr,
+                                 unknown_field_message, write_text_atomic)
 from evrp_eps.problem.state import (ACTIVITIES, EVStatus, InvalidStateError, LiveState,
                                     forecast_bs_kwh)
 
@@ -240,10 +239,9 @@ def _no_such(kind: str, ident: str, ids: Sequence[str], names: Sequence[str]) ->
              == str(ident).strip().lower()]
     if named:
         return f"{message}; {ident!r} is the name of {kind} {named[0]!r}: give its id"
-    close = difflib.get_close_matches(str(ident), list(ids), n=1, cutoff=0.6) or [
-        i for i in ids if i.lower() == str(ident).lower()]
+    close = closest_id(ident, ids)
     if close:
-        return f"{message} (did you mean {close[0]!r}?)"
+        return f"{message} (did you mean {close!r}?)"
     shown = ", ".join(repr(i) for i in ids[:8]) + (", ..." if len(ids) > 8 else "")
     return f"{message} (its {kind} ids: {shown})"
 

@@ -84,10 +84,11 @@ class EpisodeRecord:
     def __len__(self) -> int:
         return len(self.rows)
 
-    def plan(self) -> list[list[int]]:
-        """Per-EV node sequences, in decision order (replayable)."""
+    def plan(self, since: int = 0) -> list[list[int]]:
+        """Per-EV node sequences, in decision order (replayable); from decision
+        ``since`` on (the rest of the plan after the first ``since`` decisions)."""
         seq: list[list[int]] = [[] for _ in range(self.data.n_ev)]
-        for row in self.rows:
+        for row in self.rows[since:]:
             seq[int(row[K.R_EV])].append(int(row[K.R_TO]))
         return seq
 

@@ -12,7 +12,6 @@ import numpy as np
 from numba import njit
 
 from evrp_eps.problem.data import ProblemData
-from evrp_eps.simulation import kernels as K
 from evrp_eps.simulation.driver import STATUS_ABORTED, play_episode, simulate
 from evrp_eps.simulation.simulator import BatchSimulator
 from evrp_eps.solvers.base import ReplayStats, Result, results_from_simulator, timed
@@ -117,9 +116,7 @@ def state_at(result: Result, time_h: float) -> ProblemData:
         raise ValueError(f"state at {time_h:g} h: the plan takes no decision after it (every "
                          "EV is busy to the horizon): nothing left to re-plan")
     # the decisions not taken yet are the rest of the plan, which the state carries
-    rest: list[list[int]] = [[] for _ in range(data.n_ev)]
-    for row in result.record.rows[int(sim.state.n_steps[0]):]:
-        rest[int(row[K.R_EV])].append(int(row[K.R_TO]))
+    rest = result.record.plan(since=int(sim.state.n_steps[0]))
     state = dataclasses.replace(sim.live_state(0, at_h=time_h),
                                 plan=tuple(tuple(seq) for seq in rest))
     return data.with_start(state)
