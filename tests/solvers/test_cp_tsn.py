@@ -155,6 +155,31 @@ def test_regression_load_balancing_stops_at_the_deadline():
     assert not np.array_equal(late, load_balanced_labels(points, loads, 2))
 
 
+@settings(max_examples=10, deadline=None)
+@given(n=st.integers(3, 40), k=st.integers(2, 6), seed=st.integers(0, 2**16))
+def test_balanced_labels_are_the_best_of_ten_k_means_runs(n, k, seed):
+    from k_means_constrained import KMeansConstrained
+    points = np.random.default_rng(seed).random((n, 2)) * 10
+    k = min(k, n - 1)
+    ref = KMeansConstrained(n_clusters=k, size_min=n // k, size_max=-(-n // k),
+                            random_state=seed, n_init=10).fit_predict(points)
+    np.testing.assert_array_equal(balanced_labels(points, k, seed), ref)
+
+
+def test_regression_count_split_stops_at_the_deadline():
+    # regression: the equal-count split ran all its 10 k-means runs whatever the time
+    # limit (22 s on 2,000 BSs under a 5 s limit); past its deadline it makes one run
+    from k_means_constrained import KMeansConstrained
+    points = np.random.default_rng(2).random((60, 2))
+    late = balanced_labels(points, 6, 3, deadline=time.perf_counter() - 1)
+    one_run = KMeansConstrained(n_clusters=6, size_min=10, size_max=10, random_state=3,
+                                n_init=1).fit_predict(points)
+    np.testing.assert_array_equal(late, one_run)
+    assert not np.array_equal(late, balanced_labels(points, 6, 3))  # ten runs do better
+    sizes = np.bincount(late, minlength=6)
+    assert sizes.min() == sizes.max() == 10
+
+
 @settings(max_examples=15, deadline=None)
 @given(n=st.integers(2, 30), k=st.integers(1, 8), seed=st.integers(0, 2**16))
 def test_load_balanced_labels_make_k_nonempty_clusters_reproducibly(n, k, seed):

@@ -32,8 +32,21 @@ from evrp_eps.problem.tolerance import TOL
 from evrp_eps.solvers.cp_tsn.model import SubProblem, cp_solver
 
 
-def balanced_labels(points: np.ndarray, n_clusters: int, seed: int = 0) -> np.ndarray:
-    """(n,) balanced k-means labels of ``points``: cluster sizes floor/ceil(n / n_clusters)."""
+N_INIT = 10
+"""k-means restarts of the count-balanced split (the best of them is kept)."""
+
+
+def balanced_labels(points: np.ndarray, n_clusters: int, seed: int = 0,
+                    deadline: float | None = None) -> np.ndarray:
+    """(n,) balanced k-means labels of ``points``: cluster sizes floor/ceil(n / n_clusters).
+
+    The best (least inertia) of :data:`N_INIT` k-means runs from k-means++ seeds.
+    One run on 2,000 points in 200 clusters takes about 3 s on 2 cores, so past
+    ``deadline`` (a ``time.perf_counter()`` time) no further run starts: the best
+    labels found by then are returned (at least one run is made). The runs draw
+    their seeds one after the other from ``seed``, so with time to spare the labels
+    are those of one k-means call with ``n_init=N_INIT``.
+    """
     from k_means_constrained import KMeansConstrained
 
     n = len(points)
@@ -41,9 +54,17 @@ def balanced_labels(points: np.ndarray, n_clusters: int, seed: int = 0) -> np.nd
         return np.zeros(n, dtype=np.int64)
     if n_clusters == n:
         return np.arange(n, dtype=np.int64)
-    km = KMeansConstrained(n_clusters=n_clusters, size_min=n // n_clusters,
-                           size_max=-(-n // n_clusters), random_state=seed, n_init=10)
-    return np.asarray(km.fit_predict(points), dtype=np.int64)
+    random_state = np.random.RandomState(seed)  # shared by the runs, as the library's own loop
+    best, best_inertia = None, np.inf
+    for _ in range(N_INIT):
+        if best is not None and deadline is not None and time.perf_counter() >= deadline:
+            break
+        km = KMeansConstrained(n_clusters=n_clusters, size_min=n // n_clusters,
+                               size_max=-(-n // n_clusters), random_state=random_state,
+                               n_init=1).fit(points)
+        if km.inertia_ < best_inertia:
+            best, best_inertia = km.labels_, km.inertia_
+    return np.asarray(best, dtype=np.int64)
 
 
 BALANCES = ("count", "load")
@@ -94,7 +115,7 @@ def load_balanced_labels(points: np.ndarray, loads: np.ndarray, n_clusters: int,
     ``time.perf_counter()`` time) no further assignment starts: the tightest labels
     found by then are returned, at first the count-balanced ones.
     """
-    labels = balanced_labels(points, n_clusters, seed)
+    labels = balanced_labels(points, n_clusters, seed, deadline)
     n = len(points)
     if n_clusters in (1, n) or not loads.sum() > 0:
         return labels
@@ -177,7 +198,7 @@ def cluster_base_stations(data: ProblemData, n_clusters: int, seed: int = 0,
     if balance == "load":
         return load_balanced_labels(points, bs_workload_h(data), n_clusters, seed,
                                     deadline=deadline)
-    return balanced_labels(points, n_clusters, seed)
+    return balanced_labels(points, n_clusters, seed, deadline)
 
 
 def decompose(data: ProblemData, seed: int = 0, extra_cs: int = 1,

@@ -149,8 +149,8 @@ def _why_no_plan(r: SubResult) -> str:
 
 def _split_share(split_s: float, time_limit: float) -> str:
     """'; the fallback plan and the split ... took 22.1 s of the 30 s' where those took
-    a fifth of the limit or more (the k-means split of 2,000 BSs takes about 20 s on 2
-    cores), else ''."""
+    a fifth of the limit or more (one k-means run on 2,000 BSs takes about 3 s on 2
+    cores, and a split makes at least one), else ''."""
     if split_s < 0.2 * time_limit:
         return ""
     return (f"; the fallback plan and the split into sub-problems took {split_s:.1f} s of "
