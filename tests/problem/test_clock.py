@@ -7,7 +7,8 @@ import re
 import pytest
 from helpers import rejects
 
-from evrp_eps.problem.clock import clock_text, duration_text, parse_start_time, start_text
+from evrp_eps.problem.clock import (clock_text, duration_text, parse_plan_time,
+                                   parse_start_time, start_text)
 from evrp_eps.problem.io import from_dict, to_dict
 
 
@@ -61,3 +62,30 @@ def test_instances_keep_their_start_time(tiny):
     # regression: the report's wall clock overflowed (OverflowError traceback)
     late = d.replace(start_time="9999-12-30T00:00Z")  # (valid for 12 h)
     rejects(lambda: late.with_horizon(48.0), "the horizon of 48 h from then passes the year 9999")
+
+
+START = "2026-12-16T22:30+09:00"
+
+
+@pytest.mark.parametrize("text, start, hours", [
+    ("3.5", "", 3.5), (" 2 ", START, 2.0), ("3:30", "", 3.5), ("27:06", "", 27.1),
+    ("23:00", START, 0.5), ("22:30", START, 0.0), ("01:15", START, 2.75),  # next day
+    ("01:15 +1d", START, 2.75), ("23:00 +1d", START, 24.5),
+    ("2026-12-17T00:00+09:00", START, 1.5), ("2026-12-16T14:30Z", START, 1.0)])
+def test_plan_times_are_read_as_schedules_print_them(text, start, hours):
+    assert parse_plan_time(text, start) == pytest.approx(hours)
+    if ":" in text and "T" not in text:  # and they print back the same way
+        assert clock_text(start, hours, days="+" in text) == text.strip()
+
+
+@pytest.mark.parametrize("text, start, match", [
+    ("3h", "", r"'3h' is not a time: give hours, e.g. 3.5, or h:mm since the start"),
+    ("3:75", "", "'3:75' is not a time"), ("inf", "", "'inf' is not a time"),
+    ("1:00 +1d", "", r"'\+1d' needs a plan with a start time"),
+    ("25:00", START, r"HH:MM is a wall-clock time \(00:00-23:59\); for hours since the "
+                     r"start give a number, e.g. 25"),
+    ("noon", START, "as the schedules print it, e.g. 14:30 or 02:00 \\+1d"),
+    ("2026-12-17T00:00", START, "has no zone")])
+def test_bad_plan_times_are_named(text, start, match):
+    with pytest.raises(ValueError, match=match):
+        parse_plan_time(text, start)

@@ -391,11 +391,29 @@ def test_cli_writes_a_state_and_replans_from_it(tmp_path, capsys):
     assert "planned from the live state at 3:00" in out
     assert main(["state", str(sol), "--at", "12", "-o", str(state)]) == 2
     assert "must lie in [0, T = 12) h" in capsys.readouterr().err
+    # regression: '--at 3:30', a time as the schedules print it, was refused
+    assert main(["state", str(sol), "--at", "3:30", "-o", str(state)]) == 0
+    assert "state at 3:30 (3.5 h): EVs" in capsys.readouterr().out
+    assert json.loads(state.read_text())["time_h"] == 3.5
+    assert main(["state", str(sol), "--at", "half past three", "-o", str(state)]) == 2
+    assert "--at 'half past three' is not a time" in capsys.readouterr().err
     assert not math.isnan(raw["time_h"])
     # regression: a BS measured twice kept the last reading without a word
     assert main(["state", str(sol), "--at", "3", "-o", str(state), "--bs-battery", "bs3=3",
                  "--bs-battery", "bs3=5"]) == 2
     assert "--bs-battery 'bs3=5': 'bs3' is given twice (also = 3)" in capsys.readouterr().err
+
+
+def test_cli_state_at_a_wall_clock_time_of_a_plan_with_a_start_time(tmp_path, capsys):
+    data = generate("syn-ev6", 1, seed=0)[0].replace(start_time="2026-12-16T22:00+09:00")
+    sol, state = tmp_path / "plan.json", tmp_path / "state.json"
+    save_result(solve(data, Saving()), sol)
+    assert main(["state", str(sol), "--at", "01:30", "-o", str(state)]) == 0  # the next day
+    assert "state at 01:30 (3.5 h)" in capsys.readouterr().out
+    assert json.loads(state.read_text())["time_h"] == 3.5
+    assert main(["state", str(sol), "--at", "21:00", "-o", str(state)]) == 2
+    assert ("--at '21:00' is 23 h after the plan's start; state at 23.0 h: the time must "
+            "lie in [0, T = 12) h") in capsys.readouterr().err
 
 
 # ------------------------------------------- states the rules cannot play out

@@ -33,6 +33,7 @@ from evrp_eps.evaluation.html_report import write_report
 from evrp_eps.evaluation.schedule import write_schedules
 from evrp_eps.plotting import animate, plot_summary
 from evrp_eps.plotting.animation import check_animation_path
+from evrp_eps.problem.clock import parse_plan_time
 from evrp_eps.problem.data import InvalidInstanceError, Params
 from evrp_eps.problem.datasets import (apply_overrides, generate_dataset, load_dataset,
                                        load_instance, output_kind, write_dataset)
@@ -367,8 +368,11 @@ def build_parser() -> argparse.ArgumentParser:
                                     "the BS batteries. Edit it (a breakdown, a measured battery) "
                                     "and re-plan with 'solve INSTANCE --state STATE.json'.")
     ls.add_argument("solution", metavar="SOLUTION.json")
-    ls.add_argument("--at", type=float, required=True, metavar="H",
-                    help="time on the plan's clock (h)")
+    ls.add_argument("--at", required=True, metavar="TIME",
+                    help="the time on the plan's clock: hours since the start (3.5), or "
+                         "h:mm since the start (3:30); for a plan with a start time, HH:MM "
+                         "is the wall-clock time as the schedules print it (14:30, "
+                         "02:00 +1d)")
     ls.add_argument("--out-of-service", action="append", default=[], metavar="EV",
                     help="this EV is out of service until the horizon (e.g. a breakdown): "
                          "it stays at the BS or CS it is at (at a BS it keeps the BS "
@@ -575,8 +579,20 @@ def cmd_state(args) -> int:
             raise CliError(f"--bs-battery {item!r}: {ident.strip()!r} is given twice "
                            f"(also = {measured[ident.strip()]:g})")
         measured[ident.strip()] = kwh
-    data = edit_state(state_at(load_result(args.solution), args.at), args.out_of_service,
-                      measured)
+    result = load_result(args.solution)
+    try:
+        at_h = parse_plan_time(args.at, result.data.start_time)
+    except ValueError as exc:
+        raise CliError(f"--at {exc}") from None
+    plain = args.at.strip() == f"{at_h:g}"
+    try:
+        live = state_at(result, at_h)
+    except ValueError as exc:
+        if plain:
+            raise
+        raise CliError(f"--at {args.at.strip()!r} is {at_h:g} h after the plan's start; "
+                       f"{exc}") from None
+    data = edit_state(live, args.out_of_service, measured)
     path = save_state(data, args.output)
     counts: dict[str, int] = {}
     for ev in data.start.evs:
@@ -584,7 +600,8 @@ def cmd_state(args) -> int:
         counts[doing] = counts.get(doing, 0) + 1
     doing = ", ".join(f"{n} {a}" for a, n in counts.items())
     down = sum(b <= 0 for b in data.start.bs_battery_kwh)
-    print(f"state at {args.at:g} h: EVs {doing}; {down} of {data.n_bs} BS down")
+    when = f"{at_h:g} h" if plain else f"{args.at.strip()} ({at_h:g} h)"
+    print(f"state at {when}: EVs {doing}; {down} of {data.n_bs} BS down")
     print(f"wrote state to {path}")
     return 0
 
