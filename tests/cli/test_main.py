@@ -173,6 +173,23 @@ def test_output_paths_are_refused_before_solving(capsys, tmp_path, monkeypatch):
     monkeypatch.setattr("matplotlib.animation.writers.is_available", lambda name: False)
     fails(capsys, "solve", "example", "--animate", tmp_path / "a.mp4",
           fragments=["a.mp4", "no ffmpeg"])
+    fails(capsys, "solve", "example", "--frames", "10", "--dpi", "40",
+          fragments=["--frames, --dpi needs --animate FILE.gif"])
+    fails(capsys, "solve", "example", "--animate", tmp_path / "a.gif", "--frames", "1",
+          fragments=["--frames 1: an animation needs at least 2 frames"])
+
+
+def test_plot_animates_a_saved_solution_with_the_frames_asked_for(capsys, tmp_path):
+    from PIL import Image
+    sol, gif = tmp_path / "plan.json", tmp_path / "a.gif"
+    assert run(capsys, "solve", "example", "--solver", "saving", "-o", sol,
+               "--no-progress")[0] == 0
+    rc, out, _ = run(capsys, "plot", sol, "-o", tmp_path / "plots", "--animate", gif,
+                     "--frames", "3", "--dpi", "30")
+    assert rc == 0 and f"wrote animation to {gif}" in out
+    with Image.open(gif) as im:
+        assert im.n_frames == 3 and im.size == (300, 150)  # a 10 x 5 inch figure at 30 dpi
+    fails(capsys, "plot", sol, "--fps", "2", fragments=["--fps needs --animate"])
 
 
 def test_step_cap_error_is_one_line(capsys, monkeypatch):

@@ -14,6 +14,7 @@ import argparse
 import contextlib
 import dataclasses
 import difflib
+import inspect
 import math
 import os
 import signal
@@ -183,6 +184,39 @@ def _stop(args):
     return None if args.time_limit is None else MaxRuntime(args.time_limit)
 
 
+def _add_animation_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--animate", metavar="FILE.gif", default=None,
+                   help="also write an animation of the EVs over the map (.gif, or .mp4 with ffmpeg)")
+    defaults = inspect.signature(animate).parameters
+    for flag, name, what in (("--frames", "frames", "frames of the animation"),
+                             ("--fps", "fps", "frames per second of the animation"),
+                             ("--dpi", "dpi", "dots per inch of the animation (its size)")):
+        p.add_argument(flag, dest=f"animate_{name}", type=_positive_int, default=None,
+                       metavar="N", help=f"{what} (default {defaults[name].default}; "
+                                         "needs --animate)")
+
+
+def _check_animation_args(args) -> None:
+    """CliError for an animation option without --animate or a bad --animate path."""
+    given = [f"--{n}" for n in ("frames", "fps", "dpi") if getattr(args, f"animate_{n}")]
+    if given and not args.animate:
+        raise CliError(f"{', '.join(given)} needs --animate FILE.gif")
+    if args.animate:
+        if args.animate_frames == 1:
+            raise CliError("--frames 1: an animation needs at least 2 frames")
+        try:
+            check_animation_path(args.animate)
+        except ValueError as exc:
+            raise CliError(f"--animate {args.animate}: {exc}") from None
+
+
+def _write_animation(result, args, progress: bool) -> None:
+    options = {n: getattr(args, f"animate_{n}") for n in ("frames", "fps", "dpi")}
+    path = animate(result, args.animate, progress=progress,
+                   **{n: v for n, v in options.items() if v is not None})
+    _echo(f"wrote animation to {path}")
+
+
 def _positive_float(text: str) -> float:
     try:
         value = float(text)
@@ -304,8 +338,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also write the solution (metrics, plan, timed actions) as JSON")
     s.add_argument("--schedule", metavar="DIR", default=None,
                    help="also write driver schedules: DIR/schedule.csv, schedule.json, ev-ID.txt")
-    s.add_argument("--animate", metavar="FILE.gif", default=None,
-                   help="also write an animation of the EVs over the map (.gif, or .mp4 with ffmpeg)")
+    _add_animation_args(s)
     s.add_argument("--plot", metavar="DIR", default=None,
                    help="also draw the plan (down count, batteries, routes) into DIR/summary.png")
     s.add_argument("--no-progress", action="store_true",
@@ -391,6 +424,7 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("solution", metavar="SOLUTION.json")
     pl.add_argument("-o", "--output", metavar="DIR", default="plots",
                     help="directory for the figures (default ./plots)")
+    _add_animation_args(pl)
     pl.set_defaults(run=cmd_plot)
 
     rp = sub.add_parser("report", help="one self-contained HTML report of a saved solution",
@@ -488,11 +522,7 @@ def check_outputs(args) -> None:
     for flag, folder in (("--schedule", args.schedule), ("--plot", args.plot)):
         if folder and Path(folder).exists() and not Path(folder).is_dir():
             raise CliError(f"{flag} {folder}: a file of that name exists; give a folder")
-    if args.animate:
-        try:
-            check_animation_path(args.animate)
-        except ValueError as exc:
-            raise CliError(f"--animate {args.animate}: {exc}") from None
+    _check_animation_args(args)
 
 
 def cmd_solve(args) -> int:
@@ -523,8 +553,7 @@ def cmd_solve(args) -> int:
     if args.plot:
         _echo(f"wrote plots to {_save_summary_plot(result, args.plot)}")
     if args.animate:
-        path = animate(result, args.animate, progress=not args.no_progress)
-        _echo(f"wrote animation to {path}")
+        _write_animation(result, args, progress=not args.no_progress)
     return 0
 
 
@@ -607,7 +636,12 @@ def cmd_state(args) -> int:
 
 
 def cmd_plot(args) -> int:
-    print(f"wrote plots to {_save_summary_plot(load_result(args.solution), args.output)}")
+    _check_animation_args(args)
+    refuse_overwriting_inputs([("--animate", args.animate)], [("SOLUTION", args.solution)])
+    result = load_result(args.solution)
+    print(f"wrote plots to {_save_summary_plot(result, args.output)}")
+    if args.animate:
+        _write_animation(result, args, progress=sys.stderr.isatty())
     return 0
 
 
