@@ -413,25 +413,37 @@ def matrix_warnings(data: ProblemData, path: Path) -> list[str]:
         return []
     straight = distance_matrix_km(np.vstack([data.bs_pos, data.cs_pos]), data.coordinates)
     road = np.asarray(data.distance_km)
-    off = ~np.eye(len(road), dtype=bool)
+    n = len(road)
     ids = (*data.bs_ids, *data.cs_ids)
+    checks = (("shorter than the straight line between",
+               lambda r, s: r < ROAD_SHORTER_SHARE * s - ROAD_SLACK_KM,
+               "check the matrix's units and the sites' positions"),
+              (f"more than {ROAD_LONGER_FACTOR:g} times the straight line between",
+               lambda r, s: r > ROAD_LONGER_FACTOR * s + ROAD_SLACK_KM,
+               "metres written as km? check the matrix's units and the sites' positions"))
+    counts = [0] * len(checks)
+    worst = [(-1.0, 0, 0)] * len(checks)  # (gap km, from, to) of each check's largest gap
+    step = max(1, 1_000_000 // max(n, 1))  # rows at a time: no n x n temporaries
+    for a in range(0, n, step):
+        r, s = road[a:a + step], straight[a:a + step]
+        rows = np.arange(a, a + len(r))
+        for c, (_, test, _) in enumerate(checks):
+            bad = test(r, s)
+            bad[rows - a, rows] = False  # (a site's distance to itself)
+            if not bad.any():
+                continue
+            counts[c] += int(bad.sum())
+            gap = np.where(bad, np.abs(r - s), -1.0)
+            i, j = np.unravel_index(int(np.argmax(gap)), gap.shape)
+            if gap[i, j] > worst[c][0]:
+                worst[c] = (float(gap[i, j]), a + int(i), int(j))
     out = []
-    for name, bad, how in (
-            ("shorter than the straight line between", off & (
-                road < ROAD_SHORTER_SHARE * straight - ROAD_SLACK_KM),
-             "check the matrix's units and the sites' positions"),
-            (f"more than {ROAD_LONGER_FACTOR:g} times the straight line between", off & (
-                road > ROAD_LONGER_FACTOR * straight + ROAD_SLACK_KM),
-             "metres written as km? check the matrix's units and the sites' positions")):
-        if not bad.any():
-            continue
-        gap = np.where(bad, np.abs(road - straight), -1.0)
-        a, b = np.unravel_index(int(np.argmax(gap)), gap.shape)
-        count = int(bad.sum())
-        out.append(f"{path.name}: {count} road distance{'s' * (count > 1)} "
-                   f"{'are' if count > 1 else 'is'} {name} the sites' positions (the "
-                   f"largest gap: from {ids[a]!r} to {ids[b]!r}, {road[a, b]:g} km by road, "
-                   f"{straight[a, b]:.3g} km in a straight line); {how}")
+    for (name, _, how), count, (_, a, b) in zip(checks, counts, worst):
+        if count:
+            out.append(f"{path.name}: {count} road distance{'s' * (count > 1)} "
+                       f"{'are' if count > 1 else 'is'} {name} the sites' positions (the "
+                       f"largest gap: from {ids[a]!r} to {ids[b]!r}, {road[a, b]:g} km by road, "
+                       f"{straight[a, b]:.3g} km in a straight line); {how}")
     return out
 
 
