@@ -271,6 +271,22 @@ def test_a_huge_integer_in_an_osrm_matrix_is_a_clear_error(planar, tmp_path, cap
             "m.csv: row 2, column 'b' = '1e+308' (from 'a' to 'b') is too large")
 
 
+@pytest.mark.parametrize("corner, cell, value, fragment", [
+    ("km", (1, 2), -3.0, "m.csv: row 3, column 'hub' = '-3.0' (from 'b' to 'hub') must be >= 0"),
+    ("km", (2, 2), 4.0, "m.csv: row 4, column 'hub' = '4.0' (from 'hub' to 'hub') must be 0"),
+    ("mi", (3, 0), 1.7e308, "m.csv: row 5, column 'a' = '1.7e+308' (from 'slow' to 'a') is "
+                            "too large")])
+def test_a_csv_matrix_read_row_by_row_still_names_a_wrong_cell(tmp_path, corner, cell, value,
+                                                               fragment):
+    # rows of plain numbers are read and checked as a whole (a large matrix took
+    # seconds cell by cell); one with a wrong cell is read again to name it
+    cells = BASE.copy()
+    cells[cell] = value
+    rejects(lambda: read_matrix(csv_matrix(tmp_path, corner, cells), IDS, 41.0), fragment)
+    np.testing.assert_array_equal(read_matrix(csv_matrix(tmp_path, "mi"), IDS, 41.0),
+                                  BASE * 1.609344)
+
+
 def test_a_duplicated_row_of_the_road_matrix_is_refused(planar, tmp_path):
     path = csv_matrix(tmp_path, rows=[*IDS, "b"])
     rejects(lambda: import_csv(*planar, path), "m.csv: row 6: id 'b' repeats row 3")

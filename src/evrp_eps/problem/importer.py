@@ -59,6 +59,8 @@ _EV = (("start", "capacity_kwh", "consumption_kwh_per_km", "discharge_kw"),
 
 _DECIMAL = re.compile(r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?", re.ASCII)
 """A number as a CSV cell may write it: digits, an optional decimal point and exponent."""
+_DECIMAL_ROW = re.compile(rf"(?:{_DECIMAL.pattern})(?:,(?:{_DECIMAL.pattern}))*", re.ASCII)
+"""A row of such numbers, joined by commas."""
 
 # The top-left cell of a CSV road matrix: its unit (km per unit; None: hours x speed).
 _CSV_UNITS: dict[str, tuple[str, float]] = {
@@ -123,7 +125,8 @@ def read_table(path: PathLike) -> Table:
         cells = [c.strip() for c in cells]
         if not any(cells):  # a blank line, or one of empty cells only
             continue
-        broken = next((n for n, c in enumerate(cells) if "\n" in c or "\r" in c), None)
+        broken = None if reader.line_num == start else next(  # (a record of several lines)
+            (n for n, c in enumerate(cells) if "\n" in c or "\r" in c), None)
         if broken is not None:  # (a spreadsheet cell with a line break in it)
             column = (f"column {columns[broken]!r}" if broken < len(columns)
                       else f"cell {broken + 1}")
@@ -525,9 +528,17 @@ def read_matrix(path: PathLike, ids: list[str], speed_kmh: float) -> np.ndarray:
         if lacks:
             raise InvalidInstanceError(f"{path}: no {' and '.join(lacks)} for {i!r}")
     km = np.zeros((n, n))
+    columns = np.array([index[c] for c in header])
     for r, row in enumerate(t.rows):
         a = index[row[corner]]
-        for c in header:
+        texts = [row[c] for c in header]
+        if _DECIMAL_ROW.fullmatch(",".join(texts)):  # the usual row: checked as a whole
+            raw = np.array(texts, dtype=float)
+            values = raw * factor
+            if (raw >= 0).all() and np.isfinite(values).all() and not raw[columns == a].any():
+                km[a, columns] = values
+                continue
+        for c in header:  # a row with a wrong cell: cell by cell, to name it
             try:
                 v = _number(t, r, c)
             except InvalidInstanceError as exc:  # (name the two sites, as below)
