@@ -8,9 +8,9 @@ import re
 import pytest
 
 from evrp_eps.problem.generators import generate
-from evrp_eps.solvers import (CPTSN, Exhaustive, Greedy, MaxIterations, Noop, Random, Result,
-                              Saving, UnknownOptionError, parse_solver, solve, solve_batch,
-                              solver_class, solver_names)
+from evrp_eps.solvers import (CPTSN, Exhaustive, Greedy, MaxIterations, Metrics, Noop, Random,
+                              Result, Saving, UnknownOptionError, parse_solver, solve,
+                              solve_batch, solver_class, solver_names)
 
 
 @pytest.fixture(scope="module")
@@ -203,3 +203,118 @@ def test_regression_a_rule_solver_without_rollouts_is_refused_when_registered():
     with pytest.raises(TypeError, match="NoRule has no rollouts: a RuleSolver sets rollouts"):
         register(bare)
     assert "no-rule-t" not in SOLVERS
+
+
+def test_regression_register_refuses_a_shorthand_that_names_no_option_and_no_solve_batch():
+    # regression: a shorthand naming no field registered, then every label (tables,
+    # solution files) failed with an AttributeError; a class without solve_batch
+    # registered and failed with a bare NotImplementedError when solving
+    from evrp_eps.solvers import SOLVERS, register
+
+    typo = type("Typo", (Random,), {"name": "typo-t", "shorthand": "sample",
+                                    "__module__": __name__})
+    with pytest.raises(TypeError, match=r"Typo: shorthand = 'sample' is not one of its "
+                                        r"options \(samples\)"):
+        register(typo)
+    from evrp_eps.solvers import Solver
+    empty = type("Empty", (Solver,), {"name": "empty-t", "__module__": __name__})
+    with pytest.raises(TypeError, match="Empty does not define solve_batch"):
+        register(empty)
+    assert "typo-t" not in SOLVERS and "empty-t" not in SOLVERS
+
+
+def test_regression_a_subclass_of_a_built_in_solver_does_not_inherit_its_aliases():
+    # regression: registering a subclass of Random failed: "the solver name 'rand' is
+    # taken by Random", an alias the subclass never named
+    from evrp_eps.solvers import ALIASES, SOLVERS, register
+
+    try:
+        mine = register(type("MyRandom", (Random,), {"name": "my-random-t",
+                                                     "__module__": __name__}))
+        assert mine.aliases == () and ALIASES["rand"] == "random"
+        assert parse_solver("my-random-t:3") == mine(samples=3)
+    finally:
+        SOLVERS.pop("my-random-t", None)
+
+
+class _PlugIn:
+    """Plug-in solvers (a module outside the package) that break solve_batch's contract."""
+
+    @staticmethod
+    def make(name, solve_batch):
+        from evrp_eps.solvers import register
+        return register(type(name, (Greedy,), {"name": name.lower() + "-t", "aliases": (),
+                                               "solve_batch": solve_batch,
+                                               "__module__": __name__}))
+
+
+@pytest.mark.parametrize("name, method, match", [
+    ("Short", lambda self, inst, stop, seed, progress: [solve(inst[0], Saving())],
+     r"solver 'short-t' \(Short.solve_batch\) returned 1 results for 2 instances"),
+    ("Other", lambda self, inst, stop, seed, progress: [solve(d.replace(name="x"), Saving())
+                                                        for d in inst],
+     r"returned for instance 0 \(syn-ev6/seed0/0\) a result of another instance \(x\)"),
+    ("Liar", lambda self, inst, stop, seed, progress: [
+        dataclasses.replace(solve(d, Saving()), metrics=Metrics(0.0, 0.0, 0.0)) for d in inst],
+     r"solver 'liar-t' \(Liar.solve_batch\) reports obj 0 \(dist 0 km, down 0\) for instance "
+     r"0 \(syn-ev6/seed0/0\), but its plan replays to obj 25\.7326 \(dist 82\.6583 km"),
+    ("Nothing", lambda self, inst, stop, seed, progress: [None, None],
+     "returned a NoneType for instance 0, not a Result"),
+])
+def test_regression_a_plug_in_that_breaks_the_solve_batch_contract_is_named(name, method, match):
+    # regression: evaluate printed a table with obj 0 from a solver that made its
+    # metrics up, and crashed with an AttributeError on one that returned too few
+    from evrp_eps.solvers import SOLVERS
+
+    try:
+        solver = _PlugIn.make(name, method)
+        with pytest.raises(RuntimeError, match=match):
+            solve_batch(generate("syn-ev6", 2, seed=0), solver())
+    finally:
+        SOLVERS.pop(name.lower() + "-t", None)
+
+
+def test_a_plug_in_result_is_labelled_with_its_solver_and_seed():
+    from evrp_eps.solvers import SOLVERS
+    try:  # (it returns the Saving rule's results as they are)
+        solver = _PlugIn.make("Borrow", lambda self, inst, stop, seed, progress: [
+            solve(d, Saving()) for d in inst])
+        r = solve(generate("syn-ev6", 1, seed=0)[0], solver(), seed=7)
+        assert (r.solver, r.seed) == ("borrow-t", 7)
+        assert r.metrics == solve(r.data, Saving()).metrics
+    finally:
+        SOLVERS.pop("borrow-t", None)
+
+
+def test_a_solver_named_by_an_installed_package_is_found_by_name(monkeypatch, capsys):
+    # regression: the command line knew only the package's own solvers
+    import importlib.metadata
+
+    from evrp_eps.cli.main import main
+    from evrp_eps.solvers import SOLVERS
+    from evrp_eps.solvers.base import ENTRY_POINT_GROUP, installed_plugins
+
+    real = importlib.metadata.entry_points
+
+    def entry_points(**select):
+        if select.get("group") != ENTRY_POINT_GROUP:  # (numba looks for its own)
+            return real(**select)
+        group = ENTRY_POINT_GROUP
+        return [importlib.metadata.EntryPoint("example-plugin", "plugin_solver_example",
+                                              group),
+                importlib.metadata.EntryPoint("greedy", "somewhere_else", group),  # taken
+                importlib.metadata.EntryPoint("broken-plugin", "no_such_module_t", group)]
+
+    monkeypatch.setattr(importlib.metadata, "entry_points", entry_points)
+    installed_plugins.cache_clear()
+    try:
+        assert "example-plugin" in solver_names() and solver_class("greedy") is Greedy
+        assert main(["solve", "example", "--solver", "example-plugin", "--no-progress"]) == 0
+        assert "solver    example-plugin (seed 0)" in capsys.readouterr().out
+        with pytest.raises(ValueError, match="solver 'broken-plugin': its plug-in module "
+                                             "'no_such_module_t' does not import"):
+            solver_class("broken-plugin")
+    finally:
+        SOLVERS.pop("example-plugin", None)
+        monkeypatch.undo()
+        installed_plugins.cache_clear()

@@ -107,6 +107,18 @@ def test_regression_stats_of_an_unknown_kind_are_dropped_with_a_warning(sampled)
     assert again.plan == sampled.plan and type(again.stats).kind == "none"
 
 
+def test_regression_metrics_that_the_plan_does_not_replay_to_are_named(sampled):
+    # regression: a file's metrics edited by hand (or made up by a solver) were
+    # replaced by the replayed ones without a word
+    raw = result_to_dict(sampled)
+    raw["metrics"] = {**raw["metrics"], "obj": 1.5}
+    with pytest.warns(UserWarning, match=rf"solution: the file's metrics \(obj 1.5\) are not "
+                                         rf"those its plan replays to \(obj "
+                                         rf"{sampled.metrics.obj:.6g}\); the replayed ones"):
+        again = result_from_dict(raw)
+    assert again.metrics == sampled.metrics
+
+
 def test_null_optional_fields_read_as_absent(sampled):
     """Regression: a null seed or time gave a TypeError; they mean 'not recorded'."""
     raw = {**result_to_dict(sampled), "seed": None, "runtime_s": None}

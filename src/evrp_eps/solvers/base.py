@@ -404,12 +404,17 @@ def register(cls: type[Solver]) -> type[Solver]:
         raise TypeError(f"register: {cls!r} is not a Solver subclass")
     if not cls.name:
         raise ValueError(f"register: {cls.__name__} has no name")
+    if "aliases" not in cls.__dict__:  # (a subclass of a built-in solver is another solver)
+        cls.aliases = ()
     _check_names(cls)
     if "__dataclass_fields__" not in cls.__dict__:
         cls = dataclass(frozen=True, kw_only=True)(cls)
     if not cls.__dataclass_params__.frozen:  # (solvers are values: options never change)
         raise TypeError(f"register: {cls.__name__} is a dataclass that is not frozen; "
                         "leave @dataclass out (register makes it one) or give frozen=True")
+    if cls.solve_batch is Solver.solve_batch:
+        raise TypeError(f"register: {cls.__name__} does not define solve_batch (the method "
+                        "that solves; see Solver.solve_batch)")
     cls.check_class()
     fields = {f.name for f in dataclasses.fields(cls)}  # (ClassVars are not fields)
     for attr in ("name", "aliases", "description", "shorthand"):
@@ -418,6 +423,9 @@ def register(cls: type[Solver]) -> type[Solver]:
                             f"an option: write it without a type, or as ClassVar")
     init = cls.__init__
     valid = set(option_names(cls))
+    if cls.shorthand is not None and cls.shorthand not in valid:
+        raise TypeError(f"register: {cls.__name__}: shorthand = {cls.shorthand!r} is not one "
+                        f"of its options ({', '.join(sorted(valid)) or 'none'})")
 
     @functools.wraps(init)
     def __init__(self, *args, **kwargs):
@@ -433,20 +441,49 @@ def register(cls: type[Solver]) -> type[Solver]:
     return cls
 
 
+ENTRY_POINT_GROUP = "evrp_eps.solvers"
+"""Installed packages name their solvers here: an entry point ``NAME = "module"`` whose
+module registers the solver ``NAME`` when imported (see :func:`solver_class`)."""
+
+
+@functools.cache
+def installed_plugins() -> dict[str, str]:
+    """Solver names -> modules, from the entry points of installed packages (group
+    :data:`ENTRY_POINT_GROUP`); a name the package itself uses is not taken."""
+    from importlib.metadata import entry_points
+
+    found = {}
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        name = ep.name.strip().lower()
+        if name not in PLUGINS and name not in SOLVERS and name not in ALIASES:
+            found[name] = ep.value.partition(":")[0].strip()
+    return found
+
+
 def solver_class(name: str) -> type[Solver]:
-    """The registered class of a solver name or alias (plug-ins are imported here)."""
+    """The registered class of a solver name or alias. A plug-in's module is imported
+    here, on first use: the package's own (``rl``, torch being heavy) and those that
+    installed packages name as entry points (:data:`ENTRY_POINT_GROUP`)."""
     key = ALIASES.get(name.strip().lower(), name.strip().lower())
-    if key not in SOLVERS and key in PLUGINS:
-        importlib.import_module(PLUGINS[key])
+    module = PLUGINS.get(key) or installed_plugins().get(key)
+    if key not in SOLVERS and module is not None:
+        try:
+            importlib.import_module(module)
+        except ImportError as exc:
+            raise ValueError(f"solver {name!r}: its plug-in module {module!r} does not "
+                             f"import ({exc})") from None
+        if key not in SOLVERS:
+            raise ValueError(f"solver {name!r}: its plug-in module {module!r} registers no "
+                             f"solver of that name")
     if key not in SOLVERS:
-        names = sorted(set(SOLVERS) | set(PLUGINS))
+        names = sorted(set(solver_names()))
         raise ValueError(f"unknown solver {name!r}; choose from {', '.join(names)}")
     return SOLVERS[key]
 
 
 def solver_names() -> list[str]:
     """Every solver name, plug-ins included, in registration order."""
-    return list(SOLVERS) + [n for n in PLUGINS if n not in SOLVERS]
+    return list(SOLVERS) + [n for n in (*PLUGINS, *installed_plugins()) if n not in SOLVERS]
 
 
 def parse_value(cls: type[Solver], name: str, text: str, where: str | None = None):
@@ -526,10 +563,50 @@ def solve_batch(instances: Sequence[ProblemData], solver: Solver | str,
             raise TypeError(f"instance {n} is a {type(data).__name__}, not a ProblemData")
     out: list[Result | None] = [None] * len(instances)
     for idx in same_size_groups(instances):
-        group = solver.solve_batch([instances[i] for i in idx], stop, int(seed), progress)
-        for i, r in zip(idx, group):
+        batch = [instances[i] for i in idx]
+        group = solver.solve_batch(batch, stop, int(seed), progress)
+        for i, r in zip(idx, _checked_results(solver, batch, group, int(seed))):
             out[i] = r
     return out  # type: ignore[return-value]
+
+
+def _checked_results(solver: Solver, instances: list[ProblemData], results,
+                     seed: int) -> list[Result]:
+    """What ``solver.solve_batch`` returned, checked: one :class:`Result` per instance,
+    each of its own instance, labelled with the solver and the seed. A solver from
+    outside this package (a plug-in) also has its plans replayed in the simulator,
+    which must give the metrics it reports: a table never shows figures that no plan
+    of the rules reaches. RuntimeError naming the solver otherwise."""
+    who = f"solver {solver.label!r} ({type(solver).__qualname__}.solve_batch)"
+    if not isinstance(results, Sequence) or len(results) != len(instances):
+        count = len(results) if isinstance(results, Sequence) else type(results).__name__
+        raise RuntimeError(f"{who} returned {count} results for {len(instances)} instances; "
+                           "it must return one Result per instance, in their order")
+    plug_in = not type(solver).__module__.startswith("evrp_eps.")
+    out = []
+    for n, (data, r) in enumerate(zip(instances, results)):
+        if not isinstance(r, Result):
+            raise RuntimeError(f"{who} returned a {type(r).__name__} for instance {n}, not a "
+                               "Result")
+        if r.data is not data:
+            raise RuntimeError(f"{who} returned for instance {n} ({data.name or 'unnamed'}) a "
+                               f"result of another instance ({r.data.name or 'unnamed'})")
+        if plug_in:
+            from evrp_eps.solvers.replay import replay  # (replay builds on this module)
+
+            played = replay(data, r.plan).metrics
+            if not all(math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-9) for a, b in zip(
+                    dataclasses.astuple(played), dataclasses.astuple(r.metrics))):
+                raise RuntimeError(
+                    f"{who} reports obj {r.metrics.obj:.6g} (dist {r.metrics.dist_km:.6g} km, "
+                    f"down {r.metrics.down:.6g}) for instance {n} ({data.name or 'unnamed'}), "
+                    f"but its plan replays to obj {played.obj:.6g} (dist "
+                    f"{played.dist_km:.6g} km, down {played.down:.6g}): a result carries the "
+                    "simulator's metrics of its plan")
+        if r.solver != solver.label or r.seed != seed:
+            r = dataclasses.replace(r, solver=solver.label, seed=seed)
+        out.append(r)
+    return out
 
 
 def solve(data: ProblemData, solver: Solver | str, stop: StoppingCriterion | None = None,
@@ -541,6 +618,6 @@ def solve(data: ProblemData, solver: Solver | str, stop: StoppingCriterion | Non
     return solve_batch([data], solver, stop, seed, progress)[0]
 
 
-__all__ = ["ALIASES", "Metrics", "PLUGINS", "ReplayStats", "Result", "SOLVERS", "SamplingStats",
+__all__ = ["ALIASES", "ENTRY_POINT_GROUP", "Metrics", "PLUGINS", "ReplayStats", "Result", "SOLVERS", "SamplingStats",
            "Solver", "Stats", "UnknownOptionError", "parse_solver", "parse_value", "register",
            "solve", "solve_batch", "solver_class", "solver_names"]

@@ -29,7 +29,7 @@ from pathlib import Path
 
 from evrp_eps.problem.io import from_dict, short_repr, to_dict, write_text_atomic
 from evrp_eps.problem.state_io import state_from_dict, state_to_dict
-from evrp_eps.solvers.base import MAX_SEED, STATS_KINDS, Result, Stats
+from evrp_eps.solvers.base import MAX_SEED, STATS_KINDS, Metrics, Result, Stats
 from evrp_eps.solvers.replay import replay
 
 SCHEMA = "evrp-eps/solution"
@@ -201,7 +201,23 @@ def result_from_dict(raw: dict, where: str = "solution") -> Result:
     with _named(where, "plan_nodes"):
         replayed = replay(data, plan, solver=solver, seed=seed)  # checks every node and EV
     _check_plan_ids(raw.get("plan"), plan, data, where)
+    _check_metrics(raw.get("metrics"), replayed.metrics, where)
     return dataclasses.replace(replayed, runtime_s=runtime, stats=stats)
+
+
+def _check_metrics(stored, played: Metrics, where: str) -> None:
+    """Warn where the file's metrics are not those its plan replays to (a file edited
+    by hand, or written by other rules): the replayed ones are used."""
+    if not isinstance(stored, dict):
+        return
+    for key, value in played.to_dict().items():
+        mine = stored.get(key)
+        if isinstance(mine, (int, float)) and not isinstance(mine, bool) and not math.isclose(
+                mine, value, rel_tol=1e-6, abs_tol=1e-9):
+            warnings.warn(f"{where}: the file's metrics ({key} {mine:.6g}) are not those its "
+                          f"plan replays to ({key} {value:.6g}); the replayed ones are used",
+                          stacklevel=4)
+            return
 
 
 def load_result(path: PathLike) -> Result:
