@@ -176,6 +176,27 @@ def test_teacher_forcing_follows_the_saving_rule(policy, instances):
     assert 0.0 <= played.agreement <= 1.0
 
 
+def test_regression_a_policy_without_parameters_plays(instances):
+    # regression: play read the device from the policy's first parameter, so any
+    # other policy with the two methods (docs/rl.md) failed with an AttributeError
+    # or a bare StopIteration; it plays on the CPU
+    class FirstVisitable:  # the lowest visitable node
+        def encode(self, static, n_bs):
+            return None
+
+        def logits(self, cache, node, ev, selected, mask, n_bs):
+            order = -torch.arange(mask.shape[1], dtype=torch.float32)
+            return torch.where(mask, order.expand_as(mask), torch.tensor(float("-inf")))
+
+    class Module(torch.nn.Module, FirstVisitable):
+        pass
+
+    a = play(FirstVisitable(), EVRPEnv(instances), "greedy")
+    b = play(Module(), EVRPEnv(instances), "greedy")
+    np.testing.assert_array_equal(a.actions, b.actions)
+    assert np.isfinite(a.obj).all()
+
+
 @pytest.mark.parametrize("name", sorted(CONFIGS))
 def test_named_configs_play_an_episode(name, instances):
     torch.manual_seed(0)

@@ -235,7 +235,38 @@ def test_regression_a_dataset_of_mixed_sizes_is_refused_before_the_run_folder_is
     from evrp_eps.problem.generators import generate
 
     mixed = generate("syn-bs-8", 1, seed=0, horizon_h=6.0) + generate("syn-ev6", 1, seed=0)
-    with pytest.raises(ValueError, match=r"a batch holds instances of one size .* these have 2"):
+    with pytest.raises(ValueError, match=r"train_instances: a batch holds instances of one size "
+                                         r".* these have 2"):
         Trainer(tiny_config(epochs=1), tmp_path / "run", device="cpu", progress=False,
                 train_instances=mixed)
     assert not (tmp_path / "run").exists()
+
+
+def test_validation_instances_may_be_given(tmp_path):
+    # regression: a run on one's own instances was still validated (and its best
+    # epoch chosen) on the generated presets
+    from evrp_eps.learning.baselines import greedy_obj
+    from evrp_eps.problem.datasets import write_dataset
+    from evrp_eps.problem.generators import generate
+
+    mine = generate("syn-bs-8", 3, seed=11, horizon_h=5.0)
+    result = train(tiny_config(epochs=1, imitation_epochs=1), tmp_path / "a", device="cpu",
+                   progress=False, valid_instances=mine)
+    best = load_policy(tmp_path / "a" / "best.pt")
+    assert result.best_valid_obj == pytest.approx(greedy_obj(best, mine).mean())
+    write_dataset(mine, tmp_path / "valid", "v")
+    from_file = Trainer(tiny_config(valid_dataset=str(tmp_path / "valid")), tmp_path / "b",
+                        device="cpu", progress=False)
+    assert [d.name for d in from_file.validation] == [d.name for d in mine]
+
+
+@pytest.mark.parametrize("kw, error, match", [
+    (dict(train_instances=[]), ValueError, "train_instances: no instances to train on"),
+    (dict(valid_instances=[]), ValueError, "valid_instances: no instances to validate on"),
+    (dict(train_instances="data/"), TypeError, "train_instances = str: give a list"),
+    (dict(valid_instances=[None]), TypeError, r"valid_instances\[0\] is a NoneType"),
+])
+def test_regression_given_instances_that_cannot_train_are_named(tmp_path, kw, error, match):
+    # regression: no instances failed inside numpy ("a must be a positive integer")
+    with pytest.raises(error, match=match):
+        Trainer(tiny_config(), tmp_path / "run", device="cpu", progress=False, **kw)

@@ -263,6 +263,9 @@ def _train_parser(sub) -> None:
     t.add_argument("--dataset", default=None, metavar="DATASET",
                    help="train on these instances (of one size, each with its own horizon) "
                         "instead of generating them")
+    t.add_argument("--valid-dataset", default=None, metavar="DATASET",
+                   help="validate on these instances (any sizes, each with its own horizon) "
+                        "instead of --valid-size instances per preset")
     t.add_argument("--epochs", type=_positive_int, default=None,
                    help=f"epochs in all, imitation included (default {d.epochs})")
     t.add_argument("--batches-per-epoch", type=_positive_int, default=None,
@@ -746,6 +749,7 @@ def cmd_train(args) -> int:
         import torch
         torch.set_num_threads(threads)
     given = {"presets": args.presets, "horizons_h": args.horizons, "dataset": args.dataset,
+             "valid_dataset": args.valid_dataset,
              "epochs": args.epochs, "batches_per_epoch": args.batches_per_epoch,
              "batch_size": args.batch_size, "imitation_epochs": args.imitation_epochs,
              "baseline": args.baseline, "samples_per_instance": args.samples_per_instance,

@@ -121,6 +121,9 @@ class TrainConfig:
     valid_size: int = 100
     """Validation instances per preset (seed ``valid_seed``, T = first horizon)."""
     valid_seed: int = 1_000_003
+    valid_dataset: str | None = None
+    """Validation instances from a file instead of the presets (any sizes, each with its
+    own horizon; ``valid_size`` and ``valid_seed`` are then not used)."""
     policy: str = "fast"
     """Named policy config (see :data:`CONFIGS`), changed by ``policy_overrides``."""
     policy_overrides: tuple[tuple[str, object], ...] = ()
@@ -181,9 +184,10 @@ class TrainConfig:
             _check_positive(where, "horizons_h", h)
             if h > MAX_HORIZON_H:
                 raise ValueError(f"{where}: horizon {h!r} h must be at most {MAX_HORIZON_H:g} h")
-        if self.dataset is not None and not isinstance(self.dataset, str):
-            raise ValueError(f"{where}: field 'dataset' = {short_repr(self.dataset)} must be a "
-                             "path")
+        for name in ("dataset", "valid_dataset"):
+            if getattr(self, name) is not None and not isinstance(getattr(self, name), str):
+                raise ValueError(f"{where}: field {name!r} = {short_repr(getattr(self, name))} "
+                                 "must be a path")
         if self.dataset is not None and len(self.horizons_h) > 1:
             # (the training instances keep their own horizons: the rest would be dropped)
             raise ValueError(f"{where}: field 'horizons_h' = {short_repr(self.horizons_h)} "

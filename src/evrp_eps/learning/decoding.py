@@ -50,6 +50,18 @@ def _tensor(a: np.ndarray, device) -> torch.Tensor:
     return torch.tensor(a, dtype=torch.float32, device=device)
 
 
+def _device_of(policy) -> torch.device:
+    """Where the policy's tensors live: its parameters' device, its ``device``
+    attribute, or the CPU (a policy with neither, or a module without parameters)."""
+    parameters = getattr(policy, "parameters", None)
+    if callable(parameters):
+        first = next(iter(parameters()), None)
+        if first is not None:
+            return first.device
+    device = getattr(policy, "device", None)
+    return torch.device(device) if isinstance(device, (str, torch.device)) else torch.device("cpu")
+
+
 def play(policy, env: EVRPEnv, decode: str = "greedy", generator: torch.Generator | None = None,
          ) -> Played:
     """Run every episode of ``env`` (from its reset state) to its horizon.
@@ -65,7 +77,7 @@ def play(policy, env: EVRPEnv, decode: str = "greedy", generator: torch.Generato
     if taken:  # (it would return the earlier metrics and no actions)
         raise ValueError(f"play: the env has taken {taken} decisions already; play it from "
                          "its reset state (env.reset())")
-    device = next(policy.parameters()).device
+    device = _device_of(policy)
     n_bs = env.n_bs
     ep_inst = torch.from_numpy(env.episode_instance).to(device)
     static = _tensor(env.static_node_features(), device)

@@ -26,7 +26,7 @@ import csv
 import io
 import os
 import time
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -96,12 +96,28 @@ class _Distributed:
         return float(t.item()) / self.world
 
 
+def _instances(given, name: str) -> list[ProblemData] | None:
+    """``given`` as a list of instances (None stays None); TypeError naming ``name``."""
+    if given is None:
+        return None
+    if isinstance(given, (ProblemData, str, os.PathLike)) or not isinstance(given, Iterable):
+        raise TypeError(f"{name} = {type(given).__name__}: give a list of instances (a "
+                        "dataset file: evrp_eps.problem.datasets.load_dataset reads it)")
+    out = list(given)
+    for n, d in enumerate(out):
+        if not isinstance(d, ProblemData):
+            raise TypeError(f"{name}[{n}] is a {type(d).__name__}, not a ProblemData")
+    return out
+
+
 class Trainer:
-    """One training run in ``out_dir`` (see the module docstring)."""
+    """One training run in ``out_dir`` (see the module docstring). ``train_instances``
+    and ``valid_instances`` replace the generated training and validation instances
+    (for a run to resume, pass the same again)."""
 
     def __init__(self, config: TrainConfig, out_dir: str | Path, device: str = "auto",
                  progress: bool = True, train_instances: Sequence[ProblemData] | None = None,
-                 verbose: bool = False):
+                 verbose: bool = False, valid_instances: Sequence[ProblemData] | None = None):
         self.config = config
         self.out_dir = Path(out_dir)
         self.device = resolve_device(device)
@@ -114,15 +130,26 @@ class Trainer:
                              f"{self.dist.world} ranks")
         self.progress = progress and self.dist.main
         self.verbose = verbose
-        self.train_instances = list(train_instances) if train_instances is not None else None
+        self.train_instances = _instances(train_instances, "train_instances")
         if self.train_instances is None and config.dataset:
             self.train_instances = load_dataset(config.dataset)
-        if self.train_instances:
+        if self.train_instances is not None:
+            where = f"training instances {config.dataset}" if train_instances is None \
+                and config.dataset else "train_instances"
+            if not self.train_instances:
+                raise ValueError(f"{where}: no instances to train on")
             sizes = {(d.n_bs, d.n_cs, d.n_ev) for d in self.train_instances}
             if len(sizes) > 1:  # (found here, before the run's folder is made)
-                raise ValueError(f"training instances {config.dataset or ''}: a batch holds "
-                                 f"instances of one size (n_bs, n_cs, n_ev), these have "
-                                 f"{len(sizes)}: {', '.join(map(str, sorted(sizes)))}")
+                raise ValueError(f"{where}: a batch holds instances of one size (n_bs, n_cs, "
+                                 f"n_ev), these have {len(sizes)}: "
+                                 f"{', '.join(map(str, sorted(sizes)))}")
+        self.validation = _instances(valid_instances, "valid_instances")
+        if self.validation is None and config.valid_dataset:
+            self.validation = load_dataset(config.valid_dataset)
+        if self.validation is not None and not self.validation:
+            where = "valid_instances" if valid_instances is not None else \
+                f"validation instances {config.valid_dataset}"
+            raise ValueError(f"{where}: no instances to validate on")
         torch.manual_seed(_seed(config.seed, 0xC0FFEE))
         self.policy = NodeSelector(config.policy_config()).to(self.device)
         if config.init_policy:
@@ -134,9 +161,10 @@ class Trainer:
             ids = [self.device.index] if self.device.type == "cuda" else None
             self.model = DistributedDataParallel(self.policy, device_ids=ids)
         self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=config.lr)
-        self.validation = [d for p in config.presets for d in
-                           generate(p, config.valid_size, config.valid_seed,
-                                    horizon_h=config.horizons_h[0])]
+        if self.validation is None:
+            self.validation = [d for p in config.presets for d in
+                               generate(p, config.valid_size, config.valid_seed,
+                                        horizon_h=config.horizons_h[0])]
         self.baseline = None
         self.epoch = 0  # epochs completed
         self.best_valid = float("inf")
@@ -365,14 +393,16 @@ def stored_run_settings(out_dir: str | Path) -> dict:
 
 
 def train(config: TrainConfig, out_dir: str | Path, device: str = "auto", resume: bool = False,
-          progress: bool = True, train_instances=None, verbose: bool = False) -> TrainResult:
+          progress: bool = True, train_instances=None, verbose: bool = False,
+          valid_instances=None) -> TrainResult:
     """Train (or resume) a node selector; see :class:`Trainer`. ``progress``
     shows a bar per epoch, ``verbose`` prints one line per epoch. A new run refuses
     an ``out_dir`` that holds one already (its checkpoints and log would be lost)."""
     if not resume and (Path(out_dir) / "last.pt").exists():
         raise FileExistsError(f"{str(out_dir)!r} already holds a run (last.pt): resume it "
                               "(--resume, resume=True) or choose another output folder")
-    trainer = Trainer(config, out_dir, device, progress, train_instances, verbose)
+    trainer = Trainer(config, out_dir, device, progress, train_instances, verbose,
+                      valid_instances)
     if resume:
         trainer.resume()
     return trainer.fit()
