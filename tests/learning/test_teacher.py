@@ -99,7 +99,8 @@ def test_a_teacher_plan_that_runs_out_is_an_error_not_a_repeat():
     data = [generate_instance("syn-bs-8", 4, 0, horizon_h=6.0)]
     d = data[0]
     plan = [[d.n_bs + int(d.ev_start_cs[k])] for k in range(d.n_ev)]
-    with pytest.raises(ValueError, match="does not replay"):
+    with pytest.raises(ValueError, match=r"does not replay: EV 0 \('ev0'\) at step 1, t = "
+                                         r"0\.\d+ h: its sequence ends there"):
         play(NodeSelector(SMALL), EVRPEnv(data, teacher_plans=[plan]), "teacher")
 
 
@@ -108,7 +109,8 @@ def test_a_teacher_plan_that_does_not_replay_is_an_error():
     plan = [list(s) for s in solve(data[0], Greedy()).plan]
     first = next(k for k, s in enumerate(plan) if s)
     plan[first][0] = plan[first][0] + 1000  # no such node
-    with pytest.raises(ValueError, match="teacher plan of episode 0 .* does not replay"):
+    with pytest.raises(ValueError, match=rf"teacher plan of episode 0 .* does not replay: EV "
+                                         rf"{first} .* at step 0, t = 0 h: node \d+ is no node"):
         play(NodeSelector(SMALL), EVRPEnv(data, teacher_plans=[plan]), "teacher")
     with pytest.raises(ValueError, match="expected 1 plans of"):
         EVRPEnv(data, teacher_plans=[plan[:-1]])

@@ -284,6 +284,13 @@ def test_the_builder_refuses_values_it_used_to_truncate_or_take_as_numbers(add, 
     rejects(lambda: add(b, cs), *fragments)
 
 
+def test_regression_builder_params_of_another_type_are_named():
+    # a dict failed later, when building, with "'dict' object has no attribute 'gamma'"
+    with pytest.raises(TypeError, match=r"builder: params = \{'horizon_h': 5\} must be a "
+                                        r"Params, e.g. Params\(horizon_h=5\)"):
+        Builder(params={"horizon_h": 5})
+
+
 def test_numpy_numbers_are_numbers_for_params_and_the_builder(tiny):
     assert tiny.with_horizon(np.int64(24)).horizon_h == 24.0
     assert Params(horizon_h=np.float32(5)).horizon_h == 5.0

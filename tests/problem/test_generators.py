@@ -150,6 +150,24 @@ def test_regression_a_bad_seed_is_named(seed):
         generate("syn-ev6", 1, seed=seed)
 
 
+@pytest.mark.parametrize("n", [-1, 2.0, True, "2"])
+def test_regression_a_bad_count_is_named(n):
+    # "'<' not supported between instances of 'str' and 'int'", or numpy's words
+    with pytest.raises(ValueError, match=f"generate: n = {n!r} must be an integer >= 0"):
+        generate("syn-ev6", n)
+
+
+def test_regression_chargers_of_the_wrong_length_are_named():
+    # numpy's "operands could not be broadcast together" named neither field nor CSs
+    with pytest.raises(ValueError, match=r"generate: chargers = \[1, 2\] must be one count "
+                                         r"for every CS or one per CS \(12\)"):
+        generate("syn-ev6", 1, chargers=[1, 2])
+    d = generate("syn-ev6", 1)[0]
+    with pytest.raises(ValueError, match=r"with_chargers: chargers = \[1, 2\] must be"):
+        d.with_chargers([1, 2])
+    assert d.with_chargers(list(range(1, 13))).cs_chargers.tolist() == list(range(1, 13))
+
+
 def test_unknown_presets():
     for bad in ("syn-ev7", "syn-bs-0", "real-ev6", "syn-th-x", ""):
         with pytest.raises(ValueError, match="valid presets: syn-ev6"):

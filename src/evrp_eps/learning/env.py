@@ -136,9 +136,17 @@ class EVRPEnv:
         inside = (nodes >= 0) & (nodes < self._mask.shape[1])
         ok = inside & self._mask[active, np.where(inside, nodes, 0)]
         if not ok.all():
-            e = int(active[np.flatnonzero(~ok)[0]])
-            raise ValueError(f"teacher plan of episode {e} ({self.instances[st.inst[e]].name}) "
-                             "does not replay: its next node is missing or not visitable")
+            bad = int(np.flatnonzero(~ok)[0])
+            e, k = int(active[bad]), int(sel[bad])
+            data = self.instances[st.inst[e]]
+            step = int(self._plan_pos[e, k])
+            what = ("its sequence ends there (a teacher plan holds every decision to the "
+                    "horizon, as Result.plan does)" if nodes[bad] < 0 else
+                    f"node {int(nodes[bad])} ({data.node_id(int(nodes[bad]))}) is not "
+                    "visitable then" if inside[bad] else f"node {int(nodes[bad])} is no node")
+            raise ValueError(f"teacher plan of episode {e} ({data.name}) does not replay: EV "
+                             f"{k} ({data.ev_ids[k]!r}) at step {step}, t = "
+                             f"{st.t_now[e]:.6g} h: {what}")
         self._teacher[:] = -1
         self._teacher[active] = nodes
         return self._teacher

@@ -26,6 +26,9 @@ class Builder:
 
     def __init__(self, params: Params | None = None, coordinates: CoordinateKind = "planar",
                  name: str = ""):
+        if params is not None and not isinstance(params, Params):
+            raise TypeError(f"builder: params = {params!r:.60} must be a Params, e.g. "
+                            "Params(horizon_h=5)")
         self.params = params or Params()
         self.coordinates = coordinates
         self.name = name

@@ -163,6 +163,16 @@ class Params:
         return dataclasses.asdict(self)
 
 
+def chargers_per_cs(chargers, n_cs: int, where: str) -> np.ndarray:
+    """(n_cs,) chargers per CS from one count for every CS or one count per CS (the
+    counts themselves are checked with the instance); ValueError naming ``where``."""
+    counts = np.asarray(chargers)
+    if counts.ndim > 1 or (counts.ndim == 1 and len(counts) != n_cs):
+        raise ValueError(f"{where}: chargers = {repr(chargers)[:60]} must be one count for "
+                         f"every CS or one per CS ({n_cs})")
+    return np.broadcast_to(counts, (n_cs,)).copy()
+
+
 def _readonly(array: np.ndarray) -> np.ndarray:
     array = np.array(array, copy=True)
     array.flags.writeable = False
@@ -366,7 +376,7 @@ class ProblemData:
 
     def with_chargers(self, chargers: int | np.ndarray) -> "ProblemData":
         """A copy where every CS (or each CS, given an array) has that many chargers."""
-        return self.replace(cs_chargers=np.broadcast_to(chargers, (self.n_cs,)).copy())
+        return self.replace(cs_chargers=chargers_per_cs(chargers, self.n_cs, "with_chargers"))
 
     def out_of_reach(self) -> list[tuple[int, int]]:
         """(BS, EV) pairs where that EV, fully charged, cannot drive from a fast CS

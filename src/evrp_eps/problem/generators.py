@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from evrp_eps.problem.builder import EV_CAPACITY_KWH, EV_CONSUMPTION_KWH_PER_KM, EV_DISCHARGE_KW
-from evrp_eps.problem.data import Params, ProblemData
+from evrp_eps.problem.data import Params, ProblemData, chargers_per_cs
 
 # ---------------------------------------------------------------- distributions
 BS_CAPACITIES_KWH = np.array([2.34, 11.7, 35.1, 46.8])
@@ -168,6 +168,12 @@ def _annulus(rng: np.random.Generator, n: int, r_in: float, r_out: float) -> np.
                             REAL_LIKE_CENTER_KM[1] + radius * np.sin(theta)])
 
 
+def _chargers(chargers, n_cs: int, where: str) -> np.ndarray:
+    """(n_cs,) chargers per CS from one count or one per CS; ValueError naming them."""
+    from evrp_eps.problem.data import chargers_per_cs
+    return chargers_per_cs(chargers, n_cs, where)
+
+
 def generate_instance(preset: str, seed: int = 0, index: int = 0,
                       horizon_h: float | None = None, **overrides) -> ProblemData:
     """Instance ``index`` of ``preset`` for ``seed`` (see :func:`generate`)."""
@@ -179,7 +185,7 @@ def generate_instance(preset: str, seed: int = 0, index: int = 0,
     unknown = sorted(set(overrides) - set(OVERRIDES))
     if unknown:
         raise ValueError(f"unknown override {unknown[0]!r}; valid overrides: {', '.join(OVERRIDES)}")
-    chargers = overrides.pop("chargers", 1)
+    chargers = chargers_per_cs(overrides.pop("chargers", 1), spec.n_cs, "generate")
     params = Params(**{"horizon_h": spec.horizon_h if horizon_h is None else horizon_h, **overrides})
 
     bs_seq, cs_seq, ev_seq = np.random.SeedSequence(seed, spawn_key=(index,)).spawn(3)
@@ -191,7 +197,7 @@ def generate_instance(preset: str, seed: int = 0, index: int = 0,
     return ProblemData(
         bs_pos=bs_pos, bs_capacity_kwh=bs_cap, bs_consumption_kw=bs_cons, bs_initial_kwh=bs_init,
         cs_pos=cs_pos, cs_rate_kw=cs_rate,
-        cs_chargers=np.broadcast_to(np.asarray(chargers), (spec.n_cs,)).copy(),
+        cs_chargers=chargers,
         ev_start_cs=ev_start, ev_capacity_kwh=EV_CAPACITY_KWH * ones,
         ev_consumption_kwh_per_km=EV_CONSUMPTION_KWH_PER_KM * ones,
         ev_discharge_kw=EV_DISCHARGE_KW * ones,
@@ -212,8 +218,10 @@ def generate(preset: str, n: int, seed: int = 0, horizon_h: float | None = None,
     presets or overrides raise ValueError. Instances are named
     ``"<preset>/seed<seed>/<index>"``.
     """
-    if n < 0 or first < 0:
-        raise ValueError(f"n = {n} and first = {first} must be >= 0")
+    for name, value in (("n", n), ("first", first)):  # (as seed and index, below)
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral) \
+                or value < 0:
+            raise ValueError(f"generate: {name} = {value!r} must be an integer >= 0")
     return [generate_instance(preset, seed, i, horizon_h, **overrides)
             for i in range(first, first + n)]
 
