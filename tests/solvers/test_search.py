@@ -113,6 +113,11 @@ def test_regression_starting_the_worker_processes_counts_as_warm_up_time(syn):
     slow = dataclasses.replace(first, runtime_s=first.stats.compile_s * 1.5,
                                stats=dataclasses.replace(first.stats, stopped_by="stop"))
     assert "starting the worker processes" in search.warm_up_message(slow, MaxRuntime(1.0))
+    # by regions too (their start-up was left out: the warning never came)
+    Search.release_workers()
+    first = solve(syn, Search(iterations=2, batch=2, workers=2, regions=2), seed=0)
+    again = solve(syn, Search(iterations=2, batch=2, workers=2, regions=2), seed=0)
+    assert first.stats.regions == 2 and first.stats.compile_s > again.stats.compile_s + 0.2
 
 
 def test_regression_an_interrupted_solve_ends_its_worker_pool(syn, monkeypatch):

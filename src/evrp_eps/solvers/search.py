@@ -544,9 +544,11 @@ class Search(Solver):
         with _compile_timer() as compiling:
             if self.workers > 1:
                 with _WorkerPool.lease(self.workers) as pool:
-                    deadline = time.time() + left_s
+                    submitted = time.time()
+                    deadline = submitted + left_s
                     futures = {pool.submit(_region_search, one, sub, stop, s, deadline,
-                                           time.time, len(regions), self.workers, r): r
+                                           time.time, len(regions), self.workers, r,
+                                           submitted): r
                                for r, ((sub, _), s) in enumerate(zip(subs, seeds))}
                     for future in as_completed(futures):
                         plans[futures[future]] = future.result()
@@ -562,10 +564,14 @@ class Search(Solver):
         totals = {"iterations": 0, "evaluations": 1, "accepted": 0, "pilot_reruns": 0}
         gains = np.zeros(len(MOVES), dtype=np.int64)
         searched = 0
+        # the worker processes' start-up and their compiling (or loading the kernels)
+        # before the first regions' searches: they run side by side, so the longest
+        warm_s = max((found[2] + found[1].compile_s for found in plans if found is not None
+                      and found[1] is not None and found[2] is not None), default=0.0)
         for region, (sub, nodes), found in zip(regions, subs, plans):
             if found is None:  # not reached (interrupted, or out of time): Saving's
-                found = (Saving().solve_batch([sub], None, seed, False)[0].plan, None)
-            plan, stats = found
+                found = (Saving().solve_batch([sub], None, seed, False)[0].plan, None, None)
+            plan, stats, _ = found
             for k, seq in zip(region.evs, plan):
                 joined[k] = [int(nodes[n]) for n in seq]
             if stats is not None:
@@ -594,7 +600,7 @@ class Search(Solver):
                             accepted=totals["accepted"],
                             improvements=dict(zip(MOVES, gains.tolist())),
                             stopped_by=stopped_by, pilot_reruns=totals["pilot_reruns"],
-                            compile_s=compiling.seconds, regions=len(regions),
+                            compile_s=compiling.seconds + warm_s, regions=len(regions),
                             regions_searched=searched, joined_obj=joined_obj)
         return results_from_simulator(sim, sim.metrics(), self.label, seed, progress.elapsed_s,
                                       stats)[0]
@@ -1069,13 +1075,17 @@ def _played(data: ProblemData, plan: list[list[int]] | None) -> BatchSimulator:
 
 
 def _region_search(solver: "Search", sub: ProblemData, stop, seed: int, deadline: float,
-                   clock, n_regions: int, at_once: int, index: int):
-    """One region's search (in this process or a worker's): its (plan, statistics),
-    or None if no time is left for it. Under a time limit each region gets an even
-    share of what is left before ``deadline`` (read on ``clock``), ``at_once``
-    regions running side by side; the rest of the criterion applies to each region anew."""
+                   clock, n_regions: int, at_once: int, index: int,
+                   submitted: float | None = None):
+    """One region's search (in this process or a worker's): its (plan, statistics,
+    seconds from ``submitted`` to its start, or None in this process), or None if no
+    time is left for it. Under a time limit each region gets an even share of what
+    is left before ``deadline`` (read on ``clock``), ``at_once`` regions running side
+    by side; the rest of the criterion applies to each region anew."""
     if interrupt_requested():
         return None
+    # (a region of the first wave waits for its worker to start; later ones do not)
+    waited_s = None if submitted is None or index >= at_once else clock() - submitted
     left = deadline - clock()
     if math.isfinite(left):
         if left <= 0:
@@ -1084,7 +1094,7 @@ def _region_search(solver: "Search", sub: ProblemData, stop, seed: int, deadline
         share = MaxRuntime(max(left / waves_left, 1e-3))
         stop = share if stop is None else share | stop
     result = solver._solve_one(sub, stop, seed, False)
-    return [[int(n) for n in seq] for seq in result.plan], result.stats
+    return [[int(n) for n in seq] for seq in result.plan], result.stats, waited_s
 
 
 def _trajectory(solver: "Search", data: ProblemData, stop, seed: int, start: float,
