@@ -291,6 +291,21 @@ def test_regression_builder_params_of_another_type_are_named():
         Builder(params={"horizon_h": 5})
 
 
+def test_regression_a_matrix_instance_has_no_positions_in_memory_as_in_its_file(tmp_path):
+    # the builder kept the x, y it was given, a file read back had NaN: the two differed
+    from evrp_eps.problem.io import load_json, save_json
+    b = Builder(coordinates="matrix")
+    cs = b.add_charge_station(0, 0, rate_kw=50)
+    b.add_base_station(3, 4, capacity_kwh=11.7, consumption_kw=1.5)
+    b.add_ev(cs)
+    b.set_distance_matrix([[0, 5], [5, 0]])
+    data = b.build()
+    assert np.isnan(data.bs_pos).all() and np.isnan(data.cs_pos).all()
+    back = load_json(save_json(data, tmp_path / "m.json"))
+    np.testing.assert_array_equal(back.bs_pos, data.bs_pos)
+    np.testing.assert_array_equal(back.distance_km, data.distance_km)
+
+
 def test_numpy_numbers_are_numbers_for_params_and_the_builder(tiny):
     assert tiny.with_horizon(np.int64(24)).horizon_h == 24.0
     assert Params(horizon_h=np.float32(5)).horizon_h == 5.0

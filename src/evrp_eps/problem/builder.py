@@ -40,7 +40,8 @@ class Builder:
     def add_base_station(self, x: float, y: float, *, capacity_kwh: float,
                          consumption_kw: float, initial_kwh: float | None = None,
                          id: str | None = None, name: str = "") -> int:
-        """Add a BS at (x, y) (km, or lat/lon degrees); returns its BS index.
+        """Add a BS at (x, y) (km, or lat/lon degrees; with ``coordinates="matrix"`` the
+        instance has no positions, and x, y are not kept); returns its BS index.
         ``name`` is what maps and schedules show (default: the id).
 
         ``initial_kwh`` defaults to the fill ceiling ``gamma * capacity_kwh``."""

@@ -272,6 +272,8 @@ class ProblemData:
                 raise InvalidInstanceError(
                     f"instance: field '{name}' has shape {arr.shape}, expected (n, 2)"
                 )
+            if self.coordinates == "matrix":  # no positions (as a file read back has none)
+                arr = np.full(arr.shape, np.nan)
             set_(name, _readonly(arr))
         n_bs, n_cs, n_ev = len(self.bs_capacity_kwh), len(self.cs_rate_kw), len(self.ev_capacity_kwh)
         for name in ("bs_ids", "cs_ids", "ev_ids"):
