@@ -147,3 +147,23 @@ def test_regression_nan_statistics_written_as_null_read_back_and_summarise(tmp_p
     again = load_result(save_result(r, tmp_path / "s.json"))
     assert again.stats.pilot_obj != again.stats.pilot_obj
     assert again.stats.summary() == r.stats.summary()
+
+
+def test_regression_tuple_statistics_read_back_as_tuples():
+    # a plug-in's tuple field came back a list: unequal, and unhashable
+    from dataclasses import dataclass
+    from typing import ClassVar
+
+    from evrp_eps.solvers.base import STATS_KINDS
+
+    @dataclass(frozen=True)
+    class TupleStats(Stats):
+        kind: ClassVar[str] = "tuple-stats-t"
+        moves: tuple[str, ...] = ()
+
+    try:
+        stats = TupleStats(moves=("swap", "cross"))
+        back = TupleStats.from_dict(json.loads(json.dumps(stats.to_dict())))
+        assert back == stats and hash(back) == hash(stats)
+    finally:
+        STATS_KINDS.pop("tuple-stats-t", None)

@@ -93,7 +93,9 @@ class Stats:
     def checked_fields(cls, raw: dict) -> dict:
         """The fields of ``raw`` that ``cls`` has, those of a plain type (int, float,
         str, bool) checked; a float written as null (a solution file's NaN or
-        infinity) reads as NaN. Raises ValueError naming a field of the wrong type."""
+        infinity) reads as NaN, and a tuple (JSON has lists only) as a tuple again.
+        Raises ValueError naming a field of the wrong type. (A dict's keys come back
+        as strings: a field meant to round-trip has str keys.)"""
         out = {}
         for f in fields(cls):
             if f.name not in raw:
@@ -101,6 +103,8 @@ class Stats:
             value, kind = raw[f.name], f.type if isinstance(f.type, str) else f.type.__name__
             if kind == "float" and value is None:
                 value = math.nan
+            if kind.lower().startswith("tuple") and isinstance(value, list):
+                value = tuple(value)
             ok = {"int": lambda v: isinstance(v, int) and not isinstance(v, bool),
                   "float": lambda v: isinstance(v, (int, float)) and not isinstance(v, bool),
                   "str": lambda v: isinstance(v, str),
