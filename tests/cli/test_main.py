@@ -593,3 +593,14 @@ def test_regression_a_folder_given_as_markdown_output_is_refused_before_solving(
     # it ran every solver, printed the table, then failed with "Is a directory"
     fails(capsys, "evaluate", "syn-ev6:1", "--solvers", "greedy", "--markdown", tmp_path,
           fragments=(f"--markdown {tmp_path}: is a folder",))
+
+
+def test_regression_a_time_limit_no_listed_solver_takes_is_warned_about(capsys):
+    # it was dropped without a word: "--time-limit 5" with greedy took no time at all
+    rc, _, err = run(capsys, "solve", "example", "--solver", "greedy", "--time-limit", "5",
+                     "--no-progress")
+    assert rc == 0 and ("--time-limit has no effect on greedy: it builds one plan and stops"
+                        in err)
+    rc, _, err = run(capsys, "solve", "example", "--solver", "random:3", "--time-limit", "5",
+                     "--no-progress")
+    assert rc == 0 and "no effect" not in err

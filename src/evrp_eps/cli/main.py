@@ -177,6 +177,12 @@ def configure_solvers(texts: Sequence[str], args) -> list[Solver]:
         for i, s in enumerate(solvers):  # rl sets its own threads while it solves
             if "threads" in option_names(type(s)) and "threads" not in set_by_o:
                 solvers[i] = dataclasses.replace(s, threads=args.threads)
+    if getattr(args, "time_limit", None) is not None and \
+            not any(s.stops_on_interrupt() for s in solvers):
+        names = ", ".join(s.label for s in solvers)
+        each = "it builds" if len(solvers) == 1 else "each builds"
+        print(f"{PROG}: warning: --time-limit has no effect on {names}: {each} one plan and "
+              "stops", file=sys.stderr)
     return solvers
 
 
