@@ -101,3 +101,11 @@ def test_regression_dollar_signs_in_names_are_drawn_as_written():
     fig = plot_summary(result)
     fig.canvas.draw()  # (where the parser failed)
     plt.close(fig)
+
+
+def test_regression_a_long_name_is_cut_on_the_map():
+    # a site named by its full address ran over its neighbours' labels
+    long = "Transmitter site at the north end of the harbour road"
+    labels, legend, caught = draw(network(long, ev_name="V" * 30))
+    assert labels[0] == "Transmitter site at the\u2026" and len(labels[0]) == 24
+    assert legend[-1] == "V" * 23 + "\u2026" and caught == []

@@ -75,6 +75,15 @@ def literal(text: str) -> str:
     return text.replace("$", r"\$")
 
 
+LABEL_CHARS = 24
+"""Most characters of a name on a figure."""
+
+
+def shorten(text: str) -> str:
+    """``text`` cut to :data:`LABEL_CHARS` characters, the last an ellipsis."""
+    return text if len(text) <= LABEL_CHARS else text[: LABEL_CHARS - 1].rstrip() + "\u2026"
+
+
 @dataclass
 class Labeller:
     """Chooses each label of one figure, and warns once for the names it could not
@@ -86,15 +95,18 @@ class Labeller:
 
     def label(self, name: str, *fallbacks: str) -> tuple[str, dict]:
         """(text, text keyword arguments) for ``name``, else the first of
-        ``fallbacks`` whose characters can be drawn."""
-        for text in (name, *fallbacks):
+        ``fallbacks`` whose characters can be drawn; a text longer than
+        :data:`LABEL_CHARS` is cut there, with an ellipsis (a long site name ran
+        over its neighbours and, on the battery figure, squeezed the plot)."""
+        first = shorten(name)
+        for text in (first, *map(shorten, fallbacks)):
             families, missing = font_for(text)
             if not missing:
-                if text != name and not self.example:
+                if text != first and not self.example:
                     self.example = name
                 return literal(text), ({"fontfamily": families} if families else {})
             self.lacking += missing
-        return literal(fallbacks[-1] if fallbacks else name), {}
+        return literal(shorten(fallbacks[-1] if fallbacks else name)), {}
 
     def warn(self) -> None:
         if self.example:
