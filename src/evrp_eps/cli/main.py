@@ -434,6 +434,8 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("-o", "--output", metavar="DIR", default="plots",
                     help="directory for the figures (default ./plots)")
     _add_animation_args(pl)
+    pl.add_argument("--no-progress", action="store_true",
+                    help="no progress bar of the animation's frames")
     pl.set_defaults(run=cmd_plot)
 
     rp = sub.add_parser("report", help="one self-contained HTML report of a saved solution",
@@ -462,6 +464,8 @@ def build_parser() -> argparse.ArgumentParser:
     bd.add_argument("--node-limit", type=_positive_int, default=None, metavar="N",
                     help="branch-and-bound nodes of SCIP at most (default: no limit); if it "
                          "stops SCIP before the time limit, the bound is the same on any machine")
+    bd.add_argument("--no-progress", action="store_true",
+                    help="no progress bar of the seconds each solve has spent")
     bd.set_defaults(run=cmd_bound)
 
     _train_parser(sub)
@@ -650,7 +654,7 @@ def cmd_plot(args) -> int:
     result = load_result(args.solution)
     print(f"wrote plots to {_save_summary_plot(result, args.output)}")
     if args.animate:
-        _write_animation(result, args, progress=sys.stderr.isatty())
+        _write_animation(result, args, progress=not args.no_progress)
     return 0
 
 
@@ -670,7 +674,7 @@ def cmd_bound(args) -> int:
         print(f"plan   obj {m.obj:.4f} (dist {m.dist_km:.0f} km/EV, down {m.down:.3g})",
               flush=True)
         bound = lower_bound(solution.data, step_h=args.step, time_limit_s=args.time_limit,
-                            node_limit=args.node_limit)
+                            node_limit=args.node_limit, progress=not args.no_progress)
     except (ValueError, RuntimeError) as exc:  # (RuntimeError: stopped without a bound)
         raise CliError(str(exc).replace("lower_bound: ", "bound: ", 1)) from None
     how = ("solved to optimality" if bound.optimal else f"stopped at its {bound.stopped_by}"

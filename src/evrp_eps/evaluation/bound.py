@@ -58,6 +58,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from tqdm.auto import tqdm
 
 from evrp_eps.problem.data import ProblemData
 
@@ -119,7 +120,7 @@ def check_options(data: ProblemData, step_h: float = 0.25, time_limit_s: float =
 
 def lower_bound(data: ProblemData, *, step_h: float = 0.25, integer_visits: bool = True,
                 travel_flow: bool = True, time_limit_s: float = 60.0,
-                node_limit: int | None = None) -> LowerBound:
+                node_limit: int | None = None, progress: bool = False) -> LowerBound:
     """A proven lower bound on the obj of every plan of ``data`` (see the module doc).
 
     ``step_h``: the time grid (h); finer grids are tighter and larger.
@@ -134,6 +135,7 @@ def lower_bound(data: ProblemData, *, step_h: float = 0.25, integer_visits: bool
     that stops SCIP before ``time_limit_s`` makes the bound the same on every
     machine, however fast (SCIP runs on one thread, deterministically); a time
     limit alone gives a faster machine a bound at least as high, not the same one.
+    ``progress`` shows a bar of each solve's seconds (on stderr).
     """
     check_options(data, step_h, time_limit_s, node_limit)
     t_start = time.perf_counter()
@@ -141,7 +143,7 @@ def lower_bound(data: ProblemData, *, step_h: float = 0.25, integer_visits: bool
         return LowerBound(obj=0.0, relaxed_obj=0.0, relaxed_down=0.0, optimal=True,
                           time_s=time.perf_counter() - t_start)
     solver, optimal, down = _solve(data, step_h, integer_visits, travel_flow, time_limit_s,
-                                   node_limit)
+                                   node_limit, progress)
     value = solver.Objective().Value()
     proven = value if optimal or not integer_visits else solver.Objective().BestBound()
     relaxed_down = sum(v.solution_value() for row in down for v in row) / data.horizon_h
@@ -152,7 +154,8 @@ def lower_bound(data: ProblemData, *, step_h: float = 0.25, integer_visits: bool
         # stopped early: SCIP's proven bound, but never below the linear model's
         # (which SCIP may not have reached at a short limit)
         try:
-            linear, _, _ = _solve(data, step_h, False, travel_flow, time_limit_s, None)
+            linear, _, _ = _solve(data, step_h, False, travel_flow, time_limit_s, None,
+                                  progress)
             proven = max(proven, linear.Objective().Value())
         except RuntimeError:  # not solved in time: SCIP's bound stands
             linear_solved = False
@@ -163,7 +166,7 @@ def lower_bound(data: ProblemData, *, step_h: float = 0.25, integer_visits: bool
 
 
 def _solve(data: ProblemData, step_h: float, integer_visits: bool, travel_flow: bool,
-           time_limit_s: float, node_limit: int | None):
+           time_limit_s: float, node_limit: int | None, progress: bool = False):
     """Build and solve the relaxation; returns (solver, solved to optimality, down variables)."""
     from ortools.linear_solver import pywraplp  # (heavy; only the bound needs it)
 
@@ -288,7 +291,8 @@ def _solve(data: ProblemData, step_h: float, integer_visits: bool, travel_flow: 
             scip += f"limits/nodes = {node_limit}\n"
         if not solver.SetSolverSpecificParametersAsString(scip):
             raise RuntimeError(f"lower_bound: SCIP refused its parameters {scip!r}")
-    status = _solve_interruptibly(solver)
+    what = "integer model, SCIP" if integer_visits else "linear model"
+    status = _solve_interruptibly(solver, time_limit_s, f"bound ({what})", progress)
     # (the plan with no visits is feasible, so a failure is the time limit's); a
     # linear model is a bound only when solved: SCIP's proven bound holds at any stop
     solved = (pywraplp.Solver.OPTIMAL, pywraplp.Solver.FEASIBLE) if integer_visits else (
@@ -299,10 +303,11 @@ def _solve(data: ProblemData, step_h: float, integer_visits: bool, travel_flow: 
     return solver, status == pywraplp.Solver.OPTIMAL, down
 
 
-def _solve_interruptibly(solver):
+def _solve_interruptibly(solver, limit_s: float, desc: str, progress: bool):
     """``solver.Solve()`` in a thread of its own, so that a Ctrl-C reaches Python at
     once (the solver holds the thread that calls it until it is done): the solve is
-    interrupted and the KeyboardInterrupt goes on."""
+    interrupted and the KeyboardInterrupt goes on. ``progress``: a bar of the
+    seconds of ``limit_s`` spent."""
     box: list = []
     done = threading.Event()  # (a Thread.join cut short by Ctrl-C may not join again)
 
@@ -313,13 +318,20 @@ def _solve_interruptibly(solver):
             done.set()
 
     threading.Thread(target=run, daemon=True).start()
+    tic = time.perf_counter()
+    # (a bar only when shown: a hidden one still starts tqdm's monitor thread)
+    bar = tqdm(total=round(limit_s, 1), desc=desc, unit="s", leave=False) if progress else None
     try:
-        while not done.wait(0.05):
-            pass
+        while not done.wait(0.25):
+            if bar is not None:
+                bar.update(min(round(time.perf_counter() - tic, 1), bar.total) - bar.n)
     except BaseException:
         solver.InterruptSolve()
         done.wait()
         raise
+    finally:
+        if bar is not None:
+            bar.close()
     return box[0]
 
 
