@@ -416,6 +416,24 @@ def test_cli_state_at_a_wall_clock_time_of_a_plan_with_a_start_time(tmp_path, ca
             "lie in [0, T = 12) h") in capsys.readouterr().err
 
 
+def test_regression_a_state_after_the_last_decision_says_until_when_one_can_be_taken():
+    # it blamed busy EVs (they were out of service) and gave no time that works
+    data = generate("syn-ev6", 1, seed=0)[0]
+    r = solve(data, Saving())
+    last = r.record.last_decision_h()
+    shown = math.floor(last * 1000) / 1000
+    with pytest.raises(ValueError, match=rf"from its last decision, at {shown:g} h, every EV "
+                                         r"is busy or out of service to the horizon\): nothing "
+                                         r"left to re-plan; a state at or before"):
+        state_at(r, (last + data.horizon_h) / 2)
+    assert state_at(r, shown).start.time_h < last
+    idle = edit_state(state_at(r, 1.0), [ev for ev in data.ev_ids], {})  # all out of service
+    none = solve(idle, Saving())
+    assert none.record.last_decision_h() is None
+    with pytest.raises(ValueError, match="the plan takes no decision at all"):
+        state_at(none, 2.0)
+
+
 # ------------------------------------------- states the rules cannot play out
 # one_bs(): ev0/ev1 have 60 kWh, mu = 0.1 (floor 6 kWh), 10 kW discharge, 0.161 kWh/km;
 # bs0 is 10 km from cs0, the only (fast) CS: r(bs0) = 10 km, C_ev*r = 1.61 kWh, so

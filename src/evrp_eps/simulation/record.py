@@ -92,6 +92,10 @@ class EpisodeRecord:
             seq[int(row[K.R_EV])].append(int(row[K.R_TO]))
         return seq
 
+    def last_decision_h(self) -> float | None:
+        """When the plan's last decision was taken (h), None for a plan of none."""
+        return float(self.rows[:, K.R_TDEP].max()) if len(self.rows) else None
+
     def actions(self, ev: int | None = None) -> list[Action]:
         """Timed actions (all EVs, or one), sorted by EV, then in the order the EV
         did them (so by time), cut at T."""

@@ -113,8 +113,16 @@ def state_at(result: Result, time_h: float) -> ProblemData:
     sim = BatchSimulator(data)
     sim.play_until(result.record, time_h)
     if sim.done[0]:
-        raise ValueError(f"state at {time_h:g} h: the plan takes no decision after it (every "
-                         "EV is busy to the horizon): nothing left to re-plan")
+        last_h = result.record.last_decision_h()
+        if last_h is None:
+            raise ValueError(f"state at {time_h:g} h: the plan takes no decision at all (every "
+                             "EV is busy or out of service to the horizon): nothing left to "
+                             "re-plan; edit the state it was planned from instead")
+        shown = math.floor(last_h * 1000) / 1000  # (rounded up, it would be too late)
+        raise ValueError(f"state at {time_h:g} h: the plan takes no decision after it (from its "
+                         f"last decision, at {shown:g} h, every EV is busy or out of "
+                         "service to the horizon): nothing left to re-plan; a state at or "
+                         f"before {shown:g} h can still be edited and re-planned")
     # the decisions not taken yet are the rest of the plan, which the state carries
     rest = result.record.plan(since=int(sim.state.n_steps[0]))
     state = dataclasses.replace(sim.live_state(0, at_h=time_h),
