@@ -434,6 +434,24 @@ def test_regression_a_state_after_the_last_decision_says_until_when_one_can_be_t
         state_at(none, 2.0)
 
 
+def test_regression_a_measured_battery_ends_the_discharge_into_it_by_the_rules():
+    """A battery measured above the forecast for a BS an EV discharges into was
+    refused (the work as planned overfilled it), with no way around it on the
+    command line. The discharge now ends as the rules say from the measured battery:
+    bs0 at 5 kWh rises at 10 - 1.5 = 8.5 kW to its ceiling 0.8 * 11.7 = 9.36 kWh in
+    4.36 / 8.5 = 0.513 h (ev0 at 30 kWh, Lim 6 kWh, could go on 2.4 h)."""
+    data = one_bs().with_start(LiveState(time_h=1.0, evs=(
+        EVStatus("working", 0, 30.0, until_h=1.8, dist_km=10.0), EVStatus("ready", 1, 40.0)),
+        bs_battery_kwh=(2.0,), cs_busy_until_h=((),)))
+    edited = edit_state(data, (), {"bs0": 5.0})
+    assert edited.start.evs[0].until_h == pytest.approx(1.0 + 4.36 / 8.5)
+    assert edited.start.bs_battery_kwh == (5.0,)
+    assert "ev0's discharge into bs0 ends at 1.51294 h, not 1.8 h" in edited.start.note
+    low = edit_state(data, (), {"bs0": 0.0})  # emptier: longer, still to the ceiling
+    assert low.start.evs[0].until_h == pytest.approx(1.0 + 9.36 / 8.5)
+    assert solve(edited, Saving()).metrics.obj >= 0  # (it plays)
+
+
 # ------------------------------------------- states the rules cannot play out
 # one_bs(): ev0/ev1 have 60 kWh, mu = 0.1 (floor 6 kWh), 10 kW discharge, 0.161 kWh/km;
 # bs0 is 10 km from cs0, the only (fast) CS: r(bs0) = 10 km, C_ev*r = 1.61 kWh, so

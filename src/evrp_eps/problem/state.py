@@ -245,7 +245,7 @@ class LiveState:
         at_bs = ev.node < data.n_bs
         r_km = float(data.dist_to_fast_cs_km[ev.node])
         if ev.activity == "working" and at_bs:
-            self._check_discharge(data, k, ev, r_km)
+            self._check_discharge(data, k, ev)
         # An EV that decides again before T must then reach a fast CS from where it
         # stands (visitability), or no node is left to it: a ready or cleaning EV from
         # its node, a preparing EV from its BS (its discharge never takes it below
@@ -269,7 +269,7 @@ class LiveState:
                     f"{where}: {ev.activity} at {place!r} needs {need:.3f} kWh to reach {fast}, "
                     f"it has battery_kwh = {ev.battery_kwh:g}")
 
-    def _check_discharge(self, data, k: int, ev: EVStatus, r_km: float) -> None:
+    def _check_discharge(self, data, k: int, ev: EVStatus) -> None:
         """An EV ``working`` at BS i until ``until_h``: the simulator plays the work as
         given, for all of h = ``until_h - time_h`` hours: the EV loses D_ev*h, the BS
         gains (D_ev - C_bs)*h. By the rules a discharge stops when the EV reaches its
@@ -281,8 +281,7 @@ class LiveState:
         place, i, t0 = data.node_id(ev.node), ev.node, self.time_h
         hours = max(0.0, ev.until_h - t0)
         rate = float(data.ev_discharge_kw[k])
-        lim = max(float(data.params.mu) * float(data.ev_capacity_kwh[k]),
-                  float(data.ev_consumption_kwh_per_km[k]) * r_km)
+        lim = discharge_limit_kwh(data, k, ev.node)
         need = rate * hours + lim
         if need > ev.battery_kwh + TOL:
             when = (f"it reaches Lim at {t0 + (ev.battery_kwh - lim) / rate:.3f} h"
@@ -300,6 +299,25 @@ class LiveState:
                 f"{where}: working at {place!r} until {ev.until_h:g} h fills it to {end:.3f} "
                 f"kWh, above its capacity_kwh = {cap:g} (from battery_kwh = {b:g} at {net:g} "
                 f"kW, it is full at {t0 + max(0.0, cap - b) / net:.3f} h)")
+
+
+def discharge_limit_kwh(data, k: int, bs: int) -> float:
+    """Lim of EV ``k`` at BS ``bs``: ``max(mu * Q_ev, C_ev * r(bs))`` kWh, where its
+    discharge stops (it keeps what reaches the nearest fast CS)."""
+    return max(float(data.params.mu) * float(data.ev_capacity_kwh[k]),
+               float(data.ev_consumption_kwh_per_km[k]) * float(data.dist_to_fast_cs_km[bs]))
+
+
+def discharge_hours(data, k: int, bs: int, ev_kwh: float, bs_kwh: float) -> float:
+    """How long EV ``k`` with ``ev_kwh`` discharges into BS ``bs`` at ``bs_kwh`` by the
+    rules: until the BS is at its fill ceiling ``gamma * Q_bs`` or the EV at its limit,
+    ``max(0, min((gamma*Q_bs - b) / (D_ev - C_bs), (e - Lim) / D_ev))`` hours (as the
+    simulator plays a discharge that starts then)."""
+    rate = float(data.ev_discharge_kw[k])
+    rise = rate - float(data.bs_consumption_kw[bs])
+    ceiling = float(data.params.gamma) * float(data.bs_capacity_kwh[bs])
+    return max(0.0, min((ceiling - bs_kwh) / rise,
+                        (ev_kwh - discharge_limit_kwh(data, k, bs)) / rate))
 
 
 def _trip_left_kwh(data, k: int, ev: EVStatus, t0: float) -> float:

@@ -32,7 +32,7 @@ from evrp_eps.problem.data import InvalidInstanceError, ProblemData
 from evrp_eps.problem.io import (_number_problem, closest_id, short_repr,
                                  unknown_field_message, write_text_atomic)
 from evrp_eps.problem.state import (ACTIVITIES, EVStatus, InvalidStateError, LiveState,
-                                    forecast_bs_kwh)
+                                    discharge_hours, forecast_bs_kwh)
 
 STATE_SCHEMA = "evrp-eps/state"
 STATE_VERSION = 1
@@ -224,8 +224,18 @@ def edit_state(data: ProblemData, out_of_service: Sequence[str] = (),
         if ident not in data.bs_ids:
             raise InvalidStateError(_no_such("base station", ident, data.bs_ids,
                                              data.bs_names))
-        battery[data.bs_ids.index(ident)] = _number(f"state: base station {ident!r}",
-                                                    "battery_kwh", kwh)
+        i = data.bs_ids.index(ident)
+        battery[i] = _number(f"state: base station {ident!r}", "battery_kwh", kwh)
+        # an EV discharging into it goes on, by the rules, until the BS is at its fill
+        # ceiling or the EV at its limit, from the battery measured now
+        for k, e in enumerate(evs):
+            if e.activity == "working" and e.node == i and not e.out_of_service:
+                until = s.time_h + discharge_hours(data, k, i, e.battery_kwh, battery[i])
+                if abs(until - e.until_h) > 1e-9:
+                    evs[k] = dataclasses.replace(e, until_h=until)
+                    notes.append(f"{data.ev_ids[k]}'s discharge into {ident} ends at "
+                                 f"{until:.6g} h, not {e.until_h:.6g} h, from the battery "
+                                 f"measured ({battery[i]:g} kWh)")
     return data.with_start(dataclasses.replace(s, evs=tuple(evs), bs_battery_kwh=tuple(battery),
                                                note="; ".join(notes),
                                                plan=tuple(tuple(q) for q in plan)))
