@@ -654,6 +654,12 @@ def test_edits_name_a_wrong_id_with_the_one_meant():
 @pytest.mark.parametrize("change, match", [
     (lambda ev: {**ev, "out_of_service": "yes"}, "out_of_service = 'yes' must be true or false"),
     (lambda ev: {**ev, "out_of_service": True, "until_h": 6.0}, "has no until_h"),
+    # regression: a working EV put out of service by hand got "has no until_h", and
+    # without its until_h "working needs until_h": the two messages sent one round
+    (lambda ev: {**ev, "activity": "working", "node": "bs0", "out_of_service": True},
+     r"out of service while working; an EV out of service is 'ready' where it stopped"),
+    (lambda ev: {**ev, "activity": "working", "node": "bs0", "out_of_service": True,
+                 "until_h": 1.5}, r"out of service while working"),
 ])
 def test_bad_out_of_service_entries_are_named(change, match):
     data = one_bs()

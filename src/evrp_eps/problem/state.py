@@ -186,6 +186,12 @@ class LiveState:
                                     f"[0, capacity {cap:g}]")
         if not (math.isfinite(ev.dist_km) and ev.dist_km >= 0):
             raise InvalidStateError(f"{where}: dist_km = {ev.dist_km!r} must be >= 0")
+        if not isinstance(ev.out_of_service, (bool, np.bool_)):
+            raise InvalidStateError(f"{where}: out_of_service = {ev.out_of_service!r} must be "
+                                    "true or false")
+        if ev.out_of_service and ev.activity != "ready":
+            raise InvalidStateError(f"{where}: out of service while {ev.activity}; an EV out "
+                                    "of service is 'ready' where it stopped")
         timed = ev.activity in ("driving", "preparing", "working", "cleaning")
         if timed and not (math.isfinite(ev.until_h) and ev.until_h >= t0 - TOL):
             got = "none given" if math.isnan(ev.until_h) else f"got {ev.until_h!r}"
@@ -193,12 +199,6 @@ class LiveState:
                                     f"(when it ends; {got})")
         if ev.activity == "ready" and not (math.isnan(ev.until_h) or math.isfinite(ev.until_h)):
             raise InvalidStateError(f"{where}: until_h = {ev.until_h!r} must be a time")
-        if not isinstance(ev.out_of_service, (bool, np.bool_)):
-            raise InvalidStateError(f"{where}: out_of_service = {ev.out_of_service!r} must be "
-                                    "true or false")
-        if ev.out_of_service and ev.activity != "ready":
-            raise InvalidStateError(f"{where}: out of service while {ev.activity}; an EV out "
-                                    "of service is 'ready' where it stopped")
         if ev.activity == "queueing" and not (math.isfinite(ev.since_h) and ev.since_h <= t0):
             got = "none given" if math.isnan(ev.since_h) else f"got {ev.since_h!r}"
             raise InvalidStateError(f"{where}: queueing needs since_h <= time_h = {t0:g} "

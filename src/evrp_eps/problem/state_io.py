@@ -139,6 +139,10 @@ def state_from_dict(data: ProblemData, raw: Any) -> ProblemData:
         if not isinstance(out_of_service, bool):
             raise InvalidStateError(f"{where}: out_of_service = {short_repr(out_of_service)} "
                                     "must be true or false")
+        if out_of_service and obj["activity"] != "ready":  # (before the until_h it lacks)
+            raise InvalidStateError(f"{where}: out of service while {obj['activity']}; an EV "
+                                    "out of service is 'ready' where it stopped, with no "
+                                    "until_h (it stays to the end of the horizon)")
         if out_of_service and "until_h" in obj:
             raise InvalidStateError(f"{where}: an EV out of service has no until_h (it stays "
                                     "to the end of the horizon)")
