@@ -412,8 +412,9 @@ def test_cli_state_at_a_wall_clock_time_of_a_plan_with_a_start_time(tmp_path, ca
     assert "state at 01:30 (3.5 h)" in capsys.readouterr().out
     assert json.loads(state.read_text())["time_h"] == 3.5
     assert main(["state", str(sol), "--at", "21:00", "-o", str(state)]) == 2
-    assert ("--at '21:00' is 23 h after the plan's start; state at 23.0 h: the time must "
-            "lie in [0, T = 12) h") in capsys.readouterr().err
+    assert ("--at '21:00' is 23 h after the plan's start; state at 23 h: the time must "
+            "lie in [0, T = 12) h (from 22:00 to 10:00 +1d on the wall clock)"
+            ) in capsys.readouterr().err
 
 
 def test_regression_a_state_after_the_last_decision_says_until_when_one_can_be_taken():

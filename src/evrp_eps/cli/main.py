@@ -34,7 +34,7 @@ from evrp_eps.evaluation.html_report import write_report
 from evrp_eps.evaluation.schedule import write_schedules
 from evrp_eps.plotting import animate, plot_summary
 from evrp_eps.plotting.animation import check_animation_path
-from evrp_eps.problem.clock import parse_plan_time
+from evrp_eps.problem.clock import clock_text, parse_plan_time
 from evrp_eps.problem.data import InvalidInstanceError, Params
 from evrp_eps.problem.datasets import (apply_overrides, generate_dataset, load_dataset,
                                        load_instance, output_kind, write_dataset)
@@ -632,8 +632,12 @@ def cmd_state(args) -> int:
     except ValueError as exc:
         if plain:
             raise
-        raise CliError(f"--at {args.at.strip()!r} is {at_h:g} h after the plan's start; "
-                       f"{exc}") from None
+        start_time, d = result.data.start_time, result.data
+        window = (f" (from {clock_text(start_time, d.start.time_h if d.start else 0.0)} to "
+                  f"{clock_text(start_time, d.horizon_h)} on the wall clock)"
+                  if start_time else "")
+        raise CliError(f"--at {args.at.strip()!r} is {at_h:.6g} h after the plan's start; "
+                       f"{exc}{window}") from None
     data = edit_state(live, args.out_of_service, measured)
     path = save_state(data, args.output)
     counts: dict[str, int] = {}

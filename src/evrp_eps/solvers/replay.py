@@ -108,7 +108,9 @@ def state_at(result: Result, time_h: float) -> ProblemData:
     data = result.data
     start = 0.0 if data.start is None else data.start.time_h
     if not (math.isfinite(time_h) and start <= time_h < data.horizon_h):
-        raise ValueError(f"state at {time_h!r} h: the time must lie in [{start:g}, "
+        shown = f"{time_h:.6g}" if isinstance(time_h, (int, float)) and math.isfinite(time_h) \
+            else repr(time_h)
+        raise ValueError(f"state at {shown} h: the time must lie in [{start:g}, "
                          f"T = {data.horizon_h:g}) h")
     sim = BatchSimulator(data)
     sim.play_until(result.record, time_h)
