@@ -168,8 +168,13 @@ def test_regression_a_replan_is_never_worse_than_keeping_the_plan(syn):
     assert kept < saving - 1e-6  # (so the test can fail)
     start_only = solve(cut, Search(pilot_passes=0, iterations=0))
     assert start_only.metrics.obj == pytest.approx(kept, abs=1e-9)
+    # (its statistics name the kept plan: the summary did not, and did not add up)
+    assert start_only.stats.kept_obj == pytest.approx(kept, abs=1e-9)
+    assert f"kept plan {kept:.4g}" in start_only.stats.summary()
     for solver in (Search(iterations=30), Search(regions=2, iterations=30)):
-        assert solve(cut, solver).metrics.obj <= kept + 1e-9
+        r = solve(cut, solver)
+        assert r.metrics.obj <= kept + 1e-9 and r.stats.kept_obj == pytest.approx(kept)
+    assert np.isnan(plan.stats.kept_obj) and "kept plan" not in plan.stats.summary()
 
 
 def test_the_plan_replays_to_what_it_reports_and_beats_saving(syn):

@@ -342,14 +342,18 @@ class SearchStats(Stats):
     Saving's plan of their region)."""
     joined_obj: float = float("nan")
     """obj of the regions' joined plan on the whole instance (NaN: one region)."""
+    kept_obj: float = float("nan")
+    """obj of the plan the fleet follows, for a re-plan from a live state that carries
+    it (the search starts from it where it beats Saving's); NaN otherwise."""
 
     def summary(self) -> str:
+        kept = "" if np.isnan(self.kept_obj) else f", kept plan {self.kept_obj:.4g}"
         pilot = "" if np.isnan(self.pilot_obj) else f" -> pilot {self.pilot_obj:.4g}"
         if self.regions > 1:
             pilot = (f" -> {self.regions} regions ({self.regions_searched} searched) joined "
                      f"{self.joined_obj:.4g}")
         return (f"search    {self.iterations} iterations, {self.evaluations} evaluations; "
-                f"Saving {self.saving_obj:.4g}{pilot} -> best found "
+                f"Saving {self.saving_obj:.4g}{kept}{pilot} -> best found "
                 f"after {self.best_found_s:.3g} s, {self.pilot_reruns} pilot reruns "
                 f"(stopped by {self.stopped_by})")
 
@@ -586,9 +590,11 @@ class Search(Solver):
         better = joined_obj < saving_obj - TOL
         sim = played if better else saving
         kept = _kept_plan(data)  # (a re-plan: never worse than the plan the fleet follows)
+        kept_obj = float("nan")
         if kept is not None:
             totals["evaluations"] += 1
-            if float(kept.metrics()[0, 2]) < float(sim.metrics()[0, 2]) - TOL:
+            kept_obj = float(kept.metrics()[0, 2])
+            if kept_obj < float(sim.metrics()[0, 2]) - TOL:
                 sim, better = kept, True
         ended = {found[1].stopped_by for found in plans if found is not None}
         stopped_by = ("interrupt" if interrupt_requested() else
@@ -601,7 +607,8 @@ class Search(Solver):
                             improvements=dict(zip(MOVES, gains.tolist())),
                             stopped_by=stopped_by, pilot_reruns=totals["pilot_reruns"],
                             compile_s=compiling.seconds + warm_s, regions=len(regions),
-                            regions_searched=searched, joined_obj=joined_obj)
+                            regions_searched=searched, joined_obj=joined_obj,
+                            kept_obj=kept_obj)
         return results_from_simulator(sim, sim.metrics(), self.label, seed, progress.elapsed_s,
                                       stats)[0]
 
@@ -649,6 +656,7 @@ class Search(Solver):
         evaluations = 1
         best_obj = saving_obj
         kept = _kept_plan(data)
+        kept_obj = float("nan")
         if kept is not None:  # a re-plan starts from the plan the fleet follows, if better
             evaluations += 1
             kept_obj = float(kept.metrics()[0, 2])
@@ -664,7 +672,7 @@ class Search(Solver):
                 break  # no better plan in a whole pass (or stopped)
         pilot_obj = progress.best_obj if self.pilot_passes else float("nan")
         return Start(best, progress.best_obj, saving_obj, pilot_obj, evaluations,
-                     progress.best_found_s, pace)
+                     progress.best_found_s, pace, kept_obj=kept_obj)
 
     def _search(self, data: ProblemData, stop, seed: int, show: bool,
                 start: "Start | None" = None, offset_s: float = 0.0) -> Result:
@@ -730,7 +738,7 @@ class Search(Solver):
                             pilot_obj=start.pilot_obj, accepted=accepted,
                             improvements=dict(zip(MOVES, gains.tolist())),
                             stopped_by="iterations" if it >= limit else progress.stop_reason(),
-                            pilot_reruns=reruns)
+                            pilot_reruns=reruns, kept_obj=start.kept_obj)
         return results_from_simulator(sim, metrics, self.label, seed,
                                       offset_s + progress.elapsed_s, stats)[0]
 
@@ -1166,6 +1174,8 @@ class Start:
     pace: "Pace"
     compile_s: float = 0.0
     """Seconds the construction spent compiling kernels (or loading them)."""
+    kept_obj: float = float("nan")
+    """obj of the plan the fleet follows (a re-plan), NaN without one."""
 
 
 class _CompileTime:
