@@ -51,6 +51,9 @@ def test_regression_the_report_names_the_evs_and_says_what_each_is_doing_at_a_re
     text = report_html(solve(live, "saving"))
     assert "<h3>EV ev0 (Van &lt;1&gt;)</h3>" in text and "<h3>EV truck</h3>" in text
     assert "<p>at 0:06: out of service at Depot, " in text
+    # (no action: a sentence, not a table of one header row)
+    truck = text[text.index("<h3>EV truck</h3>"):]
+    assert "<p>No action in this plan.</p>" in truck and "<table>" not in truck.split("<h3>")[1]
 
 
 def test_regression_waits_in_a_row_are_one_row_with_the_range_of_steps():

@@ -642,7 +642,8 @@ def cmd_state(args) -> int:
     path = save_state(data, args.output)
     counts: dict[str, int] = {}
     for ev in data.start.evs:
-        doing = "out of service" if ev.out_of_service else ev.activity
+        doing = "out of service" if ev.out_of_service else \
+            "charging" if ev.activity == "working" and ev.node >= data.n_bs else ev.activity
         counts[doing] = counts.get(doing, 0) + 1
     doing = ", ".join(f"{n} {a}" for a, n in counts.items())
     down = sum(b <= 0 for b in data.start.bs_battery_kwh)

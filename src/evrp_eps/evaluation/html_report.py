@@ -91,8 +91,10 @@ def report_html(solution: Result) -> str:
             f"<td>{r['delivered_kwh']:.1f}</td><td>{r['charged_kwh']:.1f}</td>"
             f"<td>{r['distance_km']:.1f}</td></tr>"
             for r in ev_rows(solution, k, own))
+        table = f"<table>{head}{body}</table>" if body else \
+            "<p>No action in this plan.</p>"  # (an EV out of service: not an empty table)
         sched.append(f"<h3>EV {e(ev_title(d, k))}</h3><p>{e(ev_situation(solution, k))}</p>"
-                     f"<table>{head}{body}</table>")
+                     f"{table}")
     return ("<!DOCTYPE html><html lang=en><head><meta charset=utf-8>"
             f"<title>evrp-eps: {e(d.name or 'plan')} ({e(solution.solver)})</title>"
             f"<style>{_STYLE}</style></head><body>"
