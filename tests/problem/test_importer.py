@@ -283,6 +283,11 @@ def test_a_csv_matrix_read_row_by_row_still_names_a_wrong_cell(tmp_path, corner,
     cells = BASE.copy()
     cells[cell] = value
     rejects(lambda: read_matrix(csv_matrix(tmp_path, corner, cells), IDS, 41.0), fragment)
+    # regression: a quoted decimal comma joined into two numbers and crashed numpy
+    comma = write(tmp_path / "comma.csv", 'km,a,b,hub,slow\na,0,"1,5",1,1\nb,1,0,1,1\n'
+                                          'hub,1,1,0,1\nslow,1,1,1,0\n')
+    rejects(lambda: read_matrix(comma, IDS, 41.0),
+            "comma.csv: row 2, column 'b' = '1,5' is not a number (from 'a' to 'b')")
     np.testing.assert_array_equal(read_matrix(csv_matrix(tmp_path, "mi"), IDS, 41.0),
                                   BASE * 1.609344)
 

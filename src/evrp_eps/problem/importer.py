@@ -532,7 +532,10 @@ def read_matrix(path: PathLike, ids: list[str], speed_kmh: float) -> np.ndarray:
     for r, row in enumerate(t.rows):
         a = index[row[corner]]
         texts = [row[c] for c in header]
-        if _DECIMAL_ROW.fullmatch(",".join(texts)):  # the usual row: checked as a whole
+        joined = ",".join(texts)
+        # the usual row, checked as a whole: as many numbers as cells (a quoted "1,5"
+        # joins into two numbers and is read cell by cell below, to be named)
+        if joined.count(",") == len(texts) - 1 and _DECIMAL_ROW.fullmatch(joined):
             raw = np.array(texts, dtype=float)
             values = raw * factor
             if (raw >= 0).all() and np.isfinite(values).all() and not raw[columns == a].any():
