@@ -176,7 +176,7 @@ def test_output_paths_are_refused_before_solving(capsys, tmp_path, monkeypatch):
     fails(capsys, "solve", "example", "--frames", "10", "--dpi", "40",
           fragments=["--frames, --dpi needs --animate FILE.gif"])
     fails(capsys, "solve", "example", "--animate", tmp_path / "a.gif", "--frames", "1",
-          fragments=["--frames 1: an animation needs at least 2 frames"])
+          fragments=["--frames 1: frames = 1 must be >= 2"])
 
 
 def test_plot_animates_a_saved_solution_with_the_frames_asked_for(capsys, tmp_path):

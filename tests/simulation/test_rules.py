@@ -1,4 +1,4 @@
-"""The rule formulas of :mod:`evrp_eps.simulation.rules`: compiled == pure-Python
+"""The rule formulas of :mod:`evrp_eps.problem.rules`: compiled == pure-Python
 mirror (what the CP model uses), and hand-computed values (SPEC §2-§3)."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from evrp_eps.problem.tolerance import TOL
-from evrp_eps.simulation import rules as R
+from evrp_eps.problem import rules as R
 
 kwh = st.floats(0.0, 100.0)
 hours = st.floats(-5.0, 50.0)

@@ -314,6 +314,10 @@ def test_a_solver_named_by_an_installed_package_is_found_by_name(monkeypatch, ca
         with pytest.raises(ValueError, match="solver 'broken-plugin': its plug-in module "
                                              "'no_such_module_t' does not import"):
             solver_class("broken-plugin")
+        # a broken package does not stop the listing of the others
+        assert main(["solvers"]) == 0
+        out, err = capsys.readouterr()
+        assert "example-plugin" in out and "'no_such_module_t' does not import" in err
     finally:
         SOLVERS.pop("example-plugin", None)
         monkeypatch.undo()

@@ -117,7 +117,10 @@ def test_regression_starting_the_worker_processes_counts_as_warm_up_time(syn):
     Search.release_workers()
     first = solve(syn, Search(iterations=2, batch=2, workers=2, regions=2), seed=0)
     again = solve(syn, Search(iterations=2, batch=2, workers=2, regions=2), seed=0)
-    assert first.stats.regions == 2 and first.stats.compile_s > again.stats.compile_s + 0.2
+    # (the first solve's extra time is the workers' start-up: most of it is counted)
+    extra_s = first.runtime_s - again.runtime_s
+    assert first.stats.regions == 2 and extra_s > 0
+    assert first.stats.compile_s - again.stats.compile_s >= 0.5 * extra_s
 
 
 def test_regression_an_interrupted_solve_ends_its_worker_pool(syn, monkeypatch):

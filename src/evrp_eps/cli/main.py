@@ -31,9 +31,9 @@ from evrp_eps.evaluation import (EvaluationInterrupted, evaluate, format_duratio
                                   format_solution, lower_bound, warm_up)
 from evrp_eps.evaluation.bound import check_options as check_bound_options
 from evrp_eps.evaluation.html_report import write_report
-from evrp_eps.evaluation.schedule import write_schedules
+from evrp_eps.evaluation.schedule import live_activity, write_schedules
 from evrp_eps.plotting import animate, plot_summary
-from evrp_eps.plotting.animation import check_animation_path
+from evrp_eps.plotting.animation import check_animation_options, check_animation_path
 from evrp_eps.problem.clock import clock_text, parse_plan_time
 from evrp_eps.problem.data import InvalidInstanceError, Params
 from evrp_eps.problem.datasets import (apply_overrides, generate_dataset, load_dataset,
@@ -44,7 +44,7 @@ from evrp_eps.problem.io import atomic_file, save_json, write_text_atomic
 from evrp_eps.problem.state_io import edit_state, load_state, save_state
 from evrp_eps.simulation import StepCapError
 from evrp_eps.solvers import (ALIASES, MaxRuntime, Solver, load_result, parse_solver,
-                              parse_value, save_result, solve, solver_class, solver_names,
+                              parse_value, save_result, solve, solver_classes, solver_names,
                               state_at)
 from evrp_eps.solvers.base import MAX_SEED, option_names
 from evrp_eps.solvers.cp_tsn import NoSolutionError, TimeLimitWarning
@@ -154,11 +154,12 @@ def configure_solvers(texts: Sequence[str], args) -> list[Solver]:
         takers = [i for i, s in enumerate(solvers) if opt in option_names(type(s))]
         if not takers:
             names = ", ".join(s.name for s in solvers)
-            owners = [n for n in solver_names() if opt in option_names(solver_class(n))]
+            classes = solver_classes()
+            owners = [c.name for c in classes if opt in option_names(c)]
             if owners:
                 raise CliError(f"{flag} does not apply to {names}; it is an option of "
                                f"{', '.join(owners)}")
-            known = sorted({o for n in solver_names() for o in option_names(solver_class(n))})
+            known = sorted({o for c in classes for o in option_names(c)})
             close = difflib.get_close_matches(opt, known, n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
             raise CliError(f"{flag}: no solver has an option {opt!r}{hint}")
@@ -178,7 +179,7 @@ def configure_solvers(texts: Sequence[str], args) -> list[Solver]:
             if "threads" in option_names(type(s)) and "threads" not in set_by_o:
                 solvers[i] = dataclasses.replace(s, threads=args.threads)
     if getattr(args, "time_limit", None) is not None and \
-            not any(s.stops_on_interrupt() for s in solvers):
+            not any(s.takes_stop() for s in solvers):
         names = ", ".join(s.label for s in solvers)
         each = "it builds" if len(solvers) == 1 else "each builds"
         print(f"{PROG}: warning: --time-limit has no effect on {names}: {each} one plan and "
@@ -188,6 +189,14 @@ def configure_solvers(texts: Sequence[str], args) -> list[Solver]:
 
 def _stop(args):
     return None if args.time_limit is None else MaxRuntime(args.time_limit)
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def _add_animation_args(p: argparse.ArgumentParser) -> None:
@@ -208,8 +217,13 @@ def _check_animation_args(args) -> None:
     if given and not args.animate:
         raise CliError(f"{', '.join(given)} needs --animate FILE.gif")
     if args.animate:
-        if args.animate_frames == 1:
-            raise CliError("--frames 1: an animation needs at least 2 frames")
+        options = {n: getattr(args, f"animate_{n}") for n in ("frames", "fps", "dpi")}
+        try:
+            check_animation_options(**{n: v for n, v in options.items() if v is not None})
+        except ValueError as exc:  # ("animate: frames = 1 must be >= 2")
+            name = str(exc).split(" = ")[0].removeprefix("animate: ")
+            raise CliError(f"--{name} {options[name]}: "
+                           f"{str(exc).removeprefix('animate: ')}") from None
         try:
             check_animation_path(args.animate)
         except ValueError as exc:
@@ -626,24 +640,29 @@ def cmd_state(args) -> int:
         at_h = parse_plan_time(args.at, result.data.start_time)
     except ValueError as exc:
         raise CliError(f"--at {exc}") from None
-    plain = args.at.strip() == f"{at_h:g}"
+    plain = _is_number(args.at)
     try:
         live = state_at(result, at_h)
     except ValueError as exc:
         if plain:
             raise
         start_time, d = result.data.start_time, result.data
-        window = (f" (from {clock_text(start_time, d.start.time_h if d.start else 0.0)} to "
-                  f"{clock_text(start_time, d.horizon_h)} on the wall clock)"
-                  if start_time else "")
+        last = result.record.last_decision_h()
+        if not start_time:
+            clock = ""
+        elif "must lie in" in str(exc):
+            clock = (f" (from {clock_text(start_time, d.start.time_h if d.start else 0.0)} "
+                     f"to {clock_text(start_time, d.horizon_h)} on the wall clock)")
+        else:  # (after the last decision: the latest time that works, on the wall clock)
+            clock = "" if last is None else \
+                f" (the last decision: {clock_text(start_time, math.floor(last * 60) / 60)})"
         raise CliError(f"--at {args.at.strip()!r} is {at_h:.6g} h after the plan's start; "
-                       f"{exc}{window}") from None
+                       f"{exc}{clock}") from None
     data = edit_state(live, args.out_of_service, measured)
     path = save_state(data, args.output)
     counts: dict[str, int] = {}
-    for ev in data.start.evs:
-        doing = "out of service" if ev.out_of_service else \
-            "charging" if ev.activity == "working" and ev.node >= data.n_bs else ev.activity
+    for k in range(data.n_ev):
+        doing = live_activity(data, k)
         counts[doing] = counts.get(doing, 0) + 1
     doing = ", ".join(f"{n} {a}" for a, n in counts.items())
     down = sum(b <= 0 for b in data.start.bs_battery_kwh)
@@ -790,7 +809,8 @@ def cmd_train(args) -> int:
 
 
 def cmd_warm_up(args) -> int:
-    names = args.solvers if args.solvers is not None else solver_names()
+    # (by default the package's own solvers: an installed plug-in is warmed up by name)
+    names = args.solvers if args.solvers is not None else solver_names(installed=False)
     solvers = [parse_solver(name) for name in names]  # fail before compiling anything
     start = time.perf_counter()
     for label, todo in [("simulator", [])] + [(s.label, [s]) for s in solvers]:
@@ -803,7 +823,7 @@ def cmd_warm_up(args) -> int:
 
 
 def cmd_solvers(args) -> int:
-    classes = [solver_class(n) for n in solver_names()]
+    classes = solver_classes()
     heads = [f"{c.name}[:{c.shorthand.upper()}]" if c.shorthand else c.name for c in classes]
     width = max(len(h) for h in heads)
     for head, cls in zip(heads, classes):

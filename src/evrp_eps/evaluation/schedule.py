@@ -96,6 +96,21 @@ def ev_rows(solution: Result, ev: int, rows: list[dict] | None = None) -> list[d
     return out
 
 
+def live_activity(data, ev: int) -> str:
+    """What EV ``ev`` of an instance started from a live state is doing then, in words:
+    'out of service', 'waiting', 'charging' (working at a CS) or its activity."""
+    e = data.start.evs[ev]
+    # a ready EV with a time to leave is waiting (it may also be waiting to the end:
+    # only the flag says an EV is out of service)
+    if e.out_of_service:
+        return "out of service"
+    if e.activity == "ready" and e.until_h > data.start.time_h:  # (NaN: ready now)
+        return "waiting"
+    if e.activity == "working" and e.node >= data.n_bs:
+        return "charging"
+    return e.activity
+
+
 def ev_situation(solution: Result, ev: int) -> str:
     """Where the EV's plan starts: its start CS and battery, or, for a plan made from
     a live state, what it is doing then ('at 07:00: out of service at West Park')."""
@@ -105,12 +120,8 @@ def ev_situation(solution: Result, ev: int) -> str:
                  f"{d.ev_initial_kwh[ev]:.1f} kWh")
     else:  # planned from a live state: say what the EV is doing then
         e = d.start.evs[ev]
-        # a ready EV with a time to leave is waiting (it may also be waiting to the end:
-        # only the flag says an EV is out of service)
-        waits = (e.activity == "ready" and not e.out_of_service
-                 and e.until_h > d.start.time_h)  # (NaN: no time given, ready now)
-        doing = ("out of service" if e.out_of_service else "waiting" if waits
-                 else e.activity)
+        doing = live_activity(d, ev)
+        waits = doing == "waiting"
         if e.out_of_service or (e.activity in ("ready", "queueing") and not waits):
             until = ""
         elif waits and e.until_h >= d.horizon_h:

@@ -36,7 +36,7 @@ from evrp_eps.problem.layout import node_positions, pack_positions
 from evrp_eps.problem.tolerance import TOL
 from evrp_eps.simulation import kernels as K
 from evrp_eps.simulation.lookahead import estimate_visit, ev_visit_context
-from evrp_eps.simulation.rules import (charge_hours, ev_full_kwh, session_times, travel_hours,
+from evrp_eps.problem.rules import (charge_hours, ev_full_kwh, session_times, travel_hours,
                                        travel_kwh)
 
 __all__ = ["BS_PAPER", "CS_PAPER", "EV_FEATURES", "EV_PAPER", "NODE_DYNAMIC", "NODE_FEATURES",

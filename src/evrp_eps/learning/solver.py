@@ -139,6 +139,9 @@ class RL(Solver):
     def stops_on_interrupt(self) -> bool:
         return self.samples > 0  # (greedy decoding builds one plan)
 
+    def takes_stop(self) -> bool:
+        return self.samples > 0
+
     def solves_together(self) -> bool:
         return self.samples == 0  # greedy decoding: one batched episode per instance
 

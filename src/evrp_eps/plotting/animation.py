@@ -81,6 +81,15 @@ def frame_times(solution: Result, frames: int) -> np.ndarray:
     return np.linspace(0.0 if d.start is None else d.start.time_h, d.horizon_h, frames)
 
 
+def check_animation_options(frames: int = 120, fps: int = 12, dpi: int = 80) -> None:
+    """TypeError or ValueError naming an option of :func:`animate` it cannot take."""
+    for name, value, least in (("frames", frames, 2), ("fps", fps, 1), ("dpi", dpi, 1)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+            raise TypeError(f"animate: {name} = {value!r} must be an integer")
+        if value < least:
+            raise ValueError(f"animate: {name} = {value} must be >= {least}")
+
+
 def check_animation_path(path: str | os.PathLike) -> Path:
     """``path`` if an animation can be written there (``.gif``, or ``.mp4`` with
     ffmpeg, into an existing folder); else a ValueError saying why (callers add
@@ -115,11 +124,7 @@ def animate(solution: Result, path: str | os.PathLike, frames: int = 120, fps: i
         path = check_animation_path(path)
     except ValueError as exc:
         raise ValueError(f"animate: {exc}") from None
-    for name, value, least in (("frames", frames, 2), ("fps", fps, 1), ("dpi", dpi, 1)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-            raise TypeError(f"animate: {name} = {value!r} must be an integer")
-        if value < least:
-            raise ValueError(f"animate: {name} = {value} must be >= {least}")
+    check_animation_options(frames, fps, dpi)
     if path.suffix.lower() == ".gif":
         writer = animation.PillowWriter(fps=fps)
     else:

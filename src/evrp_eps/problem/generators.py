@@ -168,12 +168,6 @@ def _annulus(rng: np.random.Generator, n: int, r_in: float, r_out: float) -> np.
                             REAL_LIKE_CENTER_KM[1] + radius * np.sin(theta)])
 
 
-def _chargers(chargers, n_cs: int, where: str) -> np.ndarray:
-    """(n_cs,) chargers per CS from one count or one per CS; ValueError naming them."""
-    from evrp_eps.problem.data import chargers_per_cs
-    return chargers_per_cs(chargers, n_cs, where)
-
-
 def generate_instance(preset: str, seed: int = 0, index: int = 0,
                       horizon_h: float | None = None, **overrides) -> ProblemData:
     """Instance ``index`` of ``preset`` for ``seed`` (see :func:`generate`)."""

@@ -40,6 +40,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from evrp_eps.problem import rules as R
 from evrp_eps.problem.tolerance import TOL
 
 ACTIVITIES = ("ready", "driving", "queueing", "preparing", "working", "cleaning")
@@ -281,7 +282,7 @@ class LiveState:
         place, i, t0 = data.node_id(ev.node), ev.node, self.time_h
         hours = max(0.0, ev.until_h - t0)
         rate = float(data.ev_discharge_kw[k])
-        lim = discharge_limit_kwh(data, k, ev.node)
+        lim = ev_limit_kwh(data, k, ev.node)
         need = rate * hours + lim
         if need > ev.battery_kwh + TOL:
             when = (f"it reaches Lim at {t0 + (ev.battery_kwh - lim) / rate:.3f} h"
@@ -290,10 +291,10 @@ class LiveState:
                 f"{where}: working at {place!r} until {ev.until_h:g} h needs {need:.3f} kWh "
                 f"(discharge_kw {rate:g} x {hours:.3f} h, and the discharge limit Lim = "
                 f"{lim:.3f} kWh left), it has battery_kwh = {ev.battery_kwh:g} ({when})")
-        net = rate - float(data.bs_consumption_kw[i])
+        net = R.bs_net_charge_kw.py_func(rate, float(data.bs_consumption_kw[i]))
         b = float(self.bs_battery_kwh[i])
         cap = float(data.bs_capacity_kwh[i])
-        end = b + net * hours
+        end = R.bs_kwh_after_discharge.py_func(b, rate, float(data.bs_consumption_kw[i]), hours)
         if end > cap + TOL:
             raise InvalidStateError(
                 f"{where}: working at {place!r} until {ev.until_h:g} h fills it to {end:.3f} "
@@ -301,23 +302,24 @@ class LiveState:
                 f"kW, it is full at {t0 + max(0.0, cap - b) / net:.3f} h)")
 
 
-def discharge_limit_kwh(data, k: int, bs: int) -> float:
-    """Lim of EV ``k`` at BS ``bs``: ``max(mu * Q_ev, C_ev * r(bs))`` kWh, where its
-    discharge stops (it keeps what reaches the nearest fast CS)."""
-    return max(float(data.params.mu) * float(data.ev_capacity_kwh[k]),
-               float(data.ev_consumption_kwh_per_km[k]) * float(data.dist_to_fast_cs_km[bs]))
+def ev_limit_kwh(data, k: int, bs: int) -> float:
+    """The discharge limit Lim of EV ``k`` at BS ``bs`` (kWh; the rule
+    :func:`~evrp_eps.problem.rules.discharge_limit_kwh`)."""
+    return R.discharge_limit_kwh.py_func(
+        float(data.params.mu), float(data.ev_capacity_kwh[k]),
+        float(data.ev_consumption_kwh_per_km[k]), float(data.dist_to_fast_cs_km[bs]))
 
 
-def discharge_hours(data, k: int, bs: int, ev_kwh: float, bs_kwh: float) -> float:
-    """How long EV ``k`` with ``ev_kwh`` discharges into BS ``bs`` at ``bs_kwh`` by the
-    rules: until the BS is at its fill ceiling ``gamma * Q_bs`` or the EV at its limit,
-    ``max(0, min((gamma*Q_bs - b) / (D_ev - C_bs), (e - Lim) / D_ev))`` hours (as the
-    simulator plays a discharge that starts then)."""
-    rate = float(data.ev_discharge_kw[k])
-    rise = rate - float(data.bs_consumption_kw[bs])
-    ceiling = float(data.params.gamma) * float(data.bs_capacity_kwh[bs])
-    return max(0.0, min((ceiling - bs_kwh) / rise,
-                        (ev_kwh - discharge_limit_kwh(data, k, bs)) / rate))
+def work_left_h(data, k: int, bs: int, ev_kwh: float, bs_kwh: float) -> float:
+    """Hours EV ``k`` with ``ev_kwh`` discharges into BS ``bs`` at ``bs_kwh`` from now on,
+    by the rule :func:`~evrp_eps.problem.rules.discharge_hours`: until the BS is at its
+    fill ceiling or the EV at its limit (the rates are constant, so a discharge under
+    way ends when one starting now would)."""
+    return R.discharge_hours.py_func(
+        bs_kwh, R.bs_ceiling_kwh.py_func(float(data.params.gamma),
+                                         float(data.bs_capacity_kwh[bs])),
+        float(data.bs_consumption_kw[bs]), ev_kwh, ev_limit_kwh(data, k, bs),
+        float(data.ev_discharge_kw[k]))
 
 
 def _trip_left_kwh(data, k: int, ev: EVStatus, t0: float) -> float:

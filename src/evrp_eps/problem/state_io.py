@@ -32,7 +32,7 @@ from evrp_eps.problem.data import InvalidInstanceError, ProblemData
 from evrp_eps.problem.io import (_number_problem, closest_id, short_repr,
                                  unknown_field_message, write_text_atomic)
 from evrp_eps.problem.state import (ACTIVITIES, EVStatus, InvalidStateError, LiveState,
-                                    discharge_hours, forecast_bs_kwh)
+                                    forecast_bs_kwh, work_left_h)
 
 STATE_SCHEMA = "evrp-eps/state"
 STATE_VERSION = 1
@@ -234,7 +234,7 @@ def edit_state(data: ProblemData, out_of_service: Sequence[str] = (),
         # ceiling or the EV at its limit, from the battery measured now
         for k, e in enumerate(evs):
             if e.activity == "working" and e.node == i and not e.out_of_service:
-                until = s.time_h + discharge_hours(data, k, i, e.battery_kwh, battery[i])
+                until = s.time_h + work_left_h(data, k, i, e.battery_kwh, battery[i])
                 if abs(until - e.until_h) > 1e-9:
                     evs[k] = dataclasses.replace(e, until_h=until)
                     notes.append(f"{data.ev_ids[k]}'s discharge into {ident} ends at "

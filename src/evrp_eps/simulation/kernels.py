@@ -1,6 +1,6 @@
 """The rules of EVRP-EPS as compiled per-episode primitives.
 
-This module, with the scalar formulas of :mod:`evrp_eps.simulation.rules`
+This module, with the scalar formulas of :mod:`evrp_eps.problem.rules`
 that it is built on, is the single source of truth for the problem rules.
 Every solver, the batched :class:`~evrp_eps.simulation.simulator.BatchSimulator`
 and the plan replay call these functions; none re-implements them.
@@ -37,7 +37,7 @@ import numpy as np
 from numba import njit
 
 from evrp_eps.problem.tolerance import TOL
-from evrp_eps.simulation.rules import (bs_ceiling_kwh, bs_kwh_after_discharge, charge_hours,
+from evrp_eps.problem.rules import (bs_ceiling_kwh, bs_kwh_after_discharge, charge_hours,
                                        charged_kwh, discharge_hours, discharge_limit_kwh,
                                        drain, ev_floor_kwh, ev_full_kwh,
                                        ev_kwh_after_discharge, km_before_horizon,
@@ -170,7 +170,7 @@ def copy_episode(src, i, dst, j):
 
 
 # --------------------------------------------------------------- primitives
-# (drain and zero_time, the BS battery rules, live in evrp_eps.simulation.rules)
+# (drain and zero_time, the BS battery rules, live in evrp_eps.problem.rules)
 @njit(cache=True, inline="always")
 def bs_kwh_at(t, cons_kw, pre_t, pre_b, ws, b_ws, we, b_we):
     """Exact battery (kWh) at time ``t`` >= ``pre_t`` of a BS drawing ``cons_kw``

@@ -1,4 +1,4 @@
-"""One-visit look-ahead of a BS visit, built on the rules of :mod:`evrp_eps.simulation.rules`.
+"""One-visit look-ahead of a BS visit, built on the rules of :mod:`evrp_eps.problem.rules`.
 
 Used by the Saving rule and by the learned policy's relative features. It
 only estimates; the simulator (:mod:`evrp_eps.simulation.kernels`) decides
@@ -10,7 +10,7 @@ from __future__ import annotations
 from numba import njit
 
 from evrp_eps.simulation import kernels as K
-from evrp_eps.simulation.rules import (bs_ceiling_kwh, bs_kwh_after_discharge,
+from evrp_eps.problem.rules import (bs_ceiling_kwh, bs_kwh_after_discharge,
                                        discharge_hours, discharge_limit_kwh, drain,
                                        travel_hours, travel_kwh)
 

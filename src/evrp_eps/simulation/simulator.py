@@ -19,7 +19,7 @@ from evrp_eps.problem.state import EVStatus, LiveState
 from evrp_eps.simulation import kernels as K
 from evrp_eps.simulation.batch import new_state, pack_instances, step_cap
 from evrp_eps.simulation.record import EpisodeRecord
-from evrp_eps.simulation.rules import km_before_horizon, zero_time
+from evrp_eps.problem.rules import km_before_horizon, zero_time
 
 
 class InvalidActionError(ValueError):

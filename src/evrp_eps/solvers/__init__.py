@@ -8,7 +8,7 @@ first use (``solver_class('rl')`` or ``import evrp_eps.learning.solver``).
 from evrp_eps.solvers.base import (ALIASES, PLUGINS, SOLVERS, Metrics, ReplayStats, Result,
                                    SamplingStats, Solver, Stats, UnknownOptionError,
                                    parse_solver, parse_value, register, solve, solve_batch,
-                                   solver_class, solver_names)
+                                   solver_class, solver_classes, solver_names)
 # registration order is the order 'evrp-eps solvers' lists them in
 from evrp_eps.solvers.rules import Greedy, Noop, RuleSolver, Saving  # isort: skip
 from evrp_eps.solvers.random import Random  # isort: skip
@@ -27,5 +27,5 @@ __all__ = [
     "SearchStats", "Solver", "Stats", "StoppingCriterion", "UnknownOptionError", "load_result",
     "parse_solver", "parse_value", "register", "replay", "result_json", "save_result", "solve",
     "state_at", "WarmUpWarning",
-    "solve_batch", "solver_class", "solver_names",
+    "solve_batch", "solver_class", "solver_classes", "solver_names",
 ]

@@ -21,6 +21,7 @@ import importlib
 import time
 import types
 import typing
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
 from typing import ClassVar
@@ -263,6 +264,12 @@ class Solver:
         """Check, when the class is registered, what a subclass must define; raise
         TypeError naming it (a rule solver's compiled ``rollouts``, say)."""
 
+    def takes_stop(self) -> bool:
+        """Whether this solver, with these options, reads its stopping criterion: the
+        class's ``uses_stop``, unless its options make it build one plan (``rl``'s
+        greedy decoding)."""
+        return self.uses_stop
+
     def stops_on_interrupt(self) -> bool:
         """Whether a first Ctrl-C inside :func:`~evrp_eps.solvers.stop.stop_on_interrupt`
         ends this solver's work early with its best plan so far (it checks its
@@ -485,9 +492,24 @@ def solver_class(name: str) -> type[Solver]:
     return SOLVERS[key]
 
 
-def solver_names() -> list[str]:
-    """Every solver name, plug-ins included, in registration order."""
-    return list(SOLVERS) + [n for n in (*PLUGINS, *installed_plugins()) if n not in SOLVERS]
+def solver_names(installed: bool = True) -> list[str]:
+    """Every solver name, plug-ins included, in registration order (without those of
+    installed packages where ``installed`` is False)."""
+    extra = (*PLUGINS, *installed_plugins()) if installed else PLUGINS
+    return list(SOLVERS) + [n for n in extra if n not in SOLVERS]
+
+
+def solver_classes() -> list[type[Solver]]:
+    """The class of every solver name that can be loaded: a plug-in of an installed
+    package whose module does not import is left out, with a warning (one broken
+    package must not stop listing or checking the others)."""
+    out = []
+    for name in solver_names():
+        try:
+            out.append(solver_class(name))
+        except ValueError as exc:
+            warnings.warn(str(exc), stacklevel=2)
+    return out
 
 
 def parse_value(cls: type[Solver], name: str, text: str, where: str | None = None):
@@ -624,4 +646,4 @@ def solve(data: ProblemData, solver: Solver | str, stop: StoppingCriterion | Non
 
 __all__ = ["ALIASES", "ENTRY_POINT_GROUP", "Metrics", "PLUGINS", "ReplayStats", "Result", "SOLVERS", "SamplingStats",
            "Solver", "Stats", "UnknownOptionError", "parse_solver", "parse_value", "register",
-           "solve", "solve_batch", "solver_class", "solver_names"]
+           "solve", "solve_batch", "solver_class", "solver_classes", "solver_names"]

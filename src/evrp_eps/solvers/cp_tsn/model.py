@@ -52,7 +52,7 @@ from ortools.sat.python import cp_model
 
 from evrp_eps.problem.data import ProblemData
 from evrp_eps.problem.tolerance import TOL
-from evrp_eps.simulation import rules
+from evrp_eps.problem import rules
 from evrp_eps.solvers.cp_tsn.grid import Scaling, TimeGrid
 
 # The rules of the EV cycle and of visitability (docs/simulator.md) in kWh / h, from
