@@ -169,3 +169,23 @@ def test_bundled_policies_by_name():
     assert main(["solve", "example", "--solver", "rl", "--policy", "fast", "--no-progress"]) == 0
     with pytest.raises(FileNotFoundError, match="bundled policies by name: expert, fast"):
         RL(policy="slow")
+
+
+def test_regression_the_first_rl_samples_of_a_large_instance_are_few(monkeypatch):
+    # regression: under a time limit the first chunk held 80 samples whatever the
+    # instance: on 2,000 BSs (seconds per sample) a 5 s limit ran 110 s
+    drawn = []
+    real = rl.sample_chunk
+
+    def recording(net, data, n, seed, chunk):
+        drawn.append(n)
+        return real(net, data, n, seed, chunk)
+
+    monkeypatch.setattr(rl, "sample_chunk", recording)
+    data = generate("syn-bs-100", 1, seed=0)[0]  # 112 nodes
+    from evrp_eps.solvers import MaxRuntime
+    solve(data, RL(samples=60), stop=MaxRuntime(3600))
+    assert drawn[0] == rl.PROBE_NODES // data.n_nodes == 44 and sum(drawn) == 60
+    drawn.clear()
+    solve(generate("syn-ev6", 1, seed=0)[0], RL(samples=100), stop=MaxRuntime(3600))
+    assert drawn[0] == 80  # (small instances: as before)

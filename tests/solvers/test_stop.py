@@ -94,6 +94,10 @@ def test_the_first_chunk_under_a_time_limit_is_a_probe(clock):
     clock.now += 0.1  # 1.25 ms each, 0.1 s left: 80 more fit
     assert t.next_chunk(1280) == 80
     assert Progress(MaxIterations(5000) | NoImprovement(10)).next_chunk(1280) == 1280
+    # a probe given for slow items (RL samples of a large instance), at most the chunk
+    assert Progress(MaxRuntime(5)).next_chunk(1280, probe=2) == 2
+    assert Progress(MaxRuntime(5)).next_chunk(8, probe=100) == 8
+    assert Progress(None).next_chunk(1280, probe=2) == 1280  # (no time limit: no probe)
 
 
 def test_a_criterion_picked_up_later_has_that_much_less_time():

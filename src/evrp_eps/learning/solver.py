@@ -34,9 +34,12 @@ from evrp_eps.problem.data import ProblemData
 from evrp_eps.solvers.base import (Result, Solver, best_of_samples, register,
                                    results_from_simulator, timed)
 from evrp_eps.solvers.replay import replay
-from evrp_eps.solvers.stop import StoppingCriterion
+from evrp_eps.solvers.stop import PROBE_DIVISOR, StoppingCriterion
 
 SAMPLE_CHUNK = 1280
+PROBE_NODES = 5000
+"""Under a time limit, the first chunk of samples holds ``PROBE_NODES // n_nodes``
+episodes at most (the pace of the later chunks is then known)."""
 """Sampled episodes simulated together; fixed, so results do not depend on memory."""
 
 
@@ -186,7 +189,11 @@ class RL(Solver):
             obj, played = sample_chunk(net, data, n, seed, chunk)
             return obj, lambda i: played.plan(i, data.n_ev)
 
-        best_plan, stats, progress = best_of_samples(self.samples, SAMPLE_CHUNK, stop, draw)
+        # under a time limit, a first chunk of about PROBE_NODES nodes' episodes (80 on a
+        # Syn-ev6 instance, 2 on 2,000 BSs, where one sample takes seconds)
+        probe = max(1, min(SAMPLE_CHUNK // PROBE_DIVISOR, PROBE_NODES // data.n_nodes))
+        best_plan, stats, progress = best_of_samples(self.samples, SAMPLE_CHUNK, stop, draw,
+                                                     probe)
         result = replay(data, best_plan, self.label, seed)
         # the replay re-simulates the chosen episode: same rules, same numbers
         assert abs(result.metrics.obj - progress.best_obj) < 1e-9, (result.metrics.obj,

@@ -190,8 +190,8 @@ def results_from_simulator(sim, metrics: np.ndarray, solver: str, seed: int, sec
     return out
 
 
-def best_of_samples(samples: int, chunk_size: int, stop: StoppingCriterion | None, draw
-                    ) -> tuple[object, SamplingStats, Progress]:
+def best_of_samples(samples: int, chunk_size: int, stop: StoppingCriterion | None, draw,
+                    probe: int | None = None) -> tuple[object, SamplingStats, Progress]:
     """Draw up to ``samples`` episodes in chunks and keep the lowest obj (ties: the first).
 
     ``draw(chunk, n)`` samples the ``n`` episodes of chunk number ``chunk`` from
@@ -201,12 +201,13 @@ def best_of_samples(samples: int, chunk_size: int, stop: StoppingCriterion | Non
     ``i``. The criterion is checked between chunks (see :meth:`Progress.next_chunk`);
     one episode is drawn whatever it says, so that there is a plan to return (a
     time limit already spent, an iteration limit of 0, a Ctrl-C before the start).
+    ``probe``: the first chunk under a time limit (see :meth:`Progress.next_chunk`).
     Returns ``(pick of the best, statistics, progress)``.
     """
     progress = Progress(stop)
     best, chunk = None, 0
     while progress.iterations < samples:
-        n = progress.next_chunk(min(chunk_size, samples - progress.iterations))
+        n = progress.next_chunk(min(chunk_size, samples - progress.iterations), probe)
         if n == 0 and best is None:
             n = 1
         if n == 0:

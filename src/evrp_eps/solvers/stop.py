@@ -200,14 +200,16 @@ class Progress:
         :func:`stop_on_interrupt`) or ``'stop'`` (its criterion)."""
         return "interrupt" if interrupt_requested() else "stop"
 
-    def next_chunk(self, size: int) -> int:
+    def next_chunk(self, size: int, probe: int | None = None) -> int:
         """Iterations to do next, at most ``size``: 0 once the criterion is met;
         no more than its iteration limit leaves; and, under a time limit, no more
         than fit in the time left at the pace so far (at least 1), so that a
         solve ends close to its limit instead of up to a whole chunk past it.
         Under a time limit the first chunk, before any pace is known, is cut to
         ``size // PROBE_DIVISOR`` (at least 1): a whole first chunk of RL
-        samples took 1.8 s, so a 0.2 s limit ran nine times too long."""
+        samples took 1.8 s, so a 0.2 s limit ran nine times too long. ``probe`` sets
+        that first chunk instead (at most ``size``), for work whose items are known to
+        be slow (one RL sample of 2,000 BSs takes seconds)."""
         if self.should_stop():
             return 0
         n = min(size, self.iterations_left())
@@ -217,7 +219,7 @@ class Progress:
                 pace_s = self.elapsed_s / self.iterations
                 n = min(n, max(1, int(left / pace_s)))
             else:
-                n = min(n, max(1, size // PROBE_DIVISOR))
+                n = min(n, max(1, size // PROBE_DIVISOR if probe is None else probe))
         return int(max(n, 0))
 
     def iterations_left(self) -> float:
