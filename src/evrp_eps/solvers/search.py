@@ -590,7 +590,7 @@ class Search(Solver):
         better = joined_obj < saving_obj - TOL
         sim = played if better else saving
         kept = _kept_plan(data)  # (a re-plan: never worse than the plan the fleet follows)
-        kept_obj = float("nan")
+        kept_obj = math.nan  # (one NaN object: results compare equal)
         if kept is not None:
             totals["evaluations"] += 1
             kept_obj = float(kept.metrics()[0, 2])
@@ -656,7 +656,7 @@ class Search(Solver):
         evaluations = 1
         best_obj = saving_obj
         kept = _kept_plan(data)
-        kept_obj = float("nan")
+        kept_obj = math.nan  # (one NaN object: results compare equal)
         if kept is not None:  # a re-plan starts from the plan the fleet follows, if better
             evaluations += 1
             kept_obj = float(kept.metrics()[0, 2])
