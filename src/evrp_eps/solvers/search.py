@@ -340,9 +340,9 @@ class SearchStats(Stats):
     regions_searched: int = 1
     """Regions whose search ran (the others, not reached before a stop, kept
     Saving's plan of their region)."""
-    joined_obj: float = float("nan")
+    joined_obj: float = math.nan
     """obj of the regions' joined plan on the whole instance (NaN: one region)."""
-    kept_obj: float = float("nan")
+    kept_obj: float = math.nan
     """obj of the plan the fleet follows, for a re-plan from a live state that carries
     it (the search starts from it where it beats Saving's); NaN otherwise."""
 
@@ -602,7 +602,7 @@ class Search(Solver):
                       else "stop")
         stats = SearchStats(iterations=totals["iterations"], evaluations=totals["evaluations"],
                             best_found_s=progress.elapsed_s if better else 0.0,
-                            saving_obj=saving_obj, pilot_obj=float("nan"),
+                            saving_obj=saving_obj, pilot_obj=math.nan,
                             accepted=totals["accepted"],
                             improvements=dict(zip(MOVES, gains.tolist())),
                             stopped_by=stopped_by, pilot_reruns=totals["pilot_reruns"],
@@ -670,7 +670,7 @@ class Search(Solver):
             best, best_obj = found, obj
             if not improved:
                 break  # no better plan in a whole pass (or stopped)
-        pilot_obj = progress.best_obj if self.pilot_passes else float("nan")
+        pilot_obj = progress.best_obj if self.pilot_passes else math.nan
         return Start(best, progress.best_obj, saving_obj, pilot_obj, evaluations,
                      progress.best_found_s, pace, kept_obj=kept_obj)
 
@@ -1174,7 +1174,7 @@ class Start:
     pace: "Pace"
     compile_s: float = 0.0
     """Seconds the construction spent compiling kernels (or loading them)."""
-    kept_obj: float = float("nan")
+    kept_obj: float = math.nan
     """obj of the plan the fleet follows (a re-plan), NaN without one."""
 
 
