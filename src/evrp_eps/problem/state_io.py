@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from evrp_eps.problem.clock import clock_text
 from evrp_eps.problem.data import InvalidInstanceError, ProblemData
 from evrp_eps.problem.io import (_number_problem, closest_id, short_repr,
                                  unknown_field_message, write_text_atomic)
@@ -218,7 +219,7 @@ def edit_state(data: ProblemData, out_of_service: Sequence[str] = (),
         if e.activity == "driving" and node < data.n_bs:
             node = data.n_bs + int(np.argmin(data.distance_km[node, data.n_bs:]))
             notes.append(f"{ident} broke down on its way to {data.node_id(e.node)} "
-                         f"(arrival was due at {e.until_h:g} h): put out of service at "
+                         f"(arrival was due at {_when(data, e.until_h)}): put out of service at "
                          f"{data.node_id(node)}, the CS nearest it, so that it holds no BS")
         evs[k] = EVStatus("ready", node, e.battery_kwh, dist_km=e.dist_km, out_of_service=True)
         if plan:
@@ -238,11 +239,18 @@ def edit_state(data: ProblemData, out_of_service: Sequence[str] = (),
                 if abs(until - e.until_h) > 1e-9:
                     evs[k] = dataclasses.replace(e, until_h=until)
                     notes.append(f"{data.ev_ids[k]}'s discharge into {ident} ends at "
-                                 f"{until:.6g} h, not {e.until_h:.6g} h, from the battery "
-                                 f"measured ({battery[i]:g} kWh)")
+                                 f"{_when(data, until)}, not {_when(data, e.until_h)}, from "
+                                 f"the battery measured ({battery[i]:g} kWh)")
     return data.with_start(dataclasses.replace(s, evs=tuple(evs), bs_battery_kwh=tuple(battery),
                                                note="; ".join(notes),
                                                plan=tuple(tuple(q) for q in plan)))
+
+
+def _when(data: ProblemData, hours: float) -> str:
+    """'2.03 h' on the plan's clock, with the wall-clock time where the instance has a
+    start time: '2.03 h (00:02 +1d)'."""
+    text = f"{hours:.6g} h"
+    return f"{text} ({clock_text(data.start_time, hours)})" if data.start_time else text
 
 
 def _no_such(kind: str, ident: str, ids: Sequence[str], names: Sequence[str]) -> str:

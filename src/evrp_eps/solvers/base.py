@@ -645,6 +645,7 @@ def solve(data: ProblemData, solver: Solver | str, stop: StoppingCriterion | Non
     return solve_batch([data], solver, stop, seed, progress)[0]
 
 
-__all__ = ["ALIASES", "ENTRY_POINT_GROUP", "Metrics", "PLUGINS", "ReplayStats", "Result", "SOLVERS", "SamplingStats",
+__all__ = ["ALIASES", "ENTRY_POINT_GROUP", "Metrics", "PLUGINS", "ReplayStats", "Result",
+           "SOLVERS", "SamplingStats",
            "Solver", "Stats", "UnknownOptionError", "parse_solver", "parse_value", "register",
            "solve", "solve_batch", "solver_class", "solver_classes", "solver_names"]
