@@ -319,6 +319,32 @@ def test_an_interrupt_while_jobs_run_keeps_what_they_finished(instances, monkeyp
     assert ended == [True]  # the jobs in progress are ended at once
 
 
+def test_regression_a_second_ctrl_c_while_the_jobs_end_does_not_lose_the_table():
+    # regression: a second SIGINT (a terminal sends one to the group, `timeout` one
+    # more) came inside Pool.join, escaped the handler, and the table was lost
+    ev = importlib.import_module("evrp_eps.evaluation.evaluate")
+    calls = []
+
+    class Pool:
+        def terminate(self):
+            calls.append("terminate")
+
+        def close(self):
+            calls.append("close")
+
+        def join(self):
+            calls.append("join")
+            if calls.count("join") == 1:
+                raise KeyboardInterrupt
+
+    jobs = object.__new__(ev._JobPool)
+    jobs._pool = Pool()
+    jobs.end(now=False)
+    assert calls == ["close", "join", "terminate", "join"] and jobs._pool is None
+    jobs.end()  # (ended: nothing more to do)
+    assert len(calls) == 4
+
+
 def test_regression_one_solver_string_is_not_read_letter_by_letter(instances):
     with pytest.raises(TypeError, match=r"solvers = 'greedy' must be a list .* \['greedy'\]"):
         evaluate(instances, "greedy", progress=False)

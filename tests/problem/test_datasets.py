@@ -18,9 +18,14 @@ def test_parse_generated():
     assert parse_generated("data/x.json") is None
     for bad, frag in [("syn-ev6:0", "N = '0'"), ("syn-ev6:x", "N = 'x'"),
                       ("syn-ev6:3:-1", "SEED = '-1'"), ("nope:3", "unknown preset 'nope'"),
-                      ("syn-ev6:1:2:3", "PRESET:N[:SEED]")]:
-        with pytest.raises(ValueError, match=frag.replace("[", r"\[").replace("]", r"\]")):
+                      ("syn-ev6:1:2:3", "PRESET:N[:SEED]"),
+                      # regression: seeds that 'generate --seed' refuses were taken
+                      ("syn-ev6:2:4294967296", r"SEED = 4294967296 must lie in \[0, "
+                                               r"4294967295\]")]:
+        escaped = frag if "\\[" in frag else frag.replace("[", r"\[").replace("]", r"\]")
+        with pytest.raises(ValueError, match=escaped):
             parse_generated(bad)
+    assert parse_generated("syn-ev6:1:4294967295") == ("syn-ev6", 1, 4294967295)
 
 
 def test_generate_dataset_matches_generate():
@@ -53,6 +58,11 @@ def test_output_kind_rejects(tmp_path):
     (tmp_path / "f").write_text("x")
     with pytest.raises(ValueError, match="is a file"):
         output_kind(tmp_path / "f", 2)
+    # regression: 'one.json/' (a folder) overwrote the file one.json
+    (tmp_path / "one.json").write_text("x")
+    with pytest.raises(ValueError, match="the '/' after it names a folder"):
+        output_kind(f"{tmp_path / 'one.json'}/", 1)
+    assert output_kind(f"{tmp_path / 'runs.json'}/", 2) == "dir"
 
 
 def test_load_dataset_specs(tmp_path, assert_same):

@@ -371,14 +371,20 @@ class _JobPool:
     def end(self, now: bool = True) -> None:
         """End the processes: at once (giving up the instances in progress), or
         once idle (``now=False``, after the last solver)."""
-        if self._pool is None:
-            return
-        if now:
-            self._pool.terminate()
-        else:
-            self._pool.close()
-        self._pool.join()
-        self._pool = None
+        pool, self._pool = self._pool, None
+        while pool is not None:
+            try:
+                if now:
+                    pool.terminate()
+                else:
+                    pool.close()
+                pool.join()
+                return
+            except KeyboardInterrupt:
+                # a second Ctrl-C while the jobs end (a terminal sends one to every
+                # process of the group, `timeout` one more): end them at once, and go on
+                # ending them, so that the table of what was solved is not lost
+                now = True
 
 
 def _row(label: str, index: int, data: ProblemData, result) -> InstanceMetrics:

@@ -20,7 +20,7 @@ from tqdm.auto import tqdm
 
 from evrp_eps.data import example_path
 from evrp_eps.problem.data import ProblemData
-from evrp_eps.problem.generators import generate_instance, parse_preset
+from evrp_eps.problem.generators import MAX_GENERATION_SEED, generate_instance, parse_preset
 from evrp_eps.problem.io import load_batch, load_json, save_batch, save_json
 
 PathLike = str | os.PathLike
@@ -49,6 +49,9 @@ def parse_generated(spec: str) -> tuple[str, int, int] | None:
         if not re.fullmatch(r"\d+", parts[2]):
             raise ValueError(f"dataset {spec!r}: SEED = {parts[2]!r} must be an integer >= 0")
         seed = int(parts[2])
+        if seed > MAX_GENERATION_SEED:  # (what 'generate --seed' takes, and files store)
+            raise ValueError(f"dataset {spec!r}: SEED = {seed} must lie in [0, "
+                             f"{MAX_GENERATION_SEED}]")
     return preset, int(parts[1]), seed
 
 
@@ -135,8 +138,12 @@ def output_kind(out: PathLike, n: int, stem: str | None = None) -> str:
     before generating, to fail early). With ``stem``, also if a folder ``out``
     holds .json files that writing would not replace: a folder is read back as a
     dataset of all its .json files, so they would join the new instances."""
+    folder = str(out).endswith(("/", os.sep))  # ('-o runs.json/' means a folder)
     out = Path(out)
-    suffix = out.suffix.lower()
+    suffix = "" if folder else out.suffix.lower()
+    if folder and out.exists() and not out.is_dir():
+        raise ValueError(f"output {str(out)!r} is a file, and the '/' after it names a "
+                         "folder; give another name")
     if suffix == ".json":
         if n != 1:
             raise ValueError(f"output {str(out)!r} is one .json file but there are "

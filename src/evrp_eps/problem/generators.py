@@ -119,7 +119,7 @@ def parse_preset(preset: str) -> PresetSpec:
         n_bs, n_ev = int(m.group(1)), int(m.group(2))
         return PresetSpec(f"syn-bs{n_bs}-ev{n_ev}", "synthetic", n_ev, n_bs, n_ev)
     raise ValueError(
-        f"unknown preset {preset!r}; valid presets: {', '.join(preset_names())} (N, T >= 1)"
+        f"unknown preset {preset!r}; valid presets: {', '.join(preset_names())} (N, M, T >= 1)"
     )
 
 
@@ -166,6 +166,11 @@ def _annulus(rng: np.random.Generator, n: int, r_in: float, r_out: float) -> np.
     theta = rng.uniform(0.0, 2 * np.pi, size=n)
     return np.column_stack([REAL_LIKE_CENTER_KM[0] + radius * np.cos(theta),
                             REAL_LIKE_CENTER_KM[1] + radius * np.sin(theta)])
+
+
+MAX_GENERATION_SEED = 2**32 - 1
+"""Largest generation seed that ``generate --seed`` takes (and a dataset's
+``PRESET:N:SEED``): the solvers' largest seed too."""
 
 
 def generate_instance(preset: str, seed: int = 0, index: int = 0,
@@ -221,6 +226,6 @@ def generate(preset: str, n: int, seed: int = 0, horizon_h: float | None = None,
 
 
 __all__ = [
-    "PRESETS", "PRESET_PATTERNS", "OVERRIDES", "PresetSpec", "preset_names", "parse_preset",
+    "MAX_GENERATION_SEED", "PRESETS", "PRESET_PATTERNS", "OVERRIDES", "PresetSpec", "preset_names", "parse_preset",
     "generate", "generate_instance",
 ]
