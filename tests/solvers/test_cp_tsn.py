@@ -390,7 +390,9 @@ def test_regression_sub_problems_solved_in_time_keep_their_plans(monkeypatch):
 
     monkeypatch.setattr(run, "solve_subproblems", first_unbuilt)
     data = generate("syn-ev6", 1, seed=0)[0]
-    with pytest.warns(TimeLimitWarning, match=r"1 of 6 sub-problems have no plan \(the first, "
+    # (the instance named: under evaluate, warnings of many instances came unnamed)
+    with pytest.warns(TimeLimitWarning, match=r"cp-tsn: syn-ev6/seed0/0: 1 of 6 sub-problems "
+                                              r"have no plan \(the first, "
                                               r"of .*: the time limit ended while its model "
                                               r"was being built\); their EVs follow the "
                                               r"saving plan"):

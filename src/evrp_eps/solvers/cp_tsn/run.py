@@ -67,7 +67,7 @@ def solve_subproblems(data: ProblemData, subs: list[SubProblem], grid: TimeGrid,
     started = [0]
     lock = threading.Lock()
     results: list[SubResult | None] = [None] * len(subs)
-    bar = tqdm(total=len(subs), desc=desc, unit="sub-problem",
+    bar = tqdm(total=len(subs), desc=desc, unit="sub-problem", leave=False,
                disable=not progress or len(subs) < 2)
 
     halt = threading.Event()  # a Ctrl-C: no model starts, those running stop
@@ -269,7 +269,8 @@ def solve_instance(data: ProblemData, params: CPTSN, time_limit: float, seed: in
     limit_hit = stopped and not interrupted
     if failed and not interrupted:
         r = failed[0]
-        warnings.warn(f"cp-tsn: {len(failed)} of {len(results)} sub-problems have no plan "
+        warnings.warn(f"cp-tsn: {data.name or '(unnamed)'}: {len(failed)} of {len(results)} "
+                      f"sub-problems have no plan "
                       f"(the first, of {_describe(data, r.sub)}: {_why_no_plan(r)}); their "
                       f"EVs follow the {p.fallback} plan{_split_share(split_s, time_limit)}",
                       TimeLimitWarning, stacklevel=3)
@@ -294,7 +295,7 @@ def solve_instance(data: ProblemData, params: CPTSN, time_limit: float, seed: in
         limit = f"time limit ({time_limit:g} s)"
         if p.deterministic_time is not None:
             limit += f" or work limit ({p.deterministic_time:g} per sub-problem)"
-        warnings.warn(f"cp-tsn: the {limit} stopped {n} of "
+        warnings.warn(f"cp-tsn: {data.name or '(unnamed)'}: the {limit} stopped {n} of "
                       f"{len(results)} sub-problems before optimality; using the best "
                       "plans found", TimeLimitWarning, stacklevel=3)
     stats = dataclasses.replace(stats, model_obj=replayed.metrics.obj)
