@@ -72,6 +72,12 @@ def test_chargers_override_applied(instances):
         assert m.metrics == solve(data.with_chargers(3), "greedy").metrics
     assert all(int(d.cs_chargers.max()) == 1 for d in instances)  # inputs left alone
     assert "3 chargers per CS" in t.caption()
+    # regression: a dataset made with two chargers per CS was captioned as if it had one
+    two = evaluate([d.with_chargers(2) for d in instances], ["greedy"], progress=False,
+                   warmup=False)
+    assert two.chargers == 2 and "2 chargers per CS" in two.caption()
+    plain = evaluate(instances, ["greedy"], progress=False, warmup=False)
+    assert plain.chargers is None and "charger" not in plain.caption()
 
 
 def test_horizon_override_applied(instances):

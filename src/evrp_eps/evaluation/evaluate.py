@@ -56,7 +56,8 @@ class EvaluationTable:
     horizon_h: float | None = None
     """T (h) of the instances; None if they differ."""
     chargers: int | None = None
-    """The charger override applied to every CS, if any."""
+    """Chargers of every CS: the override applied, or the count all the instances' CSs
+    have where it is one and not 1 (None: 1 each, or counts that differ)."""
     meta: dict = field(default_factory=dict)
     interrupted: bool = False
     """Whether the evaluation was interrupted: the last row may cover fewer
@@ -259,12 +260,16 @@ def evaluate(instances: Sequence[ProblemData], solvers: Sequence[Solver | str],
         warm_up(solvers=parsed)
     rows, per_instance = [], []
     horizons = {d.horizon_h for d in instances}
+    counts = {int(c) for d in instances for c in d.cs_chargers}
+    # (a dataset generated with --chargers 2 says so too, as an override does)
+    every_cs = chargers if chargers is not None else (
+        next(iter(counts)) if len(counts) == 1 and counts != {1} else None)
 
     def table(interrupted: bool = False) -> EvaluationTable:
         return EvaluationTable(rows=rows, per_instance=per_instance, dataset=dataset,
                                n_instances=len(instances), seed=seed,
                                horizon_h=next(iter(horizons)) if len(horizons) == 1 else None,
-                               chargers=chargers, interrupted=interrupted)
+                               chargers=every_cs, interrupted=interrupted)
 
     pool: _JobPool | None = None
     pooled = [s for s in parsed if not s.solves_together()]
