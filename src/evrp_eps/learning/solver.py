@@ -139,11 +139,11 @@ class RL(Solver):
             return super().label
         return f"{super().label}[{Path(self.policy).stem}]"  # (a bundled name is its own stem)
 
-    def stops_on_interrupt(self) -> bool:
+    def takes_stop(self) -> bool:
         return self.samples > 0  # (greedy decoding builds one plan)
 
-    def takes_stop(self) -> bool:
-        return self.samples > 0
+    def stops_on_interrupt(self) -> bool:
+        return self.takes_stop()
 
     def solves_together(self) -> bool:
         return self.samples == 0  # greedy decoding: one batched episode per instance

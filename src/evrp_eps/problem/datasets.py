@@ -20,7 +20,7 @@ from tqdm.auto import tqdm
 
 from evrp_eps.data import example_path
 from evrp_eps.problem.data import ProblemData
-from evrp_eps.problem.generators import MAX_GENERATION_SEED, generate_instance, parse_preset
+from evrp_eps.problem.generators import MAX_SEED, generate_instance, parse_preset
 from evrp_eps.problem.io import load_batch, load_json, save_batch, save_json
 
 PathLike = str | os.PathLike
@@ -49,9 +49,9 @@ def parse_generated(spec: str) -> tuple[str, int, int] | None:
         if not re.fullmatch(r"\d+", parts[2]):
             raise ValueError(f"dataset {spec!r}: SEED = {parts[2]!r} must be an integer >= 0")
         seed = int(parts[2])
-        if seed > MAX_GENERATION_SEED:  # (what 'generate --seed' takes, and files store)
+        if seed > MAX_SEED:  # (what 'generate --seed' takes, and files store)
             raise ValueError(f"dataset {spec!r}: SEED = {seed} must lie in [0, "
-                             f"{MAX_GENERATION_SEED}]")
+                             f"{MAX_SEED}]")
     return preset, int(parts[1]), seed
 
 

@@ -168,9 +168,10 @@ def _annulus(rng: np.random.Generator, n: int, r_in: float, r_out: float) -> np.
                             REAL_LIKE_CENTER_KM[1] + radius * np.sin(theta)])
 
 
-MAX_GENERATION_SEED = 2**32 - 1
-"""Largest generation seed that ``generate --seed`` takes (and a dataset's
-``PRESET:N:SEED``): the solvers' largest seed too."""
+MAX_SEED = 2**32 - 1
+"""Largest seed: of the generators (``generate --seed``, a dataset's ``PRESET:N:SEED``)
+and of every solver (numpy's seeds are 32-bit; CP-TSN folds seeds from 2**31 up onto
+CP-SAT's signed 32-bit seed, so ``s`` and ``s + 2**31`` seed it alike)."""
 
 
 def generate_instance(preset: str, seed: int = 0, index: int = 0,
@@ -226,6 +227,7 @@ def generate(preset: str, n: int, seed: int = 0, horizon_h: float | None = None,
 
 
 __all__ = [
-    "MAX_GENERATION_SEED", "PRESETS", "PRESET_PATTERNS", "OVERRIDES", "PresetSpec", "preset_names", "parse_preset",
+    "MAX_SEED", "PRESETS", "PRESET_PATTERNS", "OVERRIDES", "PresetSpec", "preset_names",
+    "parse_preset",
     "generate", "generate_instance",
 ]

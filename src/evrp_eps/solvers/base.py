@@ -29,6 +29,7 @@ from typing import ClassVar
 import numpy as np
 
 from evrp_eps.problem.data import ProblemData
+from evrp_eps.problem.generators import MAX_SEED  # (one largest seed: generators and solvers)
 from evrp_eps.simulation.batch import same_size_groups
 from evrp_eps.simulation.record import EpisodeRecord
 from evrp_eps.solvers.stop import Progress, StoppingCriterion
@@ -232,9 +233,6 @@ def timed(fn):
     return out, time.perf_counter() - start
 
 
-MAX_SEED = 2**32 - 1
-"""Largest seed every solver takes (numpy's seeds are 32-bit; CP-TSN folds seeds from
-2**31 up onto CP-SAT's signed 32-bit seed, so ``s`` and ``s + 2**31`` seed it alike)."""
 
 
 # ------------------------------------------------------------------- solvers
