@@ -153,6 +153,9 @@ def test_resume_refuses_a_different_config(tmp_path):
     ({"imitation_lr": float("inf")}, "'imitation_lr' = inf"),
     ({"grad_clip": 0.0}, "'grad_clip' = 0.0"),
     ({"seed": -1}, "'seed' = -1 must lie in"),
+    # regression: a validation seed above the generators' largest passed the check
+    # and failed later, in the generator
+    ({"valid_seed": 2**32}, "'valid_seed' = 4294967296 must lie in [0, 4294967295]"),
     ({"presets": ()}, "'presets' = ()"),
     ({"presets": ("syn-ev7",)}, "syn-ev7"),
     ({"horizons_h": (1e6,)}, "horizon 1000000.0 h must be at most 720 h"),

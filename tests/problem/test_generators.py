@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from evrp_eps.problem import Params
 from evrp_eps.problem.generators import (
-    BS_CONSUMPTIONS_KW, PRESETS, REAL_LIKE_BS_RADIUS_KM, REAL_LIKE_CENTER_KM,
+    BS_CONSUMPTIONS_KW, MAX_SEED, PRESETS, REAL_LIKE_BS_RADIUS_KM, REAL_LIKE_CENTER_KM,
     REAL_LIKE_CS_RING_KM, generate, generate_instance, parse_preset, preset_names,
 )
 
@@ -58,7 +58,7 @@ def test_determinism_and_prefix(assert_same):
 
 
 @settings(_fixture_ok, max_examples=10)
-@given(seed=st.integers(0, 2**63), n=st.integers(1, 6), i=st.integers(0, 5))
+@given(seed=st.integers(0, MAX_SEED), n=st.integers(1, 6), i=st.integers(0, 5))
 def test_instance_depends_only_on_seed_and_index(seed, n, i, assert_same):
     if i < n:
         assert_same(generate("syn-ev-4", n, seed)[i], generate_instance("syn-ev-4", seed, i))
@@ -148,6 +148,13 @@ def test_regression_a_bad_seed_is_named(seed):
     """numpy's own message ("SeedSequence expects int...") did not name the seed."""
     with pytest.raises(ValueError, match=f"generate: seed = {seed!r} must be an integer >= 0"):
         generate("syn-ev6", 1, seed=seed)
+
+
+def test_regression_a_seed_above_the_largest_is_refused_as_on_the_command_line():
+    """Python generated from seed 2**32 while the CLI and datasets refused it."""
+    generate("syn-ev6", 1, seed=MAX_SEED)
+    with pytest.raises(ValueError, match=f"generate: seed = {MAX_SEED + 1} must lie in"):
+        generate("syn-ev6", 1, seed=MAX_SEED + 1)
 
 
 @pytest.mark.parametrize("n", [-1, 2.0, True, "2"])

@@ -13,12 +13,11 @@ import math
 from dataclasses import asdict, dataclass, fields
 
 from evrp_eps.problem.data import MAX_HORIZON_H
-from evrp_eps.problem.generators import parse_preset
+from evrp_eps.problem.generators import MAX_SEED, parse_preset
 from evrp_eps.problem.io import short_repr, unknown_field_message
 
 MAX_COUNT = 10**9
 """Upper end of the count fields (epochs, batch sizes, layer widths ...)."""
-MAX_SEED = 2**63 - 1
 
 
 def _check_int(where: str, name: str, value, low: int, high: int = MAX_COUNT) -> None:

@@ -181,6 +181,8 @@ def generate_instance(preset: str, seed: int = 0, index: int = 0,
         if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral) \
                 or value < 0:
             raise ValueError(f"generate: {name} = {value!r} must be an integer >= 0")
+    if seed > MAX_SEED:  # (as on the command line and in a dataset's PRESET:N:SEED)
+        raise ValueError(f"generate: seed = {seed!r} must lie in [0, {MAX_SEED}]")
     spec = parse_preset(preset)
     unknown = sorted(set(overrides) - set(OVERRIDES))
     if unknown:
