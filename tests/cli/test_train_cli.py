@@ -86,6 +86,31 @@ def test_train_bad_option_names_it(capsys, tmp_path):
     assert rc == 2 and "imitation_epochs" in err
 
 
+def test_train_policy_options_change_the_policy_configuration(capsys, tmp_path):
+    """A configuration other than the named ones needed Python (policy_overrides)."""
+    rc, _, err = run(capsys, "train", "-o", tmp_path / "run", *tiny(epochs=1),
+                     "--policy-option", "embed_dim=32", "--policy-option", "static_encoder=false",
+                     "--policy-option", "tanh_clip=5")
+    assert rc == 0, err
+    stored = torch.load(tmp_path / "run" / "last.pt", weights_only=False)
+    assert dict(stored["train_config"]["policy_overrides"]) == {
+        "embed_dim": 32, "static_encoder": False, "tanh_clip": 5.0}
+    assert stored["config"]["embed_dim"] == 32 and not stored["config"]["static_encoder"]
+    for option, message in [
+            ("embed_dims=8", "--policy-option: unknown field 'embed_dims'; did you mean "
+                             "'embed_dim'?"),
+            ("embed_dim=big", "--policy-option embed_dim = 'big' must be an integer"),
+            ("static_encoder=maybe", "static_encoder = 'maybe' must be true or false"),
+            ("embed_dim", "--policy-option 'embed_dim': expected NAME=VALUE"),
+            ("n_heads=3", "embed_dim = 64 is not a multiple of n_heads = 3")]:
+        rc, _, err = run(capsys, "train", "-o", tmp_path / "bad", *TINY, "--policy-option",
+                         option)
+        assert rc == 2 and message in err and len(err.strip().splitlines()) == 1, err
+    rc, _, err = run(capsys, "train", "-o", tmp_path / "bad", *TINY, "--policy-option",
+                     "ff_dim=8", "--policy-option", "ff_dim=16")
+    assert rc == 2 and "--policy-option ff_dim is given twice" in err
+
+
 def test_train_from_teacher_plans_and_the_shipped_policy(capsys, tmp_path):
     from evrp_eps.learning.teacher import make_teacher_plans
     from evrp_eps.solvers import Greedy

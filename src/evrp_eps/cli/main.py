@@ -31,6 +31,7 @@ from evrp_eps.evaluation import (EvaluationInterrupted, evaluate, format_duratio
                                   format_solution, lower_bound, warm_up)
 from evrp_eps.evaluation.bound import check_options as check_bound_options
 from evrp_eps.evaluation.html_report import write_report
+from evrp_eps.learning.config import PolicyConfig  # (no torch: the configurations only)
 from evrp_eps.evaluation.schedule import live_activity, write_schedules
 from evrp_eps.plotting import animate, plot_summary
 from evrp_eps.plotting.animation import check_animation_options, check_animation_path
@@ -315,6 +316,10 @@ def _train_parser(sub) -> None:
     t.add_argument("--init-policy", default=None, metavar="CHECKPOINT",
                    help="start from these weights instead of random ones: a checkpoint, or a "
                         "bundled policy by name (expert, fast)")
+    t.add_argument("--policy-option", action="append", default=[], metavar="NAME=VALUE",
+                   help="change a field of the policy configuration (repeatable), e.g. "
+                        "--policy-option embed_dim=128 (fields: "
+                        + ", ".join(f.name for f in dataclasses.fields(PolicyConfig)) + ")")
     t.add_argument("--device", default=None,
                    help="auto, cpu or cuda (default auto; with --resume, the run's)")
     t.add_argument("--threads", type=_positive_int, default=None,
@@ -792,6 +797,8 @@ def cmd_train(args) -> int:
              "teacher": args.teacher, "teacher_weight": args.teacher_weight,
              "init_policy": args.init_policy}
     given = {k: v for k, v in given.items() if v is not None}
+    if args.policy_option:
+        given["policy_overrides"] = _policy_overrides(args.policy_option)
     if "presets" in given:
         given["presets"] = tuple(p.strip() for p in given["presets"].split(",") if p.strip())
         for p in given["presets"]:
@@ -806,6 +813,35 @@ def cmd_train(args) -> int:
         print(f"best epoch {result.best_epoch}: validation obj {result.best_valid_obj:.4f}; "
               f"policy in {result.best_path}, log in {result.out_dir / 'log.csv'}")
     return 0
+
+
+def _policy_overrides(items: Sequence[str]) -> tuple[tuple[str, object], ...]:
+    """``--policy-option NAME=VALUE`` texts, each value typed by its policy config field."""
+    import typing
+
+    from evrp_eps.problem.io import unknown_field_message
+
+    types = typing.get_type_hints(PolicyConfig)
+    out: dict[str, object] = {}
+    for item in items:
+        name, eq, text = (part.strip() for part in item.partition("="))
+        if not eq or not name:
+            raise CliError(f"--policy-option {item!r}: expected NAME=VALUE")
+        if name not in types:
+            raise CliError(unknown_field_message("--policy-option", name, list(types)))
+        if name in out:  # (one would silently win over the other)
+            raise CliError(f"--policy-option {name} is given twice")
+        tp = types[name]
+        try:
+            if tp is bool:
+                value: object = {"true": True, "false": False}[text.lower()]
+            else:
+                value = tp(text)  # int, float or str
+        except (KeyError, ValueError):
+            what = {bool: "true or false", int: "an integer", float: "a number"}[tp]
+            raise CliError(f"--policy-option {name} = {text!r} must be {what}") from None
+        out[name] = value
+    return tuple(out.items())
 
 
 def cmd_warm_up(args) -> int:
