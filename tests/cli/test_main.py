@@ -604,3 +604,12 @@ def test_regression_a_time_limit_no_listed_solver_takes_is_warned_about(capsys):
     rc, _, err = run(capsys, "solve", "example", "--solver", "random:3", "--time-limit", "5",
                      "--no-progress")
     assert rc == 0 and "no effect" not in err
+
+
+def test_regression_an_output_under_a_file_names_the_path_given(capsys, tmp_path):
+    """It named a temporary file the user never typed ('.r.5741.tmp.html'), after
+    "[Errno 20]"."""
+    sol = tmp_path / "sol.json"
+    assert run(capsys, "solve", "example", "--solver", "greedy", "-o", sol)[0] == 0
+    err = fails(capsys, "report", sol, "-o", sol / "r.html")
+    assert err.strip() == f"evrp-eps: error: cannot write {sol / 'r.html'}: Not a directory"

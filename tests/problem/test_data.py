@@ -257,6 +257,13 @@ def test_tiny_is_deep_copyable(tiny):
 @pytest.mark.parametrize("change, fragments", [
     (dict(bs_ids=(5, "bs1")), ["'bs_ids' holds id 5", "non-empty strings"]),
     (dict(ev_ids=("",)), ["'ev_ids' holds id ''"]),
+    # (regression: control characters reached figures, schedules and HTML raw; an id
+    # of spaces could not be named in a CSV or state file, which strip cells)
+    (dict(ev_ids=("   ",)), ["'ev_ids' holds id '   '", "not only spaces"]),
+    (dict(bs_ids=("bs\n0", "bs1")), ["'bs_ids' holds id 'bs\\n0'", "printable"]),
+    (dict(bs_names=("Tower\tB\x00", "")), ["'bs_names' holds 'Tower\\tB\\x00', with a "
+                                             "control character"]),
+    (dict(name="city\r"), ["'name' = 'city\\r' holds a control character"]),
     (dict(cs_ids="ab"), ["'cs_ids' = 'ab' must be a sequence of ids"]),
     (dict(name=5), ["field 'name' = 5 must be a string"]),
     (dict(cs_chargers=[1, 2**62]), ["'chargers' = 4611686018427387904 must be <= "

@@ -114,6 +114,21 @@ def test_matrices_from_osrm_valhalla_and_hours(planar, tmp_path):
     # regression: the quotes of '"North" Hill' were silently dropped
     ("bs", 'id,x,y,capacity_kwh,consumption_kw,name\na,1,0,11.7,1.5,"North" Hill\n',
      ("bs.csv: row 2: a quoted cell goes on after its closing quote",)),
+    # regressions of a hostile-input audit: an Excel "sep=," line got a message about
+    # cell counts, an EV file of its header only "instance: no EV" (no file), and mixed
+    # position columns named the wrong file
+    ("bs", "sep=,\nid,x,y,capacity_kwh,consumption_kw\na,1,0,11.7,1.5",
+     ("bs.csv: line 1 'sep=,' is a spreadsheet's separator line, not the header row: "
+      "remove it",)),
+    ("evs", "id,start,capacity_kwh,consumption_kwh_per_km,discharge_kw",
+     ("evs.csv: no EV: the file has no rows under its header",)),
+    ("cs", "id,x,y,rate_kw\nhub,0,0,50", ()),  # (one CS is enough: a check of the case)
+    ("cs", "id,lat,lon,rate_kw\nhub,0,0,50",
+     ("cs.csv: bs.csv has x, y; cs.csv has lat, lon; the site files need position columns",)),
+    ("cs", "id,x,y,lat,lon,rate_kw\nhub,0,0,0,0,50",
+     ("cs.csv: it has both x, y and lat, lon; the site files need",)),
+    ("bs", "id,capacity_kwh,consumption_kw\na,11.7,1.5",
+     ("bs.csv: it has neither x, y nor lat, lon; the site files need",)),
     ("bs", "id,x,y,capacity_kwh,consumption_kw\na,1,0,1,060,1.5",
      ("row 2 has more cells than the 5 columns of the header (6 cells; a number written "
       "with a comma, as in 1,060 or 35,1, splits its cell",)),
@@ -122,6 +137,9 @@ def test_bad_files_are_one_line_errors_naming_file_row_and_column(planar, tmp_pa
                                                                    text, fragments):
     paths = dict(zip(("bs", "cs", "evs"), planar))
     write(paths[file], text)
+    if not fragments:
+        import_csv(*planar)
+        return
     rejects(lambda: import_csv(*planar), *fragments)
 
 
@@ -439,6 +457,15 @@ def test_a_road_matrix_at_odds_with_the_positions_is_warned_of(planar, tmp_path)
         warnings.simplefilter("error")  # the bundled example's roads: 1.27-1.43 x the line
         import_csv(EX / "base_stations.csv", EX / "charge_stations.csv", EX / "evs.csv",
                    EX / "road_km.csv")
+
+
+def test_regression_a_matrix_in_metres_that_fails_the_build_is_named(planar, tmp_path):
+    """Metres written as km put every BS out of reach: the error blamed bs.csv and the
+    warning that says "metres written as km?" never came, the build failing first."""
+    rejects(lambda: import_csv(*planar, csv_matrix(tmp_path, cells=BASE * 1000)),
+            "bs.csv: row 2 (id 'a'): out of reach of every fast CS",
+            "; and m.csv: 12 road distances are more than 5 times the straight line",
+            "metres written as km?")
 
 
 def test_regression_an_ev_that_can_serve_no_bs_is_named_once_with_its_units(planar):

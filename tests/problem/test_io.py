@@ -451,3 +451,33 @@ def test_regression_an_instance_with_a_live_state_is_not_written_without_it(tmp_
     save_state(live, tmp_path / "state.json")
     again = load_state(tmp_path / "state.json", load_json(tmp_path / "i.json"))
     assert again.start == live.start
+
+
+def test_regression_a_key_given_twice_is_refused_not_the_last_taken(tmp_path, good):
+    """json kept the last of two values for one field: a hand-edited file with
+    "capacity_kwh": 46.8, "capacity_kwh": 40.0 solved with 40 without a word."""
+    text = json.dumps(good).replace('"name": ', '"name": "x", "name": ', 1)
+    rejects(lambda: loads(text), "not a valid instance: the key 'name' is given twice in one "
+                                 "object")
+    path = tmp_path / "i.json"
+    path.write_bytes(b"\xef\xbb\xbf" + json.dumps(good).encode())  # (a BOM is read)
+    load_json(path)
+
+
+def test_regression_bad_params_of_a_batch_name_the_file(tmp_path):
+    path = save_batch(generate("syn-ev6", 1, seed=0), tmp_path / "b.npz")
+    arrays = dict(np.load(path))
+    arrays["params_json"] = np.array(json.dumps({"horizon_h": -3.0}))
+    np.savez(path, **arrays)
+    rejects(lambda: load_batch(path), "b.npz: params: field 'horizon_h' = -3.0 must be > 0")
+
+
+def test_regression_writing_under_a_file_names_the_path_given(tmp_path):
+    """The error named the temporary file beside the target ('.s.1234.tmp.json'), from
+    the clean-up that failed too, not the path the user gave."""
+    from evrp_eps.problem.io import write_text_atomic
+
+    (tmp_path / "f.json").write_text("{}")
+    with pytest.raises(OSError) as info:
+        write_text_atomic(tmp_path / "f.json" / "s.json", "x")
+    assert info.value.strerror == f"cannot write {tmp_path / 'f.json' / 's.json'}: Not a directory"

@@ -258,7 +258,9 @@ def test_outside_vehicles_stay_on_their_chargers_in_a_later_state():
      "needs 13.202 kWh more, it has 1"),
     # where a driving EV came from (optional): a node, not its destination, far enough
     (lambda s: {**s, "evs": [{**s["evs"][0], "from": "bs0"}, s["evs"][1]]},
-     "from_node is for an EV that is driving \\(the node it left\\), not one ready"),
+     # (regression: it named from_node, the Python field, to a file that has "from")
+     "from_node \\('from' in a state file\\) is for an EV that is driving \\(the node it "
+     "left\\), not one ready"),
     (lambda s: {**s, "evs": [{"id": "ev0", "activity": "driving", "node": "bs0",
                               "from": "cs9", "battery_kwh": 30, "until_h": 1.2}, s["evs"][1]]},
      "EV 'ev0': from 'cs9' is not a BS or CS id of the instance"),
@@ -292,6 +294,18 @@ def test_outside_vehicles_stay_on_their_chargers_in_a_later_state():
      r"busy_until_h = \[-3.0\] must hold finite times >= 0 h"),
     (lambda s: {**s, "evs": [{**s["evs"][0], "activity": "queueing"}, s["evs"][1]]},
      r"queueing needs since_h <= time_h = 1 \(when it arrived; none given\)"),
+    # regressions of a hand-edit audit: impossible downtime was accepted (obj 1047, or
+    # inf), and an id in the wrong list was "not in the instance"
+    (lambda s: {**s, "down_bs_h": 1000}, r"down_bs_h = 1000 must lie in \[0, 1\] BS-hours "
+     r"\(1 BS, each down at most the 1 h since the start\)"),
+    (lambda s: {**s, "down_bs_h": 1e308}, r"down_bs_h = 1e\+308 must lie in"),
+    (lambda s: {**s, "charge_stations": [{"id": "bs0", "busy_until_h": [2.0]}]},
+     r"charge_stations\[0\]: id 'bs0' is a base station, not one of the charge stations"),
+    (lambda s: {**s, "base_stations": [{"id": "ev1", "battery_kwh": 2.0}]},
+     r"base_stations\[0\]: id 'ev1' is an EV, not one of the base stations"),
+    (lambda s: {**s, "evs": [{"id": "ev0", "activity": "working", "node": "bs0",
+                              "battery_kwh": 30, "until_h": 1e300}, s["evs"][1]]},
+     r"until 1e\+300 h needs 1e\+301 kWh \(discharge_kw 10 x 1e\+300 h"),  # (not 300 digits)
 ])
 def test_bad_states_are_one_line_errors_naming_the_field(change, match):
     data = one_bs().replace(name="one-bs")
@@ -362,6 +376,46 @@ def test_solutions_planned_from_a_state_round_trip(tmp_path):
     save_state(data, tmp_path / "state.json")
     assert load_state(tmp_path / "state.json", generate("syn-ev6", 1, seed=0)[0]).start == \
         data.start
+
+
+def test_regression_a_km_count_above_what_the_fleet_can_drive_is_warned_of():
+    """A hand-edited dist_km of 5000 at 2 h (82 km at 41 km/h) was added to dist without
+    a word; a measured odometer may read more than the model's speed gives, so it warns."""
+    import warnings
+
+    data = one_bs()
+    raw = {"schema": "evrp-eps/state", "version": 1, "time_h": 2.0,
+           "evs": [{"id": "ev0", "activity": "ready", "node": "cs0", "battery_kwh": 30,
+                    "dist_km": 5000},
+                   {"id": "ev1", "activity": "ready", "node": "cs0", "battery_kwh": 30,
+                    "dist_km": 82.0}]}
+    with pytest.warns(UserWarning, match=r"EV 'ev0': dist_km = 5000 km is more than an EV "
+                                         r"drives in the 2 h since the start at the "
+                                         r"instance's speed_kmh = 41 \(82 km\)") as caught:
+        state_from_dict(data, raw)
+    assert len(caught) == 1  # (ev1's 82 km is just possible)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        state_from_dict(data, {**raw, "evs": [{**raw["evs"][0], "dist_km": 10}, raw["evs"][1]]})
+
+
+def test_regression_a_state_file_with_a_bom_or_a_repeated_key(tmp_path):
+    """A byte-order mark (Windows editors write one) was "not a JSON file", and a key
+    given twice took the last value silently; a file not in UTF-8 was "not a text file"."""
+    data = generate("syn-ev6", 1, seed=0)[0]
+    path = save_state(state_at(solve(data, Saving()), 3.0), tmp_path / "state.json")
+    text = path.read_text()
+    path.write_bytes(b"\xef\xbb\xbf" + text.encode())
+    assert load_state(path, data).start == load_state(tmp_path / "state.json", data).start
+    path.write_text(text.replace('"time_h": 3.0', '"time_h": 3.0, "time_h": 4.0', 1))
+    with pytest.raises(InvalidStateError, match=r"state.json: not a valid state file: the key "
+                                                r"'time_h' is given twice in one object"):
+        load_state(path, data)
+    path.write_bytes(text.replace('"time_h"', '"note": "f\u00f6", "time_h"', 1)
+                     .encode("latin-1"))
+    with pytest.raises(InvalidStateError, match=r"state.json: not a state file: not UTF-8 "
+                                                r"text \('utf-8' codec can't decode byte 0xf6"):
+        load_state(path, data)
 
 
 def test_regression_nan_and_huge_integers_in_a_state_file_are_named_with_the_file(tmp_path):

@@ -132,7 +132,19 @@ def test_null_optional_fields_read_as_absent(sampled):
 def test_regression_a_binary_file_is_named(tmp_path):
     path = tmp_path / "g.npz"
     path.write_bytes(b"PK\x03\x04\xff\xfe\xc3\x28")
-    with pytest.raises(ValueError, match="g.npz: not a solution file: not a text file"):
+    with pytest.raises(ValueError, match="g.npz: not a solution file: not UTF-8 text"):
+        load_result(path)
+
+
+def test_regression_a_solution_file_with_a_bom_or_a_repeated_key(tmp_path, sampled):
+    """A byte-order mark was "not a JSON file"; a key given twice took the last value."""
+    path = save_result(sampled, tmp_path / "s.json")
+    text = path.read_text()
+    path.write_bytes(b"\xef\xbb\xbf" + text.encode())
+    assert load_result(path).plan == sampled.plan
+    path.write_text(text.replace('"schema"', '"seed": 1, "schema"', 1))
+    with pytest.raises(ValueError, match="s.json: not a valid solution file: the key 'seed' "
+                                         "is given twice in one object"):
         load_result(path)
 
 

@@ -887,6 +887,8 @@ def cmd_presets(args) -> int:
 def _one_line(exc: BaseException) -> str:
     if isinstance(exc, OSError) and exc.filename is not None and exc.strerror:
         msg = f"{exc.strerror}: {exc.filename}"
+    elif isinstance(exc, OSError) and exc.strerror:  # (no "[Errno 20]" in front)
+        msg = exc.strerror
     else:
         msg = str(exc) or type(exc).__name__
     return " ".join(msg.split())

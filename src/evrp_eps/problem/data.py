@@ -14,6 +14,7 @@ import datetime
 import functools
 import math
 import numbers
+import unicodedata
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -59,6 +60,11 @@ MIN_WAIT_H = 1 / 60
 decision per wait, so the decisions of an episode (and the memory its record
 takes) grow as T / t_wait: a wait of a microsecond over 30 days asked for 515 GiB."""
 
+
+
+def _control_character(text: str) -> bool:
+    """Whether ``text`` holds a control character (tab, newline, NUL ...)."""
+    return any(unicodedata.category(c) == "Cc" for c in text)
 
 @dataclass(frozen=True)
 class Params:
@@ -420,16 +426,25 @@ class ProblemData:
             names = tuple(getattr(self, name)) or ("",) * n
             if len(names) != n or not all(isinstance(x, str) for x in names):
                 raise InvalidInstanceError(f"instance: field '{name}' must hold {n} strings")
+            bad = next((x for x in names if _control_character(x)), None)
+            if bad is not None:  # (they reached figures, schedules and reports raw)
+                raise InvalidInstanceError(f"instance: field '{name}' holds {bad!r}, with a "
+                                           "control character; names are printable text")
             object.__setattr__(self, name, names)
         if not isinstance(self.name, str):
             raise InvalidInstanceError(f"instance: field 'name' = {self.name!r} must be a string")
+        if _control_character(self.name):
+            raise InvalidInstanceError(f"instance: field 'name' = {self.name!r} holds a control "
+                                       "character; names are printable text")
         for name, ids, n in (("bs_ids", self.bs_ids, n_bs), ("cs_ids", self.cs_ids, n_cs),
                              ("ev_ids", self.ev_ids, n_ev)):
             # (files name every entity by its id: ids the reader takes, and no other)
-            bad = [i for i in ids if not isinstance(i, str) or not i]
+            bad = [i for i in ids if not isinstance(i, str) or not i.strip()
+                   or _control_character(i)]
             if bad:
                 raise InvalidInstanceError(f"instance: field '{name}' holds id {bad[0]!r}; "
-                                           "ids must be non-empty strings")
+                                           "ids must be non-empty strings of printable "
+                                           "characters, not only spaces")
             if len(ids) != n:
                 raise InvalidInstanceError(
                     f"instance: field '{name}' has {len(ids)} ids for {n} entities"

@@ -26,7 +26,7 @@ import math
 import os
 import re
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -41,7 +41,8 @@ from evrp_eps.problem.data import (
     ProblemData,
 )
 from evrp_eps.problem.distances import distance_matrix_km
-from evrp_eps.problem.io import closest_id, short_repr, unknown_field_message
+from evrp_eps.problem.io import (DuplicateKeyError, closest_id, json_text, short_repr,
+                                 unique_keys, unknown_field_message)
 
 PathLike = str | os.PathLike
 
@@ -99,6 +100,10 @@ def read_table(path: PathLike) -> Table:
     lines: list[int] = []
     text = _utf8_text(path)
     raw_lines = _LINE_BREAK.split(text)  # (as the reader counts lines)
+    if re.fullmatch(r"\s*sep=.?\s*", raw_lines[0], flags=re.IGNORECASE):
+        raise InvalidInstanceError(
+            f"{path}: line 1 {short_repr(raw_lines[0].strip())} is a spreadsheet's "
+            "separator line, not the header row: remove it (files are comma-separated)")
     # strict: a quote never closed, or text after a closing quote, is an error, not
     # a cell that silently takes in the rest of the file or drops the quotes; spaces
     # around a quoted cell are dropped first, as around any cell
@@ -213,16 +218,20 @@ def _header(path: Path, cells: list[str]) -> tuple[str, ...]:
 
 
 def _coordinates(tables: list[Table]) -> Literal["planar", "latlon"]:
-    kinds = set()
+    need = ("the site files need position columns x, y (km) or lat, lon (degrees), the "
+            "same in both files")
+    found = []  # per file, the kinds of position columns it has
     for t in tables:
-        for kind, keys in _POSITION.items():
-            if set(keys) <= set(t.columns):
-                kinds.add(kind)
-    if len(kinds) != 1:
-        raise InvalidInstanceError(
-            f"{tables[0].path}: the site files need position columns x, y (km) or lat, lon "
-            f"(degrees), the same in both files (found: {sorted(kinds) or 'none'})")
-    return kinds.pop()
+        kinds = {kind for kind, keys in _POSITION.items() if set(keys) <= set(t.columns)}
+        if len(kinds) != 1:
+            has = "both x, y and lat, lon" if kinds else "neither x, y nor lat, lon"
+            raise InvalidInstanceError(f"{t.path}: it has {has}; {need}")
+        found.append(kinds.pop())
+    if len(set(found)) != 1:
+        names = {"planar": "x, y", "latlon": "lat, lon"}
+        has = "; ".join(f"{t.path.name} has {names[k]}" for t, k in zip(tables, found))
+        raise InvalidInstanceError(f"{tables[1].path}: {has}; {need}")
+    return found[0]
 
 
 def _lower_case_columns(t: Table) -> Table:
@@ -322,6 +331,10 @@ def import_csv(base_stations: PathLike, charge_stations: PathLike, evs: PathLike
     _check_columns(bs_t, (*pos, *_BS[0]), _BS[1])
     _check_columns(cs_t, (*pos, *_CS[0]), _CS[1])
     _check_columns(ev_t, _EV[0], _EV[1])
+    for t, what in ((cs_t, "charge station"), (ev_t, "EV")):
+        if not t.rows:  # (the model's "instance: no EV" named no file)
+            raise InvalidInstanceError(f"{t.path}: no {what}: the file has no rows under its "
+                                       "header (an instance needs at least one)")
     b = Builder(params, coordinates=coords, name=name)
     cs_ids = _ids(cs_t)
     for n, ident in enumerate(cs_ids):
@@ -352,13 +365,22 @@ def import_csv(base_stations: PathLike, charge_stations: PathLike, evs: PathLike
                  discharge_kw=_number(ev_t, n, "discharge_kw"),
                  initial_kwh=_number(ev_t, n, "initial_kwh", None), id=ident,
                  name=ev_t.rows[n].get("name", ""))
+    road = None
     if distances is not None:
-        b.set_distance_matrix(read_matrix(distances, [*bs_ids, *cs_ids], params.speed_kmh))
+        road = read_matrix(distances, [*bs_ids, *cs_ids], params.speed_kmh)
+        b.set_distance_matrix(road)
     try:
         data = b.build()
     except InvalidInstanceError as exc:
         tables = {"base_stations": bs_t, "charge_stations": cs_t, "evs": ev_t}
-        raise InvalidInstanceError(_in_files(str(exc), tables)) from None
+        message = _in_files(str(exc), tables)
+        if road is not None:  # a matrix in the wrong units fails here, before its warnings
+            sites = np.array([[_number(t, n, pos[0]), _number(t, n, pos[1])]
+                              for t in (bs_t, cs_t) for n in range(len(t.rows))])
+            hints = _road_checks(road, distance_matrix_km(sites, coords),
+                                 (*bs_ids, *cs_ids), Path(distances))
+            message += "".join(f"; and {hint}" for hint in hints)
+        raise InvalidInstanceError(message) from None
     for message in reach_warnings(data, ev_t) + (
             [] if distances is None else matrix_warnings(data, Path(distances))):
         warnings.warn(message, ImportCheckWarning, stacklevel=2)
@@ -415,9 +437,15 @@ def matrix_warnings(data: ProblemData, path: Path) -> list[str]:
     if data.coordinates == "matrix":
         return []
     straight = distance_matrix_km(np.vstack([data.bs_pos, data.cs_pos]), data.coordinates)
-    road = np.asarray(data.distance_km)
+    return _road_checks(np.asarray(data.distance_km), straight, (*data.bs_ids, *data.cs_ids),
+                        path)
+
+
+def _road_checks(road: np.ndarray, straight: np.ndarray, ids: Sequence[str],
+                 path: Path) -> list[str]:
+    """:func:`matrix_warnings` of a road matrix and the straight lines between the sites
+    (km, BSs then CSs, named by ``ids``)."""
     n = len(road)
-    ids = (*data.bs_ids, *data.cs_ids)
     checks = (("shorter than the straight line between",
                lambda r, s: r < ROAD_SHORTER_SHARE * s - ROAD_SLACK_KM,
                "check the matrix's units and the sites' positions"),
@@ -579,8 +607,9 @@ def _entry(where: Callable[[], str], value: float, factor: float, diagonal: bool
 
 def _json_matrix(path: Path, ids: list[str], speed_kmh: float) -> np.ndarray:
     try:
-        raw = json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as exc:
+        raw = json.loads(json_text(path.read_bytes()), object_pairs_hook=unique_keys)
+    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError,
+            DuplicateKeyError) as exc:
         raise InvalidInstanceError(f"{path}: not a JSON file ({exc})") from None
     except ValueError:  # an integer too long for Python to read
         raise InvalidInstanceError(f"{path}: holds an integer too long to read as a "

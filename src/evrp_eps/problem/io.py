@@ -365,12 +365,36 @@ def _reject_constant(name: str):
     raise InvalidInstanceError(f"not valid JSON: {name} is not a number in JSON")
 
 
+class DuplicateKeyError(ValueError):
+    """A JSON object gives one key twice (``json`` keeps the last silently)."""
+
+
+def unique_keys(pairs: list[tuple[str, Any]]) -> dict:
+    """``object_pairs_hook`` for ``json.loads``: a key given twice in one object is an
+    error, as an unknown one is (a hand-edited file with two values for one field
+    would otherwise use the last without a word)."""
+    out: dict = {}
+    for key, value in pairs:
+        if key in out:
+            raise DuplicateKeyError(f"the key {key!r} is given twice in one object")
+        out[key] = value
+    return out
+
+
+def json_text(raw: bytes) -> str:
+    """A JSON file's bytes as text: UTF-8, with or without the byte-order mark that
+    Windows editors write. Raises ``UnicodeDecodeError``."""
+    return raw.decode("utf-8-sig")
+
+
 def loads(text: str) -> ProblemData:
     """Parse JSON text of schema v1 (NaN/Infinity are rejected)."""
     try:
-        d = json.loads(text, parse_constant=_reject_constant)
+        d = json.loads(text, parse_constant=_reject_constant, object_pairs_hook=unique_keys)
     except json.JSONDecodeError as exc:
         raise InvalidInstanceError(f"not valid JSON: {exc}") from None
+    except DuplicateKeyError as exc:
+        raise InvalidInstanceError(f"not a valid instance: {exc}") from None
     except RecursionError:
         raise InvalidInstanceError("not valid JSON for an instance: nested too deeply") from None
     except InvalidInstanceError:
@@ -393,7 +417,8 @@ def atomic_path(path: PathLike):
         yield tmp
         os.replace(tmp, path)
     except BaseException as exc:
-        tmp.unlink(missing_ok=True)
+        with contextlib.suppress(OSError):  # (none was made where the folder is a file)
+            tmp.unlink(missing_ok=True)
         if isinstance(exc, OSError):
             raise OSError(exc.errno, f"cannot write {path}: {exc.strerror or exc}") from None
         raise
@@ -437,7 +462,7 @@ def load_json(path: PathLike) -> ProblemData:
     path = Path(path)
     raw = path.read_bytes()
     try:
-        text = raw.decode("utf-8-sig")
+        text = json_text(raw)
         return loads(text)
     except UnicodeDecodeError as exc:
         raise InvalidInstanceError(f"{path}: not valid JSON: not UTF-8 text ({exc})") from None
@@ -591,7 +616,10 @@ def load_batch(path: PathLike) -> list[ProblemData]:
         raw_params = json.loads(str(arrays["params_json"]))
     except json.JSONDecodeError as exc:
         raise InvalidInstanceError(f"{path}: field 'params_json' is not valid JSON ({exc})") from None
-    params = _params_from_mapping(raw_params)
+    try:
+        params = _params_from_mapping(raw_params)
+    except InvalidInstanceError as exc:
+        raise InvalidInstanceError(f"{path}: {exc}") from None
     coordinates = str(arrays["coordinates"])
     out = []
     for b in range(len(arrays["names"])):

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -119,8 +120,13 @@ class LiveState:
                      and not isinstance(t0, bool) and t0 >= horizon else "")
             raise InvalidStateError(f"state: time_h = {t0!r} must lie in [0, T = {horizon:g}) "
                                     f"h{later}")
-        if not (math.isfinite(self.down_bs_h) and self.down_bs_h >= 0):
-            raise InvalidStateError(f"state: down_bs_h = {self.down_bs_h!r} must be >= 0")
+        most_down = data.n_bs * t0  # every BS down since the start
+        if not (math.isfinite(self.down_bs_h) and 0 <= self.down_bs_h <= most_down + 1e-6):
+            raise InvalidStateError(
+                f"state: down_bs_h = {self.down_bs_h:g} must lie in [0, "
+                f"{most_down:g}] BS-hours ({data.n_bs} BS{'s' * (data.n_bs != 1)}, each down "
+                f"at most the "
+                f"{t0:g} h since the start)")
         for name, got, want in (("evs", len(self.evs), data.n_ev),
                                 ("base_stations", len(self.bs_battery_kwh), data.n_bs),
                                 ("charge_stations", len(self.cs_busy_until_h), data.n_cs)):
@@ -187,6 +193,12 @@ class LiveState:
                                     f"[0, capacity {cap:g}]")
         if not (math.isfinite(ev.dist_km) and ev.dist_km >= 0):
             raise InvalidStateError(f"{where}: dist_km = {ev.dist_km!r} must be >= 0")
+        driven_km = data.params.speed_kmh * t0
+        if ev.dist_km > driven_km * (1 + 1e-9) + 1e-6:  # (a measured odometer may: warn)
+            warnings.warn(f"{where}: dist_km = {ev.dist_km:g} km is more than an EV drives in "
+                          f"the {t0:g} h since the start at the instance's speed_kmh = "
+                          f"{data.params.speed_kmh:g} ({driven_km:g} km); the plan's dist "
+                          "counts it as given", stacklevel=3)
         if not isinstance(ev.out_of_service, (bool, np.bool_)):
             raise InvalidStateError(f"{where}: out_of_service = {ev.out_of_service!r} must be "
                                     "true or false")
@@ -213,19 +225,21 @@ class LiveState:
             left_kwh = _trip_left_kwh(data, k, ev, t0)
             if left_kwh > ev.battery_kwh + TOL:
                 raise InvalidStateError(
-                    f"{where}: driving to {place!r} until {ev.until_h:g} h needs {left_kwh:.3f} "
-                    f"kWh more, it has {ev.battery_kwh:g}")
+                    f"{where}: driving to {place!r} until {ev.until_h:g} h needs "
+                    f"{_fixed(left_kwh)} kWh more, it has {ev.battery_kwh:g}")
 
     def _check_origin(self, data, where: str, ev: EVStatus) -> None:
         """A driving EV's ``from_node``: a node other than its destination, at least as
         far from it as the rest of the trip (``V * (until_h - time_h)`` km)."""
         frm = ev.from_node
         if ev.activity != "driving":
-            raise InvalidStateError(f"{where}: from_node is for an EV that is driving (the "
-                                    f"node it left), not one {ev.activity}")
+            raise InvalidStateError(f"{where}: from_node ('from' in a state file) is for an "
+                                    f"EV that is driving (the node it left), not one "
+                                    f"{ev.activity}")
         if isinstance(frm, bool) or not isinstance(frm, numbers.Integral) or not (
                 0 <= frm < data.n_nodes):
-            raise InvalidStateError(f"{where}: from_node {frm!r} is not in the instance")
+            raise InvalidStateError(f"{where}: from_node ('from' in a state file) {frm!r} is "
+                                    "not a node of the instance")
         if frm == ev.node:
             raise InvalidStateError(f"{where}: driving from {data.node_id(frm)!r} to itself")
         trip_km = float(data.distance_km[frm, ev.node])
@@ -260,15 +274,16 @@ class LiveState:
                         or (at_bs and ev.activity in ("preparing", "driving"))):
             need = cons * r_km
             if need + left_kwh > ev.battery_kwh + TOL:
-                fast = f"the nearest fast CS {_nearest_fast_cs(data, ev.node)!r} ({r_km:.3f} km)"
+                fast = (f"the nearest fast CS {_nearest_fast_cs(data, ev.node)!r} "
+                        f"({_fixed(r_km)} km)")
                 if ev.activity == "driving":
                     raise InvalidStateError(
                         f"{where}: driving to {place!r} until {ev.until_h:g} h needs "
-                        f"{left_kwh + need:.3f} kWh, {left_kwh:.3f} for the rest of the trip "
-                        f"and {need:.3f} to go on to {fast}, it has {ev.battery_kwh:g}")
+                        f"{_fixed(left_kwh + need)} kWh, {_fixed(left_kwh)} for the rest of the "
+                        f"trip and {_fixed(need)} to go on to {fast}, it has {ev.battery_kwh:g}")
                 raise InvalidStateError(
-                    f"{where}: {ev.activity} at {place!r} needs {need:.3f} kWh to reach {fast}, "
-                    f"it has battery_kwh = {ev.battery_kwh:g}")
+                    f"{where}: {ev.activity} at {place!r} needs {_fixed(need)} kWh to reach "
+                    f"{fast}, it has battery_kwh = {ev.battery_kwh:g}")
 
     def _check_discharge(self, data, k: int, ev: EVStatus) -> None:
         """An EV ``working`` at BS i until ``until_h``: the simulator plays the work as
@@ -285,21 +300,21 @@ class LiveState:
         lim = ev_limit_kwh(data, k, ev.node)
         need = rate * hours + lim
         if need > ev.battery_kwh + TOL:
-            when = (f"it reaches Lim at {t0 + (ev.battery_kwh - lim) / rate:.3f} h"
+            when = (f"it reaches Lim at {_fixed(t0 + (ev.battery_kwh - lim) / rate)} h"
                     if ev.battery_kwh > lim else "it is at Lim or below already")
             raise InvalidStateError(
-                f"{where}: working at {place!r} until {ev.until_h:g} h needs {need:.3f} kWh "
-                f"(discharge_kw {rate:g} x {hours:.3f} h, and the discharge limit Lim = "
-                f"{lim:.3f} kWh left), it has battery_kwh = {ev.battery_kwh:g} ({when})")
+                f"{where}: working at {place!r} until {ev.until_h:g} h needs {_fixed(need)} kWh "
+                f"(discharge_kw {rate:g} x {_fixed(hours)} h, and the discharge limit Lim = "
+                f"{_fixed(lim)} kWh left), it has battery_kwh = {ev.battery_kwh:g} ({when})")
         net = R.bs_net_charge_kw.py_func(rate, float(data.bs_consumption_kw[i]))
         b = float(self.bs_battery_kwh[i])
         cap = float(data.bs_capacity_kwh[i])
         end = R.bs_kwh_after_discharge.py_func(b, rate, float(data.bs_consumption_kw[i]), hours)
         if end > cap + TOL:
             raise InvalidStateError(
-                f"{where}: working at {place!r} until {ev.until_h:g} h fills it to {end:.3f} "
+                f"{where}: working at {place!r} until {ev.until_h:g} h fills it to {_fixed(end)} "
                 f"kWh, above its capacity_kwh = {cap:g} (from battery_kwh = {b:g} at {net:g} "
-                f"kW, it is full at {t0 + max(0.0, cap - b) / net:.3f} h)")
+                f"kW, it is full at {_fixed(t0 + max(0.0, cap - b) / net)} h)")
 
 
 def ev_limit_kwh(data, k: int, bs: int) -> float:
@@ -320,6 +335,12 @@ def work_left_h(data, k: int, bs: int, ev_kwh: float, bs_kwh: float) -> float:
                                          float(data.bs_capacity_kwh[bs])),
         float(data.bs_consumption_kw[bs]), ev_kwh, ev_limit_kwh(data, k, bs),
         float(data.ev_discharge_kw[k]))
+
+
+def _fixed(x: float) -> str:
+    """``x`` to 3 decimals for a message, or in 4 significant digits where that would
+    be a long row of digits (a hand-edited 1e300)."""
+    return f"{x:.3f}" if abs(x) < 1e7 else f"{x:.4g}"
 
 
 def _trip_left_kwh(data, k: int, ev: EVStatus, t0: float) -> float:

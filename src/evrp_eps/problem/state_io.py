@@ -30,7 +30,8 @@ import numpy as np
 
 from evrp_eps.problem.clock import clock_text
 from evrp_eps.problem.data import InvalidInstanceError, ProblemData
-from evrp_eps.problem.io import (_number_problem, closest_id, short_repr,
+from evrp_eps.problem.io import (DuplicateKeyError, _number_problem, closest_id, json_text,
+                                 short_repr, unique_keys,
                                  unknown_field_message, write_text_atomic)
 from evrp_eps.problem.state import (ACTIVITIES, EVStatus, InvalidStateError, LiveState,
                                     forecast_bs_kwh, work_left_h)
@@ -59,8 +60,8 @@ def _number(where: str, name: str, v: Any, default: float | None = None) -> floa
     return float(v)
 
 
-def _objects(raw: dict, key: str, allowed: tuple[str, ...], ids: tuple[str, ...]
-             ) -> dict[int, dict]:
+def _objects(raw: dict, key: str, allowed: tuple[str, ...], ids: tuple[str, ...],
+             data: ProblemData) -> dict[int, dict]:
     """The entries of one entity list, by entity index (ids checked, no repeats)."""
     items = raw.get(key, [])
     if not isinstance(items, list):
@@ -75,6 +76,12 @@ def _objects(raw: dict, key: str, allowed: tuple[str, ...], ids: tuple[str, ...]
                 raise InvalidStateError(unknown_field_message(f"state: {key}[{n}]", name, allowed))
         ident = obj.get("id")
         if not isinstance(ident, str) or ident not in index:
+            kinds = [(data.bs_ids, "a base station"), (data.cs_ids, "a charge station"),
+                     (data.ev_ids, "an EV")]
+            other = next((kind for those, kind in kinds if ident in those), None)
+            if other is not None:  # (the id is known: the entry is in the wrong list)
+                raise InvalidStateError(f"state: {key}[{n}]: id {ident!r} is {other}, not "
+                                        f"one of the {key.replace('_', ' ')}")
             raise InvalidStateError(f"state: {key}[{n}]: id {short_repr(ident)} is not in the "
                                     "instance")
         if index[ident] in out:
@@ -111,7 +118,7 @@ def state_from_dict(data: ProblemData, raw: Any) -> ProblemData:
                           f"the horizon (solve --horizon {planned_to:g}, or "
                           "ProblemData.with_horizon)", stacklevel=2)
     nodes = {ident: n for n, ident in enumerate((*data.bs_ids, *data.cs_ids))}
-    evs_raw = _objects(raw, "evs", _EV, data.ev_ids)
+    evs_raw = _objects(raw, "evs", _EV, data.ev_ids, data)
     missing = [data.ev_ids[k] for k in range(data.n_ev) if k not in evs_raw]
     if missing:
         raise InvalidStateError(f"state: EV {missing[0]!r} is missing (every EV must be given)")
@@ -160,14 +167,14 @@ def state_from_dict(data: ProblemData, raw: Any) -> ProblemData:
             dist_km=_number(where, "dist_km", obj.get("dist_km"), 0.0)))
     battery = list(forecast_bs_kwh(data, t0))
     consumption = data.bs_consumption_kw.copy()
-    for i, obj in _objects(raw, "base_stations", _BS, data.bs_ids).items():
+    for i, obj in _objects(raw, "base_stations", _BS, data.bs_ids, data).items():
         where = f"state: base station {data.bs_ids[i]!r}"
         if "battery_kwh" in obj:
             battery[i] = _number(where, "battery_kwh", obj["battery_kwh"])
         if "consumption_kw" in obj:
             consumption[i] = _number(where, "consumption_kw", obj["consumption_kw"])
     busy: list[tuple[float, ...]] = [() for _ in range(data.n_cs)]
-    for j, obj in _objects(raw, "charge_stations", _CS, data.cs_ids).items():
+    for j, obj in _objects(raw, "charge_stations", _CS, data.cs_ids, data).items():
         where = f"state: charge station {data.cs_ids[j]!r}"
         times = obj.get("busy_until_h", [])
         if not isinstance(times, list):
@@ -317,13 +324,16 @@ def load_state(path: str | os.PathLike, data: ProblemData) -> ProblemData:
     """``data`` started from the state file at ``path`` (see :func:`state_from_dict`)."""
     path = Path(path)
     try:
-        raw = json.loads(path.read_text(encoding="utf-8"), parse_constant=_reject_constant)
+        raw = json.loads(json_text(path.read_bytes()), parse_constant=_reject_constant,
+                         object_pairs_hook=unique_keys)
     except json.JSONDecodeError as exc:
         raise InvalidStateError(f"{path}: not a JSON file ({exc})") from None
     except RecursionError:
         raise InvalidStateError(f"{path}: not a state file: JSON nested too deeply") from None
-    except UnicodeDecodeError:
-        raise InvalidStateError(f"{path}: not a text file") from None
+    except UnicodeDecodeError as exc:
+        raise InvalidStateError(f"{path}: not a state file: not UTF-8 text ({exc})") from None
+    except DuplicateKeyError as exc:
+        raise InvalidStateError(f"{path}: not a valid state file: {exc}") from None
     except InvalidStateError as exc:  # (NaN or Infinity in the file)
         raise InvalidStateError(f"{path}: {exc}") from None
     except ValueError:  # an integer of more digits than Python converts (4300)

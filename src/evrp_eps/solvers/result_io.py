@@ -27,7 +27,8 @@ import os
 import warnings
 from pathlib import Path
 
-from evrp_eps.problem.io import from_dict, short_repr, to_dict, write_text_atomic
+from evrp_eps.problem.io import (DuplicateKeyError, from_dict, json_text, short_repr, to_dict,
+                                 unique_keys, write_text_atomic)
 from evrp_eps.problem.state_io import state_from_dict, state_to_dict
 from evrp_eps.solvers.base import MAX_SEED, STATS_KINDS, Metrics, Result, Stats
 from evrp_eps.solvers.replay import replay
@@ -224,13 +225,15 @@ def load_result(path: PathLike) -> Result:
     """Read a file written by :func:`save_result` (see :func:`result_from_dict`)."""
     path = Path(path)
     try:
-        raw = json.loads(path.read_text(encoding="utf-8"))
+        raw = json.loads(json_text(path.read_bytes()), object_pairs_hook=unique_keys)
     except json.JSONDecodeError as exc:
         raise ValueError(f"{path}: not a JSON file ({exc})") from None
     except RecursionError:
         raise ValueError(f"{path}: not a solution file: JSON nested too deeply") from None
-    except UnicodeDecodeError:
-        raise ValueError(f"{path}: not a solution file: not a text file") from None
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path}: not a solution file: not UTF-8 text ({exc})") from None
+    except DuplicateKeyError as exc:
+        raise ValueError(f"{path}: not a valid solution file: {exc}") from None
     return result_from_dict(raw, str(path))
 
 
