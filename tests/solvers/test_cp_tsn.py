@@ -439,7 +439,9 @@ def test_work_limit_must_be_positive():
 
 def test_no_solution_without_a_fallback_is_an_error_and_a_cli_exit_status(tmp_path, capsys):
     data = generate("syn-ev12", 1, seed=0)[0]
-    with pytest.raises(NoSolutionError, match="no solution .* Raise the time limit"):
+    # (regression: it advised keeping the decomposition to a solve that kept it)
+    with pytest.raises(NoSolutionError, match="no solution .* Raise the time limit, use a "
+                       "coarser resolution or let it fall back to the Saving plan"):
         solve_cp(data, 0.5, 1e-6)
     path = tmp_path / "one.json"
     save_json(data, path)
