@@ -346,6 +346,9 @@ def test_a_replan_to_a_shorter_horizon_than_the_states_plan_is_warned_of(tmp_pat
         warnings.simplefilter("error")
         load_state(path, data.with_horizon(12.0))
         load_state(path, data)
+        # regression: a state past the shorter horizon gave the warning, then the error
+        with pytest.raises(InvalidStateError, match=r"time_h = 3.0 must lie in \[0, T = 2\)"):
+            load_state(path, data.with_horizon(2.0))
 
 
 def test_a_missing_bs_drains_as_forecast_and_a_revised_consumption_applies():

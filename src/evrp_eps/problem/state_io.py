@@ -110,13 +110,8 @@ def state_from_dict(data: ProblemData, raw: Any) -> ProblemData:
         raise InvalidStateError(f"state: it was taken on instance {taken_on!r}, not on "
                                 f"{data.name!r}; re-plan with the instance it came from")
     t0 = _number("state", "time_h", raw.get("time_h"))
-    if raw.get("horizon_h") is not None:
-        planned_to = _number("state", "horizon_h", raw["horizon_h"])
-        if planned_to > data.horizon_h + 1e-9:  # (longer is the blackout going on)
-            warnings.warn(f"state: it was taken from a plan to T = {planned_to:g} h, and this "
-                          f"instance ends at T = {data.horizon_h:g} h; to plan as far, give "
-                          f"the horizon (solve --horizon {planned_to:g}, or "
-                          "ProblemData.with_horizon)", stacklevel=2)
+    planned_to = (None if raw.get("horizon_h") is None
+                  else _number("state", "horizon_h", raw["horizon_h"]))
     nodes = {ident: n for n, ident in enumerate((*data.bs_ids, *data.cs_ids))}
     evs_raw = _objects(raw, "evs", _EV, data.ev_ids, data)
     missing = [data.ev_ids[k] for k in range(data.n_ev) if k not in evs_raw]
@@ -190,9 +185,17 @@ def state_from_dict(data: ProblemData, raw: Any) -> ProblemData:
     try:
         revised = data.replace(bs_consumption_kw=consumption) if not np.array_equal(
             consumption, data.bs_consumption_kw) else data
-        return revised.with_start(state)
+        started = revised.with_start(state)
     except InvalidInstanceError as exc:  # e.g. a revised consumption out of range
         raise InvalidStateError(str(exc)) from None
+    # a plan to a shorter horizon than the state's is warned of (a longer one is the
+    # blackout going on), after the checks: a state past it is an error, not a warning too
+    if planned_to is not None and planned_to > data.horizon_h + 1e-9:
+        warnings.warn(f"state: it was taken from a plan to T = {planned_to:g} h, and this "
+                      f"instance ends at T = {data.horizon_h:g} h; to plan as far, give "
+                      f"the horizon (solve --horizon {planned_to:g}, or "
+                      "ProblemData.with_horizon)", stacklevel=2)
+    return started
 
 
 def edit_state(data: ProblemData, out_of_service: Sequence[str] = (),
