@@ -12,6 +12,8 @@ The public API in one namespace::
 ``ee.RL`` (the learned policy) is loaded on first use, because it imports torch.
 """
 
+import typing as _typing
+
 from evrp_eps import _openmp  # noqa: F401  (first: before numba or torch load OpenMP)
 from evrp_eps.problem import Builder, InvalidInstanceError, Params, ProblemData
 from evrp_eps.problem.generators import generate
@@ -25,6 +27,13 @@ from evrp_eps.solvers import (CPTSN, AnyOf, Exhaustive, Greedy, MaxIterations, M
                               register, replay, save_result, solve, solve_batch)
 
 __version__ = "0.1.0"
+
+if _typing.TYPE_CHECKING:  # (type checkers see RL; at run time it is imported on first use)
+    from evrp_eps.learning.solver import RL
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), "RL"})  # (tab completion offers RL before its first use)
 
 
 def __getattr__(name: str):

@@ -127,3 +127,20 @@ def test_regression_an_interrupted_animation_leaves_the_old_file(sol, tmp_path, 
         animate(sol, target, frames=3)
     assert target.read_bytes() == b"the old animation"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["plan.gif"]
+
+
+def test_regression_animating_keeps_the_program_s_backend(sol, tmp_path):
+    """animate() (and the HTML report) switched the whole program to Agg, which stops a
+    notebook's later figures from showing; their figures are not pyplot's either."""
+    import matplotlib.pyplot as plt
+
+    from evrp_eps.evaluation.html_report import report_html
+
+    backend, figures = matplotlib.get_backend(), plt.get_fignums()
+    matplotlib.use("svg")  # (a backend of the user's, not the Agg these tests run on)
+    try:
+        animate(sol, tmp_path / "a.gif", frames=2, dpi=20)
+        assert "data:image/png;base64," in report_html(sol)
+        assert matplotlib.get_backend() == "svg" and plt.get_fignums() == figures
+    finally:
+        matplotlib.use(backend)

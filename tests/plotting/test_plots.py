@@ -163,3 +163,35 @@ def test_cli_plot_replays_a_saved_solution(tmp_path, capsys):
     (tmp_path / "bad.json").write_text("{}")
     assert main(["plot", str(tmp_path / "bad.json")]) == 2
     assert "not an evrp-eps solution file" in capsys.readouterr().err
+
+
+def test_regression_a_refused_call_leaves_no_figure_open(sols):
+    """The axes were made before the arguments were checked: each refused call left
+    a figure behind (and labels='ab' drew curves labelled 'a' and 'b')."""
+    before = len(plt.get_fignums())
+    for call, kind, match in (
+            (lambda: plot_down_count([]), ValueError, "no solution to draw"),
+            (lambda: plot_down_count(sols, labels="ab"), TypeError, "labels = 'ab' must be a "
+                                                                    "list of labels"),
+            (lambda: plot_bs_batteries(sols[1], cmap="no-such-map"), ValueError, "no-such-map"),
+            (lambda: plot_summary([]), ValueError, "plot_summary: no solution to draw")):
+        with pytest.raises(kind, match=match):
+            call()
+    assert len(plt.get_fignums()) == before
+
+
+def test_regression_bs_batteries_on_axes_that_hold_other_labelled_lines(sols):
+    """It sorted every legend label of the axes as a number: 'reserve level' crashed."""
+    _, ax = plt.subplots()
+    ax.axhline(5, label="reserve level")
+    plot_bs_batteries(sols[1], ax=ax)
+    capacities = sorted(set(sols[1].data.bs_capacity_kwh.tolist()), reverse=True)
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == [f"{c:g} kWh"
+                                                                  for c in capacities]
+
+
+def test_regression_a_summary_of_two_instances_is_refused(sols):
+    other = solve(generate("syn-ev6", 1, seed=5)[0], "greedy")
+    with pytest.raises(ValueError, match="plot_summary: the solutions are of several "
+                                         "instances"):
+        plot_summary([sols[0], other])

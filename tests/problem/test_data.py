@@ -322,3 +322,31 @@ def test_numpy_numbers_are_numbers_for_params_and_the_builder(tiny):
     b.add_ev(np.int64(cs))
     data = b.build()
     assert data.cs_chargers.tolist() == [2] and data.cs_rate_kw.tolist() == [50.0]
+
+
+def test_regression_an_instance_s_arrays_cannot_be_made_writeable_again(tiny):
+    """Each array owned its buffer, so `a.flags.writeable = True` worked, and a solve
+    then scored obj 2.8 instead of 30.9 for the changed, no longer validated, data;
+    unpickled and deep-copied instances (worker processes) came back writeable."""
+    import pickle
+
+    for data in (tiny, pickle.loads(pickle.dumps(tiny)), copy.deepcopy(tiny)):
+        for name in ("bs_initial_kwh", "distance_km", "cs_chargers", "bs_pos"):
+            array = getattr(data, name)
+            assert not array.flags.writeable, name
+            with pytest.raises(ValueError, match="cannot set WRITEABLE flag"):
+                array.flags.writeable = True
+
+
+@pytest.mark.parametrize("change, fragment", [
+    (lambda d: dict(bs_capacity_kwh=[str(x) for x in d.bs_capacity_kwh]),
+     "'bs_capacity_kwh' must hold numbers, not text"),
+    (lambda d: dict(bs_initial_kwh=np.ones(d.n_bs, bool)),
+     "'bs_initial_kwh' must hold numbers, not true/false values"),
+    (lambda d: dict(cs_chargers=np.full(d.n_cs, 1e300)),
+     "'cs_chargers' holds 1e+300, too large for a count or an index"),
+])
+def test_regression_numbers_numpy_would_convert_are_refused(tiny, change, fragment):
+    """'46.8' and True were read as 46.8 and 1.0 kWh; 1e300 chargers wrapped round to
+    -9223372036854775808 in the message."""
+    rejects(lambda: tiny.replace(**change(tiny)), fragment)

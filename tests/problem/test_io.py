@@ -481,3 +481,15 @@ def test_regression_writing_under_a_file_names_the_path_given(tmp_path):
     with pytest.raises(OSError) as info:
         write_text_atomic(tmp_path / "f.json" / "s.json", "x")
     assert info.value.strerror == f"cannot write {tmp_path / 'f.json' / 's.json'}: Not a directory"
+
+
+def test_regression_a_batch_is_not_written_under_a_json_name(tmp_path):
+    """save_batch(.., 'c.json') wrote a zip that every reader then took for a JSON
+    instance ("not valid JSON: not UTF-8 text"); one instance gave "'ProblemData' object
+    is not iterable"."""
+    data = generate("syn-ev6", 1, seed=0)
+    with pytest.raises(ValueError, match="'.*c.json' ends in .json, but a batch is an .npz"):
+        save_batch(data, tmp_path / "c.json")
+    with pytest.raises(TypeError, match="save_batch takes a list of instances"):
+        save_batch(data[0], tmp_path / "c.npz")
+    assert not list(tmp_path.iterdir())

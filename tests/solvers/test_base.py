@@ -8,9 +8,9 @@ import re
 import pytest
 
 from evrp_eps.problem.generators import generate
-from evrp_eps.solvers import (CPTSN, Exhaustive, Greedy, MaxIterations, Metrics, Noop, Random,
-                              Result, Saving, UnknownOptionError, parse_solver, solve,
-                              solve_batch, solver_class, solver_names)
+from evrp_eps.solvers import (CPTSN, AnyOf, Exhaustive, Greedy, MaxIterations, Metrics, Noop,
+                              Random, Result, Saving, StopIgnoredWarning, UnknownOptionError,
+                              parse_solver, solve, solve_batch, solver_class, solver_names)
 
 
 @pytest.fixture(scope="module")
@@ -108,7 +108,32 @@ def test_results_are_frozen_and_batches_keep_order(data):
 def test_a_stop_must_be_a_criterion(data):
     with pytest.raises(TypeError, match="not a stopping criterion"):
         solve(data, Random(samples=5), stop=5)
-    assert solve(data, Greedy(), stop=MaxIterations(1)).metrics == solve(data, Greedy()).metrics
+    with pytest.warns(StopIgnoredWarning):
+        assert solve(data, Greedy(), stop=MaxIterations(1)).metrics == \
+            solve(data, Greedy()).metrics
+
+
+def test_regression_a_criterion_a_solver_does_not_read_is_warned_of(data):
+    """Python dropped it without a word (the command line warned): a CP-TSN solve given
+    MaxIterations(10) alone ran up to its own 30 minutes."""
+    import warnings
+
+    from evrp_eps.evaluation import evaluate
+    from evrp_eps.solvers import MaxRuntime
+
+    with pytest.warns(StopIgnoredWarning, match=r"greedy builds one plan and does not read its "
+                                                r"stopping criterion: MaxRuntime\(seconds=1.0\) "
+                                                "has no effect"):
+        solve(data, Greedy(), stop=MaxRuntime(1))
+    with pytest.warns(StopIgnoredWarning, match=r"cp-tsn reads only a time limit \(MaxRuntime\)"
+                                                r", which MaxIterations\(iterations=10\) has "
+                                                "not: it runs up to its own 1800 s"):
+        assert CPTSN().time_limit_s(MaxIterations(10)) == 1800
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert CPTSN().time_limit_s(AnyOf(MaxIterations(10), MaxRuntime(5))) == 5
+        # one criterion for a table of solvers: those that build one plan are not warned of
+        evaluate([data], ["greedy", "random:3"], stop=MaxRuntime(30), progress=False)
 
 
 def test_regression_a_seed_the_solvers_cannot_take_is_named():
@@ -322,3 +347,48 @@ def test_a_solver_named_by_an_installed_package_is_found_by_name(monkeypatch, ca
         SOLVERS.pop("example-plugin", None)
         monkeypatch.undo()
         installed_plugins.cache_clear()
+
+
+@pytest.mark.parametrize("call, match", [
+    (lambda d: __import__("evrp_eps").replay(d, [[]] * d.n_ev, skip_forbidden="no"),
+     "replay: skip_forbidden = 'no' must be True or False"),
+    (lambda d: __import__("evrp_eps").BatchSimulator(d, record="no"),
+     "BatchSimulator: record = 'no' must be True or False"),
+    (lambda d: solve(d, Greedy(), progress="yes"), "solve: progress = 'yes' must be True"),
+    (lambda d: __import__("evrp_eps.evaluation", fromlist=["x"]).evaluate(
+        [d], ["greedy"], warmup="no"), "evaluate: warmup = 'no' must be True or False"),
+    (lambda d: __import__("evrp_eps.evaluation", fromlist=["x"]).lower_bound(
+        d, integer_visits="no"), "lower_bound: integer_visits = 'no' must be True or False"),
+    (lambda d: __import__("evrp_eps.plotting", fromlist=["x"]).plot_routes(
+        solve(d, Greedy()), labels="no"), "plot_routes: labels = 'no' must be True, False or"),
+])
+def test_regression_a_flag_is_true_or_false_not_any_value_taken_by_its_truth(data, call, match):
+    """'no' is true: lower_bound(integer_visits='no') ran the integer model."""
+    with pytest.raises(TypeError, match=match):
+        call(data)
+
+
+def test_regression_replay_labels_what_a_solution_file_can_hold(data):
+    """replay(seed=-5) made a result whose file could not be read back."""
+    from evrp_eps import replay
+
+    with pytest.raises(ValueError, match=r"seed = -5 must lie in \[0, 4294967295\]"):
+        replay(data, [[]] * data.n_ev, seed=-5)
+    with pytest.raises(TypeError, match="replay: solver = 5 must be a label"):
+        replay(data, [[]] * data.n_ev, solver=5)
+    import numpy as np
+
+    assert type(replay(data, [[]] * data.n_ev, seed=np.int64(3)).seed) is int
+
+
+def test_regression_arguments_given_the_wrong_way_round_are_named(data, tmp_path):
+    """ee.write('x.json', data) said "'str' object has no attribute 'start'", and
+    state_at(result, '3') "must be real number, not str"."""
+    from evrp_eps import write
+    from evrp_eps.solvers import state_at
+
+    with pytest.raises(TypeError, match=r"save_json\(data, path\): data = '.*x.json' is not "
+                                        "a ProblemData"):
+        write(str(tmp_path / "x.json"), data)
+    with pytest.raises(TypeError, match="state_at: time_h = '3' must be a number of hours"):
+        state_at(solve(data, Greedy()), "3")

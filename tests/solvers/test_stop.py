@@ -217,3 +217,23 @@ def test_which_solvers_stop_early_on_a_ctrl_c():
     assert CPTSN().stops_on_interrupt()  # its models stop at their best plans
     # one plan built
     assert not any(s.stops_on_interrupt() for s in (Noop(), Greedy(), Saving(), Exhaustive()))
+
+
+def test_regression_numpy_numbers_are_taken_by_criteria_and_options():
+    """MaxIterations(np.int64(100)) was "must be an integer >= 1" and
+    Search(noise=np.float32(0.3)) "must be a number": a value read from an array."""
+    import numpy as np
+
+    from evrp_eps.solvers import CPTSN, Search
+
+    assert MaxIterations(np.int64(100)) == MaxIterations(100)
+    assert type(MaxIterations(np.int32(7)).iterations) is int
+    assert MaxRuntime(np.int64(5)) == MaxRuntime(5.0) and type(MaxRuntime(5).seconds) is float
+    assert NoImprovement(np.uint8(3)).iterations == 3
+    assert Search(noise=np.float32(0.25)).noise == 0.25
+    assert CPTSN(resolution_h=np.float64(0.5)).resolution_h == 0.5
+    for bad in (np.bool_(True), True, "5", 2.0):
+        with pytest.raises(ValueError, match="must be an integer >= 1"):
+            MaxIterations(bad)
+    with pytest.raises(TypeError, match="must be a number"):
+        Search(noise=np.bool_(True))

@@ -47,7 +47,7 @@ from evrp_eps.simulation import StepCapError
 from evrp_eps.solvers import (ALIASES, MaxRuntime, Solver, load_result, parse_solver,
                               parse_value, save_result, solve, solver_classes, solver_names,
                               state_at)
-from evrp_eps.solvers.base import MAX_SEED, option_names
+from evrp_eps.solvers.base import MAX_SEED, StopIgnoredWarning, option_names
 from evrp_eps.solvers.cp_tsn import NoSolutionError, TimeLimitWarning
 from evrp_eps.solvers.stop import interrupt_requested, stop_on_interrupt
 
@@ -939,6 +939,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                            f"'{PROG} {args.command} --help')")
         with warnings.catch_warnings(), _terminate_as_interrupt():
             warnings.simplefilter("always", TimeLimitWarning)
+            # (configure_solvers says so itself, in the command line's words)
+            warnings.simplefilter("ignore", StopIgnoredWarning)
             warnings.showwarning = show_warning
             return int(args.run(args) or 0)
     except NoSolutionError as exc:

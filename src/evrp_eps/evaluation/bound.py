@@ -53,6 +53,7 @@ optimality (then ``optimal`` is False and a longer limit may raise it).
 from __future__ import annotations
 
 import math
+import numbers
 import threading
 import time
 from dataclasses import dataclass
@@ -61,6 +62,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from evrp_eps.problem.data import ProblemData
+from evrp_eps.problem.io import check_flag
 
 
 @dataclass(frozen=True)
@@ -96,12 +98,13 @@ def check_options(data: ProblemData, step_h: float = 0.25, time_limit_s: float =
     """Raise the error :func:`lower_bound` would raise for these options (TypeError
     or ValueError naming the option), before any model is built."""
     for name, value in (("step_h", step_h), ("time_limit_s", time_limit_s)):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
             raise TypeError(f"lower_bound: {name} = {value!r} must be a number")
         if not math.isfinite(value) or value <= 0:
             raise ValueError(f"lower_bound: {name} = {value!r} must be a finite number > 0")
     if node_limit is not None:
-        if isinstance(node_limit, bool) or not isinstance(node_limit, int):
+        if isinstance(node_limit, (bool, np.bool_)) or not isinstance(node_limit,
+                                                                   numbers.Integral):
             raise TypeError(f"lower_bound: node_limit = {node_limit!r} must be an integer or None")
         if node_limit < 1:
             raise ValueError(f"lower_bound: node_limit = {node_limit!r} must be >= 1")
@@ -138,6 +141,9 @@ def lower_bound(data: ProblemData, *, step_h: float = 0.25, integer_visits: bool
     ``progress`` shows a bar of each solve's seconds (on stderr).
     """
     check_options(data, step_h, time_limit_s, node_limit)
+    for name, flag in (("integer_visits", integer_visits), ("travel_flow", travel_flow),
+                       ("progress", progress)):
+        check_flag("lower_bound", name, flag)
     t_start = time.perf_counter()
     if data.n_bs == 0:  # nothing can go down, and no plan drives less than 0 km
         return LowerBound(obj=0.0, relaxed_obj=0.0, relaxed_down=0.0, optimal=True,

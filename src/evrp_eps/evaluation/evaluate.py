@@ -24,6 +24,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 from tqdm.auto import tqdm
 
 from evrp_eps.evaluation.metrics import (InstanceMetrics, SolverSummary, format_duration,
@@ -31,7 +32,7 @@ from evrp_eps.evaluation.metrics import (InstanceMetrics, SolverSummary, format_
 from evrp_eps.problem.builder import Builder
 from evrp_eps.problem.data import Params, ProblemData
 from evrp_eps.problem.datasets import apply_overrides
-from evrp_eps.problem.io import atomic_file
+from evrp_eps.problem.io import atomic_file, check_flag
 from evrp_eps.solvers import (Metrics, Noop, Search, Solver, StoppingCriterion, parse_solver,
                               solve, solve_batch)
 
@@ -217,8 +218,11 @@ def evaluate(instances: Sequence[ProblemData], solvers: Sequence[Solver | str],
     A Ctrl-C (or SIGTERM in the command line) raises :class:`EvaluationInterrupted`,
     whose ``table`` holds every instance solved before it.
     """
-    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+    if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or jobs < 1:
         raise ValueError(f"evaluate: jobs = {jobs!r} must be an integer >= 1")
+    jobs = int(jobs)
+    for name, flag in (("progress", progress), ("warmup", warmup)):
+        check_flag("evaluate", name, flag)
     cores = os.cpu_count() or 1
     if jobs > cores and stop is not None and math.isfinite(stop.time_left_s(0.0)):
         warnings.warn(f"evaluate: jobs = {jobs} on a machine of {cores} cores: under a time "
@@ -277,7 +281,9 @@ def evaluate(instances: Sequence[ProblemData], solvers: Sequence[Solver | str],
         # started and warmed up before any solver's clock runs: its start-up
         # (seconds on 2 cores) is nobody's solving time
         pool = _JobPool(jobs, pooled)
-    for solver, label in zip(parsed, names):
+    for solver, label, stop in ((s, name, stop if s.takes_stop() else None)
+                                for s, name in zip(parsed, names)):
+        # (one criterion for all the solvers: those that build one plan ignore it)
         mine: list[InstanceMetrics] = []
         start = time.perf_counter()
         done_s = 0.0  # seconds up to the last instance solved

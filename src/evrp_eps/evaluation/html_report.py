@@ -16,6 +16,7 @@ from evrp_eps.evaluation.metrics import format_duration
 from evrp_eps.evaluation.schedule import (ev_rows, ev_situation, ev_title, rows_by_ev,
                                           schedule_rows)
 from evrp_eps.plotting import plot_bs_batteries, plot_down_count, plot_ev_batteries, plot_routes
+from evrp_eps.plotting.plots import file_figure
 from evrp_eps.problem.clock import clock_text, start_text
 from evrp_eps.problem.io import write_text_atomic
 from evrp_eps.solvers.base import Result
@@ -30,26 +31,18 @@ img { max-width: 100%; }
 
 
 def _png(fig) -> str:
-    import matplotlib.pyplot as plt
-
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=90)
-    plt.close(fig)
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
 
 
 def _figures(solution: Result) -> dict[str, str]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     out = {}
     for name, fn, size in (("map", plot_routes, (7, 6)), ("down", plot_down_count, (7, 3)),
                            ("bs", plot_bs_batteries, (7, 3.5)),
                            ("ev", plot_ev_batteries, (7, 3.5))):
-        fig, ax = plt.subplots(figsize=size, layout="constrained")
-        fn(solution, ax=ax)
+        fig = file_figure(figsize=size)
+        fn(solution, ax=fig.subplots())
         out[name] = _png(fig)
     return out
 

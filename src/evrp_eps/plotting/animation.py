@@ -18,7 +18,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from evrp_eps.plotting.fonts import Labeller, literal
-from evrp_eps.plotting.plots import ROUTE_GID, ev_colour, node_xy, plot_routes
+from evrp_eps.plotting.plots import ROUTE_GID, ev_colour, file_figure, node_xy, plot_routes
 from evrp_eps.problem.clock import clock_text, duration_text
 from evrp_eps.problem.io import atomic_path
 from evrp_eps.solvers.base import Result
@@ -114,10 +114,6 @@ def animate(solution: Result, path: str | os.PathLike, frames: int = 120, fps: i
     """Write the animation to ``path`` (``.gif``, or ``.mp4`` with ffmpeg); returns it.
     ``progress`` shows a bar of the frames drawn (on stderr): a large plan takes a
     second or more per frame."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib import animation
 
     try:
@@ -130,8 +126,8 @@ def animate(solution: Result, path: str | os.PathLike, frames: int = 120, fps: i
     else:
         writer = animation.FFMpegWriter(fps=fps)
     d = solution.data
-    fig, (ax_map, ax_bat) = plt.subplots(1, 2, figsize=(10, 5), layout="constrained",
-                                         gridspec_kw={"width_ratios": [3, 1]})
+    fig = file_figure(figsize=(10, 5))
+    ax_map, ax_bat = fig.subplots(1, 2, gridspec_kw={"width_ratios": [3, 1]})
     plot_routes(solution, ax=ax_map)
     for routes in ax_map.collections:  # keep the routes faint: the EVs move over them
         if routes.get_gid() == ROUTE_GID:
@@ -188,5 +184,5 @@ def animate(solution: Result, path: str | os.PathLike, frames: int = 120, fps: i
                       progress_callback=lambda *_: bar.update(1))
     finally:
         bar.close()
-        plt.close(fig)
     return path
+

@@ -1,7 +1,9 @@
 """The paper's Figure 5 views of a plan, drawn from the simulator's records.
 
 Every function takes ``ax=None`` (a new figure is made when it is None),
-returns the axes it drew on and never calls ``show()``. Nothing here applies a
+returns the axes it drew on and never calls ``show()``; :func:`plot_summary`,
+which draws a whole figure of several axes, takes ``fig=None`` and returns the
+figure. Nothing here applies a
 rule of the problem: the curves are the exact breakpoints that
 :class:`~evrp_eps.simulation.record.EpisodeRecord` lists.
 """
@@ -13,6 +15,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from evrp_eps.plotting.fonts import Labeller, literal
+from evrp_eps.problem.io import check_flag
 from evrp_eps.problem.layout import node_positions
 from evrp_eps.solvers.base import Result
 
@@ -25,6 +28,18 @@ def _axes(ax):
     return ax
 
 
+def file_figure(figsize: tuple[float, float]):
+    """A figure drawn for a file only (``savefig``), on an Agg canvas of its own: not
+    pyplot's (no window, nothing to close) and without switching the program's
+    backend, which would stop a notebook's later figures from showing."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
 def capacity_classes(capacities_kwh: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(distinct capacities sorted, class index of each BS)."""
     classes, index = np.unique(np.round(np.asarray(capacities_kwh, dtype=float), 6),
@@ -34,15 +49,18 @@ def capacity_classes(capacities_kwh: np.ndarray) -> tuple[np.ndarray, np.ndarray
 
 def plot_down_count(solutions: Sequence[Result] | Result, ax=None, labels=None):
     """Number of down BSs over [0, T] (a step curve per solution, overlaid)."""
-    ax = _axes(ax)
     if isinstance(solutions, Result):
         solutions = [solutions]
     if not solutions:
         raise ValueError("plot_down_count: no solution to draw")
+    if isinstance(labels, str):  # (it would give one letter per curve)
+        raise TypeError(f"plot_down_count: labels = {labels!r} must be a list of labels, "
+                        f"one per solution (e.g. [{labels!r}])")
     labels = [s.solver for s in solutions] if labels is None else list(labels)
     if len(labels) != len(solutions):  # (zip would drop the curves without a label)
         raise ValueError(f"plot_down_count: {len(labels)} labels for {len(solutions)} "
                          "solutions")
+    ax = _axes(ax)  # (after the checks: a refused call leaves no figure open)
     for sol, label in zip(solutions, labels):
         t, count = sol.record.down_count()
         if t[-1] >= sol.data.horizon_h:  # the count "after" T is not part of [0, T]
@@ -62,26 +80,25 @@ def plot_bs_batteries(solution: Result, ax=None, cmap: str = "viridis"):
     """Every BS's battery (kWh) over time, one line per BS, coloured by capacity class."""
     import matplotlib.pyplot as plt
 
-    ax = _axes(ax)
     d = solution.data
     classes, index = capacity_classes(d.bs_capacity_kwh)
     colours = plt.get_cmap(cmap)(np.linspace(0.1, 0.9, max(len(classes), 1)))
-    labelled = set()
+    ax = _axes(ax)  # (after the colour map is found: a bad name leaves no figure open)
+    first_of_class = {}  # capacity class -> the line that names it in the legend
     for i in range(d.n_bs):
         t, v = solution.record.bs_trajectory(i)
         c = int(index[i])
-        label = f"{classes[c]:g} kWh" if c not in labelled else None
-        labelled.add(c)
-        ax.plot(t, v, color=colours[c], lw=0.8, label=label)
+        line, = ax.plot(t, v, color=colours[c], lw=0.8,
+                        label=f"{classes[c]:g} kWh" if c not in first_of_class else None)
+        first_of_class.setdefault(c, line)
     ax.set_xlabel("time (h)")
     ax.set_ylabel("BS battery (kWh)")
     ax.set_xlim(0, d.horizon_h)
-    if d.n_bs:
-        handles, names = ax.get_legend_handles_labels()
-        order = np.argsort([float(n.split()[0]) for n in names])[::-1]
+    if d.n_bs:  # largest capacity first; only this function's lines (the axes may hold more)
+        order = sorted(first_of_class, reverse=True)
         # (placed, not "best": that tests every line, seconds with thousands of BSs)
-        ax.legend([handles[i] for i in order], [names[i] for i in order], title="capacity",
-                  fontsize="small", loc="upper right")
+        ax.legend([first_of_class[c] for c in order], [f"{classes[c]:g} kWh" for c in order],
+                  title="capacity", fontsize="small", loc="upper right")
     return ax
 
 
@@ -138,6 +155,7 @@ def plot_routes(solution: Result, ax=None, labels: bool | None = None):
     stations).
     Latitude/longitude maps keep the local aspect (a degree of longitude is
     cos(latitude) of a degree of latitude)."""
+    check_flag("plot_routes", "labels", labels, none=True)
     ax = _axes(ax)
     d = solution.data
     names, legend_fonts = Labeller(), []
@@ -206,6 +224,13 @@ def plot_summary(solutions: Sequence[Result] | Result, fig=None):
     if isinstance(solutions, Result):
         solutions = [solutions]
     n = len(solutions)
+    if not n:
+        raise ValueError("plot_summary: no solution to draw")
+    others = sorted({s.data.name for s in solutions} - {solutions[0].data.name})
+    if others:  # (the figure is titled with one instance, and overlays their down counts)
+        raise ValueError(f"plot_summary: the solutions are of several instances "
+                         f"({solutions[0].data.name!r} and {others[0]!r}); draw one figure "
+                         "per instance")
     if fig is None:
         fig = plt.figure(figsize=(5 * n, 15), layout="constrained")
     grid = fig.add_gridspec(4, n)

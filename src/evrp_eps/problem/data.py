@@ -180,9 +180,12 @@ def chargers_per_cs(chargers, n_cs: int, where: str) -> np.ndarray:
 
 
 def _readonly(array: np.ndarray) -> np.ndarray:
-    array = np.array(array, copy=True)
-    array.flags.writeable = False
-    return array
+    """A read-only copy of ``array`` that stays so: a view of a read-only buffer
+    (an array that owns its buffer can be made writeable again by setting its flag,
+    and a changed instance would no longer be the validated one)."""
+    owner = np.array(array, copy=True)
+    owner.flags.writeable = False
+    return owner.view()
 
 
 @dataclass(frozen=True, eq=False)
@@ -216,8 +219,9 @@ class ProblemData:
     ev_initial_kwh: np.ndarray
     params: Params = field(default_factory=Params)
     coordinates: CoordinateKind = "planar"
-    distance_km: np.ndarray | None = None
-    """(n_nodes, n_nodes) km; computed from positions unless given."""
+    distance_km: np.ndarray = None  # type: ignore[assignment]  (None: from the positions)
+    """(n_nodes, n_nodes) km; computed from positions unless given (None): never None
+    once the instance is made."""
     bs_ids: tuple[str, ...] = ()
     cs_ids: tuple[str, ...] = ()
     ev_ids: tuple[str, ...] = ()
@@ -232,6 +236,13 @@ class ProblemData:
     start: LiveState | None = None
     """Where the episodes start: None for t = 0 with every EV ready at its start CS,
     else a live state (see :mod:`evrp_eps.problem.state` and :meth:`with_start`)."""
+
+    def __setstate__(self, state: dict) -> None:
+        # (unpickled and deep-copied arrays come back writeable: worker processes,
+        # copy.deepcopy; read-only again, as the validated instance has them)
+        for name, value in state.items():
+            object.__setattr__(self, name,
+                               _readonly(value) if isinstance(value, np.ndarray) else value)
 
     def __post_init__(self) -> None:
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
@@ -250,6 +261,13 @@ class ProblemData:
             "ev_discharge_kw", "ev_initial_kwh",
         )
         for name in float_fields:
+            given = np.asarray(getattr(self, name))
+            if given.size and given.dtype.kind not in "iuf":  # (numpy read '5' and True)
+                shown = repr(given.reshape(-1)[:3].tolist())[:60]
+                what = {"U": "text", "S": "text", "b": "true/false values"}.get(
+                    given.dtype.kind, f"values of type {given.dtype}")
+                raise InvalidInstanceError(
+                    f"instance: field '{name}' must hold numbers, not {what} (e.g. {shown})")
             try:
                 arr = np.asarray(getattr(self, name), dtype=np.float64).reshape(-1)
             except (TypeError, ValueError) as exc:
@@ -264,6 +282,10 @@ class ProblemData:
                 raise InvalidInstanceError(
                     f"instance: field '{name}' = {raw.tolist()!r} must hold integers"
                 )
+            if raw.size and raw.dtype.kind == "f" and np.abs(raw).max() > 2**53:
+                raise InvalidInstanceError(  # (the cast would wrap it round to a negative)
+                    f"instance: field '{name}' holds {np.abs(raw).max():g}, too large for a "
+                    "count or an index")
             set_(name, _readonly(raw.astype(np.int64)))
         for name in ("bs_pos", "cs_pos"):
             try:

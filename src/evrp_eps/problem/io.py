@@ -66,6 +66,14 @@ MAX_INT = 2**53
 """Largest integer magnitude read from a file (beyond it floats lose integers)."""
 
 
+def check_flag(owner: str, name: str, value: Any, none: bool = False) -> None:
+    """TypeError unless ``value`` is True or False (or None where ``none``): any other
+    value would be taken by its truth, so that 'no' meant yes."""
+    if not (isinstance(value, (bool, np.bool_)) or (none and value is None)):
+        what = "True, False or None" if none else "True or False"
+        raise TypeError(f"{owner}: {name} = {short_repr(value)} must be {what}")
+
+
 def short_repr(v: Any) -> str:
     """``repr(v)``, cut short for very long values (error messages stay one short line)."""
     text = repr(v)
@@ -445,6 +453,9 @@ def save_json(data: ProblemData, path: PathLike) -> Path:
     """Write an instance as JSON (UTF-8); returns the path. An instance file holds no
     live state: an instance that starts from one is refused (write the state with
     ``evrp_eps.problem.state_io.save_state``, and ``data.with_start(None)`` here)."""
+    if not isinstance(data, ProblemData):  # (the arguments the other way round)
+        raise TypeError(f"save_json(data, path): data = {short_repr(data)} is not a "
+                        "ProblemData (the instance comes first, then the path)")
     if data.start is not None:
         raise InvalidInstanceError(LIVE_STATE_NOT_HELD.format(
             what=f"instance {data.name or 'unnamed'}", file="an instance file"))
@@ -489,6 +500,12 @@ def save_batch(instances: Sequence[ProblemData], path: PathLike) -> Path:
     coordinates == 'matrix' or some instance's distances are not those its
     positions give.
     """
+    if isinstance(instances, ProblemData):  # (one instance: save_json is for that)
+        raise TypeError("save_batch takes a list of instances; for one, use save_batch([data], "
+                        "path), or save_json(data, path)")
+    if Path(path).suffix.lower() == ".json":  # (every reader would take it for an instance)
+        raise ValueError(f"save_batch: {str(path)!r} ends in .json, but a batch is an .npz "
+                         "archive: give a name ending in .npz (or save_json for one instance)")
     instances = list(instances)
     if not instances:
         raise InvalidInstanceError("batch: no instance to save")

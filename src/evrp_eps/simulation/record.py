@@ -68,6 +68,12 @@ def _checked_index(kind: str, value, count: int) -> int:
     return int(value)
 
 
+def _read_only(rows: np.ndarray) -> np.ndarray:
+    out = np.array(rows, dtype=float)  # (a copy of its own: a view could be changed)
+    out.setflags(write=False)
+    return out
+
+
 class EpisodeRecord:
     """The visits of one finished episode of ``data``: one row per decision
     (``rows``), and, for an episode planned from a live state, one per visit an
@@ -77,9 +83,17 @@ class EpisodeRecord:
 
     def __init__(self, data: ProblemData, rows: np.ndarray, live: np.ndarray | None = None):
         self.data = data
-        self.rows = rows
-        self.live = np.zeros((0, K.N_REC)) if live is None else live
+        # read-only copies: the actions, trajectories and plan are made from them once
+        # and kept, so rows changed afterwards would disagree with them
+        self.rows = _read_only(rows)
+        self.live = _read_only(np.zeros((0, K.N_REC)) if live is None else live)
         self.horizon_h = data.params.horizon_h
+
+    def __setattr__(self, name: str, value) -> None:
+        if name in self.__dict__:
+            raise AttributeError(f"EpisodeRecord.{name} cannot be set: a record is read, "
+                                 "never changed")
+        super().__setattr__(name, value)
 
     def __len__(self) -> int:
         return len(self.rows)

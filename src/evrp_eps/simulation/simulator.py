@@ -15,6 +15,7 @@ import numpy as np
 from numba import njit, prange
 
 from evrp_eps.problem.data import ProblemData
+from evrp_eps.problem.io import check_flag
 from evrp_eps.problem.state import EVStatus, LiveState
 from evrp_eps.simulation import kernels as K
 from evrp_eps.simulation.batch import new_state, pack_instances, step_cap
@@ -81,6 +82,14 @@ def metrics_all(inst, st, out):
         out[e, 0], out[e, 1], out[e, 2] = K.episode_metrics(inst, st, e)
 
 
+
+def _read_only_view(a: np.ndarray) -> np.ndarray:
+    """``a`` seen, not handed out: writing into the simulator's state would break the
+    episode (a ``done`` set by hand "finished" it with the metrics of one step)."""
+    view = a.view()
+    view.flags.writeable = False
+    return view
+
 class BatchSimulator:
     """Many independent episodes of EVRP-EPS, advanced one decision at a time.
 
@@ -103,6 +112,8 @@ class BatchSimulator:
                  reset: bool = True):
         if isinstance(instances, ProblemData):
             instances = [instances]
+        check_flag("BatchSimulator", "record", record)
+        check_flag("BatchSimulator", "reset", reset)
         self.instances = list(instances)
         self.inst = pack_instances(self.instances)
         if episode_instance is None:
@@ -133,8 +144,8 @@ class BatchSimulator:
 
     @property
     def done(self) -> np.ndarray:
-        """(E,) bool: the episode reached its horizon."""
-        return self.state.done
+        """(E,) bool: the episode reached its horizon (a read-only view)."""
+        return _read_only_view(self.state.done)
 
     @property
     def all_done(self) -> bool:
@@ -142,13 +153,14 @@ class BatchSimulator:
 
     @property
     def selected_ev(self) -> np.ndarray:
-        """(E,) EV that decides now (vehicle selector); -1 for finished episodes."""
-        return self.state.sel
+        """(E,) EV that decides now (vehicle selector); -1 for finished episodes (a
+        read-only view)."""
+        return _read_only_view(self.state.sel)
 
     @property
     def time_h(self) -> np.ndarray:
-        """(E,) time of the current decision (h); T once finished."""
-        return self.state.t_now
+        """(E,) time of the current decision (h); T once finished (a read-only view)."""
+        return _read_only_view(self.state.t_now)
 
     def action_mask(self) -> np.ndarray:
         """(E, N) bool, True where the selected EV may go.
@@ -237,7 +249,7 @@ class BatchSimulator:
         :class:`~evrp_eps.problem.state.LiveState`: an instance started from it
         (``data.with_start(state)``) and given the rest of this episode's
         decisions plays the same episode (same metrics, up to float rounding)."""
-        st, e = self.state, episode
+        st, e = self.state, self._episode(episode)
         if st.done[e]:
             raise ValueError(f"episode {e} has finished: it has no live state")
         data = self.instances[int(st.inst[e])]
@@ -331,10 +343,20 @@ class BatchSimulator:
         out[~self.state.done] = np.nan
         return out
 
+    def _episode(self, episode) -> int:
+        """``episode`` checked as an index of this simulator's episodes (a negative
+        one would count from the end)."""
+        if isinstance(episode, bool) or not isinstance(episode, (int, np.integer)) or not (
+                0 <= episode < self.n_episodes):
+            raise IndexError(f"episode = {episode!r} is not one of this simulator's "
+                             f"{self.n_episodes} episodes (0 to {self.n_episodes - 1})")
+        return int(episode)
+
     def record(self, episode: int = 0) -> EpisodeRecord:
         """The visit records of a finished episode (needs ``record=True``)."""
         if self.state.rec.shape[1] == 0:
             raise ValueError("this simulator was created with record=False")
+        episode = self._episode(episode)
         if not self.state.done[episode]:
             raise ValueError(f"episode {episode} has not finished")
         data = self.instances[int(self.state.inst[episode])]

@@ -6,7 +6,8 @@ first use (``solver_class('rl')`` or ``import evrp_eps.learning.solver``).
 """
 
 from evrp_eps.solvers.base import (ALIASES, PLUGINS, SOLVERS, Metrics, ReplayStats, Result,
-                                   SamplingStats, Solver, Stats, UnknownOptionError,
+                                   SamplingStats, Solver, Stats, StopIgnoredWarning,
+                                   UnknownOptionError,
                                    parse_solver, parse_value, register, solve, solve_batch,
                                    solver_class, solver_classes, solver_names)
 # registration order is the order 'evrp-eps solvers' lists them in
@@ -24,7 +25,8 @@ __all__ = [
     "ALIASES", "AnyOf", "CPStats", "CPTSN", "Exhaustive", "Greedy", "MaxIterations", "MaxRuntime",
     "Metrics", "NoImprovement", "Noop", "PLUGINS", "PlanError", "Progress", "Random",
     "ReplayStats", "Result", "RuleSolver", "SOLVERS", "SamplingStats", "Saving", "Search",
-    "SearchStats", "Solver", "Stats", "StoppingCriterion", "UnknownOptionError", "load_result",
+    "SearchStats", "Solver", "Stats", "StopIgnoredWarning", "StoppingCriterion",
+    "UnknownOptionError", "load_result",
     "parse_solver", "parse_value", "register", "replay", "result_json", "save_result", "solve",
     "state_at", "WarmUpWarning",
     "solve_batch", "solver_class", "solver_classes", "solver_names",

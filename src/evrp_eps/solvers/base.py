@@ -16,8 +16,10 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import functools
-import math
 import importlib
+import math
+import numbers
+import sys
 import time
 import types
 import typing
@@ -29,10 +31,16 @@ from typing import ClassVar
 import numpy as np
 
 from evrp_eps.problem.data import ProblemData
+from evrp_eps.problem.io import check_flag
 from evrp_eps.problem.generators import MAX_SEED  # (one largest seed: generators and solvers)
 from evrp_eps.simulation.batch import same_size_groups
 from evrp_eps.simulation.record import EpisodeRecord
 from evrp_eps.solvers.stop import Progress, StoppingCriterion
+
+
+class StopIgnoredWarning(UserWarning):
+    """A stopping criterion given to a solver that does not read it (it builds one
+    plan, or reads only part of the criterion): the criterion has no effect."""
 
 
 class UnknownOptionError(TypeError, ValueError):
@@ -341,14 +349,14 @@ def _check_value(owner: str, name: str, tp, value):
         raise errors[0] if len(errors) == 1 else TypeError(
             f"{owner}: {name} = {value!r} must be "
             + " or ".join(_type_name(a) for a in args))
-    if tp is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if tp is float:  # (numpy's numbers too: a value read from an array is one)
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
             raise TypeError(f"{owner}: {name} = {value!r} must be a number")
         if not math.isfinite(value):  # (no option means "no limit" by infinity: None does)
             raise ValueError(f"{owner}: {name} = {value!r} must be finite")
         return float(value)
     if tp is int:
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
             raise TypeError(f"{owner}: {name} = {value!r} must be an integer")
         return int(value)
     if tp is bool:
@@ -407,7 +415,17 @@ def _check_names(cls: type[Solver]) -> None:
                          f"{owner_text}; choose another name")
 
 
-def register(cls: type[Solver]) -> type[Solver]:
+S = typing.TypeVar("S", bound=Solver)
+
+if sys.version_info >= (3, 11):
+    from typing import dataclass_transform
+else:  # pragma: no cover  (type checkers read the branch above)
+    def dataclass_transform(**_options):
+        return lambda decorator: decorator
+
+
+@dataclass_transform(kw_only_default=True, frozen_default=True)
+def register(cls: type[S]) -> type[S]:
     """Class decorator: make ``cls`` a frozen keyword-only dataclass (unless it
     already is one), reject unknown parameters by name, and register it."""
     if not (isinstance(cls, type) and issubclass(cls, Solver)):
@@ -568,24 +586,33 @@ def parse_solver(text: str | Solver, **options) -> Solver:
 
 
 # ---------------------------------------------------------------- entry points
+def check_seed(seed) -> None:
+    """TypeError or ValueError unless ``seed`` is an integer in [0, MAX_SEED]."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise TypeError(f"seed = {seed!r} must be an integer")
+    if not 0 <= seed <= MAX_SEED:
+        raise ValueError(f"seed = {seed!r} must lie in [0, {MAX_SEED}]")
+
+
 def solve_batch(instances: Sequence[ProblemData], solver: Solver | str,
                 stop: StoppingCriterion | None = None, seed: int = 0,
                 progress: bool = False) -> list[Result]:
     """Solve several instances with one solver: same-sized ones batched where the
     solver can; ``stop`` applies to each instance on its own."""
     solver = parse_solver(solver)
+    check_flag("solve", "progress", progress)
     if stop is not None and not isinstance(stop, StoppingCriterion):
         raise TypeError(f"stop = {stop!r} is not a stopping criterion")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-        raise TypeError(f"seed = {seed!r} must be an integer")
-    if not 0 <= seed <= MAX_SEED:
-        raise ValueError(f"seed = {seed!r} must lie in [0, {MAX_SEED}]")
+    check_seed(seed)
     if isinstance(instances, ProblemData):  # (one instance: solve() is for that)
         raise TypeError("solve_batch takes a list of instances; for one, use solve(data, ...)")
     instances = list(instances)
     for n, data in enumerate(instances):
         if not isinstance(data, ProblemData):
             raise TypeError(f"instance {n} is a {type(data).__name__}, not a ProblemData")
+    if stop is not None and not solver.takes_stop():  # (it would be dropped unsaid)
+        warnings.warn(f"{solver.label} builds one plan and does not read its stopping "
+                      f"criterion: {stop!r} has no effect", StopIgnoredWarning, stacklevel=3)
     out: list[Result | None] = [None] * len(instances)
     for idx in same_size_groups(instances):
         batch = [instances[i] for i in idx]
@@ -645,5 +672,5 @@ def solve(data: ProblemData, solver: Solver | str, stop: StoppingCriterion | Non
 
 __all__ = ["ALIASES", "ENTRY_POINT_GROUP", "Metrics", "PLUGINS", "ReplayStats", "Result",
            "SOLVERS", "SamplingStats",
-           "Solver", "Stats", "UnknownOptionError", "parse_solver", "parse_value", "register",
+           "Solver", "Stats", "StopIgnoredWarning", "UnknownOptionError", "parse_solver", "parse_value", "register",
            "solve", "solve_batch", "solver_class", "solver_classes", "solver_names"]

@@ -12,9 +12,11 @@ import numpy as np
 from numba import njit
 
 from evrp_eps.problem.data import ProblemData
+from evrp_eps.problem.io import check_flag
 from evrp_eps.simulation.driver import STATUS_ABORTED, play_episode, simulate
 from evrp_eps.simulation.simulator import BatchSimulator
-from evrp_eps.solvers.base import ReplayStats, Result, results_from_simulator, timed
+from evrp_eps.solvers.base import (ReplayStats, Result, check_seed, results_from_simulator,
+                                   timed)
 from evrp_eps.solvers.rules import choose_greedy, choose_wait
 
 
@@ -105,6 +107,10 @@ def state_at(result: Result, time_h: float) -> ProblemData:
     ``time_h`` (h): the decisions before ``time_h`` taken, every EV caught in what
     it is doing then. Re-plan from it with any solver, or edit it first (see
     :mod:`evrp_eps.problem.state_io`)."""
+    if not isinstance(result, Result):
+        raise TypeError(f"state_at: result = {type(result).__name__} must be a Result")
+    if isinstance(time_h, (bool, np.bool_)) or not isinstance(time_h, numbers.Real):
+        raise TypeError(f"state_at: time_h = {time_h!r} must be a number of hours")
     data = result.data
     start = 0.0 if data.start is None else data.start.time_h
     if not (math.isfinite(time_h) and start <= time_h < data.horizon_h):
@@ -146,6 +152,10 @@ def replay(data: ProblemData, plan: Sequence[Sequence[int]], solver: str = "repl
     ``skip_forbidden``) lets an EV whose sequence is used up follow Greed.
     ``solver`` and ``seed`` label the result.
     """
+    check_flag("replay", "skip_forbidden", skip_forbidden)
+    check_seed(seed)  # (a solution file holds what solve() takes: it must read back)
+    if not isinstance(solver, str) or not solver:
+        raise TypeError(f"replay: solver = {solver!r} must be a label (a non-empty string)")
     if then not in ("wait", "greedy") or (then == "greedy" and not skip_forbidden):
         raise ValueError(f"replay: then = {then!r} must be 'wait', or 'greedy' with skip_forbidden")
     plan = [[_node_index(n, k, pos) for pos, n in enumerate(seq)] for k, seq in enumerate(plan)]
@@ -162,7 +172,7 @@ def replay(data: ProblemData, plan: Sequence[Sequence[int]], solver: str = "repl
         raise PlanError(f"plan step {pos} of EV {k} ({data.ev_ids[k]!r}): node {node} ({what}) "
                         f"is not visitable at t = {sim.state.t_now[0]:.6g} h")
     stats = ReplayStats(skipped=int(ctx[3][0])) if skip_forbidden else ReplayStats()
-    return results_from_simulator(sim, metrics, solver, seed, seconds, stats)[0]
+    return results_from_simulator(sim, metrics, solver, int(seed), seconds, stats)[0]
 
 
 def _node_index(n, k: int, pos: int) -> int:

@@ -18,6 +18,7 @@ return its best plan so far, whatever the criterion; a second Ctrl-C aborts.
 from __future__ import annotations
 
 import math
+import numbers
 import signal
 import threading
 import time
@@ -25,6 +26,8 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
+
+import numpy as np
 
 
 class StoppingCriterion(ABC):
@@ -53,9 +56,12 @@ class StoppingCriterion(ABC):
         return AnyOf(self, other)
 
 
-def _check_count(owner: str, value) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+def _check_count(owner: str, value) -> int:
+    """``value`` as an int >= 1 (numpy's integers too), else ValueError."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral) \
+            or value < 1:
         raise ValueError(f"{owner}: {value!r} must be an integer >= 1")
+    return int(value)
 
 
 @dataclass(frozen=True)
@@ -68,9 +74,11 @@ class MaxRuntime(StoppingCriterion):
     seconds: float
 
     def __post_init__(self):
-        if isinstance(self.seconds, bool) or not isinstance(self.seconds, (int, float)) \
+        if isinstance(self.seconds, (bool, np.bool_)) or not isinstance(self.seconds,
+                                                                         numbers.Real) \
                 or not self.seconds > 0 or not math.isfinite(self.seconds):
             raise ValueError(f"MaxRuntime: seconds = {self.seconds!r} must be a number > 0")
+        object.__setattr__(self, "seconds", float(self.seconds))
 
     def reached(self, progress: "Progress") -> bool:
         return progress.elapsed_s >= self.seconds
@@ -92,7 +100,8 @@ class MaxIterations(StoppingCriterion):
     iterations: int
 
     def __post_init__(self):
-        _check_count("MaxIterations: iterations", self.iterations)
+        object.__setattr__(self, "iterations",
+                           _check_count("MaxIterations: iterations", self.iterations))
 
     def reached(self, progress: "Progress") -> bool:
         return progress.iterations >= self.iterations
@@ -111,7 +120,8 @@ class NoImprovement(StoppingCriterion):
     iterations: int
 
     def __post_init__(self):
-        _check_count("NoImprovement: iterations", self.iterations)
+        object.__setattr__(self, "iterations",
+                           _check_count("NoImprovement: iterations", self.iterations))
 
     def reached(self, progress: "Progress") -> bool:
         return progress.iterations - progress.best_iteration >= self.iterations

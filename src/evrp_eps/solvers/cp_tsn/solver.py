@@ -7,6 +7,7 @@ loaded by :mod:`~evrp_eps.solvers.cp_tsn.run` when a solve starts.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import ClassVar, Literal
@@ -14,7 +15,7 @@ from typing import ClassVar, Literal
 from tqdm.auto import tqdm
 
 from evrp_eps.problem.data import ProblemData
-from evrp_eps.solvers.base import Result, Solver, Stats, register
+from evrp_eps.solvers.base import Result, Solver, Stats, StopIgnoredWarning, register
 from evrp_eps.solvers.stop import StoppingCriterion
 
 DEFAULT_RESOLUTION_H = 0.5
@@ -190,6 +191,10 @@ class CPTSN(Solver):
     def time_limit_s(self, stop: StoppingCriterion | None) -> float:
         """Seconds per instance that ``stop`` allows (its time part), else the default."""
         left = math.inf if stop is None else stop.time_left_s(0.0)
+        if stop is not None and math.isinf(left):  # (MaxIterations, NoImprovement alone)
+            warnings.warn(f"cp-tsn reads only a time limit (MaxRuntime), which {stop!r} has "
+                          f"not: it runs up to its own {DEFAULT_TIME_LIMIT_S:g} s per instance",
+                          StopIgnoredWarning, stacklevel=5)
         return DEFAULT_TIME_LIMIT_S if math.isinf(left) else left
 
     def solve_batch(self, instances: Sequence[ProblemData], stop: StoppingCriterion | None,

@@ -1,0 +1,50 @@
+"""What a finished episode leaves (``EpisodeRecord``) and what the simulator shows of
+its state: read, never changed from outside."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from evrp_eps.problem.generators import generate
+from evrp_eps.simulation import BatchSimulator
+from evrp_eps.solvers import Greedy, solve, state_at
+
+
+@pytest.fixture(scope="module")
+def result():
+    return solve(generate("syn-bs5-ev2", 1, seed=0)[0], Greedy())
+
+
+def test_regression_a_record_cannot_be_changed_behind_its_cached_actions(result):
+    """rows /= 60 in place left the cached actions at the old times, and a later
+    state_at failed with "decision 0 of the record is EV 99's"."""
+    record = result.record
+    before = record.actions(ev=0)
+    with pytest.raises(ValueError, match="read-only"):
+        record.rows[:, 4:] /= 60
+    with pytest.raises(ValueError, match="read-only"):
+        record.rows[0, 3] = 0
+    for name in ("data", "rows", "live"):
+        with pytest.raises(AttributeError, match=f"EpisodeRecord.{name} cannot be set: a "
+                                                 "record is read, never changed"):
+            setattr(record, name, None)
+    assert record.actions(ev=0) == before
+    assert record.plan() == [list(seq) for seq in result.plan]
+    state_at(result, 1.0)
+
+
+def test_regression_the_simulator_s_state_is_shown_read_only():
+    """sim.done[0] = True 'finished' an episode after one step, with that step's metrics."""
+    sim = BatchSimulator(generate("syn-bs5-ev2", 1, seed=0)[0], record=True)
+    sim.step(np.array([int(np.flatnonzero(sim.action_mask()[0])[0])]))
+    for view in (sim.done, sim.time_h, sim.selected_ev):
+        with pytest.raises(ValueError, match="read-only"):
+            view[0] = 1
+    assert not sim.done[0] and np.isnan(sim.metrics()).all()
+    for bad in (-1, 1, True, 0.0):
+        with pytest.raises(IndexError, match=f"episode = {bad!r} is not one of this "
+                                             r"simulator's 1 episodes \(0 to 0\)"):
+            sim.live_state(bad)
+        with pytest.raises(IndexError, match="is not one of this simulator's 1 episodes"):
+            sim.record(bad)
