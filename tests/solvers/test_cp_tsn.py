@@ -20,7 +20,7 @@ from evrp_eps.problem import Builder, Params
 from evrp_eps.problem.generators import generate
 from evrp_eps.problem.io import save_json
 from evrp_eps.solvers import (CPTSN, Exhaustive, Greedy, MaxIterations, MaxRuntime, Noop,
-                              Saving, parse_solver, solve)
+                              Saving, StopIgnoredWarning, parse_solver, solve)
 from evrp_eps.solvers.cp_tsn import CPStats, NoSolutionError, TimeLimitWarning
 from evrp_eps.solvers.cp_tsn.decompose import (LOAD_TOLERANCE, balanced_labels, bs_workload_h,
                                                 decompose, load_balanced_labels, merge,
@@ -503,7 +503,8 @@ def test_bad_shorthand_and_limits_name_the_field():
 def test_the_time_limit_is_the_time_part_of_the_criterion():
     assert CPTSN().time_limit_s(None) == 1800
     assert CPTSN().time_limit_s(MaxRuntime(5)) == 5
-    assert CPTSN().time_limit_s(MaxIterations(3)) == 1800
+    with pytest.warns(StopIgnoredWarning, match="cp-tsn reads only a time limit"):
+        assert CPTSN().time_limit_s(MaxIterations(3)) == 1800
     assert CPTSN().time_limit_s(MaxIterations(3) | MaxRuntime(7)) == 7
 
 
