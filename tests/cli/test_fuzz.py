@@ -112,7 +112,11 @@ def test_damaged_instance_files_end_in_a_plan_or_one_error_line(tmp_path, layout
     rng = random.Random(20261216)
     base = BASES[layout]
     seen = {0: 0, 2: 0}
-    run_cli("solvers")  # loads what the command line imports, outside the hang guard
+    run_cli("solvers")  # loads what the command line imports, outside the hang guard,
+    sol = tmp_path / "sol.json"  # and a first solve compiles (61 s on a fresh clone)
+    good = tmp_path / "good.json"
+    good.write_text(json.dumps(base))
+    assert run_cli("solve", good, "--solver", "greedy", "--no-progress", "-o", sol)[0] == 0
     for n in range(150):
         text = mutate(base, rng)
         path = tmp_path / "mutant.json"

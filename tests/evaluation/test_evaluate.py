@@ -6,6 +6,7 @@ import importlib
 import json
 import math
 import os
+import re
 import warnings
 
 import numpy as np
@@ -276,7 +277,8 @@ def test_jobs_solve_instances_in_processes_of_their_own_with_the_same_results(in
     assert [(m.solver, m.index, m.metrics) for m in t.per_instance] == [
         (m.solver, m.index, m.metrics) for m in table.per_instance]
     for bad in (0, -1, 1.5, True):
-        with pytest.raises(ValueError, match="jobs"):
+        with pytest.raises(ValueError, match=re.escape(f"jobs = {bad!r} must be an integer "
+                                                       ">= 1")):
             evaluate(instances, ["greedy"], jobs=bad)
     with pytest.raises(ValueError, match="both start processes"):
         evaluate(instances, [Search(workers=2)], jobs=2)

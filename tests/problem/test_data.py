@@ -53,7 +53,7 @@ def test_bs_initial_above_fill_ceiling(tiny):
 
 
 def test_bs_initial_at_fill_ceiling_is_accepted(tiny):
-    tiny.replace(bs_initial_kwh=[0.8 * 11.7, 0.0])
+    assert tiny.replace(bs_initial_kwh=[0.8 * 11.7, 0.0]).bs_initial_kwh[0] == 0.8 * 11.7
 
 
 def test_ev_initial_above_capacity(tiny):

@@ -278,8 +278,8 @@ def test_outside_vehicles_stay_on_their_chargers_in_a_later_state():
     (lambda s: {**s, "base_stations": [{"id": "bs0", "battery_kwh": -1}]},
      r"battery_kwh = -1.0 must lie in \[0"),
     (lambda s: {**s, "base_stations": [{"id": "bs0", "consumption_kw": 0}]},
-     "consumption_kw"),
-    (lambda s: {**s, "time_h": float("nan")}, "time_h"),
+     r"base_stations\[0\] \(id 'bs0'\): field 'consumption_kw' = 0.0 must be > 0"),
+    (lambda s: {**s, "time_h": float("nan")}, "field 'time_h' = nan must be finite"),
     (lambda s: {**s, "version": 2}, "version 2 is not supported"),
     # regression: a state given with another instance was played on it (ids alike)
     (lambda s: {**s, "instance": "syn-ev6/seed0/3"},
@@ -306,6 +306,22 @@ def test_outside_vehicles_stay_on_their_chargers_in_a_later_state():
     (lambda s: {**s, "evs": [{"id": "ev0", "activity": "working", "node": "bs0",
                               "battery_kwh": 30, "until_h": 1e300}, s["evs"][1]]},
      r"until 1e\+300 h needs 1e\+301 kWh \(discharge_kw 10 x 1e\+300 h"),  # (not 300 digits)
+    # (rules the checks had that no test held them to)
+    (lambda s: {**s, "evs": [{"id": "ev0", "activity": "driving", "node": "bs0",
+                              "battery_kwh": 30, "until_h": 0.5}, s["evs"][1]]},
+     r"driving needs until_h >= time_h = 1 \(when it ends; got 0.5\)"),
+    (lambda s: {**s, "evs": [{"id": "ev0", "activity": "queueing", "node": "cs0",
+                              "battery_kwh": 30, "since_h": 2.0}, s["evs"][1]]},
+     r"queueing needs since_h <= time_h = 1 \(when it arrived; got 2.0\)"),
+    (lambda s: {**s, "evs": [{"id": "ev0", "activity": "queueing", "node": "bs0",
+                              "battery_kwh": 30, "since_h": 0.5}, s["evs"][1]]},
+     "queueing at 'bs0', which is not a CS"),
+    (lambda s: {**s, "evs": [{**s["evs"][0], "battery_kwh": 100}, s["evs"][1]]},
+     r"battery_kwh = 100.0 must lie in \[0, capacity 60\]"),
+    (lambda s: {**s, "evs": [{"id": "ev0", "activity": "preparing", "node": "cs0",
+                              "battery_kwh": 30, "until_h": 1.1}, s["evs"][1]],
+                "charge_stations": [{"id": "cs0", "busy_until_h": [1.5]}]},
+     "charge station 'cs0' has 1 charger\\(s\\), but 2 are in use at 1 h"),
 ])
 def test_bad_states_are_one_line_errors_naming_the_field(change, match):
     data = one_bs().replace(name="one-bs")
@@ -379,6 +395,17 @@ def test_solutions_planned_from_a_state_round_trip(tmp_path):
     save_state(data, tmp_path / "state.json")
     assert load_state(tmp_path / "state.json", generate("syn-ev6", 1, seed=0)[0]).start == \
         data.start
+
+
+def test_a_charger_freed_before_the_state_s_time_is_free():
+    """An outside vehicle's busy_until_h before time_h holds no charger then."""
+    data = one_bs()
+    raw = {"schema": "evrp-eps/state", "version": 1, "time_h": 1.0,
+           "evs": [{"id": "ev0", "activity": "preparing", "node": "cs0", "battery_kwh": 30,
+                    "until_h": 1.1},
+                   {"id": "ev1", "activity": "ready", "node": "cs0", "battery_kwh": 30}],
+           "charge_stations": [{"id": "cs0", "busy_until_h": [0.5]}]}
+    assert state_from_dict(data, raw).start.cs_busy_until_h == ((0.5,),)
 
 
 def test_regression_a_km_count_above_what_the_fleet_can_drive_is_warned_of():
@@ -457,7 +484,6 @@ def test_cli_writes_a_state_and_replans_from_it(tmp_path, capsys):
     assert json.loads(state.read_text())["time_h"] == 3.5
     assert main(["state", str(sol), "--at", "half past three", "-o", str(state)]) == 2
     assert "--at 'half past three' is not a time" in capsys.readouterr().err
-    assert not math.isnan(raw["time_h"])
     # regression: a BS measured twice kept the last reading without a word
     assert main(["state", str(sol), "--at", "3", "-o", str(state), "--bs-battery", "bs3=3",
                  "--bs-battery", "bs3=5"]) == 2
@@ -510,7 +536,12 @@ def test_regression_a_measured_battery_ends_the_discharge_into_it_by_the_rules()
     assert "ev0's discharge into bs0 ends at 1.51294 h, not 1.8 h" in edited.start.note
     low = edit_state(data, (), {"bs0": 0.0})  # emptier: longer, still to the ceiling
     assert low.start.evs[0].until_h == pytest.approx(1.0 + 9.36 / 8.5)
-    assert solve(edited, Saving()).metrics.obj >= 0  # (it plays)
+    # it plays: ev0 works to the new end, then decides (its first visit in the record
+    # is the live one, cut at 1.51294 h)
+    played = solve(edited, Saving())
+    from evrp_eps.simulation import kernels as K
+
+    assert played.record.live[0, K.R_TWE] == pytest.approx(1.0 + 4.36 / 8.5)
 
 
 # ------------------------------------------- states the rules cannot play out

@@ -47,5 +47,6 @@ def test_replay_then_greedy_after_the_plan():
     greedy_tail = replay(data, [[0]], skip_forbidden=True, then="greedy")
     assert greedy_tail.plan[0][0] == 0 and np.any(np.array(greedy_tail.plan[0][1:]) == 1)
     assert greedy_tail.metrics.down < waits.metrics.down
-    with pytest.raises(ValueError, match="then"):
+    with pytest.raises(ValueError, match="then = 'greedy' must be 'wait', or 'greedy' with "
+                                         "skip_forbidden"):
         replay(data, [[0]], then="greedy")

@@ -43,3 +43,16 @@ def test_no_improvement_stops_between_chunks(data, monkeypatch):
     s = r.stats
     assert s.stopped_by == "stop" and s.samples % 10 == 0
     assert s.samples - (s.best_sample + 1) >= 30 > s.samples - 10 - (s.best_sample + 1)
+
+
+def test_a_uniform_number_picks_the_visitable_node_of_its_rank():
+    """At t = 0 on two_bs the EV may go to bs0, bs1 or stay at cs0 (nodes 0, 1, 2): the
+    first decision's uniform number u picks the node of rank floor(3 u). (A rule that
+    always took the first visitable node passed every other test.)"""
+    from helpers import two_bs
+
+    data = two_bs()
+    u = np.full((3, step_cap(data)), 0.5)
+    u[:, 0] = [0.0, 0.34, 0.67]
+    sim, _, _ = simulate(data, rnd.uniform_rollouts, (u,), np.zeros(3, np.int64), record=True)
+    assert [int(sim.record(e).rows[0, 3]) for e in range(3)] == [0, 1, 2]

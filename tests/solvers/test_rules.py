@@ -65,3 +65,40 @@ def test_on_large_instances_saving_scores_each_evs_nearest_bss():
     for row in to_bs:
         assert int(row[K.R_TO]) in near[int(row[K.R_FROM])]
     assert nearest_bs(generate("syn-ev6", 1, seed=0)[0]).shape[1] == 0  # small: every BS
+
+
+def two_bs_left_and_right(hours_east: float, hours_west: float):
+    """One EV at a CS at the origin, a 46.8 kWh BS 10 km east and one 10 km west, of
+    1.5 kW each, with the given hours of autonomy."""
+    b = Builder(Params(horizon_h=12.0))
+    cs = b.add_charge_station(0, 0, rate_kw=50)
+    for x, hours in ((10, hours_east), (-10, hours_west)):
+        b.add_base_station(x, 0, capacity_kwh=46.8, consumption_kw=1.5,
+                           initial_kwh=1.5 * hours)
+    b.add_ev(cs)
+    return b.build()
+
+
+@pytest.mark.parametrize("hours, first", [((6.0, 2.0), 1), ((2.0, 6.0), 0)])
+def test_greedy_goes_to_the_bs_with_the_fewest_hours_left(hours, first):
+    """The rule itself (only its ties were tested: a Greed that took the most hours
+    passed every test)."""
+    assert solve(two_bs_left_and_right(*hours), Greedy()).plan[0][0] == first
+
+
+def test_saving_waits_where_no_visit_saves_downtime():
+    """Both BSs last past T = 12 h (20 and 24 h): no visit saves any downtime, so the
+    EV stays at its CS (node 2, a wait) rather than drive."""
+    data = two_bs_left_and_right(20.0, 24.0)
+    assert solve(data, Saving()).plan[0][0] == data.n_bs
+    assert solve(two_bs_left_and_right(20.0, 3.0), Saving()).plan[0][0] == 1
+
+
+@pytest.mark.parametrize("solver, obj", [(Greedy(), 30.8844), (Saving(), 25.7326)])
+def test_regression_the_rules_plans_of_a_syn_instance(solver, obj):
+    """Golden values, 4 decimals: a change in a rule's score (e.g. the sign of Saving's
+    travel penalty, 27.2049) or in its fallback (26.3104) moves them."""
+    from evrp_eps.problem.generators import generate
+
+    data = generate("syn-ev6", 1, seed=0)[0]
+    assert solve(data, solver).metrics.obj == pytest.approx(obj, abs=5e-5)

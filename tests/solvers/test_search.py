@@ -337,6 +337,7 @@ def test_random_instances_replay_and_never_lose_to_saving(seed):
     # regression: accepted, and the search did worse without a word
     ({"noise": float("inf")}, "noise = inf must be finite"),
     ({"threshold": float("inf")}, "threshold = inf must be finite"),
+    ({"noise": -1}, "noise = -1"),
 ])
 def test_bad_options_are_named(options, match):
     with pytest.raises(ValueError, match=match):
