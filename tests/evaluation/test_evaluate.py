@@ -140,6 +140,12 @@ def test_the_criterion_and_each_solvers_options_reach_it(instances, monkeypatch)
     assert seen["random"] == (Random(samples=50), stop, 5)
     assert seen["cp-tsn"] == (CPTSN(balance="load", decompose=False), stop, 5)
     assert [r.solver for r in t.rows] == ["random:50", "cp-tsn:0.5"]
+    # regression: after a solver that builds one plan (and is given no criterion), the
+    # later ones got none either (a search then ran its own 1000 iterations)
+    seen.clear()
+    evaluate(instances[:2], ["greedy", Random(samples=50), "noop", CPTSN(decompose=False)],
+             stop=stop, seed=5, progress=False, warmup=False)
+    assert seen["random"][1] == stop and seen["cp-tsn"][1] == stop
 
 
 def test_an_iteration_limit_is_reproducible_and_counted(instances):

@@ -260,9 +260,12 @@ def test_tiny_is_deep_copyable(tiny):
     # (regression: control characters reached figures, schedules and HTML raw; an id
     # of spaces could not be named in a CSV or state file, which strip cells)
     (dict(ev_ids=("   ",)), ["'ev_ids' holds id '   '", "not only spaces"]),
-    (dict(bs_ids=("bs\n0", "bs1")), ["'bs_ids' holds id 'bs\\n0'", "printable"]),
-    (dict(bs_names=("Tower\tB\x00", "")), ["'bs_names' holds 'Tower\\tB\\x00', with a "
-                                             "control character"]),
+    (dict(bs_ids=("bs\n0", "bs1")), ["base_stations[0] (id 'bs\\n0'): the id holds a "
+                                      "control character"]),
+    (dict(bs_names=("Tower\tB\x00", "")), ["base_stations[0] (id 'bs0'): field 'name' = "
+                                             "'Tower\\tB\\x00' holds a control character"]),
+    (dict(bs_capacity_kwh=[1.0, [2.0, 3.0]]), ["field 'bs_capacity_kwh' cannot be read as "
+                                                "numbers"]),
     (dict(name="city\r"), ["'name' = 'city\\r' holds a control character"]),
     (dict(cs_ids="ab"), ["'cs_ids' = 'ab' must be a sequence of ids"]),
     (dict(name=5), ["field 'name' = 5 must be a string"]),

@@ -129,6 +129,8 @@ def test_matrices_from_osrm_valhalla_and_hours(planar, tmp_path):
      ("cs.csv: it has both x, y and lat, lon; the site files need",)),
     ("bs", "id,capacity_kwh,consumption_kw\na,11.7,1.5",
      ("bs.csv: it has neither x, y nor lat, lon; the site files need",)),
+    ("bs", "id,x,y,capacity_kwh,consumption_kw,name\na,1,0,11.7,1.5,North\aHill",
+     ("bs.csv: row 2 (id 'a'), column 'name' = 'North\\x07Hill' holds a control character",)),
     ("bs", "id,x,y,capacity_kwh,consumption_kw\na,1,0,1,060,1.5",
      ("row 2 has more cells than the 5 columns of the header (6 cells; a number written "
       "with a comma, as in 1,060 or 35,1, splits its cell",)),

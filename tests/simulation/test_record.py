@@ -32,6 +32,12 @@ def test_regression_a_record_cannot_be_changed_behind_its_cached_actions(result)
     assert record.actions(ev=0) == before
     assert record.plan() == [list(seq) for seq in result.plan]
     state_at(result, 1.0)
+    import copy
+    import pickle
+
+    for again in (pickle.loads(pickle.dumps(record)), copy.deepcopy(record)):
+        assert not again.rows.flags.writeable and not again.live.flags.writeable
+        assert again.plan() == record.plan()
 
 
 def test_regression_the_simulator_s_state_is_shown_read_only():

@@ -148,6 +148,14 @@ def test_regression_a_solution_file_with_a_bom_or_a_repeated_key(tmp_path, sampl
         load_result(path)
 
 
+def test_regression_an_empty_solver_label_is_named_with_the_file(tmp_path, sampled):
+    """It raised a TypeError from replay (a traceback on the command line)."""
+    path = save_result(sampled, tmp_path / "s.json")
+    path.write_text(path.read_text().replace('"solver": "random:40"', '"solver": ""', 1))
+    with pytest.raises(ValueError, match="s.json: solver = '' must name the solver"):
+        load_result(path)
+
+
 def test_regression_nan_statistics_written_as_null_read_back_and_summarise(tmp_path):
     """A search in regions has no pilot obj (NaN, written null): it read back as
     None, which the summary could not format."""

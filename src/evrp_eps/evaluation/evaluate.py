@@ -281,20 +281,21 @@ def evaluate(instances: Sequence[ProblemData], solvers: Sequence[Solver | str],
         # started and warmed up before any solver's clock runs: its start-up
         # (seconds on 2 cores) is nobody's solving time
         pool = _JobPool(jobs, pooled)
-    for solver, label, stop in ((s, name, stop if s.takes_stop() else None)
-                                for s, name in zip(parsed, names)):
-        # (one criterion for all the solvers: those that build one plan ignore it)
+    for solver, label in zip(parsed, names):
+        # one criterion for all the solvers: those that build one plan are given none
+        # (a name of its own: rebinding `stop` dropped it for every later solver)
+        its_stop = stop if solver.takes_stop() else None
         mine: list[InstanceMetrics] = []
         start = time.perf_counter()
         done_s = 0.0  # seconds up to the last instance solved
         try:
             if solver.solves_together():
-                results = solve_batch(instances, solver, stop, seed, progress)
+                results = solve_batch(instances, solver, its_stop, seed, progress)
                 mine = [_row(label, i, d, r) for i, (d, r) in enumerate(zip(instances, results))]
             elif jobs > 1 and len(instances) > 1:
                 with tqdm(total=len(instances), desc=label, unit="instance",
                           disable=not progress) as bar:
-                    for i, result in pool.solve(instances, solver, stop, seed):
+                    for i, result in pool.solve(instances, solver, its_stop, seed):
                         mine.append(_row(label, i, instances[i], result))
                         done_s = time.perf_counter() - start
                         bar.update()
@@ -302,7 +303,8 @@ def evaluate(instances: Sequence[ProblemData], solvers: Sequence[Solver | str],
                 with tqdm(instances, desc=label, unit="instance",
                           disable=not progress or len(instances) < 2) as bar:
                     for i, d in enumerate(bar):
-                        mine.append(_row(label, i, d, solve(d, solver, stop, seed, progress)))
+                        mine.append(_row(label, i, d, solve(d, solver, its_stop, seed,
+                                                             progress)))
                         done_s = time.perf_counter() - start
             done_s = time.perf_counter() - start
         except KeyboardInterrupt as exc:

@@ -185,4 +185,3 @@ def animate(solution: Result, path: str | os.PathLike, frames: int = 120, fps: i
     finally:
         bar.close()
     return path
-

@@ -14,7 +14,7 @@ import datetime
 import functools
 import math
 import numbers
-import unicodedata
+import re
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -61,10 +61,16 @@ decision per wait, so the decisions of an episode (and the memory its record
 takes) grow as T / t_wait: a wait of a microsecond over 30 days asked for 515 GiB."""
 
 
+_ENTITY_LISTS = {"bs": "base_stations", "cs": "charge_stations", "ev": "evs"}
+"""The lists of an instance file, by the prefix of their fields (errors name them)."""
+
+_CONTROL = re.compile("[\x00-\x1f\x7f-\x9f]")  # (Unicode's control characters, Cc)
+
 
 def _control_character(text: str) -> bool:
     """Whether ``text`` holds a control character (tab, newline, NUL ...)."""
-    return any(unicodedata.category(c) == "Cc" for c in text)
+    return _CONTROL.search(text) is not None
+
 
 @dataclass(frozen=True)
 class Params:
@@ -219,7 +225,7 @@ class ProblemData:
     ev_initial_kwh: np.ndarray
     params: Params = field(default_factory=Params)
     coordinates: CoordinateKind = "planar"
-    distance_km: np.ndarray = None  # type: ignore[assignment]  (None: from the positions)
+    distance_km: np.ndarray = None  # type: ignore[assignment]  # None: from the positions
     """(n_nodes, n_nodes) km; computed from positions unless given (None): never None
     once the instance is made."""
     bs_ids: tuple[str, ...] = ()
@@ -261,7 +267,11 @@ class ProblemData:
             "ev_discharge_kw", "ev_initial_kwh",
         )
         for name in float_fields:
-            given = np.asarray(getattr(self, name))
+            try:
+                given = np.asarray(getattr(self, name))
+            except ValueError as exc:  # (a ragged list)
+                raise InvalidInstanceError(
+                    f"instance: field '{name}' cannot be read as numbers ({exc})") from None
             if given.size and given.dtype.kind not in "iuf":  # (numpy read '5' and True)
                 shown = repr(given.reshape(-1)[:3].tolist())[:60]
                 what = {"U": "text", "S": "text", "b": "true/false values"}.get(
@@ -448,10 +458,14 @@ class ProblemData:
             names = tuple(getattr(self, name)) or ("",) * n
             if len(names) != n or not all(isinstance(x, str) for x in names):
                 raise InvalidInstanceError(f"instance: field '{name}' must hold {n} strings")
-            bad = next((x for x in names if _control_character(x)), None)
+            bad = next((i for i, x in enumerate(names) if _control_character(x)), None)
             if bad is not None:  # (they reached figures, schedules and reports raw)
-                raise InvalidInstanceError(f"instance: field '{name}' holds {bad!r}, with a "
-                                           "control character; names are printable text")
+                kind = _ENTITY_LISTS[name[:2]]
+                ident = getattr(self, f"{name[:2]}_ids")[bad]
+                raise InvalidInstanceError(
+                    f"{kind}[{bad}] (id {ident!r}): field 'name' = {repr(names[bad])[:60]} "
+                    "holds a control character (tab, line break ...); names are printable "
+                    "text")
             object.__setattr__(self, name, names)
         if not isinstance(self.name, str):
             raise InvalidInstanceError(f"instance: field 'name' = {self.name!r} must be a string")
@@ -461,8 +475,13 @@ class ProblemData:
         for name, ids, n in (("bs_ids", self.bs_ids, n_bs), ("cs_ids", self.cs_ids, n_cs),
                              ("ev_ids", self.ev_ids, n_ev)):
             # (files name every entity by its id: ids the reader takes, and no other)
-            bad = [i for i in ids if not isinstance(i, str) or not i.strip()
-                   or _control_character(i)]
+            odd = next((n for n, i in enumerate(ids) if isinstance(i, str) and i.strip()
+                        and _control_character(i)), None)
+            if odd is not None:
+                raise InvalidInstanceError(
+                    f"{_ENTITY_LISTS[name[:2]]}[{odd}] (id {ids[odd]!r}): the id holds a "
+                    "control character (tab, line break ...); ids are printable text")
+            bad = [i for i in ids if not isinstance(i, str) or not i.strip()]
             if bad:
                 raise InvalidInstanceError(f"instance: field '{name}' holds id {bad[0]!r}; "
                                            "ids must be non-empty strings of printable "

@@ -374,7 +374,9 @@ def import_csv(base_stations: PathLike, charge_stations: PathLike, evs: PathLike
     except InvalidInstanceError as exc:
         tables = {"base_stations": bs_t, "charge_stations": cs_t, "evs": ev_t}
         message = _in_files(str(exc), tables)
-        if road is not None:  # a matrix in the wrong units fails here, before its warnings
+        # a matrix in the wrong units puts BSs out of reach: the build fails before
+        # the matrix's own warnings would say so
+        if road is not None and "out of reach" in message:
             sites = np.array([[_number(t, n, pos[0]), _number(t, n, pos[1])]
                               for t in (bs_t, cs_t) for n in range(len(t.rows))])
             hints = _road_checks(road, distance_matrix_km(sites, coords),

@@ -80,8 +80,10 @@ def _objects(raw: dict, key: str, allowed: tuple[str, ...], ids: tuple[str, ...]
                      (data.ev_ids, "an EV")]
             other = next((kind for those, kind in kinds if ident in those), None)
             if other is not None:  # (the id is known: the entry is in the wrong list)
+                those = {"evs": "EVs", "base_stations": "base stations",
+                         "charge_stations": "charge stations"}[key]
                 raise InvalidStateError(f"state: {key}[{n}]: id {ident!r} is {other}, not "
-                                        f"one of the {key.replace('_', ' ')}")
+                                        f"one of the {those}")
             raise InvalidStateError(f"state: {key}[{n}]: id {short_repr(ident)} is not in the "
                                     "instance")
         if index[ident] in out:

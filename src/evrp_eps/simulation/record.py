@@ -89,6 +89,11 @@ class EpisodeRecord:
         self.live = _read_only(np.zeros((0, K.N_REC)) if live is None else live)
         self.horizon_h = data.params.horizon_h
 
+    def __setstate__(self, state: dict) -> None:
+        # (unpickled arrays come back writeable: results of evaluate --jobs, deepcopy)
+        for name, value in state.items():
+            self.__dict__[name] = _read_only(value) if isinstance(value, np.ndarray) else value
+
     def __setattr__(self, name: str, value) -> None:
         if name in self.__dict__:
             raise AttributeError(f"EpisodeRecord.{name} cannot be set: a record is read, "

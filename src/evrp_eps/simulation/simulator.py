@@ -82,13 +82,13 @@ def metrics_all(inst, st, out):
         out[e, 0], out[e, 1], out[e, 2] = K.episode_metrics(inst, st, e)
 
 
-
 def _read_only_view(a: np.ndarray) -> np.ndarray:
     """``a`` seen, not handed out: writing into the simulator's state would break the
     episode (a ``done`` set by hand "finished" it with the metrics of one step)."""
     view = a.view()
     view.flags.writeable = False
     return view
+
 
 class BatchSimulator:
     """Many independent episodes of EVRP-EPS, advanced one decision at a time.

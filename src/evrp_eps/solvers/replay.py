@@ -154,8 +154,10 @@ def replay(data: ProblemData, plan: Sequence[Sequence[int]], solver: str = "repl
     """
     check_flag("replay", "skip_forbidden", skip_forbidden)
     check_seed(seed)  # (a solution file holds what solve() takes: it must read back)
-    if not isinstance(solver, str) or not solver:
+    if not isinstance(solver, str):
         raise TypeError(f"replay: solver = {solver!r} must be a label (a non-empty string)")
+    if not solver:
+        raise ValueError("replay: solver = '' must be a label (a non-empty string)")
     if then not in ("wait", "greedy") or (then == "greedy" and not skip_forbidden):
         raise ValueError(f"replay: then = {then!r} must be 'wait', or 'greedy' with skip_forbidden")
     plan = [[_node_index(n, k, pos) for pos, n in enumerate(seq)] for k, seq in enumerate(plan)]

@@ -187,6 +187,9 @@ def result_from_dict(raw: dict, where: str = "solution") -> Result:
         raise ValueError(f"{where}: the solution file has no 'plan_nodes'")
     plan = _plan_nodes(raw["plan_nodes"], where)
     solver = _field(raw, where, "solver", str, "replay")
+    if not solver:
+        raise ValueError(f"{where}: solver = '' must name the solver (a label such as "
+                         "'search')")
     seed = _field(raw, where, "seed", int, 0)
     if not 0 <= seed <= MAX_SEED:
         raise ValueError(f"{where}: seed = {short_repr(seed)} must lie in [0, {MAX_SEED}]")

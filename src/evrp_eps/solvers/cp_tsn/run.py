@@ -243,9 +243,9 @@ def solve_instance(data: ProblemData, params: CPTSN, time_limit: float, seed: in
                    f"resolution has no plan ({_why_no_plan(r)}; time limit {time_limit:g} s for the whole "
                    f"instance){_split_share(split_s, time_limit)}")
         if fallback is None:
-            other = ("or decompose the instance (the default; not --no-decompose)"
-                     if not p.decompose else "or let it fall back to the Saving plan (the "
-                     "default; not -O fallback=none)")
+            other = ("or decompose the instance (the default; not decompose=False, "
+                     "--no-decompose)" if not p.decompose else "or let it fall back to the "
+                     "Saving plan (the default; not fallback='none', -O fallback=none)")
             raise NoSolutionError(f"{message}. Raise the time limit, use a coarser resolution "
                                   f"{other}.")
         if not interrupted:  # (the interruption is the user's own doing)
