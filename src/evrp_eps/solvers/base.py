@@ -415,7 +415,7 @@ def _check_names(cls: type[Solver]) -> None:
                          f"{owner_text}; choose another name")
 
 
-S = typing.TypeVar("S", bound=Solver)
+_SolverT = typing.TypeVar("_SolverT", bound=Solver)
 
 if sys.version_info >= (3, 11):
     from typing import dataclass_transform
@@ -425,7 +425,7 @@ else:  # pragma: no cover  (type checkers read the branch above)
 
 
 @dataclass_transform(kw_only_default=True, frozen_default=True)
-def register(cls: type[S]) -> type[S]:
+def register(cls: type[_SolverT]) -> type[_SolverT]:
     """Class decorator: make ``cls`` a frozen keyword-only dataclass (unless it
     already is one), reject unknown parameters by name, and register it."""
     if not (isinstance(cls, type) and issubclass(cls, Solver)):
