@@ -99,8 +99,9 @@ def test_train_policy_options_change_the_policy_configuration(capsys, tmp_path):
     for option, message in [
             ("embed_dims=8", "--policy-option: unknown field 'embed_dims'; did you mean "
                              "'embed_dim'?"),
-            ("embed_dim=big", "--policy-option embed_dim = 'big' must be an integer"),
-            ("static_encoder=maybe", "static_encoder = 'maybe' must be true or false"),
+            ("embed_dim=big", "--policy-option: embed_dim = 'big' must be an integer"),
+            ("static_encoder=maybe", "--policy-option: static_encoder = 'maybe' must be "
+                                     "true/false"),
             ("embed_dim", "--policy-option 'embed_dim': expected NAME=VALUE"),
             ("n_heads=3", "embed_dim = 64 is not a multiple of n_heads = 3")]:
         rc, _, err = run(capsys, "train", "-o", tmp_path / "bad", *TINY, "--policy-option",

@@ -816,31 +816,16 @@ def cmd_train(args) -> int:
 
 
 def _policy_overrides(items: Sequence[str]) -> tuple[tuple[str, object], ...]:
-    """``--policy-option NAME=VALUE`` texts, each value typed by its policy config field."""
-    import typing
-
-    from evrp_eps.problem.io import unknown_field_message
-
-    types = typing.get_type_hints(PolicyConfig)
+    """``--policy-option NAME=VALUE`` texts, each value typed by its policy config field
+    (read as ``-O`` reads a solver option)."""
     out: dict[str, object] = {}
     for item in items:
         name, eq, text = (part.strip() for part in item.partition("="))
         if not eq or not name:
             raise CliError(f"--policy-option {item!r}: expected NAME=VALUE")
-        if name not in types:
-            raise CliError(unknown_field_message("--policy-option", name, list(types)))
         if name in out:  # (one would silently win over the other)
             raise CliError(f"--policy-option {name} is given twice")
-        tp = types[name]
-        try:
-            if tp is bool:
-                value: object = {"true": True, "false": False}[text.lower()]
-            else:
-                value = tp(text)  # int, float or str
-        except (KeyError, ValueError):
-            what = {bool: "true or false", int: "an integer", float: "a number"}[tp]
-            raise CliError(f"--policy-option {name} = {text!r} must be {what}") from None
-        out[name] = value
+        out[name] = parse_value(PolicyConfig, name, text, "--policy-option")
     return tuple(out.items())
 
 

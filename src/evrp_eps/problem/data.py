@@ -185,11 +185,12 @@ def chargers_per_cs(chargers, n_cs: int, where: str) -> np.ndarray:
     return np.broadcast_to(counts, (n_cs,)).copy()
 
 
-def _readonly(array: np.ndarray) -> np.ndarray:
-    """A read-only copy of ``array`` that stays so: a view of a read-only buffer
-    (an array that owns its buffer can be made writeable again by setting its flag,
-    and a changed instance would no longer be the validated one)."""
-    owner = np.array(array, copy=True)
+def read_only(array: np.ndarray, copy: bool = True) -> np.ndarray:
+    """``array`` made read-only for good: a view of a read-only buffer (an array that
+    owns its buffer can be made writeable again by setting its flag, and a changed
+    instance would no longer be the validated one). ``copy=False`` for an array no
+    one else holds (just unpickled): its buffer is locked in place."""
+    owner = np.array(array, copy=True) if copy else array
     owner.flags.writeable = False
     return owner.view()
 
@@ -247,8 +248,8 @@ class ProblemData:
         # (unpickled and deep-copied arrays come back writeable: worker processes,
         # copy.deepcopy; read-only again, as the validated instance has them)
         for name, value in state.items():
-            object.__setattr__(self, name,
-                               _readonly(value) if isinstance(value, np.ndarray) else value)
+            object.__setattr__(self, name, read_only(value, copy=False)
+                               if isinstance(value, np.ndarray) else value)
 
     def __post_init__(self) -> None:
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
@@ -284,7 +285,7 @@ class ProblemData:
                 raise InvalidInstanceError(
                     f"instance: field '{name}' cannot be read as numbers ({exc})"
                 ) from None
-            set_(name, _readonly(arr))
+            set_(name, read_only(arr))
         for name in ("cs_chargers", "ev_start_cs"):
             raw = np.asarray(getattr(self, name)).reshape(-1)
             if raw.size and (raw.dtype.kind not in "iuf"
@@ -296,7 +297,7 @@ class ProblemData:
                 raise InvalidInstanceError(  # (the cast would wrap it round to a negative)
                     f"instance: field '{name}' holds {np.abs(raw).max():g}, too large for a "
                     "count or an index")
-            set_(name, _readonly(raw.astype(np.int64)))
+            set_(name, read_only(raw.astype(np.int64)))
         for name in ("bs_pos", "cs_pos"):
             try:
                 arr = np.asarray(getattr(self, name), dtype=np.float64)
@@ -312,7 +313,7 @@ class ProblemData:
                 )
             if self.coordinates == "matrix":  # no positions (as a file read back has none)
                 arr = np.full(arr.shape, np.nan)
-            set_(name, _readonly(arr))
+            set_(name, read_only(arr))
         n_bs, n_cs, n_ev = len(self.bs_capacity_kwh), len(self.cs_rate_kw), len(self.ev_capacity_kwh)
         for name in ("bs_ids", "cs_ids", "ev_ids"):
             if isinstance(getattr(self, name), str):  # (tuple() would split it into letters)
@@ -339,7 +340,7 @@ class ProblemData:
                 raise InvalidInstanceError(
                     f"instance: field 'distance_km' cannot be read as a matrix of numbers ({exc})"
                 ) from None
-        set_("distance_km", _readonly(dist))
+        set_("distance_km", read_only(dist))
         self.validate()
 
     # ----------------------------------------------------------------- sizes
@@ -375,8 +376,8 @@ class ProblemData:
         and a minimum over the whole matrix each time took seconds on large ones."""
         fast_nodes = self.n_bs + np.flatnonzero(self.cs_is_fast)
         if fast_nodes.size == 0:
-            return _readonly(np.full(self.n_nodes, np.inf))
-        return _readonly(self.distance_km[:, fast_nodes].min(axis=1))
+            return read_only(np.full(self.n_nodes, np.inf))
+        return read_only(self.distance_km[:, fast_nodes].min(axis=1))
 
     def node_id(self, node: int) -> str:
         """Readable id of a node index (BS ids first, then CS ids)."""

@@ -15,7 +15,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from evrp_eps.problem.data import ProblemData
+from evrp_eps.problem.data import ProblemData, read_only
 from evrp_eps.simulation import kernels as K
 
 ACTION_KINDS = ("move", "queue", "prepare", "discharge", "charge", "clean-up", "wait")
@@ -68,12 +68,6 @@ def _checked_index(kind: str, value, count: int) -> int:
     return int(value)
 
 
-def _read_only(rows: np.ndarray) -> np.ndarray:
-    out = np.array(rows, dtype=float)  # (a copy of its own: a view could be changed)
-    out.setflags(write=False)
-    return out
-
-
 class EpisodeRecord:
     """The visits of one finished episode of ``data``: one row per decision
     (``rows``), and, for an episode planned from a live state, one per visit an
@@ -85,14 +79,15 @@ class EpisodeRecord:
         self.data = data
         # read-only copies: the actions, trajectories and plan are made from them once
         # and kept, so rows changed afterwards would disagree with them
-        self.rows = _read_only(rows)
-        self.live = _read_only(np.zeros((0, K.N_REC)) if live is None else live)
+        self.rows = read_only(rows)
+        self.live = read_only(np.zeros((0, K.N_REC)) if live is None else live)
         self.horizon_h = data.params.horizon_h
 
     def __setstate__(self, state: dict) -> None:
         # (unpickled arrays come back writeable: results of evaluate --jobs, deepcopy)
         for name, value in state.items():
-            self.__dict__[name] = _read_only(value) if isinstance(value, np.ndarray) else value
+            self.__dict__[name] = (read_only(value, copy=False) if isinstance(value, np.ndarray)
+                                   else value)
 
     def __setattr__(self, name: str, value) -> None:
         if name in self.__dict__:

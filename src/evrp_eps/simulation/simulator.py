@@ -360,6 +360,6 @@ class BatchSimulator:
         if not self.state.done[episode]:
             raise ValueError(f"episode {episode} has not finished")
         data = self.instances[int(self.state.inst[episode])]
-        rows = self.state.rec[episode, : self.state.rec_n[episode]].copy()
+        rows = self.state.rec[episode, : self.state.rec_n[episode]]
         live = self.state.live[episode]
-        return EpisodeRecord(data, rows, live[live[:, K.R_EV] >= 0].copy())
+        return EpisodeRecord(data, rows, live[live[:, K.R_EV] >= 0])  # (it copies them)

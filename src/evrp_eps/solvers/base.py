@@ -31,7 +31,7 @@ from typing import ClassVar
 import numpy as np
 
 from evrp_eps.problem.data import ProblemData
-from evrp_eps.problem.io import check_flag
+from evrp_eps.problem.io import check_flag, unknown_field_message
 from evrp_eps.problem.generators import MAX_SEED  # (one largest seed: generators and solvers)
 from evrp_eps.simulation.batch import same_size_groups
 from evrp_eps.simulation.record import EpisodeRecord
@@ -529,11 +529,14 @@ def solver_classes() -> list[type[Solver]]:
     return out
 
 
-def parse_value(cls: type[Solver], name: str, text: str, where: str | None = None):
-    """A parameter value given as text (command line): typed by the field's annotation.
-    ``where`` names the text in errors (default: the solver's name)."""
+def parse_value(cls: type, name: str, text: str, where: str | None = None):
+    """A field value given as text (command line): typed by the field's annotation.
+    ``cls`` is a solver class or another dataclass of options (a policy
+    configuration); ``where`` begins its errors (default: ``solver 'NAME'``)."""
     if name not in option_names(cls):
-        raise unknown_option(cls, name)
+        if where is None:
+            raise unknown_option(cls, name)
+        raise ValueError(unknown_field_message(where, name, option_names(cls)))
     tp = typing.get_type_hints(cls)[name]
     args = [a for a in typing.get_args(tp) if a is not type(None)] or [tp]
     if typing.get_origin(tp) is typing.Literal:
@@ -560,7 +563,7 @@ def parse_value(cls: type[Solver], name: str, text: str, where: str | None = Non
             return text
     what = " or ".join({bool: "true/false", int: "an integer", float: "a number"}.get(a, _type_name(a))
                        for a in args)
-    raise ValueError(f"solver {where or repr(cls.name)}: {name} = {text!r} must be {what}")
+    raise ValueError(f"{where or f'solver {cls.name!r}'}: {name} = {text!r} must be {what}")
 
 
 def parse_solver(text: str | Solver, **options) -> Solver:
@@ -580,7 +583,8 @@ def parse_solver(text: str | Solver, **options) -> Solver:
             raise ValueError(f"solver {cls.name!r} takes no ':VALUE' (got {text!r})")
         if cls.shorthand in options:
             raise ValueError(f"solver {text!r}: {cls.shorthand} is given twice")
-        options = {cls.shorthand: parse_value(cls, cls.shorthand, value, repr(str(text))),
+        options = {cls.shorthand: parse_value(cls, cls.shorthand, value,
+                                              f"solver {str(text)!r}"),
                    **options}
     return cls(**options)
 
