@@ -300,7 +300,7 @@ def test_regression_jobs_with_cp_tsn_and_its_default_workers():
     b.add_base_station(10, 0, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=2.0)
     b.add_ev(cs)
     tiny = [b.build().replace(name=f"tiny{i}") for i in range(2)]
-    t = evaluate(tiny, [CPTSN(resolution_h=1.0)], stop=MaxRuntime(20), progress=False, jobs=2)
+    t = evaluate(tiny, [CPTSN(resolution_h=1.0, workers=1)], progress=False, jobs=2)
     assert [(r.solver, r.instances) for r in t.rows] == [("cp-tsn:1", 2)]
 
 

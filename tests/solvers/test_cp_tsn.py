@@ -32,8 +32,9 @@ from evrp_eps.solvers.cp_tsn.model import SubProblem, TSNModel
 def solve_cp(data, resolution_h: float, time_limit: float | None, **params):
     """CP-TSN at ``resolution_h`` within ``time_limit`` seconds (None: CP-TSN's own 30
     minutes, for tests whose result must not depend on the machine's speed); the grid
-    models' own plan (no fallback rule) unless ``params`` says otherwise."""
-    params = {"fallback": "none", **params}
+    models' own plan (no fallback rule) on one CP-SAT thread per model, so that the
+    plan is the same on every machine, unless ``params`` says otherwise."""
+    params = {"fallback": "none", "workers": 1, **params}
     stop = None if time_limit is None else MaxRuntime(time_limit)
     return solve(data, CPTSN(resolution_h=resolution_h, **params), stop=stop)
 
@@ -293,7 +294,7 @@ def test_merge_round_solves_pairs_warm_started():
 
 def test_several_evs_at_one_cs():
     data = three_bs(4.0, 3).replace(ev_start_cs=np.zeros(3, dtype=np.int64))
-    cp = solve_cp(data, 0.5, 20)
+    cp = solve_cp(data, 0.5, None)
     assert cp.metrics.obj < solve(data, Noop()).metrics.obj
     assert len(cp.stats.subproblems) == 3  # 3 BSs, 3 EVs: one each
 
@@ -305,7 +306,7 @@ def test_fewer_bs_than_evs_leaves_the_rest_waiting():
     for _ in range(3):
         b.add_ev(c0)
     data = b.build()
-    cp = solve_cp(data, 0.5, 20)
+    cp = solve_cp(data, 0.5, None)
     assert len(cp.stats.subproblems) == 1
     served = [k for k in range(3) if 0 in cp.plan[k]]
     assert len(served) == 1
@@ -320,7 +321,7 @@ def test_slow_cs_is_never_a_destination():
     b.add_base_station(20, -4, capacity_kwh=11.7, consumption_kw=1.7, initial_kwh=2.0)
     b.add_ev(slow, initial_kwh=15.0)
     data = b.build()
-    cp = solve_cp(data, 0.5, 20, decompose=False)
+    cp = solve_cp(data, 0.5, None, decompose=False)
     slow_node = data.n_bs + slow
     charges = [a for a in cp.record.actions(0) if a.kind == "charge"]
     assert all(a.node != slow_node for a in charges)
@@ -332,7 +333,7 @@ def test_slow_cs_is_never_a_destination():
 def test_empty_instance_without_base_stations():
     b = Builder(Params(horizon_h=4.0))
     b.add_ev(b.add_charge_station(0, 0, rate_kw=50))
-    cp = solve_cp(b.build(), 0.5, 5)
+    cp = solve_cp(b.build(), 0.5, None)
     assert set(cp.plan[0]) == {0}  # waits at its start CS (node 0: there is no BS)
     assert cp.metrics.obj == 0.0 and cp.stats.subproblems == ()
 
@@ -404,17 +405,23 @@ def test_regression_sub_problems_solved_in_time_keep_their_plans(monkeypatch):
     assert cp.metrics.obj <= solve(data, Saving()).metrics.obj + 1e-9
 
 
-def test_a_fine_grid_returns_soon_after_its_time_limit():
-    """Generous margin: building these models takes minutes (0.02 h steps); the
-    limit of 1 s must stop it within a few checks."""
-    import time
+def test_a_fine_grid_returns_soon_after_its_time_limit(monkeypatch):
+    """Building the models of a 0.02 h grid takes minutes; a limit of 3 s, on a
+    clock that moves 1 s per reading (so the test does not depend on the
+    machine's speed), stops the build within a few readings and returns the
+    fallback rule's plan."""
+    from evrp_eps.solvers.cp_tsn import decompose, model, run
 
     data = generate("syn-ev6", 1, seed=0)[0]
-    saving = solve(data, Saving())  # (compiles the fallback outside the timed solve: on a
-    tic = time.perf_counter()       # fresh clone, alone, that took 53 s of the 30)
+    saving = solve(data, Saving())
+    clock = StepClock()
+    for module in (decompose, model, run):
+        monkeypatch.setattr(module, "time", clock)
     with pytest.warns(TimeLimitWarning, match="being built.*returning the saving plan"):
-        result = solve(data, CPTSN(resolution_h=0.02), stop=MaxRuntime(1))
-    assert time.perf_counter() - tic < 30
+        result = solve(data, CPTSN(resolution_h=0.02, jobs=1), stop=MaxRuntime(3))
+    # (a whole build reads the clock at every time step of each of the six models:
+    # thousands of readings)
+    assert clock.readings < 40
     assert result.stats.returned == "saving" and result.stats.status == "no plan"
     assert result.plan == saving.plan and result.solver == "cp-tsn:0.02"
     # regression: the summary spoke of "0 sub-problems" and a replayed obj of none
@@ -468,15 +475,20 @@ def test_a_model_stopped_at_its_hint_returns_the_fallback_plan(rule, solver):
     assert f"so the {rule} plan, which scores better, is returned" in result.stats.summary()
 
 
+# a work limit on one thread per model instead of a time limit: the same plan on a busy
+# machine (the 30 minutes CP-TSN has without a limit are never reached)
+WORK_LIMIT = ("-O", "workers=1", "-O", "deterministic_time=0.5")
+
+
 def test_cli_solve_prints_the_model_line(capsys):
-    assert main(["solve", "example", "--solver", "cp-tsn:1.0", "--time-limit", "5"]) == 0
+    assert main(["solve", "example", "--solver", "cp-tsn:1.0", *WORK_LIMIT]) == 0
     out = capsys.readouterr().out
     assert "solver    cp-tsn:1 (seed 0)" in out and "cp model  " in out
 
 
 def test_cli_balance_reaches_the_solver(tmp_path):
     out = tmp_path / "sol.json"
-    assert main(["solve", "example", "--solver", "cp-tsn:1.0", "--time-limit", "5",
+    assert main(["solve", "example", "--solver", "cp-tsn:1.0", *WORK_LIMIT,
                  "--balance", "load", "-o", str(out)]) == 0
     assert json.loads(out.read_text())["stats"]["balance"] == "load"
 
@@ -511,7 +523,7 @@ def test_the_time_limit_is_the_time_part_of_the_criterion():
 
 def test_regression_a_summary_of_stats_read_back_without_a_bound_is_one_line():
     # a solution file stores nan and -inf as null: the report's summary raised TypeError
-    stats = solve_cp(three_bs(4.0, 2), 1.0, 20).stats
+    stats = solve_cp(three_bs(4.0, 2), 1.0, None).stats
     read_back = dataclasses.replace(stats, cp_bound=None, cp_objective=None, model_obj=None,
                                     returned="saving")
     text = read_back.summary()
@@ -520,7 +532,7 @@ def test_regression_a_summary_of_stats_read_back_without_a_bound_is_one_line():
 
 def test_stats_round_trip_through_their_dict():
     data = three_bs(4.0, 2)
-    stats = solve_cp(data, 1.0, 20).stats
+    stats = solve_cp(data, 1.0, None).stats
     assert isinstance(stats, CPStats) and CPStats.from_dict(stats.to_dict()) == stats
 
 

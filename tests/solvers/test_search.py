@@ -274,17 +274,17 @@ def test_a_swap_neighbour_exchanges_one_bs_visit_between_two_evs(syn, monkeypatc
     assert np.all(np.isfinite(batch.objs))
 
 
-def _only(move, syn, monkeypatch):
-    """The incumbent (Saving's plan) and a batch of 8 neighbours made by ``move`` only."""
+def _only(move, syn, monkeypatch, batch=8):
+    """The incumbent (Saving's plan) and a batch of neighbours made by ``move`` only."""
     monkeypatch.setattr(search, "MOVE_SHARES", tuple(float(m == move) for m in search.MOVES))
     sim = BatchSimulator(syn, record=True)
     obj = float(search.complete(sim, np.zeros(1, np.int64), np.zeros(1))[0])
     inc = search.Incumbent.from_episode(
         syn, search.replay_decisions(syn, search.decisions_of(sim, 0)), obj)
-    batch = Search(batch=8)._neighbours(syn, inc, np.random.default_rng(0))
-    assert np.all(np.isfinite(batch.objs))
-    return inc, [[list(batch.plan[b, k, : batch.plan_len[b, k]]) for k in range(syn.n_ev)]
-                 for b in range(8)], batch.restart
+    made = Search(batch=batch)._neighbours(syn, inc, np.random.default_rng(0))
+    assert np.all(np.isfinite(made.objs))
+    return inc, [[list(made.plan[b, k, : made.plan_len[b, k]]) for k in range(syn.n_ev)]
+                 for b in range(batch)], made.restart
 
 
 def test_a_chain_neighbour_moves_two_or_three_consecutive_nodes_to_another_ev(syn, monkeypatch):
@@ -315,6 +315,64 @@ def test_a_cross_neighbour_lets_two_evs_exchange_the_rest_of_their_sequences(syn
                    for k1, k2, q1, q2 in found)
         moved += seqs != old
     assert moved >= 6
+
+
+@pytest.mark.parametrize("move", ["replace", "insert"])
+def test_a_replace_or_insert_neighbour_puts_a_node_visitable_there_in_one_place(
+        syn, monkeypatch, move):
+    # the EV deciding at the restart takes a new node there, one the simulator lets
+    # it visit at that moment (and not the node it took before, for "replace"); the
+    # rest of every sequence is the incumbent's
+    inc, plans, restart = _only(move, syn, monkeypatch, batch=64)
+    old = [list(x) for x in inc.seqs]
+    for seqs, p in zip(plans, restart):
+        k, q = int(inc.evs[p]), int(inc.before[p, inc.evs[p]])
+        assert inc.restart_of(k, q) == p
+        rest = old[k][q + 1:] if move == "replace" else old[k][q:]
+        assert seqs[k][:q] == old[k][:q] and seqs[k][q + 1:] == rest
+        assert all(seqs[j] == old[j] for j in range(syn.n_ev) if j != k)
+        allowed = np.flatnonzero(inc.snaps.fork(np.array([p])).action_mask()[0])
+        assert seqs[k][q] in allowed
+        if move == "replace" and len(allowed) > 1:
+            assert seqs[k][q] != old[k][q]
+
+
+def test_a_drop_neighbour_leaves_one_node_out_of_one_sequence(syn, monkeypatch):
+    inc, plans, restart = _only("drop", syn, monkeypatch)
+    old = [list(x) for x in inc.seqs]
+    for seqs, start in zip(plans, restart):
+        found = [(k, q) for k in range(syn.n_ev) for q in range(len(old[k]))
+                 if seqs[k] == old[k][:q] + old[k][q + 1:]
+                 and all(seqs[j] == old[j] for j in range(syn.n_ev) if j != k)]
+        assert any(start <= inc.restart_of(k, q) for k, q in found)
+
+
+def test_a_relocate_neighbour_moves_one_bs_visit_to_another_ev(syn, monkeypatch):
+    inc, plans, restart = _only("relocate", syn, monkeypatch)
+    old = [list(x) for x in inc.seqs]
+    moved = 0
+    for seqs, start in zip(plans, restart):
+        if seqs == old:  # (an EV without BS visits drawn first: no move)
+            continue
+        found = [(k1, k2, q1, q2) for k1 in range(syn.n_ev) for k2 in range(syn.n_ev)
+                 for q1 in range(len(old[k1])) for q2 in range(len(old[k2]) + 1)
+                 if k1 != k2 and old[k1][q1] < syn.n_bs
+                 and seqs[k1] == old[k1][:q1] + old[k1][q1 + 1:]
+                 and seqs[k2] == old[k2][:q2] + [old[k1][q1]] + old[k2][q2:]
+                 and all(seqs[k] == old[k] for k in range(syn.n_ev) if k not in (k1, k2))]
+        assert any(start <= min(inc.restart_of(k1, q1), inc.restart_of(k2, q2))
+                   for k1, k2, q1, q2 in found)
+        moved += 1
+    assert moved >= 6
+
+
+def test_a_tail_neighbour_keeps_every_sequence_up_to_its_restart(syn, monkeypatch):
+    # the planned sequences end where the restart is: from there on every EV
+    # re-decides by noisy Saving
+    inc, plans, restart = _only("tail", syn, monkeypatch)
+    old = [list(x) for x in inc.seqs]
+    for seqs, p in zip(plans, restart):
+        assert seqs == [old[k][: inc.before[p, k]] for k in range(syn.n_ev)]
 
 
 @settings(max_examples=10, deadline=None)
