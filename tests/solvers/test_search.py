@@ -317,6 +317,30 @@ def test_a_cross_neighbour_lets_two_evs_exchange_the_rest_of_their_sequences(syn
     assert moved >= 6
 
 
+@pytest.mark.parametrize("threshold", [0.0, 0.5])
+def test_a_worse_neighbour_replaces_the_incumbent_only_within_the_shrinking_threshold(
+        syn, monkeypatch, threshold):
+    # the incumbent of iteration i+1 is at most (1 + threshold (1 - i / N)) times
+    # that of iteration i; with no threshold it never gets worse, with one it does
+    seen = []
+    neighbours = Search._neighbours
+
+    def spy(self, data, inc, rng):
+        seen.append(inc.obj)
+        return neighbours(self, data, inc, rng)
+
+    monkeypatch.setattr(Search, "_neighbours", spy)
+    n = 40
+    result = solve(syn, Search(iterations=n, batch=2, pilot_passes=0, threshold=threshold,
+                               repilot_after=0), seed=0)
+    assert len(seen) == n == result.stats.iterations
+    for i, (before, after) in enumerate(itertools.pairwise(seen)):
+        assert after <= before * (1 + threshold * (1 - i / n)) + 1e-9
+    worse = sum(after > before + 1e-9 for before, after in itertools.pairwise(seen))
+    assert (worse > 0) == (threshold > 0)
+    assert result.metrics.obj <= min(seen) + 1e-9
+
+
 @pytest.mark.parametrize("move", ["replace", "insert"])
 def test_a_replace_or_insert_neighbour_puts_a_node_visitable_there_in_one_place(
         syn, monkeypatch, move):
