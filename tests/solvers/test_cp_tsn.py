@@ -493,6 +493,93 @@ def test_cli_balance_reaches_the_solver(tmp_path):
     assert json.loads(out.read_text())["stats"]["balance"] == "load"
 
 
+# ---------------------------------------------------------------- the other options
+def model_plan_idle(**options) -> CPTSN:
+    """CP-TSN whose models stop at their all-wait hint (a tiny work limit, one
+    thread): their plan is every EV staying at its start CS."""
+    return CPTSN(resolution_h=1.0, workers=1, deterministic_time=1e-4, fallback="none",
+                 **options)
+
+
+def test_then_greedy_lets_the_evs_follow_greed_once_their_plan_is_used_up():
+    data = generate("syn-ev6", 1, seed=0)[0]
+    waits = solve(data, model_plan_idle(then="wait"), stop=MaxRuntime(600))
+    greedy = solve(data, model_plan_idle(then="greedy"), stop=MaxRuntime(600))
+    assert waits.metrics == solve(data, Noop()).metrics
+    assert greedy.plan == solve(data, Greedy()).plan
+    assert greedy.metrics == solve(data, Greedy()).metrics
+
+
+def test_extra_cs_adds_the_fast_css_nearest_to_each_cluster():
+    data = generate("syn-ev6", 1, seed=0)[0]
+    fast = tuple(int(j) for j in data.n_bs + np.flatnonzero(data.cs_is_fast))
+    by_count = [decompose(data, extra_cs=n) for n in (0, 1, 3, len(fast))]
+    for fewer, more in zip(by_count, by_count[1:]):
+        assert [sp.bs_nodes for sp in fewer] == [sp.bs_nodes for sp in more]
+        assert all(set(a.cs_nodes) <= set(b.cs_nodes) for a, b in zip(fewer, more))
+    assert any(len(a.cs_nodes) < len(b.cs_nodes) for a, b in zip(by_count[0], by_count[2]))
+    assert all(sp.cs_nodes == fast for sp in by_count[-1])
+    # the solver's option reaches the decomposition
+    result = solve(data, model_plan_idle(extra_cs=len(fast)), stop=MaxRuntime(600))
+    ids = tuple(data.node_id(j) for j in fast)
+    assert [s.cs for s in result.stats.subproblems] == [ids] * data.n_ev
+
+
+def test_evs_per_cluster_gives_several_evs_one_model():
+    data = generate("syn-ev6", 1, seed=0)[0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TimeLimitWarning)
+        result = solve(data, CPTSN(resolution_h=1.0, workers=1, deterministic_time=0.5,
+                                   evs_per_cluster=2), stop=MaxRuntime(600))
+    assert [len(s.evs) for s in result.stats.subproblems] == [2, 2, 2]
+    assert sorted(e for s in result.stats.subproblems for e in s.evs) == sorted(data.ev_ids)
+
+
+class Stopped(Exception):
+    """Raised by a spy once it has seen what it looks for."""
+
+
+@pytest.mark.parametrize("share", [0.25, 0.5, 0.9])
+def test_merge_share_keeps_that_share_of_the_time_limit_for_the_merge_rounds(
+        monkeypatch, share):
+    from evrp_eps.solvers.cp_tsn import run
+
+    class FrozenClock:  # (no time passes: the split takes none of the limit)
+        @staticmethod
+        def perf_counter() -> float:
+            return 100.0
+
+    seen = []
+
+    def first_round(data, subs, grid, time_limit_s, *args, **kwargs):
+        seen.append(time_limit_s)
+        raise Stopped
+
+    monkeypatch.setattr(run, "time", FrozenClock)
+    monkeypatch.setattr(run, "solve_subproblems", first_round)
+    data = generate("syn-ev6", 1, seed=0)[0]
+    with pytest.raises(Stopped):
+        solve(data, CPTSN(resolution_h=1.0, merge=1, merge_share=share), stop=MaxRuntime(40))
+    with pytest.raises(Stopped):  # without merge rounds, all of it goes to the first
+        solve(data, CPTSN(resolution_h=1.0, merge_share=share), stop=MaxRuntime(40))
+    assert seen == [pytest.approx(40 * (1 - share)), 40]
+
+
+@pytest.mark.parametrize("rounding", ["nearest", "up"])
+def test_rounding_reaches_the_time_grid(monkeypatch, rounding):
+    from evrp_eps.solvers.cp_tsn import run
+
+    grids = []
+
+    def grid(*args):
+        grids.append(TimeGrid(*args))
+        return grids[-1]
+
+    monkeypatch.setattr(run, "TimeGrid", grid)
+    solve(three_bs(4.0, 2), CPTSN(resolution_h=1.0, workers=1, rounding=rounding))
+    assert [g.rounding for g in grids] == [rounding]
+
+
 @pytest.mark.parametrize("options, match", [
     ({"resolution_h": 0}, "resolution_h = 0"),
     ({"extra_cs": -1}, "extra_cs = -1"),

@@ -137,6 +137,7 @@ class CPTSN(Solver):
     then: Literal["wait", "greedy"] = "wait"
     """What an EV does in the replay once its plan is used up."""
     evs_per_cluster: int = 1
+    """EVs per k-means cluster, which share one model (the paper: 1)."""
     merge: int = 0
     """Rounds that pair neighbouring clusters and re-solve each pair as one model."""
     merge_share: float = 0.5
