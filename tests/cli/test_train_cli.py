@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import pytest
 import torch
 from policy_helpers import SMALL, small_instances
 
@@ -147,3 +148,33 @@ def test_solve_with_a_given_policy_and_sampling(capsys, tmp_path):
 def test_missing_policy_file_is_one_line(capsys, tmp_path):
     rc, _, err = run(capsys, "solve", "example", "--solver", "rl", "--policy", tmp_path / "no.pt")
     assert rc == 2 and "no.pt" in err and len(err.strip().splitlines()) == 1
+
+
+class Started(Exception):
+    """Raised by a stand-in for train(): the command got as far as training."""
+
+
+def test_every_option_reaches_the_training_config(capsys, tmp_path, monkeypatch):
+    import evrp_eps.learning.train as training
+
+    seen = {}
+
+    def train(config, out, **kwargs):
+        seen.update(config=config, out=out, **kwargs)
+        raise Started
+
+    monkeypatch.setattr(training, "train", train)
+    data = tmp_path / "data.json"
+    valid = tmp_path / "valid.json"
+    for path in (data, valid):
+        save_json(small_instances(2)[0], path)
+    with pytest.raises(Started):
+        run(capsys, "train", "-o", tmp_path / "run", "--config", "paper", "--baseline", "shared",
+            "--imitation-lr", "0.002", "--grad-clip", "0.5", "--dataset", data,
+            "--valid-dataset", valid, "--horizons", "6", "--seed", "7", "--lr", "0.0003",
+            "--no-progress", "--device", "cpu")
+    c = seen["config"]
+    assert (c.policy, c.baseline, c.imitation_lr, c.grad_clip) == ("paper", "shared", 0.002, 0.5)
+    assert (c.dataset, c.valid_dataset) == (str(data), str(valid))
+    assert (c.horizons_h, c.seed, c.lr) == ((6.0,), 7, 0.0003)
+    assert seen["device"] == "cpu" and seen["progress"] is False

@@ -231,6 +231,10 @@ def test_cli_import_warns_about_an_ev_that_cannot_serve_a_bs(planar, tmp_path, c
     # unnamed, the instance is named after its file: state files are checked against it
     from evrp_eps.problem.io import load_json
     assert load_json(out).name == "inst"
+    named = tmp_path / "named.json"
+    assert main(["import", "--base-stations", str(bs), "--charge-stations", str(cs),
+                 "--evs", str(evs), "-o", str(named), "--name", "city north"]) == 0
+    assert load_json(named).name == "city north"
 
 
 def test_regression_cli_import_refuses_an_npz_output(planar, tmp_path, capsys):
