@@ -344,6 +344,34 @@ def test_every_option_reaches_its_solver(capsys, monkeypatch):
     assert seen["cp-tsn"] == (CPTSN(resolution_h=1.0, balance="load"), MaxRuntime(3))
 
 
+def test_threads_reach_the_simulator_and_the_rl_solver_unless_an_option_says_otherwise(
+        capsys, monkeypatch):
+    import numba
+
+    from evrp_eps.learning.solver import RL
+
+    seen = []
+
+    def spy(self, group, stop, seed, progress):
+        seen.append((self.threads, numba.get_num_threads()))
+        return Greedy().solve_batch(group, stop, seed, progress)
+
+    monkeypatch.setattr(RL, "solve_batch", spy)
+    before = numba.get_num_threads()
+    runs = []
+    try:
+        for more in ((), ("-O", "threads=2")):
+            seen.clear()
+            assert run(capsys, "solve", "example", "--solver", "rl", "--threads", "1",
+                       *more)[0] == 0
+            runs.append(set(seen))
+    finally:
+        numba.set_num_threads(before)
+    assert runs == [{(1, 1)}, {(2, 1)}]
+    fails(capsys, "solve", "example", "--solver", "rl", "--threads", "0",
+          fragments=["--threads", "0"])
+
+
 def test_options_are_never_dropped(capsys):
     fails(capsys, "evaluate", "syn-ev6:2", "--solvers", "greedy", "--balance", "load",
           fragments=["--balance does not apply to greedy", "option of cp-tsn"])
