@@ -113,6 +113,14 @@ def test_a_stop_must_be_a_criterion(data):
             solve(data, Greedy()).metrics
 
 
+def test_regression_the_ignored_criterion_warning_names_the_callers_line(data):
+    # solve_batch called directly named a line inside the package, not the caller's
+    with pytest.warns(StopIgnoredWarning) as caught:
+        solve(data, Greedy(), stop=MaxIterations(1))
+        solve_batch([data], Greedy(), stop=MaxIterations(1))
+    assert [w.filename for w in caught] == [__file__] * 2
+
+
 def test_regression_a_criterion_a_solver_does_not_read_is_warned_of(data):
     """Python dropped it without a word (the command line warned): a CP-TSN solve given
     MaxIterations(10) alone ran up to its own 30 minutes."""

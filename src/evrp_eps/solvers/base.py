@@ -603,6 +603,12 @@ def solve_batch(instances: Sequence[ProblemData], solver: Solver | str,
                 progress: bool = False) -> list[Result]:
     """Solve several instances with one solver: same-sized ones batched where the
     solver can; ``stop`` applies to each instance on its own."""
+    return _solve_batch(instances, solver, stop, seed, progress)
+
+
+def _solve_batch(instances, solver, stop, seed, progress) -> list[Result]:
+    """:func:`solve_batch`, called by it and by :func:`solve` alike: a warning
+    raised here names the line of the user's code that called either."""
     solver = parse_solver(solver)
     check_flag("solve", "progress", progress)
     if stop is not None and not isinstance(stop, StoppingCriterion):
@@ -616,7 +622,8 @@ def solve_batch(instances: Sequence[ProblemData], solver: Solver | str,
             raise TypeError(f"instance {n} is a {type(data).__name__}, not a ProblemData")
     if stop is not None and not solver.takes_stop():  # (it would be dropped unsaid)
         warnings.warn(f"{solver.label} builds one plan and does not read its stopping "
-                      f"criterion: {stop!r} has no effect", StopIgnoredWarning, stacklevel=3)
+                      f"criterion: {stop!r} has no effect", StopIgnoredWarning,
+                      stacklevel=3)
     out: list[Result | None] = [None] * len(instances)
     for idx in same_size_groups(instances):
         batch = [instances[i] for i in idx]
@@ -671,7 +678,7 @@ def solve(data: ProblemData, solver: Solver | str, stop: StoppingCriterion | Non
     if not isinstance(data, ProblemData):
         raise TypeError(f"solve takes one instance (a ProblemData), not a "
                         f"{type(data).__name__}; for several, use solve_batch")
-    return solve_batch([data], solver, stop, seed, progress)[0]
+    return _solve_batch([data], solver, stop, seed, progress)[0]
 
 
 __all__ = ["ALIASES", "ENTRY_POINT_GROUP", "Metrics", "PLUGINS", "ReplayStats", "Result",
