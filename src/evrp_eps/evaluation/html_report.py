@@ -101,4 +101,5 @@ def report_html(solution: Result) -> str:
 
 
 def write_report(solution: Result, path: str | os.PathLike) -> Path:
+    """Write the HTML report of ``solution`` to ``path`` (atomically); returns the path."""
     return write_text_atomic(path, report_html(solution))

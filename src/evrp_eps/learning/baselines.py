@@ -36,6 +36,10 @@ def greedy_obj(policy, instances, batch_size: int = 256) -> np.ndarray:
 
 
 class RolloutBaseline:
+    """The paper's baseline: the obj of a frozen copy of the policy decoding greedily
+    on the same instances, replaced by the trained policy at the end of an epoch
+    where a one-sided paired t-test on the validation instances finds it better."""
+
     name = "rollout"
 
     def __init__(self, policy, validation, samples_per_instance: int = 1,
@@ -49,6 +53,8 @@ class RolloutBaseline:
         self.valid_obj = greedy_obj(self.policy, validation)
 
     def costs(self, instances, obj: np.ndarray) -> np.ndarray:
+        """The baseline obj of each sampled episode (``obj``: theirs, instance-major,
+        ``samples_per_instance`` per instance): the frozen policy's greedy obj."""
         return np.repeat(greedy_obj(self.policy, instances), self.samples_per_instance)
 
     def epoch_end(self, policy, candidate_valid_obj: np.ndarray) -> dict:
@@ -68,6 +74,7 @@ class RolloutBaseline:
                 "baseline_replaced": replaced}
 
     def state_dict(self) -> dict:
+        """What a checkpoint keeps of the baseline (tensors only)."""
         # a tensor, not a numpy array, so that checkpoints load with weights_only=True
         return {"policy": self.policy.state_dict(),
                 "valid_obj": torch.as_tensor(self.valid_obj, dtype=torch.float64)}
@@ -78,6 +85,9 @@ class RolloutBaseline:
 
 
 class SharedBaseline:
+    """Each sampled episode's baseline is the mean obj of the other episodes sampled
+    on the same instance (leave-one-out): no extra rollouts, no state."""
+
     name = "shared"
 
     def __init__(self, samples_per_instance: int = 8):
@@ -104,6 +114,7 @@ class SharedBaseline:
 
 
 def make_baseline(name: str, policy, validation, samples_per_instance: int):
+    """The baseline called ``name`` ('rollout' or 'shared') for ``policy``."""
     if name == "rollout":
         return RolloutBaseline(policy, validation, samples_per_instance)
     if name == "shared":

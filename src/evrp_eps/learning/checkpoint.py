@@ -82,10 +82,14 @@ def policy_payload(policy: NodeSelector, **meta) -> dict:
 
 
 def save_policy(policy: NodeSelector, path: str | Path, **meta) -> None:
+    """Write ``policy`` (its config and weights, and ``meta``) to ``path``, atomically:
+    an interrupted write leaves any file there as it was."""
     atomic_save(policy_payload(policy, **meta), path)
 
 
 def read_checkpoint(path: str | Path) -> dict:
+    """The checked contents of an evrp-eps checkpoint file (read without running any
+    code from it); :class:`CheckpointError` naming the file otherwise."""
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"checkpoint {str(path)!r} does not exist")

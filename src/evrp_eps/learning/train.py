@@ -56,6 +56,9 @@ LOG_COLUMNS = ("epoch", "phase", "loss", "train_obj", "teacher_agreement", "vali
 
 @dataclass
 class TrainResult:
+    """What a training run gives back: its folder, the epoch whose policy validated
+    best (its validation obj) and the log rows (one dict per epoch, as in log.csv)."""
+
     out_dir: Path
     best_epoch: int
     best_valid_obj: float

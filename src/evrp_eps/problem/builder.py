@@ -87,6 +87,8 @@ class Builder:
         self.distance_km = np.asarray(distance_km, dtype=float)
 
     def build(self) -> ProblemData:
+        """The instance added so far, validated: InvalidInstanceError (a ValueError)
+        naming the bad field otherwise."""
         bs = list(zip(*self._bs)) or [()] * 7
         cs = list(zip(*self._cs)) or [()] * 6
         ev = list(zip(*self._ev)) or [()] * 7

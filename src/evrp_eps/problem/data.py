@@ -409,6 +409,7 @@ class ProblemData:
         return self.replace(params=dataclasses.replace(self.params, **changes))
 
     def with_horizon(self, horizon_h: float) -> "ProblemData":
+        """A copy with horizon ``horizon_h`` (h), everything else the same."""
         return self.with_params(horizon_h=horizon_h)
 
     def with_start(self, state: LiveState | None) -> "ProblemData":
