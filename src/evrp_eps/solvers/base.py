@@ -622,8 +622,7 @@ def _solve_batch(instances, solver, stop, seed, progress) -> list[Result]:
             raise TypeError(f"instance {n} is a {type(data).__name__}, not a ProblemData")
     if stop is not None and not solver.takes_stop():  # (it would be dropped unsaid)
         warnings.warn(f"{solver.label} builds one plan and does not read its stopping "
-                      f"criterion: {stop!r} has no effect", StopIgnoredWarning,
-                      stacklevel=3)
+                      f"criterion: {stop!r} has no effect", StopIgnoredWarning, stacklevel=3)
     out: list[Result | None] = [None] * len(instances)
     for idx in same_size_groups(instances):
         batch = [instances[i] for i in idx]
