@@ -1,8 +1,11 @@
-"""Shared helpers for the benchmark scripts: hardware line, result files."""
+"""Shared helpers for the benchmark scripts: hardware line, result files, and
+argument types that name a bad value before any work starts."""
 
 from __future__ import annotations
 
+import argparse
 import json
+import math
 import os
 import platform
 import time
@@ -52,3 +55,68 @@ def write_results(name: str, payload: dict, markdown: str) -> None:
     (RESULTS / f"{name}.json").write_text(json.dumps(payload, indent=2) + "\n")
     (RESULTS / f"{name}.md").write_text(markdown)
     print(f"\nwrote {RESULTS / (name + '.json')} and {name}.md")
+
+
+# ------------------------------------------------------------------ argument types
+def positive_int(text: str) -> int:
+    """argparse type: a whole number >= 1 (counts of instances, repeats, runs)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text} must be >= 1")
+    return value
+
+
+def nonneg_int(text: str) -> int:
+    """argparse type: a whole number >= 0 (0: skip that part of a benchmark)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text} must be >= 0")
+    return value
+
+
+def positive_number(text: str) -> float:
+    """argparse type: a finite number > 0 (seconds, hours)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (value > 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"{text} must be a finite number > 0")
+    return value
+
+
+def number_list(text: str) -> list[float]:
+    """argparse type: comma-separated finite numbers > 0 ('' : none)."""
+    return [positive_number(x.strip()) for x in text.split(",") if x.strip()]
+
+
+def int_list(text: str) -> list[int]:
+    """argparse type: comma-separated whole numbers >= 1."""
+    values = [positive_int(x.strip()) for x in text.split(",") if x.strip()]
+    if not values:
+        raise argparse.ArgumentTypeError("give at least one number")
+    return values
+
+
+def cell_list(text: str) -> list[tuple[str, float]]:
+    """argparse type: comma-separated PRESET:T cells (a generator preset and its
+    horizon in hours), e.g. 'syn-ev6:12,syn-ev12:24'."""
+    from evrp_eps.problem.generators import parse_preset
+
+    cells = []
+    for item in (x.strip() for x in text.split(",")):
+        preset, sep, horizon = item.partition(":")
+        if not sep:
+            raise argparse.ArgumentTypeError(f"cell {item!r} must be PRESET:T, e.g. syn-ev6:12")
+        try:
+            parse_preset(preset)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(f"cell {item!r}: {exc}") from None
+        cells.append((preset, positive_number(horizon)))
+    return cells

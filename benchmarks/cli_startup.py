@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import hardware, write_results  # noqa: E402
+from _common import hardware, positive_int, write_results  # noqa: E402
 
 CASES = {"--help": ["--help"], "solve example --solver greedy":
          ["solve", "example", "--solver", "greedy", "--no-progress"]}
@@ -28,7 +28,7 @@ AIM_S = {"--help": 0.5, "solve example --solver greedy": 1.5}
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--repeats", type=positive_int, default=5)
     args = ap.parse_args(argv)
     subprocess.run([sys.executable, "-m", "evrp_eps", *CASES["solve example --solver greedy"]],
                    capture_output=True, check=True)  # compile / cache the kernels once

@@ -26,11 +26,11 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import hardware, write_results  # noqa: E402
+from _common import hardware, nonneg_int, positive_int, positive_number, write_results  # noqa: E402
 
 from evrp_eps.problem.generators import generate  # noqa: E402
 from evrp_eps.solvers import CPStats, MaxRuntime, parse_solver, solve  # noqa: E402
-from evrp_eps.solvers.cp_tsn import TimeLimitWarning  # noqa: E402
+from evrp_eps.solvers.cp_tsn import NoSolutionError, TimeLimitWarning  # noqa: E402
 
 
 REAL_ROWS = {
@@ -55,9 +55,17 @@ def run(instances, solver, label, time_limit=None, **options):
     solver = parse_solver(solver, **options)
     stop = MaxRuntime(time_limit) if time_limit else None
     for d in instances:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", TimeLimitWarning)
-            s = solve(d, solver, stop=stop, seed=0)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", TimeLimitWarning)
+                s = solve(d, solver, stop=stop, seed=0)
+        except NoSolutionError:  # (the paper's CP-TSN: no plan within the limit)
+            nan = float("nan")
+            rows.append({"instance": d.name, "dist_km": nan, "down": nan, "obj": nan,
+                         "time_s": time_limit, "cp_objective": None, "cp_bound": None,
+                         "status": "no plan", "replay_skipped": 0})
+            print(f"  {label:<28} {d.name:<28} no plan within {time_limit:g} s", flush=True)
+            continue
         cp = s.stats if isinstance(s.stats, CPStats) else None
         rows.append({"instance": d.name, "dist_km": s.metrics.dist_km, "down": s.metrics.down,
                      "obj": s.metrics.obj, "time_s": s.runtime_s,
@@ -74,12 +82,15 @@ def table(results, n):
              "|:--|--:|--:|--:|--:|--:|--:|--:|"]
     for r in results:
         rows = r["rows"]
-        mean = lambda key: float(np.mean([x[key] for x in rows]))  # noqa: E731
+        mean = lambda key: float(np.mean([x[key] for x in rows]))  # noqa: E731  (nan: no plan)
         cp = [x for x in rows if x["cp_objective"] is not None]
         cp_obj = f"{np.mean([x['cp_objective'] for x in cp]):.3g}" if cp else "-"
         cp_bnd = f"{np.mean([x['cp_bound'] for x in cp]):.3g}" if cp else "-"
         opt = f"{sum(x['status'] == 'optimal' for x in cp)}/{len(cp)}" if cp else "-"
-        lines.append(f"| {r['label']} | {mean('dist_km'):.0f} | {mean('down'):.3g} | "
+        unplanned = sum(x["status"] == "no plan" for x in rows)
+        label = r["label"] + (f" ({unplanned} of {len(rows)} without a plan)" if unplanned
+                              else "")
+        lines.append(f"| {label} | {mean('dist_km'):.0f} | {mean('down'):.3g} | "
                      f"{mean('obj'):.3g} | {cp_obj} | {cp_bnd} | {opt} | "
                      f"{sum(x['time_s'] for x in rows):.0f}s |")
     return "\n".join(lines) + "\n"
@@ -87,11 +98,11 @@ def table(results, n):
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, default=10, help="Syn-ev12 instances (default 10)")
-    ap.add_argument("--syn-limit", type=float, default=60.0, help="s per Syn-ev12 instance")
-    ap.add_argument("--real-limit", type=float, default=300.0,
+    ap.add_argument("--n", type=nonneg_int, default=10, help="Syn-ev12 instances (default 10)")
+    ap.add_argument("--syn-limit", type=positive_number, default=60.0, help="s per Syn-ev12 instance")
+    ap.add_argument("--real-limit", type=positive_number, default=300.0,
                     help="s per real-like instance")
-    ap.add_argument("--real-n", type=int, default=1, help="real-like instances (default 1)")
+    ap.add_argument("--real-n", type=positive_int, default=1, help="real-like instances (default 1)")
     ap.add_argument("--real-rows", default=",".join(REAL_ROWS),
                     help=f"CP-TSN rows on the real-like instance, of {','.join(REAL_ROWS)}")
     ap.add_argument("--out", default="cp-tsn", help="result file name in benchmarks/results")
@@ -103,8 +114,6 @@ def main() -> None:
     hw = hardware()
     print(hw)
 
-    if args.real_n < 1:
-        ap.error(f"--real-n: {args.real_n} must be >= 1")
     real = generate("real-like-ev12", args.real_n, seed=0)
     print(f"real-like-ev12, T = 12 h, first {args.real_n} seed-0 instances:")
     real_rows = [run(real, "greedy", "Greed")]

@@ -45,7 +45,9 @@ import numpy as np
 from evrp_eps.learning.teacher import load_teacher_plans, make_teacher_plans
 from evrp_eps.solvers.search import Search
 
-SHIPPED_LOG = "benchmarks/results/policy-fast-training-log.csv"
+ROOT = Path(__file__).resolve().parent.parent
+"""The repository: the committed logs and the figure are found from any folder."""
+SHIPPED_LOG = str(ROOT / "benchmarks/results/policy-fast-training-log.csv")
 """The ``fast`` policy's training log: its wall seconds on 2 cores count as CPU
 time twice over (an upper bound), since the new policy starts from it."""
 
@@ -73,17 +75,20 @@ class Round:
     """The committed copy of the round's training log (RUN/log.csv)."""
     label: str
     """The round's curve in the figure."""
+    teacher_cpu_h: float
+    """CPU hours of the teacher plans in the round's folder (earlier rounds' included),
+    as measured from its chunk files: what a checkout without the folder uses."""
 
 
 ROUNDS = {
     1: Round("runs/teacher", {"ev12-t12": 375, "ev6-t12": 1000}, "fast", 4, 22, TEACHER_SEED,
-             "benchmarks/results/policy-expert-training-log.csv",
-             "round 1: policy expert, from fast"),
+             str(ROOT / "benchmarks/results/policy-expert-training-log.csv"),
+             "round 1: policy expert, from fast", 0.81),
     # Syn-ev12 was stopped at 375 instances in round 1 to leave the CPU budget for
     # training; the search got about 8x cheaper per plan after it.
     2: Round("runs/teacher-r2", {"ev12-t12": 2000, "ev6-t12": 2000}, "expert", 6, 40,
-             TEACHER_SEED + 2, "benchmarks/results/policy-expert-r2-training-log.csv",
-             "round 2, from expert (not shipped)"),
+             TEACHER_SEED + 2, str(ROOT / "benchmarks/results/policy-expert-r2-training-log.csv"),
+             "round 2, from expert (not shipped)", 0.81 + 0.28),
 }
 """Round 1 made the shipped ``expert`` policy (10 epochs, then resumed to 22:
 resuming is exact, so that is the same run as 22 epochs at once). Round 2 (26
@@ -125,8 +130,13 @@ def _log_cpu_h(path: str, phase: str | None = None) -> float:
 
 def _teacher_h(round_: int) -> float:
     """CPU hours of the teacher plans of this round's folder (it holds the
-    earlier rounds' plans too)."""
-    return sum(c.cpu_s for c in load_teacher_plans(ROUNDS[round_].teacher_dir)) / 3600
+    earlier rounds' plans too); the committed figure where the folder is not here."""
+    rnd = ROUNDS[round_]
+    if not Path(rnd.teacher_dir).is_dir():
+        print(f"({rnd.teacher_dir} is not here: its teacher plans counted as the "
+              f"{rnd.teacher_cpu_h:.2f} CPU h measured when they were made)")
+        return rnd.teacher_cpu_h
+    return sum(c.cpu_s for c in load_teacher_plans(rnd.teacher_dir)) / 3600
 
 
 def _shipped_h() -> float:
@@ -136,7 +146,11 @@ def _shipped_h() -> float:
 def summary(args) -> None:
     rnd = ROUNDS[args.round]
     rows: dict = {}
-    for c in load_teacher_plans(args.out or rnd.teacher_dir):
+    folder = args.out or rnd.teacher_dir
+    if not Path(folder).is_dir():
+        raise SystemExit(f"summary: no teacher plans in {folder!r} (made by the 'plans' "
+                         f"step; {rnd.teacher_cpu_h:.2f} CPU h when this round was run)")
+    for c in load_teacher_plans(folder):
         r = rows.setdefault((c.preset, c.horizon_h), [0, 0.0, 0.0])
         r[0] += len(c.objs)
         r[1] += float(c.objs.sum())
@@ -226,7 +240,8 @@ def main(argv=None) -> None:
     s.set_defaults(fn=summary)
     c = sub.add_parser("curve", help="figure: validation obj against CPU hours")
     c.add_argument("--run", default="", help="a run folder for the last round's log")
-    c.add_argument("--figure", default="docs/figures/training-curve.png")
+    c.add_argument("--figure", default=str(ROOT / "docs/figures/training-curve.png"),
+                   help="the figure to write (default: the one in docs/figures)")
     c.set_defaults(fn=curve)
     args = ap.parse_args(argv)
     args.fn(args)

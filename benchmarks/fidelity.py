@@ -1,9 +1,12 @@
-"""Fidelity against the paper (SPEC §7) on 100 seed-0 instances per cell.
+"""Fidelity against the paper's published figures, on seed-0 instances of its four cells.
 
-    python benchmarks/fidelity.py [--samples 12800] [--n 100]
+    python benchmarks/fidelity.py [--samples 12800] [--n 100] [--out fidelity]
+
+Writes benchmarks/results/OUT.{json,md}; ``benchmarks/rl.py --skip-random``
+reads the Rand rows of results/fidelity.json (100 instances, S=12800).
 
 Bars (issue 2): w/o EVs `down` within 5 % of the paper; Rand S=12800 `obj`
-within 8 % of the paper; Greed `obj` within 8 % of SPEC §7's independent
+within 8 % of the paper; Greed `obj` within 8 % of independent reference
 figures. Greed and Rand are measured with as many chargers per CS as EVs
 (no EV ever queues, as those figures assume) and, beside them, with the
 default single charger.
@@ -19,12 +22,12 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import hardware, write_results  # noqa: E402
+from _common import hardware, positive_int, write_results  # noqa: E402
 
 from evrp_eps.problem.generators import generate  # noqa: E402
 from evrp_eps.solvers import parse_solver, solve_batch  # noqa: E402
 
-# SPEC §7: (preset, T) -> paper w/o EVs down, paper Rand S=12800 obj, independent Greed obj
+# the specification's table: (preset, T) -> paper w/o EVs down, paper Rand S=12800 obj, independent Greed obj
 REFERENCE = {
     ("syn-ev6", 12): (20.1, 32.0, 32.2),
     ("syn-ev6", 24): (33.3, 55.5, 57.6),
@@ -43,8 +46,13 @@ def mean_metrics(instances, solver, samples=None):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--samples", type=int, default=12800)
-    ap.add_argument("--n", type=int, default=100)
+    ap.add_argument("--samples", type=positive_int, default=12800,
+                    help="Rand samples per instance (default 12800)")
+    ap.add_argument("--n", type=positive_int, default=100,
+                    help="seed-0 instances per cell (default 100)")
+    ap.add_argument("--out", default="fidelity",
+                    help="results/OUT.{json,md} (default fidelity, which rl.py --skip-random "
+                         "reads)")
     args = ap.parse_args(argv)
     rand = f"random:{args.samples}"
     results = {}
@@ -96,7 +104,7 @@ def main(argv=None) -> int:
     lines.append(f"All bars met: {'yes' if ok else 'NO'} (w/o EVs within 5 %, Greed and Rand within 8 %).")
     md = "\n".join(lines) + "\n"
     print(md)
-    write_results("fidelity", {"hardware": hw, "n": args.n, "samples": args.samples,
+    write_results(args.out, {"hardware": hw, "n": args.n, "samples": args.samples,
                                "results": results, "all_bars_met": ok}, md)
     return 0 if ok else 1
 

@@ -29,7 +29,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import RESULTS, hardware, write_results  # noqa: E402
+from _common import RESULTS, cell_list, hardware, positive_int, write_results  # noqa: E402
 from search import BARS, PAPER_BEST  # noqa: E402
 
 from evrp_eps.evaluation.bound import lower_bound  # noqa: E402
@@ -75,8 +75,8 @@ def stored_bounds(name: str, args, cells) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, default=20, help="instances per cell (default 20)")
-    ap.add_argument("--cells", default="syn-ev6:12,syn-ev6:24,syn-ev12:12,syn-ev12:24")
+    ap.add_argument("--n", type=positive_int, default=20, help="instances per cell (default 20)")
+    ap.add_argument("--cells", type=cell_list, default="syn-ev6:12,syn-ev6:24,syn-ev12:12,syn-ev12:24")
     ap.add_argument("--time-limit", type=float, default=20.0,
                     help="SCIP's seconds per instance (default 20)")
     ap.add_argument("--step", type=float, default=0.25, help="time grid in hours (default 0.25)")
@@ -89,7 +89,7 @@ def main(argv=None) -> int:
                     help="take the bounds from an earlier run's results/NAME.json (see above)")
     ap.add_argument("--out", default="lower-bound")
     args = ap.parse_args(argv)
-    cells = [(c.split(":")[0], float(c.split(":")[1])) for c in args.cells.split(",")]
+    cells = args.cells
     plans = search_plans([x for x in args.against.split(",") if x], args.n)
     stored = stored_bounds(args.bounds, args, cells) if args.bounds else None
     # (reused bounds were solved on the machine of their run: its line is the one shown)

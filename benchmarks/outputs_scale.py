@@ -24,14 +24,14 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import hardware, write_results  # noqa: E402
+from _common import hardware, int_list, positive_int, write_results  # noqa: E402
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sizes", default="1000,5000", help="BS counts, comma-separated")
+    ap.add_argument("--sizes", type=int_list, default="1000,5000", help="BS counts, comma-separated")
     ap.add_argument("--frames", type=int, default=10)
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--repeats", type=positive_int, default=3)
     ap.add_argument("--out", default="outputs-scale")
     args = ap.parse_args(argv)
 
@@ -45,7 +45,7 @@ def main(argv=None) -> int:
     from evrp_eps.problem.generators import generate
     from evrp_eps.solvers import load_result, save_result, solve, state_at
 
-    sizes = [int(s) for s in args.sizes.split(",") if s]
+    sizes = args.sizes
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import hardware, write_results  # noqa: E402
+from _common import cell_list, hardware, positive_int, positive_number, write_results  # noqa: E402
 from search import BARS  # noqa: E402
 
 from evrp_eps.evaluation import warm_up  # noqa: E402
@@ -93,9 +93,10 @@ def tables(payload: dict) -> str:
     for key, cell in payload["cells"].items():
         mean = cell["mean"]
         ev = mean["ev_hours"]
+        to_bar = (f"the bar ({cell['bar']:g}) needs {mean['to_bar_bs_h']:.1f} BS-h more "
+                  "at the same km" if cell["bar"] == cell["bar"] else "no bar for this cell")
         lines += [f"### {key}: obj {mean['obj']:.2f}, {mean['saved_bs_h']:.1f} BS-h saved; "
-                  f"the bar ({cell['bar']:g}) needs {mean['to_bar_bs_h']:.1f} BS-h more "
-                  "at the same km", "",
+                  f"{to_bar}", "",
                   "| EV-hours | " + " | ".join(ev) + " |", "|:--|" + "--:|" * len(ev),
                   "| mean per instance | " + " | ".join(f"{v:.1f}" for v in ev.values()) + " |",
                   "", "| BS class | BSs | BS-h down without EVs | BS-h saved | still down | "
@@ -114,13 +115,14 @@ def tables(payload: dict) -> str:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cells", default="syn-ev6:12")
-    ap.add_argument("--n", type=int, default=20)
-    ap.add_argument("--limit", type=float, default=15.0, help="seconds of search per instance")
+    ap.add_argument("--cells", type=cell_list, default="syn-ev6:12",
+                    help="PRESET:T cells, comma-separated (default syn-ev6:12)")
+    ap.add_argument("--n", type=positive_int, default=20, help="instances per cell (default 20)")
+    ap.add_argument("--limit", type=positive_number, default=15.0, help="seconds of search per instance")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="plan-budget")
     args = ap.parse_args(argv)
-    cells = [(c.split(":")[0], float(c.split(":")[1])) for c in args.cells.split(",")]
+    cells = args.cells
     warm_up([Search()])
     print(hardware())
     payload = {"hardware": hardware(), "n": args.n, "limit_s": args.limit, "seed": args.seed,
@@ -133,12 +135,12 @@ def main(argv=None) -> int:
             b = budget(r, solve(data, Noop()))
             b["obj"] = r.metrics.obj
             rows.append(b)
-        bar = BARS[(dataset, int(horizon))]
+        bar = BARS.get((dataset, horizon), float("nan"))  # (a cell without a bar: nan)
         data = instances[0]
         # downtime to remove, at the same km, for a mean obj at the bar:
         # obj = km / L + alpha * down / N_bs, with down averaged over the horizon
         gap = max(0.0, float(np.mean([b["obj"] for b in rows])) - bar)
-        to_bar = gap * data.n_bs / data.params.alpha * horizon
+        to_bar = gap * data.n_bs / data.params.alpha * horizon if bar == bar else float("nan")
         payload["cells"][f"{dataset} T={horizon:g}"] = {
             "bar": bar, "mean": cell_means(rows, to_bar), "per_instance": rows}
     md = tables(payload)

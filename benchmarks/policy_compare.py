@@ -21,7 +21,7 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import hardware, write_results  # noqa: E402
+from _common import hardware, positive_int, write_results  # noqa: E402
 
 from evrp_eps.data import POLICIES, POLICY  # noqa: E402
 from evrp_eps.problem.generators import generate  # noqa: E402
@@ -41,7 +41,7 @@ def main(argv=None) -> int:
     shipped = next(name for name, file in POLICIES.items() if file == POLICY)
     ap.add_argument("--shipped", default=shipped,
                     help=f"the policy to beat (default: the bundled default, {shipped})")
-    ap.add_argument("--n", type=int, default=100, help="seed-0 instances per set (default 100)")
+    ap.add_argument("--n", type=positive_int, default=100, help="seed-0 instances per set (default 100)")
     ap.add_argument("--out", default="policy-compare")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)

@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import RESULTS, hardware  # noqa: E402
+from _common import RESULTS, hardware, positive_int  # noqa: E402
 
 from evrp_eps.problem.generators import generate  # noqa: E402
 
@@ -89,22 +89,31 @@ def compare(mine: dict, theirs: dict) -> tuple[str, bool]:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, default=10, help="instances per cell (default 10)")
+    ap.add_argument("--n", type=positive_int, default=10, help="instances per cell (default 10)")
     ap.add_argument("--out", default="regression", help="results/OUT.json (default regression)")
     ap.add_argument("--compare", metavar="FILE.json", default=None,
                     help="diff against this file; exit 1 if any obj differs by more than 1e-9")
     ap.add_argument("--quick", action="store_true", help="skip Rand S=12800 and RL S=1280")
     args = ap.parse_args(argv)
+    path = RESULTS / f"{args.out}.json"
+    reference = None
+    if args.compare:  # read (and checked) before this run writes anything
+        if Path(args.compare).resolve() == path.resolve():
+            ap.error(f"--compare {args.compare} is the file this run writes (--out "
+                     f"{args.out}): give another --out")
+        reference = json.loads(Path(args.compare).read_text())
+        if reference.get("n") != args.n:
+            ap.error(f"--compare {args.compare} holds {reference.get('n')} instances per "
+                     f"cell; run with --n {reference.get('n')}")
     start = time.perf_counter()
     figures = measure(args.n, args.quick)
     payload = {"hardware": hardware(), "n": args.n, "seconds": time.perf_counter() - start,
                "figures": figures}
     RESULTS.mkdir(exist_ok=True)
-    path = RESULTS / f"{args.out}.json"
     path.write_text(json.dumps(payload, indent=1) + "\n")
     print(f"wrote {path}")
-    if args.compare:
-        theirs = json.loads(Path(args.compare).read_text())["figures"]
+    if reference is not None:
+        theirs = reference["figures"]
         if args.quick:
             theirs = {k: v for k, v in theirs.items() if k in figures}
         table, ok = compare(figures, theirs)

@@ -49,6 +49,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--solver", default="saving")
     args = ap.parse_args()
+    chromium()  # (before the committed report is replaced)
     sol = solve(load_json(example_path()), parse_solver(args.solver))
     RESULTS.mkdir(exist_ok=True)
     html = write_report(sol, RESULTS / "report-example.html")

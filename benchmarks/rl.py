@@ -1,16 +1,19 @@
-"""The RL solver against the paper (SPEC §7) and on the scalability sets.
+"""The RL solver against the paper's published figures and on the scalability sets.
 
-    python benchmarks/rl.py [--n 100] [--policy CHECKPOINT.pt] [--skip-random]
+    python benchmarks/rl.py [--n 100] [--samples 1280] [--policy CHECKPOINT.pt]
+                            [--skip-random] [--skip-generalisation] [--out rl]
 
-Writes docs/rl-results.md (the tables quoted in docs/rl.md) and
-benchmarks/results/rl.{json,md}.
+Writes benchmarks/results/OUT.{json,md}; a run with the defaults (the shipped
+policy, 100 instances, S=1280, both tables) also rewrites docs/rl-results.md
+(the tables quoted in docs/rl.md).
 
-Table 1: the four SPEC §7 cells (Syn-ev6 / Syn-ev12, T = 12 / 24 h, 100
+Table 1: the paper's four cells (Syn-ev6 / Syn-ev12, T = 12 / 24 h, 100
 seed-0 instances each, one charger per CS) for w/o EVs, Greed, Rand
 S=12800, Saving, RL greedy and RL S=1280, next to the paper's figures.
 ``--skip-random`` takes the Rand rows from benchmarks/results/fidelity.json
 (the same instances, solver and seed; deterministic) instead of rerunning
-them (about 9 min here).
+them (about 9 min here); that file must hold the same number of instances,
+with S=12800.
 
 Table 2: generalisation of the shipped policy (trained on Syn-ev12 / Syn-ev6,
 T = 12 h) to Syn-Th-{12..48}, Syn-Bs-{25..100} and Syn-Ev-{6..24}: obj and
@@ -32,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import RESULTS, hardware, write_results  # noqa: E402
+from _common import RESULTS, hardware, positive_int, write_results  # noqa: E402
 
 from evrp_eps.evaluation import evaluate  # noqa: E402
 from evrp_eps.problem.generators import generate  # noqa: E402
@@ -43,7 +46,7 @@ TRAINING_LOG = RESULTS / "policy-expert-training-log.csv"
 """The shipped policy's training log (expert iteration, started from policy-fast,
 whose own log is policy-fast-training-log.csv): a copy of its run's log.csv."""
 
-# SPEC §7: paper obj (dist, down) per solver and cell; w/o EVs: down only.
+# the paper's Table 3: obj (dist, down) per solver and cell; w/o EVs: down only.
 PAPER = {
     ("syn-ev6", 12): {"noop": (None, None, 20.1), "greedy": (37.2, 189, 17.7),
                       "random:12800": (32.0, 142, 15.3), "rl": (25.9, 81, 12.5),
@@ -73,10 +76,24 @@ def row_dict(table, solver):
             "median_instance_s": float(np.median(per))}
 
 
-def fidelity_random(preset, horizon):
-    path = RESULTS / "fidelity.json"
-    cell = json.loads(path.read_text())["results"][f"{preset} T={horizon}"]["random_1_charger"]
-    return {**cell, "median_instance_s": cell["time_s"] / 100, "source": "fidelity.json"}
+FIDELITY = RESULTS / "fidelity.json"
+
+
+def check_fidelity(n: int) -> str | None:
+    """Why results/fidelity.json cannot stand in for this run's Rand rows (None: it can)."""
+    if not FIDELITY.is_file():
+        return f"{FIDELITY} does not exist (run benchmarks/fidelity.py)"
+    stored = json.loads(FIDELITY.read_text())
+    if stored.get("n") != n or stored.get("samples") != 12800:
+        return (f"{FIDELITY} holds {stored.get('n')} instances per cell at S="
+                f"{stored.get('samples')}, not {n} at S=12800 (run benchmarks/fidelity.py "
+                f"--n {n})")
+    return None
+
+
+def fidelity_random(preset, horizon, n):
+    cell = json.loads(FIDELITY.read_text())["results"][f"{preset} T={horizon}"]["random_1_charger"]
+    return {**cell, "median_instance_s": cell["time_s"] / n, "source": "fidelity.json"}
 
 
 def fmt(v, digits=3):
@@ -95,13 +112,22 @@ def cell_text(ours, paper, noop=False):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, default=100)
-    ap.add_argument("--samples", type=int, default=1280)
+    ap.add_argument("--n", type=positive_int, default=100,
+                    help="seed-0 instances per dataset (default 100)")
+    ap.add_argument("--samples", type=positive_int, default=1280,
+                    help="samples of the sampled RL row (default 1280)")
     ap.add_argument("--policy", default=None, help="checkpoint (default: the shipped policy)")
     ap.add_argument("--skip-random", action="store_true",
                     help="read Rand S=12800 from benchmarks/results/fidelity.json")
-    ap.add_argument("--skip-generalisation", action="store_true")
+    ap.add_argument("--skip-generalisation", action="store_true",
+                    help="skip Table 2 (the generalisation sets)")
+    ap.add_argument("--out", default="rl", help="results/OUT.{json,md} (default rl)")
     args = ap.parse_args(argv)
+    if args.skip_random and (why := check_fidelity(args.n)):
+        ap.error(f"--skip-random: {why}")
+    # only the documented run rewrites the page the docs quote
+    documented = (args.n == 100 and args.samples == 1280 and args.policy is None
+                  and not args.skip_generalisation and args.out == "rl")
     sampled = f"rl:{args.samples}"
 
     def configured(names):
@@ -121,7 +147,7 @@ def main(argv=None) -> int:
                          dataset=f"{preset} T={horizon}", progress=True)
         cell = {s: row_dict(table, s) for s in solvers}
         if args.skip_random:
-            cell["random:12800"] = fidelity_random(preset, horizon)
+            cell["random:12800"] = fidelity_random(preset, horizon, args.n)
         main_rows[f"{preset} T={horizon}"] = cell
         print(f"\n{preset} T={horizon}\n{table.to_markdown()}", flush=True)
 
@@ -151,7 +177,7 @@ def main(argv=None) -> int:
     }
 
     md = ["# RL solver results\n",
-          f"Made by `python benchmarks/rl.py{' --skip-random' if args.skip_random else ''}` on "
+          f"Made by `python benchmarks/rl.py{' '.join([''] + (argv if argv is not None else sys.argv[1:]))}` on "
           f"{hw}. {args.n} seed-0 instances per dataset, one charger per CS, solver seed 0; "
           f"policy: {args.policy or 'the shipped evrp_eps/data/policy-expert.pt'}. "
           "Cells: obj (dist km/EV, down); paper figures from its Table 3 (RTX A6000 "
@@ -215,13 +241,15 @@ def main(argv=None) -> int:
     for name, (v, lim, ok) in bars.items():
         md.append(f"| {name} | {v:.3f} | {lim:.3f} | {'yes' if ok else 'NO'} |")
     text = "\n".join(md) + "\n"
-    DOCS.write_text(text)
+    if documented:
+        DOCS.write_text(text)
     payload = {"hardware": hw, "n": args.n, "policy": args.policy, "main": main_rows,
                "generalisation": gen_rows,
                "bars": {k: [float(v[0]), float(v[1]), bool(v[2])] for k, v in bars.items()},
                "all_bars_met": all(bool(v[2]) for v in bars.values())}
-    write_results("rl", payload, text)
-    print(f"wrote {DOCS}")
+    write_results(args.out, payload, text)
+    if documented:
+        print(f"wrote {DOCS}")
     print(text)
     return 0
 

@@ -1,6 +1,7 @@
-"""Re-planning under uncertainty: how much downtime a plan remade every 30 min recovers.
+"""Re-planning under uncertainty: how much downtime a plan remade during the day recovers.
 
     python benchmarks/rolling.py [--n 20] [--every 0.5] [--solvers saving,rl,search]
+                                 [--out rolling]
 
 On the first ``--n`` seed-0 Syn-ev6 T=12 instances, the world differs from the
 forecast the plans are made on: every BS's true consumption is its forecast times
@@ -14,7 +15,7 @@ Three ways to run the fleet, each with the same solver:
   the breakdown the other EVs keep to their plans);
 * **re-plan**: a new plan every ``--every`` hours from the live state (the EVs'
   activities, the measured BS batteries, the breakdown once it happened), still on
-  the forecast consumptions;
+  the forecast consumptions, and one at the breakdown where it falls between two;
 * **oracle**: the same re-planning, but on the true consumptions: the best this
   solver does knowing everything but the time of the breakdown.
 
@@ -23,8 +24,8 @@ static plan's excess over the oracle that re-planning recovers is
 ``(static - re-plan) / (static - oracle)`` (obj). Solvers: ``saving``, ``rl``
 (greedy decoding of the shipped policy) and ``search`` with one pilot pass and
 20 improvement iterations per plan (deterministic, about 0.6 s per plan).
-Prints a table, writes ``results/rolling.{json,md}`` and a figure
-``results/rolling.png``.
+Prints a table, writes ``results/OUT.{json,md}`` and a figure
+``results/OUT.png`` (``--out``, default rolling).
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ import numpy as np
 from tqdm import tqdm
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import RESULTS, hardware, write_results  # noqa: E402
+from _common import RESULTS, hardware, positive_int, positive_number, write_results  # noqa: E402
 
 from evrp_eps.problem.generators import generate  # noqa: E402
 from evrp_eps.problem.state_io import edit_state  # noqa: E402
@@ -103,22 +104,30 @@ def run_replanned(forecast, truth, breakdown, solver, every_h: float, oracle: bo
         plan = solve(planning, solver).plan
         done = replay(world, plan, skip_forbidden=True)
         t_next = t + every_h
+        # the breakdown is known when it happens: a re-plan then, between two others
+        breaks = t < t_b - 1e-9 and t_b < t_next + 1e-9
+        if breaks:
+            t_next = t_b
         if t_next >= truth.horizon_h - 1e-9:
             return done.metrics
         try:
             world = state_at(done, t_next)
         except ValueError:  # the plan decides nothing more
             return done.metrics
-        if abs(t_next - t_b) < 1e-9:
+        if breaks:
             world = broken(world, ev)
         t = t_next
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, default=20)
-    ap.add_argument("--every", type=float, default=0.5, help="hours between re-plans")
-    ap.add_argument("--solvers", default="saving,rl,search")
+    ap.add_argument("--n", type=positive_int, default=20,
+                    help="first seed-0 Syn-ev6 T=12 instances (default 20)")
+    ap.add_argument("--every", type=positive_number, default=0.5,
+                    help="hours between re-plans (default 0.5)")
+    ap.add_argument("--solvers", default="saving,rl,search",
+                    help=f"comma-separated, of {', '.join(SOLVERS)} (default all)")
+    ap.add_argument("--out", default="rolling", help="results/OUT.{json,md,png} (default rolling)")
     args = ap.parse_args(argv)
     names = [s.strip() for s in args.solvers.split(",")]
     for name in names:
@@ -165,13 +174,13 @@ def main(argv=None) -> int:
     lines += ["", "recovered = (static - re-plan) / (static - oracle), on mean obj."]
     md = "\n".join(lines) + "\n"
     print(md)
-    write_results("rolling", {"hardware": hardware(), "n": args.n, "every_h": args.every,
-                              "rows": rows}, md)
-    plot(rows, RESULTS / "rolling.png")
+    write_results(args.out, {"hardware": hardware(), "n": args.n, "every_h": args.every,
+                             "rows": rows}, md)
+    plot(rows, args.every, RESULTS / f"{args.out}.png")
     return 0
 
 
-def plot(rows, path: Path) -> None:
+def plot(rows, every_h: float, path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -180,7 +189,7 @@ def plot(rows, path: Path) -> None:
     fig, ax = plt.subplots(figsize=(6.4, 3.6))
     width = 0.26
     for n, (mode, label) in enumerate((("static", "static plan"),
-                                       ("replan", "re-plan every 30 min"),
+                                       ("replan", f"re-plan every {every_h:g} h"),
                                        ("oracle", "oracle (true consumptions)"))):
         xs = np.arange(len(rows)) + (n - 1) * width
         ax.bar(xs, [r["mean"][mode]["obj"] for r in rows], width, label=label)

@@ -27,7 +27,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import hardware, write_results  # noqa: E402
+from _common import hardware, positive_int, write_results  # noqa: E402
 
 ONE_RUN = """
 import json, resource, sys, time
@@ -53,9 +53,25 @@ print(json.dumps({"solve_s": time.perf_counter() - tic, "build_s": built,
 """
 
 
+def sizes(text: str) -> list[tuple[str, tuple[int, int]]]:
+    """argparse type: comma-separated BSxEV sizes, e.g. '1000x100,5000x500'."""
+    out = []
+    for item in (x.strip() for x in text.split(",") if x.strip()):
+        try:
+            n_bs, n_ev = (positive_int(v) for v in item.lower().split("x"))
+        except (ValueError, argparse.ArgumentTypeError):
+            raise argparse.ArgumentTypeError(f"size {item!r} must be BSxEV, e.g. 1000x100, "
+                                             "both >= 1") from None
+        out.append((item, (n_bs, n_ev)))
+    if not out:
+        raise argparse.ArgumentTypeError("give at least one size")
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sizes", default="1000x100,5000x500,10000x1000")
+    ap.add_argument("--sizes", type=sizes, default="1000x100,5000x500,10000x1000",
+                    help="BSxEV sizes, comma-separated (default 1000x100,5000x500,10000x1000)")
     ap.add_argument("--solvers", default="greedy,saving,rl")
     ap.add_argument("--horizon", type=float, default=24.0)
     ap.add_argument("--out", default="scale", help="results/OUT.{json,md} (default scale)")
@@ -63,8 +79,7 @@ def main(argv=None) -> int:
                     help="seconds per solve (default: none)")
     args = ap.parse_args(argv)
     rows = []
-    for size in args.sizes.split(","):
-        n_bs, n_ev = (int(v) for v in size.lower().split("x"))
+    for size, (n_bs, n_ev) in args.sizes:
         preset = f"syn-bs{n_bs}-ev{n_ev}"
         for solver in args.solvers.split(","):
             tic = time.perf_counter()
@@ -97,7 +112,10 @@ def main(argv=None) -> int:
     print(md)
     write_results(args.out, {"hardware": hardware(), "horizon_h": args.horizon,
                              "time_limit_s": args.time_limit, "rows": rows}, md)
-    return 0
+    failed = sum("failed" in r for r in rows)
+    if failed:
+        print(f"{failed} of {len(rows)} rows failed", file=sys.stderr)
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":

@@ -9,8 +9,9 @@ CS) and each time limit L (seconds per instance), solves every instance with
 ``Search()`` under ``MaxRuntime(L)``, and (with ``--rl``) with RL sampling given
 the same wall time (``RL(samples=10**9)`` under the same criterion); Saving is
 listed for reference. Prints the mean obj per cell and limit beside the bar
-(0.85 x the paper's best figure), writes results/search.json and .md and a
-figure of obj against seconds (results/search-anytime.png).
+(0.85 x the paper's best figure), writes results/NAME.json and .md (``--out``,
+default search) and, with more than one limit, a figure of obj against seconds
+(results/NAME-anytime.png).
 
 ``-O KEY=VALUE`` sets any other option of ``Search`` (``-O noise=0.1``), so
 that each measured variant of the search's parameters can be run again.
@@ -30,7 +31,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import RESULTS, hardware, solve_each, write_results  # noqa: E402
+from _common import (RESULTS, cell_list, hardware, number_list, positive_int, solve_each,
+                     write_results)  # noqa: E402
 
 from evrp_eps.problem.generators import generate  # noqa: E402
 from evrp_eps.solvers import MaxRuntime, Saving, Search, solve, solver_class  # noqa: E402
@@ -45,9 +47,9 @@ BARS = {("syn-ev6", 12): 21.7, ("syn-ev6", 24): 42.7, ("syn-ev12", 12): 11.5,
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, default=20, help="instances per cell (default 20)")
-    ap.add_argument("--limits", default="1,5,15,60", help="seconds per instance (default 1,5,15,60)")
-    ap.add_argument("--cells", default="syn-ev6:12,syn-ev6:24,syn-ev12:12,syn-ev12:24")
+    ap.add_argument("--n", type=positive_int, default=20, help="instances per cell (default 20)")
+    ap.add_argument("--limits", type=number_list, default="1,5,15,60", help="seconds per instance (default 1,5,15,60)")
+    ap.add_argument("--cells", type=cell_list, default="syn-ev6:12,syn-ev6:24,syn-ev12:12,syn-ev12:24")
     ap.add_argument("--rl", action="store_true", help="also RL sampling with the same wall time")
     ap.add_argument("--pilot-depth", type=int, default=1, choices=(1, 2),
                     help="the search's pilot_depth (2: nested pilot)")
@@ -59,8 +61,8 @@ def main(argv=None) -> int:
     ap.add_argument("--merge", default="",
                     help="comma-separated names of earlier results files to join (see above)")
     args = ap.parse_args(argv)
-    limits = [float(x) for x in args.limits.split(",") if x]
-    cells = [(c.split(":")[0], float(c.split(":")[1])) for c in args.cells.split(",")]
+    limits = args.limits
+    cells = args.cells
     hw = hardware()
     print(hw)
     if not limits and not args.merge:
@@ -113,12 +115,15 @@ def main(argv=None) -> int:
         ph = (preset, int(horizon))
         row = [key, f"{PAPER_BEST.get(ph, float('nan')):g}", f"{BARS.get(ph, float('nan')):g}",
                f"{cell['saving']:.2f}"]
-        for x in limits:
+        for x in limits:  # (merged runs may hold other limits for other cells: "-")
+            if x not in cell["search"]:
+                row.append("-")
+                continue
             obj = cell["search"][x]["obj"]
             met = obj <= BARS.get(ph, -np.inf)
             row.append(f"{obj:.2f}{' (met)' if met else ''}")
         if with_rl:
-            row += [f"{cell['rl'][x]['obj']:.2f}" for x in limits]
+            row += [f"{cell['rl'][x]['obj']:.2f}" if x in cell["rl"] else "-" for x in limits]
         lines.append("| " + " | ".join(row) + " |")
     committed = RESULTS / "rl.json"
     if args.n == 100 and committed.exists():  # the same 100 instances as benchmarks/rl.py
@@ -132,12 +137,13 @@ def main(argv=None) -> int:
                   "|:--|--:|--:|--:|" + "--:|" * len(limits)]
         for (preset, horizon) in cells:
             key = f"{preset} T={horizon:g}"
-            if key not in main_rows:
-                continue
-            r = main_rows[key]
+            r = main_rows.get(key, {})
+            if not all(s in r for s in ("saving", "rl", "rl:1280")):
+                continue  # (a rl.py run with other options: not the committed figures)
             lines.append(f"| {key} | {r['saving']['obj']:.2f} | {r['rl']['obj']:.2f} | "
                          f"{r['rl:1280']['obj']:.2f} | " +
-                         " | ".join(f"{results[key]['search'][x]['obj']:.2f}" for x in limits)
+                         " | ".join(f"{results[key]['search'][x]['obj']:.2f}"
+                                    if x in results[key]["search"] else "-" for x in limits)
                          + " |")
     md = "\n".join(lines) + "\n"
     print(md)
@@ -158,9 +164,10 @@ def main(argv=None) -> int:
         for ax, (preset, horizon) in zip(axes[0], cells):
             key = f"{preset} T={horizon:g}"
             cell = results[key]
-            ax.plot(limits, [cell["search"][x]["obj"] for x in limits], "o-", label="search")
+            mine = [x for x in limits if x in cell["search"]]
+            ax.plot(mine, [cell["search"][x]["obj"] for x in mine], "o-", label="search")
             if with_rl:
-                ax.plot(limits, [cell["rl"][x]["obj"] for x in limits], "s-",
+                ax.plot(mine, [cell["rl"][x]["obj"] for x in mine], "s-",
                         label="RL sampling")
             ax.axhline(cell["saving"], color="grey", ls=":", label="Saving")
             ph = (preset, int(horizon))
@@ -173,6 +180,7 @@ def main(argv=None) -> int:
             ax.set_title(key)
         axes[0][0].legend(fontsize=7)
         fig.savefig(RESULTS / f"{args.out}-anytime.png", dpi=110)
+        print(f"wrote {RESULTS / (args.out + '-anytime.png')}")
         plt.close(fig)
     return 0
 

@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import hardware, write_results  # noqa: E402
+from _common import hardware, positive_number, write_results  # noqa: E402
 from search_large import large_instance  # noqa: E402
 
 from evrp_eps.evaluation import warm_up  # noqa: E402
@@ -54,7 +54,7 @@ def label(config: str) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--instances", default=DEFAULT_INSTANCES)
-    ap.add_argument("--limit", type=float, default=60.0, help="seconds per solve (default 60)")
+    ap.add_argument("--limit", type=positive_number, default=60.0, help="seconds per solve (default 60)")
     ap.add_argument("--configs", default="regions=1;;workers=2",
                     help="';'-separated Search option lists (default 'regions=1;;workers=2')")
     ap.add_argument("--out", default="search-regions")

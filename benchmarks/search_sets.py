@@ -22,7 +22,7 @@ from pathlib import Path
 
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import hardware, solve_each, write_results  # noqa: E402
+from _common import (hardware, positive_int, positive_number, solve_each, write_results)  # noqa: E402
 
 from evrp_eps.problem.generators import generate  # noqa: E402
 from evrp_eps.solvers import CPTSN, MaxRuntime, Saving, Search, solve, solver_class  # noqa: E402
@@ -33,11 +33,11 @@ SETS = ("syn-th-12,syn-th-24,syn-th-36,syn-th-48,syn-bs-25,syn-bs-50,syn-bs-75,s
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, default=10, help="instances per set (default 10)")
-    ap.add_argument("--limit", type=float, default=5.0, help="seconds per instance (default 5)")
+    ap.add_argument("--n", type=positive_int, default=10, help="instances per set (default 10)")
+    ap.add_argument("--limit", type=positive_number, default=5.0, help="seconds per instance (default 5)")
     ap.add_argument("--sets", default=SETS, help="comma-separated presets ('' to skip)")
     ap.add_argument("--real-n", type=int, default=3, help="real-like-ev12 instances (0: skip)")
-    ap.add_argument("--real-limit", type=float, default=60.0,
+    ap.add_argument("--real-limit", type=positive_number, default=60.0,
                     help="seconds per real-like instance, for both solvers (default 60)")
     ap.add_argument("--out", default="search-sets")
     args = ap.parse_args(argv)

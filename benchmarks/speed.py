@@ -1,5 +1,7 @@
-"""Speed of the simulator-driven naive solvers (issue bars: Rand S=12800 on one
-Syn-ev12 T=12 instance <= 2 s; Greed on 100 instances <= 1 s).
+"""Speed of the simulator-driven naive solvers: Greed and Rand.
+
+Issue bars: Rand S=12800 on one Syn-ev12 T=12 instance <= 2 s; Greed on 100
+instances <= 1 s. Writes benchmarks/results/speed.{json,md}.
 
     python benchmarks/speed.py [--repeats 5]
 
@@ -16,7 +18,7 @@ import sys
 import time
 
 sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parent))
-from _common import hardware, write_results  # noqa: E402
+from _common import hardware, positive_int, write_results  # noqa: E402
 
 from evrp_eps.problem.generators import generate  # noqa: E402
 from evrp_eps.solvers import Greedy, Random, solve, solve_batch  # noqa: E402
@@ -33,7 +35,7 @@ def timed(fn, repeats):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--repeats", type=positive_int, default=5)
     args = ap.parse_args(argv)
 
     one = generate("syn-ev12", 1, seed=0)[0]

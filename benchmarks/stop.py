@@ -7,7 +7,8 @@ seed-0 syn-bs-100 instance (100 BSs, 12 EVs, T = 12 h), with the default S =
 12800 (which may finish first) and with S = 10**7 (where the limit binds), and
 reports per run the wall time, the samples drawn and what stopped it, beside
 the time of one chunk of rollouts: the solve checks its criterion after every
-chunk, so it should end within ``limit`` plus one chunk.
+chunk, so it should end within ``limit`` plus one chunk. Writes
+benchmarks/results/stop.{json,md}.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import hardware, write_results  # noqa: E402
+from _common import hardware, positive_int, positive_number, write_results  # noqa: E402
 
 from evrp_eps.problem.generators import generate  # noqa: E402
 from evrp_eps.solvers import MaxRuntime, Random, solve  # noqa: E402
@@ -28,8 +29,8 @@ from evrp_eps.solvers.random import RANDOM_CHUNK  # noqa: E402
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--limit", type=float, default=2.0, help="MaxRuntime seconds (default 2)")
-    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--limit", type=positive_number, default=2.0, help="MaxRuntime seconds (default 2)")
+    ap.add_argument("--repeats", type=positive_int, default=5)
     args = ap.parse_args(argv)
     data = generate("syn-bs-100", 1, seed=0)[0]
     solve(data, Random(samples=RANDOM_CHUNK))  # compile / load kernels

@@ -27,7 +27,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import hardware, write_results  # noqa: E402
+from _common import hardware, positive_int, write_results  # noqa: E402
 
 CASES = (("noop", None), ("cp-tsn:0.05", 10.0), ("cp-tsn:0.5", 5.0), ("search", 5.0),
          ("random:10000000", 5.0), ("rl:1000000", 5.0))
@@ -48,7 +48,7 @@ def run_once(solver: str, limit: float | None, instance: str = "example") -> dic
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--repeats", type=positive_int, default=3)
     ap.add_argument("--instance", default="example",
                     help="a generator preset (its first seed-0 instance), or example")
     args = ap.parse_args(argv)
