@@ -6,6 +6,7 @@ import io
 import json
 import signal
 import sys
+from pathlib import Path
 
 import pytest
 from helpers import late_bs, two_bs
@@ -226,7 +227,7 @@ def test_a_ctrl_c_during_an_anytime_solve_keeps_the_best_plan(capsys, ctrl_c_as_
                         "-o", out)
     assert rc == 0 and "stopping with the best plan so far" in err
     assert "interrupted: this is the best plan found before the interruption" in err
-    assert "stopped by interrupt" in text and out.exists()
+    assert "stopped by Ctrl-C" in text and out.exists()
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
@@ -537,7 +538,7 @@ def test_a_sigterm_is_handled_as_a_ctrl_c(capsys, monkeypatch, tmp_path):
     rc, text, err = run(capsys, "solve", "example", "--solver", "search", "--no-progress",
                         "-o", out)
     assert rc == 0 and "stopping with the best plan so far" in err
-    assert "stopped by interrupt" in text and out.exists()
+    assert "stopped by Ctrl-C" in text and out.exists()
     rc, _, err = run(capsys, "solve", "example", "--solver", "greedy", "--no-progress")
     assert rc == 130 and err.strip() == "evrp-eps: interrupted"
     assert signal.getsignal(signal.SIGTERM) is before
@@ -641,3 +642,47 @@ def test_regression_an_output_under_a_file_names_the_path_given(capsys, tmp_path
     assert run(capsys, "solve", "example", "--solver", "greedy", "-o", sol)[0] == 0
     err = fails(capsys, "report", sol, "-o", sol / "r.html")
     assert err.strip() == f"evrp-eps: error: cannot write {sol / 'r.html'}: Not a directory"
+
+
+def test_regression_outputs_that_cannot_be_written_are_refused_before_solving(
+        capsys, tmp_path, monkeypatch):
+    # they were found only after the solve, some outputs written and others not
+    import evrp_eps.cli.main as cli_main
+
+    def no_solve(*args, **kwargs):
+        raise AssertionError("solved before checking the outputs")
+
+    monkeypatch.setattr(cli_main, "solve", no_solve)
+    a_file = tmp_path / "sol.json"
+    a_file.write_text("{}")
+    fails(capsys, "solve", "example", "--plot", a_file / "x",
+          fragments=["--plot", "is a file, not a folder"])
+    fails(capsys, "solve", "example", "-o", a_file / "x.json",
+          fragments=["-o", "is a file, not a folder"])
+    fails(capsys, "solve", "example", "--animate", tmp_path / "no" / "a.gif",
+          fragments=["--animate", "does not exist"])
+    fails(capsys, "evaluate", "example", "--markdown", tmp_path / "no" / "t.md",
+          fragments=["--markdown", "does not exist"])
+    if Path("/proc").is_dir():  # a folder that takes no new files, even for root
+        fails(capsys, "solve", "example", "--plot", "/proc/evrp-eps-plots",
+              fragments=["--plot", "cannot write in '/proc'"])
+    # the solution file would be overwritten by a schedule or a plot
+    fails(capsys, "solve", "example", "-o", tmp_path / "s" / "schedule.json", "--schedule",
+          tmp_path / "s", fragments=["-o", "--schedule", "writes a file of that name"])
+    fails(capsys, "solve", "example", "-o", tmp_path / "s" / "ev-ev0.txt", "--schedule",
+          tmp_path / "s", fragments=["writes a file of that name"])
+    fails(capsys, "solve", "example", "-o", tmp_path / "p" / "summary.png", "--plot",
+          tmp_path / "p", fragments=["--plot", "writes a file of that name"])
+
+
+def test_a_schedule_folder_with_sheets_of_other_evs_is_warned_of(capsys, tmp_path):
+    folder = tmp_path / "sheets"
+    folder.mkdir()
+    (folder / "ev-van-9.txt").write_text("an older plan")
+    rc, out, err = run(capsys, "solve", "example", "--schedule", folder, "-o",
+                       folder / "sol.json", "--no-progress")
+    assert rc == 0 and (folder / "sol.json").is_file() and (folder / "ev-ev0.txt").is_file()
+    assert ("warning: " + str(folder) + " also holds 1 sheet of EVs not in this plan "
+            "(ev-van-9.txt), left from an earlier one") in err
+    rc, out, err = run(capsys, "solve", "example", "--schedule", folder, "--no-progress")
+    assert rc == 0 and "also holds 1 sheet" in err

@@ -30,7 +30,7 @@ def test_summary_routes_and_distances():
 def test_summary_has_the_typed_statistics_line():
     data = load_json(example_path())
     text = format_solution(solve(data, Random(samples=30)))
-    assert "sampled   30 episodes (stopped by samples)" in text
+    assert "sampled   30 episodes (stopped by its sample count)" in text
     assert len(text.splitlines()) == 8 + data.n_ev
 
 

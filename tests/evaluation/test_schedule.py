@@ -89,6 +89,10 @@ def test_regression_waits_in_a_row_are_one_line_of_the_sheet():
     assert sum(r["action"] == "wait" for r in schedule_rows(sol)) == 720
     body = [line for line in ev_sheet(sol, 0).splitlines() if "wait" in line]
     assert body == ["0:00-24:00  wait at Depot"]
+    # regression: with a start time, the whole day read "22:00-22:00", no time at all
+    late = solve(b.build().replace(start_time="2026-12-16T22:00+09:00"), "noop")
+    body = [line for line in ev_sheet(late, 0).splitlines() if "wait" in line]
+    assert body == ["22:00-22:00 +1d  wait at Depot"]
 
 
 def test_cli_solve_schedule(tmp_path, capsys):
@@ -111,6 +115,8 @@ def test_with_a_start_time_sheets_and_tables_show_the_wall_clock():
     assert "times: wall clock, the plan starts 2026-12-16 23:00 UTC+09:00" in sheet
     lines = sheet.splitlines()
     assert lines.index("--- 2026-12-17 ---") < lines.index("00:30-01:17  give 7.8 kWh to bs0")
+    # regression: an action ending on a later day showed no day ("23:00-00:00")
+    assert "23:00-00:00 +1d  drive to bs0 (41.0 km)" in lines
     from evrp_eps.evaluation.html_report import report_html
     page = report_html(sol)
     assert "2026-12-16 23:00 UTC+09:00" in page and "<td>00:30 +1d</td>" in page

@@ -19,6 +19,7 @@ import math
 import os
 import signal
 import sys
+import tempfile
 import threading
 import time
 import warnings
@@ -538,23 +539,62 @@ def refuse_overwriting_inputs(outputs, inputs) -> None:
                                "it would replace that file: give another file name")
 
 
+def check_writable(flag: str, path: str, folder: bool = False) -> None:
+    """CliError unless the output ``path`` of ``flag`` can be written: a file in an
+    existing folder that takes new files, or (``folder``) a folder that exists or can
+    be made there. Checked before any work, so that no long solve ends in an error
+    about where to put its result."""
+    target = Path(path).expanduser().absolute()
+    if folder:
+        if target.exists() and not target.is_dir():
+            raise CliError(f"{flag} {path}: a file of that name exists; give a folder")
+        where = target  # the first folder up the path that exists must take new ones
+        while not where.exists():
+            where = where.parent
+        if not where.is_dir():
+            raise CliError(f"{flag} {path}: {str(where)!r} is a file, not a folder")
+    else:
+        if target.is_dir():
+            raise CliError(f"{flag} {path}: is a folder; give a file name")
+        where = target.parent
+        if not where.is_dir():
+            what = "is a file, not a folder" if where.exists() else "does not exist"
+            raise CliError(f"{flag} {path}: folder {str(where)!r} {what}")
+    try:
+        with tempfile.TemporaryFile(dir=where):
+            pass
+    except OSError as exc:
+        raise CliError(f"{flag} {path}: cannot write in {str(where)!r} "
+                       f"({exc.strerror or type(exc).__name__})") from None
+
+
+SCHEDULE_FILES = ("schedule.csv", "schedule.json", "ev-*.txt")
+"""What --schedule writes into its folder (a sheet per EV: ev-<id>.txt)."""
+PLOT_FILES = ("summary.png",)
+"""What --plot writes into its folder."""
+
+
 def check_outputs(args) -> None:
-    """Refuse, before any solving, output paths that could only fail afterwards."""
+    """Refuse, before any solving, output paths that could only fail afterwards,
+    and a solution file that the schedules or plots would then overwrite."""
     refuse_overwriting_inputs([("-o", args.output)],
                               [("INSTANCE", args.instance), ("--state", args.state)])
-    def parent_exists(flag: str, path: str) -> None:
-        parent = Path(path).expanduser().resolve().parent
-        if not parent.is_dir():
-            raise CliError(f"{flag} {path}: folder {str(parent)!r} does not exist")
-
+    folders = [(flag, folder, names) for flag, folder, names in (
+        ("--schedule", args.schedule, SCHEDULE_FILES), ("--plot", args.plot, PLOT_FILES))
+        if folder]
+    out = Path(args.output).absolute() if args.output else None
+    for flag, folder, names in folders:
+        if out is not None and out.parent == Path(folder).absolute() and any(
+                out.match(n) for n in names):
+            raise CliError(f"-o {args.output}: {flag} {folder} writes a file of that name "
+                           "there; give the solution another name or folder")
     if args.output:
-        if Path(args.output).is_dir():
-            raise CliError(f"-o {args.output}: is a folder; give a file name (SOLUTION.json)")
-        parent_exists("-o", args.output)
-    for flag, folder in (("--schedule", args.schedule), ("--plot", args.plot)):
-        if folder and Path(folder).exists() and not Path(folder).is_dir():
-            raise CliError(f"{flag} {folder}: a file of that name exists; give a folder")
+        check_writable("-o", args.output)
+    for flag, folder, _ in folders:
+        check_writable(flag, folder, folder=True)
     _check_animation_args(args)
+    if args.animate:
+        check_writable("--animate", args.animate)
 
 
 def cmd_solve(args) -> int:
@@ -582,6 +622,15 @@ def cmd_solve(args) -> int:
     if args.schedule:
         paths = write_schedules(result, args.schedule)
         _echo(f"wrote {len(paths)} schedule files to {args.schedule}")
+        written = {p.name for p in paths}
+        stale = sorted(p.name for p in Path(args.schedule).glob("ev-*.txt")
+                       if p.name not in written)
+        if stale:  # (a dispatcher could hand out a sheet of an older plan)
+            shown = ", ".join(stale[:3]) + (", ..." if len(stale) > 3 else "")
+            print(f"{PROG}: warning: {args.schedule} also holds {len(stale)} sheet"
+                  f"{'s' if len(stale) > 1 else ''} of EVs not in this plan ({shown}), "
+                  "left from an earlier one: remove them before handing the sheets out",
+                  file=sys.stderr)
     if args.plot:
         _echo(f"wrote plots to {_save_summary_plot(result, args.plot)}")
     if args.animate:
@@ -680,6 +729,9 @@ def cmd_state(args) -> int:
 def cmd_plot(args) -> int:
     _check_animation_args(args)
     refuse_overwriting_inputs([("--animate", args.animate)], [("SOLUTION", args.solution)])
+    check_writable("-o", args.output, folder=True)
+    if args.animate:
+        check_writable("--animate", args.animate)
     result = load_result(args.solution)
     print(f"wrote plots to {_save_summary_plot(result, args.output)}")
     if args.animate:
@@ -741,10 +793,7 @@ def cmd_evaluate(args) -> int:
     outputs = [(flag, out) for flag, out in (("--markdown", args.markdown), ("--csv", args.csv),
                                             ("--per-instance", args.per_instance)) if out]
     for i, (flag, out) in enumerate(outputs):
-        if not os.path.isdir(os.path.dirname(os.path.abspath(out))):
-            raise FileNotFoundError(f"no such directory for output {out!r}")
-        if os.path.isdir(out):
-            raise CliError(f"{flag} {out}: is a folder; give a file name")
+        check_writable(flag, out)
         for other, earlier in outputs[:i]:
             if os.path.abspath(out) == os.path.abspath(earlier):
                 raise CliError(f"{flag} {out}: also given as {other}; each output needs a "

@@ -55,7 +55,7 @@ def format_solution(solution: Result) -> str:
         f"T = {d.horizon_h:g} h"
         + ("" if d.start is None else
            f", planned from the live state at {clock_text(d.start_time, d.start.time_h)}"),
-        *([f"start     {start_text(d.start_time)} (times below: wall clock)"]
+        *([f"start     {start_text(d.start_time)}"]
           if d.start_time else []),
         f"solver    {solution.solver} (seed {solution.seed})",
         f"dist      {m.dist_km:.4g} km per EV",

@@ -148,8 +148,10 @@ def rows_by_ev(solution: Result, rows: list[dict] | None = None) -> list[list[di
 
 
 def ev_sheet(solution: Result, ev: int, rows: list[dict] | None = None) -> str:
-    """A plain-text sheet for one EV's driver (40 columns), from ``rows`` (of
-    :func:`schedule_rows`; made if not given)."""
+    """A plain-text sheet for one EV's driver, from ``rows`` (of
+    :func:`schedule_rows`; made if not given). With a start time, a line marks
+    each new calendar day, and an action that ends on a later day than it
+    starts says so ('22:41-01:37 +1d')."""
     d = solution.data
     lines = [f"EV {ev_title(d, ev)}  ({d.name or 'plan'}, {solution.solver})",
              ev_situation(solution, ev),
@@ -168,6 +170,9 @@ def ev_sheet(solution: Result, ev: int, rows: list[dict] | None = None) -> str:
             lines.append(f"--- {date_text(d.start_time, r['start_h'])} ---")
         start = clock_text(d.start_time, r["start_h"], days=False)
         end = clock_text(d.start_time, r["end_h"], days=False)
+        later = day_of(d.start_time, r["end_h"]) - day
+        if later:  # (else a 24 h wait from 22:00 read '22:00-22:00': no time at all)
+            end += f" +{later}d"
         lines.append(f"{start}-{end}  {what}")
         lines.append(f"      battery {r['battery_start_kwh']:.1f} -> {r['battery_end_kwh']:.1f} kWh")
     return "\n".join(lines) + "\n"

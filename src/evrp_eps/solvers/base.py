@@ -35,7 +35,7 @@ from evrp_eps.problem.io import check_flag, unknown_field_message
 from evrp_eps.problem.generators import MAX_SEED  # (one largest seed: generators and solvers)
 from evrp_eps.simulation.batch import same_size_groups
 from evrp_eps.simulation.record import EpisodeRecord
-from evrp_eps.solvers.stop import Progress, StoppingCriterion
+from evrp_eps.solvers.stop import Progress, StoppingCriterion, stop_reason_text
 
 
 class StopIgnoredWarning(UserWarning):
@@ -149,7 +149,8 @@ class SamplingStats(Stats):
     criterion) or 'interrupt' (a Ctrl-C, see :func:`~evrp_eps.solvers.stop.stop_on_interrupt`)."""
 
     def summary(self) -> str:
-        return (f"sampled   {self.samples} episodes (stopped by {self.stopped_by}); best is "
+        return (f"sampled   {self.samples} episodes (stopped by "
+                f"{stop_reason_text(self.stopped_by)}); best is "
                 f"#{self.best_sample}, found after {self.best_found_s:.3g} s")
 
 

@@ -66,7 +66,8 @@ from evrp_eps.solvers.replay import replay
 from evrp_eps.solvers.regions import region_instance, split_regions
 from evrp_eps.solvers.rules import Saving, nearest_visitable_cs, saving_choice, saving_score
 from evrp_eps.solvers.stop import (MaxRuntime, Progress, StoppingCriterion, interrupt_requested,
-                                   listen_for_request, release_request, share_request)
+                                   listen_for_request, release_request, share_request,
+                                   stop_reason_text)
 
 
 # ------------------------------------------------------------ compiled parts
@@ -355,7 +356,7 @@ class SearchStats(Stats):
         return (f"search    {self.iterations} iterations, {self.evaluations} evaluations; "
                 f"Saving {self.saving_obj:.4g}{kept}{pilot} -> best found "
                 f"after {self.best_found_s:.3g} s, {self.pilot_reruns} pilot reruns "
-                f"(stopped by {self.stopped_by})")
+                f"(stopped by {stop_reason_text(self.stopped_by)})")
 
 
 @register

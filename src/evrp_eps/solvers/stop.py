@@ -305,5 +305,15 @@ def listen_for_request(request) -> None:
         _requests.append(request)
 
 
+STOP_REASONS = {"stop": "its stopping criterion", "interrupt": "Ctrl-C",
+                "samples": "its sample count", "iterations": "its iteration count"}
+"""The words a summary uses for each ``stopped_by`` value of a solver's stats."""
+
+
+def stop_reason_text(stopped_by: str) -> str:
+    """``stopped_by`` (e.g. 'stop') in a summary's words ('its stopping criterion')."""
+    return STOP_REASONS.get(stopped_by, stopped_by)
+
+
 __all__ = ["AnyOf", "MaxIterations", "MaxRuntime", "NoImprovement", "Progress",
            "StoppingCriterion", "interrupt_requested", "stop_on_interrupt"]
