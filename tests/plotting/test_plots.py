@@ -129,6 +129,19 @@ def test_routes_colour_bss_by_their_state_at_the_horizon(sols):
     assert by_label["BS down at T"] == down_at_t and by_label["BS up at T"] == d.n_bs - down_at_t
 
 
+def test_regression_the_animation_map_does_not_colour_bss_by_their_state_at_t(sols):
+    # the animation drew each BS's state at T under its live one, with a legend
+    # that said "at T": with bs_state="now" they are grey, the legend says "now"
+    ax = plot_routes(sols[0], bs_state="now")
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert "BS up now" in labels and "BS down now" in labels
+    assert not any("at T" in label for label in labels)
+    grey = [c for c in ax.collections if len(c.get_offsets()) == sols[0].data.n_bs]
+    assert len(grey) == 1 and np.allclose(grey[0].get_facecolor()[:, :3], 0.85)
+    with pytest.raises(ValueError, match="bs_state = 'later' must be 'at T' or 'now'"):
+        plot_routes(sols[0], bs_state="later")
+
+
 def test_summary_has_four_rows_per_solution(sols):
     fig = plot_summary(sols)
     assert len(fig.axes) == 1 + 3 * len(sols)

@@ -18,7 +18,8 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from evrp_eps.plotting.fonts import Labeller, literal
-from evrp_eps.plotting.plots import ROUTE_GID, ev_colour, file_figure, node_xy, plot_routes
+from evrp_eps.plotting.plots import (BS_DOWN, BS_UP, ROUTE_GID, ev_colour, file_figure, node_xy,
+                                     plot_routes)
 from evrp_eps.problem.clock import clock_text, duration_text
 from evrp_eps.problem.io import atomic_path
 from evrp_eps.solvers.base import Result
@@ -99,6 +100,9 @@ def check_animation_path(path: str | os.PathLike) -> Path:
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in (".gif", ".mp4"):
+        if path.name.lower() in (".gif", ".mp4"):  # (a suffix alone is a hidden name)
+            raise ValueError(f"{path.name!r} has no name before {path.name!r}; e.g. "
+                             f"plan{path.name}")
         raise ValueError(f"{path.name!r} must end in .gif or .mp4")
     if path.is_dir():
         raise ValueError(f"{str(path)!r} is a folder; give a file name")
@@ -115,6 +119,7 @@ def animate(solution: Result, path: str | os.PathLike, frames: int = 120, fps: i
     ``progress`` shows a bar of the frames drawn (on stderr): a large plan takes a
     second or more per frame."""
     from matplotlib import animation
+    from matplotlib.colors import ListedColormap
 
     try:
         path = check_animation_path(path)
@@ -128,7 +133,7 @@ def animate(solution: Result, path: str | os.PathLike, frames: int = 120, fps: i
     d = solution.data
     fig = file_figure(figsize=(10, 5))
     ax_map, ax_bat = fig.subplots(1, 2, gridspec_kw={"width_ratios": [3, 1]})
-    plot_routes(solution, ax=ax_map)
+    plot_routes(solution, ax=ax_map, bs_state="now")  # (each frame colours the BSs)
     for routes in ax_map.collections:  # keep the routes faint: the EVs move over them
         if routes.get_gid() == ROUTE_GID:
             routes.set_alpha(0.25)
@@ -155,7 +160,8 @@ def animate(solution: Result, path: str | os.PathLike, frames: int = 120, fps: i
     ax_bat.set_xlabel("battery (% of its capacity)")
     xy, _, _ = node_xy(d)
     bs_dots = ax_map.scatter(xy[: d.n_bs, 0], xy[: d.n_bs, 1], s=25, zorder=4,
-                             c=np.zeros(d.n_bs), cmap="RdYlGn", vmin=0, vmax=1)
+                             c=np.zeros(d.n_bs), cmap=ListedColormap([BS_DOWN, BS_UP]),
+                             vmin=0, vmax=1)
     clock = fig.suptitle("")
     title = literal(f"{d.name or 'plan'} ({solution.solver})")
 

@@ -11,6 +11,7 @@ rule of the problem: the curves are the exact breakpoints that
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Literal
 
 import numpy as np
 
@@ -147,15 +148,23 @@ ROUTE_GID = "routes"
 """The ``gid`` of the arrows :func:`plot_routes` draws (one quiver per EV)."""
 
 
-def plot_routes(solution: Result, ax=None, labels: bool | None = None):
+BS_UP, BS_DOWN = "tab:green", "tab:red"
+"""Colours of a base station that is up, and down."""
+
+
+def plot_routes(solution: Result, ax=None, labels: bool | None = None,
+                bs_state: Literal["at T", "now"] = "at T"):
     """The route network: BSs sized by capacity and coloured by their state at the
     horizon (down or up), CSs marked fast or slow, one colour per EV with arrows in
     travel order (waits, which stay put, draw nothing). ``labels`` names every
     station (its name, else its id; default: on maps of at most LABEL_NODES_UP_TO
-    stations).
+    stations). ``bs_state="now"`` draws the BSs grey, with legend entries for up
+    and down now: for a figure that colours their state as time goes (the animation).
     Latitude/longitude maps keep the local aspect (a degree of longitude is
     cos(latitude) of a degree of latitude)."""
     check_flag("plot_routes", "labels", labels, none=True)
+    if bs_state not in ("at T", "now"):
+        raise ValueError(f"plot_routes: bs_state = {bs_state!r} must be 'at T' or 'now'")
     ax = _axes(ax)
     d = solution.data
     names, legend_fonts = Labeller(), []
@@ -163,13 +172,18 @@ def plot_routes(solution: Result, ax=None, labels: bool | None = None):
     bs, cs = xy[: d.n_bs], xy[d.n_bs:]
     if d.n_bs:
         size = 15 + 60 * d.bs_capacity_kwh / d.bs_capacity_kwh.max()
-        down = np.array([solution.record.bs_trajectory(i)[1][-1] <= 0.0
-                         for i in range(d.n_bs)])
-        for mask, colour, label in ((~down, "tab:green", "BS up at T"),
-                                    (down, "tab:red", "BS down at T")):
-            if mask.any():
-                ax.scatter(bs[mask, 0], bs[mask, 1], s=size[mask], c=colour, marker="o",
-                           label=label, zorder=2)
+        if bs_state == "now":
+            ax.scatter(bs[:, 0], bs[:, 1], s=size, c="0.85", marker="o", zorder=2)
+            for colour, label in ((BS_UP, "BS up now"), (BS_DOWN, "BS down now")):
+                ax.scatter([], [], s=25, c=colour, marker="o", label=label)
+        else:
+            down = np.array([solution.record.bs_trajectory(i)[1][-1] <= 0.0
+                             for i in range(d.n_bs)])
+            for mask, colour, label in ((~down, BS_UP, "BS up at T"),
+                                        (down, BS_DOWN, "BS down at T")):
+                if mask.any():
+                    ax.scatter(bs[mask, 0], bs[mask, 1], s=size[mask], c=colour,
+                               marker="o", label=label, zorder=2)
     fast = d.cs_is_fast
     ax.scatter(cs[fast, 0], cs[fast, 1], s=45, c="k", marker="^", label="fast CS", zorder=2)
     if (~fast).any():
