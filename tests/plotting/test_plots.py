@@ -176,6 +176,12 @@ def test_cli_plot_replays_a_saved_solution(tmp_path, capsys):
     (tmp_path / "bad.json").write_text("{}")
     assert main(["plot", str(tmp_path / "bad.json")]) == 2
     assert "not an evrp-eps solution file" in capsys.readouterr().err
+    # regression: -o fig.png made a folder of that name; an existing file was "File exists"
+    assert main(["plot", str(path), "-o", str(tmp_path / "fig.png")]) == 2
+    assert "plot writes into a folder" in capsys.readouterr().err
+    assert not (tmp_path / "fig.png").exists()
+    assert main(["plot", str(path), "-o", str(path)]) == 2
+    assert "a file of that name exists; give a folder" in capsys.readouterr().err
 
 
 def test_regression_a_refused_call_leaves_no_figure_open(sols):

@@ -187,3 +187,18 @@ def test_regression_tuple_statistics_read_back_as_tuples():
         assert back == stats and hash(back) == hash(stats)
     finally:
         STATS_KINDS.pop("tuple-stats-t", None)
+
+
+def test_regression_an_error_in_a_saved_state_names_the_state_once(tmp_path):
+    # it read "sol.json: state: state: time_h = ..."
+    from evrp_eps.solvers import Saving, state_at
+
+    data = load_json(example_path())
+    replanned = solve(state_at(solve(data, Saving()), 3.0), Saving())
+    raw = result_to_dict(replanned)
+    raw["state"]["time_h"] = -5
+    path = tmp_path / "sol.json"
+    path.write_text(json.dumps(raw))
+    with pytest.raises(ValueError) as caught:
+        load_result(path)
+    assert str(caught.value) == f"{path}: state: time_h = -5.0 must lie in [0, T = 12) h"

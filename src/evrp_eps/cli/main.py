@@ -730,6 +730,10 @@ def cmd_plot(args) -> int:
     _check_animation_args(args)
     refuse_overwriting_inputs([("--animate", args.animate)], [("SOLUTION", args.solution)])
     check_writable("-o", args.output, folder=True)
+    if Path(args.output).suffix.lower() in (".png", ".pdf", ".svg", ".jpg", ".jpeg") \
+            and not Path(args.output).is_dir():  # (it made a folder named fig.png)
+        raise CliError(f"-o {args.output}: plot writes into a folder (summary.png there); "
+                       "give a folder name")
     if args.animate:
         check_writable("--animate", args.animate)
     result = load_result(args.solution)

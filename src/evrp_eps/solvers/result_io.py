@@ -163,8 +163,8 @@ def _named(where: str, part: str):
     and the part (they speak of fields and steps of that part only)."""
     try:
         yield
-    except ValueError as exc:
-        raise type(exc)(f"{where}: {part}: {exc}") from None
+    except ValueError as exc:  # (the state's own errors begin "state: " already)
+        raise type(exc)(f"{where}: {part}: {str(exc).removeprefix(part + ': ')}") from None
 
 
 def result_from_dict(raw: dict, where: str = "solution") -> Result:
