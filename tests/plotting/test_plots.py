@@ -142,6 +142,16 @@ def test_regression_the_animation_map_does_not_colour_bss_by_their_state_at_t(so
         plot_routes(sols[0], bs_state="later")
 
 
+def test_time_axes_name_the_start_on_the_wall_clock_where_the_plan_has_one(sols):
+    assert plot_ev_batteries(sols[0]).get_xlabel() == "time (h)"
+    dated = solve(sols[0].data.replace(start_time="2026-12-16T22:00+09:00"), "saving")
+    label = "time (h from 2026-12-16 22:00 UTC+09:00)"
+    assert plot_ev_batteries(dated).get_xlabel() == label
+    assert plot_bs_batteries(dated).get_xlabel() == label
+    assert plot_down_count([dated]).get_xlabel() == label
+    assert plot_down_count([dated, sols[0]]).get_xlabel() == "time (h)"  # (two starts)
+
+
 def test_summary_has_four_rows_per_solution(sols):
     fig = plot_summary(sols)
     assert len(fig.axes) == 1 + 3 * len(sols)

@@ -16,6 +16,7 @@ from typing import Literal
 import numpy as np
 
 from evrp_eps.plotting.fonts import Labeller, literal
+from evrp_eps.problem.clock import start_text
 from evrp_eps.problem.io import check_flag
 from evrp_eps.problem.layout import node_positions
 from evrp_eps.solvers.base import Result
@@ -69,12 +70,21 @@ def plot_down_count(solutions: Sequence[Result] | Result, ax=None, labels=None):
         t = np.append(t, sol.data.horizon_h)
         count = np.append(count, count[-1])
         ax.step(t, count, where="post", label=f"{literal(label)} (down {sol.metrics.down:.3g})")
-    ax.set_xlabel("time (h)")
+    starts = {s.data.start_time for s in solutions}
+    ax.set_xlabel(time_axis_label(solutions[0].data) if len(starts) == 1 else "time (h)")
     ax.set_ylabel("BSs down")
     ax.set_xlim(0, max(s.data.horizon_h for s in solutions))
     ax.set_ylim(bottom=0)
     ax.legend(fontsize="small")
     return ax
+
+
+def time_axis_label(data) -> str:
+    """The label of a time axis: hours from the plan's start, and the start on the
+    wall clock where the instance has one (the schedules beside the figures give
+    wall-clock times)."""
+    return (f"time (h from {start_text(data.start_time)})" if data.start_time
+            else "time (h)")
 
 
 def plot_bs_batteries(solution: Result, ax=None, cmap: str = "viridis"):
@@ -92,7 +102,7 @@ def plot_bs_batteries(solution: Result, ax=None, cmap: str = "viridis"):
         line, = ax.plot(t, v, color=colours[c], lw=0.8,
                         label=f"{classes[c]:g} kWh" if c not in first_of_class else None)
         first_of_class.setdefault(c, line)
-    ax.set_xlabel("time (h)")
+    ax.set_xlabel(time_axis_label(d))
     ax.set_ylabel("BS battery (kWh)")
     ax.set_xlim(0, d.horizon_h)
     if d.n_bs:  # largest capacity first; only this function's lines (the axes may hold more)
@@ -113,7 +123,7 @@ def plot_ev_batteries(solution: Result, ax=None):
         text, font = names.label(d.ev_ids[k], f"EV {k}")
         legend_fonts += [f for f in font.get("fontfamily", []) if f not in legend_fonts]
         ax.plot(t, v, lw=1.0, label=text, color=ev_colour(k))
-    ax.set_xlabel("time (h)")
+    ax.set_xlabel(time_axis_label(d))
     ax.set_ylabel("EV battery (kWh)")
     ax.set_xlim(0, d.horizon_h)
     if d.n_ev <= 12:
