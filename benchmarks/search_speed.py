@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import hardware, positive_int, write_results  # noqa: E402
+from _common import hardware, nonneg_int, positive_int, write_results  # noqa: E402
 
 from evrp_eps.problem.generators import generate  # noqa: E402
 from evrp_eps.solvers import Search, solve  # noqa: E402
@@ -27,7 +27,8 @@ from evrp_eps.solvers import Search, solve  # noqa: E402
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--iterations", type=int, default=3000)
+    ap.add_argument("--iterations", type=nonneg_int, default=3000,
+                    help="neighbourhood-search iterations after the pilot (default 3000)")
     ap.add_argument("--repeats", type=positive_int, default=3)
     ap.add_argument("--out", default="search-speed")
     args = ap.parse_args(argv)
@@ -37,13 +38,16 @@ def main(argv=None) -> int:
     for preset in ("syn-ev12", "syn-ev6"):
         data = generate(preset, 1, seed=0)[0]
         solve(data, Search(iterations=3), seed=0)  # compile before timing
-        pilot = solve(data, Search(iterations=0), seed=0)
+        # the construction alone, timed as the whole solve is (a median of as many
+        # runs: one run, taken first, could read more than the whole solve's median)
+        pilot_s = statistics.median(solve(data, Search(iterations=0), seed=0).runtime_s
+                                    for _ in range(args.repeats))
         times = []
         for _ in range(args.repeats):
             tic = time.perf_counter()
             r = solve(data, Search(iterations=args.iterations), seed=0)
             times.append(time.perf_counter() - tic)
-        rows[preset] = {"median_s": statistics.median(times), "pilot_s": pilot.runtime_s,
+        rows[preset] = {"median_s": statistics.median(times), "pilot_s": pilot_s,
                         "obj": r.metrics.obj, "evaluations": r.stats.evaluations,
                         "plan_digest": hashlib.md5(repr(r.plan).encode()).hexdigest()[:8]}
         print(f"{preset}: {rows[preset]}", flush=True)
