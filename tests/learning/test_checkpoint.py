@@ -114,3 +114,30 @@ def test_non_finite_weights_are_refused(tmp_path, policy, value):
     save_policy(policy, path)  # a valid digest: the weights themselves are the problem
     with pytest.raises(CheckpointError, match="NaN or infinite"):
         load_policy(path)
+
+
+def test_regression_a_custom_baselines_numpy_state_is_written_readably(tmp_path):
+    # a baseline whose state or epoch statistics held numpy values made a last.pt
+    # that every reader refused (and the run could not resume)
+    import numpy as np
+
+    from evrp_eps.learning.checkpoint import atomic_save, plain
+
+    state = plain({"hist": np.zeros(3), "p": np.float64(0.5), "ok": np.bool_(True),
+                   "rows": [np.int64(2), (1.5, "a")]}, "baseline.state_dict()")
+    assert state["p"] == 0.5 and type(state["p"]) is float and state["ok"] is True
+    assert isinstance(state["hist"], torch.Tensor) and state["rows"] == [2, (1.5, "a")]
+    atomic_save({"format": "x", "baseline": state}, tmp_path / "c.pt")
+    assert torch.load(tmp_path / "c.pt", weights_only=True)["baseline"]["p"] == 0.5
+    with pytest.raises(TypeError, match=r"baseline.state_dict\(\)\['f'\] is a builtin_function_or_method: a "
+                                        "checkpoint holds only numbers"):
+        plain({"f": len}, "baseline.state_dict()")
+
+
+def test_only_a_node_selector_can_be_written_and_cuda_is_named_without_one(tmp_path, policy):
+    with pytest.raises(TypeError, match="the policy is a Linear, not a NodeSelector"):
+        save_policy(torch.nn.Linear(2, 2), tmp_path / "p.pt")
+    save_policy(policy, tmp_path / "p.pt")
+    if not torch.cuda.is_available():
+        with pytest.raises(ValueError, match="device = 'cuda': no CUDA device is available"):
+            load_policy(tmp_path / "p.pt", device="cuda")

@@ -135,3 +135,21 @@ def test_training_on_teacher_plans_imitates_them_and_starts_from_init_policy(tmp
     assert [r["phase"] for r in result.log] == ["imitation", "rl"]
     assert all(r["cpu_s"] > 0 for r in result.log)
     assert 0 <= result.log[1]["teacher_agreement"] <= 1  # the RL epoch imitated too
+
+
+def test_regression_a_refused_step_moves_the_teacher_plans_of_the_stepped_episodes_only():
+    # the plan positions moved on in every episode before the simulator refused one,
+    # so the refused episode's teacher then skipped its first node
+    from evrp_eps.simulation import InvalidActionError
+
+    data = [generate_instance("syn-bs-8", 4, i, horizon_h=6.0) for i in range(2)]
+    plans = [[list(s) for s in solve(d, Greedy()).plan] for d in data]
+    env = EVRPEnv(data, teacher_plans=plans)
+    env.observe()
+    first = env.teacher_actions().copy()
+    forbidden = int(np.flatnonzero(~env.observe().mask[0])[0])
+    with pytest.raises(InvalidActionError, match="episode 0"):
+        env.step(np.array([forbidden, first[1]]))
+    assert list(env.sim.state.n_steps) == [0, 1]  # (episode 1 took its step)
+    env.observe()
+    assert env.teacher_actions()[0] == first[0]  # episode 0's plan has not moved on

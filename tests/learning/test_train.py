@@ -123,6 +123,42 @@ def test_every_epoch_leaves_a_checkpoint_and_the_best_policy(tmp_path):
     assert result.best_valid_obj == min(r["valid_obj"] for r in result.log)
 
 
+def test_regression_a_custom_baseline_with_numpy_values_leaves_a_readable_checkpoint(tmp_path):
+    # its numpy statistics and state made a last.pt that every reader refused
+    import numpy as np
+
+    from evrp_eps.learning.checkpoint import read_checkpoint
+
+    class MeanBaseline:
+        def costs(self, instances, obj):
+            return np.full_like(obj, obj.mean())
+
+        def epoch_end(self, policy, valid):
+            return {"baseline_valid_obj": np.mean(valid), "p_value": np.float64("nan"),
+                    "baseline_replaced": np.bool_(False)}
+
+        def state_dict(self):
+            return {"history": np.zeros(3)}
+
+        def load_state_dict(self, state):
+            pass
+
+    trainer = Trainer(tiny_config(epochs=2), tmp_path, device="cpu", progress=False)
+    trainer.baseline = MeanBaseline()
+    trainer.fit()
+    stored = read_checkpoint(tmp_path / "last.pt")
+    assert stored["epoch"] == 2 and stored["log"][-1]["baseline_replaced"] is False
+    assert torch.equal(stored["baseline"]["history"], torch.zeros(3, dtype=torch.float64))
+
+
+
+def test_a_policy_the_checkpoints_cannot_hold_is_refused_before_training(tmp_path):
+    trainer = Trainer(tiny_config(epochs=1), tmp_path, device="cpu", progress=False)
+    trainer.policy = torch.nn.Linear(2, 2)
+    with pytest.raises(TypeError, match="the policy is a Linear, not a NodeSelector"):
+        trainer.fit()
+
+
 def test_regression_a_new_run_refuses_a_folder_that_holds_one(tmp_path):
     # train() overwrote the run's log and checkpoints without a word
     train(tiny_config(epochs=1), tmp_path, device="cpu", progress=False)

@@ -13,8 +13,10 @@ import os
 import tempfile
 from pathlib import Path
 
+import numpy as np
 import torch
 
+from evrp_eps.learning.device import resolve_device
 from evrp_eps.learning.policy import NodeSelector, PolicyConfig
 
 FORMAT = "evrp-eps/policy"
@@ -74,8 +76,31 @@ def atomic_save(obj, path: str | Path) -> None:
         raise
 
 
+def plain(value, where: str):
+    """``value`` as a checkpoint can hold it and read back without running code:
+    numpy numbers become Python ones and numpy arrays tensors, inside dicts, lists
+    and tuples; anything else is a TypeError naming ``where`` (a checkpoint of a
+    custom baseline holding one was written, then refused by every reader)."""
+    if isinstance(value, np.generic):  # (first: np.float64 is a float, and unreadable)
+        return value.item()
+    if value is None or isinstance(value, (bool, int, float, str, torch.Tensor)):
+        return value
+    if isinstance(value, np.ndarray):
+        return torch.from_numpy(np.ascontiguousarray(value))
+    if isinstance(value, dict):
+        return {k: plain(v, f"{where}[{k!r}]") for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return type(value)(plain(v, f"{where}[{n}]") for n, v in enumerate(value))
+    raise TypeError(f"{where} is a {type(value).__name__}: a checkpoint holds only numbers, "
+                    "strings, tensors or numpy arrays, and lists and dicts of them")
+
+
 def policy_payload(policy: NodeSelector, **meta) -> dict:
     """What a shipped policy file holds: its config, weights and metadata."""
+    if not isinstance(policy, NodeSelector):
+        raise TypeError(f"checkpoint: the policy is a {type(policy).__name__}, not a "
+                        "NodeSelector: only NodeSelector policies (made from a PolicyConfig) "
+                        "can be written to a checkpoint and loaded back")
     state = {k: v.detach().cpu() for k, v in policy.state_dict().items()}
     return {"format": FORMAT, "version": VERSION, "config": policy.config.to_dict(),
             "state_dict": state, "meta": meta}
@@ -155,4 +180,4 @@ def load_policy(path: str | Path, device: str | torch.device = "cpu",
         raise CheckpointError(f"checkpoint {str(path)!r} has a bad policy config: {exc}") from None
     policy = NodeSelector(config or stored)
     load_state_checked(policy, payload["state_dict"], str(path))
-    return policy.to(device).eval()
+    return policy.to(resolve_device(str(device))).eval()

@@ -152,11 +152,20 @@ class EVRPEnv:
         return self._teacher
 
     def step(self, nodes: np.ndarray) -> None:
-        if self._plans is not None:
-            st = self.sim.state
-            active = np.flatnonzero(~st.done)
-            self._plan_pos[active, st.sel[active]] += 1
-        self.sim.step(nodes)
+        """Send each unfinished episode's selected EV to ``nodes[e]``. A node its mask
+        forbids raises :class:`~evrp_eps.simulation.InvalidActionError`, and the
+        other episodes have then taken their steps (a batch is not all-or-nothing):
+        :meth:`reset` before going on."""
+        if self._plans is None:
+            self.sim.step(nodes)
+            return
+        st = self.sim.state
+        sel, before = st.sel.copy(), st.n_steps.copy()
+        try:
+            self.sim.step(nodes)
+        finally:  # a teacher plan moves on in the episodes that took their step only
+            moved = np.flatnonzero(st.n_steps > before)
+            self._plan_pos[moved, sel[moved]] += 1
 
     def metrics(self) -> np.ndarray:
         """(E, 3) [dist km/EV, down, obj] once every episode is done."""

@@ -39,7 +39,7 @@ from tqdm.auto import tqdm
 from evrp_eps.learning.baselines import greedy_obj, make_baseline
 from evrp_eps.learning.device import resolve_device
 from evrp_eps.learning.checkpoint import (CheckpointError, atomic_save, load_state_checked,
-                                          policy_payload, read_checkpoint)
+                                          plain, policy_payload, read_checkpoint)
 from evrp_eps.data import resolve_policy
 from evrp_eps.learning.teacher import load_teacher_plans
 from evrp_eps.learning.env import EVRPEnv
@@ -271,7 +271,8 @@ class Trainer:
             "run_settings": {"device": self.device.type, "threads": torch.get_num_threads()},
             "epoch": self.epoch,
             "optimizer": self.optimizer.state_dict(),
-            "baseline": self.baseline.state_dict() if self.baseline is not None else None,
+            "baseline": (plain(self.baseline.state_dict(), "baseline.state_dict()")
+                         if self.baseline is not None else None),
             "best_valid_obj": self.best_valid,
             "best_epoch": self.best_epoch,
             "log": self.log,
@@ -326,6 +327,11 @@ class Trainer:
     # ------------------------------------------------------------ loop
     def fit(self) -> TrainResult:
         cfg = self.config
+        if not isinstance(self.policy, NodeSelector):  # (its checkpoint could not be
+            # written: the first epoch's work would be lost at its end)
+            raise TypeError(f"train: the policy is a {type(self.policy).__name__}, not a "
+                            "NodeSelector: the trainer's checkpoints hold NodeSelector "
+                            "policies only; run another policy class with decoding.play")
         self.out_dir.mkdir(parents=True, exist_ok=True)
         for epoch in range(self.epoch + 1, cfg.epochs + 1):
             imitating = self._imitating(epoch)
@@ -344,7 +350,8 @@ class Trainer:
             valid = self.validate()
             info = ({"baseline_valid_obj": float("nan"), "p_value": float("nan"),
                      "baseline_replaced": False} if imitating
-                    else self.baseline.epoch_end(self.policy, valid))
+                    else plain(self.baseline.epoch_end(self.policy, valid),
+                               "baseline.epoch_end()"))
             self.epoch = epoch
             if valid.mean() < self.best_valid:
                 self.best_valid, self.best_epoch = float(valid.mean()), epoch

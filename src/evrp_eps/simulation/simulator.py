@@ -173,8 +173,8 @@ class BatchSimulator:
         """Send each unfinished episode's selected EV to ``nodes[e]``.
 
         Raises :class:`InvalidActionError` (leaving the offending episodes
-        unchanged) if a node is not visitable, and :class:`StepCapError` if an
-        episode exceeds the step cap.
+        unchanged; the others have taken their steps) if a node is not visitable,
+        and :class:`StepCapError` if an episode exceeds the step cap.
         """
         given = np.asarray(nodes)
         if given.dtype.kind not in "iu":  # (2.9 would play node 2, True node 1)
