@@ -445,7 +445,7 @@ def test_bound_errors_are_one_line(capsys, tmp_path):
     sol, later = tmp_path / "sol.json", tmp_path / "later.json"
     save_result(solve(two_bs(6.0), "saving"), sol)
     fails(capsys, "bound", sol, "--step", "0", fragments=["--step", "must be > 0"])
-    fails(capsys, "bound", sol, "--step", "7", fragments=["bound: step_h = 7.0 h must be at most"])
+    fails(capsys, "bound", sol, "--step", "7", fragments=["bound: --step 7.0 h must be at most"])
     # regression: the plan line came first, then the error
     assert run(capsys, "bound", sol, "--step", "7")[1] == ""
     fails(capsys, "bound", sol, "--node-limit", "0", fragments=["--node-limit"])

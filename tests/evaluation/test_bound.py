@@ -82,7 +82,7 @@ def test_moves_from_far_nodes_taken_together_only_loosen_the_bound(seed, monkeyp
     ({"step_h": math.nan}, r"step_h = nan"),
     ({"step_h": 3.0}, r"step_h = 3.0 h must be at most the horizon \(2 h\)"),
     ({"time_limit_s": -1}, r"time_limit_s = -1 must be a finite number > 0"),
-    ({"node_limit": 0}, r"node_limit = 0 must be >= 1"),
+    ({"node_limit": 0}, r"node_limit = 0 must lie in \[1, 9223372036854775807\]"),
     # regression: an 89 GiB MemoryError traceback
     ({"step_h": 1e-9}, r"makes 2e\+09 grid periods over 2 h, more than 2000"),
 ])
@@ -159,3 +159,74 @@ except KeyboardInterrupt:
     assert run.returncode == 0, run.stderr[-2000:]
     # the solve's thread ended before the interrupt went on
     assert run.stdout.strip() == "KeyboardInterrupt ['MainThread']"
+
+
+def non_metric():
+    """A road matrix without the triangle inequality: the start CS to BS 1 is 100 km
+    direct, 2 km through BS 0 (full); BS 1 starts empty."""
+    import numpy as np
+
+    b = Builder(Params(horizon_h=4.0), coordinates="matrix")
+    cs = b.add_charge_station(0, 0, rate_kw=50)
+    b.add_base_station(0, 0, capacity_kwh=11.7, consumption_kw=1.0, initial_kwh=9.36)
+    b.add_base_station(0, 0, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=0.0)
+    b.add_ev(cs)
+    b.set_distance_matrix(np.array([[0, 1, 1], [1, 0, 1], [1, 100, 0]], dtype=float))
+    return b.build()
+
+
+def test_regression_a_road_matrix_without_the_triangle_inequality_keeps_the_bound_valid():
+    # the earliest arrival at a BS was the direct drive: 34.4 "optimal" above the 20.1
+    # that exhaustive search reaches by way of the other BS
+    data = non_metric()
+    best = solve(data, Exhaustive()).metrics.obj
+    assert lower_bound(data, time_limit_s=600).obj <= best + 1e-9
+
+
+def test_regression_a_time_limit_that_scip_ends_without_a_plan_gives_a_bound(monkeypatch):
+    # status NOT_SOLVED (no plan of SCIP's own yet) was an error, though the linear
+    # model's bound, or 0, is valid at any limit
+    from ortools.linear_solver import pywraplp
+
+    real = bound_module._solve_interruptibly
+
+    def scip_finds_nothing(solver, limit_s, desc, progress):
+        status = real(solver, limit_s, desc, progress)
+        return pywraplp.Solver.NOT_SOLVED if "SCIP" in desc else status
+
+    monkeypatch.setattr(bound_module, "_solve_interruptibly", scip_finds_nothing)
+    data = two_bs(6.0)
+    linear = lower_bound(data, integer_visits=False, time_limit_s=600).obj
+    found = lower_bound(data, time_limit_s=600)
+    assert found.obj == pytest.approx(linear) and not found.optimal
+    assert found.stopped_by == "time limit" and found.linear_solved
+    assert math.isnan(found.relaxed_obj)
+
+    def nothing_solved(solver, limit_s, desc, progress):
+        real(solver, limit_s, desc, progress)
+        return pywraplp.Solver.NOT_SOLVED
+
+    monkeypatch.setattr(bound_module, "_solve_interruptibly", nothing_solved)
+    none = lower_bound(data, time_limit_s=600)
+    assert none.obj == 0.0 and not none.linear_solved
+    with pytest.raises(RuntimeError, match="not solved within time_limit_s = 600 s"):
+        lower_bound(data, integer_visits=False, time_limit_s=600)
+
+
+def test_regression_a_huge_node_limit_is_named_not_passed_to_scip():
+    # SCIP printed warnings and refused its parameters
+    with pytest.raises(ValueError, match=r"node_limit = 10{30} must lie in \[1, "):
+        lower_bound(late_bs(), node_limit=10**30)
+
+
+def test_cli_errors_name_the_flags_and_the_grid_is_the_one_used(tmp_path, capsys):
+    from evrp_eps.cli.main import main
+    from evrp_eps.solvers import save_result
+
+    path = tmp_path / "sol.json"
+    save_result(solve(late_bs(), Saving()), path)
+    T = late_bs().horizon_h
+    assert main(["bound", str(path), "--step", str(2 * T), "--no-progress"]) == 2
+    assert f"bound: --step {2 * T!r} h must be at most the horizon" in capsys.readouterr().err
+    assert main(["bound", str(path), "--step", str(T / 2.5), "--no-progress"]) == 0
+    assert f"({T / 3:.3g} h grid," in capsys.readouterr().out  # 3 periods of T/3

@@ -477,8 +477,8 @@ def build_parser() -> argparse.ArgumentParser:
     bd.add_argument("solution", metavar="SOLUTION.json")
     bd.add_argument("--time-limit", type=_positive_float, default=60.0, metavar="SECONDS",
                     help="wall-clock limit of each solve of the relaxation (default 60); "
-                         "building the model comes on top (seconds on 50 BSs, about a "
-                         "minute on 200)")
+                         "building each model comes on top (about 1 s on 50 BSs, 5 s on "
+                         "200)")
     bd.add_argument("--step", type=_positive_float, default=0.25, metavar="H",
                     help="time grid of the relaxation in hours (default 0.25)")
     bd.add_argument("--node-limit", type=_positive_int, default=None, metavar="N",
@@ -761,11 +761,20 @@ def cmd_bound(args) -> int:
         bound = lower_bound(solution.data, step_h=args.step, time_limit_s=args.time_limit,
                             node_limit=args.node_limit, progress=not args.no_progress)
     except (ValueError, RuntimeError) as exc:  # (RuntimeError: stopped without a bound)
-        raise CliError(str(exc).replace("lower_bound: ", "bound: ", 1)) from None
+        text = str(exc).replace("lower_bound: ", "bound: ", 1)
+        for name, flag in (("step_h", "--step"), ("time_limit_s", "--time-limit"),
+                           ("node_limit", "--node-limit")):  # (the command line's words)
+            text = text.replace(f"{name} = ", f"{flag} ")
+        raise CliError(text) from None
     how = ("solved to optimality" if bound.optimal else f"stopped at its {bound.stopped_by}"
            + ("" if bound.linear_solved else "; the linear model was not solved in time"))
-    print(f"bound  obj >= {bound.obj:.4f} ({args.step:g} h grid, {how}, "
-          f"{format_duration(bound.time_s)})")
+    # the grid the model used: the horizon in whole periods of at most --step
+    periods = max(1, math.ceil(solution.data.horizon_h / args.step - 1e-9))
+    print(f"bound  obj >= {bound.obj:.4f} ({solution.data.horizon_h / periods:.3g} h grid, "
+          f"{how}, {format_duration(bound.time_s)})")
+    if bound.obj > m.obj + 1e-6 * max(1.0, abs(m.obj)):  # (a bound above a plan is a bug)
+        print(f"{PROG}: warning: the bound is above this plan's obj, which no valid bound "
+              "is: please report it with the solution file", file=sys.stderr)
     if bound.obj > 0:
         gap = max(0.0, m.obj / bound.obj - 1)  # (the solvers' tolerances: never below 0)
         print(f"the plan is at most {100 * gap:.1f} % above the best plan")

@@ -72,11 +72,13 @@ class LowerBound:
     obj: float
     """No plan of the instance has an obj below this."""
     relaxed_obj: float
-    """obj of the best relaxed plan found (equals ``obj`` when ``optimal``)."""
+    """obj of the best relaxed plan found (``obj`` or, within SCIP's optimality gap,
+    a little above it when ``optimal``; NaN where SCIP found none in time)."""
     relaxed_down: float
     """Time-averaged number of down BSs of that relaxed plan."""
     optimal: bool
-    """Whether the relaxation was solved to optimality (else ``obj`` is its proven bound)."""
+    """Whether the relaxation was solved to optimality (``obj`` is its proven bound
+    either way)."""
     time_s: float
     """Wall-clock seconds of building and solving the model."""
     stopped_by: str = ""
@@ -87,6 +89,8 @@ class LowerBound:
     solved within the time limit (False: the bound is SCIP's alone)."""
 
 
+MAX_NODE_LIMIT = 2**63 - 1
+"""The most branch-and-bound nodes SCIP takes as a limit."""
 MAX_PERIODS = 2000
 """Most grid periods of the relaxation (a 0.25 h grid has 48 on a 12 h horizon):
 the model has a few variables per BS and period, and a finer grid than this runs
@@ -106,8 +110,9 @@ def check_options(data: ProblemData, step_h: float = 0.25, time_limit_s: float =
         if isinstance(node_limit, (bool, np.bool_)) or not isinstance(node_limit,
                                                                    numbers.Integral):
             raise TypeError(f"lower_bound: node_limit = {node_limit!r} must be an integer or None")
-        if node_limit < 1:
-            raise ValueError(f"lower_bound: node_limit = {node_limit!r} must be >= 1")
+        if not 1 <= node_limit <= MAX_NODE_LIMIT:
+            raise ValueError(f"lower_bound: node_limit = {node_limit!r} must lie in "
+                             f"[1, {MAX_NODE_LIMIT}]")
     if step_h > data.horizon_h:
         raise ValueError(f"lower_bound: step_h = {step_h!r} h must be at most the horizon "
                          f"({data.horizon_h:g} h)")
@@ -132,8 +137,9 @@ def lower_bound(data: ProblemData, *, step_h: float = 0.25, integer_visits: bool
     ``travel_flow``: add the whole-horizon move pattern (about ``n_nodes**2``
     variables; tighter on travel).
     ``time_limit_s``: the wall-clock limit of each solve (at most two: SCIP's, then,
-    if SCIP stops early, the linear model's); the bound is valid at any limit and
-    may be higher with a longer one. A linear model not solved within it is an error.
+    if SCIP stops early, the linear model's); the bound is valid at any limit (0 where
+    neither model is solved within it) and may be higher with a longer one. With
+    ``integer_visits=False``, a linear model not solved within it is an error.
     ``node_limit``: SCIP's branch-and-bound nodes at most (None: no limit). A limit
     that stops SCIP before ``time_limit_s`` makes the bound the same on every
     machine, however fast (SCIP runs on one thread, deterministically); a time
@@ -148,24 +154,35 @@ def lower_bound(data: ProblemData, *, step_h: float = 0.25, integer_visits: bool
     if data.n_bs == 0:  # nothing can go down, and no plan drives less than 0 km
         return LowerBound(obj=0.0, relaxed_obj=0.0, relaxed_down=0.0, optimal=True,
                           time_s=time.perf_counter() - t_start)
-    solver, optimal, down = _solve(data, step_h, integer_visits, travel_flow, time_limit_s,
-                                   node_limit, progress)
-    value = solver.Objective().Value()
-    proven = value if optimal or not integer_visits else solver.Objective().BestBound()
-    relaxed_down = sum(v.solution_value() for row in down for v in row) / data.horizon_h
+    try:
+        solver, optimal, down = _solve(data, step_h, integer_visits, travel_flow,
+                                       time_limit_s, node_limit, progress)
+    except NotSolved:
+        if not integer_visits:
+            raise
+        # SCIP stopped before any plan of its own (a short limit on a large model):
+        # no bound of its own, but 0 and the linear model's are valid
+        solver, optimal, down = None, False, []
+    value = solver.Objective().Value() if solver is not None else math.inf
+    # SCIP's proven bound, also where it says optimal (it stops within its gap)
+    proven = (value if not integer_visits else
+              solver.Objective().BestBound() if solver is not None else 0.0)
+    relaxed_down = (sum(v.solution_value() for row in down for v in row) / data.horizon_h
+                    if solver is not None else math.nan)
     stopped_by, linear_solved = "", True
     if integer_visits and not optimal:
-        stopped_by = ("node limit" if node_limit is not None and solver.nodes() >= node_limit
-                      else "time limit")
+        stopped_by = ("node limit" if node_limit is not None and solver is not None
+                      and solver.nodes() >= node_limit else "time limit")
         # stopped early: SCIP's proven bound, but never below the linear model's
         # (which SCIP may not have reached at a short limit)
         try:
             linear, _, _ = _solve(data, step_h, False, travel_flow, time_limit_s, None,
                                   progress)
             proven = max(proven, linear.Objective().Value())
-        except RuntimeError:  # not solved in time: SCIP's bound stands
+        except NotSolved:  # not solved in time: SCIP's bound stands
             linear_solved = False
-    return LowerBound(obj=max(0.0, min(proven, value)), relaxed_obj=value,
+    return LowerBound(obj=max(0.0, min(proven, value)),
+                      relaxed_obj=value if math.isfinite(value) else math.nan,
                       relaxed_down=relaxed_down, optimal=optimal,
                       time_s=time.perf_counter() - t_start, stopped_by=stopped_by,
                       linear_solved=linear_solved)
@@ -185,9 +202,11 @@ def _solve(data: ProblemData, step_h: float, integer_visits: bool, travel_flow: 
     dist = np.asarray(data.distance_km)
     speed = p.speed_kmh
 
-    # per BS: earliest arrival (h), nearest other node (km), most work of one visit (h)
+    # per BS: earliest arrival (h), nearest other node (km), most work of one visit (h);
+    # the earliest along the shortest path: a road matrix need not keep the triangle
+    # inequality, and a drive through another node may then arrive sooner
     start_nodes = n_bs + np.asarray(data.ev_start_cs)
-    earliest_h = dist[start_nodes][:, :n_bs].min(axis=0) / speed
+    earliest_h = _shortest_from(dist, np.unique(start_nodes))[:, :n_bs].min(axis=0) / speed
     into_bs = dist[:, :n_bs].copy()
     into_bs[np.arange(n_bs), np.arange(n_bs)] = np.inf
     nearest_in_km = into_bs.min(axis=0)
@@ -304,9 +323,22 @@ def _solve(data: ProblemData, step_h: float, integer_visits: bool, travel_flow: 
     solved = (pywraplp.Solver.OPTIMAL, pywraplp.Solver.FEASIBLE) if integer_visits else (
         pywraplp.Solver.OPTIMAL,)
     if status not in solved:
-        raise RuntimeError(f"lower_bound: the relaxation was not solved within "
-                           f"time_limit_s = {time_limit_s:g} s (status {status}); try a longer one")
+        raise NotSolved(f"lower_bound: the relaxation was not solved within "
+                        f"time_limit_s = {time_limit_s:g} s (status {status}); try a longer one")
     return solver, status == pywraplp.Solver.OPTIMAL, down
+
+
+class NotSolved(RuntimeError):
+    """The model was not solved within the time limit."""
+
+
+def _shortest_from(dist: np.ndarray, sources: np.ndarray) -> np.ndarray:
+    """(len(sources), N) km of the shortest paths over the matrix ``dist`` (Dijkstra;
+    a distance of 0 is a road of 0 km, not a missing one)."""
+    from scipy.sparse.csgraph import csgraph_from_dense, dijkstra
+
+    graph = csgraph_from_dense(dist, null_value=np.inf)
+    return dijkstra(graph, directed=True, indices=sources)
 
 
 def _solve_interruptibly(solver, limit_s: float, desc: str, progress: bool):
@@ -326,7 +358,9 @@ def _solve_interruptibly(solver, limit_s: float, desc: str, progress: bool):
     threading.Thread(target=run, daemon=True).start()
     tic = time.perf_counter()
     # (a bar only when shown: a hidden one still starts tqdm's monitor thread)
-    bar = tqdm(total=round(limit_s, 1), desc=desc, unit="s", leave=False) if progress else None
+    bar = (tqdm(total=round(limit_s, 1), desc=desc, leave=False,
+                bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s of its limit")
+           if progress else None)
     try:
         while not done.wait(0.25):
             if bar is not None:
