@@ -58,26 +58,25 @@ def write_results(name: str, payload: dict, markdown: str) -> None:
 
 
 # ------------------------------------------------------------------ argument types
-def positive_int(text: str) -> int:
-    """argparse type: a whole number >= 1 (counts of instances, repeats, runs)."""
+def whole_number(text: str, least: int) -> int:
+    """``text`` as a whole number >= ``least``; argparse's error otherwise."""
     try:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text} must be >= 1")
+    if value < least:
+        raise argparse.ArgumentTypeError(f"{text} must be >= {least}")
     return value
+
+
+def positive_int(text: str) -> int:
+    """argparse type: a whole number >= 1 (counts of instances, repeats, runs)."""
+    return whole_number(text, 1)
 
 
 def nonneg_int(text: str) -> int:
     """argparse type: a whole number >= 0 (0: skip that part of a benchmark)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{text} must be >= 0")
-    return value
+    return whole_number(text, 0)
 
 
 def positive_number(text: str) -> float:
