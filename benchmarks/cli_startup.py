@@ -29,6 +29,8 @@ AIM_S = {"--help": 0.5, "solve example --solver greedy": 1.5}
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=positive_int, default=5)
+    ap.add_argument("--out", default="cli-startup",
+                    help="results/OUT.{json,md} (default cli-startup)")
     args = ap.parse_args(argv)
     subprocess.run([sys.executable, "-m", "evrp_eps", *CASES["solve example --solver greedy"]],
                    capture_output=True, check=True)  # compile / cache the kernels once
@@ -53,7 +55,7 @@ def main(argv=None) -> int:
               f"{'yes' if r['imports_torch'] else 'no'} |" for r in rows]
     md = "\n".join(lines) + "\n"
     print(md)
-    write_results("cli-startup", {"hardware": hardware(), "rows": rows}, md)
+    write_results(args.out, {"hardware": hardware(), "rows": rows}, md)
     return 0
 
 

@@ -32,6 +32,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=positive_int, default=100)
     ap.add_argument("--repeats", type=positive_int, default=3)
+    ap.add_argument("--out", default="policy_speed",
+                    help="results/OUT.{json,md} (default policy_speed)")
     args = ap.parse_args(argv)
     data = generate("syn-ev12", args.n, seed=0)
     hw = f"{hardware()}, torch {torch.__version__}, {torch.get_num_threads()} threads"
@@ -66,7 +68,7 @@ def main(argv=None) -> int:
     lines.append(f"\n`paper` / `fast` per decision: {ratio:.1f}x\n")
     text = "\n".join(lines)
     print(text)
-    write_results("policy_speed", {"hardware": hw, "n": args.n, "results": results,
+    write_results(args.out, {"hardware": hw, "n": args.n, "results": results,
                                    "paper_over_fast": ratio}, text)
     return 0
 

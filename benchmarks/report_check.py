@@ -47,15 +47,17 @@ def run_chromium(args: list[str]) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--solver", default="saving")
+    ap.add_argument("--solver", default="saving", help="the solver of the plan (default saving)")
+    ap.add_argument("--out", default="report-example",
+                    help="results/OUT.html and OUT.png (default report-example)")
     args = ap.parse_args()
     chromium()  # (before the committed report is replaced)
     sol = solve(load_json(example_path()), parse_solver(args.solver))
     RESULTS.mkdir(exist_ok=True)
-    html = write_report(sol, RESULTS / "report-example.html")
+    html = write_report(sol, RESULTS / f"{args.out}.html")
     url = html.resolve().as_uri()
     dom = run_chromium(["--dump-dom", url])
-    png = RESULTS / "report-example.png"
+    png = RESULTS / f"{args.out}.png"
     run_chromium([f"--screenshot={png}", "--window-size=1200,2400", url])
     checks = {
         "obj shown": re.search(r"<td id=\"obj\">([^<]*)</td>", dom) is not None

@@ -36,6 +36,8 @@ def timed(fn, repeats):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=positive_int, default=5)
+    ap.add_argument("--out", default="speed",
+                    help="results/OUT.{json,md} (default speed)")
     args = ap.parse_args(argv)
 
     one = generate("syn-ev12", 1, seed=0)[0]
@@ -58,7 +60,7 @@ def main(argv=None) -> int:
         lines.append(f"| {name} | {med:.3f} | {bar} | {'yes' if med <= bar else 'NO'} | {thr} |")
     md = "\n".join(lines) + "\n"
     print(md)
-    write_results("speed", {
+    write_results(args.out, {
         "hardware": hw, "warmup_s": warm, "repeats": args.repeats,
         "random_12800_s": rand_all, "random_12800_median_s": rand_med,
         "random_rollouts_per_s": 12800 / rand_med, "random_obj": sol.metrics.obj,

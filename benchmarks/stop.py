@@ -31,6 +31,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--limit", type=positive_number, default=2.0, help="MaxRuntime seconds (default 2)")
     ap.add_argument("--repeats", type=positive_int, default=5)
+    ap.add_argument("--out", default="stop",
+                    help="results/OUT.{json,md} (default stop)")
     args = ap.parse_args(argv)
     data = generate("syn-bs-100", 1, seed=0)[0]
     solve(data, Random(samples=RANDOM_CHUNK))  # compile / load kernels
@@ -57,7 +59,7 @@ def main(argv=None) -> int:
               f"({args.limit + chunk_s:.2f} s): {'yes' if ok else 'NO'}"]
     md = "\n".join(lines) + "\n"
     print(md)
-    write_results("stop", {"hardware": hardware(), "limit_s": args.limit, "chunk_s": chunk_s,
+    write_results(args.out, {"hardware": hardware(), "limit_s": args.limit, "chunk_s": chunk_s,
                            "runs": runs, "median_wall_s": wall, "bar_met": ok}, md)
     return 0 if ok else 1
 

@@ -40,6 +40,8 @@ def keep_loaded(stop: threading.Event, started: list) -> None:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=positive_int, default=3)
+    ap.add_argument("--out", default="suite-under-load",
+                    help="results/OUT.{json,md} (default suite-under-load)")
     args = ap.parse_args(argv)
     stop, started = threading.Event(), []
     loader = threading.Thread(target=keep_loaded, args=(stop, started), daemon=True)
@@ -70,7 +72,7 @@ def main(argv=None) -> int:
             lines += [f"- run {r['run']}: " + " / ".join(r["tail"])]
     md = "\n".join(lines) + "\n"
     print(md)
-    write_results("suite-under-load", {"hardware": hardware(), "load": LOAD, "runs": runs,
+    write_results(args.out, {"hardware": hardware(), "load": LOAD, "runs": runs,
                                        "all_passed": ok}, md)
     return 0 if ok else 1
 

@@ -54,6 +54,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=positive_int, default=3)
     ap.add_argument("--busy", type=positive_int, default=3, help="busy-loop processes beside it")
+    ap.add_argument("--out", default="threads",
+                    help="results/OUT.{json,md} (default threads)")
     args = ap.parse_args(argv)
     data = generate("syn-bs500-ev50", 1, seed=0, horizon_h=24.0)[0]
     solvers = {"rl (default: 1 thread here)": parse_solver("rl"),
@@ -82,7 +84,7 @@ def main(argv=None) -> int:
                   f"({ratio:.2f}x)."]
     md = "\n".join(lines) + "\n"
     print(md)
-    write_results("threads", {"hardware": hardware(), "quiet_s": quiet, "busy_s": busy,
+    write_results(args.out, {"hardware": hardware(), "quiet_s": quiet, "busy_s": busy,
                               "ratio": ratio}, md)
     return 0
 

@@ -51,6 +51,9 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=positive_int, default=3)
     ap.add_argument("--instance", default="example",
                     help="a generator preset (its first seed-0 instance), or example")
+    ap.add_argument("--out", default=None,
+                    help="results/OUT.{json,md} (default time-limits, or "
+                         "time-limits-INSTANCE for a preset)")
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         instance = "example"
@@ -98,7 +101,7 @@ def _measure(args, instance: str) -> int:
     lines += [f"- error seen: `{e}`" for e in errors]
     md = "\n".join(lines) + "\n"
     print(md)
-    write_results("time-limits" if example else f"time-limits-{args.instance}",
+    write_results(args.out or ("time-limits" if example else f"time-limits-{args.instance}"),
                   {"hardware": hardware(), "instance": args.instance, "rows": rows,
                    "startup_s": startup, "bar_met": bar_met if bar_row else None}, md)
     return 0 if bar_met else 1
