@@ -73,6 +73,25 @@ def test_ev_batteries_one_line_per_ev(sols):
     np.testing.assert_array_equal(ax.get_lines()[2].get_ydata(), v)
 
 
+
+def test_regression_the_battery_legend_names_evs_as_the_map_does(sols):
+    # the battery legend used ids ("van-1"), the map names ("Van 1 (Leaf)")
+    names = ("Van one",) + ("",) * (sols[1].data.n_ev - 1)
+    named = solve(sols[1].data.replace(ev_names=names), "greedy")
+    labels = [t.get_text() for t in plot_ev_batteries(named).get_legend().get_texts()]
+    assert labels[0] == "Van one" and labels[1] == named.data.ev_ids[1]
+
+
+def test_regression_the_down_count_has_whole_number_ticks():
+    # one BS that goes down: the axis ran 0, 0.2, ... 1 BSs down
+    b = Builder()
+    b.add_ev(b.add_charge_station(0, 0, rate_kw=50))
+    b.add_base_station(10, 0, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=3.0)
+    ax = plot_down_count([solve(b.build(), "noop")])
+    ticks = [t for t in ax.get_yticks() if ax.get_ylim()[0] <= t <= ax.get_ylim()[1]]
+    assert ticks and all(float(t).is_integer() for t in ticks)
+
+
 def test_routes_one_arrow_per_move_and_every_node(sols):
     sol = sols[1]
     d = sol.data

@@ -77,8 +77,8 @@ def report_html(solution: Result) -> str:
     for k, own in enumerate(rows_by_ev(solution, rows)):
         body = "".join(
             f"<tr class=action><td class=l>{e(r['ev'])}</td><td>{r['step']}</td>"
-            f"<td class=l>{e(r['action'])}</td><td class=l>{e(r['node_name'])} "
-            f"({e(r['node_kind'])})</td>"
+            f"<td class=l>{e(r['action'])}</td><td class=l>{e(r['node_name'])}, "
+            f"{e(r['node_kind'])}</td>"  # ("cs10, CS (fast)": it read "cs10 (CS (fast))")
             f"<td>{e(r['start'])}</td><td>{e(r['end'])}</td>"
             f"<td>{r['battery_start_kwh']:.1f} &rarr; {r['battery_end_kwh']:.1f}</td>"
             f"<td>{r['delivered_kwh']:.1f}</td><td>{r['charged_kwh']:.1f}</td>"

@@ -62,6 +62,8 @@ def plot_down_count(solutions: Sequence[Result] | Result, ax=None, labels=None):
     if len(labels) != len(solutions):  # (zip would drop the curves without a label)
         raise ValueError(f"plot_down_count: {len(labels)} labels for {len(solutions)} "
                          "solutions")
+    from matplotlib.ticker import MaxNLocator
+
     ax = _axes(ax)  # (after the checks: a refused call leaves no figure open)
     for sol, label in zip(solutions, labels):
         t, count = sol.record.down_count()
@@ -74,7 +76,8 @@ def plot_down_count(solutions: Sequence[Result] | Result, ax=None, labels=None):
     ax.set_xlabel(time_axis_label(solutions[0].data) if len(starts) == 1 else "time (h)")
     ax.set_ylabel("BSs down")
     ax.set_xlim(0, max(s.data.horizon_h for s in solutions))
-    ax.set_ylim(bottom=0)
+    ax.set_ylim(bottom=0, top=max(1.0, ax.get_ylim()[1]))  # (0 to 0.05 with no BS down)
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))  # a count: no 0.5 ticks
     ax.legend(fontsize="small")
     return ax
 
@@ -120,7 +123,8 @@ def plot_ev_batteries(solution: Result, ax=None):
     names, legend_fonts = Labeller(), []
     for k in range(d.n_ev):
         t, v = solution.record.ev_trajectory(k)
-        text, font = names.label(d.ev_ids[k], f"EV {k}")
+        # (named as on the map: an id here and a name there did not read as one EV)
+        text, font = names.label(d.ev_label(k), d.ev_ids[k], f"EV {k}")
         legend_fonts += [f for f in font.get("fontfamily", []) if f not in legend_fonts]
         ax.plot(t, v, lw=1.0, label=text, color=ev_colour(k))
     ax.set_xlabel(time_axis_label(d))
