@@ -182,3 +182,24 @@ def test_a_regional_search_honours_its_time_limit(syn12, monkeypatch):
     again = solve(syn12, Search(regions=3, iterations=10**6, batch=4), stop=MaxRuntime(6.0),
                   seed=0)
     assert again.plan == r.plan  # (the same readings: the same plan)
+
+
+def test_regression_every_region_has_an_ev_in_service(syn12):
+    # EVs out of service took seats: a region of 48 BSs had only EVs that cannot move
+    from evrp_eps.problem.state_io import edit_state
+
+    live = state_at(solve(syn12, Saving()), 2.0)
+    idle = [live.ev_ids[k] for k in range(0, live.n_ev, 2)]  # half the fleet
+    broken = edit_state(live, idle)
+    assert Search(regions=None).region_count(broken) == 1  # (50 BSs)
+    big = generate("syn-bs200-ev24", 1, seed=0)[0]
+    big_live = state_at(solve(big, Saving()), 2.0)
+    big_broken = edit_state(big_live, [big_live.ev_ids[k] for k in range(1, 24, 2)])
+    assert Search().region_count(big_broken) == 2  # 12 EVs in service / 6
+    for data, n in ((broken, 3), (big_broken, 4)):
+        regions = split_regions(data, n, seed=1)
+        assert sorted(k for r in regions for k in r.evs) == list(range(data.n_ev))
+        assert sorted(i for r in regions for i in r.bs_nodes) == list(range(data.n_bs))
+        for r in regions:
+            assert any(not data.start.evs[k].out_of_service for k in r.evs)
+            region_instance(data, r)  # a valid instance of its own

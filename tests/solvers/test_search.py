@@ -18,8 +18,8 @@ from evrp_eps.simulation import BatchSimulator
 from evrp_eps.solvers.rules import nearest_visitable_cs
 from evrp_eps.solvers import search
 from evrp_eps.solvers.search import pilot_candidates
-from evrp_eps.solvers import (Exhaustive, MaxIterations, MaxRuntime, Saving, Search, SearchStats,
-                              parse_solver, replay, solve)
+from evrp_eps.solvers import (Exhaustive, MaxIterations, MaxRuntime, NoImprovement, Saving,
+                              Search, SearchStats, parse_solver, replay, solve)
 
 
 @pytest.mark.parametrize("data", [two_bs(), two_bs(6.0), three_bs(3.0, 2)])
@@ -198,6 +198,45 @@ def test_it_honours_its_time_limit(syn, monkeypatch):
     r = solve(syn, Search(iterations=10**6, batch=4), stop=MaxRuntime(3.0), seed=0)
     assert r.stats.stopped_by == "stop" and r.stats.iterations < 100
     assert replay(syn, r.plan).metrics == r.metrics
+
+
+def test_regression_iterations_0_cut_short_in_its_construction_says_what_stopped_it(
+        syn, monkeypatch):
+    # it said "iterations" though the time limit had stopped its pilot
+    ticks = itertools.count()
+    monkeypatch.setattr("evrp_eps.solvers.stop.time.perf_counter", lambda: 0.05 * next(ticks))
+    r = solve(syn, Search(iterations=0), stop=MaxRuntime(3.0), seed=0)
+    assert r.stats.iterations == 0 and r.stats.stopped_by == "stop"
+    assert solve(syn, Search(iterations=0), seed=0).stats.stopped_by == "iterations"
+
+
+def test_regression_no_improvement_counts_the_iterations_after_the_last_new_best(monkeypatch):
+    # NoImprovement(n) ran n + 1 iterations when nothing improved (the construction's
+    # best was counted as found at iteration 1), and a pilot rerun's new best was
+    # counted as found at iteration 1, so the search stopped at once after it
+    seen = []
+    improve = search.Progress.improve
+
+    def spy(self, obj, iteration):
+        new = improve(self, obj, iteration)
+        if new:
+            seen.append(self.best_iteration)
+        return new
+
+    monkeypatch.setattr(search.Progress, "improve", spy)
+    optimal = two_bs()  # Saving's plan is the optimum: no neighbour improves on it
+    assert solve(optimal, Saving()).metrics.obj == pytest.approx(
+        solve(optimal, Exhaustive()).metrics.obj)
+    for n in (1, 5):
+        r = solve(optimal, Search(pilot_passes=0), stop=NoImprovement(n), seed=0)
+        assert r.stats.iterations == n
+    data = generate("syn-ev6", 1, seed=0)[0]
+    for seed in (0, 1):
+        seen.clear()
+        r = solve(data, Search(pilot_passes=0, repilot_after=5), stop=NoImprovement(10),
+                  seed=seed)
+        assert r.stats.pilot_reruns >= 1
+        assert r.stats.iterations - seen[-1] == 10
 
 
 def _clock(monkeypatch, compile_s: float):
@@ -513,3 +552,22 @@ def test_the_progress_bar_shows_the_phase_and_the_best_obj(syn, monkeypatch):
     assert texts[-1] == f"search, best obj {r.metrics.obj:.4g}"
     solve(syn, Search(iterations=3, batch=4), seed=0, progress=True)
     assert ("total", 3, "it") in shown  # no time limit: neighbourhood iterations
+
+
+def test_regression_a_script_without_the_main_guard_is_told_why_its_workers_failed(tmp_path):
+    # it ended in a bare BrokenProcessPool; the reason was in the workers' tracebacks
+    import os
+    import subprocess
+    import sys
+
+    script = tmp_path / "unguarded.py"
+    script.write_text("import evrp_eps as ee\n"
+                      "data = ee.generate('syn-bs-8', 1, seed=0, horizon_h=4)[0]\n"
+                      "ee.solve(data, ee.Search(iterations=2, batch=2, workers=2))\n")
+    run = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                         timeout=600, cwd=tmp_path,
+                         env={**os.environ, "NUMBA_NUM_THREADS": "1"})
+    assert run.returncode != 0
+    last = run.stderr.strip().splitlines()[-1]
+    assert last.startswith("RuntimeError: search: a worker process ended before its search")
+    assert 'if __name__ == "__main__":' in last

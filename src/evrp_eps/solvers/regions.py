@@ -60,7 +60,12 @@ def split_regions(data: ProblemData, n_regions: int, seed: int = 0) -> list[Regi
         raise ValueError(f"regions: n_regions = {n_regions!r} must be an integer >= 1")
     n_bs, n_ev = data.n_bs, data.n_ev
     ev_nodes = _ev_nodes(data)
-    k = min(n_regions, n_bs, n_ev)
+    # EVs out of service (a live state) do no work: they take no region's seat and
+    # staff none, but stay in the region of where they stand (a BS they stand at
+    # is held, by the rules)
+    idle = set(out_of_service(data))
+    active = [e for e in range(n_ev) if e not in idle]
+    k = min(n_regions, n_bs, len(active))
     if k <= 1:
         return [_region(data, np.arange(n_bs), list(range(n_ev)), ev_nodes)]
     points = node_positions(data)[:n_bs]
@@ -74,11 +79,16 @@ def split_regions(data: ProblemData, n_regions: int, seed: int = 0) -> list[Regi
         region_of_bs[members] = c
     # an EV at (or driving to) a BS holds it: it goes to that BS's region
     held = [int(region_of_bs[node]) if node < n_bs else -1 for node in ev_nodes]
-    forced = np.bincount([c for c in held if c >= 0], minlength=k)
-    free = _seats(np.array([bs_workload_h(data)[c].sum() for c in clusters]), n_ev, forced)
+    forced = np.bincount([held[e] for e in active if held[e] >= 0], minlength=k)
+    free = _seats(np.array([bs_workload_h(data)[c].sum() for c in clusters]), len(active),
+                  forced)
     dist = data.distance_km
-    loose = [e for e in range(n_ev) if held[e] < 0]
+    loose = [e for e in active if held[e] < 0]
     members_of = [[e for e in range(n_ev) if held[e] == c] for c in range(k)]
+
+    def nearest_cluster(e: int) -> int:
+        return int(np.argmin([dist[ev_nodes[e], members].mean() for members in clusters]))
+
     if loose:
         cost = np.array([[dist[ev_nodes[e], members].mean() for members in clusters]
                          for e in loose])
@@ -86,14 +96,19 @@ def split_regions(data: ProblemData, n_regions: int, seed: int = 0) -> list[Regi
         rows, cols = linear_sum_assignment(cost[:, seat_region])
         for r, s in zip(rows, cols):
             members_of[int(seat_region[s])].append(loose[r])
-    # (a region left without an EV hands its BSs to the nearest region with one)
-    staffed = [c for c in range(k) if members_of[c]]
+    for e in sorted(idle):
+        if held[e] < 0:
+            members_of[nearest_cluster(e)].append(e)
+    # (a region left without an EV that works hands its BSs, and its idle EVs, to the
+    # nearest region with one)
+    staffed = [c for c in range(k) if any(e not in idle for e in members_of[c])]
     centre = np.array([points[members].mean(axis=0) for members in clusters])
     bs_of = {c: list(clusters[c]) for c in staffed}
     for c in range(k):
-        if not members_of[c]:
+        if c not in staffed:
             near = min(staffed, key=lambda s: float(((centre[s] - centre[c]) ** 2).sum()))
             bs_of[near].extend(clusters[c])
+            members_of[near].extend(members_of[c])
     # (a BS that none of its region's EVs can reach goes to the nearest region with
     # one that can: a region is an instance of its own, and one whose EVs could never
     # serve a BS of it is not valid; in the whole instance some EV can serve each)
@@ -108,6 +123,13 @@ def split_regions(data: ProblemData, n_regions: int, seed: int = 0) -> list[Regi
             bs_of[near].append(i)
     return [_region(data, np.sort(np.array(bs_of[c], dtype=np.int64)), sorted(members_of[c]),
                     ev_nodes) for c in staffed]
+
+
+def out_of_service(data: ProblemData) -> list[int]:
+    """The EVs that a live state puts out of service (none without a state)."""
+    if data.start is None:
+        return []
+    return [k for k, ev in enumerate(data.start.evs) if ev.out_of_service]
 
 
 def _ev_nodes(data: ProblemData) -> list[int]:

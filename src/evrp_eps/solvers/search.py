@@ -47,6 +47,7 @@ import warnings
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from concurrent.futures import ProcessPoolExecutor, as_completed, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -63,7 +64,7 @@ from evrp_eps.simulation.lookahead import ev_visit_context
 from evrp_eps.simulation.simulator import BatchSimulator
 from evrp_eps.solvers.base import (Result, Solver, Stats, register, results_from_simulator)
 from evrp_eps.solvers.replay import replay
-from evrp_eps.solvers.regions import region_instance, split_regions
+from evrp_eps.solvers.regions import out_of_service, region_instance, split_regions
 from evrp_eps.solvers.rules import Saving, nearest_visitable_cs, saving_choice, saving_score
 from evrp_eps.solvers.stop import (MaxRuntime, Progress, StoppingCriterion, interrupt_requested,
                                    listen_for_request, release_request, share_request,
@@ -386,7 +387,9 @@ class Search(Solver):
     the best plan so far (the first from Saving's); 0: start from Saving's plan.
     Passes stop early once one finds nothing better."""
     noise: float = 0.3
-    """Largest perturbation of the Saving scores in a neighbour's completion."""
+    """Spread of the random shifts of the Saving scores in a neighbour's completion
+    (each neighbour draws an amplitude up to it; a score moves by at most half the
+    amplitude either way)."""
     threshold: float = 0.02
     """Threshold acceptance: a neighbour replaces the incumbent if its obj is at
     most ``1 + threshold * (1 - progress)`` times the incumbent's, ``progress``
@@ -455,9 +458,10 @@ class Search(Solver):
     def region_count(self, data: ProblemData) -> int:
         """Regions ``data`` is searched in (1: the whole instance; see ``regions``)."""
         n = self.regions
+        working = data.n_ev - len(out_of_service(data))  # (EVs out of service do no work)
         if n is None:
-            n = max(1, round(data.n_ev / REGION_EVS)) if data.n_bs >= REGIONS_FROM_BS else 1
-        return max(1, min(n, data.n_bs, data.n_ev))
+            n = max(1, round(working / REGION_EVS)) if data.n_bs >= REGIONS_FROM_BS else 1
+        return max(1, min(n, data.n_bs, working))
 
     def stops_on_interrupt(self) -> bool:
         return True
@@ -533,7 +537,7 @@ class Search(Solver):
         tic = time.perf_counter()
         saving = _played(data, None)
         episode_s = time.perf_counter() - tic
-        progress.improve(saving.metrics()[0, 2], 0)
+        progress.improve(saving.metrics()[0, 2], -1)  # (before any iteration)
         regions = split_regions(data, self.region_count(data), seed)
         subs = [region_instance(data, r) for r in regions]
         one = dataclasses.replace(self, regions=1, workers=1)
@@ -653,7 +657,7 @@ class Search(Solver):
         saving_obj = float(complete(base, np.zeros(1, np.int64), np.zeros(1))[0])
         pace = Pace(try_s=time.perf_counter() - tic)  # a whole episode: at least a try
         best = decisions_of(base, 0)
-        progress.improve(saving_obj, 0)
+        progress.improve(saving_obj, -1)  # (before any iteration)
         evaluations = 1
         best_obj = saving_obj
         kept = _kept_plan(data)
@@ -663,7 +667,7 @@ class Search(Solver):
             kept_obj = float(kept.metrics()[0, 2])
             if kept_obj < best_obj - TOL:
                 best, best_obj = decisions_of(kept, 0), kept_obj
-                progress.improve(kept_obj, 0)
+                progress.improve(kept_obj, -1)
         for _ in range(self.pilot_passes):
             found, obj, evals = self._pilot(data, progress, pace, best, best_obj, bar)
             evaluations += evals
@@ -687,7 +691,7 @@ class Search(Solver):
             start = self._construct(data, progress, bar)
             offset_s = 0.0
         else:
-            progress.improve(start.obj, 0)
+            progress.improve(start.obj, -1)
         best, evaluations, pace = start.decisions, start.evaluations, start.pace
         # the incumbent's states are built only if the neighbourhood search runs
         inc = None
@@ -700,7 +704,8 @@ class Search(Solver):
         reruns = 0
         while inc is not None and it < limit and progress.next_chunk(1):
             if self.repilot_after and stale >= self.repilot_after:
-                found, obj, evals = self._pilot(data, progress, pace, best, progress.best_obj, bar)
+                found, obj, evals = self._pilot(data, progress, pace, best, progress.best_obj,
+                                                bar, done=it)
                 evaluations += evals
                 stale = 0
                 reruns += 1
@@ -738,7 +743,9 @@ class Search(Solver):
                             best_found_s=found_s, saving_obj=start.saving_obj,
                             pilot_obj=start.pilot_obj, accepted=accepted,
                             improvements=dict(zip(MOVES, gains.tolist())),
-                            stopped_by="iterations" if it >= limit else progress.stop_reason(),
+                            # (iterations=0 cut short in its construction: not "iterations")
+                            stopped_by="iterations" if it >= limit and not (
+                                it == 0 and progress.should_stop()) else progress.stop_reason(),
                             pilot_reruns=reruns, kept_obj=start.kept_obj)
         return results_from_simulator(sim, metrics, self.label, seed,
                                       offset_s + progress.elapsed_s, stats)[0]
@@ -757,7 +764,7 @@ class Search(Solver):
         return min(1.0, share)
 
     def _pilot(self, data: ProblemData, progress: Progress, pace: "Pace", best: np.ndarray,
-               best_obj: float, bar: "SearchBar"):
+               best_obj: float, bar: "SearchBar", done: int = 0):
         """One pilot pass from plan ``best`` (obj ``best_obj``); returns (the best
         decision sequence met, its obj, evaluations).
 
@@ -774,14 +781,16 @@ class Search(Solver):
         sim = BatchSimulator(data, record=True)  # the pass's own prefix, one episode
         ref_plan = _plan_arrays([_sequences(replay_decisions(data, best), 0)])
         return self._pass(data, progress, pace, sim, np.zeros(data.n_ev, dtype=np.int64),
-                          ref_plan, best, best_obj, bar, self.pilot_depth)
+                          ref_plan, best, best_obj, bar, self.pilot_depth, done)
 
     def _pass(self, data: ProblemData, progress: Progress, pace: "Pace", sim: BatchSimulator,
               counts: np.ndarray, ref_plan, best: np.ndarray, best_obj: float,
-              bar: "SearchBar", level: int):
+              bar: "SearchBar", level: int, done: int):
         """A pilot pass of ``level`` from the recorded one-episode ``sim`` (its
         own copy is played; ``counts``: nodes each EV has taken so far), whose
-        prefix the best plan ``best`` (per-EV sequences ``ref_plan``) extends."""
+        prefix the best plan ``best`` (per-EV sequences ``ref_plan``) extends;
+        ``done``: neighbourhood-search iterations run before it (a rerun), where
+        its new bests count as found."""
         sim = sim.fork(np.zeros(1, dtype=np.int64))
         counts = counts.copy()
         scores = np.empty(sim.n_nodes)
@@ -819,7 +828,7 @@ class Search(Solver):
                 pace.try_s = (time.perf_counter() - tic) / size
                 evaluations += size
                 lo += size
-            progress.improve(float(objs.min()), 0)
+            progress.improve(float(objs.min()), done - 1)
             # ties (within TIE_TOL): Saving's, then the lowest node index
             best_try = int(np.flatnonzero(objs <= objs.min() + TIE_TOL)[0])
             j = best_try % m
@@ -844,7 +853,7 @@ class Search(Solver):
                     dec, obj, inner = self._pass(
                         data, progress, pace, head, inner_counts,
                         _plan_arrays([_sequences(one, 0)]), decisions_of(one, 0),
-                        float(objs[t]), bar, level - 1)
+                        float(objs[t]), bar, level - 1, done)
                     evaluations += 1 + inner
                     if obj < nested_best - TIE_TOL:
                         nested_best, j = obj, i
@@ -1049,6 +1058,13 @@ class _WorkerPool:
         try:
             yield pool.executor
             ok = True
+        except BrokenProcessPool as exc:  # (the worker's own traceback says why, far above)
+            raise RuntimeError(
+                "search: a worker process ended before its search was done. Worker "
+                "processes start afresh and import the script that started them: a script "
+                "that solves with workers > 1 keeps its work under "
+                "`if __name__ == \"__main__\":` and is a file, not read from stdin; or "
+                "solve with workers=1") from exc
         finally:
             release_request(pool.request)
             if ok and mine:

@@ -191,7 +191,9 @@ class Progress:
         self.iterations += int(iterations)
 
     def improve(self, obj: float, iteration: int) -> bool:
-        """Record ``obj`` found at 0-based ``iteration``; True if it is a new best."""
+        """Record ``obj`` found at 0-based ``iteration``; True if it is a new best.
+        ``iteration = -1``: found before the first iteration (a construction), so
+        that :class:`NoImprovement` counts every iteration after it."""
         if obj < self.best_obj:
             self.best_obj = float(obj)
             self.best_iteration = int(iteration) + 1
