@@ -585,6 +585,7 @@ def test_rounding_reaches_the_time_grid(monkeypatch, rounding):
     ({"extra_cs": -1}, "extra_cs = -1"),
     ({"balance": "area"}, "balance = 'area'"),
     ({"merge_share": 1}, "merge_share = 1"),
+    ({"workers": 10**10}, r"workers = 10000000000 must lie in \[1, 4096\]"),
 ])
 def test_bad_options_name_the_field(options, match):
     with pytest.raises(ValueError, match=match):
@@ -724,3 +725,36 @@ def test_no_plan_warnings_say_what_the_split_took_of_the_limit():
     assert _split_share(1.0, 30.0) == ""  # (under a fifth: not worth a word)
     assert _split_share(22.14, 30.0) == ("; the fallback plan and the split into "
                                          "sub-problems took 22.1 s of the 30 s")
+
+
+def test_regression_clusters_go_to_evs_that_can_serve_their_bss():
+    # the assignment went by mean distance only: an EV got a cluster with a BS out of
+    # its range, which then stayed down
+    import itertools
+
+    d = generate("syn-ev6", 1, seed=0)[0]
+    small = np.arange(d.n_ev) == 1
+    data = d.replace(ev_capacity_kwh=np.where(small, 12.0, d.ev_capacity_kwh),
+                     ev_initial_kwh=np.where(small, 9.6, d.ev_initial_kwh))
+    unreachable = set(data.out_of_reach())
+    assert unreachable
+    subs = decompose(data)
+
+    def stranded(pairs):  # (cluster, EV) pairs -> BSs given to an EV that cannot serve them
+        return sum((i, k) in unreachable for sp, k in pairs for i in sp.bs_nodes)
+
+    fewest = min(stranded(zip(subs, perm)) for perm in itertools.permutations(range(6)))
+    assert stranded((sp, sp.evs[0]) for sp in subs) == fewest == 0
+
+
+def test_regression_evs_without_a_sub_problem_wait_whatever_then_says():
+    # with then="greedy" they followed Greed from t = 0 and took the other EVs' BSs
+    data = generate("syn-bs-8", 1, seed=0, horizon_h=6.0)[0]  # 12 EVs, 8 BSs
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TimeLimitWarning)
+        result = solve(data, CPTSN(resolution_h=1.0, workers=1, deterministic_time=0.5,
+                                   then="greedy", fallback="none"), stop=MaxRuntime(600))
+    modelled = {data.ev_ids.index(e) for s in result.stats.subproblems for e in s.evs}
+    assert len(modelled) == 8
+    for k in set(range(data.n_ev)) - modelled:
+        assert {a.kind for a in result.record.actions(k)} == {"wait"}

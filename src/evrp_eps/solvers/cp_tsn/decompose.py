@@ -201,6 +201,10 @@ def cluster_base_stations(data: ProblemData, n_clusters: int, seed: int = 0,
     return balanced_labels(points, n_clusters, seed, deadline)
 
 
+UNREACHABLE_KM = 1e6
+"""Added to the cost of giving an EV a cluster per BS of it that the EV cannot serve."""
+
+
 def decompose(data: ProblemData, seed: int = 0, extra_cs: int = 1,
               evs_per_cluster: int = 1, balance: str = "count",
               deadline: float | None = None) -> list[SubProblem]:
@@ -222,6 +226,13 @@ def decompose(data: ProblemData, seed: int = 0, extra_cs: int = 1,
     dist = data.distance_km
     starts = n_bs + data.ev_start_cs
     cost = np.array([[dist[s, members].mean() for members in clusters] for s in starts])
+    # an EV given a cluster with BSs it cannot serve (out of its range) leaves them
+    # down: any assignment that avoids it is preferred
+    cluster_of = np.empty(n_bs, dtype=np.int64)
+    for c, members in enumerate(clusters):
+        cluster_of[members] = c
+    for i, k in data.out_of_reach():
+        cost[k, cluster_of[i]] += UNREACHABLE_KM
     # each cluster is offered evs_per_cluster seats; EVs left without a seat wait
     seats = np.repeat(np.arange(n_clusters), evs_per_cluster)
     ev_of, seat_of = linear_sum_assignment(cost[:, seats])

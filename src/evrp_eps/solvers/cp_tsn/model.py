@@ -132,6 +132,10 @@ class BuildInterrupted(BuildTimeout):
     """A Ctrl-C came while the model was being built (see :meth:`TSNModel.stop`)."""
 
 
+DEADLINE_EVERY = 256
+"""Grid steps of one move between two readings of the clock while a model is built."""
+
+
 class TSNModel:
     """The CP-SAT model of one sub-problem; :meth:`solve` returns a :class:`SubResult`.
 
@@ -194,6 +198,7 @@ class TSNModel:
                       + [_Place(CS, j) for j in sub.cs_nodes])
             self.places[k] = places
             for pl in places:
+                self._check_deadline()  # (thousands of steps a place on a fine grid)
                 self.at[k, pl] = [m.new_bool_var(f"at_{k}_{pl.kind}{pl.node}_{s}") for s in range(S)]
             e = [m.new_int_var(0, cap, f"e_{k}_{s}") for s in range(S + 1)]
             m.add(e[0] == sc.energy_near(d.ev_initial_kwh[k]))
@@ -224,6 +229,8 @@ class TSNModel:
                         continue
                     tau = g.move_steps(cln(a) + travel_hours(km, p.speed_kmh) + pre(b))
                     for s in range(S):
+                        if s % DEADLINE_EVERY == 0:  # (a pair's steps hold a BS for each
+                            self._check_deadline()  # step of its move: seconds on fine grids)
                         if s == 0 and a.kind != ORIGIN:
                             continue
                         arrival = s + tau

@@ -12,6 +12,7 @@ dist/down/obj; the models' own objective and bound are in the result's
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import threading
 import time
@@ -83,6 +84,10 @@ def solve_subproblems(data: ProblemData, subs: list[SubProblem], grid: TimeGrid,
         tic = time.perf_counter()
         if halt.is_set() or interrupt_requested():
             results[n] = SubResult(subs[n], "interrupted", None, None)
+            bar.update()
+            return
+        if tic >= deadline:  # (it would build for seconds after the limit on a fine grid)
+            results[n] = SubResult(subs[n], "unbuilt", None, None)
             bar.update()
             return
         try:
@@ -266,6 +271,15 @@ def solve_instance(data: ProblemData, params: CPTSN, time_limit: float, seed: in
         if not r.has_solution:
             for k in r.sub.evs:
                 plan[k] = list(fallback.plan[k])
+    if p.then != "wait":
+        # EVs that no sub-problem has (more EVs than clusters) wait at their start, as
+        # with then="wait": following Greed from t = 0 they took the other EVs' BSs
+        # (obj 4.03 against 0.37 on a syn-bs-8 instance)
+        modelled = {k for r in results for k in r.sub.evs}
+        waits = math.ceil(data.horizon_h / data.params.t_wait_h) + 1
+        for k in range(data.n_ev):
+            if k not in modelled:
+                plan[k] = [data.n_bs + int(data.ev_start_cs[k])] * waits
     # stopped before optimality: a model with a plan, or one without one in time
     stopped = any(r.status in ("feasible", "unknown", "unbuilt", "interrupted")
                   for r in results)

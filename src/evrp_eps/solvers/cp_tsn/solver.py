@@ -49,9 +49,11 @@ class CPStats(Stats):
     balance: str | None
     """Cluster balance ('count' or 'load'); None without decomposition."""
     status: str
-    """'optimal' (every sub-problem proven optimal), 'feasible (time limit)',
-    'feasible (interrupted)' (a first Ctrl-C stopped the models) or 'no plan'
-    (some sub-problem has none: the fallback rule's plan is returned)."""
+    """'optimal' (every sub-problem proven optimal), 'feasible (time limit)' (the
+    time limit, or the work limit ``deterministic_time``, stopped some model first;
+    EVs of a sub-problem left without a plan follow the fallback rule's),
+    'feasible (interrupted)' (a first Ctrl-C stopped the models) or 'no plan' (no
+    sub-problem has one: the fallback rule's plan is returned)."""
     time_limit_hit: bool
     cp_objective: float
     """Sum of the models' objectives (obj on the grid)."""
@@ -101,6 +103,11 @@ class CPStats(Stats):
             text += (f"; the models' plan replayed to obj {number(self.model_obj)}, so the "
                      f"{self.returned} plan, which scores better, is returned")
         return text
+
+
+MAX_THREADS = 4096
+"""Most sub-problems at once (``jobs``) and CP-SAT threads per model (``workers``)
+(CP-SAT takes a 32-bit count: 10**10 was a traceback)."""
 
 
 @register
@@ -171,8 +178,8 @@ class CPTSN(Solver):
                              "be > 0")
         for name in ("jobs", "workers"):
             value = getattr(self, name)
-            if value is not None and value < 1:
-                raise ValueError(f"cp-tsn: {name} = {value!r} must be >= 1")
+            if value is not None and not 1 <= value <= MAX_THREADS:
+                raise ValueError(f"cp-tsn: {name} = {value!r} must lie in [1, {MAX_THREADS}]")
 
     def warm_up(self, data: ProblemData) -> None:
         """Compile what the grid models' plans go through: their replay (and the
