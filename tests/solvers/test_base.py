@@ -34,7 +34,7 @@ def test_unknown_options_are_named_with_the_valid_ones():
     (lambda: Random(samples=True), TypeError, "samples = True must be an integer"),
     (lambda: CPTSN(decompose="no"), TypeError, "decompose = 'no' must be true or false"),
     (lambda: CPTSN(balance="area"), ValueError, "balance = 'area' must be one of"),
-    (lambda: CPTSN(jobs=0), ValueError, "jobs = 0 must be >= 1"),
+    (lambda: CPTSN(jobs=0), ValueError, "jobs = 0 must lie in \\[1, 4096\\]"),
     (lambda: Exhaustive(max_leaves=0), ValueError, "max_leaves = 0"),
 ])
 def test_bad_values_are_named(make, error, match):

@@ -568,6 +568,8 @@ def test_regression_a_script_without_the_main_guard_is_told_why_its_workers_fail
                          timeout=600, cwd=tmp_path,
                          env={**os.environ, "NUMBA_NUM_THREADS": "1"})
     assert run.returncode != 0
-    last = run.stderr.strip().splitlines()[-1]
-    assert last.startswith("RuntimeError: search: a worker process ended before its search")
-    assert 'if __name__ == "__main__":' in last
+    # (the error, then perhaps warnings of the broken pool's shutdown)
+    error = [line for line in run.stderr.splitlines() if line.startswith("RuntimeError:")]
+    assert error[-1].startswith("RuntimeError: search: a worker process ended before its "
+                                "search")
+    assert 'if __name__ == "__main__":' in error[-1]
