@@ -335,10 +335,17 @@ def test_every_option_reaches_its_solver(capsys, monkeypatch):
     monkeypatch.setattr(CPTSN, "solve_batch", spy)
     monkeypatch.setattr(Random, "solve_batch", spy)
     rc, text, _ = run(capsys, "evaluate", "syn-ev6:2:0", "--solvers", "cp-tsn", "random",
-                      "--time-limit", "5", "--balance", "load", "--no-decompose",
+                      "--time-limit", "5", "--balance", "load",
                       "-O", "merge=2", "-O", "samples=4", "--no-progress")
     assert rc == 0
-    assert seen["cp-tsn"] == (CPTSN(balance="load", decompose=False, merge=2), MaxRuntime(5))
+    assert seen["cp-tsn"] == (CPTSN(balance="load", merge=2), MaxRuntime(5))
+    rc, text, _ = run(capsys, "evaluate", "syn-ev6:2:0", "--solvers", "cp-tsn",
+                      "--time-limit", "5", "--no-decompose", "--no-progress")
+    assert rc == 0 and seen["cp-tsn"] == (CPTSN(decompose=False), MaxRuntime(5))
+    # regression: --balance with --no-decompose was dropped without a word
+    fails(capsys, "solve", "example", "--solver", "cp-tsn", "--no-decompose", "--balance",
+          "load", fragments=["balance = 'load' shapes the decomposition, and "
+                             "decompose=False makes none"])
     assert seen["random"] == (Random(samples=4), MaxRuntime(5))
     run(capsys, "solve", "example", "--solver", "cp-tsn:1", "--balance", "load",
         "--time-limit", "3")

@@ -135,10 +135,10 @@ def test_the_criterion_and_each_solvers_options_reach_it(instances, monkeypatch)
     monkeypatch.setattr(Random, "solve_batch", spy)
     monkeypatch.setattr(CPTSN, "solve_batch", spy)
     stop = MaxIterations(7) | MaxRuntime(60)
-    t = evaluate(instances[:2], [Random(samples=50), CPTSN(balance="load", decompose=False)],
+    t = evaluate(instances[:2], [Random(samples=50), CPTSN(balance="load", merge=1)],
                  stop=stop, seed=5, progress=False, warmup=False)
     assert seen["random"] == (Random(samples=50), stop, 5)
-    assert seen["cp-tsn"] == (CPTSN(balance="load", decompose=False), stop, 5)
+    assert seen["cp-tsn"] == (CPTSN(balance="load", merge=1), stop, 5)
     assert [r.solver for r in t.rows] == ["random:50", "cp-tsn:0.5"]
     # regression: after a solver that builds one plan (and is given no criterion), the
     # later ones got none either (a search then ran its own 1000 iterations)

@@ -586,6 +586,8 @@ def test_rounding_reaches_the_time_grid(monkeypatch, rounding):
     ({"balance": "area"}, "balance = 'area'"),
     ({"merge_share": 1}, "merge_share = 1"),
     ({"workers": 10**10}, r"workers = 10000000000 must lie in \[1, 4096\]"),
+    ({"decompose": False, "merge": 1}, "merge = 1 shapes the decomposition"),
+    ({"decompose": False, "extra_cs": 2}, "extra_cs = 2 shapes the decomposition"),
 ])
 def test_bad_options_name_the_field(options, match):
     with pytest.raises(ValueError, match=match):

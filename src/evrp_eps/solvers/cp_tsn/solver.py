@@ -176,6 +176,13 @@ class CPTSN(Solver):
                 self.deterministic_time > 0 and math.isfinite(self.deterministic_time)):
             raise ValueError(f"cp-tsn: deterministic_time = {self.deterministic_time!r} must "
                              "be > 0")
+        if not self.decompose:  # (each was dropped without a word)
+            for name, default in (("balance", "count"), ("merge", 0), ("evs_per_cluster", 1),
+                                  ("extra_cs", 1)):
+                if getattr(self, name) != default:
+                    raise ValueError(f"cp-tsn: {name} = {getattr(self, name)!r} shapes the "
+                                     "decomposition, and decompose=False makes none: drop "
+                                     f"{name} or keep the decomposition")
         for name in ("jobs", "workers"):
             value = getattr(self, name)
             if value is not None and not 1 <= value <= MAX_THREADS:
