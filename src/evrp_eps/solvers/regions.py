@@ -83,22 +83,19 @@ def split_regions(data: ProblemData, n_regions: int, seed: int = 0) -> list[Regi
     free = _seats(np.array([bs_workload_h(data)[c].sum() for c in clusters]), len(active),
                   forced)
     dist = data.distance_km
+    # (EV, region): mean km from the EV's node to the region's BSs
+    mean_km = np.array([[dist[ev_nodes[e], members].mean() for members in clusters]
+                        for e in range(n_ev)])
     loose = [e for e in active if held[e] < 0]
     members_of = [[e for e in range(n_ev) if held[e] == c] for c in range(k)]
-
-    def nearest_cluster(e: int) -> int:
-        return int(np.argmin([dist[ev_nodes[e], members].mean() for members in clusters]))
-
     if loose:
-        cost = np.array([[dist[ev_nodes[e], members].mean() for members in clusters]
-                         for e in loose])
         seat_region = np.repeat(np.arange(k), free)
-        rows, cols = linear_sum_assignment(cost[:, seat_region])
+        rows, cols = linear_sum_assignment(mean_km[loose][:, seat_region])
         for r, s in zip(rows, cols):
             members_of[int(seat_region[s])].append(loose[r])
     for e in sorted(idle):
         if held[e] < 0:
-            members_of[nearest_cluster(e)].append(e)
+            members_of[int(np.argmin(mean_km[e]))].append(e)
     # (a region left without an EV that works hands its BSs, and its idle EVs, to the
     # nearest region with one)
     staffed = [c for c in range(k) if any(e not in idle for e in members_of[c])]
