@@ -1,4 +1,4 @@
-"""CP-TSN against Greed (issue 4), scored by the simulator.
+"""CP-TSN against Greed, scored by the simulator.
 
     python benchmarks/cp_tsn.py [--n 10] [--syn-limit 60] [--real-limit 300] [--real-n 1]
                                 [--real-rows cp0.5,cp1.0,...] [--out cp-tsn]

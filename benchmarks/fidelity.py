@@ -5,7 +5,7 @@
 Writes benchmarks/results/OUT.{json,md}; ``benchmarks/rl.py --skip-random``
 reads the Rand rows of results/fidelity.json (100 instances, S=12800).
 
-Bars (issue 2): w/o EVs `down` within 5 % of the paper; Rand S=12800 `obj`
+Bars: w/o EVs `down` within 5 % of the paper; Rand S=12800 `obj`
 within 8 % of the paper; Greed `obj` within 8 % of independent reference
 figures. Greed and Rand are measured with as many chargers per CS as EVs
 (no EV ever queues, as those figures assume) and, beside them, with the

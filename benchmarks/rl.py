@@ -19,7 +19,7 @@ Table 2: generalisation of the shipped policy (trained on Syn-ev12 / Syn-ev6,
 T = 12 h) to Syn-Th-{12..48}, Syn-Bs-{25..100} and Syn-Ev-{6..24}: obj and
 computation time per instance of RL greedy, beside Greed and Saving.
 
-Bars (issue 3): on Syn-ev12 T=12 RL greedy obj below our Rand S=12800, target
+Bars: on Syn-ev12 T=12 RL greedy obj below our Rand S=12800, target
 <= 16.0, RL S=1280 <= 15.0; on Syn-ev6 T=12 RL greedy <= 28. Speed: RL
 greedy over the 100 Syn-ev12 T=12 instances <= 10 s; RL S=1280 on one
 instance <= 30 s (median).
@@ -235,7 +235,7 @@ def main(argv=None) -> int:
         md.append(f"\nTotal training time: {total / 3600:.2f} h wall-clock on 2 cores, "
                   f"{cpu / 3600:.2f} CPU hours (add the teacher plans' CPU hours and "
                   "policy-fast's: `python benchmarks/expert_iteration.py summary`).\n")
-    md.append("\n## Bars (issue 3)\n")
+    md.append("\n## Bars\n")
     md.append("| bar | measured | limit | met |")
     md.append("|:--|--:|--:|:--|")
     for name, (v, lim, ok) in bars.items():

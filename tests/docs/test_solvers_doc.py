@@ -49,3 +49,14 @@ def test_the_example_solver_plays_by_the_rules(example):
     start = data.n_bs + int(data.ev_start_cs[0])
     assert first == int(data.distance_km[start, : data.n_bs].argmin())
     assert result.metrics != solve(data, Greedy()).metrics
+
+
+def test_regression_every_statistics_class_of_the_solver_table_is_exported():
+    # ExhaustiveStats was named in the table but only importable from its module
+    import evrp_eps.solvers as solvers
+
+    table = DOC.read_text().split("| solver | class |", 1)[1].split("\n\n", 1)[0]
+    named = set(re.findall(r"`(\w+Stats)`", table))
+    assert {"SamplingStats", "CPStats", "SearchStats", "ExhaustiveStats"} <= named
+    for name in named:
+        assert name in solvers.__all__ and issubclass(getattr(solvers, name), solvers.Stats)

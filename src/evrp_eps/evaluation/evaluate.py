@@ -1,4 +1,4 @@
-"""Run solvers over a dataset and tabulate the metrics as in the paper's Table 3.
+"""Run solvers over a dataset and tabulate their mean metrics and total time per solver.
 
 >>> from evrp_eps.problem.generators import generate
 >>> table = evaluate(generate("syn-ev6", 3), ["noop", "greedy", "random:50"], progress=False)

@@ -2,8 +2,8 @@
 
 The numbers are the simulator's :class:`~evrp_eps.solvers.Metrics` (``dist`` km
 per EV, time-averaged ``down``, ``obj``); a solver's row holds their means over
-the instances and the total wall-clock time, as in the paper's Table 3. The formatting helpers
-write them the way the paper does: ``dist`` as whole km, ``down`` and ``obj``
+the instances and the total wall-clock time. The formatting helpers write them the
+way the published results tables do: ``dist`` as whole km, ``down`` and ``obj``
 with three significant digits, times as ``0.8s`` / ``51s`` / ``1m 12s``.
 """
 

@@ -1,4 +1,4 @@
-"""Plots and animations of recorded plans (the paper's Figure 5): matplotlib,
+"""Plots and animations of recorded plans (BSs down, batteries, routes): matplotlib,
 ``ax=None``, never ``show()``."""
 
 from evrp_eps.plotting.animation import animate

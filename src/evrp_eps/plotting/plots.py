@@ -1,4 +1,4 @@
-"""The paper's Figure 5 views of a plan, drawn from the simulator's records.
+"""Views of a plan (BSs down over time, batteries, routes), drawn from the simulator's records.
 
 Every function takes ``ax=None`` (a new figure is made when it is None),
 returns the axes it drew on and never calls ``show()``; :func:`plot_summary`,
@@ -244,7 +244,7 @@ def _node_index_label(d, n: int) -> str:
 
 
 def plot_summary(solutions: Sequence[Result] | Result, fig=None):
-    """The paper's Figure 5 for one or more solutions of the same instance: down
+    """The composite figure of one or more solutions of the same instance: down
     count over time (all solutions overlaid, top row), then per solution (one
     column each) BS batteries, EV batteries and the route network. Returns the figure."""
     import matplotlib.pyplot as plt

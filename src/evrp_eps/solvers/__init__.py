@@ -14,7 +14,7 @@ from evrp_eps.solvers.base import (ALIASES, PLUGINS, SOLVERS, Metrics, ReplaySta
 from evrp_eps.solvers.rules import Greedy, Noop, RuleSolver, Saving  # isort: skip
 from evrp_eps.solvers.random import Random  # isort: skip
 from evrp_eps.solvers.cp_tsn import CPTSN, CPStats  # isort: skip
-from evrp_eps.solvers.exhaustive import Exhaustive  # isort: skip
+from evrp_eps.solvers.exhaustive import Exhaustive, ExhaustiveStats  # isort: skip
 from evrp_eps.solvers.search import Search, SearchStats, WarmUpWarning  # isort: skip
 from evrp_eps.solvers.replay import PlanError, replay, state_at
 from evrp_eps.solvers.result_io import load_result, result_json, save_result
@@ -22,7 +22,8 @@ from evrp_eps.solvers.stop import (AnyOf, MaxIterations, MaxRuntime, NoImproveme
                                    StoppingCriterion)
 
 __all__ = [
-    "ALIASES", "AnyOf", "CPStats", "CPTSN", "Exhaustive", "Greedy", "MaxIterations", "MaxRuntime",
+    "ALIASES", "AnyOf", "CPStats", "CPTSN", "Exhaustive", "ExhaustiveStats", "Greedy",
+    "MaxIterations", "MaxRuntime",
     "Metrics", "NoImprovement", "Noop", "PLUGINS", "PlanError", "Progress", "Random",
     "ReplayStats", "Result", "RuleSolver", "SOLVERS", "SamplingStats", "Saving", "Search",
     "SearchStats", "Solver", "Stats", "StopIgnoredWarning", "StoppingCriterion",
