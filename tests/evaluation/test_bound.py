@@ -9,10 +9,11 @@ from helpers import late_bs, three_bs, two_bs, valid_random_instance
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
+import evrp_eps as ee
 from evrp_eps.evaluation import bound as bound_module
 from evrp_eps.evaluation.bound import lower_bound
 from evrp_eps.problem import Builder, Params
-from evrp_eps.solvers import Exhaustive, Saving, Search, solve, state_at
+from evrp_eps.solvers import Exhaustive, Saving, Search, save_result, solve, state_at
 
 
 def test_the_bound_is_the_optimum_where_only_the_earliest_arrival_binds():
@@ -160,6 +161,58 @@ except KeyboardInterrupt:
     # the solve's thread ended before the interrupt went on
     assert run.stdout.strip() == "KeyboardInterrupt ['MainThread']"
 
+
+
+PRESS_DURING_SCIP = """
+import signal, sys, threading
+from ortools.linear_solver import pywraplp
+import evrp_eps as ee
+real_solve = pywraplp.Solver.Solve
+def solve_then_press(self, *args):  # 0.5 s into SCIP's solve (minutes on this one)
+    threading.Timer(0.5, signal.raise_signal, (signal.SIGINT,)).start()
+    return real_solve(self, *args)
+pywraplp.Solver.Solve = solve_then_press
+"""
+
+
+def run_script(script: str):
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    tests = str(Path(__file__).resolve().parents[1])
+    return subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=300, env={**os.environ, "PYTHONPATH": tests})
+
+
+def test_regression_a_first_ctrl_c_within_stop_on_interrupt_returns_the_bound_so_far():
+    # the Ctrl-C raised KeyboardInterrupt whatever the block, and the minutes SCIP had
+    # spent were lost; SCIP's proven bound holds wherever it stops
+    run = run_script(PRESS_DURING_SCIP + """
+import time
+from evrp_eps.evaluation.bound import lower_bound
+from evrp_eps.solvers.stop import stop_on_interrupt
+tic = time.perf_counter()
+with stop_on_interrupt():
+    b = lower_bound(ee.generate("syn-ev6", 1, seed=0)[0], time_limit_s=600)
+print(b.stopped_by, b.optimal, b.linear_solved, b.obj >= 0, time.perf_counter() - tic < 120,
+      [t.name for t in threading.enumerate()])
+""")
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert run.stdout.strip() == "interrupt False False True True ['MainThread']"
+
+
+def test_regression_evrp_eps_bound_prints_the_bound_proven_before_a_ctrl_c(tmp_path):
+    sol = tmp_path / "sol.json"
+    save_result(solve(ee.generate("syn-ev6", 1, seed=0)[0], Saving()), sol)
+    run = run_script(PRESS_DURING_SCIP + f"""
+from evrp_eps.cli.main import main
+sys.exit(main(["bound", {str(sol)!r}, "--time-limit", "600", "--no-progress"]))
+""")
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert "interrupted: stopping with the bound proven so far" in run.stderr
+    assert "stopped by Ctrl-C" in run.stdout.splitlines()[1]
 
 def non_metric():
     """A road matrix without the triangle inequality: the start CS to BS 1 is 100 km

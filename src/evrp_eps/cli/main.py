@@ -758,15 +758,18 @@ def cmd_bound(args) -> int:
         check_bound_options(solution.data, args.step, args.time_limit, args.node_limit)
         print(f"plan   obj {m.obj:.4f} (dist {m.dist_km:.0f} km/EV, down {m.down:.3g})",
               flush=True)
-        bound = lower_bound(solution.data, step_h=args.step, time_limit_s=args.time_limit,
-                            node_limit=args.node_limit, progress=not args.no_progress)
+        # a first Ctrl-C stops SCIP with the bound it has proven so far
+        with stop_on_interrupt(_notice_bound_interrupt):
+            bound = lower_bound(solution.data, step_h=args.step, time_limit_s=args.time_limit,
+                                node_limit=args.node_limit, progress=not args.no_progress)
     except (ValueError, RuntimeError) as exc:  # (RuntimeError: stopped without a bound)
         text = str(exc).replace("lower_bound: ", "bound: ", 1)
         for name, flag in (("step_h", "--step"), ("time_limit_s", "--time-limit"),
                            ("node_limit", "--node-limit")):  # (the command line's words)
             text = text.replace(f"{name} = ", f"{flag} ")
         raise CliError(text) from None
-    how = ("solved to optimality" if bound.optimal else f"stopped at its {bound.stopped_by}"
+    how = ("solved to optimality" if bound.optimal else "stopped by Ctrl-C"
+           if bound.stopped_by == "interrupt" else f"stopped at its {bound.stopped_by}"
            + ("" if bound.linear_solved else "; the linear model was not solved in time"))
     # the grid the model used: the horizon in whole periods of at most --step
     periods = max(1, math.ceil(solution.data.horizon_h / args.step - 1e-9))
@@ -784,6 +787,11 @@ def cmd_bound(args) -> int:
     else:
         print("the plan is optimal (obj 0)")
     return 0
+
+
+def _notice_bound_interrupt() -> None:
+    print(f"\n{PROG}: interrupted: stopping with the bound proven so far (Ctrl-C again to "
+          "abort)", file=sys.stderr, flush=True)
 
 
 def _save_summary_plot(solution, out_dir: str) -> str:

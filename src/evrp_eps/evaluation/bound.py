@@ -63,6 +63,7 @@ from tqdm.auto import tqdm
 
 from evrp_eps.problem.data import ProblemData
 from evrp_eps.problem.io import check_flag
+from evrp_eps.solvers.stop import interrupt_requested
 
 
 @dataclass(frozen=True)
@@ -82,8 +83,9 @@ class LowerBound:
     time_s: float
     """Wall-clock seconds of building and solving the model."""
     stopped_by: str = ""
-    """What stopped SCIP before optimality: 'node limit' or 'time limit' ('' when
-    ``optimal``). Only a node limit gives the same bound on every machine."""
+    """What stopped SCIP before optimality: 'node limit', 'time limit' or
+    'interrupt' (a first Ctrl-C within :func:`~evrp_eps.solvers.stop.stop_on_interrupt`)
+    ('' when ``optimal``). Only a node limit gives the same bound on every machine."""
     linear_solved: bool = True
     """Whether the linear model, the floor of a bound that SCIP stopped early, was
     solved within the time limit (False: the bound is SCIP's alone)."""
@@ -145,6 +147,10 @@ def lower_bound(data: ProblemData, *, step_h: float = 0.25, integer_visits: bool
     machine, however fast (SCIP runs on one thread, deterministically); a time
     limit alone gives a faster machine a bound at least as high, not the same one.
     ``progress`` shows a bar of each solve's seconds (on stderr).
+
+    A first Ctrl-C inside :func:`~evrp_eps.solvers.stop.stop_on_interrupt` stops SCIP
+    and returns its proven bound so far (``stopped_by == 'interrupt'``; the linear
+    model is not started then); outside such a block it raises KeyboardInterrupt.
     """
     check_options(data, step_h, time_limit_s, node_limit)
     for name, flag in (("integer_visits", integer_visits), ("travel_flow", travel_flow),
@@ -170,7 +176,10 @@ def lower_bound(data: ProblemData, *, step_h: float = 0.25, integer_visits: bool
     relaxed_down = (sum(v.solution_value() for row in down for v in row) / data.horizon_h
                     if solver is not None else math.nan)
     stopped_by, linear_solved = "", True
-    if integer_visits and not optimal:
+    if integer_visits and not optimal and interrupt_requested():
+        # a Ctrl-C: SCIP's proven bound so far, without starting another solve
+        stopped_by, linear_solved = "interrupt", False
+    elif integer_visits and not optimal:
         stopped_by = ("node limit" if node_limit is not None and solver is not None
                       and solver.nodes() >= node_limit else "time limit")
         # stopped early: SCIP's proven bound, but never below the linear model's
@@ -322,6 +331,8 @@ def _solve(data: ProblemData, step_h: float, integer_visits: bool, travel_flow: 
     # linear model is a bound only when solved: SCIP's proven bound holds at any stop
     solved = (pywraplp.Solver.OPTIMAL, pywraplp.Solver.FEASIBLE) if integer_visits else (
         pywraplp.Solver.OPTIMAL,)
+    if status not in solved and interrupt_requested():
+        raise NotSolved("lower_bound: interrupted (Ctrl-C) before the relaxation was solved")
     if status not in solved:
         raise NotSolved(f"lower_bound: the relaxation was not solved within "
                         f"time_limit_s = {time_limit_s:g} s (status {status}); try a longer one")
@@ -344,8 +355,9 @@ def _shortest_from(dist: np.ndarray, sources: np.ndarray) -> np.ndarray:
 def _solve_interruptibly(solver, limit_s: float, desc: str, progress: bool):
     """``solver.Solve()`` in a thread of its own, so that a Ctrl-C reaches Python at
     once (the solver holds the thread that calls it until it is done): the solve is
-    interrupted and the KeyboardInterrupt goes on. ``progress``: a bar of the
-    seconds of ``limit_s`` spent."""
+    interrupted and the KeyboardInterrupt goes on; a first Ctrl-C within
+    ``stop_on_interrupt`` interrupts it and returns its status. ``progress``: a bar
+    of the seconds of ``limit_s`` spent."""
     box: list = []
     done = threading.Event()  # (a Thread.join cut short by Ctrl-C may not join again)
 
@@ -363,6 +375,10 @@ def _solve_interruptibly(solver, limit_s: float, desc: str, progress: bool):
            if progress else None)
     try:
         while not done.wait(0.25):
+            if interrupt_requested():
+                solver.InterruptSolve()
+                done.wait()
+                break
             if bar is not None:
                 bar.update(min(round(time.perf_counter() - tic, 1), bar.total) - bar.n)
     except BaseException:
