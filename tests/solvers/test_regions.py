@@ -57,11 +57,12 @@ def test_regression_a_bs_that_its_regions_evs_cannot_reach_moves_to_one_that_can
     b.add_ev(start_cs=1, capacity_kwh=5, initial_kwh=4)  # reaches no BS: 20 km out and back
     data = b.build()
     regions = split_regions(data, 2)
-    assert [r.bs_nodes for r in regions if 1 in r.evs] == [()]
+    # (the small EV, left with no BS it can serve, joins the large EV's region)
+    assert all(r.bs_nodes for r in regions) and regions == split_regions(data, 1)
     for r in regions:
         region_instance(data, r)  # (each a valid instance)
     result = solve(data, Search(regions=2), stop=MaxIterations(5))
-    assert result.stats.regions == 2 and replay(data, result.plan).metrics == result.metrics
+    assert result.stats.regions == 1 and replay(data, result.plan).metrics == result.metrics
 
 
 def test_evs_go_to_regions_in_proportion_to_their_workload(syn12):
@@ -203,3 +204,108 @@ def test_regression_every_region_has_an_ev_in_service(syn12):
         for r in regions:
             assert any(not data.start.evs[k].out_of_service for k in r.evs)
             region_instance(data, r)  # a valid instance of its own
+
+
+def test_regression_a_one_way_road_matrix_keeps_each_regions_instance_valid():
+    # a region held the fast CS nearest *from* each BS, but a BS must be reachable
+    # from a fast CS: with one-way roads that is another CS, and regions=2 failed
+    # with "out of reach of every fast CS for every EV" on a valid instance
+    from evrp_eps.problem import Builder
+
+    b = Builder()
+    for x in (0, 3, 100, 103):
+        b.add_base_station(x, 5, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=2)
+    for x, y in ((0, 0), (100, 0), (60, 40), (110, 0)):
+        b.add_charge_station(x, y, rate_kw=50)
+    b.add_ev(0, consumption_kwh_per_km=0.5)  # (96 km of range)
+    b.add_ev(1, consumption_kwh_per_km=0.5)
+    d = b.build().distance_km.copy()
+    d[[4, 5, 7], 2:4] = 92.0  # into BSs 2-3 only from CS 2, by one-way roads
+    d[6, 2:4] = (10, 12)
+    d[2:4, 6] = 90.0
+    data = b.build().replace(distance_km=d)
+    assert data.out_of_reach() == []
+    regions = split_regions(data, 2)
+    assert len(regions) == 2
+    for region in regions:
+        region_instance(data, region)  # (valid: no error)
+    result = solve(data, Search(iterations=10, regions=2))
+    assert result.stats.regions == 2
+    assert replay(data, result.plan).metrics == result.metrics
+
+
+def test_regression_evs_of_a_region_left_without_bss_join_another():
+    # the BSs of EV0's region are out of its reach and went to EV1's region, leaving EV0
+    # alone in a region without BSs, waiting out the horizon: obj 51.73 against 37.44
+    # for the whole instance, where EV0 serves the BSs near it
+    from evrp_eps.problem import Builder
+
+    b = Builder()
+    for x in (0, 3, 6):
+        b.add_base_station(x, 40, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=2)
+    for x in (50, 53, 56):
+        b.add_base_station(x, 5, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=2)
+    b.add_charge_station(0, 0, rate_kw=50)
+    b.add_charge_station(50, 0, rate_kw=50)
+    b.add_ev(0, capacity_kwh=20, consumption_kwh_per_km=0.25, initial_kwh=16)  # 64 km
+    b.add_ev(1)
+    data = b.build()
+    regions = split_regions(data, 2)
+    assert all(r.bs_nodes for r in regions)
+    assert regions == [region for region in split_regions(data, 1)]  # the whole instance
+    split = solve(data, Search(iterations=20, pilot_passes=0, regions=2))
+    whole = solve(data, Search(iterations=20, pilot_passes=0, regions=1))
+    assert split.metrics == whole.metrics and split.stats.regions == 1
+
+
+def test_regression_bss_at_one_place_are_one_region_the_whole_instance(recwarn):
+    # k-means left clusters empty (scipy warned of it) and the one region left held
+    # only some of the CSs, with a joined_obj as if regions had been joined
+    data = generate("syn-bs6-ev3", 1, seed=2)[0]
+    data = data.replace(bs_pos=np.full((data.n_bs, 2), 50.0))
+    assert split_regions(data, 3) == split_regions(data, 1)
+    assert len(split_regions(data, 1)[0].cs_nodes) == data.n_cs
+    result = solve(data, Search(iterations=5, pilot_passes=0, regions=3))
+    assert result.stats.regions == 1 and np.isnan(result.stats.joined_obj)
+    assert not [w for w in recwarn if "clusters is empty" in str(w.message)]
+
+
+def test_regression_a_live_state_shares_the_evs_by_the_work_left():
+    # the workload was that of t = 0 whatever the state: BSs refilled in the state
+    # still drew their share of the EVs
+    data = generate("syn-ev12", 1, seed=4)[0]
+    plan = solve(data, Saving())
+    state = state_at(plan, 6.0)
+    full = state.start.bs_battery_kwh
+    refilled = state.with_start(dataclasses.replace(
+        state.start, bs_battery_kwh=tuple(
+            data.params.gamma * q for q in data.bs_capacity_kwh)))
+    assert bs_workload_h(refilled).sum() < bs_workload_h(state).sum()
+    left_h = data.horizon_h - 6.0
+    need = np.maximum(0.0, data.bs_consumption_kw * left_h - np.asarray(full))
+    assert (bs_workload_h(state) > 0).tolist() == (need > 0).tolist()
+
+
+def test_regression_a_regions_instance_carries_its_evs_plan_from_a_live_state():
+    # a region's instance dropped the plan the state carries, so a regional re-plan
+    # started from Saving in every region, and returned the kept plan unchanged where
+    # the whole-instance search improved it
+    data = generate("syn-ev12", 1, seed=4)[0]
+    state = state_at(solve(data, Saving()), 3.0)
+    assert any(state.start.plan)
+    for region in split_regions(state, 3):
+        sub, nodes = region_instance(state, region)
+        assert len(sub.start.plan) == len(region.evs) and any(sub.start.plan)
+        for k, seq in zip(region.evs, sub.start.plan):
+            full = state.start.plan[k]
+            assert [int(nodes[n]) for n in seq] == list(full[:len(seq)])
+            assert len(seq) == len(full) or int(full[len(seq)]) not in set(nodes.tolist())
+
+
+def test_regression_a_region_with_nothing_left_to_decide_is_not_a_stop_by_the_criterion():
+    # stopped_by said 'stop' (the criterion) though none was given, where a region's
+    # episode had no decision left late in a re-plan
+    data = generate("syn-ev12", 1, seed=4)[0]
+    state = state_at(solve(data, Saving()), 11.5)
+    result = solve(state, Search(iterations=5, pilot_passes=0, regions=4))
+    assert result.stats.regions > 1 and result.stats.stopped_by == "iterations"

@@ -18,13 +18,16 @@ on the mean km from its node (its start CS, or where a live state has it) to the
 region's BSs. In a live state, an EV at or on its way to a BS holds it, and goes
 to that BS's region. A region's instance keeps its BSs, its EVs (with their part
 of a live state), the CSs they are at and started from, the fast CSs nearest to
-each of those and to each BS, and the :data:`EXTRA_CS` fast CSs nearest to the
-region as a whole.
+each of those and to and from each BS, and the :data:`EXTRA_CS` fast CSs nearest
+to the region as a whole. A BS that none of its region's EVs can reach moves to the
+nearest region with one that can; a region left without BSs hands its EVs to the
+nearest region with BSs.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,9 +56,11 @@ class Region:
 def split_regions(data: ProblemData, n_regions: int, seed: int = 0) -> list[Region]:
     """At most ``n_regions`` regions covering every BS and every EV (see the module doc).
 
-    Fewer come back where k-means leaves a cluster empty, or where EVs that hold a
+    Fewer come back where k-means leaves a cluster empty, where EVs that hold a
     BS of a region (a live state) leave another without one (its BSs then join the
-    nearest region). The same ``seed`` gives the same regions."""
+    nearest region), or where a region is left without BSs its EVs can reach (its
+    EVs then join the nearest region with BSs); one region is the whole instance.
+    The same ``seed`` gives the same regions."""
     if isinstance(n_regions, bool) or not isinstance(n_regions, int) or n_regions < 1:
         raise ValueError(f"regions: n_regions = {n_regions!r} must be an integer >= 1")
     n_bs, n_ev = data.n_bs, data.n_ev
@@ -70,10 +75,14 @@ def split_regions(data: ProblemData, n_regions: int, seed: int = 0) -> list[Regi
         return [_region(data, np.arange(n_bs), list(range(n_ev)), ev_nodes)]
     points = node_positions(data)[:n_bs]
     rng = np.random.default_rng(np.random.SeedSequence([seed, 0x4E61]))
-    _, labels = kmeans2(points, k, minit="++", seed=rng)
+    with warnings.catch_warnings():  # (empty clusters are dropped below)
+        warnings.filterwarnings("ignore", "One of the clusters is empty", UserWarning)
+        _, labels = kmeans2(points, k, minit="++", seed=rng)
     clusters = [np.flatnonzero(labels == c) for c in range(k)]
     clusters = [c for c in clusters if len(c)]
     k = len(clusters)
+    if k <= 1:  # (BSs at one place: the whole instance is the one region)
+        return [_region(data, np.arange(n_bs), list(range(n_ev)), ev_nodes)]
     region_of_bs = np.empty(n_bs, dtype=np.int64)
     for c, members in enumerate(clusters):
         region_of_bs[members] = c
@@ -118,8 +127,17 @@ def split_regions(data: ProblemData, n_regions: int, seed: int = 0) -> list[Regi
             near = min(able, key=lambda s: float(((centre[s] - points[i]) ** 2).sum()))
             bs_of[c].remove(i)
             bs_of[near].append(i)
+    # (a region left without BSs that way hands its EVs to the nearest region with
+    # BSs: they would wait out the horizon in an instance of their own)
+    kept = [c for c in staffed if bs_of[c]]
+    for c in staffed:
+        if not bs_of[c]:
+            near = min(kept, key=lambda s: float(mean_km[members_of[c]][:, s].mean()))
+            members_of[near].extend(members_of[c])
+    if len(kept) == 1:
+        return [_region(data, np.arange(n_bs), list(range(n_ev)), ev_nodes)]
     return [_region(data, np.sort(np.array(bs_of[c], dtype=np.int64)), sorted(members_of[c]),
-                    ev_nodes) for c in staffed]
+                    ev_nodes) for c in kept]
 
 
 def out_of_service(data: ProblemData) -> list[int]:
@@ -139,8 +157,8 @@ def _ev_nodes(data: ProblemData) -> list[int]:
 def _region(data: ProblemData, members: np.ndarray, evs: list[int],
             ev_nodes: list[int]) -> Region:
     """The region of BSs ``members`` and EVs ``evs``: with the CSs the EVs are at and
-    started from, the fast CSs nearest to each of those and to each BS, and the
-    :data:`EXTRA_CS` fast CSs nearest the region."""
+    started from, the fast CSs nearest to each of those and to each BS (from it and
+    to it), and the :data:`EXTRA_CS` fast CSs nearest the region."""
     dist = data.distance_km
     fast = data.n_bs + np.flatnonzero(data.cs_is_fast)
     starts = [int(data.n_bs + data.ev_start_cs[e]) for e in evs]  # (in a live state too:
@@ -148,6 +166,10 @@ def _region(data: ProblemData, members: np.ndarray, evs: list[int],
     at = [ev_nodes[e] for e in evs]
     places = [*(int(i) for i in members), *at, *starts]
     cs = {int(fast[np.argmin(dist[n, fast])]) for n in places}
+    # (and the one nearest *to* each BS: an instance is valid where an EV charged
+    # there reaches the BS and a fast CS after it; on a one-way road matrix these
+    # differ)
+    cs.update(int(fast[np.argmin(dist[fast, i])]) for i in members)
     if len(members):
         by_mean = fast[np.argsort(dist[np.ix_(members, fast)].mean(axis=0), kind="stable")]
         cs.update(int(j) for j in by_mean[:EXTRA_CS])
@@ -207,14 +229,30 @@ def region_instance(data: ProblemData, region: Region) -> tuple[ProblemData, np.
 def _region_state(state: LiveState, bs: np.ndarray, cs: np.ndarray, evs: np.ndarray,
                   nodes: np.ndarray) -> LiveState:
     """The part of a live state a region's instance starts from: its EVs (at their
-    nodes, renumbered), BSs and CSs. The downtime before the state's time is left
-    out: the joined plan is scored on the whole instance, which counts it."""
+    nodes, renumbered), BSs and CSs, and the plan the state carries for those EVs
+    (each EV's sequence up to its first node outside the region), which the region's
+    search starts from where it beats Saving. The downtime before the state's time is
+    left out: the joined plan is scored on the whole instance, which counts it."""
     local = {int(n): m for m, n in enumerate(nodes)}
     busy = state.cs_busy_until_h
+    plan = ()
+    if state.plan:
+        plan = tuple(_prefix_within(state.plan[k], local) for k in evs)
     return dataclasses.replace(
         state, evs=tuple(dataclasses.replace(state.evs[k], node=local[state.evs[k].node],
                                              from_node=local.get(state.evs[k].from_node, -1))
                          for k in evs),
         bs_battery_kwh=tuple(state.bs_battery_kwh[i] for i in bs),
         cs_busy_until_h=tuple(busy[j] for j in cs) if busy else (), down_bs_h=0.0,
-        note="", plan=())  # (the plan followed is compared on the whole instance)
+        note="", plan=plan if any(plan) else ())
+
+
+def _prefix_within(seq, local: dict[int, int]) -> tuple[int, ...]:
+    """``seq``'s nodes up to the first that ``local`` (node -> region node) lacks,
+    renumbered."""
+    out = []
+    for n in seq:
+        if int(n) not in local:
+            break
+        out.append(local[int(n)])
+    return tuple(out)

@@ -327,8 +327,9 @@ class SearchStats(Stats):
     improvements: dict
     """New bests found by each neighbourhood move."""
     stopped_by: str
-    """'iterations' (the solver's own count), 'stop' (the criterion) or 'interrupt'
-    (a Ctrl-C, see :func:`~evrp_eps.solvers.stop.stop_on_interrupt`)."""
+    """'iterations' (the solver's own count, or a plan with no decision to change),
+    'stop' (the criterion) or 'interrupt' (a Ctrl-C, see
+    :func:`~evrp_eps.solvers.stop.stop_on_interrupt`)."""
     pilot_reruns: int = 0
     """Pilot passes run from the best plan when the neighbourhood search stalled
     (see ``Search.repilot_after``)."""
@@ -534,11 +535,17 @@ class Search(Solver):
         """Search each region on its own instance, join the plans and score them on
         ``data``; the joined plan is kept where it beats Saving's."""
         progress = Progress(stop)
-        tic = time.perf_counter()
-        saving = _played(data, None)
-        episode_s = time.perf_counter() - tic
-        progress.improve(saving.metrics()[0, 2], -1)  # (before any iteration)
         regions = split_regions(data, self.region_count(data), seed)
+        if len(regions) == 1:  # (the split found one region: the whole instance, searched so)
+            whole = dataclasses.replace(self, regions=1)
+            later = None if stop is None else stop.after(progress.elapsed_s)
+            return (whole._solve_in_workers([data], later, seed, show)[0] if self.workers > 1
+                    else whole._solve_one(data, later, seed, show))
+        tic = time.perf_counter()
+        with _compile_timer() as loading:  # (the first episode may load the kernels)
+            saving = _played(data, None)
+        episode_s = time.perf_counter() - tic - loading.seconds
+        progress.improve(saving.metrics()[0, 2], -1)  # (before any iteration)
         subs = [region_instance(data, r) for r in regions]
         one = dataclasses.replace(self, regions=1, workers=1)
         seeds = np.random.SeedSequence([seed, 0x2E610]).generate_state(len(regions),
@@ -611,7 +618,8 @@ class Search(Solver):
                             accepted=totals["accepted"],
                             improvements=dict(zip(MOVES, gains.tolist())),
                             stopped_by=stopped_by, pilot_reruns=totals["pilot_reruns"],
-                            compile_s=compiling.seconds + warm_s, regions=len(regions),
+                            compile_s=loading.seconds + compiling.seconds + warm_s,
+                            regions=len(regions),
                             regions_searched=searched, joined_obj=joined_obj,
                             kept_obj=kept_obj)
         return results_from_simulator(sim, sim.metrics(), self.label, seed, progress.elapsed_s,
@@ -743,8 +751,10 @@ class Search(Solver):
                             best_found_s=found_s, saving_obj=start.saving_obj,
                             pilot_obj=start.pilot_obj, accepted=accepted,
                             improvements=dict(zip(MOVES, gains.tolist())),
-                            # (iterations=0 cut short in its construction: not "iterations")
-                            stopped_by="iterations" if it >= limit and not (
+                            # (iterations=0 cut short in its construction: not "iterations";
+                            # a plan without decisions, e.g. a region's late in a re-plan,
+                            # leaves nothing to search)
+                            stopped_by="iterations" if (it >= limit or not len(best)) and not (
                                 it == 0 and progress.should_stop()) else progress.stop_reason(),
                             pilot_reruns=reruns, kept_obj=start.kept_obj)
         return results_from_simulator(sim, metrics, self.label, seed,

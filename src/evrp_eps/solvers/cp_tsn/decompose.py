@@ -89,10 +89,15 @@ def bs_workload_h(data: ProblemData) -> np.ndarray:
     ``D_ev`` and charged back at the mean fast-CS rate; each visit (at least
     ``need / (gamma*Q_bs)`` of them: a BS holds no more than its ceiling) adds the
     preparation and clean-up at the BS and a drive from its nearest fast CS. A
-    small BS that drains in a few hours thus weighs more than its kWh say.
+    small BS that drains in a few hours thus weighs more than its kWh say. From a
+    live state, the need is that of the hours left, from the batteries then.
     """
     p = data.params
-    need_kwh = np.maximum(0.0, data.bs_consumption_kw * data.horizon_h - data.bs_initial_kwh)
+    battery_kwh, hours = data.bs_initial_kwh, data.horizon_h
+    if data.start is not None:
+        battery_kwh = np.asarray(data.start.bs_battery_kwh, dtype=np.float64)
+        hours = data.horizon_h - data.start.time_h
+    need_kwh = np.maximum(0.0, data.bs_consumption_kw * hours - battery_kwh)
     fast_rate_kw = float(np.mean(data.cs_rate_kw[data.cs_is_fast]))
     energy_h = need_kwh * (1.0 / float(np.mean(data.ev_discharge_kw)) + 1.0 / fast_rate_kw)
     visits = np.ceil(need_kwh / (p.gamma * data.bs_capacity_kwh) - TOL)
