@@ -57,3 +57,25 @@ def test_regression_latlon_positions_are_a_map_north_up_without_a_scaling_of_the
     east = (np.concatenate([data.bs_pos[:, 1], data.cs_pos[:, 1]]) - 179.95 + 180) % 360 - 180
     assert np.argsort(xy[:, 1]).tolist() == np.argsort(lat).tolist()
     assert np.argsort(xy[:, 0]).tolist() == np.argsort(east).tolist()
+
+
+def test_regression_a_large_matrix_is_scaled_without_decomposing_it_whole(monkeypatch):
+    # the whole eigen-decomposition (and two n x n matrix products) took 11 s at 2,200
+    # nodes; the two leading eigenvectors alone give a layout that keeps the distances
+    from evrp_eps.problem import layout
+    from evrp_eps.problem.generators import generate
+
+    data = generate("syn-bs20-ev3", 1, seed=1)[0]
+    matrix = data.replace(coordinates="matrix", distance_km=data.distance_km)
+    monkeypatch.setattr(layout, "DENSE_SCALING_NODES", 10)
+
+    def no_whole_decomposition(*_args, **_kwargs):
+        raise AssertionError("a large matrix is not decomposed whole")
+
+    monkeypatch.setattr(np.linalg, "eigh", no_whole_decomposition)
+    xy = node_positions(matrix)
+    d = np.linalg.norm(xy[:, None] - xy[None], axis=-1)
+    off = ~np.eye(matrix.n_nodes, dtype=bool)
+    ratio = d[off] / matrix.distance_km[off]
+    np.testing.assert_allclose(ratio, ratio[0], rtol=1e-9)  # planar distances: exact
+    np.testing.assert_array_equal(node_positions(matrix), xy)  # the same layout each time

@@ -29,16 +29,42 @@ def node_positions(data: ProblemData) -> np.ndarray:
         # arbitrarily, at a cost cubic in the nodes: 9 s for 2,200 of them)
         xy = _projected(np.vstack([data.bs_pos, data.cs_pos]).astype(np.float64))
     else:
-        d2 = np.asarray(data.distance_km, dtype=np.float64) ** 2
-        d2 = 0.5 * (d2 + d2.T)
-        n = d2.shape[0]
-        j = np.eye(n) - 1.0 / n
-        w, v = np.linalg.eigh(-0.5 * j @ d2 @ j)
-        top = np.argsort(w)[::-1][:2]
-        xy = v[:, top] * np.sqrt(np.clip(w[top], 0.0, None))
+        xy = _scaled(np.asarray(data.distance_km, dtype=np.float64))
     lo = xy.min(axis=0)
     span = float((xy.max(axis=0) - lo).max())
     return (xy - lo) / (span if span > 0 else 1.0)
+
+
+DENSE_SCALING_NODES = 300
+"""Up to this many nodes the scaling of a distance matrix decomposes it whole; above,
+only its two leading eigenvectors are sought (Lanczos), in time quadratic in the
+nodes instead of cubic: 2,200 nodes took 9 s the whole way."""
+
+
+def _scaled(dist_km: np.ndarray) -> np.ndarray:
+    """(n, 2) classical multidimensional scaling of a distance matrix (made
+    symmetric): the two leading eigenvectors of the doubly centred squared distances,
+    each scaled by the root of its eigenvalue."""
+    d2 = dist_km ** 2
+    d2 = 0.5 * (d2 + d2.T)
+    n = d2.shape[0]
+    if n <= DENSE_SCALING_NODES:
+        j = np.eye(n) - 1.0 / n
+        w, v = np.linalg.eigh(-0.5 * j @ d2 @ j)
+        top = np.argsort(w)[::-1][:2]
+        return v[:, top] * np.sqrt(np.clip(w[top], 0.0, None))
+    from scipy.sparse.linalg import LinearOperator, eigsh
+
+    def centred(x: np.ndarray) -> np.ndarray:  # -0.5 J d2 J x, J = I - 1/n
+        x = x - x.mean(axis=0)
+        y = d2 @ x
+        return -0.5 * (y - y.mean(axis=0))
+
+    op = LinearOperator((n, n), matvec=centred, matmat=centred, dtype=np.float64)
+    start = np.cos(np.arange(n) * 0.7 + 0.3)  # (a fixed start: the same layout each time)
+    w, v = eigsh(op, k=2, which="LA", v0=start)
+    order = np.argsort(w)[::-1]
+    return v[:, order] * np.sqrt(np.clip(w[order], 0.0, None))
 
 
 def _projected(latlon_deg: np.ndarray) -> np.ndarray:
