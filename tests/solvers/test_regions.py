@@ -309,3 +309,17 @@ def test_regression_a_region_with_nothing_left_to_decide_is_not_a_stop_by_the_cr
     state = state_at(solve(data, Saving()), 11.5)
     result = solve(state, Search(iterations=5, pilot_passes=0, regions=4))
     assert result.stats.regions > 1 and result.stats.stopped_by == "iterations"
+
+
+def test_regression_a_regional_replan_mixes_region_plans_with_the_kept_one():
+    # the regions' joined plan (25.911) lost to the plan the fleet follows (25.885), which
+    # was returned unchanged, though taking some regions' EVs from the joined plan and
+    # the others' from the kept one beats both
+    data = generate("syn-bs200-ev24", 1, seed=0)[0]
+    plan = solve(data, Search(iterations=200, pilot_passes=0, regions=4), seed=3)
+    state = state_at(plan, 1.0)
+    result = solve(state, Search(iterations=100, pilot_passes=0))
+    stats = result.stats
+    assert stats.regions == 4 and stats.kept_obj < stats.joined_obj
+    assert result.metrics.obj < stats.kept_obj - 1e-6
+    assert replay(state, result.plan).metrics == result.metrics

@@ -551,9 +551,10 @@ class Search(Solver):
         seeds = np.random.SeedSequence([seed, 0x2E610]).generate_state(len(regions),
                                                                         dtype=np.uint64)
         seeds = [int(x >> np.uint64(2)) for x in seeds]
-        # a time limit is shared evenly, less the time to score the joined plan; worker
-        # processes read the wall clock, this process the solve's own clock
-        left_s = progress.time_left_s() - 2 * episode_s
+        # a time limit is shared evenly, less the time to score the joined plan, the
+        # kept one and the mixes of region plans; worker processes read the wall
+        # clock, this process the solve's own clock
+        left_s = progress.time_left_s() - (3 + len(regions)) * episode_s
         plans: list = [None] * len(regions)
         bar = tqdm(total=len(regions), desc=f"search {data.name or ''} regions".strip(),
                    unit="region", disable=not show, leave=False)
@@ -599,15 +600,15 @@ class Search(Solver):
         totals["evaluations"] += 1
         joined_obj = float(played.metrics()[0, 2])
         saving_obj = float(saving.metrics()[0, 2])
-        better = joined_obj < saving_obj - TOL
-        sim = played if better else saving
         kept = _kept_plan(data)  # (a re-plan: never worse than the plan the fleet follows)
         kept_obj = math.nan  # (one NaN object: results compare equal)
         if kept is not None:
             totals["evaluations"] += 1
             kept_obj = float(kept.metrics()[0, 2])
-            if kept_obj < float(sim.metrics()[0, 2]) - TOL:
-                sim, better = kept, True
+        sim, mixes = _mixed_by_region(data, regions, played, kept if kept is not None
+                                      and kept_obj < saving_obj - TOL else saving)
+        totals["evaluations"] += mixes
+        better = sim is not saving
         ended = {found[1].stopped_by for found in plans if found is not None}
         stopped_by = ("interrupt" if interrupt_requested() else
                       "iterations" if ended == {"iterations"} and searched == len(regions)
@@ -1086,6 +1087,30 @@ class _WorkerPool:
                     cls._kept = None
             if mine:
                 cls._lock.release()
+
+
+def _mixed_by_region(data: ProblemData, regions, joined: BatchSimulator,
+                     other: BatchSimulator) -> tuple[BatchSimulator, int]:
+    """The better of two recorded episodes of ``data`` (the regions' joined plan and
+    Saving's, or the plan a live state carries), then, region by region, its EVs'
+    sequences taken from the other where that scores better on the whole instance:
+    a region's search scores its plan without the others' EVs, so its plan can cost
+    the others more than it gains. Returns the episode and the number played."""
+    def obj(sim: BatchSimulator) -> float:
+        return float(sim.metrics()[0, 2])
+
+    best, alt = (joined, other) if obj(joined) < obj(other) - TOL else (other, joined)
+    alt_plan = alt.record(0).plan()
+    played = 0
+    for region in regions:
+        trial = [list(seq) for seq in best.record(0).plan()]
+        for k in region.evs:
+            trial[k] = list(alt_plan[k])
+        sim = _played(data, trial)
+        played += 1
+        if obj(sim) < obj(best) - TOL:
+            best = sim
+    return best, played
 
 
 def _kept_plan(data: ProblemData) -> BatchSimulator | None:
