@@ -11,6 +11,7 @@ from helpers import rejects
 
 from evrp_eps.cli.main import main
 from evrp_eps.data import dispatch_example_dir
+from evrp_eps.problem import InvalidInstanceError
 from evrp_eps.problem.importer import ImportCheckWarning, import_csv, read_matrix
 
 EX = dispatch_example_dir()
@@ -571,3 +572,59 @@ def test_regression_an_osrm_error_answer_and_a_reordered_valhalla_cell_are_refus
     rejects(lambda: read_matrix(swapped, IDS, 41.0),
             "v.json: sources_to_targets[1][0] (from 'b' to 'a'): to_index = 2 is not its "
             "place in the matrix (0)")
+
+
+def latlon_sites(tmp_path):
+    """Two BSs and two CSs a few km apart in lat/lon, one EV."""
+    bs = write(tmp_path / "bs.csv", """
+id,lat,lon,capacity_kwh,consumption_kw
+a,52.50,13.40,11.7,1.5
+b,52.55,13.30,35.1,3.9""")
+    cs = write(tmp_path / "cs.csv", """
+id,lat,lon,rate_kw
+hub,52.52,13.38,50
+far,52.45,13.50,50""")
+    evs = write(tmp_path / "evs.csv", """
+id,start,capacity_kwh,consumption_kwh_per_km,discharge_kw
+van,hub,60,0.161,10""")
+    return bs, cs, evs
+
+
+def osrm_answer(tmp_path, sites, order):
+    """An OSRM table answer (metres) over the sites in ``order``, with its sources and
+    destinations placed 30 m from them, as OSRM reports them."""
+    from evrp_eps.problem.distances import haversine_km
+
+    ll = np.array([s[1:] for s in sites])[order]
+    metres = np.round(1300 * haversine_km(ll)).tolist()
+    places = [{"location": [lon, lat + 0.0003], "distance": 33.4, "name": ""}
+              for lat, lon in ll.tolist()]
+    return write(tmp_path / "osrm.json", json.dumps(
+        {"code": "Ok", "distances": metres, "sources": places, "destinations": places}))
+
+
+def test_regression_an_osrm_answer_in_another_order_than_the_sites_is_refused(tmp_path):
+    # a table requested with the charge stations first was taken row for row: the
+    # import passed with two vague warnings, and plans ran on the wrong distances
+    bs, cs, evs = latlon_sites(tmp_path)
+    sites = [("a", 52.50, 13.40), ("b", 52.55, 13.30), ("hub", 52.52, 13.38),
+             ("far", 52.45, 13.50)]
+    good = import_csv(bs, cs, evs, osrm_answer(tmp_path, sites, [0, 1, 2, 3]))
+    assert good.distance_km[0, 2] > 0
+    with pytest.raises(InvalidInstanceError, match=(
+            r"osrm.json: sources\[0\] lies at lat 52.5203, lon 13.38, .* km from 'a', the site "
+            r"in that place of the order \(base stations, then charge stations, as in the CSV "
+            r"files\), and 0.0334 km from 'hub': 4 of the 4 sources are not where their sites "
+            r"are; request the table with the coordinates in that order")):
+        import_csv(bs, cs, evs, osrm_answer(tmp_path, sites, [2, 3, 0, 1]))
+
+
+def test_a_json_matrix_at_odds_with_the_positions_names_the_order_too(planar, tmp_path):
+    # (a JSON matrix has no ids: rows in another order read as wrong distances)
+    order = [2, 3, 0, 1]  # the charge stations first
+    cells = (1000 * BASE[np.ix_(order, order)]).tolist()
+    with pytest.warns(ImportCheckWarning) as caught:
+        import_csv(*planar, osrm(tmp_path, cells))
+    assert caught and all(str(w.message).endswith(
+        "and that its rows and columns follow the sites' order (base stations, then charge "
+        "stations)") for w in caught)

@@ -45,6 +45,15 @@ def haversine_km(latlon_deg: np.ndarray) -> np.ndarray:
     return out
 
 
+def haversine_pairs_km(a_deg: np.ndarray, b_deg: np.ndarray) -> np.ndarray:
+    """(n,) great-circle km from each (lat, lon) point of ``a_deg`` to the same row of
+    ``b_deg`` (degrees; either may be a single point)."""
+    a, b = np.radians(np.atleast_2d(a_deg)), np.radians(np.atleast_2d(b_deg))
+    h = (np.sin((a[:, 0] - b[:, 0]) / 2) ** 2
+         + np.cos(a[:, 0]) * np.cos(b[:, 0]) * np.sin((a[:, 1] - b[:, 1]) / 2) ** 2)
+    return 2 * EARTH_RADIUS_KM * np.arcsin(np.sqrt(np.clip(h, 0.0, 1.0)))
+
+
 def distance_matrix_km(points: np.ndarray, coordinates: str) -> np.ndarray:
     """Distance matrix for ``coordinates`` in {'planar', 'latlon'}."""
     if coordinates == "planar":

@@ -40,7 +40,7 @@ from evrp_eps.problem.data import (
     Params,
     ProblemData,
 )
-from evrp_eps.problem.distances import distance_matrix_km
+from evrp_eps.problem.distances import distance_matrix_km, haversine_pairs_km
 from evrp_eps.problem.io import (DuplicateKeyError, closest_id, json_text, short_repr,
                                  unique_keys, unknown_field_message)
 
@@ -367,7 +367,12 @@ def import_csv(base_stations: PathLike, charge_stations: PathLike, evs: PathLike
                  name=ev_t.rows[n].get("name", ""))
     road = None
     if distances is not None:
-        road = read_matrix(distances, [*bs_ids, *cs_ids], params.speed_kmh)
+        latlon = None
+        if coords == "latlon":  # (the sites in the matrix's order, to check OSRM's by)
+            latlon = np.array([[_number(t, n, pos[0]), _number(t, n, pos[1])]
+                               for t, count in ((bs_t, len(bs_ids)), (cs_t, len(cs_ids)))
+                               for n in range(count)], dtype=np.float64)
+        road = read_matrix(distances, [*bs_ids, *cs_ids], params.speed_kmh, latlon)
         b.set_distance_matrix(road)
     try:
         data = b.build()
@@ -471,12 +476,15 @@ def _road_checks(road: np.ndarray, straight: np.ndarray, ids: Sequence[str],
             if gap[i, j] > worst[c][0]:
                 worst[c] = (float(gap[i, j]), a + int(i), int(j))
     out = []
+    # (a JSON answer holds no ids: its rows must come in the sites' order)
+    order = (" and that its rows and columns follow the sites' order (base stations, then "
+             "charge stations)" if path.suffix.lower() == ".json" else "")
     for (name, _, how), count, (_, a, b) in zip(checks, counts, worst):
         if count:
             out.append(f"{path.name}: {count} road distance{'s' * (count > 1)} "
                        f"{'are' if count > 1 else 'is'} {name} the sites' positions (the "
                        f"largest gap: from {ids[a]!r} to {ids[b]!r}, {road[a, b]:g} km by road, "
-                       f"{straight[a, b]:.3g} km in a straight line); {how}")
+                       f"{straight[a, b]:.3g} km in a straight line); {how}{order}")
     return out
 
 
@@ -506,7 +514,8 @@ def _in_files(message: str, tables: dict[str, Table]) -> str:
     return where(first, True) + rest
 
 
-def read_matrix(path: PathLike, ids: list[str], speed_kmh: float) -> np.ndarray:
+def read_matrix(path: PathLike, ids: list[str], speed_kmh: float,
+                latlon_deg: np.ndarray | None = None) -> np.ndarray:
     """A road matrix (km) over the nodes ``ids`` (BSs then CSs) from ``path``:
 
     * a CSV with a header row of ids and a first column of ids (any order; every id
@@ -521,12 +530,14 @@ def read_matrix(path: PathLike, ids: list[str], speed_kmh: float) -> np.ndarray:
 
     Durations become km at ``speed_kmh``, so that the simulator's travel times are
     the routing engine's. Every entry must be a number >= 0 (in JSON a number, not a
-    string or boolean), and 0 from a site to itself.
+    string or boolean), and 0 from a site to itself. ``latlon_deg``: the sites'
+    (lat, lon) in the order of ``ids``, where known; an OSRM answer whose sources or
+    destinations lie elsewhere (requested in another order) is refused.
     """
     path = Path(path)
     n = len(ids)
     if path.suffix.lower() == ".json":
-        return _json_matrix(path, ids, speed_kmh)
+        return _json_matrix(path, ids, speed_kmh, latlon_deg)
     t = read_table(path)
     corner = t.columns[0]
     if corner.lower() not in _CSV_UNITS:
@@ -607,7 +618,8 @@ def _entry(where: Callable[[], str], value: float, factor: float, diagonal: bool
     return km
 
 
-def _json_matrix(path: Path, ids: list[str], speed_kmh: float) -> np.ndarray:
+def _json_matrix(path: Path, ids: list[str], speed_kmh: float,
+                 latlon_deg: np.ndarray | None = None) -> np.ndarray:
     try:
         raw = json.loads(json_text(path.read_bytes()), object_pairs_hook=unique_keys)
     except (json.JSONDecodeError, UnicodeDecodeError, RecursionError,
@@ -622,6 +634,9 @@ def _json_matrix(path: Path, ids: list[str], speed_kmh: float) -> np.ndarray:
         raise InvalidInstanceError(
             f"{path}: the routing service answered code {short_repr(code)}"
             + (f" ({short_repr(message)})" if message else "") + ", not 'Ok': no matrix")
+    if isinstance(raw, dict) and latlon_deg is not None and (
+            raw.get("distances") is not None or raw.get("durations") is not None):
+        _check_osrm_order(path, raw, ids, latlon_deg)
     if isinstance(raw, dict) and "distances" in raw and raw["distances"] is not None:
         return _square(path, raw["distances"], ids, "distances", 1 / 1000)
     if isinstance(raw, dict) and raw.get("durations") is not None:
@@ -641,6 +656,49 @@ def _json_matrix(path: Path, ids: list[str], speed_kmh: float) -> np.ndarray:
                        suffix=".distance")
     raise InvalidInstanceError(f"{path}: expected OSRM ('distances' or 'durations') "
                                "or Valhalla ('sources_to_targets') table JSON")
+
+
+OSRM_ORDER_SLACK_KM = 2.0
+"""km between a site and where OSRM placed it (beyond the snapping distance it
+reports) from which the answer is taken to be in another order than the sites."""
+
+
+def _check_osrm_order(path: Path, raw: dict, ids: list[str], latlon_deg: np.ndarray) -> None:
+    """OSRM names where it placed each source and destination (``location``, [lon,
+    lat], ``distance``: metres it moved the point to the road); a place far from the
+    site in that row means the table was requested with the coordinates in another
+    order, and its rows would go to the wrong sites."""
+    for key in ("sources", "destinations"):
+        places = raw.get(key)
+        if not isinstance(places, list) or len(places) != len(ids):
+            continue
+        locations, moved_km = [], []
+        for place in places:
+            loc = place.get("location") if isinstance(place, dict) else None
+            if not (isinstance(loc, list) and len(loc) == 2 and all(
+                    isinstance(v, (int, float)) and not isinstance(v, bool)
+                    and math.isfinite(v) for v in loc)):
+                break  # (no usable locations: nothing to check against)
+            locations.append((float(loc[1]), float(loc[0])))
+            snapped = place.get("distance")
+            moved_km.append(snapped / 1000 if isinstance(snapped, (int, float))
+                            and not isinstance(snapped, bool) and snapped >= 0 else 0.0)
+        else:
+            where = np.array(locations)
+            off_km = haversine_pairs_km(where, latlon_deg)
+            bad = np.flatnonzero(off_km > OSRM_ORDER_SLACK_KM + np.array(moved_km))
+            if not len(bad):
+                continue
+            i = int(bad[0])
+            near = haversine_pairs_km(where[i], latlon_deg)
+            j = int(np.argmin(near))
+            other = "" if j == i else f", and {near[j]:.3g} km from {ids[j]!r}"
+            raise InvalidInstanceError(
+                f"{path}: {key}[{i}] lies at lat {where[i, 0]:.6g}, lon {where[i, 1]:.6g}, "
+                f"{off_km[i]:.3g} km from {ids[i]!r}, the site in that place of the order "
+                f"(base stations, then charge stations, as in the CSV files){other}: "
+                f"{len(bad)} of the {len(ids)} {key} are not where their sites are; request "
+                "the table with the coordinates in that order")
 
 
 def _valhalla_distance(path: Path, cell, a: int, b: int, ids: list[str]):
