@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 from evrp_eps.cli.main import main
 from evrp_eps.problem import Builder, Params
+from evrp_eps.problem.io import save_json
 from evrp_eps.problem.generators import generate
 from evrp_eps.problem.state import EVStatus, InvalidStateError, LiveState
 from evrp_eps.problem.state_io import (edit_state, load_state, save_state, state_from_dict,
@@ -502,6 +503,26 @@ def test_cli_state_at_a_wall_clock_time_of_a_plan_with_a_start_time(tmp_path, ca
             "lie in [0, T = 12) h (from 22:00 to 10:00 +1d on the wall clock)"
             ) in capsys.readouterr().err
 
+
+
+def test_regression_a_start_time_that_replaces_the_plans_in_a_replan_is_warned_of(tmp_path,
+                                                                                  capsys):
+    # a dispatcher gave the state's wall-clock time as --start-time: every sheet of the
+    # re-plan shifted by the state's hours, without a word
+    data = generate("syn-ev6", 1, seed=0)[0].replace(start_time="2026-01-10T21:00+01:00")
+    inst, sol, state = tmp_path / "inst.json", tmp_path / "plan.json", tmp_path / "state.json"
+    save_json(data, inst)
+    save_result(solve(data, Saving()), sol)
+    assert main(["state", str(sol), "--at", "3", "-o", str(state)]) == 0
+    capsys.readouterr()
+    args = ["solve", str(inst), "--solver", "saving", "--state", str(state), "--no-progress"]
+    assert main(args + ["--start-time", "2026-01-11T00:00+01:00"]) == 0
+    err = capsys.readouterr().err
+    assert ("warning: --start-time 2026-01-11T00:00+01:00 replaces the instance's start time "
+            "2026-01-10T21:00+01:00 as the time of t = 0, so the state's time (3 h) reads "
+            "03:00 instead of 00:00 +1d") in err
+    assert main(args + ["--start-time", "2026-01-10T20:00:00Z"]) == 0  # the same time
+    assert "warning" not in capsys.readouterr().err
 
 def test_regression_a_state_after_the_last_decision_says_until_when_one_can_be_taken():
     # it blamed busy EVs (they were out of service) and gave no time that works

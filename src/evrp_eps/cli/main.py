@@ -36,7 +36,7 @@ from evrp_eps.learning.config import PolicyConfig  # (no torch: the configuratio
 from evrp_eps.evaluation.schedule import live_activity, write_schedules
 from evrp_eps.plotting import animate, plot_summary
 from evrp_eps.plotting.animation import check_animation_options, check_animation_path
-from evrp_eps.problem.clock import clock_text, parse_plan_time
+from evrp_eps.problem.clock import clock_text, parse_plan_time, parse_start_time
 from evrp_eps.problem.data import InvalidInstanceError, Params
 from evrp_eps.problem.datasets import (apply_overrides, generate_dataset, load_dataset,
                                        load_instance, output_kind, write_dataset)
@@ -358,8 +358,9 @@ def build_parser() -> argparse.ArgumentParser:
     _overrides(s)
     _solver_options(s)
     s.add_argument("--start-time", default=None, metavar="ISO",
-                   help="wall-clock time of the plan's start, ISO 8601 with a zone (e.g. "
-                        "2026-12-16T04:00+09:00); default: the instance's, if any")
+                   help="wall-clock time of the instance's t = 0 (with --state: of the plan "
+                        "the state was taken from, not of the state's time), ISO 8601 with a "
+                        "zone (e.g. 2026-12-16T04:00+09:00); default: the instance's, if any")
     s.add_argument("--state", metavar="STATE.json", default=None,
                    help="plan from this live state (time, what each EV is doing, measured BS "
                         "batteries) instead of t = 0; see docs/state-format.md")
@@ -601,10 +602,20 @@ def cmd_solve(args) -> int:
     solver = configure_solvers([args.solver], args)[0]  # fail before loading anything
     check_outputs(args)
     data = apply_overrides([load_instance(args.instance)], args.horizon, args.chargers)[0]
+    replaced = data.start_time
     if args.start_time is not None:
         data = data.replace(start_time=args.start_time)
     if args.state:
         data = load_state(args.state, data)
+        if args.start_time is not None and replaced and (
+                parse_start_time(replaced) != parse_start_time(data.start_time)):
+            # (a dispatcher may take it for the state's time: every sheet would shift)
+            t = data.start.time_h
+            print(f"{PROG}: warning: --start-time {args.start_time} replaces the instance's "
+                  f"start time {replaced} as the time of t = 0, so the state's time "
+                  f"({t:g} h) reads {clock_text(data.start_time, t)} instead of "
+                  f"{clock_text(replaced, t)}: give --start-time only to change when the "
+                  "plan began", file=sys.stderr)
     # an anytime solver stops on a first Ctrl-C with its best plan, which is then
     # printed and written as usual; solvers that build one plan abort at once
     guard = stop_on_interrupt(_notice_interrupt) if solver.stops_on_interrupt() \
