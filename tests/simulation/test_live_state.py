@@ -782,3 +782,25 @@ def test_bad_out_of_service_entries_are_named(change, match):
         state_from_dict(data, raw)
     with pytest.raises(InvalidStateError, match="out of service while cleaning"):
         data.with_start(ev_state(EVStatus("cleaning", 0, 30.0, until_h=1.5, out_of_service=True)))
+
+
+def test_regression_a_state_for_a_blackout_longer_than_the_plan(tmp_path, capsys):
+    # after the plan's last decision a state was refused, with no way to take one for a
+    # blackout that goes on ('solve --state S --horizon 24' needs the state first)
+    data = generate("syn-ev6", 1, seed=0)[0]
+    inst, sol, state = tmp_path / "inst.json", tmp_path / "plan.json", tmp_path / "state.json"
+    save_json(data, inst)
+    plan = solve(data, Saving())
+    save_result(plan, sol)
+    late = f"{plan.record.last_decision_h() + 0.1:.4f}"
+    assert main(["state", str(sol), "--at", late, "-o", str(state)]) == 2
+    assert ("nothing left to re-plan; a state at or before 11.866 h can still be edited and "
+            "re-planned; for a blackout that lasts longer than the plan's 12 h, give "
+            "--horizon T") in capsys.readouterr().err
+    assert main(["state", str(sol), "--at", late, "--horizon", "24", "-o", str(state)]) == 0
+    capsys.readouterr()
+    assert main(["solve", str(inst), "--solver", "saving", "--state", str(state),
+                 "--horizon", "24", "--no-progress"]) == 0
+    assert "planned from the live state at 11:58" in capsys.readouterr().out
+    assert main(["state", str(sol), "--at", "3", "--horizon", "0", "-o", str(state)]) == 2
+    assert "argument --horizon: 0.0 must be > 0" in capsys.readouterr().err

@@ -444,6 +444,11 @@ def build_parser() -> argparse.ArgumentParser:
                          "repeatable")
     ls.add_argument("--bs-battery", action="append", default=[], metavar="BS=KWH",
                     help="a measured BS battery (kWh; 0 = down); repeatable")
+    ls.add_argument("--horizon", type=_positive_float, metavar="T", default=None,
+                    help="the blackout lasts T hours, not the plan's horizon: the state is "
+                         "taken on the instance with horizon T, also after the plan's last "
+                         "decision; re-plan it with 'solve INSTANCE --state STATE.json "
+                         "--horizon T'")
     ls.add_argument("-o", "--output", required=True, metavar="STATE.json")
     ls.set_defaults(run=cmd_state)
 
@@ -701,6 +706,11 @@ def cmd_state(args) -> int:
                            f"(also = {measured[ident.strip()]:g})")
         measured[ident.strip()] = kwh
     result = load_result(args.solution)
+    if args.horizon is not None:  # (the plan's decisions are the same on a longer horizon)
+        try:
+            result = dataclasses.replace(result, data=result.data.with_horizon(args.horizon))
+        except ValueError as exc:
+            raise CliError(f"--horizon {args.horizon:g}: {_one_line(exc)}") from None
     try:
         at_h = parse_plan_time(args.at, result.data.start_time)
     except ValueError as exc:
@@ -709,8 +719,11 @@ def cmd_state(args) -> int:
     try:
         live = state_at(result, at_h)
     except ValueError as exc:
+        if "no decision after it" in str(exc) and args.horizon is None:
+            exc = ValueError(f"{exc}; for a blackout that lasts longer than the plan's "
+                             f"{result.data.horizon_h:g} h, give --horizon T")
         if plain:
-            raise
+            raise exc from None
         start_time, d = result.data.start_time, result.data
         last = result.record.last_decision_h()
         if not start_time:
