@@ -628,3 +628,20 @@ def test_a_json_matrix_at_odds_with_the_positions_names_the_order_too(planar, tm
     assert caught and all(str(w.message).endswith(
         "and that its rows and columns follow the sites' order (base stations, then charge "
         "stations)") for w in caught)
+
+
+def test_regression_a_wrong_matrix_id_is_matched_with_the_ids_the_matrix_lacks(planar,
+                                                                                tmp_path):
+    # the column of 'slow' headed 'hub2': the hint named 'hub', which the header has
+    # already; 'sloww' for 'slow' still gets its hint
+    path = csv_matrix(tmp_path)
+    text = path.read_text()
+    path.write_text(text.replace("km,a,b,hub,slow", "km,a,b,hub,hub2"))
+    rejects(lambda: import_csv(*planar, path),
+            "m.csv: row 1: column id 'hub2' is not a BS or CS of the instance")
+    with pytest.raises(InvalidInstanceError) as caught:
+        import_csv(*planar, path)
+    assert "did you mean" not in str(caught.value)
+    path.write_text(text.replace("km,a,b,hub,slow", "km,a,b,hub,sloww"))
+    rejects(lambda: import_csv(*planar, path),
+            "column id 'sloww' is not a BS or CS of the instance (did you mean 'slow'?")

@@ -493,3 +493,12 @@ def test_regression_a_batch_is_not_written_under_a_json_name(tmp_path):
     with pytest.raises(TypeError, match="save_batch takes a list of instances"):
         save_batch(data[0], tmp_path / "c.npz")
     assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("typed, meant", [
+    ("bs-4", "bs-04"),  # (difflib's closest spelling is 'bs-14')
+    ("BS_04", "bs-04"), ("truck1", "truck-1"), ("bs 15", "bs-15"), ("Bs-14", "bs-14")])
+def test_regression_the_id_meant_is_the_one_equal_but_for_zeros_and_separators(typed, meant):
+    from evrp_eps.problem.io import closest_id
+
+    assert closest_id(typed, ["bs-01", "bs-04", "bs-14", "bs-15", "truck-1"]) == meant

@@ -758,6 +758,10 @@ def test_edits_name_a_wrong_id_with_the_one_meant():
     with pytest.raises(InvalidStateError, match="no EV 'x' in the instance \\(its EV ids: "
                                                 "'van-1'\\)"):
         edit_state(cut, ["x"])
+    # regression: a charge station's id got "did you mean" a base station's
+    with pytest.raises(InvalidStateError, match="no base station 'depot' in the instance: "
+                                                "'depot' is a charge station"):
+        edit_state(cut, bs_battery_kwh={"depot": 3.0})
     # regression: a string was read letter by letter ("no EV 'v' in the instance")
     with pytest.raises(TypeError, match=r"out_of_service = 'van-1' must be a list of EV ids, "
                                         r"e.g. \['van-1'\]"):

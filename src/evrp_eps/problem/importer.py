@@ -550,16 +550,20 @@ def read_matrix(path: PathLike, ids: list[str], speed_kmh: float,
         factor *= speed_kmh
     header = list(t.columns[1:])
     index = {ident: a for a, ident in enumerate(ids)}
+    # (a wrong id most likely stands for one the header or the rows lack)
+    unused = [i for i in ids if i not in set(header)] or ids
     for c in header:
         if c not in index:
             raise InvalidInstanceError(f"{path}: row 1: column id {c!r} is not a BS or CS of "
-                                       f"the instance{_did_you_mean(c, ids)}")
+                                       f"the instance{_did_you_mean(c, unused)}")
+    row_ids = {row[corner] for row in t.rows}
+    unused = [i for i in ids if i not in row_ids] or ids
     row_of: dict[str, int] = {}
     for r, row in enumerate(t.rows):
         ident = row[corner]
         if ident not in index:
             raise InvalidInstanceError(f"{path}: row {t.line(r)}: id {ident!r} is not a BS or "
-                                       f"CS of the instance{_did_you_mean(ident, ids)}")
+                                       f"CS of the instance{_did_you_mean(ident, unused)}")
         if ident in row_of:
             raise InvalidInstanceError(f"{path}: row {t.line(r)}: id {ident!r} repeats row "
                                        f"{t.line(row_of[ident])}")

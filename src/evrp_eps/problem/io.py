@@ -26,6 +26,7 @@ import dataclasses
 import difflib
 import json
 import os
+import re
 import zipfile
 from pathlib import Path
 from typing import Any, Sequence
@@ -100,13 +101,27 @@ def unknown_field_message(where: str, name: Any, allowed: Sequence[str], extra: 
 
 def closest_id(ident: Any, ids: Sequence[str]) -> str | None:
     """The id of ``ids`` that ``ident`` most likely meant: one equal but for case, else
-    a close spelling (None if none is close). Ids are compared exactly elsewhere."""
+    one equal but for separators and leading zeros ('bs-4' for 'bs-04', 'truck1' for
+    'truck-1'), else a close spelling (None if none is close). Ids are compared
+    exactly elsewhere."""
     text = str(ident)
     same = [i for i in ids if i.lower() == text.lower()]
     if same:
         return same[0]
+    key = _id_key(text)
+    alike = [i for i in ids if _id_key(i) == key]
+    if alike and key:
+        return alike[0]
     close = difflib.get_close_matches(text, list(ids), n=1, cutoff=0.6)
     return close[0] if close else None
+
+
+def _id_key(ident: str) -> str:
+    """``ident`` lower-cased, without separators (space, '-', '_', '.') and without
+    the leading zeros of its numbers: ids that a spreadsheet or a typist would make
+    of one another share it."""
+    text = re.sub(r"[\s\-_.]+", "", ident.lower())
+    return re.sub(r"(?<!\d)0+(?=\d)", "", text)
 
 
 def _check_keys(where: str, obj: dict, allowed: Sequence[str]) -> None:

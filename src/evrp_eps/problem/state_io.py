@@ -240,7 +240,7 @@ def edit_state(data: ProblemData, out_of_service: Sequence[str] = (),
     for ident, kwh in (bs_battery_kwh or {}).items():
         if ident not in data.bs_ids:
             raise InvalidStateError(_no_such("base station", ident, data.bs_ids,
-                                             data.bs_names))
+                                             data.bs_names, ("charge station", data.cs_ids)))
         i = data.bs_ids.index(ident)
         battery[i] = _number(f"state: base station {ident!r}", "battery_kwh", kwh)
         # an EV discharging into it goes on, by the rules, until the BS is at its fill
@@ -265,10 +265,14 @@ def _when(data: ProblemData, hours: float) -> str:
     return f"{text} ({clock_text(data.start_time, hours)})" if data.start_time else text
 
 
-def _no_such(kind: str, ident: str, ids: Sequence[str], names: Sequence[str]) -> str:
+def _no_such(kind: str, ident: str, ids: Sequence[str], names: Sequence[str],
+             other: tuple[str, Sequence[str]] | None = None) -> str:
     """'no EV 'Van 1' in the instance', with the id meant where ``ident`` is a name of
-    one, or close to an id."""
+    one, or close to an id; ``other``: (kind, ids) of the sites it may be one of
+    instead ('cs-1' is a charge station)."""
     message = f"state: no {kind} {ident!r} in the instance"
+    if other is not None and ident in other[1]:
+        return f"{message}: {ident!r} is a {other[0]}"
     named = [i for i, name in zip(ids, names) if name and name.strip().lower()
              == str(ident).strip().lower()]
     if named:
