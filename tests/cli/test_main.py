@@ -176,8 +176,10 @@ def test_output_paths_are_refused_before_solving(capsys, tmp_path, monkeypatch):
           fragments=["a.mp4", "no ffmpeg"])
     fails(capsys, "solve", "example", "--frames", "10", "--dpi", "40",
           fragments=["--frames, --dpi needs --animate FILE.gif"])
-    fails(capsys, "solve", "example", "--animate", tmp_path / "a.gif", "--frames", "1",
-          fragments=["--frames 1: frames = 1 must be >= 2"])
+    # regression: --frames 0 asked for >= 1, and --frames 1 then for >= 2
+    for frames in ("0", "1"):
+        fails(capsys, "solve", "example", "--animate", tmp_path / "a.gif", "--frames", frames,
+              fragments=[f"argument --frames: {frames} must be >= 2"])
 
 
 def test_plot_animates_a_saved_solution_with_the_frames_asked_for(capsys, tmp_path):

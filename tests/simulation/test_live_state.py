@@ -323,6 +323,11 @@ def test_outside_vehicles_stay_on_their_chargers_in_a_later_state():
                               "battery_kwh": 30, "until_h": 1.1}, s["evs"][1]],
                 "charge_stations": [{"id": "cs0", "busy_until_h": [1.5]}]},
      "charge station 'cs0' has 1 charger\\(s\\), but 2 are in use at 1 h"),
+    # regression: wrong ids in a state file got no hint, as on the command line they do
+    (lambda s: {**s, "evs": [{**s["evs"][0], "id": "ev-0"}, s["evs"][1]]},
+     r"evs\[0\]: id 'ev-0' is not in the instance \(did you mean 'ev0'\?\)"),
+    (lambda s: {**s, "evs": [{**s["evs"][0], "node": "CS_0"}, s["evs"][1]]},
+     r"node 'CS_0' is not a BS or CS id of the instance \(did you mean 'cs0'\?\)"),
 ])
 def test_bad_states_are_one_line_errors_naming_the_field(change, match):
     data = one_bs().replace(name="one-bs")
@@ -334,6 +339,17 @@ def test_bad_states_are_one_line_errors_naming_the_field(change, match):
         state_from_dict(data, change(good))
     assert "\n" not in str(info.value)
 
+
+
+def test_regression_a_sites_name_in_a_state_file_is_named_as_such():
+    data = one_bs().replace(name="one-bs", bs_names=("Harbour Tower",))
+    good = {"schema": "evrp-eps/state", "version": 1, "time_h": 1.0,
+            "evs": [{"id": "ev0", "activity": "ready", "node": "cs0", "battery_kwh": 30,
+                     "plan": ["Harbour Tower"]},
+                    {"id": "ev1", "activity": "ready", "node": "cs0", "battery_kwh": 30}]}
+    with pytest.raises(InvalidStateError, match="'Harbour Tower' is not one; 'Harbour Tower' "
+                                                "is the name of 'bs0': give its id"):
+        state_from_dict(data, good)
 
 def test_a_state_file_names_its_instance_and_is_read_back_with_it_only(tmp_path):
     data = one_bs().replace(name="one-bs")

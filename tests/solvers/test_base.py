@@ -60,8 +60,11 @@ def test_solver_strings_are_read_in_one_place():
         parse_solver("greedy:3")
     with pytest.raises(ValueError, match="solver 'random:x': samples = 'x' must be an integer"):
         parse_solver("random:x")
-    with pytest.raises(ValueError, match="unknown solver 'nope'; choose from"):
-        parse_solver("nope")
+    with pytest.raises(ValueError, match="unknown solver 'xyz'; choose from"):
+        parse_solver("xyz")
+    with pytest.raises(ValueError, match=r"unknown solver 'seach' \(did you mean 'search'\?\); "
+                                         "choose from"):
+        parse_solver("seach")
     with pytest.raises(ValueError, match="samples is given twice"):
         parse_solver("random:5", samples=6)
 

@@ -72,14 +72,18 @@ def _solver_help() -> str:
     return ", ".join(solver_names()) + " (NAME:VALUE sets the main option, see 'evrp-eps solvers')"
 
 
-def _positive_int(text: str) -> int:
+def _positive_int(text: str, least: int = 1) -> int:
     try:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"invalid integer value: {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value} must be >= 1")
+    if value < least:
+        raise argparse.ArgumentTypeError(f"{value} must be >= {least}")
     return value
+
+
+def _frame_count(text: str) -> int:
+    return _positive_int(text, least=2)  # (an animation has a first and a last frame)
 
 
 def _seed(text: str) -> int:
@@ -208,7 +212,8 @@ def _add_animation_args(p: argparse.ArgumentParser) -> None:
     for flag, name, what in (("--frames", "frames", "frames of the animation"),
                              ("--fps", "fps", "frames per second of the animation"),
                              ("--dpi", "dpi", "dots per inch of the animation (its size)")):
-        p.add_argument(flag, dest=f"animate_{name}", type=_positive_int, default=None,
+        p.add_argument(flag, dest=f"animate_{name}", default=None,
+                       type=_frame_count if name == "frames" else _positive_int,
                        metavar="N", help=f"{what} (default {defaults[name].default}; "
                                          "needs --animate)")
 

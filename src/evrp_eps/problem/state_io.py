@@ -60,6 +60,25 @@ def _number(where: str, name: str, v: Any, default: float | None = None) -> floa
     return float(v)
 
 
+def _id_hint(ident, ids: Sequence[str], names: Sequence[str], kind: str = "") -> str:
+    """'; 'Spandau' is the name of 'bs-15': give its id' where ``ident`` is the name of
+    one of ``ids`` (of ``kind``: 'of EV 'van-1''), ' (did you mean 'van-2'?)' where it
+    is close to one, else ''."""
+    if not isinstance(ident, str):
+        return ""
+    named = [i for i, name in zip(ids, names) if name and name.strip().lower()
+             == ident.strip().lower()]
+    if named:
+        return f"; {ident!r} is the name of {kind + ' ' if kind else ''}{named[0]!r}: give its id"
+    close = closest_id(ident, ids)
+    return f" (did you mean {close!r}?)" if close else ""
+
+
+def _node_hint(ident, data: ProblemData) -> str:
+    """:func:`_id_hint` over the instance's BSs and CSs."""
+    return _id_hint(ident, (*data.bs_ids, *data.cs_ids), (*data.bs_names, *data.cs_names))
+
+
 def _objects(raw: dict, key: str, allowed: tuple[str, ...], ids: tuple[str, ...],
              data: ProblemData) -> dict[int, dict]:
     """The entries of one entity list, by entity index (ids checked, no repeats)."""
@@ -84,8 +103,10 @@ def _objects(raw: dict, key: str, allowed: tuple[str, ...], ids: tuple[str, ...]
                          "charge_stations": "charge stations"}[key]
                 raise InvalidStateError(f"state: {key}[{n}]: id {ident!r} is {other}, not "
                                         f"one of the {those}")
+            names = {"evs": data.ev_names, "base_stations": data.bs_names,
+                     "charge_stations": data.cs_names}[key]
             raise InvalidStateError(f"state: {key}[{n}]: id {short_repr(ident)} is not in the "
-                                    "instance")
+                                    f"instance{_id_hint(ident, ids, names)}")
         if index[ident] in out:
             raise InvalidStateError(f"state: {key}[{n}]: id {ident!r} is given twice")
         out[index[ident]] = obj
@@ -129,7 +150,7 @@ def state_from_dict(data: ProblemData, raw: Any) -> ProblemData:
             bad = seq if not isinstance(seq, list) else next(
                 n for n in seq if not (isinstance(n, str) and n in nodes))
             raise InvalidStateError(f"{where}: plan must be a list of BS and CS ids; "
-                                    f"{short_repr(bad)} is not one")
+                                    f"{short_repr(bad)} is not one{_node_hint(bad, data)}")
         plan.append(tuple(nodes[n] for n in seq))
         for name in ("activity", "node", "battery_kwh"):
             if name not in obj:
@@ -139,7 +160,7 @@ def state_from_dict(data: ProblemData, raw: Any) -> ProblemData:
                                     f"{', '.join(ACTIVITIES)}")
         if not isinstance(obj["node"], str) or obj["node"] not in nodes:
             raise InvalidStateError(f"{where}: node {short_repr(obj['node'])} is not a BS or CS "
-                                    "id of the instance")
+                                    f"id of the instance{_node_hint(obj['node'], data)}")
         out_of_service = obj.get("out_of_service", False)
         if not isinstance(out_of_service, bool):
             raise InvalidStateError(f"{where}: out_of_service = {short_repr(out_of_service)} "
@@ -154,7 +175,7 @@ def state_from_dict(data: ProblemData, raw: Any) -> ProblemData:
         origin = obj.get("from")
         if origin is not None and not (isinstance(origin, str) and origin in nodes):
             raise InvalidStateError(f"{where}: from {short_repr(origin)} is not a BS or CS id "
-                                    "of the instance")
+                                    f"of the instance{_node_hint(origin, data)}")
         evs.append(EVStatus(
             out_of_service=out_of_service, activity=obj["activity"], node=nodes[obj["node"]],
             from_node=-1 if origin is None else nodes[origin],
@@ -273,13 +294,9 @@ def _no_such(kind: str, ident: str, ids: Sequence[str], names: Sequence[str],
     message = f"state: no {kind} {ident!r} in the instance"
     if other is not None and ident in other[1]:
         return f"{message}: {ident!r} is a {other[0]}"
-    named = [i for i, name in zip(ids, names) if name and name.strip().lower()
-             == str(ident).strip().lower()]
-    if named:
-        return f"{message}; {ident!r} is the name of {kind} {named[0]!r}: give its id"
-    close = closest_id(ident, ids)
-    if close:
-        return f"{message} (did you mean {close!r}?)"
+    hint = _id_hint(str(ident), ids, names, kind)
+    if hint:
+        return message + hint
     shown = ", ".join(repr(i) for i in ids[:8]) + (", ..." if len(ids) > 8 else "")
     return f"{message} (its {kind} ids: {shown})"
 

@@ -506,7 +506,9 @@ def solver_class(name: str) -> type[Solver]:
                              f"solver of that name")
     if key not in SOLVERS:
         names = sorted(set(solver_names()))
-        raise ValueError(f"unknown solver {name!r}; choose from {', '.join(names)}")
+        close = difflib.get_close_matches(key, names, n=1, cutoff=0.6)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ValueError(f"unknown solver {name!r}{hint}; choose from {', '.join(names)}")
     return SOLVERS[key]
 
 
