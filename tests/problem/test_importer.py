@@ -411,7 +411,8 @@ EV_HEAD = "id,start,capacity_kwh,consumption_kwh_per_km,discharge_kw,initial_kwh
     ("bs", BS_HEAD + "a,10,0,11.7,0,",
      "bs.csv: row 2 (id 'a'), column 'consumption_kw' = 0.0 must be > 0"),
     ("bs", BS_HEAD + "a,10,0,11.7,1.5,\nb,0,10,35.1,3.9,30", ("bs.csv: row 3 (id 'b'), column "
-     "'initial_kwh' = 30.0 exceeds the fill ceiling gamma*capacity_kwh (gamma = 0.8)")),
+     "'initial_kwh' = 30.0 exceeds the fill ceiling gamma*capacity_kwh = 28.08 kWh "
+     "(gamma = 0.8)")),
     ("bs", BS_HEAD + "a,10,0,11.7,1.5,-1",
      "bs.csv: row 2 (id 'a'), column 'initial_kwh' = -1.0 must be >= 0"),
     ("cs", "id,x,y,rate_kw\nhub,0,0,50\nslow,5,5,0",

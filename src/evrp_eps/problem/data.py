@@ -539,6 +539,8 @@ class ProblemData:
             if bad.size:
                 i = int(bad[0])
                 value = arr[i].item()
+                if callable(what):  # (a message with the entity's own limit)
+                    what = what(i)
                 if isinstance(value, float) and not math.isfinite(value):
                     what = "must be finite"  # (NaN is not "below 0")
                 raise InvalidInstanceError(
@@ -553,7 +555,8 @@ class ProblemData:
         ceiling = p.gamma * self.bs_capacity_kwh
         check("base_stations", self.bs_ids, self.bs_initial_kwh, "initial_kwh",
               lambda a: a <= ceiling + TOL,
-              f"exceeds the fill ceiling gamma*capacity_kwh (gamma = {p.gamma})")
+              lambda i: f"exceeds the fill ceiling gamma*capacity_kwh = {ceiling[i]:g} kWh "
+                        f"(gamma = {p.gamma})")
         check("charge_stations", self.cs_ids, self.cs_rate_kw, "rate_kw", pos, "must be > 0")
         check("charge_stations", self.cs_ids, self.cs_chargers, "chargers", lambda a: a >= 1, "must be >= 1")
         check("charge_stations", self.cs_ids, self.cs_chargers, "chargers",
