@@ -709,7 +709,9 @@ def test_cli_out_of_service_on_the_road_frees_the_bs(tmp_path, capsys):
     capsys.readouterr()
     assert main(["state", str(sol), "--at", "3", "--out-of-service", "ev4", "-o", str(state)]) == 0
     # regression: the summary counted it as "ready", the routes did not mark it
-    assert "1 out of service" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "1 out of service" in out
+    assert "note: ev4 broke down on its way to bs32" in out  # (it was in the file only)
     assert main(["solve", "example", "--solver", "saving", "--state", str(state),
                  "--no-progress"]) == 0
     ev4_line = next(line for line in capsys.readouterr().out.splitlines()
@@ -721,6 +723,20 @@ def test_cli_out_of_service_on_the_road_frees_the_bs(tmp_path, capsys):
     assert "ev4 broke down on its way to bs32" in raw["note"]
     assert all(e["node"] != "bs32" for e in raw["evs"])
 
+
+
+def test_regression_an_ev_out_of_service_at_a_bs_is_said_to_keep_it(tmp_path, capsys):
+    # by the rules it holds the BS to the horizon: nothing said so where it was edited
+    sol, state = tmp_path / "plan.json", tmp_path / "state.json"
+    assert main(["solve", "example", "--solver", "saving", "-o", str(sol), "--no-progress"]) == 0
+    assert main(["state", str(sol), "--at", "3", "-o", str(state)]) == 0
+    at_bs = next(e for e in json.loads(state.read_text())["evs"]
+                 if e["node"].startswith("bs") and e["activity"] != "driving")
+    capsys.readouterr()
+    assert main(["state", str(sol), "--at", "3", "--out-of-service", at_bs["id"],
+                 "-o", str(state)]) == 0
+    assert (f"note: {at_bs['id']} is out of service at BS {at_bs['node']}, which it keeps "
+            "occupied to the end of the horizon") in capsys.readouterr().out
 
 def test_regression_out_of_service_lasts_whatever_the_horizon_of_the_replan():
     """An EV put out of service was stored as ready until the state's T: re-planned

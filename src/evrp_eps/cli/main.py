@@ -751,6 +751,8 @@ def cmd_state(args) -> int:
     down = sum(b <= 0 for b in data.start.bs_battery_kwh)
     when = f"{at_h:g} h" if plain else f"{args.at.strip()} ({at_h:g} h)"
     print(f"state at {when}: EVs {doing}; {down} of {data.n_bs} BS down")
+    for note in filter(None, data.start.note.split("; ")):  # (what the edits did)
+        print(f"note: {note}")
     print(f"wrote state to {path}")
     return 0
 

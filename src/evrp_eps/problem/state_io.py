@@ -254,6 +254,10 @@ def edit_state(data: ProblemData, out_of_service: Sequence[str] = (),
             notes.append(f"{ident} broke down on its way to {data.node_id(e.node)} "
                          f"(arrival was due at {_when(data, e.until_h)}): put out of service at "
                          f"{data.node_id(node)}, the CS nearest it, so that it holds no BS")
+        elif node < data.n_bs:  # (by the rules an EV at a BS holds it: no other EV comes)
+            notes.append(f"{ident} is out of service at BS {data.node_id(node)}, which it keeps "
+                         "occupied to the end of the horizon; where it is towed away, give "
+                         "it a CS as its node in the state file")
         evs[k] = EVStatus("ready", node, e.battery_kwh, dist_km=e.dist_km, out_of_service=True)
         if plan:
             plan[k] = []  # (it goes nowhere now)
