@@ -441,12 +441,15 @@ def test_bound_prints_how_far_a_saved_plan_can_be_from_the_best(capsys, tmp_path
     assert "plan   obj 25.2050 " in text  # 0.205 + 100 * 0.5 / 2: proven optimal by the bound
     assert "bound  obj >= 25.2050 (0.25 h grid, solved to optimality" in text
     assert "the plan is at most 0.0 % above the best plan" in text
+    assert "says little" not in text
     # regression: "stopped at its time or node limit", though only a node limit gives
     # the same bound on every machine
     save_result(solve(generate("syn-ev6", 1, seed=0)[0].with_horizon(6.0), "saving"), sol)
     rc, text, _ = run(capsys, "bound", sol, "--step", "0.5", "--time-limit", "600",
                       "--node-limit", "1")
     assert rc == 0 and "bound  obj >= 0.3596 (0.5 h grid, stopped at its node limit" in text
+    # regression: a gap of thousands of % was printed as if it measured the plan
+    assert "the bound is far below the plan, so it says little here" in text
 
 
 def test_bound_errors_are_one_line(capsys, tmp_path):

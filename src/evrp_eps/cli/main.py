@@ -782,6 +782,11 @@ def cmd_report(args) -> int:
     return 0
 
 
+WEAK_BOUND_GAP = 1.0
+"""A gap above this (100 %: a plan twice the bound) is printed with a word on what it
+says: little, the relaxation being weak there."""
+
+
 def cmd_bound(args) -> int:
     solution = load_result(args.solution)
     m = solution.metrics
@@ -812,6 +817,11 @@ def cmd_bound(args) -> int:
     if bound.obj > 0:
         gap = max(0.0, m.obj / bound.obj - 1)  # (the solvers' tolerances: never below 0)
         print(f"the plan is at most {100 * gap:.1f} % above the best plan")
+        if gap > WEAK_BOUND_GAP:
+            print("the bound is far below the plan, so it says little here: the model it "
+                  "solves lets EVs deliver just the energy each station needs, when it needs "
+                  "it, which real discharges (until the station is full or the EV at its "
+                  "limit) and routes do not allow")
     elif m.obj > 0:
         print("the bound is 0: it says nothing about this plan"
               + ("" if bound.optimal else "; a longer --time-limit may raise it"))
