@@ -548,7 +548,8 @@ def test_a_semicolon_separated_file_gets_a_hint(planar):
     cs = planar[1]
     write(cs, "id;x;y;rate_kw\nhub;0;0;50")
     rejects(lambda: import_csv(*planar), "cs.csv: the header 'id;x;y;rate_kw' seems to separate "
-            "fields with ';'; fields must be separated by commas")
+            "fields with ';'; fields must be separated by commas (,) and numbers with a decimal "
+            "point (2.5, not 2,5)")  # (regression: the decimal commas took a second trip)
 
 
 def test_row_numbers_are_lines_of_the_file_counting_the_header_and_blank_lines(planar):

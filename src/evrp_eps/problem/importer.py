@@ -201,9 +201,11 @@ def _cells(n: int) -> str:
 def _header(path: Path, cells: list[str]) -> tuple[str, ...]:
     for sep, name in ((";", "';'"), ("\t", "tabs")):
         if any(sep in c for c in cells):
+            # (a spreadsheet set to a decimal comma writes ';' between fields)
+            also = " and numbers with a decimal point (2.5, not 2,5)" if sep == ";" else ""
             raise InvalidInstanceError(
                 f"{path}: the header {short_repr(','.join(cells))} seems to separate fields "
-                f"with {name}; fields must be separated by commas (,)")
+                f"with {name}; fields must be separated by commas (,){also}")
     while cells and not cells[-1]:  # a trailing comma, as spreadsheets may write
         cells = cells[:-1]
     seen: dict[str, int] = {}
