@@ -129,40 +129,6 @@ def test_regression_an_instance_without_base_stations_has_a_zero_bound():
     assert bound.obj == 0.0 and bound.optimal
 
 
-def test_regression_a_ctrl_c_during_scip_is_a_keyboard_interrupt():
-    """SCIP caught the Ctrl-C itself, stopped and returned as if done: a script got
-    "the relaxation was not solved" (or the bound of a half-solved model) instead of
-    a KeyboardInterrupt. (In a script of its own: a test process handles signals
-    otherwise.)"""
-    import os
-    import subprocess
-    import sys
-    from pathlib import Path
-
-    script = """
-import signal, threading
-from ortools.linear_solver import pywraplp
-import evrp_eps as ee
-from evrp_eps.evaluation.bound import lower_bound
-real_solve = pywraplp.Solver.Solve
-def solve_then_press(self, *args):  # 0.2 s into SCIP's solve (minutes on this one)
-    threading.Timer(0.2, signal.raise_signal, (signal.SIGINT,)).start()
-    return real_solve(self, *args)
-pywraplp.Solver.Solve = solve_then_press
-try:
-    lower_bound(ee.generate("syn-ev6", 1, seed=0)[0], time_limit_s=600)
-except KeyboardInterrupt:
-    print("KeyboardInterrupt", [t.name for t in threading.enumerate()])
-"""
-    tests = str(Path(__file__).resolve().parents[1])
-    run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
-                         timeout=300, env={**os.environ, "PYTHONPATH": tests})
-    assert run.returncode == 0, run.stderr[-2000:]
-    # the solve's thread ended before the interrupt went on
-    assert run.stdout.strip() == "KeyboardInterrupt ['MainThread']"
-
-
-
 PRESS_DURING_SCIP = """
 import signal, sys, threading
 from ortools.linear_solver import pywraplp
@@ -176,6 +142,8 @@ pywraplp.Solver.Solve = solve_then_press
 
 
 def run_script(script: str):
+    """``script`` run by a Python process of its own (where a Ctrl-C is a Ctrl-C: a
+    test process handles signals otherwise), the tests' helpers importable."""
     import os
     import subprocess
     import sys
@@ -184,6 +152,23 @@ def run_script(script: str):
     tests = str(Path(__file__).resolve().parents[1])
     return subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                           timeout=300, env={**os.environ, "PYTHONPATH": tests})
+
+
+def test_regression_a_ctrl_c_during_scip_is_a_keyboard_interrupt():
+    """SCIP caught the Ctrl-C itself, stopped and returned as if done: a script got
+    "the relaxation was not solved" (or the bound of a half-solved model) instead of
+    a KeyboardInterrupt. (In a script of its own: a test process handles signals
+    otherwise.)"""
+    run = run_script(PRESS_DURING_SCIP + """
+from evrp_eps.evaluation.bound import lower_bound
+try:
+    lower_bound(ee.generate("syn-ev6", 1, seed=0)[0], time_limit_s=600)
+except KeyboardInterrupt:
+    print("KeyboardInterrupt", [t.name for t in threading.enumerate()])
+""")
+    assert run.returncode == 0, run.stderr[-2000:]
+    # the solve's thread ended before the interrupt went on
+    assert run.stdout.strip() == "KeyboardInterrupt ['MainThread']"
 
 
 def test_regression_a_first_ctrl_c_within_stop_on_interrupt_returns_the_bound_so_far():

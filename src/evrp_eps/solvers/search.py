@@ -533,7 +533,9 @@ class Search(Solver):
 
     def _solve_in_regions(self, data: ProblemData, stop, seed: int, show: bool) -> Result:
         """Search each region on its own instance, join the plans and score them on
-        ``data``; the joined plan is kept where it beats Saving's."""
+        ``data``; the joined plan is kept where it beats Saving's (or the carried
+        plan's), then mixed with that one region by region (:func:`_mixed_by_region`).
+        One region is the whole instance, searched as such."""
         progress = Progress(stop)
         regions = split_regions(data, self.region_count(data), seed)
         if len(regions) == 1:  # (the split found one region: the whole instance, searched so)
