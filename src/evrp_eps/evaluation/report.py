@@ -3,6 +3,10 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
+import numpy as np
+
 from evrp_eps.evaluation.metrics import format_duration
 from evrp_eps.problem.clock import clock_text, start_text
 from evrp_eps.solvers import Result
@@ -39,14 +43,67 @@ def ev_distances_km(solution: Result) -> list[float]:
     return km
 
 
+@dataclass(frozen=True)
+class DownStation:
+    """A BS that is down at some time in a plan."""
+
+    bs: int
+    """Its index."""
+    down_h: float
+    """Hours it is down (battery at 0) up to T."""
+    first_down_h: float
+    """When it first goes down (h on the plan's clock)."""
+    served: bool
+    """Whether an EV discharges into it in the plan."""
+
+
+def down_stations(solution: Result) -> list[DownStation]:
+    """The BSs the plan leaves down at some time, the longest down first (ties by
+    index): a dispatcher's list of the stations a plan gives up on, or serves late."""
+    record = solution.record
+    served = {a.node for a in record.actions() if a.kind == "discharge"}
+    hours = record.bs_down_hours()
+    out = []
+    for i in np.flatnonzero(hours > 0):
+        t, v = record.bs_trajectory(int(i))
+        first = next(float(t[a]) for a in range(len(t) - 1)
+                     if v[a] <= 0.0 and v[a + 1] <= 0.0 and t[a + 1] > t[a])
+        out.append(DownStation(int(i), float(hours[i]), first, int(i) in served))
+    return sorted(out, key=lambda s: (-s.down_h, s.bs))
+
+
+DOWN_SHOWN = 8
+"""Down BSs the summary names (the longest down); the rest are counted."""
+
+
+def _down_line(solution: Result) -> list[str]:
+    """The summary's line of the BSs down at some time (none: no line)."""
+    down = down_stations(solution)
+    if not down:
+        return []
+    d = solution.data
+    items = [f"{d.node_id(s.bs)} {s.down_h:.1f} h from "
+             f"{clock_text(d.start_time, s.first_down_h)}" + ("" if s.served else " (not served)")
+             for s in down[:DOWN_SHOWN]]
+    if len(down) > DOWN_SHOWN:
+        items.append(f"and {len(down) - DOWN_SHOWN} more")
+    lines = [f"down BSs  {len(down)} of {d.n_bs}, the longest down first:"]
+    for item in items:  # (as many whole items a line as fit in 100 characters)
+        if len(lines) > 1 and len(lines[-1]) + 2 + len(item) <= 100:
+            lines[-1] += f", {item}"
+        else:
+            lines.append(f"{'':10}{item}")
+    return lines
+
+
 def _down_term(data, down: float) -> float:
     """alpha * down / n_bs, the downtime share of obj (0 without BSs)."""
     return data.params.alpha * down / data.n_bs if data.n_bs else 0.0
 
 
 def format_solution(solution: Result) -> str:
-    """A multi-line summary: instance and sizes, solver, dist/down/obj, time,
-    and one line per EV with its route (node ids in order)."""
+    """A multi-line summary: instance and sizes, solver, dist/down/obj (and the BSs
+    down at some time), time, and one line per EV with its route (node ids in order)."""
     d, m = solution.data, solution.metrics
     km = ev_distances_km(solution)
     width = max(len(i) for i in d.ev_ids)
@@ -60,6 +117,7 @@ def format_solution(solution: Result) -> str:
         f"solver    {solution.solver} (seed {solution.seed})",
         f"dist      {m.dist_km:.4g} km per EV",
         f"down      {m.down:.4g} BS down on average (of {d.n_bs})",
+        *_down_line(solution),
         f"obj       {m.obj:.4g}  (dist/L + alpha*down/n_bs = "
         f"{m.dist_km / d.params.dist_scale_km:.4g} + {_down_term(d, m.down):.4g})",
         f"time      {format_duration(solution.runtime_s)}",
@@ -77,4 +135,4 @@ def format_solution(solution: Result) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["ev_distances_km", "format_solution", "route_tokens"]
+__all__ = ["DownStation", "down_stations", "ev_distances_km", "format_solution", "route_tokens"]
