@@ -54,3 +54,15 @@ def test_regression_the_simulator_s_state_is_shown_read_only():
             sim.live_state(bad)
         with pytest.raises(IndexError, match="is not one of this simulator's 1 episodes"):
             sim.record(bad)
+
+
+def test_down_intervals_make_the_down_hours_and_the_down_count(result):
+    rec = result.record
+    spans = [rec.bs_down_intervals(i) for i in range(result.data.n_bs)]
+    np.testing.assert_allclose([sum(e - s for s, e in sp) for sp in spans], rec.bs_down_hours(),
+                               atol=1e-9)
+    assert all(s < e and (not k or sp[k - 1][1] < s) for sp in spans
+               for k, (s, e) in enumerate(sp))  # (ordered, each a whole span)
+    t, count = rec.down_count()
+    for a in range(len(t)):  # the count at each breakpoint is the spans open there
+        assert count[a] == sum(s <= t[a] < e for sp in spans for s, e in sp)

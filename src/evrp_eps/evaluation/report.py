@@ -5,8 +5,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 from evrp_eps.evaluation.metrics import format_duration
 from evrp_eps.problem.clock import clock_text, start_text
 from evrp_eps.solvers import Result
@@ -62,13 +60,12 @@ def down_stations(solution: Result) -> list[DownStation]:
     index): a dispatcher's list of the stations a plan gives up on, or serves late."""
     record = solution.record
     served = {a.node for a in record.actions() if a.kind == "discharge"}
-    hours = record.bs_down_hours()
     out = []
-    for i in np.flatnonzero(hours > 0):
-        t, v = record.bs_trajectory(int(i))
-        first = next(float(t[a]) for a in range(len(t) - 1)
-                     if v[a] <= 0.0 and v[a + 1] <= 0.0 and t[a + 1] > t[a])
-        out.append(DownStation(int(i), float(hours[i]), first, int(i) in served))
+    for i in range(solution.data.n_bs):
+        spans = record.bs_down_intervals(i)
+        if spans:
+            out.append(DownStation(i, sum(end - start for start, end in spans), spans[0][0],
+                                   i in served))
     return sorted(out, key=lambda s: (-s.down_h, s.bs))
 
 

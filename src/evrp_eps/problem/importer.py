@@ -338,12 +338,14 @@ def import_csv(base_stations: PathLike, charge_stations: PathLike, evs: PathLike
             raise InvalidInstanceError(f"{t.path}: no {what}: the file has no rows under its "
                                        "header (an instance needs at least one)")
     b = Builder(params, coordinates=coords, name=name)
+    sites_pos: list[tuple[float, float]] = []  # (CSs, then BSs: in the order read)
     cs_ids = _ids(cs_t)
     for n, ident in enumerate(cs_ids):
         chargers = _number(cs_t, n, "chargers", 1.0)
         _require(cs_t, n, "chargers", chargers == int(chargers) and 1 <= chargers <= MAX_CHARGERS,
                  f"must be a whole number in [1, {MAX_CHARGERS}]")
-        b.add_charge_station(_number(cs_t, n, pos[0]), _number(cs_t, n, pos[1]),
+        sites_pos.append((_number(cs_t, n, pos[0]), _number(cs_t, n, pos[1])))
+        b.add_charge_station(*sites_pos[-1],
                              rate_kw=_number(cs_t, n, "rate_kw"), chargers=int(chargers),
                              id=ident, name=cs_t.rows[n].get("name", ""))
     bs_ids = _ids(bs_t)
@@ -353,7 +355,8 @@ def import_csv(base_stations: PathLike, charge_stations: PathLike, evs: PathLike
                 f"{bs_t.path}: row {bs_t.line(n)}: id {ident!r} is also the id of "
                 f"{cs_t.path.name} row {cs_t.line(cs_ids.index(ident))}; ids must be unique "
                 "across the base and charge stations")
-        b.add_base_station(_number(bs_t, n, pos[0]), _number(bs_t, n, pos[1]),
+        sites_pos.append((_number(bs_t, n, pos[0]), _number(bs_t, n, pos[1])))
+        b.add_base_station(*sites_pos[-1],
                            capacity_kwh=_number(bs_t, n, "capacity_kwh"),
                            consumption_kw=_number(bs_t, n, "consumption_kw"),
                            initial_kwh=_number(bs_t, n, "initial_kwh", None), id=ident,
@@ -370,10 +373,8 @@ def import_csv(base_stations: PathLike, charge_stations: PathLike, evs: PathLike
     road = None
     if distances is not None:
         latlon = None
-        if coords == "latlon":  # (the sites in the matrix's order, to check OSRM's by)
-            latlon = np.array([[_number(t, n, pos[0]), _number(t, n, pos[1])]
-                               for t, count in ((bs_t, len(bs_ids)), (cs_t, len(cs_ids)))
-                               for n in range(count)], dtype=np.float64)
+        if coords == "latlon":  # (the sites in the matrix's order, BSs first, to check OSRM's by)
+            latlon = np.array(sites_pos[len(cs_ids):] + sites_pos[:len(cs_ids)], dtype=np.float64)
         road = read_matrix(distances, [*bs_ids, *cs_ids], params.speed_kmh, latlon)
         b.set_distance_matrix(road)
     try:

@@ -258,19 +258,29 @@ class EpisodeRecord:
             out[i] = float(np.sum(np.diff(t)[down]))
         return out
 
+    def bs_down_intervals(self, bs: int) -> list[tuple[float, float]]:
+        """The spans (start h, end h) over [t0, T] in which BS ``bs`` is down (battery at
+        0), in order, each as long as it lasts."""
+        t, v = self.bs_trajectory(bs)
+        spans: list[tuple[float, float]] = []
+        start = None
+        for a in range(len(t) - 1):
+            is_down = v[a] <= 0.0 and v[a + 1] <= 0.0 and t[a + 1] > t[a]
+            if is_down and start is None:
+                start = float(t[a])
+            elif not is_down and start is not None:
+                spans.append((start, float(t[a])))
+                start = None
+        if start is not None:
+            spans.append((start, self.horizon_h))
+        return spans
+
     def down_count(self) -> tuple[np.ndarray, np.ndarray]:
         """Step function of the number of down BSs: (t breakpoints, count on [t_i, t_i+1))."""
         events: list[tuple[float, int]] = []
         for i in range(self.data.n_bs):
-            t, v = self.bs_trajectory(i)
-            down = False
-            for a in range(len(t) - 1):
-                is_down = v[a] <= 0.0 and v[a + 1] <= 0.0 and t[a + 1] > t[a]
-                if is_down != down:
-                    events.append((float(t[a]), 1 if is_down else -1))
-                    down = is_down
-            if down:
-                events.append((self.horizon_h, -1))
+            for start, end in self.bs_down_intervals(i):
+                events += [(start, 1), (end, -1)]
         events.sort()
         ts, counts, c = [self._start()[0]], [0], 0
         for t, delta in events:

@@ -1102,17 +1102,16 @@ def _mixed_by_region(data: ProblemData, regions, joined: BatchSimulator,
         return float(sim.metrics()[0, 2])
 
     best, alt = (joined, other) if obj(joined) < obj(other) - TOL else (other, joined)
+    best_plan, best_obj = best.record(0).plan(), obj(best)
     alt_plan = alt.record(0).plan()
-    played = 0
     for region in regions:
-        trial = [list(seq) for seq in best.record(0).plan()]
+        trial = [list(seq) for seq in best_plan]
         for k in region.evs:
             trial[k] = list(alt_plan[k])
         sim = _played(data, trial)
-        played += 1
-        if obj(sim) < obj(best) - TOL:
-            best = sim
-    return best, played
+        if obj(sim) < best_obj - TOL:
+            best, best_plan, best_obj = sim, trial, obj(sim)
+    return best, len(regions)
 
 
 def _kept_plan(data: ProblemData) -> BatchSimulator | None:
