@@ -840,3 +840,11 @@ def test_regression_a_state_for_a_blackout_longer_than_the_plan(tmp_path, capsys
     assert "planned from the live state at 11:58" in capsys.readouterr().out
     assert main(["state", str(sol), "--at", "3", "--horizon", "0", "-o", str(state)]) == 2
     assert "argument --horizon: 0.0 must be > 0" in capsys.readouterr().err
+
+
+def test_a_state_after_the_last_decision_is_its_own_error():
+    from evrp_eps.solvers import NothingLeftToPlan
+
+    plan = solve(generate("syn-ev6", 1, seed=0)[0], Saving())
+    with pytest.raises(NothingLeftToPlan, match="nothing left to re-plan"):
+        state_at(plan, plan.record.last_decision_h() + 0.1)

@@ -45,7 +45,8 @@ from evrp_eps.problem.importer import import_csv
 from evrp_eps.problem.io import atomic_file, save_json, write_text_atomic
 from evrp_eps.problem.state_io import edit_state, load_state, save_state
 from evrp_eps.simulation import StepCapError
-from evrp_eps.solvers import (ALIASES, MaxRuntime, Solver, load_result, parse_solver,
+from evrp_eps.solvers import (ALIASES, MaxRuntime, NothingLeftToPlan, Solver, load_result,
+                              parse_solver,
                               parse_value, save_result, solve, solver_classes, solver_names,
                               state_at)
 from evrp_eps.solvers.base import MAX_SEED, StopIgnoredWarning, option_names
@@ -724,7 +725,7 @@ def cmd_state(args) -> int:
     try:
         live = state_at(result, at_h)
     except ValueError as exc:
-        if "no decision after it" in str(exc) and args.horizon is None:
+        if isinstance(exc, NothingLeftToPlan) and args.horizon is None:
             exc = ValueError(f"{exc}; for a blackout that lasts longer than the plan's "
                              f"{result.data.horizon_h:g} h, give --horizon T")
         if plain:

@@ -16,7 +16,7 @@ from evrp_eps.solvers.random import Random  # isort: skip
 from evrp_eps.solvers.cp_tsn import CPTSN, CPStats  # isort: skip
 from evrp_eps.solvers.exhaustive import Exhaustive, ExhaustiveStats  # isort: skip
 from evrp_eps.solvers.search import Search, SearchStats, WarmUpWarning  # isort: skip
-from evrp_eps.solvers.replay import PlanError, replay, state_at
+from evrp_eps.solvers.replay import NothingLeftToPlan, PlanError, replay, state_at
 from evrp_eps.solvers.result_io import load_result, result_json, save_result
 from evrp_eps.solvers.stop import (AnyOf, MaxIterations, MaxRuntime, NoImprovement, Progress,
                                    StoppingCriterion)
@@ -24,7 +24,8 @@ from evrp_eps.solvers.stop import (AnyOf, MaxIterations, MaxRuntime, NoImproveme
 __all__ = [
     "ALIASES", "AnyOf", "CPStats", "CPTSN", "Exhaustive", "ExhaustiveStats", "Greedy",
     "MaxIterations", "MaxRuntime",
-    "Metrics", "NoImprovement", "Noop", "PLUGINS", "PlanError", "Progress", "Random",
+    "Metrics", "NoImprovement", "Noop", "NothingLeftToPlan", "PLUGINS", "PlanError",
+    "Progress", "Random",
     "ReplayStats", "Result", "RuleSolver", "SOLVERS", "SamplingStats", "Saving", "Search",
     "SearchStats", "Solver", "Stats", "StopIgnoredWarning", "StoppingCriterion",
     "UnknownOptionError", "load_result",

@@ -24,6 +24,10 @@ class PlanError(ValueError):
     """A replayed plan asked for a node that is not visitable when its turn came."""
 
 
+class NothingLeftToPlan(ValueError):
+    """A state asked for after a plan's last decision: no EV decides again before T."""
+
+
 # ctx = (plan (E, K, L), plan_len (E, K), plan_pos (E, K), skipped (E,))
 @njit(cache=True)
 def choose_plan(inst, st, e, mask, count, ctx):
@@ -127,10 +131,11 @@ def state_at(result: Result, time_h: float) -> ProblemData:
                              "EV is busy or out of service to the horizon): nothing left to "
                              "re-plan; edit the state it was planned from instead")
         shown = math.floor(last_h * 1000) / 1000  # (rounded up, it would be too late)
-        raise ValueError(f"state at {time_h:g} h: the plan takes no decision after it (from its "
-                         f"last decision, at {shown:g} h, every EV is busy or out of "
-                         "service to the horizon): nothing left to re-plan; a state at or "
-                         f"before {shown:g} h can still be edited and re-planned")
+        raise NothingLeftToPlan(f"state at {time_h:g} h: the plan takes no decision after it "
+                                f"(from its last decision, at {shown:g} h, every EV is busy or "
+                                "out of service to the horizon): nothing left to re-plan; a "
+                                f"state at or before {shown:g} h can still be edited and "
+                                "re-planned")
     # the decisions not taken yet are the rest of the plan, which the state carries
     rest = result.record.plan(since=int(sim.state.n_steps[0]))
     state = dataclasses.replace(sim.live_state(0, at_h=time_h),
