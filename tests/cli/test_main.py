@@ -137,8 +137,12 @@ def test_solve_errors(capsys, tmp_path):
     # regression: --horizon 1e308 overflowed the step cap (a traceback)
     fails(capsys, "solve", "example", "--horizon", "1e308",
           fragments=["'horizon_h' = 1e+308 must be at most 720 h"])
-    fails(capsys, "solve", "example", "--start-time", "tonight",
-          fragments=["'start_time' = 'tonight' is not an ISO 8601 time"])
+    # regression: the flag's error blamed the instance's field 'start_time'
+    line = fails(capsys, "solve", "example", "--start-time", "tonight",
+                 fragments=["--start-time 'tonight' is not an ISO 8601 time"])
+    assert "field" not in line
+    fails(capsys, "solve", "example", "--start-time", "2026-12-16T04:00",
+          fragments=["--start-time '2026-12-16T04:00' has no zone"])
     not_json = tmp_path / "t.json"
     not_json.write_text("{")
     fails(capsys, "solve", not_json, fragments=["t.json", "not valid JSON"])

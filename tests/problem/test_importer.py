@@ -247,6 +247,17 @@ def test_regression_cli_import_refuses_an_npz_output(planar, tmp_path, capsys):
     assert not (tmp_path / "x.npz").exists()
 
 
+def test_regression_cli_import_start_time_error_names_the_flag(planar, tmp_path, capsys):
+    # it blamed the instance's field 'start_time', which the user never wrote
+    bs, cs, evs = planar
+    out = tmp_path / "x.json"
+    assert main(["import", "--base-stations", str(bs), "--charge-stations", str(cs),
+                 "--evs", str(evs), "-o", str(out), "--start-time", "8am"]) == 2
+    err = capsys.readouterr().err
+    assert "--start-time '8am' is not an ISO 8601 time" in err and "field" not in err
+    assert not out.exists()
+
+
 def test_names_are_read_kept_in_files_and_shown(tmp_path):
     from evrp_eps.evaluation.schedule import ev_sheet
     from evrp_eps.problem.io import load_json, save_json

@@ -700,6 +700,15 @@ def test_an_ev_out_of_service_on_its_way_to_a_bs_does_not_hold_it():
                                                                out_of_service=True)
 
 
+def test_regression_an_ev_put_out_of_service_twice_has_one_note():
+    # a repeated --out-of-service EV repeated the note on the BS it keeps
+    at_bs = one_bs().with_start(ev_state(EVStatus("cleaning", 0, 30.0, until_h=1.2)))
+    once, twice = edit_state(at_bs, ["ev0"]), edit_state(at_bs, ["ev0", "ev0"])
+    assert twice.start == once.start  # (a state's note is not part of its equality)
+    assert twice.start.note == once.start.note
+    assert once.start.note.startswith("ev0 is out of service at BS bs0")
+
+
 def test_cli_out_of_service_on_the_road_frees_the_bs(tmp_path, capsys):
     sol, state = tmp_path / "plan.json", tmp_path / "state.json"
     assert main(["solve", "example", "--solver", "saving", "-o", str(sol), "--no-progress"]) == 0

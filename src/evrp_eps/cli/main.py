@@ -37,7 +37,7 @@ from evrp_eps.evaluation.schedule import live_activity, write_schedules
 from evrp_eps.plotting import animate, plot_summary
 from evrp_eps.plotting.animation import check_animation_options, check_animation_path
 from evrp_eps.problem.clock import clock_text, parse_plan_time, parse_start_time
-from evrp_eps.problem.data import InvalidInstanceError, Params
+from evrp_eps.problem.data import InvalidInstanceError, Params, ProblemData
 from evrp_eps.problem.datasets import (apply_overrides, generate_dataset, load_dataset,
                                        load_instance, output_kind, write_dataset)
 from evrp_eps.problem.generators import PRESET_PATTERNS, PRESETS, parse_preset
@@ -609,13 +609,24 @@ def check_outputs(args) -> None:
         check_writable("--animate", args.animate)
 
 
+def _with_start_time(data: ProblemData, text: str) -> ProblemData:
+    """``data`` with the start time given on the command line; a CliError naming
+    the flag (not the instance's field) where it is not one."""
+    if text:  # ('' clears it)
+        try:
+            parse_start_time(text)
+        except ValueError as exc:
+            raise CliError(f"--start-time {exc}") from None
+    return data.replace(start_time=text)
+
+
 def cmd_solve(args) -> int:
     solver = configure_solvers([args.solver], args)[0]  # fail before loading anything
     check_outputs(args)
     data = apply_overrides([load_instance(args.instance)], args.horizon, args.chargers)[0]
     replaced = data.start_time
     if args.start_time is not None:
-        data = data.replace(start_time=args.start_time)
+        data = _with_start_time(data, args.start_time)
     if args.state:
         data = load_state(args.state, data)
         if args.start_time is not None and replaced and (
@@ -687,7 +698,7 @@ def cmd_import(args) -> int:
                       params=params,
                       name=Path(args.output).stem if args.name is None else args.name)
     if args.start_time:
-        data = data.replace(start_time=args.start_time)
+        data = _with_start_time(data, args.start_time)
     save_json(data, args.output)
     roads = "road matrix" if args.distances else f"{data.coordinates} distances"
     print(f"instance {data.name or '(unnamed)'}: {data.n_bs} BS, {data.n_cs} CS, "

@@ -243,7 +243,7 @@ def edit_state(data: ProblemData, out_of_service: Sequence[str] = (),
     if isinstance(out_of_service, str):  # (it would be read letter by letter)
         raise TypeError(f"edit_state: out_of_service = {out_of_service!r} must be a list of "
                         f"EV ids, e.g. [{out_of_service!r}]")
-    for ident in out_of_service:
+    for ident in dict.fromkeys(out_of_service):  # (an id given twice means the same)
         if ident not in data.ev_ids:
             raise InvalidStateError(_no_such("EV", ident, data.ev_ids, data.ev_names))
         k = data.ev_ids.index(ident)
