@@ -341,7 +341,8 @@ def test_a_duplicated_column_of_the_road_matrix_is_refused(planar, tmp_path):
 
 
 @pytest.mark.parametrize("corner, km_per_unit", [
-    ("km", 1.0), ("", 1.0), ("KM", 1.0), ("kilometres", 1.0), ("mi", 1.609344),
+    ("km", 1.0), ("", 1.0), ("KM", 1.0), ("kilometres", 1.0), ("metres", 1e-3),
+    ("Meters", 1e-3), ("mi", 1.609344),
     ("miles", 1.609344), ("h", 41.0), ("hours", 41.0), ("min", 41.0 / 60), ("Minutes", 41.0 / 60)])
 def test_the_corner_cell_of_a_csv_matrix_gives_its_unit(planar, tmp_path, corner, km_per_unit):
     km = read_matrix(csv_matrix(tmp_path, corner, BASE), IDS, 41.0)
@@ -352,13 +353,14 @@ def test_the_corner_cell_of_a_csv_matrix_gives_its_unit(planar, tmp_path, corner
     assert np.allclose(import_csv(*planar, path).distance_km, BASE, rtol=1e-12, atol=0)
 
 
-@pytest.mark.parametrize("corner", ["min.", "miles (US survey)", "m", "id", "metres"])
+@pytest.mark.parametrize("corner", ["min.", "miles (US survey)", "m", "id", "mtrs"])
 def test_an_unknown_unit_in_the_corner_cell_is_refused(planar, tmp_path, corner):
     path = csv_matrix(tmp_path, corner)
-    rejects(lambda: import_csv(*planar, path),
-            f"m.csv: row 1, column 1 (the top-left cell, which gives the unit of the cells) = "
-            f"{corner!r} is not a unit", "accepted: empty or km", "mi, mile, miles",
-            "h, hour, hours", "min, minute, minutes")
+    msg = rejects(lambda: import_csv(*planar, path),
+                  f"m.csv: row 1, column 1 (the top-left cell, which gives the unit of the "
+                  f"cells) = {corner!r} is not a unit", "accepted: empty or km",
+                  "mi, mile, miles", "h, hour, hours", "min, minute, minutes", "metres, meters")
+    assert ("'m' may mean metres or minutes: write metres or min" in msg) == (corner == "m")
 
 
 def test_valhalla_miles_are_converted_and_unknown_units_refused(planar, tmp_path):

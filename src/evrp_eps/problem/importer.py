@@ -66,12 +66,13 @@ _DECIMAL_ROW = re.compile(rf"(?:{_DECIMAL.pattern})(?:,(?:{_DECIMAL.pattern}))*"
 # The top-left cell of a CSV road matrix: its unit (km per unit; None: hours x speed).
 _CSV_UNITS: dict[str, tuple[str, float]] = {
     **dict.fromkeys(("", "km", "kilometres", "kilometers"), ("km", 1.0)),
+    **dict.fromkeys(("metres", "meters", "metre", "meter"), ("metres", 1e-3)),
     **dict.fromkeys(("mi", "mile", "miles"), ("mi", KM_PER_MILE)),
     **dict.fromkeys(("h", "hour", "hours"), ("h", 1.0)),
     **dict.fromkeys(("min", "minute", "minutes"), ("min", 1.0 / 60.0)),
 }
-_CSV_UNITS_ACCEPTED = ("empty or km, kilometres, kilometers (km); mi, mile, miles; "
-                       "h, hour, hours; min, minute, minutes")
+_CSV_UNITS_ACCEPTED = ("empty or km, kilometres, kilometers (km); metres, meters; "
+                       "mi, mile, miles; h, hour, hours; min, minute, minutes")
 _VALHALLA_UNITS = {"kilometers": 1.0, "km": 1.0, "miles": KM_PER_MILE, "mi": KM_PER_MILE}
 
 
@@ -523,8 +524,8 @@ def read_matrix(path: PathLike, ids: list[str], speed_kmh: float,
 
     * a CSV with a header row of ids and a first column of ids (any order; every id
       of the instance present once); the top-left cell gives the unit of the cells:
-      empty or ``km`` (kilometres), ``mi`` (international miles), ``h`` (hours) or
-      ``min`` (minutes), see ``_CSV_UNITS`` for the spellings;
+      empty or ``km`` (kilometres), ``metres``, ``mi`` (international miles), ``h``
+      (hours) or ``min`` (minutes), see ``_CSV_UNITS`` for the spellings;
     * OSRM table-service JSON (``{"distances": [[m]]}`` in metres, or only
       ``"durations"`` in seconds), rows and columns in the order of ``ids``;
     * Valhalla matrix JSON (``{"sources_to_targets": [[{"distance": d, "time": s}]]}``,
@@ -544,9 +545,13 @@ def read_matrix(path: PathLike, ids: list[str], speed_kmh: float,
     t = read_table(path)
     corner = t.columns[0]
     if corner.lower() not in _CSV_UNITS:
+        # ('m' is read as metres by some and as minutes by others: a matrix read the
+        # wrong way is wrong by a factor of a thousand or sixty, yet may still build)
+        which = ("; 'm' may mean metres or minutes: write metres or min"
+                 if corner.strip().lower() == "m" else "")
         raise InvalidInstanceError(
             f"{path}: row 1, column 1 (the top-left cell, which gives the unit of the cells) "
-            f"= {short_repr(corner)} is not a unit this importer reads (accepted: "
+            f"= {short_repr(corner)} is not a unit this importer reads{which} (accepted: "
             f"{_CSV_UNITS_ACCEPTED})")
     unit, factor = _CSV_UNITS[corner.lower()]
     if unit in ("h", "min"):
