@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import warnings
 
 import numpy as np
@@ -660,3 +661,43 @@ def test_regression_a_wrong_matrix_id_is_matched_with_the_ids_the_matrix_lacks(p
     path.write_text(text.replace("km,a,b,hub,slow", "km,a,b,hub,sloww"))
     rejects(lambda: import_csv(*planar, path),
             "column id 'sloww' is not a BS or CS of the instance (did you mean 'slow'?")
+
+
+def _swap_columns(path):
+    """``path`` with its lat and lon values exchanged under the same header."""
+    lines = path.read_text().splitlines()
+    rows = [line.split(",") for line in lines[1:]]
+    path.write_text("\n".join([lines[0]] + [",".join([r[0], r[2], r[1], *r[3:]])
+                                            for r in rows]) + "\n")
+    return path
+
+
+@pytest.mark.parametrize("which", ["bs", "cs"])
+def test_regression_swapped_lat_and_lon_in_one_file_are_named(tmp_path, which):
+    # the only message was that a BS needs 1,700 kWh to be reached
+    bs, cs, evs = latlon_sites(tmp_path)
+    import_csv(bs, cs, evs)  # (as written, no word on a swap)
+    _swap_columns(bs if which == "bs" else cs)
+    # (either file's exchange brings the sites together: both are named)
+    # (either file's exchange brings the sites together: both are named, the one
+    # that brings them nearer first)
+    msg = rejects(lambda: import_csv(bs, cs, evs), "out of reach of every fast CS",
+                  "; and are the lat and lon columns of ", " swapped? The base stations lie ",
+                  " km from their nearest charge station (median); with the two columns of ")
+    (far, first, a, second, b), = re.findall(
+        r"lie (\S+) km .* columns of (\S+) exchanged, (\S+) km or (\S+) exchanged, (\S+) km",
+        msg)
+    assert {first, second} == {"bs.csv", "cs.csv"}
+    assert f"of {bs} or {cs} swapped" in msg or f"of {cs} or {bs} swapped" in msg
+    assert float(far) > 4000 and float(a) <= float(b) < 10  # (Berlin swapped: Somalia)
+
+
+def test_a_latitude_out_of_range_that_would_be_a_longitude_asks_about_a_swap(tmp_path):
+    bs, cs, evs = latlon_sites(tmp_path)
+    write(cs, "id,lat,lon,rate_kw\nhub,135.75,35.01,50")
+    msg = rejects(lambda: import_csv(bs, cs, evs),
+                  "column 'lat' = 135.75 is out of range (latitudes lie in [-90, 90] degrees, "
+                  "longitudes in [-180, 180]); are lat and lon swapped? (its lon is 35.01)")
+    assert "median" not in msg  # (no second word on it)
+    write(cs, "id,lat,lon,rate_kw\nhub,135.75,100.0,50")  # (not a latitude either)
+    assert "swapped" not in rejects(lambda: import_csv(bs, cs, evs), "is out of range")

@@ -523,6 +523,9 @@ class ProblemData:
                     f"must lie within +-{MAX_PLANAR_KM:g} km" if self.coordinates == "planar"
                     else "is out of range (latitudes lie in [-90, 90] degrees, longitudes in "
                     "[-180, 180])")
+            if (self.coordinates == "latlon" and c == 0 and math.isfinite(v)
+                    and abs(pos[i, 1]) <= 90.0 and abs(v) <= 180.0):
+                what += f"; are lat and lon swapped? (its lon is {float(pos[i, 1])!r})"
             raise InvalidInstanceError(
                 f"{kind}[{i}] (id {ids[i]!r}): field '{names[c]}' = {v!r} {what}"
             )

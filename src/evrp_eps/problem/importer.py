@@ -378,11 +378,13 @@ def import_csv(base_stations: PathLike, charge_stations: PathLike, evs: PathLike
             latlon = np.array(sites_pos[len(cs_ids):] + sites_pos[:len(cs_ids)], dtype=np.float64)
         road = read_matrix(distances, [*bs_ids, *cs_ids], params.speed_kmh, latlon)
         b.set_distance_matrix(road)
+    swapped = _swapped_hint(np.array(sites_pos[len(cs_ids):]), np.array(sites_pos[:len(cs_ids)]),
+                            bs_t, cs_t) if coords == "latlon" else ""
     try:
         data = b.build()
     except InvalidInstanceError as exc:
         tables = {"base_stations": bs_t, "charge_stations": cs_t, "evs": ev_t}
-        message = _in_files(str(exc), tables)
+        message = _in_files(str(exc), tables) + (f"; and {swapped}" if swapped else "")
         # a matrix in the wrong units puts BSs out of reach: the build fails before
         # the matrix's own warnings would say so
         if road is not None and "out of reach" in message:
@@ -392,10 +394,45 @@ def import_csv(base_stations: PathLike, charge_stations: PathLike, evs: PathLike
                                  (*bs_ids, *cs_ids), Path(distances))
             message += "".join(f"; and {hint}" for hint in hints)
         raise InvalidInstanceError(message) from None
-    for message in reach_warnings(data, ev_t) + (
+    for message in [swapped] * bool(swapped) + reach_warnings(data, ev_t) + (
             [] if distances is None else matrix_warnings(data, Path(distances))):
         warnings.warn(message, ImportCheckWarning, stacklevel=2)
     return data
+
+
+SWAP_FAR_KM = 200.0
+"""Base stations whose nearest charge station lies farther than this (median, km)
+are far from the fleet: the lat and lon columns of one file may be swapped."""
+SWAP_SAMPLE = 500
+"""Base stations (evenly spread over the file) that the swap check looks at."""
+
+
+def _swapped_hint(bs_deg: np.ndarray, cs_deg: np.ndarray, bs_t: Table, cs_t: Table) -> str:
+    """A word on a file whose lat and lon columns look swapped: the base stations lie
+    far (median ``SWAP_FAR_KM``) from their nearest charge station, and exchanging the
+    two columns of one file brings them ten times nearer; '' otherwise."""
+    bs_deg = bs_deg[np.linspace(0, len(bs_deg) - 1, min(len(bs_deg), SWAP_SAMPLE)).astype(int)]
+
+    def nearest_km(bs, cs):  # median over the BSs of the km to their nearest CS
+        if (np.abs(bs[:, 0]) > 90).any() or (np.abs(cs[:, 0]) > 90).any():
+            return math.inf  # (not a position: that exchange is not the answer)
+        return float(np.median([haversine_pairs_km(cs, b).min() for b in bs]))
+
+    now = nearest_km(bs_deg, cs_deg)
+    if not SWAP_FAR_KM < now < math.inf:  # (a latitude out of range is named on its own)
+        return ""
+    # (exchanging either file's columns mirrors one set of sites onto the other, so
+    # both may bring them near: the distances cannot tell which file is wrong)
+    near = [(t, km) for t, km in ((bs_t, nearest_km(bs_deg[:, ::-1], cs_deg)),
+                                  (cs_t, nearest_km(bs_deg, cs_deg[:, ::-1])))
+            if km <= now / 10]
+    near.sort(key=lambda pair: pair[1])  # (the nearer the likelier)
+    if not near:
+        return ""
+    which = " or ".join(str(t.path) for t, _ in near)
+    return (f"are the lat and lon columns of {which} swapped? The base stations lie "
+            f"{now:.4g} km from their nearest charge station (median); with the two columns "
+            f"of " + " or ".join(f"{t.path.name} exchanged, {km:.3g} km" for t, km in near))
 
 
 class ImportCheckWarning(UserWarning):
