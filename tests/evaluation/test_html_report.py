@@ -69,3 +69,30 @@ def test_regression_waits_in_a_row_are_one_row_with_the_range_of_steps():
     text = report_html(solve(b.build(), "noop"))
     assert text.count("<tr class=action>") == 1
     assert "<td>1-720</td><td class=l>wait</td>" in text and "<td>24:00</td>" in text
+
+
+def test_regression_the_report_lists_the_base_stations_down():
+    # the solve summary named them; the report had only the count's figure
+    from evrp_eps.evaluation.html_report import report_html
+    from evrp_eps.problem import Builder, Params
+    from evrp_eps.solvers import replay
+
+    b = Builder(Params(horizon_h=4.0))
+    cs = b.add_charge_station(0, 0, rate_kw=50)
+    b.add_base_station(4.1, 0, capacity_kwh=11.7, consumption_kw=2.0, initial_kwh=1.0,
+                       name="Hill <A>")  # down at 0.5 h, served from 0.6 h
+    b.add_base_station(0, 4.1, capacity_kwh=11.7, consumption_kw=1.0, initial_kwh=3.0)
+    b.add_base_station(0, -4.1, capacity_kwh=11.7, consumption_kw=1.0, initial_kwh=9.0)
+    b.add_ev(cs)
+    text = report_html(replay(b.build().replace(start_time="2026-12-16T04:00+09:00"), [[0]]))
+    rows = re.findall(r"<tr class=down>(.*?)</tr>", text)
+    # bs1 is down from 3 h to 4 h, never served; bs0 from 0.5 h until the discharge
+    # starts after the drive (0.1 h) and the preparation (0.5 h): 0.1 h
+    assert rows == [
+        "<td class=l>bs1</td><td>1.00</td><td>07:00</td><td class=l>no</td>",
+        "<td class=l>Hill &lt;A&gt;</td><td>0.10</td><td>04:30</td><td class=l>yes</td>"]
+    assert "<p>2 of 3 base stations are down at some time, the longest down first.</p>" in text
+    b2 = Builder(Params(horizon_h=1.0))
+    b2.add_base_station(1, 0, capacity_kwh=11.7, consumption_kw=1.0, initial_kwh=9.0)
+    b2.add_ev(b2.add_charge_station(0, 0, rate_kw=50))
+    assert "<p>No base station is down at any time.</p>" in report_html(replay(b2.build(), [[]]))

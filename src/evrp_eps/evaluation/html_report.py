@@ -13,6 +13,7 @@ import os
 from pathlib import Path
 
 from evrp_eps.evaluation.metrics import format_duration
+from evrp_eps.evaluation.report import down_stations
 from evrp_eps.evaluation.schedule import (ev_rows, ev_situation, ev_title, rows_by_ev,
                                           schedule_rows)
 from evrp_eps.plotting import plot_bs_batteries, plot_down_count, plot_ev_batteries, plot_routes
@@ -70,6 +71,15 @@ def report_html(solution: Result) -> str:
                   if solution.stats.summary() else "")
                + "</table>")
     when = "clock" if d.start_time else "h:mm"
+    down = down_stations(solution)
+    down_table = ("<p>No base station is down at any time.</p>" if not down else
+                  f"<p>{len(down)} of {d.n_bs} base stations are down at some time, the "
+                  f"longest down first.</p><table id=down-bs><tr><th class=l>base station</th><th>hours down</th>"
+                  f"<th>first down ({when})</th><th class=l>served</th></tr>" + "".join(
+                      f"<tr class=down><td class=l>{e(d.node_label(s.bs))}</td>"
+                      f"<td>{s.down_h:.2f}</td><td>{e(clock_text(d.start_time, s.first_down_h))}"
+                      f"</td><td class=l>{'yes' if s.served else 'no'}</td></tr>" for s in down)
+                  + "</table>")
     head = ("<tr><th class=l>EV</th><th>step</th><th class=l>action</th><th class=l>node</th>"
             f"<th>start ({when})</th><th>end ({when})</th><th>battery (kWh)</th>"
             "<th>delivered (kWh)</th><th>charged (kWh)</th><th>distance (km)</th></tr>")
@@ -95,6 +105,7 @@ def report_html(solution: Result) -> str:
             f"<h2>Summary</h2>{metrics}"
             f"<h2>Map</h2><img alt='route network' src='{figs['map']}'>"
             f"<h2>Base stations down</h2><img alt='down count' src='{figs['down']}'>"
+            f"{down_table}"
             f"<h2>Batteries</h2><img alt='BS batteries' src='{figs['bs']}'>"
             f"<img alt='EV batteries' src='{figs['ev']}'>"
             f"<h2>Driver schedules</h2>{''.join(sched)}</body></html>\n")
