@@ -494,7 +494,7 @@ def test_cli_writes_a_state_and_replans_from_it(tmp_path, capsys):
     assert "must lie in [0, T = 12) h" in capsys.readouterr().err
     # regression: an EV charging at a CS was counted as "working"
     assert main(["state", str(sol), "--at", "7", "-o", str(state)]) == 0
-    assert "state at 7 h: EVs 4 working, 1 charging, 1 cleaning" in capsys.readouterr().out
+    assert "state at 7 h: EVs 4 discharging, 1 charging, 1 cleaning" in capsys.readouterr().out
     # regression: '--at 3:30', a time as the schedules print it, was refused
     assert main(["state", str(sol), "--at", "3:30", "-o", str(state)]) == 0
     assert "state at 3:30 (3.5 h): EVs" in capsys.readouterr().out

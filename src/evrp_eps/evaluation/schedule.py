@@ -98,7 +98,8 @@ def ev_rows(solution: Result, ev: int, rows: list[dict] | None = None) -> list[d
 
 def live_activity(data, ev: int) -> str:
     """What EV ``ev`` of an instance started from a live state is doing then, in words:
-    'out of service', 'waiting', 'charging' (working at a CS) or its activity."""
+    'out of service', 'waiting', 'charging' or 'discharging' (working at a CS or a BS:
+    the state file's one word for both says less) or its activity."""
     e = data.start.evs[ev]
     # a ready EV with a time to leave is waiting (it may also be waiting to the end:
     # only the flag says an EV is out of service)
@@ -106,8 +107,8 @@ def live_activity(data, ev: int) -> str:
         return "out of service"
     if e.activity == "ready" and e.until_h > data.start.time_h:  # (NaN: ready now)
         return "waiting"
-    if e.activity == "working" and e.node >= data.n_bs:
-        return "charging"
+    if e.activity == "working":
+        return "charging" if e.node >= data.n_bs else "discharging"
     return e.activity
 
 
