@@ -144,3 +144,21 @@ def test_regression_animating_keeps_the_program_s_backend(sol, tmp_path):
         assert matplotlib.get_backend() == "svg" and plt.get_fignums() == figures
     finally:
         matplotlib.use(backend)
+
+
+def test_regression_the_gauges_name_the_evs_as_the_map_s_legend_does(tmp_path, monkeypatch):
+    # the gauges gave ids ('ev0'), the map's legend names ('Van 1'): two names per EV
+    import evrp_eps.plotting.animation as A
+
+    made = []
+    real = A.file_figure
+    monkeypatch.setattr(A, "file_figure", lambda **kw: made.append(real(**kw)) or made[-1])
+    b = Builder(Params(horizon_h=2.0))
+    cs = b.add_charge_station(0, 0, rate_kw=50)
+    b.add_base_station(41, 0, capacity_kwh=11.7, consumption_kw=1.5, initial_kwh=5.0)
+    b.add_ev(cs, name="Van 1")
+    b.add_ev(cs, id="truck")
+    A.animate(replay(b.build(), [[0], []]), tmp_path / "a.gif", frames=2, dpi=20)
+    ax_map, ax_bat = made[0].axes
+    assert [t.get_text() for t in ax_bat.get_yticklabels()] == ["Van 1", "truck"]
+    assert {"Van 1", "truck"} <= {t.get_text() for t in ax_map.get_legend().get_texts()}

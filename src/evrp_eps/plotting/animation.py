@@ -147,7 +147,8 @@ def animate(solution: Result, path: str | os.PathLike, frames: int = 120, fps: i
     ax_bat.set_xlim(0, 100)
     if d.n_ev <= GAUGE_LABELS_UP_TO:
         names = Labeller()
-        ticks = [names.label(ev_id, f"EV {k}") for k, ev_id in enumerate(d.ev_ids)]
+        # (the names the map's legend gives them, so that a gauge reads as its EV)
+        ticks = [names.label(d.ev_label(k), d.ev_ids[k], f"EV {k}") for k in range(d.n_ev)]
         ax_bat.set_yticks(range(d.n_ev), [text for text, _ in ticks])
         for tick, (_, font) in zip(ax_bat.get_yticklabels(), ticks):
             if font:  # (a font that has the id's characters)
