@@ -324,7 +324,7 @@ class SearchStats(Stats):
     region's pilot scores only its own part of the instance)."""
     accepted: int
     """Neighbours that became the incumbent."""
-    improvements: dict
+    improvements: dict[str, int]
     """New bests found by each neighbourhood move."""
     stopped_by: str
     """'iterations' (the solver's own count, or a plan with no decision to change),
