@@ -197,6 +197,61 @@ def test_regression_a_policy_without_parameters_plays(instances):
     assert np.isfinite(a.obj).all()
 
 
+def test_regression_a_policy_that_forgets_the_mask_is_masked_by_play(instances):
+    # teacher forcing scored forbidden nodes too: wrong log-probabilities, no error
+    class Uniform:
+        def encode(self, static, n_bs):
+            return None
+
+        def logits(self, cache, node, ev, selected, mask, n_bs):
+            return torch.zeros(mask.shape)
+
+    class UniformMasked(Uniform):
+        def logits(self, cache, node, ev, selected, mask, n_bs):
+            return torch.zeros(mask.shape).masked_fill(~mask, -torch.inf)
+
+    env = RecordingEnv(instances)
+    a = play(Uniform(), env, "teacher")
+    b = play(UniformMasked(), EVRPEnv(instances), "teacher")
+    # each decision is worth -log(visitable nodes), as the masked policy's
+    expected = np.zeros(len(instances))
+    for mask, _, active in env.seen:
+        expected[active] -= np.log(mask[active].sum(1))
+    np.testing.assert_allclose(a.log_prob.numpy(), expected, rtol=1e-5)
+    np.testing.assert_allclose(a.log_prob.numpy(), b.log_prob.numpy())
+
+
+@pytest.mark.parametrize("bad, what", [
+    (lambda mask: torch.zeros(mask.shape[0], mask.shape[1] - 1), "Tensor of shape"),
+    (lambda mask: np.zeros(mask.shape), "ndarray of shape"),
+    (lambda mask: {"logits": 0}, "dict;")])
+def test_regression_a_policy_s_logits_of_the_wrong_kind_are_named(instances, bad, what):
+    # one column short read as "node 0 is not visitable"; numpy, as a torch error
+    class Bad:
+        def encode(self, static, n_bs):
+            return None
+
+        def logits(self, cache, node, ev, selected, mask, n_bs):
+            return bad(mask)
+
+    env = EVRPEnv(instances)
+    shape = (env.n_episodes, env.sim.n_nodes)
+    with pytest.raises(TypeError, match=rf"play: policy.logits returned {what}.*must be a "
+                                        rf"tensor of shape \({shape[0]}, {shape[1]}\)"):
+        play(Bad(), env, "greedy")
+
+
+def test_regression_a_policy_s_encoding_of_the_wrong_kind_is_named(instances):
+    # a dict read as "'dict' object has no attribute 'index_select'"
+    class Bad:
+        def encode(self, static, n_bs):
+            return {"nodes": static}
+
+    with pytest.raises(TypeError, match=r"play: policy.encode returned dict; it must be None "
+                                        r"or a tensor with one row per instance \(4\)"):
+        play(Bad(), EVRPEnv(instances), "greedy")
+
+
 @pytest.mark.parametrize("name", sorted(CONFIGS))
 def test_named_configs_play_an_episode(name, instances):
     torch.manual_seed(0)

@@ -77,9 +77,23 @@ def test_sampling_keeps_the_best_and_is_seeded(policy_file):
     gen = torch.Generator().manual_seed(int(np.random.SeedSequence([3, 0]).generate_state(1)[0]))
     with torch.inference_mode():
         played = play(load_solver_policy(policy_file), EVRPEnv(data, np.zeros(16, np.int64)),
-                      "sample", gen)
+                      "sample", gen, noise_rows=rl.SAMPLE_CHUNK)
     assert a.metrics.obj == pytest.approx(played.obj.min(), abs=1e-12)
     assert a.stats.best_sample == int(np.argmin(played.obj))
+
+
+def test_regression_more_samples_never_lose_the_plans_of_fewer(policy_file):
+    # a chunk of 300 episodes did not start with the 100 a chunk of 100 draws: with
+    # the same seed, 100 samples gave 24.33 and 300 gave 24.50 on a Syn-ev6 instance
+    data = small_instances(1, seed=4)[0]
+    net = load_solver_policy(policy_file)
+    few, _ = rl.sample_chunk(net, data, 5, 3, 0)
+    many, played = rl.sample_chunk(net, data, 40, 3, 0)
+    np.testing.assert_array_equal(few, many[:5])
+    assert len(set(np.round(many, 9))) > 1  # (the episodes differ: a real draw)
+    objs = [solve(data, RL(samples=s, policy=policy_file), seed=3).metrics.obj
+            for s in (1, 5, 40)]
+    assert objs == sorted(objs, reverse=True) and objs[2] == pytest.approx(many.min())
 
 
 def test_sampling_across_chunks(policy_file, monkeypatch):

@@ -62,17 +62,36 @@ def _device_of(policy) -> torch.device:
     return torch.device(device) if isinstance(device, (str, torch.device)) else torch.device("cpu")
 
 
+def _described(value) -> str:
+    """What a policy returned, for an error: its type and, where it has one, shape."""
+    shape = getattr(value, "shape", None)
+    return type(value).__name__ + (f" of shape {tuple(shape)}" if shape is not None else "")
+
+
 def play(policy, env: EVRPEnv, decode: str = "greedy", generator: torch.Generator | None = None,
-         ) -> Played:
+         noise_rows: int = 0) -> Played:
     """Run every episode of ``env`` (from its reset state) to its horizon.
 
     ``decode``: 'greedy' (argmax), 'sample' (from the softmax, drawing with
     ``generator``), 'teacher' (follow the env's teacher, the Saving rule or
     given teacher plans, scoring its choices: imitation). Gradients flow into
     ``log_prob`` when torch grad mode is on.
+
+    ``noise_rows`` (sampling only; 0: off) draws each decision's random numbers for
+    that many episodes (at least the env's), by the Gumbel-max trick, and gives
+    episode e the e-th row: the first n episodes of a larger batch of one instance
+    then play exactly as a batch of n would (with the same generator seed), so
+    more samples never lose the plans of fewer. Without it, sampling draws from
+    the softmax directly (the draws of the shipped policies' training).
+
+    ``policy.logits`` must return an (episodes, nodes) tensor; nodes the mask
+    forbids are masked here too, whatever it returns for them.
     """
     if decode not in DECODES:
         raise ValueError(f"decode = {decode!r} must be one of {DECODES}")
+    if noise_rows and (decode != "sample" or noise_rows < env.n_episodes):
+        raise ValueError(f"play: noise_rows = {noise_rows} is for decode='sample' with at "
+                         f"least the env's {env.n_episodes} episodes")
     taken = int(env.sim.state.n_steps.sum())
     if taken:  # (it would return the earlier metrics and no actions)
         raise ValueError(f"play: the env has taken {taken} decisions already; play it from "
@@ -83,7 +102,11 @@ def play(policy, env: EVRPEnv, decode: str = "greedy", generator: torch.Generato
     static = _tensor(env.static_node_features(), device)
     cache = policy.encode(static, n_bs)
     if cache is not None:
-        cache = cache.index_select(0, ep_inst)
+        if not isinstance(cache, torch.Tensor) or not cache.dim() or \
+                cache.shape[0] != static.shape[0]:
+            raise TypeError(f"play: policy.encode returned {_described(cache)}; it must be "
+                            f"None or a tensor with one row per instance ({static.shape[0]})")
+        cache = cache.index_select(0, ep_inst)  # (each episode its instance's row)
     log_prob = torch.zeros(env.n_episodes, device=device)
     sels, acts = [], []
     agree = total = 0
@@ -96,6 +119,13 @@ def play(policy, env: EVRPEnv, decode: str = "greedy", generator: torch.Generato
         mask = torch.from_numpy(obs.mask.copy()).to(device)
         logits = policy.logits(cache, _tensor(obs.node, device), _tensor(obs.ev, device),
                                torch.from_numpy(obs.selected).to(device), mask, n_bs)
+        if not isinstance(logits, torch.Tensor) or tuple(logits.shape) != tuple(mask.shape):
+            raise TypeError(f"play: policy.logits returned "
+                            f"{_described(logits)}; it must be a tensor of shape "
+                            f"{tuple(mask.shape)} (episodes, nodes)")
+        # (a policy that forgot the mask would otherwise score forbidden nodes,
+        # and teacher forcing would return wrong log-probabilities without a word)
+        logits = logits.masked_fill(~mask, -torch.inf)
         logp = torch.log_softmax(logits, dim=-1)
         if decode == "teacher":
             action = torch.from_numpy(np.maximum(env.teacher_actions(), 0)).to(device)
@@ -103,6 +133,11 @@ def play(policy, env: EVRPEnv, decode: str = "greedy", generator: torch.Generato
             total += int(active.sum())
         elif decode == "greedy":
             action = logits.argmax(-1)
+        elif noise_rows:  # (Gumbel-max: argmax(logp + G) is a draw from the softmax)
+            u = torch.rand((noise_rows, logp.shape[1]), generator=generator,
+                           dtype=torch.float64, device=device)[:logp.shape[0]]
+            gumbel = -torch.log(-torch.log(u.clamp_min(1e-300)))
+            action = (logp.double() + gumbel).argmax(-1)
         else:
             action = torch.multinomial(logp.exp(), 1, generator=generator).squeeze(-1)
         chosen = logp.gather(1, action[:, None]).squeeze(1)

@@ -37,10 +37,10 @@ from evrp_eps.solvers.replay import replay
 from evrp_eps.solvers.stop import PROBE_DIVISOR, StoppingCriterion
 
 SAMPLE_CHUNK = 1280
+"""Sampled episodes simulated together; fixed, so results do not depend on memory."""
 PROBE_NODES = 5000
 """Under a time limit, the first chunk of samples holds ``PROBE_NODES // n_nodes``
 episodes at most (the pace of the later chunks is then known)."""
-"""Sampled episodes simulated together; fixed, so results do not depend on memory."""
 
 
 @functools.lru_cache(maxsize=4)
@@ -59,12 +59,15 @@ def load_solver_policy(policy: str | Path | None = None, device: str = "cpu"):
 
 
 def sample_chunk(net, data: ProblemData, n: int, seed: int, chunk: int):
-    """(obj (n,), played) of ``n`` episodes sampled with the chunk's seeded generator."""
+    """(obj (n,), played) of ``n`` episodes sampled with the chunk's seeded generator;
+    the first m of them are the episodes a chunk of m < n draws (each decision's
+    random numbers are drawn for a whole chunk, ``SAMPLE_CHUNK`` episodes)."""
     device = next(net.parameters()).device
     gen = torch.Generator(device=device)
     gen.manual_seed(int(np.random.SeedSequence([seed, chunk]).generate_state(1)[0]))
     with torch.inference_mode():
-        played = play(net, EVRPEnv(data, np.zeros(n, np.int64)), "sample", gen)
+        played = play(net, EVRPEnv(data, np.zeros(n, np.int64)), "sample", gen,
+                      noise_rows=max(n, SAMPLE_CHUNK))
     return played.obj, played
 
 
