@@ -141,3 +141,19 @@ def test_only_a_node_selector_can_be_written_and_cuda_is_named_without_one(tmp_p
     if not torch.cuda.is_available():
         with pytest.raises(ValueError, match="device = 'cuda': no CUDA device is available"):
             load_policy(tmp_path / "p.pt", device="cuda")
+
+
+def test_regression_bundled_policies_load_by_name_as_a_copy_of_their_own():
+    # load_policy("fast") said the checkpoint 'fast' does not exist, and the only
+    # documented way to get the module was the solver's own shared copy
+    from evrp_eps.data import policy_path
+    from evrp_eps.learning.solver import load_solver_policy
+
+    mine = load_policy("fast")
+    same = load_policy(policy_path("fast"))
+    for a, b in zip(mine.state_dict().values(), same.state_dict().values()):
+        assert torch.equal(a, b)
+    assert mine is not load_solver_policy("fast")
+    with torch.no_grad():  # (training it leaves the solver's copy alone)
+        next(mine.parameters()).add_(1.0)
+    assert not torch.equal(next(mine.parameters()), next(load_solver_policy("fast").parameters()))

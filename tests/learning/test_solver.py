@@ -44,6 +44,9 @@ def test_regression_a_policy_other_than_the_default_is_named_in_the_label(policy
     assert RL(policy="expert").label == "rl" and RL(samples=8, policy="expert").label == "rl:8"
     assert RL(policy="fast").label == "rl[fast]"
     assert RL(samples=1280, policy=policy_file).label == "rl:1280[p]"
+    # regression: a bundled policy by its file was another solver ('rl[policy-fast]')
+    assert RL(policy=policy_path("fast")) == RL(policy="fast")
+    assert RL(policy=str(policy_path("expert"))).label == "rl"
 
 
 def test_only_sampling_stops_early_on_a_ctrl_c():

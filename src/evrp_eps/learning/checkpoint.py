@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from evrp_eps.data import resolve_policy
 from evrp_eps.learning.device import resolve_device
 from evrp_eps.learning.policy import NodeSelector, PolicyConfig
 
@@ -168,11 +169,14 @@ def load_state_checked(policy: NodeSelector, state_dict: dict, source: str) -> N
 
 def load_policy(path: str | Path, device: str | torch.device = "cpu",
                 config: PolicyConfig | None = None) -> NodeSelector:
-    """The policy stored in ``path`` (a shipped policy or a training checkpoint).
+    """The policy stored in ``path`` (a training checkpoint or a shipped policy's
+    file, or a bundled policy by name: ``"expert"``, ``"fast"``), a module of its
+    own (to fine-tune, say; the ``rl`` solver keeps its own copy).
 
     ``config`` forces a model shape; a checkpoint that does not match it fails
     with a :class:`CheckpointError` naming the tensors that differ.
     """
+    path = resolve_policy(path)  # (a bundled name where no file of that name exists)
     payload = read_checkpoint(path)
     try:
         stored = PolicyConfig.from_dict(payload["config"])

@@ -25,7 +25,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from evrp_eps.data import POLICIES, POLICY, resolve_policy
+from evrp_eps.data import POLICIES, POLICY, policy_path, resolve_policy
 from evrp_eps.learning.checkpoint import load_policy
 from evrp_eps.learning.decoding import play
 from evrp_eps.learning.device import resolve_device
@@ -51,7 +51,11 @@ def _load(path: str, device: str, mtime_ns: int):
 def load_solver_policy(policy: str | Path | None = None, device: str = "cpu"):
     """The policy ``rl`` uses: ``policy`` (a checkpoint path, or the name of a
     bundled one: 'expert', 'fast') or the default bundled one, on ``device``
-    ('cpu', 'cuda[:N]' or 'auto'); cached until the file changes."""
+    ('cpu', 'cuda[:N]' or 'auto'); cached until the file changes.
+
+    It is the very module the solver plays: changing its weights changes every
+    later ``rl`` solve in the process. For a copy of your own (to train, say),
+    use :func:`evrp_eps.learning.checkpoint.load_policy`, which takes the same names."""
     path = resolve_policy(policy).resolve()
     if not path.is_file():
         raise FileNotFoundError(f"no such policy checkpoint: {str(path)!r}")
@@ -132,6 +136,12 @@ class RL(Solver):
             object.__setattr__(self, "policy", os.fspath(self.policy))
         elif self.policy is None:  # (so that RL(policy=None) == RL())
             object.__setattr__(self, "policy", DEFAULT_POLICY)
+        if isinstance(self.policy, str) and self.policy not in POLICIES:
+            # a bundled policy's file is that policy: one label, one row in a table
+            given = Path(self.policy)
+            for name in POLICIES:
+                if given.is_file() and given.samefile(policy_path(name)):
+                    object.__setattr__(self, "policy", name)
         super().__post_init__()
 
     @property
