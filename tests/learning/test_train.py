@@ -12,6 +12,7 @@ import socket
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 import torch
 from policy_helpers import SMALL, small_instances
@@ -150,6 +151,64 @@ def test_regression_a_custom_baseline_with_numpy_values_leaves_a_readable_checkp
     assert stored["epoch"] == 2 and stored["log"][-1]["baseline_replaced"] is False
     assert torch.equal(stored["baseline"]["history"], torch.zeros(3, dtype=torch.float64))
 
+
+
+class _OwnStatBaseline:
+    """A mean baseline that reports a statistic of its own."""
+
+    def __init__(self, stats=lambda valid: {"my_stat": float(valid.mean())}):
+        self.stats = stats
+
+    def costs(self, instances, obj):
+        return np.full_like(obj, obj.mean())
+
+    def epoch_end(self, policy, valid):
+        return self.stats(valid)
+
+    def state_dict(self):
+        return {}
+
+    def load_state_dict(self, state):
+        pass
+
+
+def test_regression_a_custom_baseline_s_own_statistics_are_logged(tmp_path):
+    # log.csv's writer refused the key ('dict contains fields not in fieldnames'),
+    # after every epoch; None crashed too ("'NoneType' object is not a mapping")
+    import csv
+
+    trainer = Trainer(tiny_config(epochs=2), tmp_path, device="cpu", progress=False)
+    trainer.baseline = _OwnStatBaseline()
+    trainer.fit()
+    rows = list(csv.DictReader((tmp_path / "log.csv").open()))
+    assert list(rows[0])[-1] == "my_stat" and rows[0]["my_stat"] == ""  # (imitation epoch)
+    assert float(rows[1]["my_stat"]) == pytest.approx(float(rows[1]["valid_obj"]))
+    quiet = Trainer(tiny_config(epochs=2), tmp_path / "q", device="cpu", progress=False)
+    quiet.baseline = _OwnStatBaseline(lambda valid: None)
+    assert len(quiet.fit().log) == 2
+    for bad, error, match in ((lambda v: [1.0], TypeError, "returned a list; it must return a "
+                                                           "dict of statistics"),
+                              (lambda v: {"valid_obj": 0.0}, ValueError,
+                               "'valid_obj': a column the trainer writes itself")):
+        wrong = Trainer(tiny_config(epochs=2), tmp_path / "w", device="cpu", progress=False)
+        wrong.baseline = _OwnStatBaseline(bad)
+        with pytest.raises(error, match=match):
+            wrong.fit()
+
+
+def test_regression_resuming_with_another_baseline_names_it(tmp_path):
+    # a bare KeyError: 'policy' (the rollout baseline read the custom one's state)
+    trainer = Trainer(tiny_config(epochs=2), tmp_path, device="cpu", progress=False)
+    trainer.baseline = _OwnStatBaseline()
+    trainer.fit()
+    again = Trainer(tiny_config(epochs=3), tmp_path, device="cpu", progress=False)
+    with pytest.raises(CheckpointError, match=r"trained with the baseline "
+                       r"\S*test_train._OwnStatBaseline, not evrp_eps.learning.baselines."
+                       r"RolloutBaseline; assign that baseline"):
+        again.resume()
+    again.baseline = _OwnStatBaseline()
+    again.resume()
+    assert again.fit().log[-1]["epoch"] == 3
 
 
 def test_a_policy_the_checkpoints_cannot_hold_is_refused_before_training(tmp_path):

@@ -54,6 +54,27 @@ LOG_COLUMNS = ("epoch", "phase", "loss", "train_obj", "teacher_agreement", "vali
                "episodes", "seconds", "wall_s", "cpu_s")
 
 
+def _class_name(obj) -> str:
+    return f"{type(obj).__module__}.{type(obj).__qualname__}"
+
+
+def _epoch_stats(stats) -> dict:
+    """A baseline's ``epoch_end`` statistics as log columns (None: none); a key
+    that names one of the trainer's own columns other than the baseline's is
+    refused, since it would overwrite what the trainer measured."""
+    if stats is None:
+        return {}
+    if not isinstance(stats, dict):
+        raise TypeError(f"baseline.epoch_end() returned a {type(stats).__name__}; it must "
+                        "return a dict of statistics (or None)")
+    own = set(LOG_COLUMNS) - {"baseline_valid_obj", "p_value", "baseline_replaced"}
+    clash = sorted(str(k) for k in stats if k in own)
+    if clash:
+        raise ValueError(f"baseline.epoch_end() returned {', '.join(map(repr, clash))}: "
+                         "a column the trainer writes itself; name the statistic otherwise")
+    return plain({str(k): v for k, v in stats.items()}, "baseline.epoch_end()")
+
+
 @dataclass
 class TrainResult:
     """What a training run gives back: its folder, the epoch whose policy validated
@@ -273,6 +294,7 @@ class Trainer:
             "optimizer": self.optimizer.state_dict(),
             "baseline": (plain(self.baseline.state_dict(), "baseline.state_dict()")
                          if self.baseline is not None else None),
+            "baseline_class": _class_name(self.baseline) if self.baseline is not None else "",
             "best_valid_obj": self.best_valid,
             "best_epoch": self.best_epoch,
             "log": self.log,
@@ -283,7 +305,9 @@ class Trainer:
             return
         atomic_save(self.state(), self.out_dir / "last.pt")
         buf = io.StringIO()
-        w = csv.DictWriter(buf, LOG_COLUMNS)
+        # (a baseline of one's own may report statistics of its own: columns after ours)
+        extra = [k for row in self.log for k in row if k not in LOG_COLUMNS]
+        w = csv.DictWriter(buf, [*LOG_COLUMNS, *dict.fromkeys(extra)])
         w.writeheader()
         w.writerows(self.log)
         tmp = self.out_dir / ".log.csv.tmp"
@@ -315,6 +339,12 @@ class Trainer:
         self.log = list(state["log"])
         if state["baseline"] is not None:
             self._ensure_baseline(fresh=False)
+            stored_class = state.get("baseline_class", "")  # (older checkpoints: not known)
+            if stored_class and stored_class != _class_name(self.baseline):
+                raise CheckpointError(
+                    f"cannot resume {str(path)!r}: it was trained with the baseline "
+                    f"{stored_class}, not {_class_name(self.baseline)}; assign that baseline "
+                    "(trainer.baseline = ...) before resume()")
             self.baseline.load_state_dict(state["baseline"])
 
     def _ensure_baseline(self, fresh: bool = True) -> None:
@@ -350,8 +380,7 @@ class Trainer:
             valid = self.validate()
             info = ({"baseline_valid_obj": float("nan"), "p_value": float("nan"),
                      "baseline_replaced": False} if imitating
-                    else plain(self.baseline.epoch_end(self.policy, valid),
-                               "baseline.epoch_end()"))
+                    else _epoch_stats(self.baseline.epoch_end(self.policy, valid)))
             self.epoch = epoch
             if valid.mean() < self.best_valid:
                 self.best_valid, self.best_epoch = float(valid.mean()), epoch
