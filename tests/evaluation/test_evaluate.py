@@ -109,6 +109,24 @@ def test_bad_solvers_fail_before_running(instances):
         evaluate(instances, [])
 
 
+def test_regression_bad_instances_criteria_seeds_and_names_are_refused(instances):
+    # a stop of 5 was accepted where no solver read it; one instance, a list of
+    # strings, a dataset name of 3: a TypeError from deep inside, or nothing at all
+    for kwargs, error, match in (
+            (dict(stop=5), TypeError, "stop = 5 is not a stopping criterion"),
+            (dict(seed=-1), ValueError, "seed = -1 must lie in"),
+            (dict(dataset=3), TypeError, "dataset = 3 must be a string")):
+        with pytest.raises(error, match=match):
+            evaluate(instances, ["greedy"], progress=False, **kwargs)
+    with pytest.raises(TypeError, match="evaluate takes a list of instances; for one, give "
+                                        r"\[data\]"):
+        evaluate(instances[0], ["greedy"], progress=False)
+    with pytest.raises(TypeError, match="instance 0 is a str, not a ProblemData"):
+        evaluate(["x"], ["greedy"], progress=False)
+    with pytest.raises(TypeError, match="evaluate: instances = 7 must be a list of ProblemData"):
+        evaluate(7, ["greedy"], progress=False)
+
+
 def test_variants_that_share_a_label_are_compared_under_labels_of_their_own(instances):
     # two variants of one solver could not share a table (both labelled 'search:2')
     variants = [Search(iterations=2, batch=4), Search(iterations=2, batch=8)]

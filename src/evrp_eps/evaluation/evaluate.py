@@ -35,6 +35,7 @@ from evrp_eps.problem.datasets import apply_overrides
 from evrp_eps.problem.io import atomic_file, check_flag
 from evrp_eps.solvers import (Metrics, Noop, Search, Solver, StoppingCriterion, parse_solver,
                               solve, solve_batch)
+from evrp_eps.solvers.base import check_batch_inputs
 
 PathLike = str | os.PathLike
 
@@ -223,12 +224,15 @@ def evaluate(instances: Sequence[ProblemData], solvers: Sequence[Solver | str],
     jobs = int(jobs)
     for name, flag in (("progress", progress), ("warmup", warmup)):
         check_flag("evaluate", name, flag)
+    instances = check_batch_inputs("evaluate", instances, stop, seed)
     cores = os.cpu_count() or 1
     if jobs > cores and stop is not None and math.isfinite(stop.time_left_s(0.0)):
         warnings.warn(f"evaluate: jobs = {jobs} on a machine of {cores} cores: under a time "
                       "limit each instance gets less of the machine than alone, and worse "
                       f"plans; at most {cores} jobs", stacklevel=2)
-    instances = list(instances)
+    if not isinstance(dataset, str):
+        raise TypeError(f"evaluate: dataset = {dataset!r} must be a string (the table's "
+                        "name for the instances)")
     if not instances:
         raise ValueError("no instance to evaluate")
     if not solvers:

@@ -601,6 +601,27 @@ def check_seed(seed) -> None:
         raise ValueError(f"seed = {seed!r} must lie in [0, {MAX_SEED}]")
 
 
+def check_batch_inputs(where: str, instances, stop, seed) -> list[ProblemData]:
+    """The ``instances`` as a list, once they, ``stop`` and ``seed`` are checked: a
+    TypeError or ValueError naming the bad one (``where`` names the function)."""
+    if stop is not None and not isinstance(stop, StoppingCriterion):
+        raise TypeError(f"stop = {stop!r} is not a stopping criterion")
+    check_seed(seed)
+    if isinstance(instances, ProblemData):  # (one instance: solve() is for that)
+        raise TypeError(f"{where} takes a list of instances; for one, use solve(data, ...)"
+                        if where == "solve_batch" else
+                        f"{where} takes a list of instances; for one, give [data]")
+    try:
+        instances = list(instances)
+    except TypeError:
+        raise TypeError(f"{where}: instances = {instances!r:.60} must be a list of "
+                        "ProblemData") from None
+    for n, data in enumerate(instances):
+        if not isinstance(data, ProblemData):
+            raise TypeError(f"instance {n} is a {type(data).__name__}, not a ProblemData")
+    return instances
+
+
 def solve_batch(instances: Sequence[ProblemData], solver: Solver | str,
                 stop: StoppingCriterion | None = None, seed: int = 0,
                 progress: bool = False) -> list[Result]:
@@ -614,15 +635,7 @@ def _solve_batch(instances, solver, stop, seed, progress) -> list[Result]:
     raised here names the line of the user's code that called either."""
     solver = parse_solver(solver)
     check_flag("solve", "progress", progress)
-    if stop is not None and not isinstance(stop, StoppingCriterion):
-        raise TypeError(f"stop = {stop!r} is not a stopping criterion")
-    check_seed(seed)
-    if isinstance(instances, ProblemData):  # (one instance: solve() is for that)
-        raise TypeError("solve_batch takes a list of instances; for one, use solve(data, ...)")
-    instances = list(instances)
-    for n, data in enumerate(instances):
-        if not isinstance(data, ProblemData):
-            raise TypeError(f"instance {n} is a {type(data).__name__}, not a ProblemData")
+    instances = check_batch_inputs("solve_batch", instances, stop, seed)
     if stop is not None and not solver.takes_stop():  # (it would be dropped unsaid)
         warnings.warn(f"{solver.label} builds one plan and does not read its stopping "
                       f"criterion: {stop!r} has no effect", StopIgnoredWarning, stacklevel=3)
