@@ -368,3 +368,16 @@ def test_regression_given_instances_that_cannot_train_are_named(tmp_path, kw, er
     # regression: no instances failed inside numpy ("a must be a positive integer")
     with pytest.raises(error, match=match):
         Trainer(tiny_config(), tmp_path / "run", device="cpu", progress=False, **kw)
+
+
+@pytest.mark.parametrize("kwargs, error, match", [
+    (dict(progress="no"), TypeError, "train: progress = 'no' must be True or False"),
+    (dict(device=None), TypeError, "device = None must be 'auto', 'cpu' or 'cuda"),
+    (dict(config={"epochs": 2}), TypeError, "train: config = {'epochs': 2} must be a "
+                                            "TrainConfig")])
+def test_regression_bad_train_arguments_are_named(tmp_path, kwargs, error, match):
+    # progress="no" showed the bars; None and a dict: AttributeErrors from inside
+    args = {"config": tiny_config(epochs=1), "out_dir": tmp_path, "device": "cpu", **kwargs}
+    with pytest.raises(error, match=re.escape(match)):
+        train(**args)
+    assert not (tmp_path / "last.pt").exists()

@@ -45,6 +45,7 @@ from evrp_eps.learning.teacher import load_teacher_plans
 from evrp_eps.learning.env import EVRPEnv
 from evrp_eps.learning.config import TrainConfig
 from evrp_eps.learning.policy import NodeSelector
+from evrp_eps.problem.io import check_flag
 from evrp_eps.problem.data import ProblemData
 from evrp_eps.problem.datasets import load_dataset
 from evrp_eps.problem.generators import generate
@@ -142,6 +143,11 @@ class Trainer:
     def __init__(self, config: TrainConfig, out_dir: str | Path, device: str = "auto",
                  progress: bool = True, train_instances: Sequence[ProblemData] | None = None,
                  verbose: bool = False, valid_instances: Sequence[ProblemData] | None = None):
+        if not isinstance(config, TrainConfig):  # (a dict read as one failed deep inside)
+            raise TypeError(f"train: config = {config!r:.60} must be a TrainConfig, e.g. "
+                            "TrainConfig(epochs=2) or TrainConfig.from_dict(...)")
+        for name, flag in (("progress", progress), ("verbose", verbose)):
+            check_flag("train", name, flag)
         self.config = config
         self.out_dir = Path(out_dir)
         self.device = resolve_device(device)
