@@ -364,3 +364,12 @@ def test_compatibilities_without_forming_the_node_embeddings_are_the_direct_ones
             assert a is None and b is None
         else:
             torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)
+
+
+def test_regression_a_policy_or_env_of_the_wrong_kind_is_refused_by_name():
+    # NodeSelector(3) and EVRPEnv("x"): bare AttributeErrors
+    with pytest.raises(TypeError, match="NodeSelector: config = 3 must be a PolicyConfig or "
+                                        "the name of one"):
+        NodeSelector(3)
+    with pytest.raises(TypeError, match="BatchSimulator: instances = 'x' must be"):
+        EVRPEnv("x")

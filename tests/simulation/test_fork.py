@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -75,3 +77,12 @@ def test_regression_fork_refuses_parents_that_are_not_episodes(parents, error, m
     with pytest.raises(error, match=match):
         sim.fork(parents)
     assert sim.fork(np.array([1, 1, 0])).n_episodes == 3
+
+
+@pytest.mark.parametrize("bad, match", [
+    ("x", "instances = 'x' must be a ProblemData or a list of them"),
+    (7, "instances = 7 must be"), ([3], "instance 0 is a int, not a ProblemData")])
+def test_regression_a_simulator_of_what_is_no_instance_is_refused_by_name(bad, match):
+    # BatchSimulator("x") and ([3]) were bare AttributeErrors from the packing
+    with pytest.raises(TypeError, match=re.escape(f"BatchSimulator: {match}")):
+        BatchSimulator(bad)

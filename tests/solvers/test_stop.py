@@ -109,7 +109,8 @@ def test_a_criterion_picked_up_later_has_that_much_less_time():
 
 @pytest.mark.parametrize("make, match", [
     (lambda: MaxRuntime(0), "seconds = 0"),
-    (lambda: MaxRuntime(math.inf), "seconds = inf"),
+    (lambda: MaxRuntime(math.inf), "seconds = inf must be a finite number \\(for no time "
+                                   "limit, give no criterion\\)"),
     (lambda: MaxRuntime("5"), "seconds = '5'"),
     (lambda: MaxIterations(0), "iterations: 0"),
     (lambda: MaxIterations(2.5), "iterations: 2.5"),

@@ -75,6 +75,9 @@ class NodeSelector(nn.Module):
             if config not in CONFIGS:
                 raise ValueError(f"unknown policy config {config!r}; known: {sorted(CONFIGS)}")
             config = CONFIGS[config]
+        if not isinstance(config, PolicyConfig):
+            raise TypeError(f"NodeSelector: config = {config!r:.60} must be a PolicyConfig or "
+                            f"the name of one ({', '.join(sorted(CONFIGS))})")
         self.config = cfg = config
         h = cfg.embed_dim
         (bs_s, bs_d), (cs_s, cs_d), ev_cols = _columns(cfg)

@@ -114,7 +114,14 @@ class BatchSimulator:
             instances = [instances]
         check_flag("BatchSimulator", "record", record)
         check_flag("BatchSimulator", "reset", reset)
+        if isinstance(instances, (str, bytes)) or not hasattr(instances, "__iter__"):
+            raise TypeError(f"BatchSimulator: instances = {instances!r:.60} must be a "
+                            "ProblemData or a list of them")
         self.instances = list(instances)
+        for n, data in enumerate(self.instances):
+            if not isinstance(data, ProblemData):
+                raise TypeError(f"BatchSimulator: instance {n} is a {type(data).__name__}, "
+                                "not a ProblemData")
         self.inst = pack_instances(self.instances)
         if episode_instance is None:
             episode_instance = np.arange(len(self.instances))

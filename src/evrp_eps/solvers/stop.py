@@ -77,7 +77,10 @@ class MaxRuntime(StoppingCriterion):
         if isinstance(self.seconds, (bool, np.bool_)) or not isinstance(self.seconds,
                                                                          numbers.Real) \
                 or not self.seconds > 0 or not math.isfinite(self.seconds):
-            raise ValueError(f"MaxRuntime: seconds = {self.seconds!r} must be a number > 0")
+            infinite = isinstance(self.seconds, numbers.Real) and math.isinf(self.seconds)
+            raise ValueError(f"MaxRuntime: seconds = {self.seconds!r} must be a "
+                             + ("finite number (for no time limit, give no criterion)"
+                                if infinite else "number > 0"))
         object.__setattr__(self, "seconds", float(self.seconds))
 
     def reached(self, progress: "Progress") -> bool:
