@@ -403,3 +403,36 @@ def test_regression_arguments_given_the_wrong_way_round_are_named(data, tmp_path
         write(str(tmp_path / "x.json"), data)
     with pytest.raises(TypeError, match="state_at: time_h = '3' must be a number of hours"):
         state_at(solve(data, Greedy()), "3")
+
+
+def test_regression_tuple_options_are_checked_and_read_from_text():
+    # a plug-in's tuple[float, ...] option took "abc", and its text read as
+    # "must be a number or Ellipsis"
+    from evrp_eps.solvers import SOLVERS, Solver, register
+    from evrp_eps.solvers.base import parse_value
+
+    try:
+        @register
+        class Weighted(Solver):
+            name = "weighted-test"
+            weights: tuple[float, ...] = (1.0, 2.0)
+            pair: tuple[int, str] = (1, "a")
+
+            def solve_batch(self, instances, stop, seed, progress):
+                raise NotImplementedError
+
+        assert Weighted(weights=[1, 2.5]).weights == (1.0, 2.5)  # (a list, ints: as floats)
+        for kwargs, error, match in (
+                (dict(weights="abc"), TypeError, "weighted-test: weights = 'abc' must be a tuple"),
+                (dict(weights=(1, "x")), TypeError, "weights[1] = 'x' must be a number"),
+                (dict(pair=(1,)), ValueError, "pair = (1,) must hold 2 items")):
+            with pytest.raises(error, match=re.escape(match)):
+                Weighted(**kwargs)
+        assert parse_value(Weighted, "weights", "1, 2.5") == (1.0, 2.5)
+        assert parse_solver("weighted-test", weights=parse_value(Weighted, "weights", "3")) \
+            == Weighted(weights=(3.0,))
+        with pytest.raises(ValueError, match=re.escape(
+                "solver 'weighted-test': weights = '1,x': item 'x' must be a number")):
+            parse_value(Weighted, "weights", "1,x")
+    finally:
+        SOLVERS.pop("weighted-test", None)

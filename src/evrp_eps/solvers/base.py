@@ -368,6 +368,15 @@ def _check_value(owner: str, name: str, tp, value):
         if not isinstance(value, str):
             raise TypeError(f"{owner}: {name} = {value!r} must be a string")
         return value
+    if origin is tuple:  # tuple[X, ...] or tuple[X, Y]: each item checked, kept a tuple
+        args = typing.get_args(tp)
+        if isinstance(value, (str, bytes)) or not isinstance(value, (tuple, list)):
+            raise TypeError(f"{owner}: {name} = {value!r} must be a tuple")
+        items = args[:1] * len(value) if len(args) == 2 and args[1] is Ellipsis else args
+        if len(items) != len(value):
+            raise ValueError(f"{owner}: {name} = {value!r} must hold {len(items)} items")
+        return tuple(_check_value(owner, f"{name}[{n}]", a, v)
+                     for n, (a, v) in enumerate(zip(items, value)))
     return value
 
 
@@ -532,6 +541,18 @@ def solver_classes() -> list[type[Solver]]:
     return out
 
 
+_SCALAR_WORDS = {bool: "true/false", int: "an integer", float: "a number"}
+
+
+def _parse_scalar(tp, text: str):
+    """``text`` as one value of the plain type ``tp`` (ValueError where it is not)."""
+    if tp is bool:
+        if text.lower() in ("true", "yes", "1", "on", "false", "no", "0", "off"):
+            return text.lower() in ("true", "yes", "1", "on")
+        raise ValueError(text)
+    return tp(text) if tp in (int, float) else text
+
+
 def parse_value(cls: type, name: str, text: str, where: str | None = None):
     """A field value given as text (command line): typed by the field's annotation.
     ``cls`` is a solver class or another dataclass of options (a policy
@@ -546,6 +567,18 @@ def parse_value(cls: type, name: str, text: str, where: str | None = None):
         return text
     if type(None) in typing.get_args(tp) and text.lower() in ("none", "null"):
         return None
+    if typing.get_origin(tp) is tuple:  # comma-separated items: "1,2.5"
+        items = typing.get_args(tp)
+        item = items[0] if items else str
+        parsed = []
+        for part in (p.strip() for p in text.split(",") if p.strip()):
+            try:
+                parsed.append(_parse_scalar(item, part))
+            except ValueError:
+                raise ValueError(f"{where or f'solver {cls.name!r}'}: {name} = {text!r}: "
+                                 f"item {part!r} must be "
+                                 f"{_SCALAR_WORDS.get(item, _type_name(item))}") from None
+        return tuple(parsed)
     for a in args:
         if a is bool:
             if text.lower() in ("true", "yes", "1", "on"):
@@ -564,8 +597,7 @@ def parse_value(cls: type, name: str, text: str, where: str | None = None):
                 pass
         elif a is str or typing.get_origin(a) is typing.Literal:
             return text
-    what = " or ".join({bool: "true/false", int: "an integer", float: "a number"}.get(a, _type_name(a))
-                       for a in args)
+    what = " or ".join(_SCALAR_WORDS.get(a, _type_name(a)) for a in args)
     raise ValueError(f"{where or f'solver {cls.name!r}'}: {name} = {text!r} must be {what}")
 
 
