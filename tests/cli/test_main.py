@@ -702,3 +702,31 @@ def test_a_schedule_folder_with_sheets_of_other_evs_is_warned_of(capsys, tmp_pat
             "(ev-van-9.txt), left from an earlier one") in err
     rc, out, err = run(capsys, "solve", "example", "--schedule", folder, "--no-progress")
     assert rc == 0 and "also holds 1 sheet" in err
+
+
+def test_regression_outputs_are_checked_before_the_work_and_kept_out_of_datasets(
+        tmp_path, capsys, monkeypatch):
+    # generate -o nodir/x.npz failed after generating everything; evaluate wrote its
+    # CSV into a folder dataset as x.json, which then broke the dataset; '' paths
+    # were taken as "not given" or as the current folder
+    monkeypatch.chdir(tmp_path)
+    import evrp_eps.cli.main as cli
+
+    def never(*a, **k):
+        raise AssertionError("generated before the output was checked")
+
+    monkeypatch.setattr(cli, "generate_dataset", never)
+    fails(capsys, "generate", "syn-ev6", "-n", "4", "-o", "nodir/big.npz",
+          fragments=["-o nodir/big.npz: folder", "nodir' does not exist"])
+    fails(capsys, "generate", "syn-ev6", "-n", "2", "-o", "", fragments=["-o '': the path is empty"])
+    monkeypatch.undo()
+    monkeypatch.chdir(tmp_path)
+    assert main(["generate", "syn-ev6", "-n", "2", "-o", "dd", "--no-progress"]) == 0
+    before = sorted(p.name for p in (tmp_path / "dd").iterdir())
+    fails(capsys, "evaluate", "dd", "--solvers", "greedy", "--csv", "dd/x.json",
+          fragments=["--csv dd/x.json: is in the folder of instances DATASET dd"])
+    fails(capsys, "evaluate", "dd", "--solvers", "greedy", "--csv", "",
+          fragments=["--csv '': the path is empty"])
+    fails(capsys, "evaluate", "", "--solvers", "greedy", fragments=["DATASET '': the name is empty"])
+    assert sorted(p.name for p in (tmp_path / "dd").iterdir()) == before
+    assert main(["evaluate", "dd", "--solvers", "greedy", "--csv", "dd/x.csv", "--no-progress"]) == 0

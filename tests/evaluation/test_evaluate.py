@@ -308,6 +308,24 @@ def test_jobs_solve_instances_in_processes_of_their_own_with_the_same_results(in
         evaluate(instances, [Search(workers=2)], jobs=2)
 
 
+def test_regression_jobs_beyond_the_instances_start_no_idle_processes(instances, monkeypatch):
+    # --jobs 8 on 2 instances started 8 processes: 20 s instead of 7 s with --jobs 2
+    ev = importlib.import_module("evrp_eps.evaluation.evaluate")
+    started = []
+
+    class Started(Exception):
+        pass
+
+    def pool(jobs, solvers):
+        started.append(jobs)
+        raise Started
+
+    monkeypatch.setattr(ev, "_JobPool", pool)
+    with pytest.raises(Started):
+        evaluate(instances, ["random:2"], progress=False, warmup=False, jobs=8)
+    assert started == [len(instances)] == [3]
+
+
 def test_regression_jobs_with_cp_tsn_and_its_default_workers():
     # regression: TypeError ('>' between None and int): cp-tsn's workers (CP-SAT threads)
     # default to None, and the check for processes of processes compared them with 1

@@ -523,7 +523,8 @@ def build_parser() -> argparse.ArgumentParser:
 # ---------------------------------------------------------------- subcommands
 def cmd_generate(args) -> int:
     name = parse_preset(args.preset).name
-    output_kind(args.output, args.n, name)  # fail before generating anything
+    kind = output_kind(args.output, args.n, name)  # fail before generating anything
+    check_writable("-o", args.output, folder=kind == "dir")
     instances = generate_dataset(name, args.n, args.seed, horizon_h=args.horizon,
                                  chargers=args.chargers, progress=not args.no_progress)
     paths = write_dataset(instances, args.output, name)
@@ -549,6 +550,15 @@ def refuse_overwriting_inputs(outputs, inputs) -> None:
                     and os.path.samefile(out, source):
                 raise CliError(f"{out_flag} {out}: is the input {in_flag} {source}; writing "
                                "it would replace that file: give another file name")
+            # a folder of instances is read as all its .json files: one written there
+            # would replace one of them, or be read as one the next time
+            if out and source and os.path.isdir(source) and \
+                    Path(out).suffix.lower() == ".json" and \
+                    Path(out).absolute().parent.is_dir() and \
+                    os.path.samefile(Path(out).absolute().parent, source):
+                raise CliError(f"{out_flag} {out}: is in the folder of instances {in_flag} "
+                               f"{source}, which is read as all its .json files; write it "
+                               "elsewhere")
 
 
 def check_writable(flag: str, path: str, folder: bool = False) -> None:
@@ -556,6 +566,8 @@ def check_writable(flag: str, path: str, folder: bool = False) -> None:
     existing folder that takes new files, or (``folder``) a folder that exists or can
     be made there. Checked before any work, so that no long solve ends in an error
     about where to put its result."""
+    if not str(path).strip():  # ('' would be the current folder, or nothing at all)
+        raise CliError(f"{flag} {path!r}: the path is empty")
     target = Path(path).expanduser().absolute()
     if folder:
         if target.exists() and not target.is_dir():
@@ -863,9 +875,12 @@ def _save_summary_plot(solution, out_dir: str) -> str:
 
 
 def cmd_evaluate(args) -> int:
+    if not args.dataset.strip():  # (it would evaluate the current folder)
+        raise CliError("DATASET '': the name is empty")
     solvers = configure_solvers(args.solvers, args)  # fail before loading or generating
     outputs = [(flag, out) for flag, out in (("--markdown", args.markdown), ("--csv", args.csv),
-                                            ("--per-instance", args.per_instance)) if out]
+                                            ("--per-instance", args.per_instance))
+               if out is not None]  # ('' is refused by name, not taken as not given)
     for i, (flag, out) in enumerate(outputs):
         check_writable(flag, out)
         for other, earlier in outputs[:i]:

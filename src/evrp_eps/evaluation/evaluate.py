@@ -284,7 +284,7 @@ def evaluate(instances: Sequence[ProblemData], solvers: Sequence[Solver | str],
     if jobs > 1 and len(instances) > 1 and pooled:
         # started and warmed up before any solver's clock runs: its start-up
         # (seconds on 2 cores) is nobody's solving time
-        pool = _JobPool(jobs, pooled)
+        pool = _JobPool(min(jobs, len(instances)), pooled)  # (a job per instance at most)
     for solver, label in zip(parsed, names):
         # one criterion for all the solvers: those that build one plan are given none
         # (a name of its own: rebinding `stop` dropped it for every later solver)
