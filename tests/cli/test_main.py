@@ -730,3 +730,11 @@ def test_regression_outputs_are_checked_before_the_work_and_kept_out_of_datasets
     fails(capsys, "evaluate", "", "--solvers", "greedy", fragments=["DATASET '': the name is empty"])
     assert sorted(p.name for p in (tmp_path / "dd").iterdir()) == before
     assert main(["evaluate", "dd", "--solvers", "greedy", "--csv", "dd/x.csv", "--no-progress"]) == 0
+
+
+def test_regression_an_animation_too_large_for_memory_is_refused_by_flag(capsys):
+    fails(capsys, "solve", "example", "--solver", "saving", "--animate", "a.gif", "--dpi",
+          "10000", fragments=["--dpi 10000: dpi = 10000 must be at most 400"])
+    fails(capsys, "solve", "example", "--solver", "saving", "--animate", "a.gif", "--dpi",
+          "300", fragments=["--frames (default): frames = 120 at dpi = 300", "at most 88 "
+                            "frames at that dpi, or write an .mp4"])

@@ -94,6 +94,10 @@ def test_gif_has_every_frame(sol, tmp_path):
     ({"fps": -2}, ValueError, "fps = -2 must be >= 1"),  # regression: OverflowError
     ({"frames": 2.5}, TypeError, "frames = 2.5 must be an integer"),  # and a figure left open
     ({"dpi": 0}, ValueError, "dpi = 0 must be >= 1"),
+    # regression: --dpi 10000 with 100,000 frames filled 12 GB before anything stopped it
+    ({"dpi": 10000}, ValueError, "dpi = 10000 must be at most 400"),
+    ({"frames": 100_000}, ValueError, "frames = 100000 at dpi = 80 is 32,000,000,000 pixels, "
+                                      "which a GIF holds in memory at once"),
 ])
 def test_regression_bad_animation_options_are_named(sol, tmp_path, options, error, match):
     import matplotlib.pyplot as plt

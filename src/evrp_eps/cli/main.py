@@ -35,7 +35,8 @@ from evrp_eps.evaluation.html_report import write_report
 from evrp_eps.learning.config import PolicyConfig  # (no torch: the configurations only)
 from evrp_eps.evaluation.schedule import live_activity, write_schedules
 from evrp_eps.plotting import animate, plot_summary
-from evrp_eps.plotting.animation import check_animation_options, check_animation_path
+from evrp_eps.plotting.animation import (AnimationOptionError, check_animation_options,
+                                         check_animation_path)
 from evrp_eps.problem.clock import clock_text, parse_plan_time, parse_start_time
 from evrp_eps.problem.data import InvalidInstanceError, Params, ProblemData
 from evrp_eps.problem.datasets import (apply_overrides, generate_dataset, load_dataset,
@@ -227,10 +228,11 @@ def _check_animation_args(args) -> None:
     if args.animate:
         options = {n: getattr(args, f"animate_{n}") for n in ("frames", "fps", "dpi")}
         try:
-            check_animation_options(**{n: v for n, v in options.items() if v is not None})
-        except ValueError as exc:  # ("animate: frames = 1 must be >= 2")
-            name = str(exc).split(" = ")[0].removeprefix("animate: ")
-            raise CliError(f"--{name} {options[name]}: "
+            check_animation_options(**{n: v for n, v in options.items() if v is not None},
+                                    gif=str(args.animate).lower().endswith(".gif"))
+        except AnimationOptionError as exc:  # ("animate: frames = 1 must be >= 2")
+            given = options[exc.option]
+            raise CliError(f"--{exc.option} {'(default)' if given is None else given}: "
                            f"{str(exc).removeprefix('animate: ')}") from None
         try:
             check_animation_path(args.animate)

@@ -82,13 +82,43 @@ def frame_times(solution: Result, frames: int) -> np.ndarray:
     return np.linspace(0.0 if d.start is None else d.start.time_h, d.horizon_h, frames)
 
 
-def check_animation_options(frames: int = 120, fps: int = 12, dpi: int = 80) -> None:
-    """TypeError or ValueError naming an option of :func:`animate` it cannot take."""
+FIGURE_IN = (10, 5)
+"""Size of the animation's figure (inches): a frame is ``dpi`` times that in pixels."""
+MAX_DPI = 400
+"""Dots per inch at most: 4,000 x 2,000 pixels a frame (8 million)."""
+GIF_PIXEL_BUDGET = 400_000_000
+"""Pixels of all frames of a GIF together at most: the GIF writer holds every frame in
+memory until the end (about 1.6 GB at 4 bytes a pixel); an .mp4 streams its frames."""
+
+
+class AnimationOptionError(ValueError):
+    """An option :func:`animate` cannot take; ``option`` names it."""
+
+    def __init__(self, option: str, message: str):
+        super().__init__(f"animate: {message}")
+        self.option = option
+
+
+def check_animation_options(frames: int = 120, fps: int = 12, dpi: int = 80,
+                            gif: bool = False) -> None:
+    """TypeError or :class:`AnimationOptionError` naming an option of :func:`animate`
+    it cannot take; ``gif``: the frames must also fit in memory together."""
     for name, value, least in (("frames", frames, 2), ("fps", fps, 1), ("dpi", dpi, 1)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
             raise TypeError(f"animate: {name} = {value!r} must be an integer")
         if value < least:
-            raise ValueError(f"animate: {name} = {value} must be >= {least}")
+            raise AnimationOptionError(name, f"{name} = {value} must be >= {least}")
+    if dpi > MAX_DPI:
+        raise AnimationOptionError("dpi", f"dpi = {dpi} must be at most {MAX_DPI} "
+                                   f"({FIGURE_IN[0] * MAX_DPI} x {FIGURE_IN[1] * MAX_DPI} "
+                                   "pixels a frame)")
+    pixels = frames * FIGURE_IN[0] * FIGURE_IN[1] * dpi * dpi
+    if gif and pixels > GIF_PIXEL_BUDGET:
+        most = GIF_PIXEL_BUDGET // (FIGURE_IN[0] * FIGURE_IN[1] * dpi * dpi)
+        raise AnimationOptionError("frames", f"frames = {frames} at dpi = {dpi} is {pixels:,} "
+                                   f"pixels, which a GIF holds in memory at once (at most "
+                                   f"{GIF_PIXEL_BUDGET:,}): at most {most} frames at that "
+                                   "dpi, or write an .mp4")
 
 
 def check_animation_path(path: str | os.PathLike) -> Path:
@@ -125,13 +155,13 @@ def animate(solution: Result, path: str | os.PathLike, frames: int = 120, fps: i
         path = check_animation_path(path)
     except ValueError as exc:
         raise ValueError(f"animate: {exc}") from None
-    check_animation_options(frames, fps, dpi)
+    check_animation_options(frames, fps, dpi, gif=path.suffix.lower() == ".gif")
     if path.suffix.lower() == ".gif":
         writer = animation.PillowWriter(fps=fps)
     else:
         writer = animation.FFMpegWriter(fps=fps)
     d = solution.data
-    fig = file_figure(figsize=(10, 5))
+    fig = file_figure(figsize=FIGURE_IN)
     ax_map, ax_bat = fig.subplots(1, 2, gridspec_kw={"width_ratios": [3, 1]})
     plot_routes(solution, ax=ax_map, bs_state="now")  # (each frame colours the BSs)
     for routes in ax_map.collections:  # keep the routes faint: the EVs move over them
