@@ -87,6 +87,26 @@ def test_train_bad_option_names_it(capsys, tmp_path):
     assert rc == 2 and "imitation_epochs" in err
 
 
+def test_regression_train_errors_name_the_flags(capsys, tmp_path):
+    # "--epochs 5" read "imitation_epochs = 8 must be in [0, epochs = 5]": the user
+    # never wrote 8; a bad --device and -o gave the library's or the OS's words
+    (tmp_path / "inst.json").write_text("{}")
+    for argv, message in (
+            (["--epochs", "5"], "train config: imitation_epochs = 8 must be in [0, epochs = 5] "
+                                "(on the command line: --epochs 5; --imitation-epochs, not "
+                                "given: 8)"),
+            (["--horizons=-5,12"], "train config: field 'horizons_h' = -5.0 must be a finite "
+                                   "number > 0 (on the command line: --horizons -5,12)"),
+            (["--device", "gpu"], "--device gpu: device = 'gpu' must be 'auto', 'cpu' or "
+                                  "'cuda[:N]'"),
+            (["-o", tmp_path / "inst.json"], f"-o {tmp_path / 'inst.json'}: a file of that name "
+                                             "exists; give a folder")):
+        out = [] if "-o" in argv else ["-o", tmp_path / "run"]
+        rc, _, err = run(capsys, "train", *out, *argv)
+        assert rc == 2 and err.strip() == f"evrp-eps: error: {message}", err
+    assert not (tmp_path / "run").exists()
+
+
 def test_train_policy_options_change_the_policy_configuration(capsys, tmp_path):
     """A configuration other than the named ones needed Python (policy_overrides)."""
     rc, _, err = run(capsys, "train", "-o", tmp_path / "run", *tiny(epochs=1),

@@ -17,6 +17,7 @@ import difflib
 import inspect
 import math
 import os
+import re
 import signal
 import sys
 import tempfile
@@ -920,6 +921,8 @@ def cmd_train(args) -> int:
     from evrp_eps.learning.config import TrainConfig
     from evrp_eps.learning.train import stored_run_settings, stored_train_config, train
 
+    if not args.resume:
+        check_writable("-o", args.out, folder=True)
     # a resumed run takes the threads and device it ran with (they change the sums)
     settings = stored_run_settings(args.out) if args.resume else {}
     threads = args.threads or settings.get("threads")
@@ -946,13 +949,45 @@ def cmd_train(args) -> int:
     # a resumed run keeps the options it was started with; those given again are
     # checked against them when it resumes
     base = stored_train_config(args.out) if args.resume else TrainConfig()
-    config = dataclasses.replace(base, **given)
+    try:
+        config = dataclasses.replace(base, **given)
+    except ValueError as exc:  # (in the config's words: the flags are named beside them)
+        raise CliError(f"{_one_line(exc)}{_train_flags(str(exc), given, base)}") from None
+    from evrp_eps.learning.device import resolve_device
+    try:
+        resolve_device(device)
+    except ValueError as exc:
+        raise CliError(f"--device {device}: {exc}") from None
     result = train(config, args.out, device=device, resume=args.resume,
                    progress=not args.no_progress, verbose=True)
     if int(os.environ.get("RANK", "0")) == 0:
         print(f"best epoch {result.best_epoch}: validation obj {result.best_valid_obj:.4f}; "
               f"policy in {result.best_path}, log in {result.out_dir / 'log.csv'}")
     return 0
+
+
+_TRAIN_FLAGS = {"horizons_h": "--horizons", "policy": "--config",
+                "policy_overrides": "--policy-option"}
+"""Training config fields whose flag is not the field's name in dashes."""
+
+
+def _flag_text(value) -> str:
+    """A config value as a flag takes it: '12,24' for (12.0, 24.0), '0.5' for 0.5."""
+    if isinstance(value, (tuple, list)):
+        return ",".join(_flag_text(v) for v in value)
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def _train_flags(message: str, given: dict, base) -> str:
+    """' (on the command line: --epochs 5; --imitation-epochs, not given: 8)' for the
+    config fields ``message`` names: a user who gave --epochs 5 never wrote 8."""
+    named = []
+    for f in dataclasses.fields(base):
+        if re.search(rf"\b{f.name}\b", message):
+            flag = _TRAIN_FLAGS.get(f.name, "--" + f.name.replace("_", "-"))
+            named.append(f"{flag} {_flag_text(given[f.name])}" if f.name in given else
+                         f"{flag}, not given: {_flag_text(getattr(base, f.name))}")
+    return f" (on the command line: {'; '.join(named)})" if named else ""
 
 
 def _policy_overrides(items: Sequence[str]) -> tuple[tuple[str, object], ...]:
