@@ -58,6 +58,20 @@ def write_results(name: str, payload: dict, markdown: str) -> None:
 
 
 # ------------------------------------------------------------------ argument types
+def result_name(text: str) -> str:
+    """argparse type: the name of a results file pair in benchmarks/results (no
+    folder, no suffix): checked before the benchmark runs, which it would otherwise
+    end with a traceback and its figures lost."""
+    name = text.strip()
+    if not name or name != Path(name).name or name in (".", ".."):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a file name (no folder): the "
+                                         f"results go to {RESULTS}")
+    if name.endswith((".json", ".md")):
+        raise argparse.ArgumentTypeError(f"{text!r}: give the name without .json or .md "
+                                         "(both are written)")
+    return name
+
+
 def whole_number(text: str, least: int) -> int:
     """``text`` as a whole number >= ``least``; argparse's error otherwise."""
     try:
@@ -119,3 +133,71 @@ def cell_list(text: str) -> list[tuple[str, float]]:
             raise argparse.ArgumentTypeError(f"cell {item!r}: {exc}") from None
         cells.append((preset, positive_number(horizon)))
     return cells
+
+
+def nonneg_number(text: str) -> float:
+    """argparse type: a finite number >= 0 (0: none, e.g. no time limit)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (value >= 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"{text} must be a finite number >= 0")
+    return value
+
+
+def solver_spec(text: str) -> str:
+    """argparse type: a solver string ('search:1000', 'rl'), checked by the package's
+    own reader (an unknown name, a bad value) before any work."""
+    from evrp_eps.solvers import parse_solver
+
+    try:
+        parse_solver(text.strip())
+    except (ValueError, TypeError) as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text.strip()
+
+
+def solver_list(text: str) -> list[str]:
+    """argparse type: comma-separated solver strings, each checked."""
+    values = [solver_spec(x) for x in text.split(",") if x.strip()]
+    if not values:
+        raise argparse.ArgumentTypeError("give at least one solver")
+    return values
+
+
+def preset_name(text: str) -> str:
+    """argparse type: a generator preset or size pattern ('syn-ev6', 'syn-bs200-ev24')."""
+    from evrp_eps.problem.generators import parse_preset
+
+    try:
+        return parse_preset(text.strip()).name
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def policy_file(text: str) -> str:
+    """argparse type: a policy checkpoint that exists, or a bundled policy by name."""
+    from evrp_eps.data import POLICIES, resolve_policy
+
+    if not resolve_policy(text).is_file():
+        raise argparse.ArgumentTypeError(f"no such policy checkpoint: {text!r} (bundled "
+                                         f"policies by name: {', '.join(POLICIES)})")
+    return text
+
+
+def existing_file(text: str) -> str:
+    """argparse type: a file that exists."""
+    if not Path(text).is_file():
+        raise argparse.ArgumentTypeError(f"{text!r}: no such file")
+    return text
+
+
+def result_list(text: str) -> list[str]:
+    """argparse type: comma-separated names of results files in benchmarks/results
+    (without .json), each of which exists."""
+    names = [result_name(x) for x in text.split(",") if x.strip()]
+    for name in names:
+        if not (RESULTS / f"{name}.json").is_file():
+            raise argparse.ArgumentTypeError(f"{name!r}: no results file {RESULTS / name}.json")
+    return names

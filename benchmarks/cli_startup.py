@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import hardware, positive_int, write_results  # noqa: E402
+from _common import result_name, hardware, positive_int, write_results  # noqa: E402
 
 CASES = {"--help": ["--help"], "solve example --solver greedy":
          ["solve", "example", "--solver", "greedy", "--no-progress"]}
@@ -29,7 +29,7 @@ AIM_S = {"--help": 0.5, "solve example --solver greedy": 1.5}
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=positive_int, default=5)
-    ap.add_argument("--out", default="cli-startup",
+    ap.add_argument("--out", type=result_name, default="cli-startup",
                     help="results/OUT.{json,md} (default cli-startup)")
     args = ap.parse_args(argv)
     subprocess.run([sys.executable, "-m", "evrp_eps", *CASES["solve example --solver greedy"]],

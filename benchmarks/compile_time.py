@@ -29,7 +29,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import hardware, write_results  # noqa: E402
+from _common import result_name, hardware, write_results  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 STEPS = ["noop", "greedy", "saving", "random:1", "search", "rl"]
@@ -102,7 +102,7 @@ def main(argv=None) -> int:
     ap.add_argument("--revs", default=".",
                     help="comma-separated git revisions to measure, '.' for the working tree")
     ap.add_argument("--what", default="steps,cli", help="steps, cli or both (default)")
-    ap.add_argument("--out", default="compile-time")
+    ap.add_argument("--out", type=result_name, default="compile-time")
     args = ap.parse_args(argv)
     revs = [r.strip() for r in args.revs.split(",") if r.strip()]
     what = {w.strip() for w in args.what.split(",") if w.strip()}

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import hardware, nonneg_int, positive_int, positive_number, write_results  # noqa: E402
+from _common import result_name, hardware, nonneg_int, positive_int, positive_number, write_results  # noqa: E402
 
 from evrp_eps.problem.generators import generate  # noqa: E402
 from evrp_eps.solvers import CPStats, MaxRuntime, parse_solver, solve  # noqa: E402
@@ -105,7 +105,7 @@ def main() -> None:
     ap.add_argument("--real-n", type=positive_int, default=1, help="real-like instances (default 1)")
     ap.add_argument("--real-rows", default=",".join(REAL_ROWS),
                     help=f"CP-TSN rows on the real-like instance, of {','.join(REAL_ROWS)}")
-    ap.add_argument("--out", default="cp-tsn", help="result file name in benchmarks/results")
+    ap.add_argument("--out", type=result_name, default="cp-tsn", help="result file name in benchmarks/results")
     args = ap.parse_args()
     rows = [r.strip() for r in args.real_rows.split(",") if r.strip()]
     for r in rows:

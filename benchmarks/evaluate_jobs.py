@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import hardware, int_list, positive_int, write_results  # noqa: E402
+from _common import preset_name, solver_spec, result_name, hardware, int_list, positive_int, write_results  # noqa: E402
 
 from evrp_eps.evaluation import evaluate, warm_up  # noqa: E402
 from evrp_eps.problem.generators import generate  # noqa: E402
@@ -29,12 +29,12 @@ from evrp_eps.solvers import parse_solver  # noqa: E402
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--preset", default="syn-ev6")
+    ap.add_argument("--preset", type=preset_name, default="syn-ev6")
     ap.add_argument("--n", type=positive_int, default=6, help="instances (default 6)")
-    ap.add_argument("--solver", default="search:1000")
+    ap.add_argument("--solver", type=solver_spec, default="search:1000")
     ap.add_argument("--jobs", type=int_list, default="1,2", help="job counts, comma-separated (default 1,2)")
     ap.add_argument("--repeats", type=positive_int, default=3)
-    ap.add_argument("--out", default="evaluate-jobs")
+    ap.add_argument("--out", type=result_name, default="evaluate-jobs")
     args = ap.parse_args(argv)
     counts = args.jobs
     solver = parse_solver(args.solver)

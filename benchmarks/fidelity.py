@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import hardware, positive_int, write_results  # noqa: E402
+from _common import result_name, hardware, positive_int, write_results  # noqa: E402
 
 from evrp_eps.problem.generators import generate  # noqa: E402
 from evrp_eps.solvers import parse_solver, solve_batch  # noqa: E402
@@ -50,7 +50,7 @@ def main(argv=None) -> int:
                     help="Rand samples per instance (default 12800)")
     ap.add_argument("--n", type=positive_int, default=100,
                     help="seed-0 instances per cell (default 100)")
-    ap.add_argument("--out", default="fidelity",
+    ap.add_argument("--out", type=result_name, default="fidelity",
                     help="results/OUT.{json,md} (default fidelity, which rl.py --skip-random "
                          "reads)")
     args = ap.parse_args(argv)

@@ -29,7 +29,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import RESULTS, cell_list, hardware, positive_int, write_results  # noqa: E402
+from _common import positive_number, result_list, result_name, RESULTS, cell_list, hardware, positive_int, write_results  # noqa: E402
 from search import BARS, PAPER_BEST  # noqa: E402
 
 from evrp_eps.evaluation.bound import lower_bound  # noqa: E402
@@ -77,20 +77,21 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=positive_int, default=20, help="instances per cell (default 20)")
     ap.add_argument("--cells", type=cell_list, default="syn-ev6:12,syn-ev6:24,syn-ev12:12,syn-ev12:24")
-    ap.add_argument("--time-limit", type=float, default=20.0,
+    ap.add_argument("--time-limit", type=positive_number, default=20.0,
                     help="SCIP's seconds per instance (default 20)")
-    ap.add_argument("--step", type=float, default=0.25, help="time grid in hours (default 0.25)")
-    ap.add_argument("--node-limit", type=int, default=None,
+    ap.add_argument("--step", type=positive_number, default=0.25, help="time grid in hours (default 0.25)")
+    ap.add_argument("--node-limit", type=positive_int, default=None,
                     help="SCIP's branch-and-bound nodes per instance at most (default: none); "
                          "where it stops SCIP first, the bounds are the same on any machine")
-    ap.add_argument("--against", default=DEFAULT_AGAINST,
-                    help="results files of benchmarks/search.py runs to compare with")
+    ap.add_argument("--against", type=result_list, default=DEFAULT_AGAINST,
+                    help="names of results files (in benchmarks/results, without .json) "
+                         "of benchmarks/search.py runs to compare with")
     ap.add_argument("--bounds", default="",
                     help="take the bounds from an earlier run's results/NAME.json (see above)")
-    ap.add_argument("--out", default="lower-bound")
+    ap.add_argument("--out", type=result_name, default="lower-bound")
     args = ap.parse_args(argv)
     cells = args.cells
-    plans = search_plans([x for x in args.against.split(",") if x], args.n)
+    plans = search_plans(args.against, args.n)
     stored = stored_bounds(args.bounds, args, cells) if args.bounds else None
     # (reused bounds were solved on the machine of their run: its line is the one shown)
     hw = stored["hardware"] if stored else hardware()

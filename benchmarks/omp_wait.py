@@ -33,7 +33,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import hardware, positive_int, write_results  # noqa: E402
+from _common import result_name, hardware, positive_int, write_results  # noqa: E402
 from threads import spin  # noqa: E402
 
 POLICIES = ("active", "passive")
@@ -89,7 +89,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=positive_int, default=3)
     ap.add_argument("--busy", type=positive_int, default=3, help="busy-loop processes beside it")
-    ap.add_argument("--out", default="omp-wait")
+    ap.add_argument("--out", type=result_name, default="omp-wait")
     ap.add_argument("--child", choices=WORKLOADS, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:

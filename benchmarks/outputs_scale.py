@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import hardware, int_list, positive_int, write_results  # noqa: E402
+from _common import result_name, hardware, int_list, positive_int, write_results  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -32,7 +32,7 @@ def main(argv=None) -> int:
     ap.add_argument("--sizes", type=int_list, default="1000,5000", help="BS counts, comma-separated")
     ap.add_argument("--frames", type=int, default=10)
     ap.add_argument("--repeats", type=positive_int, default=3)
-    ap.add_argument("--out", default="outputs-scale")
+    ap.add_argument("--out", type=result_name, default="outputs-scale")
     args = ap.parse_args(argv)
 
     import matplotlib

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import cell_list, hardware, positive_int, positive_number, write_results  # noqa: E402
+from _common import result_name, cell_list, hardware, positive_int, positive_number, write_results  # noqa: E402
 from search import BARS  # noqa: E402
 
 from evrp_eps.evaluation import warm_up  # noqa: E402
@@ -120,7 +120,7 @@ def main(argv=None) -> int:
     ap.add_argument("--n", type=positive_int, default=20, help="instances per cell (default 20)")
     ap.add_argument("--limit", type=positive_number, default=15.0, help="seconds of search per instance")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", default="plan-budget")
+    ap.add_argument("--out", type=result_name, default="plan-budget")
     args = ap.parse_args(argv)
     cells = args.cells
     warm_up([Search()])

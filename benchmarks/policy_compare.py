@@ -21,7 +21,7 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import hardware, positive_int, write_results  # noqa: E402
+from _common import policy_file, result_name, hardware, positive_int, write_results  # noqa: E402
 
 from evrp_eps.data import POLICIES, POLICY  # noqa: E402
 from evrp_eps.problem.generators import generate  # noqa: E402
@@ -37,12 +37,12 @@ SETS = ([("syn-ev6", 12.0), ("syn-ev6", 24.0), ("syn-ev12", 12.0), ("syn-ev12", 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("candidates", nargs="+", help="policy checkpoints (.pt) or bundled names")
+    ap.add_argument("candidates", nargs="+", type=policy_file, help="policy checkpoints (.pt) or bundled names")
     shipped = next(name for name, file in POLICIES.items() if file == POLICY)
-    ap.add_argument("--shipped", default=shipped,
+    ap.add_argument("--shipped", type=policy_file, default=shipped,
                     help=f"the policy to beat (default: the bundled default, {shipped})")
     ap.add_argument("--n", type=positive_int, default=100, help="seed-0 instances per set (default 100)")
-    ap.add_argument("--out", default="policy-compare")
+    ap.add_argument("--out", type=result_name, default="policy-compare")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
     hw = hardware()

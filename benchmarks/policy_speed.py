@@ -20,7 +20,7 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import hardware, positive_int, write_results  # noqa: E402
+from _common import result_name, hardware, positive_int, write_results  # noqa: E402
 
 from evrp_eps.learning.decoding import play  # noqa: E402
 from evrp_eps.learning.env import EVRPEnv  # noqa: E402
@@ -32,7 +32,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=positive_int, default=100)
     ap.add_argument("--repeats", type=positive_int, default=3)
-    ap.add_argument("--out", default="policy_speed",
+    ap.add_argument("--out", type=result_name, default="policy_speed",
                     help="results/OUT.{json,md} (default policy_speed)")
     args = ap.parse_args(argv)
     data = generate("syn-ev12", args.n, seed=0)

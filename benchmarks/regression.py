@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import RESULTS, hardware, positive_int  # noqa: E402
+from _common import existing_file, result_name, RESULTS, hardware, positive_int  # noqa: E402
 
 from evrp_eps.problem.generators import generate  # noqa: E402
 
@@ -90,8 +90,8 @@ def compare(mine: dict, theirs: dict) -> tuple[str, bool]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=positive_int, default=10, help="instances per cell (default 10)")
-    ap.add_argument("--out", default="regression", help="results/OUT.json (default regression)")
-    ap.add_argument("--compare", metavar="FILE.json", default=None,
+    ap.add_argument("--out", type=result_name, default="regression", help="results/OUT.json (default regression)")
+    ap.add_argument("--compare", metavar="FILE.json", type=existing_file, default=None,
                     help="diff against this file; exit 1 if any obj differs by more than 1e-9")
     ap.add_argument("--quick", action="store_true", help="skip Rand S=12800 and RL S=1280")
     args = ap.parse_args(argv)

@@ -21,7 +21,7 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import RESULTS  # noqa: E402
+from _common import result_name, RESULTS  # noqa: E402
 
 from evrp_eps.data import example_path  # noqa: E402
 from evrp_eps.evaluation.html_report import write_report  # noqa: E402
@@ -48,7 +48,7 @@ def run_chromium(args: list[str]) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--solver", default="saving", help="the solver of the plan (default saving)")
-    ap.add_argument("--out", default="report-example",
+    ap.add_argument("--out", type=result_name, default="report-example",
                     help="results/OUT.html and OUT.png (default report-example)")
     args = ap.parse_args()
     chromium()  # (before the committed report is replaced)

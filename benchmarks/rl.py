@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import RESULTS, hardware, positive_int, write_results  # noqa: E402
+from _common import policy_file, result_name, RESULTS, hardware, positive_int, write_results  # noqa: E402
 
 from evrp_eps.evaluation import evaluate  # noqa: E402
 from evrp_eps.problem.generators import generate  # noqa: E402
@@ -116,12 +116,12 @@ def main(argv=None) -> int:
                     help="seed-0 instances per dataset (default 100)")
     ap.add_argument("--samples", type=positive_int, default=1280,
                     help="samples of the sampled RL row (default 1280)")
-    ap.add_argument("--policy", default=None, help="checkpoint (default: the shipped policy)")
+    ap.add_argument("--policy", type=policy_file, default=None, help="checkpoint (default: the shipped policy)")
     ap.add_argument("--skip-random", action="store_true",
                     help="read Rand S=12800 from benchmarks/results/fidelity.json")
     ap.add_argument("--skip-generalisation", action="store_true",
                     help="skip Table 2 (the generalisation sets)")
-    ap.add_argument("--out", default="rl", help="results/OUT.{json,md} (default rl)")
+    ap.add_argument("--out", type=result_name, default="rl", help="results/OUT.{json,md} (default rl)")
     args = ap.parse_args(argv)
     if args.skip_random and (why := check_fidelity(args.n)):
         ap.error(f"--skip-random: {why}")

@@ -40,7 +40,7 @@ import numpy as np
 from tqdm import tqdm
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import RESULTS, hardware, positive_int, positive_number, write_results  # noqa: E402
+from _common import result_name, RESULTS, hardware, positive_int, positive_number, write_results  # noqa: E402
 
 from evrp_eps.problem.generators import generate  # noqa: E402
 from evrp_eps.problem.state_io import edit_state  # noqa: E402
@@ -127,7 +127,7 @@ def main(argv=None) -> int:
                     help="hours between re-plans (default 0.5)")
     ap.add_argument("--solvers", default="saving,rl,search",
                     help=f"comma-separated, of {', '.join(SOLVERS)} (default all)")
-    ap.add_argument("--out", default="rolling", help="results/OUT.{json,md,png} (default rolling)")
+    ap.add_argument("--out", type=result_name, default="rolling", help="results/OUT.{json,md,png} (default rolling)")
     args = ap.parse_args(argv)
     names = [s.strip() for s in args.solvers.split(",")]
     for name in names:

@@ -27,7 +27,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import hardware, positive_int, write_results  # noqa: E402
+from _common import nonneg_number, positive_number, solver_list, result_name, hardware, positive_int, write_results  # noqa: E402
 
 ONE_RUN = """
 import json, resource, sys, time
@@ -72,16 +72,16 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=sizes, default="1000x100,5000x500,10000x1000",
                     help="BSxEV sizes, comma-separated (default 1000x100,5000x500,10000x1000)")
-    ap.add_argument("--solvers", default="greedy,saving,rl")
-    ap.add_argument("--horizon", type=float, default=24.0)
-    ap.add_argument("--out", default="scale", help="results/OUT.{json,md} (default scale)")
-    ap.add_argument("--time-limit", type=float, default=0.0,
+    ap.add_argument("--solvers", type=solver_list, default="greedy,saving,rl")
+    ap.add_argument("--horizon", type=positive_number, default=24.0)
+    ap.add_argument("--out", type=result_name, default="scale", help="results/OUT.{json,md} (default scale)")
+    ap.add_argument("--time-limit", type=nonneg_number, default=0.0,
                     help="seconds per solve (default: none)")
     args = ap.parse_args(argv)
     rows = []
     for size, (n_bs, n_ev) in args.sizes:
         preset = f"syn-bs{n_bs}-ev{n_ev}"
-        for solver in args.solvers.split(","):
+        for solver in args.solvers:
             tic = time.perf_counter()
             done = subprocess.run([sys.executable, "-c", ONE_RUN, preset, solver,
                                    str(args.horizon), str(args.time_limit)],

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import (RESULTS, cell_list, hardware, number_list, positive_int, solve_each,
+from _common import (result_name, RESULTS, cell_list, hardware, number_list, positive_int, solve_each,
                      write_results)  # noqa: E402
 
 from evrp_eps.problem.generators import generate  # noqa: E402
@@ -57,7 +57,7 @@ def main(argv=None) -> int:
                     help="another Search option, e.g. -O noise=0.1 (repeatable)")
     ap.add_argument("--seed", type=int, default=0,
                     help="the search's and RL sampling's seed (default 0)")
-    ap.add_argument("--out", default="search")
+    ap.add_argument("--out", type=result_name, default="search")
     ap.add_argument("--merge", default="",
                     help="comma-separated names of earlier results files to join (see above)")
     args = ap.parse_args(argv)

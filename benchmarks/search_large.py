@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import hardware, number_list, write_results  # noqa: E402
+from _common import positive_number, preset_name, result_name, hardware, number_list, write_results  # noqa: E402
 
 from evrp_eps.problem.generators import generate  # noqa: E402
 from evrp_eps.solvers import MaxRuntime, Saving, Search, solve  # noqa: E402
@@ -49,10 +49,12 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--limits", type=number_list, default="10,60", help="seconds (default 10,60)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--preset", default=None, help="solve this preset's first instance instead")
-    ap.add_argument("--horizon", type=float, default=None, help="with --preset: T in hours")
-    ap.add_argument("--out", default="search-large", help="results/OUT.{json,md}")
+    ap.add_argument("--preset", type=preset_name, default=None, help="solve this preset's first instance instead")
+    ap.add_argument("--horizon", type=positive_number, default=None, help="with --preset: T in hours")
+    ap.add_argument("--out", type=result_name, default="search-large", help="results/OUT.{json,md}")
     args = ap.parse_args(argv)
+    if args.horizon is not None and args.preset is None:  # (it would be ignored unsaid)
+        ap.error("--horizon needs --preset (the large instance has its own horizon)")
     limits = args.limits
     hw = hardware()
     print(hw)

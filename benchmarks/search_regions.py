@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import hardware, positive_number, write_results  # noqa: E402
+from _common import preset_name, result_name, hardware, positive_number, write_results  # noqa: E402
 from search_large import large_instance  # noqa: E402
 
 from evrp_eps.evaluation import warm_up  # noqa: E402
@@ -47,24 +47,53 @@ def options(config: str) -> dict:
     return out
 
 
+def config_list(text: str) -> list[str]:
+    """argparse type: ';'-separated Search option lists, each checked by Search itself."""
+    configs = text.split(";")
+    for config in configs:
+        try:
+            Search(**options(config))
+        except (ValueError, TypeError, SyntaxError) as exc:
+            raise argparse.ArgumentTypeError(f"config {config!r}: {exc} (each config is "
+                                             "OPTION=VALUE,...)") from None
+    return configs
+
+
+def instance_list(text: str) -> list[str]:
+    """argparse type: ','-separated instances, 'large' or PRESET:T, checked before the
+    first (minutes of) solving."""
+    specs = [x.strip() for x in text.split(",") if x.strip()]
+    for spec in specs:
+        if spec != "large":
+            preset, sep, horizon = spec.partition(":")
+            if not sep:
+                raise argparse.ArgumentTypeError(f"instance {spec!r} must be 'large' or "
+                                                 "PRESET:T, e.g. syn-bs200-ev24:12")
+            preset_name(preset)
+            positive_number(horizon)
+    if not specs:
+        raise argparse.ArgumentTypeError("give at least one instance")
+    return specs
+
+
 def label(config: str) -> str:
     return f"search({config})"
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--instances", default=DEFAULT_INSTANCES)
+    ap.add_argument("--instances", type=instance_list, default=DEFAULT_INSTANCES)
     ap.add_argument("--limit", type=positive_number, default=60.0, help="seconds per solve (default 60)")
-    ap.add_argument("--configs", default="regions=1;;workers=2",
+    ap.add_argument("--configs", type=config_list, default="regions=1;;workers=2",
                     help="';'-separated Search option lists (default 'regions=1;;workers=2')")
-    ap.add_argument("--out", default="search-regions")
+    ap.add_argument("--out", type=result_name, default="search-regions")
     args = ap.parse_args(argv)
-    configs = args.configs.split(";")
+    configs = args.configs
     hw = hardware()
     print(hw)
     warm_up([Search(**options(c)) for c in configs])
     rows = []
-    for spec in args.instances.split(","):
+    for spec in args.instances:
         data = instance(spec)
         saving = solve(data, Saving())
         row = {"instance": spec, "n_bs": data.n_bs, "n_ev": data.n_ev,

@@ -22,7 +22,7 @@ from pathlib import Path
 
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import (hardware, positive_int, positive_number, solve_each, write_results)  # noqa: E402
+from _common import (result_name, hardware, positive_int, positive_number, solve_each, write_results)  # noqa: E402
 
 from evrp_eps.problem.generators import generate  # noqa: E402
 from evrp_eps.solvers import CPTSN, MaxRuntime, Saving, Search, solve, solver_class  # noqa: E402
@@ -39,7 +39,7 @@ def main(argv=None) -> int:
     ap.add_argument("--real-n", type=int, default=3, help="real-like-ev12 instances (0: skip)")
     ap.add_argument("--real-limit", type=positive_number, default=60.0,
                     help="seconds per real-like instance, for both solvers (default 60)")
-    ap.add_argument("--out", default="search-sets")
+    ap.add_argument("--out", type=result_name, default="search-sets")
     args = ap.parse_args(argv)
     hw = hardware()
     print(hw)

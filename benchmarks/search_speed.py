@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import hardware, nonneg_int, positive_int, write_results  # noqa: E402
+from _common import result_name, hardware, nonneg_int, positive_int, write_results  # noqa: E402
 
 from evrp_eps.problem.generators import generate  # noqa: E402
 from evrp_eps.solvers import Search, solve  # noqa: E402
@@ -30,7 +30,7 @@ def main(argv=None) -> int:
     ap.add_argument("--iterations", type=nonneg_int, default=3000,
                     help="neighbourhood-search iterations after the pilot (default 3000)")
     ap.add_argument("--repeats", type=positive_int, default=3)
-    ap.add_argument("--out", default="search-speed")
+    ap.add_argument("--out", type=result_name, default="search-speed")
     args = ap.parse_args(argv)
     hw = hardware()
     print(hw)

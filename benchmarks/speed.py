@@ -18,7 +18,7 @@ import sys
 import time
 
 sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parent))
-from _common import hardware, positive_int, write_results  # noqa: E402
+from _common import result_name, hardware, positive_int, write_results  # noqa: E402
 
 from evrp_eps.problem.generators import generate  # noqa: E402
 from evrp_eps.solvers import Greedy, Random, solve, solve_batch  # noqa: E402
@@ -36,7 +36,7 @@ def timed(fn, repeats):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=positive_int, default=5)
-    ap.add_argument("--out", default="speed",
+    ap.add_argument("--out", type=result_name, default="speed",
                     help="results/OUT.{json,md} (default speed)")
     args = ap.parse_args(argv)
 

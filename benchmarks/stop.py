@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import hardware, positive_int, positive_number, write_results  # noqa: E402
+from _common import result_name, hardware, positive_int, positive_number, write_results  # noqa: E402
 
 from evrp_eps.problem.generators import generate  # noqa: E402
 from evrp_eps.solvers import MaxRuntime, Random, solve  # noqa: E402
@@ -31,7 +31,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--limit", type=positive_number, default=2.0, help="MaxRuntime seconds (default 2)")
     ap.add_argument("--repeats", type=positive_int, default=5)
-    ap.add_argument("--out", default="stop",
+    ap.add_argument("--out", type=result_name, default="stop",
                     help="results/OUT.{json,md} (default stop)")
     args = ap.parse_args(argv)
     data = generate("syn-bs-100", 1, seed=0)[0]

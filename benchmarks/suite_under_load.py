@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import hardware, positive_int, write_results  # noqa: E402
+from _common import result_name, hardware, positive_int, write_results  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 LOAD = ["evrp-eps", "evaluate", "syn-ev12:100:0", "--solvers", "random:12800", "--no-progress"]
@@ -40,7 +40,7 @@ def keep_loaded(stop: threading.Event, started: list) -> None:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=positive_int, default=3)
-    ap.add_argument("--out", default="suite-under-load",
+    ap.add_argument("--out", type=result_name, default="suite-under-load",
                     help="results/OUT.{json,md} (default suite-under-load)")
     args = ap.parse_args(argv)
     stop, started = threading.Event(), []

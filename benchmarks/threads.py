@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import hardware, positive_int, write_results  # noqa: E402
+from _common import result_name, hardware, positive_int, write_results  # noqa: E402
 
 from evrp_eps.evaluation import warm_up  # noqa: E402
 from evrp_eps.problem.generators import generate  # noqa: E402
@@ -54,7 +54,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=positive_int, default=3)
     ap.add_argument("--busy", type=positive_int, default=3, help="busy-loop processes beside it")
-    ap.add_argument("--out", default="threads",
+    ap.add_argument("--out", type=result_name, default="threads",
                     help="results/OUT.{json,md} (default threads)")
     args = ap.parse_args(argv)
     data = generate("syn-bs500-ev50", 1, seed=0, horizon_h=24.0)[0]

@@ -27,7 +27,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import hardware, positive_int, write_results  # noqa: E402
+from _common import result_name, hardware, positive_int, write_results  # noqa: E402
 
 CASES = (("noop", None), ("cp-tsn:0.05", 10.0), ("cp-tsn:0.5", 5.0), ("search", 5.0),
          ("random:10000000", 5.0), ("rl:1000000", 5.0))
@@ -51,7 +51,7 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=positive_int, default=3)
     ap.add_argument("--instance", default="example",
                     help="a generator preset (its first seed-0 instance), or example")
-    ap.add_argument("--out", default=None,
+    ap.add_argument("--out", type=result_name, default=None,
                     help="results/OUT.{json,md} (default time-limits, or "
                          "time-limits-INSTANCE for a preset)")
     args = ap.parse_args(argv)

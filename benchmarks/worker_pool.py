@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import hardware, number_list, positive_int, write_results  # noqa: E402
+from _common import result_name, hardware, number_list, positive_int, write_results  # noqa: E402
 
 from evrp_eps.evaluation import warm_up  # noqa: E402
 from evrp_eps.problem.generators import generate  # noqa: E402
@@ -33,7 +33,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=positive_int, default=10, help="instances (default 10)")
     ap.add_argument("--limits", type=number_list, default="1,5", help="time limits in s, comma-separated")
-    ap.add_argument("--out", default="worker-pool")
+    ap.add_argument("--out", type=result_name, default="worker-pool")
     args = ap.parse_args(argv)
     limits = args.limits
     hw = hardware()
