@@ -429,6 +429,7 @@ def test_regression_tuple_options_are_checked_and_read_from_text():
             with pytest.raises(error, match=re.escape(match)):
                 Weighted(**kwargs)
         assert parse_value(Weighted, "weights", "1, 2.5") == (1.0, 2.5)
+        assert parse_value(Weighted, "pair", "3,b") == (3, "b")  # (each by its place)
         assert parse_solver("weighted-test", weights=parse_value(Weighted, "weights", "3")) \
             == Weighted(weights=(3.0,))
         with pytest.raises(ValueError, match=re.escape(

@@ -74,8 +74,9 @@ def report_html(solution: Result) -> str:
     down = down_stations(solution)
     down_table = ("<p>No base station is down at any time.</p>" if not down else
                   f"<p>{len(down)} of {d.n_bs} base stations are down at some time, the "
-                  f"longest down first.</p><table id=down-bs><tr><th class=l>base station</th><th>hours down</th>"
-                  f"<th>first down ({when})</th><th class=l>served</th></tr>" + "".join(
+                  f"longest down first.</p><table id=down-bs><tr><th class=l>base station</th>"
+                  f"<th>hours down</th><th>first down ({when})</th><th class=l>served</th>"
+                  "</tr>" + "".join(
                       f"<tr class=down><td class=l>{e(d.node_label(s.bs))}</td>"
                       f"<td>{s.down_h:.2f}</td><td>{e(clock_text(d.start_time, s.first_down_h))}"
                       f"</td><td class=l>{'yes' if s.served else 'no'}</td></tr>" for s in down)

@@ -411,6 +411,8 @@ def _swapped_hint(bs_deg: np.ndarray, cs_deg: np.ndarray, bs_t: Table, cs_t: Tab
     """A word on a file whose lat and lon columns look swapped: the base stations lie
     far (median ``SWAP_FAR_KM``) from their nearest charge station, and exchanging the
     two columns of one file brings them ten times nearer; '' otherwise."""
+    if not len(bs_deg) or not len(cs_deg):
+        return ""
     bs_deg = bs_deg[np.linspace(0, len(bs_deg) - 1, min(len(bs_deg), SWAP_SAMPLE)).astype(int)]
 
     def nearest_km(bs, cs):  # median over the BSs of the km to their nearest CS

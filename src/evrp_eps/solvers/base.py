@@ -568,10 +568,14 @@ def parse_value(cls: type, name: str, text: str, where: str | None = None):
     if type(None) in typing.get_args(tp) and text.lower() in ("none", "null"):
         return None
     if typing.get_origin(tp) is tuple:  # comma-separated items: "1,2.5"
-        items = typing.get_args(tp)
-        item = items[0] if items else str
+        items = typing.get_args(tp) or (str, Ellipsis)
+        parts = [p.strip() for p in text.split(",") if p.strip()]
+        # (tuple[X, ...]: each an X; tuple[X, Y]: by place, the count checked on
+        # construction)
+        kinds = items[:1] * len(parts) if items[-1] is Ellipsis else \
+            [*items, *items[-1:] * len(parts)][:len(parts)]
         parsed = []
-        for part in (p.strip() for p in text.split(",") if p.strip()):
+        for part, item in zip(parts, kinds):
             try:
                 parsed.append(_parse_scalar(item, part))
             except ValueError:
