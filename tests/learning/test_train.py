@@ -183,17 +183,19 @@ def test_regression_a_custom_baseline_s_own_statistics_are_logged(tmp_path):
     rows = list(csv.DictReader((tmp_path / "log.csv").open()))
     assert list(rows[0])[-1] == "my_stat" and rows[0]["my_stat"] == ""  # (imitation epoch)
     assert float(rows[1]["my_stat"]) == pytest.approx(float(rows[1]["valid_obj"]))
-    quiet = Trainer(tiny_config(epochs=2), tmp_path / "q", device="cpu", progress=False)
+    rl_only = tiny_config(epochs=1, imitation_epochs=0)  # (one RL epoch: epoch_end runs)
+    quiet = Trainer(rl_only, tmp_path / "q", device="cpu", progress=False)
     quiet.baseline = _OwnStatBaseline(lambda valid: None)
-    assert len(quiet.fit().log) == 2
-    for bad, error, match in ((lambda v: [1.0], TypeError, "returned a list; it must return a "
-                                                           "dict of statistics"),
-                              (lambda v: {"valid_obj": 0.0}, ValueError,
-                               "'valid_obj': a column the trainer writes itself")):
-        wrong = Trainer(tiny_config(epochs=2), tmp_path / "w", device="cpu", progress=False)
-        wrong.baseline = _OwnStatBaseline(bad)
-        with pytest.raises(error, match=match):
-            wrong.fit()
+    assert len(quiet.fit().log) == 1
+    from evrp_eps.learning.train import _epoch_stats
+
+    wrong = Trainer(rl_only, tmp_path / "w", device="cpu", progress=False)
+    wrong.baseline = _OwnStatBaseline(lambda v: [1.0])
+    with pytest.raises(TypeError, match="returned a list; it must return a dict of statistics"):
+        wrong.fit()
+    with pytest.raises(ValueError, match="'valid_obj': a column the trainer writes itself"):
+        _epoch_stats({"valid_obj": 0.0, "p_value": 0.5})
+    assert _epoch_stats({"p_value": 0.5, 3: 1}) == {"p_value": 0.5, "3": 1}
 
 
 def test_regression_resuming_with_another_baseline_names_it(tmp_path):
