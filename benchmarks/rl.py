@@ -180,7 +180,7 @@ def main(argv=None) -> int:
           f"Made by `python benchmarks/rl.py{' '.join([''] + (argv if argv is not None else sys.argv[1:]))}` on "
           f"{hw}. {args.n} seed-0 instances per dataset, one charger per CS, solver seed 0; "
           f"policy: {args.policy or 'the shipped evrp_eps/data/policy-expert.pt'}. "
-          "Cells: obj (dist km/EV, down); paper figures from its Table 3 (RTX A6000 "
+          "Cells: obj (dist km/EV, down); paper figures from its published results (RTX A6000 "
           "times, total over 100 instances).\n"]
     if args.skip_random:
         md.append("Rand S=12800 rows are read from `benchmarks/results/fidelity.json` "
