@@ -738,3 +738,16 @@ def test_regression_an_animation_too_large_for_memory_is_refused_by_flag(capsys)
     fails(capsys, "solve", "example", "--solver", "saving", "--animate", "a.gif", "--dpi",
           "300", fragments=["--frames (default): frames = 120 at dpi = 300", "at most 88 "
                             "frames at that dpi, or write an .mp4"])
+
+
+def test_regression_solver_option_errors_name_the_flag_and_a_foreign_policy_is_named(capsys):
+    # -O samples=abc read "solver 'random': samples = 'abc' ...", naming no flag; and
+    # --policy given to greedy said "no such policy checkpoint" instead of not applying
+    fails(capsys, "solve", "example", "--solver", "random", "-O", "samples=abc",
+          fragments=["-O samples=abc: solver 'random': samples = 'abc' must be an integer"])
+    fails(capsys, "solve", "example", "--solver", "search", "-O", "batch=0",
+          fragments=["-O batch=0: search: batch = 0 must be >= 1"])
+    fails(capsys, "solve", "example", "--solver", "greedy", "--policy", "nosuch.pt",
+          fragments=["--policy does not apply to greedy; it is an option of rl"])
+    fails(capsys, "solve", "example", "--solver", "rl", "--policy", "nosuch.pt",
+          fragments=["no such policy checkpoint: 'nosuch.pt'"])

@@ -28,7 +28,6 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from evrp_eps import __version__
-from evrp_eps.data import POLICIES, resolve_policy
 from evrp_eps.evaluation import (EvaluationInterrupted, evaluate, format_duration,
                                   format_solution, lower_bound, warm_up)
 from evrp_eps.evaluation.bound import check_options as check_bound_options
@@ -156,9 +155,6 @@ def configure_solvers(texts: Sequence[str], args) -> list[Solver]:
         if opt in flags:  # (one would silently win over the other)
             raise CliError(f"{flags[opt]} and {flag} both set the option {opt!r}; give one")
         flags[opt] = flag
-    if args.policy is not None and not resolve_policy(args.policy).is_file():
-        raise FileNotFoundError(f"no such policy checkpoint: {args.policy!r} (bundled policies "
-                                f"by name: {', '.join(POLICIES)})")
     for opt, flag, value in given:
         takers = [i for i, s in enumerate(solvers) if opt in option_names(type(s))]
         if not takers:
@@ -176,9 +172,13 @@ def configure_solvers(texts: Sequence[str], args) -> list[Solver]:
             cls = type(solvers[i])
             if opt == cls.shorthand and ":" in str(texts[i]):  # (random:50 -O samples=10)
                 raise CliError(f"{texts[i]} and {flag} both set the option {opt!r}; give one")
-            typed = parse_value(cls, opt, value) if isinstance(value, str) and \
-                flag.startswith("-O") else value
-            solvers[i] = dataclasses.replace(solvers[i], **{opt: typed})
+            try:
+                typed = parse_value(cls, opt, value) if isinstance(value, str) and \
+                    flag.startswith("-O") else value
+                solvers[i] = dataclasses.replace(solvers[i], **{opt: typed})
+            except (ValueError, TypeError) as exc:  # (named by the flag the user wrote)
+                shown = f"{flag}={value}" if flag.startswith("-O") else f"{flag} {value}"
+                raise CliError(f"{shown}: {_one_line(exc)}") from None
     if args.threads is not None:
         import numba
 
