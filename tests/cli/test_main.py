@@ -489,6 +489,10 @@ def test_warm_up_defaults_to_every_solver_and_checks_names_first(capsys, monkeyp
     warmed.clear()
     fails(capsys, "warm-up", "--solvers", "greedy", "nope", fragments=["unknown solver 'nope'"])
     assert warmed == []  # nothing compiled before the bad name was found
+    # regression: a solver named twice (an alias too) was warmed up twice
+    fails(capsys, "warm-up", "--solvers", "greedy", "greed",
+          fragments=["--solvers: 'greed' is listed twice (as 'greedy')"])
+    assert warmed == []
 
 
 def test_every_command_and_option_is_in_the_synopsis_of_the_cli_doc():

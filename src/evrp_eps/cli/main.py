@@ -1008,6 +1008,10 @@ def cmd_warm_up(args) -> int:
     # (by default the package's own solvers: an installed plug-in is warmed up by name)
     names = args.solvers if args.solvers is not None else solver_names(installed=False)
     solvers = [parse_solver(name) for name in names]  # fail before compiling anything
+    for n, solver in enumerate(solvers):  # (as evaluate: it would be warmed up twice)
+        if solver in solvers[:n]:
+            raise CliError(f"--solvers: {names[n]!r} is listed twice (as "
+                           f"{names[solvers.index(solver)]!r})")
     start = time.perf_counter()
     for label, todo in [("simulator", [])] + [(s.label, [s]) for s in solvers]:
         tic = time.perf_counter()
