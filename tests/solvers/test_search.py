@@ -239,10 +239,10 @@ def test_regression_no_improvement_counts_the_iterations_after_the_last_new_best
         assert r.stats.iterations - seen[-1] == 10
 
 
-def _clock(monkeypatch, compile_s: float):
+def _clock(monkeypatch, compile_s: float, hook: str = "complete"):
     """A fake clock moving 0.05 s at every reading, and ``compile_s`` more during the
-    search's first simulated episode, inside numba's compiler lock (as when a new
-    process compiles its kernels)."""
+    search's first simulated episode (its first call of ``search.<hook>``), inside
+    numba's compiler lock (as when a new process compiles its kernels)."""
     Search().warm_up(generate("syn-ev6", 1, seed=5)[0])  # real compiling: before the clock
     ticks = itertools.count()
     jump = [0.0]
@@ -252,16 +252,26 @@ def _clock(monkeypatch, compile_s: float):
 
     monkeypatch.setattr("evrp_eps.solvers.stop.time.perf_counter", now)
     monkeypatch.setattr(numba_event, "timer", now)
-    complete = search.complete
+    real = getattr(search, hook)
 
     def first_compiles(*args, **kwargs):
         if not jump[0]:
             numba_event.start_event("numba:compiler_lock")
             jump[0] = compile_s
             numba_event.end_event("numba:compiler_lock")
-        return complete(*args, **kwargs)
+        return real(*args, **kwargs)
 
-    monkeypatch.setattr(search, "complete", first_compiles)
+    monkeypatch.setattr(search, hook, first_compiles)
+
+
+def test_regression_a_search_by_regions_counts_the_first_episode_s_compiling(monkeypatch):
+    # the whole instance's Saving episode, the first a search by regions plays, may
+    # load the kernels in a new process: that time was missing from compile_s, so the
+    # warning that a timed solve went to compiling could not come
+    data = generate("syn-ev12", 1, seed=5)[0]
+    _clock(monkeypatch, compile_s=20.0, hook="_played")
+    r = solve(data, Search(regions=2), stop=MaxRuntime(15.0), seed=0)
+    assert r.stats.regions == 2 and r.stats.compile_s == pytest.approx(20.05)
 
 
 def test_a_time_limit_spent_compiling_warns_that_the_plan_is_savings(syn, monkeypatch):
