@@ -545,12 +545,17 @@ _SCALAR_WORDS = {bool: "true/false", int: "an integer", float: "a number"}
 
 
 def _parse_scalar(tp, text: str):
-    """``text`` as one value of the plain type ``tp`` (ValueError where it is not)."""
+    """``text`` as one value of the plain type ``tp`` (bool, int, float, str or a
+    Literal, whose value is checked on construction); ValueError where it is not."""
     if tp is bool:
         if text.lower() in ("true", "yes", "1", "on", "false", "no", "0", "off"):
             return text.lower() in ("true", "yes", "1", "on")
         raise ValueError(text)
-    return tp(text) if tp in (int, float) else text
+    if tp in (int, float):
+        return tp(text)
+    if tp is str or typing.get_origin(tp) is typing.Literal:
+        return text
+    raise ValueError(text)  # (a type the command line cannot write)
 
 
 def parse_value(cls: type, name: str, text: str, where: str | None = None):
@@ -583,24 +588,11 @@ def parse_value(cls: type, name: str, text: str, where: str | None = None):
                                  f"item {part!r} must be "
                                  f"{_SCALAR_WORDS.get(item, _type_name(item))}") from None
         return tuple(parsed)
-    for a in args:
-        if a is bool:
-            if text.lower() in ("true", "yes", "1", "on"):
-                return True
-            if text.lower() in ("false", "no", "0", "off"):
-                return False
-        elif a is int:
-            try:
-                return int(text)
-            except ValueError:
-                pass
-        elif a is float:
-            try:
-                return float(text)
-            except ValueError:
-                pass
-        elif a is str or typing.get_origin(a) is typing.Literal:
-            return text
+    for a in args:  # (the first type the text reads as: int before float in int | float)
+        try:
+            return _parse_scalar(a, text)
+        except ValueError:
+            pass
     what = " or ".join(_SCALAR_WORDS.get(a, _type_name(a)) for a in args)
     raise ValueError(f"{where or f'solver {cls.name!r}'}: {name} = {text!r} must be {what}")
 
